@@ -1,0 +1,1 @@
+//! Subcommand implementations of the `cv2x-loca` binary, one module each.
