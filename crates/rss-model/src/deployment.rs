@@ -101,7 +101,11 @@ impl Deployment {
                 return Err(Error::NonFinite { name: "rsu.position" });
             }
             if map.insert(r.id, r).is_some() {
-                return Err(Error::InvalidParameter { name: "rsu.id", value: f64::from(r.id.0), reason: "duplicate RSU id" });
+                return Err(Error::InvalidParameter {
+                    name: "rsu.id",
+                    value: f64::from(r.id.0),
+                    reason: "duplicate RSU id",
+                });
             }
         }
         Ok(Deployment { rsus: map, nominal, per_rsu: BTreeMap::new() })
@@ -159,7 +163,12 @@ impl Deployment {
             .iter()
             .map(|r| {
                 let rsu = self.rsus.get(&r.rsu).ok_or(Error::UnknownRsu(r.rsu))?;
-                Ok(Observation { rsu: r.rsu, rsu_position: rsu.position, rssi_dbm: r.rssi_dbm, path_loss: *self.path_loss(r.rsu) })
+                Ok(Observation {
+                    rsu: r.rsu,
+                    rsu_position: rsu.position,
+                    rssi_dbm: r.rssi_dbm,
+                    path_loss: *self.path_loss(r.rsu),
+                })
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(Epoch { mac: snapshot.mac, time_s: snapshot.time_s, observations })
@@ -198,9 +207,16 @@ mod tests {
     fn unknown_and_duplicate_rsus_are_errors() {
         let mut d = deployment();
         assert_eq!(d.set_path_loss(RsuId(9), *d.nominal()), Err(Error::UnknownRsu(RsuId(9))));
-        let snap = Snapshot { mac: MacAddress::simulated(1), time_s: 0.0, readings: vec![Reading { rsu: RsuId(9), rssi_dbm: -70.0 }] };
+        let snap = Snapshot {
+            mac: MacAddress::simulated(1),
+            time_s: 0.0,
+            readings: vec![Reading { rsu: RsuId(9), rssi_dbm: -70.0 }],
+        };
         assert_eq!(d.resolve(&snap), Err(Error::UnknownRsu(RsuId(9))));
-        let twice = [Rsu { id: RsuId(0), position: Position::origin() }, Rsu { id: RsuId(0), position: Position::new(1.0, 0.0) }];
+        let twice = [
+            Rsu { id: RsuId(0), position: Position::origin() },
+            Rsu { id: RsuId(0), position: Position::new(1.0, 0.0) },
+        ];
         assert!(Deployment::new(twice, *d.nominal()).is_err());
     }
 
@@ -210,7 +226,9 @@ mod tests {
         let snap = Snapshot {
             mac: MacAddress::simulated(1),
             time_s: 0.0,
-            readings: (0..3).map(|i| Reading { rsu: RsuId(i), rssi_dbm: if i == 2 { f64::NAN } else { -60.0 } }).collect(),
+            readings: (0..3)
+                .map(|i| Reading { rsu: RsuId(i), rssi_dbm: if i == 2 { f64::NAN } else { -60.0 } })
+                .collect(),
         };
         let e = d.resolve(&snap).unwrap();
         assert_eq!(e.require(3), Err(Error::NonFinite { name: "rssi_dbm" }));

@@ -54,13 +54,25 @@ impl LogDistance {
             }
         }
         if exponent <= 0.0 {
-            return Err(Error::InvalidParameter { name: "exponent", value: exponent, reason: "the path-loss exponent must be positive" });
+            return Err(Error::InvalidParameter {
+                name: "exponent",
+                value: exponent,
+                reason: "the path-loss exponent must be positive",
+            });
         }
         if d0_m <= 0.0 {
-            return Err(Error::InvalidParameter { name: "d0_m", value: d0_m, reason: "the reference distance must be positive" });
+            return Err(Error::InvalidParameter {
+                name: "d0_m",
+                value: d0_m,
+                reason: "the reference distance must be positive",
+            });
         }
         if sigma_db < 0.0 {
-            return Err(Error::InvalidParameter { name: "sigma_db", value: sigma_db, reason: "a standard deviation cannot be negative" });
+            return Err(Error::InvalidParameter {
+                name: "sigma_db",
+                value: sigma_db,
+                reason: "a standard deviation cannot be negative",
+            });
         }
         Ok(LogDistance { p0_dbm, exponent, d0_m, sigma_db })
     }
@@ -149,9 +161,15 @@ mod tests {
 
     #[test]
     fn invalid_parameters_are_rejected_by_name() {
-        assert!(matches!(LogDistance::new(-40.0, 0.0, 1.0, 2.0), Err(Error::InvalidParameter { name: "exponent", .. })));
+        assert!(matches!(
+            LogDistance::new(-40.0, 0.0, 1.0, 2.0),
+            Err(Error::InvalidParameter { name: "exponent", .. })
+        ));
         assert!(matches!(LogDistance::new(-40.0, 3.0, -1.0, 2.0), Err(Error::InvalidParameter { name: "d0_m", .. })));
-        assert!(matches!(LogDistance::new(-40.0, 3.0, 1.0, -2.0), Err(Error::InvalidParameter { name: "sigma_db", .. })));
+        assert!(matches!(
+            LogDistance::new(-40.0, 3.0, 1.0, -2.0),
+            Err(Error::InvalidParameter { name: "sigma_db", .. })
+        ));
         assert!(matches!(LogDistance::new(f64::NAN, 3.0, 1.0, 2.0), Err(Error::NonFinite { name: "p0_dbm" })));
     }
 

@@ -77,11 +77,7 @@ impl FromStr for MacAddress {
 impl fmt::Display for MacAddress {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let b = self.0;
-        write!(
-            f,
-            "{:02X}:{:02X}:{:02X}:{:02X}:{:02X}:{:02X}",
-            b[0], b[1], b[2], b[3], b[4], b[5]
-        )
+        write!(f, "{:02X}:{:02X}:{:02X}:{:02X}:{:02X}:{:02X}", b[0], b[1], b[2], b[3], b[4], b[5])
     }
 }
 
@@ -118,6 +114,20 @@ impl Snapshot {
     }
 }
 
+/// One RSU-to-RSU message: RSU `receiver` (the paper's RSU i) heard anchor RSU `sender`
+/// (RSU l) at a known distance. These feed the C-RSU correction (Eq. 17–21).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Beacon {
+    /// The receiving RSU.
+    pub receiver: RsuId,
+    /// The sending (anchor) RSU.
+    pub sender: RsuId,
+    /// Reception time (s), receiver clock.
+    pub time_s: f64,
+    /// The RSSI (dBm).
+    pub rssi_dbm: f64,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -132,7 +142,9 @@ mod tests {
 
     #[test]
     fn mac_rejects_wrong_lengths_and_digits() {
-        for bad in ["", "00:16:EA:AE:3C", "00:16:EA:AE:3C:30:11", "0:16:EA:AE:3C:30", "00:16:EA:AE:3C:3G", "00:16-EA:AE:3C:30"] {
+        for bad in
+            ["", "00:16:EA:AE:3C", "00:16:EA:AE:3C:30:11", "0:16:EA:AE:3C:30", "00:16:EA:AE:3C:3G", "00:16-EA:AE:3C:30"]
+        {
             assert!(bad.parse::<MacAddress>().is_err(), "{bad} should be rejected");
         }
     }
