@@ -1,8 +1,26 @@
-//! `cargo xtask`: project automation (matklad's xtask pattern).
+//! `cargo xtask`: project automation, wired as in matklad's xtask pattern
+//! (`.cargo/config.toml`: `xtask = "run --package xtask --"`).
 //!
-//! `reproduce-tables` arrives with its issue; until then this binary only explains itself.
+//! Tasks: `tidy` (repository hygiene). The reproduction of the paper's tables arrives
+//! with its issue.
+
+use std::path::Path;
+
+mod tidy;
 
 fn main() -> anyhow::Result<()> {
-    let task = std::env::args().nth(1);
-    anyhow::bail!("unknown task {task:?}: the reproduce-tables task is not implemented yet (see the README)")
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    match args.first().map(String::as_str) {
+        Some("tidy") => {
+            let violations = tidy::check(&root)?;
+            for v in &violations {
+                eprintln!("{}: {}", v.path.display(), v.what);
+            }
+            anyhow::ensure!(violations.is_empty(), "{} tidy violation(s)", violations.len());
+            println!("tidy: ok");
+            Ok(())
+        }
+        other => anyhow::bail!("unknown task {other:?}; available: tidy"),
+    }
 }
