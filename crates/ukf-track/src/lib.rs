@@ -1,1 +1,77 @@
-//! Placeholder crate root: this crate is filled by its own issue (see the workspace README); it exports nothing yet.
+//! Stage 4 of CV2X-LOCA: trajectory filtering with an unscented Kalman filter and the
+//! constant-velocity lane-changing (CVLC) motion model (the paper's §III-E, Eq. 22–28).
+//!
+//! # Brief overview
+//! - [`State`] `[x, vₓ, y, v_y]` (Eq. 22 order; see [`state`] for the frame) and
+//!   [`StateAndCovariance`].
+//! - Models as traits, adskalman style: [`ProcessModel`] (`F`, `Q`, `predict`) and
+//!   [`ObservationModel`] (`H`, `R`, `predict_observation`). The paper's models:
+//!   [`Cvlc`] (Eq. 23–24) with [`ProcessNoise`] (DWNA, CWNA or a fixed per-step `Q`),
+//!   [`PositionObservation`] (a coarse fix) and [`StateObservation`] (the 4-D
+//!   differenced-fix observation of the `paper` preset's reading of Eq. 28).
+//! - Sigma points separate from the filter (filterpy's split): [`SigmaPoints`] and
+//!   [`MerweScaled`] (α, β, κ of Wan & van der Merwe).
+//! - Filters behind one [`Filter`] trait: [`Ukf`] and the linear [`KalmanFilter`]; every
+//!   update returns an [`Innovation`] (residual, `S`, NIS, log-likelihood), and an
+//!   optional χ² [`Gate`] rejects outliers. [`CvFilter`] picks one at run time.
+//! - [`Filtered`]: any [`rss_model::PositionEstimator`] as a [`rss_model::Tracker`] —
+//!   fixes are filtered, missing or failed fixes are predict-only steps, configured by
+//!   [`TrackerConfig`] with the presets [`TrackerConfig::paper`],
+//!   [`TrackerConfig::cvlc`] and [`TrackerConfig::linear_cv`].
+//! - [`chi2`]: χ² CDF and quantiles for gates and consistency tests (NIS, NEES).
+//!
+//! Δt always comes from the time stamps: variable steps and gaps are predicted exactly
+//! with `F(Δt)` and `Q(Δt)`; time going backwards is [`Error::TimeWentBackwards`].
+//!
+//! # Example
+//! Filter noisy fixes of a vehicle driving along the road at 25 km/h:
+//! ```
+//! use nalgebra::{Matrix4, Vector2, Vector4};
+//! use ukf_track::{Cvlc, Filter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf};
+//!
+//! let cv = Cvlc::new(ProcessNoise::Dwna { sigma_long: 0.5, sigma_lat: 1.0 })?;
+//! let fix = PositionObservation::with_std(3.0, 3.0)?;
+//! let prior = StateAndCovariance::new(Vector4::new(0.0, 0.0, 1.75, 0.0), Matrix4::from_diagonal(&Vector4::new(9.0, 225.0, 9.0, 1.0)));
+//! let mut ukf = Ukf::new(cv, MerweScaled::default(), prior, 0.0)?;
+//!
+//! let v = 25.0 / 3.6;
+//! for k in 1..=100 {
+//!     let t = 0.1 * f64::from(k);
+//!     // A deterministic ±2 m "noise" pattern stands in for the coarse fix errors.
+//!     let wiggle = if k % 2 == 0 { 2.0 } else { -2.0 };
+//!     ukf.predict_to(t)?;
+//!     let innovation = ukf.update(&fix, &Vector2::new(v * t + wiggle, 1.75 - wiggle))?;
+//!     assert!(innovation.nis.is_finite());
+//! }
+//! let e = ukf.estimate();
+//! assert!((e.position().x - v * 10.0).abs() < 1.5);
+//! assert!((e.velocity().x - v).abs() < 1.0);
+//! # Ok::<(), ukf_track::Error>(())
+//! ```
+//!
+//! For the tracker adapter see [`Filtered`].
+
+pub mod chi2;
+pub mod error;
+pub mod filter;
+pub mod kf;
+pub mod linalg;
+pub mod models;
+pub mod sigma;
+pub mod state;
+pub mod tracker;
+pub mod ukf;
+
+pub use error::{Error, Result};
+pub use filter::{CvFilter, Filter, Gate, Innovation};
+pub use kf::KalmanFilter;
+pub use models::{
+    Cvlc, ObservationModel, PositionObservation, ProcessModel, ProcessNoise, StateObservation, differenced_measurement,
+};
+pub use sigma::{MerweScaled, SigmaPoints};
+pub use state::{State, StateAndCovariance, StateCovariance};
+pub use tracker::{
+    Coarse, FilterKind, Filtered, InitialCovariance, InitialVelocity, Initialisation, MeasurementNoise,
+    ObservationConfig, TrackerConfig, UpdateSummary,
+};
+pub use ukf::Ukf;

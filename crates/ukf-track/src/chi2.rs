@@ -1,0 +1,188 @@
+//! The χ² distribution: cumulative distribution and quantiles, for the innovation gate
+//! and for filter-consistency tests (NIS, NEES).
+//!
+//! `F(x; k) = P(k/2, x/2)`, the regularized lower incomplete gamma function, evaluated by
+//! its power series below `a + 1` and by Lentz's continued fraction for the upper tail
+//! above (Numerical Recipes, 3rd ed., §6.2); quantiles by bisection. Accurate to about
+//! 10⁻¹² in probability for the degrees of freedom used here (1 to a few thousand).
+
+use crate::error::{Error, Result, positive};
+
+/// ln Γ(x) for x > 0 (Lanczos approximation, g = 7, 9 coefficients; relative error
+/// below 10⁻¹⁴).
+fn ln_gamma(x: f64) -> f64 {
+    const G: f64 = 7.0;
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        // Reflection: Γ(x)Γ(1−x) = π / sin(πx).
+        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let mut a = C[0];
+    let t = x + G + 0.5;
+    for (i, c) in C.iter().enumerate().skip(1) {
+        a += c / (x + i as f64);
+    }
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
+}
+
+/// The regularized lower incomplete gamma function P(a, x), a > 0, x ≥ 0.
+fn gamma_p(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let log_prefactor = a * x.ln() - x - ln_gamma(a);
+    if x < a + 1.0 {
+        // Series: P = e^{−x} x^a / Γ(a+1) Σₙ xⁿ / ((a+1)…(a+n)).
+        let (mut ap, mut del) = (a, 1.0 / a);
+        let mut sum = del;
+        for _ in 0..10_000 {
+            ap += 1.0;
+            del *= x / ap;
+            sum += del;
+            if del.abs() < sum.abs() * 1e-16 {
+                break;
+            }
+        }
+        (sum.ln() + log_prefactor).exp().min(1.0)
+    } else {
+        // Continued fraction for Q = 1 − P (modified Lentz).
+        let tiny = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / tiny;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..10_000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < tiny {
+                d = tiny;
+            }
+            c = b + an / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            d = 1.0 / d;
+            let del = d * c;
+            h *= del;
+            if (del - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        (1.0 - (log_prefactor + h.ln()).exp()).max(0.0)
+    }
+}
+
+/// The χ² cumulative distribution function `Pr(X ≤ x)` with `dof` degrees of freedom.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] (name `dof`) for `dof = 0`; [`Error::NonFinite`] for a
+/// NaN `x`.
+pub fn chi2_cdf(x: f64, dof: usize) -> Result<f64> {
+    if dof == 0 {
+        return Err(Error::InvalidParameter { name: "dof", value: 0.0, reason: "must be at least 1" });
+    }
+    if x.is_nan() {
+        return Err(Error::NonFinite { name: "x" });
+    }
+    if x == f64::INFINITY {
+        return Ok(1.0);
+    }
+    Ok(gamma_p(dof as f64 / 2.0, x / 2.0))
+}
+
+/// The χ² quantile: the `x` with `Pr(X ≤ x) = p` for `dof` degrees of freedom.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for `dof = 0` or `p` outside the open interval (0, 1).
+pub fn chi2_quantile(p: f64, dof: usize) -> Result<f64> {
+    positive("p", p)?;
+    if p >= 1.0 {
+        return Err(Error::InvalidParameter { name: "p", value: p, reason: "a probability below 1 is required" });
+    }
+    chi2_cdf(0.0, dof)?;
+    let k = dof as f64;
+    let (mut lo, mut hi) = (0.0, k.max(1.0));
+    while chi2_cdf(hi, dof)? < p {
+        lo = hi;
+        hi *= 2.0;
+    }
+    // Bisection: the CDF is monotone; 200 halvings exhaust double precision.
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if chi2_cdf(mid, dof)? < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo <= 1e-14 * hi {
+            break;
+        }
+    }
+    Ok(0.5 * (lo + hi))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn even_dof_cdf_matches_the_closed_form() {
+        // For k = 2m: F(x) = 1 − e^{−x/2} Σ_{j<m} (x/2)^j / j!.
+        for (k, x) in [(2usize, 0.3), (2, 7.0), (4, 1.0), (4, 9.0), (10, 12.5), (20, 40.0)] {
+            let h = x / 2.0;
+            let (mut term, mut sum) = (1.0, 0.0);
+            for j in 0..k / 2 {
+                if j > 0 {
+                    term *= h / j as f64;
+                }
+                sum += term;
+            }
+            assert_relative_eq!(chi2_cdf(x, k).unwrap(), 1.0 - (-h).exp() * sum, max_relative = 1e-12);
+        }
+        // k = 1: F(x) = erf(√(x/2)); at x = 1, erf(1/√2) = 0.682689492137086.
+        assert_relative_eq!(chi2_cdf(1.0, 1).unwrap(), 0.682_689_492_137_086, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn quantiles_match_published_tables() {
+        // Abramowitz & Stegun Table 26.8 / any χ² table.
+        assert_relative_eq!(chi2_quantile(0.95, 4).unwrap(), 9.487_729, max_relative = 1e-6);
+        assert_relative_eq!(chi2_quantile(0.025, 4).unwrap(), 0.484_419, max_relative = 1e-5);
+        assert_relative_eq!(chi2_quantile(0.975, 4).unwrap(), 11.143_287, max_relative = 1e-6);
+        assert_relative_eq!(chi2_quantile(0.99, 2).unwrap(), 9.210_340, max_relative = 1e-6);
+        // k = 2 in closed form: −2 ln(1 − p).
+        assert_relative_eq!(chi2_quantile(0.999, 2).unwrap(), -2.0 * 0.001f64.ln(), max_relative = 1e-12);
+    }
+
+    #[test]
+    fn large_dof_quantiles_match_wilson_hilferty() {
+        // Wilson–Hilferty: k (1 − 2/(9k) + z √(2/(9k)))³, relative error ~1e-4 at k = 400.
+        let k = 400.0;
+        for (p, z) in [(0.025, -1.959_963_985), (0.975, 1.959_963_985)] {
+            let c: f64 = 2.0 / (9.0 * k);
+            let wh = k * (1.0 - c + z * c.sqrt()).powi(3);
+            assert_relative_eq!(chi2_quantile(p, 400).unwrap(), wh, max_relative = 5e-4);
+        }
+    }
+
+    #[test]
+    fn bad_arguments_are_typed_errors() {
+        assert!(chi2_quantile(1.0, 4).is_err());
+        assert!(chi2_quantile(0.0, 4).is_err());
+        assert!(chi2_quantile(0.5, 0).is_err());
+        assert!(chi2_cdf(f64::NAN, 2).is_err());
+    }
+}

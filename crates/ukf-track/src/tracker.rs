@@ -1,0 +1,605 @@
+//! [`Filtered`]: any [`PositionEstimator`] turned into a [`Tracker`] by filtering its
+//! fixes through the UKF (or the linear Kalman filter) on the CVLC model, and its
+//! configuration [`TrackerConfig`] with the `paper` and tuned presets.
+//!
+//! This is stage 4 of CV2X-LOCA (SDP fixes + UKF) and the filtering half of the
+//! GRNN-UKF, CF-LS-UKF and SDP-ML-KF baselines.
+//!
+//! # One step
+//! For each epoch (time must not decrease):
+//! 1. if the epoch is locatable (≥ 3 observations) the estimator runs; its outcome is
+//!    kept as [`Filtered::last_coarse`];
+//! 2. before the first usable fix there is nothing to report: [`Error::NoFixYet`];
+//! 3. the first usable fix initialises the filter ([`Initialisation`]), flagged
+//!    [`INITIALISED`](EstimateFlags::INITIALISED);
+//! 4. afterwards the filter predicts to the epoch's instant and, given a fix, updates with
+//!    it; without one (not locatable, estimator error, non-finite fix) the step is
+//!    predict-only, flagged [`PREDICT_ONLY`](EstimateFlags::PREDICT_ONLY); a fix
+//!    rejected by the gate is flagged `GATED | PREDICT_ONLY` (the position is then the
+//!    prediction).
+//!
+//! The estimate's position is the filter's, its covariance the position block of `P`,
+//! its flags the step's flags plus those of the fix used (`ALMOST_SOLVED`,
+//! `NOMINAL_GAMMA`, `FALLBACK`, `NOT_CONVERGED`, `ORACLE`).
+
+#![allow(non_snake_case)]
+
+use nalgebra::{Matrix2, Matrix4, Vector4};
+use rss_model::{Epoch, Estimate, EstimateFlags, Position, PositionEstimator, Tracker};
+
+use crate::error::{Error, Result, finite, positive};
+use crate::filter::{CvFilter, Filter, Gate, Innovation};
+use crate::kf::KalmanFilter;
+use crate::linalg::validate_covariance;
+use crate::models::{Cvlc, PositionObservation, ProcessNoise, StateObservation, differenced_measurement};
+use crate::sigma::MerweScaled;
+use crate::state::{State, StateAndCovariance, StateCovariance, VX, VY, X, Y};
+use crate::ukf::Ukf;
+
+/// Which filter runs over the fixes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FilterKind {
+    /// The unscented Kalman filter with these sigma points (CV2X-LOCA, GRNN-UKF,
+    /// CF-LS-UKF).
+    Ukf(MerweScaled),
+    /// The linear Kalman filter (SDP-ML-KF).
+    Linear,
+}
+
+/// Where the covariance `R` of a position fix comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MeasurementNoise {
+    /// The same `R` (m²) for every fix.
+    Fixed(Matrix2<f64>),
+    /// The fix's own covariance ([`Estimate::covariance`]) when it has a finite,
+    /// symmetric positive-definite one, `fallback` otherwise.
+    FromFix {
+        /// `R` (m²) for fixes without a usable covariance.
+        fallback: Matrix2<f64>,
+    },
+}
+
+/// What the filter observes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObservationConfig {
+    /// The fix's position `[x, y]` ([`PositionObservation`]).
+    Position(MeasurementNoise),
+    /// `[x, vₓ, y, v_y]` with velocities differenced from the previous accepted fix
+    /// ([`StateObservation`], the `paper` preset's reading of Eq. 28). When there is no
+    /// earlier fix, or it has the same instant, the update uses the position only, with
+    /// the position block of `R`.
+    DifferencedState {
+        /// The 4×4 `R` in the `[x, vₓ, y, v_y]` order.
+        R: Matrix4<f64>,
+    },
+}
+
+/// How the velocity of a new track is initialised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InitialVelocity {
+    /// Zero, with the variances of [`InitialCovariance`]: the direction of travel is not
+    /// known from one fix.
+    Zero,
+    /// Zero at the first fix; at the second fix (later instant) the filter is
+    /// re-initialised by two-point differencing (Bar-Shalom et al. 2001, §5.5.3):
+    /// `x = z₂`, `v = (z₂ − z₁)/Δt`, `P_pp = R₂`, `P_pv = R₂/Δt`, `P_vv = (R₁ + R₂)/Δt²`.
+    /// Both steps are flagged `INITIALISED`. At 10 Hz with metre-level fixes the
+    /// differenced velocity is very noisy (σ ≈ √2·σ_fix/Δt), so `Zero` with a wide
+    /// velocity prior is usually better.
+    TwoPoint,
+}
+
+/// The covariance of a new track.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InitialCovariance {
+    /// A fixed `P0` in the `[x, vₓ, y, v_y]` order (Eq. 28's `Z0` for the `paper` preset).
+    Fixed(Matrix4<f64>),
+    /// Position block = the `R` of the initialising fix; velocity variances
+    /// `sigma_vx²`, `sigma_vy²` (m/s); no position–velocity correlation.
+    FromFix {
+        /// Standard deviation of the initial vₓ (m/s).
+        sigma_vx: f64,
+        /// Standard deviation of the initial v_y (m/s).
+        sigma_vy: f64,
+    },
+}
+
+/// How a track starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Initialisation {
+    /// The initial velocity.
+    pub velocity: InitialVelocity,
+    /// The initial covariance.
+    pub covariance: InitialCovariance,
+}
+
+/// The configuration of a [`Filtered`] tracker.
+///
+/// # Presets
+/// - [`TrackerConfig::paper`]: one documented reading of the paper's Eq. 28.
+/// - [`TrackerConfig::cvlc`] (the [`Default`]): the UKF with noise chosen from the
+///   physics of the scenario.
+/// - [`TrackerConfig::linear_cv`]: the same noise with the linear Kalman filter.
+///
+/// None of the values is tuned against a test's error.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackerConfig {
+    /// UKF or linear Kalman filter.
+    pub filter: FilterKind,
+    /// The process noise of the CVLC model.
+    pub process_noise: ProcessNoise,
+    /// What is observed and with which noise.
+    pub observation: ObservationConfig,
+    /// How a track starts.
+    pub initialisation: Initialisation,
+    /// The χ² gate probability, or `None` for no gate (the default).
+    pub gate_probability: Option<f64>,
+}
+
+impl TrackerConfig {
+    /// The paper's filter, reading Eq. 28 as follows (SPEC §6):
+    ///
+    /// - `R = diag(2.2, 1.2, 0.9, 0.5)` is the noise of a 4-D observation
+    ///   `[x, vₓ, y, v_y]` whose velocities are differences of consecutive fixes
+    ///   ([`ObservationConfig::DifferencedState`]); the entries are taken in the order of
+    ///   Eq. 22;
+    /// - `Z0 = diag(0.25, 0.4, 0.2, 0.01)` is the initial covariance `P0`, same order;
+    ///   the initial velocity is zero (the paper does not say);
+    /// - `Q = I₄` is the process noise per step of the paper's Δt = 0.1 s, scaled by
+    ///   Δt/0.1 s for other steps ([`ProcessNoise::PerStep`]);
+    /// - the UKF with [`MerweScaled::default`] (the paper gives no α, β, κ), no gate.
+    ///
+    /// Eq. 22 order `[x, vₓ, y, v_y]` with x along the road matches the paper's Table II
+    /// (vₓ is the vehicle speed) and the small `Z0` entry (0.01) on the lateral velocity.
+    pub fn paper() -> Self {
+        TrackerConfig {
+            filter: FilterKind::Ukf(MerweScaled::default()),
+            process_noise: ProcessNoise::PerStep { Q: Matrix4::identity(), nominal_dt: 0.1 },
+            observation: ObservationConfig::DifferencedState {
+                R: Matrix4::from_diagonal(&Vector4::new(2.2, 1.2, 0.9, 0.5)),
+            },
+            initialisation: Initialisation {
+                velocity: InitialVelocity::Zero,
+                covariance: InitialCovariance::Fixed(Matrix4::from_diagonal(&Vector4::new(0.25, 0.4, 0.2, 0.01))),
+            },
+            gate_probability: None,
+        }
+    }
+
+    /// The tuned UKF preset. Values from the physics of the scenario, not from test
+    /// errors:
+    ///
+    /// - **Process noise**: DWNA with σₐ = 0.5 m/s² longitudinally (speed fluctuations
+    ///   of cruising traffic; the simulated vehicles keep a constant speed, so this only
+    ///   has to absorb model error) and σₐ = 1.0 m/s² laterally: a lane change of
+    ///   W = 3.5 m over T = 4 s with a sinusoidal profile peaks at
+    ///   `(W/2)(π/T)² ≈ 1.1 m/s²` (0.5 m/s² for 6 s, 1.9 m/s² for 3 s).
+    /// - **Fix noise**: `R = diag(3², 3²)` m², the order of the Cramér–Rao bound of a fix
+    ///   from three RSUs about 30 m away with σ = 2 dB and γ = 3 (one range then has a
+    ///   standard deviation of `d·σ·ln10/(10γ) ≈ 4.6 m`). The bound varies along the road
+    ///   (laterally from about 1 m beside an RSU to about 10 m midway between RSUs), so
+    ///   estimators that provide a covariance should be run with
+    ///   [`MeasurementNoise::FromFix`].
+    /// - **Initialisation**: zero velocity, position covariance = `R`, velocity standard
+    ///   deviations 15 m/s longitudinally (the direction of travel is unknown; ±30 m/s
+    ///   at 2σ covers 25–100 km/h either way) and 1 m/s laterally (the peak lateral speed
+    ///   of the 4 s lane change above is `(W/2)(π/T) ≈ 1.4 m/s`).
+    /// - No gate; [`MerweScaled::default`] sigma points.
+    pub fn cvlc() -> Self {
+        TrackerConfig {
+            filter: FilterKind::Ukf(MerweScaled::default()),
+            process_noise: ProcessNoise::Dwna { sigma_long: 0.5, sigma_lat: 1.0 },
+            observation: ObservationConfig::Position(MeasurementNoise::Fixed(Matrix2::new(9.0, 0.0, 0.0, 9.0))),
+            initialisation: Initialisation {
+                velocity: InitialVelocity::Zero,
+                covariance: InitialCovariance::FromFix { sigma_vx: 15.0, sigma_vy: 1.0 },
+            },
+            gate_probability: None,
+        }
+    }
+
+    /// [`TrackerConfig::cvlc`] with the linear Kalman filter (SDP-ML-KF's filter).
+    pub fn linear_cv() -> Self {
+        TrackerConfig { filter: FilterKind::Linear, ..TrackerConfig::cvlc() }
+    }
+
+    /// The same configuration with a χ² gate of the given probability.
+    pub fn with_gate(mut self, probability: f64) -> Self {
+        self.gate_probability = Some(probability);
+        self
+    }
+
+    /// The same configuration with the given filter.
+    pub fn with_filter(mut self, filter: FilterKind) -> Self {
+        self.filter = filter;
+        self
+    }
+
+    /// Checks every parameter.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`], [`Error::InvalidParameter`] or [`Error::NotPositiveDefinite`]
+    /// naming the parameter (`R`, `P0`, `sigma_vx`, `p`, …).
+    pub fn validate(&self) -> Result<()> {
+        self.process_noise.validate()?;
+        match self.observation {
+            ObservationConfig::Position(MeasurementNoise::Fixed(R)) => {
+                validate_covariance("R", &R)?;
+            }
+            ObservationConfig::Position(MeasurementNoise::FromFix { fallback }) => {
+                validate_covariance("R", &fallback)?;
+            }
+            ObservationConfig::DifferencedState { R } => {
+                validate_covariance("R", &R)?;
+            }
+        }
+        match self.initialisation.covariance {
+            InitialCovariance::Fixed(P0) => {
+                validate_covariance("P0", &P0)?;
+            }
+            InitialCovariance::FromFix { sigma_vx, sigma_vy } => {
+                positive("sigma_vx", sigma_vx)?;
+                positive("sigma_vy", sigma_vy)?;
+            }
+        }
+        if let Some(p) = self.gate_probability {
+            Gate::new(p)?;
+        }
+        Ok(())
+    }
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        TrackerConfig::cvlc()
+    }
+}
+
+/// The outcome of the coarse (per-snapshot) estimator in the last step.
+#[derive(Debug, Clone)]
+pub enum Coarse<Err> {
+    /// No step yet (or just reset).
+    None,
+    /// The epoch had fewer than three observations: the estimator was not run.
+    NotLocatable,
+    /// The estimator returned an error.
+    Failed(Err),
+    /// The estimator returned a position or covariance that is not finite; the tracker
+    /// predicted through it.
+    Unusable(Estimate),
+    /// The estimator's fix (used for the update unless gated).
+    Fix(Estimate),
+}
+
+impl<Err> Coarse<Err> {
+    /// The fix, if the estimator produced a usable one.
+    pub fn fix(&self) -> Option<&Estimate> {
+        match self {
+            Coarse::Fix(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+/// Summary of the last measurement update of a [`Filtered`] tracker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateSummary {
+    /// The measurement dimension (2 for a position, 4 for the differenced state).
+    pub dof: usize,
+    /// The normalised innovation squared.
+    pub nis: f64,
+    /// The log-likelihood of the innovation.
+    pub log_likelihood: f64,
+    /// Whether the update was applied (`false`: gated).
+    pub accepted: bool,
+}
+
+impl<const M: usize> From<&Innovation<M>> for UpdateSummary {
+    fn from(i: &Innovation<M>) -> Self {
+        UpdateSummary { dof: M, nis: i.nis, log_likelihood: i.log_likelihood, accepted: i.accepted }
+    }
+}
+
+/// A [`PositionEstimator`] whose fixes are filtered by the UKF or the linear Kalman
+/// filter on the CVLC model: a [`Tracker`].
+///
+/// # Errors
+/// [`Tracker::step`] fails with [`Error::TimeWentBackwards`], [`Error::NonFinite`] (the
+/// epoch's time), [`Error::NoFixYet`] before the first usable fix, or a numerical error
+/// of the filter (which is then unchanged). Estimator failures are not errors.
+///
+/// # Units
+/// Metres, m/s, seconds.
+///
+/// # Reference
+/// The paper's §III-E, Eq. 22–28.
+///
+/// # Examples
+/// ```
+/// use rss_model::{Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker};
+/// use ukf_track::{Filtered, TrackerConfig};
+///
+/// /// A stand-in estimator that always reports (10, 2).
+/// struct Constant;
+/// impl PositionEstimator for Constant {
+///     type Error = std::convert::Infallible;
+///     fn name(&self) -> &'static str { "CONST" }
+///     fn estimate(&self, e: &Epoch) -> Result<Estimate, Self::Error> {
+///         Ok(Estimate::fix(e.time_s, Position::new(10.0, 2.0), "CONST"))
+///     }
+/// }
+///
+/// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
+/// let obs = |i: u32| Observation { rsu: RsuId(i), rsu_position: Position::new(60.0 * f64::from(i), 0.0), rssi_dbm: -70.0, path_loss: model };
+/// let epoch = |t: f64, n: u32| Epoch { mac: MacAddress::simulated(1), time_s: t, observations: (0..n).map(obs).collect() };
+///
+/// let mut tracker = Filtered::new(Constant, TrackerConfig::cvlc(), "CONST-UKF")?;
+/// let first = tracker.step(&epoch(0.0, 3))?;
+/// assert_eq!(first.position, Position::new(10.0, 2.0));
+/// let gap = tracker.step(&epoch(0.1, 2))?; // two RSUs only: predict-only
+/// assert!(gap.flags.contains(rss_model::EstimateFlags::PREDICT_ONLY));
+/// assert_eq!(gap.method, "CONST-UKF");
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Filtered<E: PositionEstimator> {
+    estimator: E,
+    config: TrackerConfig,
+    method: &'static str,
+    process: Cvlc,
+    gate: Option<Gate>,
+    filter: Option<CvFilter>,
+    last_time_s: Option<f64>,
+    /// The last accepted fix: instant, position, and the R used for it.
+    last_fix: Option<(f64, Position, Matrix2<f64>)>,
+    /// Two-point initialisation: the track still waits for its second fix.
+    awaiting_second_fix: bool,
+    coarse: Coarse<E::Error>,
+    last_update: Option<UpdateSummary>,
+}
+
+/// Flags of a coarse fix that describe the fix and are carried to the tracker's output.
+fn carried(flags: EstimateFlags) -> EstimateFlags {
+    flags - (EstimateFlags::PREDICT_ONLY | EstimateFlags::GATED | EstimateFlags::INITIALISED)
+}
+
+impl<E: PositionEstimator> Filtered<E> {
+    /// Filters the fixes of `estimator` as configured; the estimates carry the name
+    /// `method` (e.g. `"CV2X-LOCA"`, `"SDP-ML-KF"`).
+    ///
+    /// # Errors
+    /// An invalid configuration (see [`TrackerConfig::validate`]).
+    pub fn new(estimator: E, config: TrackerConfig, method: &'static str) -> Result<Self> {
+        config.validate()?;
+        let process = Cvlc::new(config.process_noise)?;
+        let gate = config.gate_probability.map(Gate::new).transpose()?;
+        Ok(Filtered {
+            estimator,
+            config,
+            method,
+            process,
+            gate,
+            filter: None,
+            last_time_s: None,
+            last_fix: None,
+            awaiting_second_fix: false,
+            coarse: Coarse::None,
+            last_update: None,
+        })
+    }
+
+    /// The wrapped estimator.
+    pub fn estimator(&self) -> &E {
+        &self.estimator
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+
+    /// The filter, once the track is initialised.
+    pub fn filter(&self) -> Option<&CvFilter> {
+        self.filter.as_ref()
+    }
+
+    /// The coarse estimator's outcome in the last step (the raw fix a pipeline reports
+    /// as `coarse_x`, `coarse_y`, with its flags).
+    pub fn last_coarse(&self) -> &Coarse<E::Error> {
+        &self.coarse
+    }
+
+    /// The last step's measurement update, or `None` if the last step had none
+    /// (predict-only or initialisation).
+    pub fn last_update(&self) -> Option<&UpdateSummary> {
+        self.last_update.as_ref()
+    }
+
+    /// Unwraps the estimator.
+    pub fn into_inner(self) -> E {
+        self.estimator
+    }
+
+    /// The `R` to use for `fix`.
+    fn fix_noise(&self, fix: &Estimate) -> Matrix2<f64> {
+        match self.config.observation {
+            ObservationConfig::Position(MeasurementNoise::Fixed(R)) => R,
+            ObservationConfig::Position(MeasurementNoise::FromFix { fallback }) => {
+                fix.covariance.and_then(|c| validate_covariance("R", &c).ok()).unwrap_or(fallback)
+            }
+            ObservationConfig::DifferencedState { R } => position_block(&R),
+        }
+    }
+
+    /// A new filter at `time_s` from `initial`.
+    fn make_filter(&self, initial: StateAndCovariance, time_s: f64) -> Result<CvFilter> {
+        let mut f = match &self.config.filter {
+            FilterKind::Ukf(sigma) => CvFilter::Ukf(Ukf::new(self.process, sigma.clone(), initial, time_s)?),
+            FilterKind::Linear => CvFilter::Linear(KalmanFilter::new(self.process, initial, time_s)?),
+        };
+        f.set_gate(self.gate);
+        Ok(f)
+    }
+
+    /// Initialises the track from its first fix.
+    fn initialise(&mut self, fix: &Estimate, R: Matrix2<f64>, time_s: f64) -> Result<()> {
+        let x0 = State::new(fix.position.x, 0.0, fix.position.y, 0.0);
+        let P0 = match self.config.initialisation.covariance {
+            InitialCovariance::Fixed(P0) => P0,
+            InitialCovariance::FromFix { sigma_vx, sigma_vy } => {
+                let mut P0 = embed_position(&R);
+                P0[(VX, VX)] = sigma_vx * sigma_vx;
+                P0[(VY, VY)] = sigma_vy * sigma_vy;
+                P0
+            }
+        };
+        self.filter = Some(self.make_filter(StateAndCovariance::new(x0, P0), time_s)?);
+        self.awaiting_second_fix = self.config.initialisation.velocity == InitialVelocity::TwoPoint;
+        Ok(())
+    }
+
+    /// Re-initialises the track by two-point differencing.
+    fn initialise_two_point(
+        &mut self,
+        first: (f64, Position, Matrix2<f64>),
+        fix: &Estimate,
+        R: Matrix2<f64>,
+        time_s: f64,
+    ) -> Result<()> {
+        let (t1, p1, R1) = first;
+        let dt = time_s - t1;
+        let v = (fix.position - p1) / dt;
+        let x0 = State::new(fix.position.x, v.x, fix.position.y, v.y);
+        let (pp, pv, vv) = (R, R / dt, (R1 + R) / (dt * dt));
+        let mut P0 = StateCovariance::zeros();
+        for (a, pa, va) in [(0, X, VX), (1, Y, VY)] {
+            for (b, pb, vb) in [(0, X, VX), (1, Y, VY)] {
+                P0[(pa, pb)] = pp[(a, b)];
+                P0[(pa, vb)] = pv[(a, b)];
+                P0[(va, pb)] = pv[(b, a)];
+                P0[(va, vb)] = vv[(a, b)];
+            }
+        }
+        self.filter = Some(self.make_filter(StateAndCovariance::new(x0, P0), time_s)?);
+        self.awaiting_second_fix = false;
+        Ok(())
+    }
+
+    /// Updates the (predicted) filter with `fix`; returns whether it was accepted.
+    fn update_with(&mut self, fix: &Estimate, R: Matrix2<f64>, time_s: f64) -> Result<bool> {
+        let previous = self.last_fix.filter(|(t, ..)| *t < time_s);
+        let Some(filter) = self.filter.as_mut() else {
+            return Err(Error::NoFixYet { time_s });
+        };
+        let summary = match (self.config.observation, previous) {
+            (ObservationConfig::DifferencedState { R: R4 }, Some((t0, p0, _))) => {
+                let z = differenced_measurement((t0, p0), (time_s, fix.position))?;
+                UpdateSummary::from(&filter.update(&StateObservation::new(R4)?, &z)?)
+            }
+            _ => {
+                let z = PositionObservation::measurement(&fix.position);
+                UpdateSummary::from(&filter.update(&PositionObservation::new(R)?, &z)?)
+            }
+        };
+        self.last_update = Some(summary);
+        Ok(summary.accepted)
+    }
+
+    /// The estimator's outcome for `epoch`.
+    fn coarse_fix(&self, epoch: &Epoch) -> Coarse<E::Error> {
+        if !epoch.is_locatable() {
+            return Coarse::NotLocatable;
+        }
+        match self.estimator.estimate(epoch) {
+            Err(e) => Coarse::Failed(e),
+            Ok(fix) => {
+                let finite_position = fix.position.x.is_finite() && fix.position.y.is_finite();
+                let finite_cov = fix.covariance.is_none_or(|c| c.iter().all(|v| v.is_finite()));
+                if finite_position && finite_cov { Coarse::Fix(fix) } else { Coarse::Unusable(fix) }
+            }
+        }
+    }
+
+    /// The tracker's estimate at the filter's current state.
+    fn output(&self, time_s: f64, flags: EstimateFlags) -> Result<Estimate> {
+        let filter = self.filter.as_ref().ok_or(Error::NoFixYet { time_s })?;
+        let e = filter.estimate();
+        Ok(Estimate {
+            time_s,
+            position: e.position(),
+            covariance: Some(e.position_covariance()),
+            method: self.method,
+            flags,
+        })
+    }
+}
+
+/// The position block `(x, y)` of a 4×4 matrix in the `[x, vₓ, y, v_y]` order.
+fn position_block(A: &Matrix4<f64>) -> Matrix2<f64> {
+    Matrix2::new(A[(X, X)], A[(X, Y)], A[(Y, X)], A[(Y, Y)])
+}
+
+/// A 4×4 matrix whose position block is `R` and which is zero elsewhere.
+fn embed_position(R: &Matrix2<f64>) -> Matrix4<f64> {
+    let mut A = Matrix4::zeros();
+    A[(X, X)] = R[(0, 0)];
+    A[(X, Y)] = R[(0, 1)];
+    A[(Y, X)] = R[(1, 0)];
+    A[(Y, Y)] = R[(1, 1)];
+    A
+}
+
+impl<E: PositionEstimator> Tracker for Filtered<E> {
+    type Error = Error;
+
+    fn name(&self) -> &'static str {
+        self.method
+    }
+
+    fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
+        let t = finite("time_s", epoch.time_s)?;
+        // (No let-chains: the workspace's MSRV is 1.85.)
+        if let Some(previous_s) = self.last_time_s.filter(|&p| t < p) {
+            return Err(Error::TimeWentBackwards { previous_s, current_s: t });
+        }
+        self.last_time_s = Some(t);
+        self.last_update = None;
+        self.coarse = self.coarse_fix(epoch);
+        let fix = self.coarse.fix().cloned();
+
+        let Some(filter) = self.filter.as_mut() else {
+            // Not initialised yet: the first usable fix starts the track.
+            let fix = fix.ok_or(Error::NoFixYet { time_s: t })?;
+            let R = self.fix_noise(&fix);
+            self.initialise(&fix, R, t)?;
+            self.last_fix = Some((t, fix.position, R));
+            return self.output(t, EstimateFlags::INITIALISED | carried(fix.flags));
+        };
+        filter.predict_to(t)?;
+        let Some(fix) = fix else {
+            return self.output(t, EstimateFlags::PREDICT_ONLY);
+        };
+        let R = self.fix_noise(&fix);
+        let first = self.last_fix.filter(|(t1, ..)| self.awaiting_second_fix && *t1 < t);
+        if let Some(first) = first {
+            self.initialise_two_point(first, &fix, R, t)?;
+            self.last_fix = Some((t, fix.position, R));
+            return self.output(t, EstimateFlags::INITIALISED | carried(fix.flags));
+        }
+        if self.update_with(&fix, R, t)? {
+            self.last_fix = Some((t, fix.position, R));
+            self.output(t, carried(fix.flags))
+        } else {
+            self.output(t, EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY)
+        }
+    }
+
+    fn reset(&mut self) {
+        self.filter = None;
+        self.last_time_s = None;
+        self.last_fix = None;
+        self.awaiting_second_fix = false;
+        self.coarse = Coarse::None;
+        self.last_update = None;
+    }
+}

@@ -1,0 +1,204 @@
+//! The unscented Kalman filter (Eq. 25–27) with additive process and observation noise.
+//!
+//! # Algorithm
+//! Predict: draw sigma points of `N(x, P)`, propagate each through the process model,
+//! and take their weighted mean and covariance plus `Q(Δt)`. Update: draw sigma points
+//! **again** from the predicted `N(x⁻, P⁻)` (so that `Q` reaches the predicted
+//! measurement covariance; filterpy reuses the propagated points instead, which drops
+//! `H Q Hᵀ` from `S` and makes the UKF differ from the Kalman filter on linear models),
+//! map them through the observation model, and form `S`, `P_xz`, `K = P_xz S⁻¹`,
+//! `x = x⁻ + K y`, `P = P⁻ − K S Kᵀ`.
+//!
+//! Numerical notes: weighted means are taken in the deviation form
+//! `χ₀ + Σᵢ Wᵢ (χᵢ − χ₀)`, exact because the mean weights sum to one, and free of the
+//! cancellation `Σ Wᵢ χᵢ` suffers when weights are large (small α) and positions are far
+//! from the origin. `P` is symmetrized after every step and factored with the jitter
+//! fallback of [`crate::linalg::robust_cholesky`]; a step that would produce a
+//! non-finite state or covariance returns an error and leaves the filter unchanged.
+//!
+//! # Reference
+//! Wan & van der Merwe (2000), Algorithm 3.1 with additive noise; the paper's Eq. 25–27.
+
+#![allow(non_snake_case)]
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::{Error, Result, finite};
+use crate::filter::{Filter, Gate, Innovation, check_estimate, check_measurement, innovate, step_length};
+use crate::linalg::{robust_cholesky, symmetrize, validate_covariance};
+use crate::models::{ObservationModel, ProcessModel};
+use crate::sigma::{MerweScaled, SigmaPoints};
+use crate::state::{State, StateAndCovariance, StateCovariance};
+
+/// An unscented Kalman filter on the 4-D CVLC state.
+///
+/// # Units
+/// Whatever the models use: metres, m/s and seconds for [`crate::Cvlc`].
+///
+/// # Examples
+/// ```
+/// use ukf_track::{Cvlc, Filter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf};
+/// use nalgebra::{Matrix4, Vector2, Vector4};
+///
+/// let cv = Cvlc::new(ProcessNoise::Dwna { sigma_long: 0.5, sigma_lat: 1.0 })?;
+/// let x0 = StateAndCovariance::new(Vector4::new(0.0, 7.0, 1.75, 0.0), Matrix4::identity());
+/// let mut ukf = Ukf::new(cv, MerweScaled::default(), x0, 0.0)?;
+/// ukf.predict_to(0.1)?;
+/// let innovation = ukf.update(&PositionObservation::with_std(3.0, 3.0)?, &Vector2::new(0.8, 1.6))?;
+/// assert!(innovation.accepted && innovation.nis >= 0.0);
+/// assert!(ukf.estimate().position().x > 0.0);
+/// # Ok::<(), ukf_track::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Ukf<P: ProcessModel, S: SigmaPoints = MerweScaled> {
+    process: P,
+    sigma: S,
+    estimate: StateAndCovariance,
+    time_s: f64,
+    gate: Option<Gate>,
+    /// Scratch space for the sigma points (allocated once).
+    chi: Vec<State>,
+}
+
+impl<P: ProcessModel, S: SigmaPoints> Ukf<P, S> {
+    /// A filter starting from `initial` at instant `time_s`.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite time or state; the initial covariance not
+    /// symmetric positive definite (name `P0`); [`Error::InvalidParameter`] (name
+    /// `sigma_points`) if the sigma points break the [`SigmaPoints`] contract.
+    pub fn new(process: P, sigma: S, initial: StateAndCovariance, time_s: f64) -> Result<Self> {
+        finite("time_s", time_s)?;
+        if initial.state().iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { name: "x0" });
+        }
+        let P0 = validate_covariance("P0", initial.covariance())?;
+        let n = sigma.num_sigmas();
+        let sum: f64 = sigma.mean_weights().iter().sum();
+        if n == 0
+            || sigma.mean_weights().len() != n
+            || sigma.covariance_weights().len() != n
+            || (sum - 1.0).abs() > 1e-9
+        {
+            return Err(Error::InvalidParameter {
+                name: "sigma_points",
+                value: sum,
+                reason: "need num_sigmas mean and covariance weights, mean weights summing to 1",
+            });
+        }
+        Ok(Ukf {
+            process,
+            sigma,
+            estimate: StateAndCovariance::new(*initial.state(), P0),
+            time_s,
+            gate: None,
+            chi: vec![State::zeros(); n],
+        })
+    }
+
+    /// The same filter with an innovation gate.
+    pub fn with_gate(mut self, gate: Gate) -> Self {
+        self.gate = Some(gate);
+        self
+    }
+
+    /// The process model.
+    pub fn process(&self) -> &P {
+        &self.process
+    }
+
+    /// The sigma points.
+    pub fn sigma_points(&self) -> &S {
+        &self.sigma
+    }
+
+    /// Draws the sigma points of the current estimate into the scratch buffer.
+    fn draw(&mut self) -> Result<()> {
+        let (chol, _) = robust_cholesky("P", self.estimate.covariance())?;
+        self.sigma.points(self.estimate.state(), &chol.l(), &mut self.chi);
+        Ok(())
+    }
+}
+
+/// The weighted mean of `pts` in deviation form: `p₀ + Σᵢ wᵢ (pᵢ − p₀)`.
+fn weighted_mean<const M: usize>(pts: &[SVector<f64, M>], w: &[f64]) -> SVector<f64, M> {
+    let p0 = pts[0];
+    let mut m = p0;
+    for (p, wi) in pts.iter().zip(w).skip(1) {
+        m += (p - p0) * *wi;
+    }
+    m
+}
+
+impl<P: ProcessModel, S: SigmaPoints> Filter for Ukf<P, S> {
+    fn estimate(&self) -> &StateAndCovariance {
+        &self.estimate
+    }
+
+    fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    fn gate(&self) -> Option<&Gate> {
+        self.gate.as_ref()
+    }
+
+    fn set_gate(&mut self, gate: Option<Gate>) {
+        self.gate = gate;
+    }
+
+    fn predict_to(&mut self, time_s: f64) -> Result<()> {
+        let dt = step_length(self.time_s, time_s)?;
+        if dt == 0.0 {
+            return Ok(());
+        }
+        self.draw()?;
+        for c in &mut self.chi {
+            *c = self.process.predict(c, dt);
+        }
+        let m = weighted_mean(&self.chi, self.sigma.mean_weights());
+        let mut Pp = self.process.Q(dt);
+        for (c, w) in self.chi.iter().zip(self.sigma.covariance_weights()) {
+            let d = c - m;
+            Pp += d * d.transpose() * *w;
+        }
+        let next = StateAndCovariance::new(m, symmetrize(&Pp));
+        check_estimate(&next)?;
+        self.estimate = next;
+        self.time_s = time_s;
+        Ok(())
+    }
+
+    fn update<const M: usize, O: ObservationModel<M>>(
+        &mut self,
+        model: &O,
+        z: &SVector<f64, M>,
+    ) -> Result<Innovation<M>> {
+        let R = model.R();
+        check_measurement(z, &R)?;
+        self.draw()?;
+        let Z: Vec<SVector<f64, M>> = self.chi.iter().map(|c| model.predict_observation(c)).collect();
+        let z_hat = weighted_mean(&Z, self.sigma.mean_weights());
+        let x = *self.estimate.state();
+        let mut Szz = R;
+        let mut Pxz = SMatrix::<f64, 4, M>::zeros();
+        for ((c, zi), w) in self.chi.iter().zip(&Z).zip(self.sigma.covariance_weights()) {
+            let dz = zi - z_hat;
+            Szz += dz * dz.transpose() * *w;
+            Pxz += (c - x) * dz.transpose() * *w;
+        }
+        let Szz = symmetrize(&Szz);
+        let (innovation, chol) = innovate(z, &z_hat, &Szz, self.gate.as_ref())?;
+        if !innovation.accepted {
+            return Ok(innovation);
+        }
+        // K = P_xz S⁻¹, computed as (S⁻¹ P_xzᵀ)ᵀ since S is symmetric.
+        let K = chol.solve(&Pxz.transpose()).transpose();
+        let xn: State = x + K * innovation.residual;
+        let Pn: StateCovariance = self.estimate.covariance() - K * Szz * K.transpose();
+        let next = StateAndCovariance::new(xn, symmetrize(&Pn));
+        check_estimate(&next)?;
+        self.estimate = next;
+        Ok(innovation)
+    }
+}
