@@ -1,0 +1,149 @@
+//! The error type of `baselines`: one enum for every method, so that the registry can
+//! hand out trackers of a single type (`Box<dyn Tracker<Error = Error>>`).
+
+use rss_model::{MacAddress, RsuId};
+
+/// Everything that can go wrong when configuring or running a baseline method.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The epoch was rejected by `rss-model`: fewer readings than the method needs, or a
+    /// non-finite RSSI or RSU coordinate.
+    #[error(transparent)]
+    Model(#[from] rss_model::Error),
+    /// A configuration field is outside its admissible range.
+    #[error("invalid configuration `{name}` = {value}: {reason}")]
+    InvalidConfig {
+        /// The field's name as it appears in the `…Config` struct.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// Why it is rejected.
+        reason: &'static str,
+    },
+    /// The RSU geometry of the epoch does not determine a position for this method
+    /// (collinear or coincident RSUs make the linear systems of LLS/WLLS/SDP-LSRE
+    /// rank-deficient).
+    #[error("{method}: degenerate RSU geometry: {reason}")]
+    DegenerateGeometry {
+        /// The method's Table III name.
+        method: &'static str,
+        /// What is degenerate.
+        reason: &'static str,
+    },
+    /// A range estimate is not a positive finite number: the RSSI is implausible for
+    /// its path-loss model (e.g. +300 dBm gives a range of 0, −3000 dBm one of ∞).
+    #[error("range estimate for RSU {rsu} is {value} m, not a positive finite number")]
+    InvalidRange {
+        /// The RSU of the offending reading.
+        rsu: RsuId,
+        /// The range (m).
+        value: f64,
+    },
+    /// A linear system became singular during the iterations (e.g. an iterate landed on
+    /// an RSU, where the range Jacobian is undefined).
+    #[error("{method}: numerical failure: {reason}")]
+    Numerical {
+        /// The method's Table III name.
+        method: &'static str,
+        /// What failed.
+        reason: &'static str,
+    },
+    /// An iterate stopped being finite.
+    #[error("{method}: the iteration diverged after {iterations} iterations")]
+    Diverged {
+        /// The method's Table III name.
+        method: &'static str,
+        /// Iterations performed.
+        iterations: usize,
+    },
+    /// Clarabel rejected the problem data or settings.
+    #[error("conic solver: {0}")]
+    Solver(#[from] clarabel::solver::SolverError),
+    /// Clarabel stopped without a usable solution (anything but `Solved`, or
+    /// `AlmostSolved` when that is accepted).
+    #[error("{method}: the conic solver stopped with status {status:?}")]
+    NotSolved {
+        /// The method's Table III name.
+        method: &'static str,
+        /// Clarabel's status.
+        status: clarabel::solver::SolverStatus,
+    },
+    /// ML-True (the oracle) has no true position for this vehicle within its time
+    /// tolerance of the epoch.
+    #[error("ML-True: no true position of vehicle {mac} within the tolerance of t = {time_s} s")]
+    MissingTruth {
+        /// The vehicle.
+        mac: MacAddress,
+        /// The epoch's instant (s).
+        time_s: f64,
+    },
+    /// A method was requested from the registry without an input it needs.
+    #[error("method {method} needs {input}, which was not supplied")]
+    MissingInput {
+        /// The method's Table III name.
+        method: &'static str,
+        /// The missing input (`"truth"`, `"calibration pairs"`).
+        input: &'static str,
+    },
+    /// The calibration pairs of GRNN-UKF or CF-LS-UKF are unusable.
+    #[error("invalid calibration{}: {reason}", match .index { Some(i) => format!(" (pair {i})"), None => String::new() })]
+    InvalidCalibration {
+        /// The offending pair's index, when one pair is at fault.
+        index: Option<usize>,
+        /// Why the calibration is rejected.
+        reason: &'static str,
+    },
+    /// A true position given to ML-True is unusable.
+    #[error("invalid ground truth: {reason}")]
+    InvalidTruth {
+        /// Why the sample is rejected.
+        reason: &'static str,
+    },
+    /// The registry knows no method of this name.
+    #[error("unknown method `{name}`; known methods: {known}")]
+    UnknownMethod {
+        /// The requested name.
+        name: String,
+        /// The known names, comma-separated.
+        known: String,
+    },
+    /// A tracker was given an epoch earlier than the previous one.
+    #[error("time went backwards: epoch at {time_s} s after one at {previous_s} s")]
+    TimeReversed {
+        /// The previous epoch's instant (s).
+        previous_s: f64,
+        /// The offending epoch's instant (s).
+        time_s: f64,
+    },
+}
+
+/// `Result` with this crate's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Checks that a configuration value is finite and strictly positive.
+pub(crate) fn positive(name: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidConfig { name, value, reason: "must be a finite number > 0" })
+    }
+}
+
+/// Checks that a configuration value is finite and not negative.
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidConfig { name, value, reason: "must be a finite number ≥ 0" })
+    }
+}
+
+/// Checks that an iteration cap is at least one.
+pub(crate) fn at_least_one(name: &'static str, value: usize) -> Result<()> {
+    if value >= 1 {
+        Ok(())
+    } else {
+        Err(Error::InvalidConfig { name, value: value as f64, reason: "must be at least 1" })
+    }
+}

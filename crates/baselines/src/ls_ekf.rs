@@ -1,0 +1,334 @@
+//! LS-EKF: an extended Kalman filter on the raw RSS vector, started from an LS fix
+//! (Page & Wickramarathne 2019).
+#![allow(non_snake_case)] // F, Q, P, H, R, S, K: the Kalman filter's own names.
+
+use nalgebra::{DMatrix, DVector, Matrix2, Matrix4, Vector4};
+use rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator, Snapshot, Tracker};
+
+use crate::error::{Error, Result, at_least_one, non_negative, positive};
+use crate::ls_ts::{LsTs, LsTsConfig};
+
+/// Configuration of [`LsEkf`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LsEkfConfig {
+    /// Standard deviation of the white-noise acceleration of the CV model (m/s²;
+    /// default 1.0 — a car cruising at constant speed with mild corrections).
+    pub accel_sigma_mps2: f64,
+    /// Standard deviation of the initial position, around the LS fix (m; default 5 m,
+    /// the order of an LS fix's error at σ = 2 dB in Table III).
+    pub initial_position_sigma_m: f64,
+    /// Standard deviation of the initial velocity, around zero (m/s; default 30 m/s,
+    /// which covers 100 km/h).
+    pub initial_speed_sigma_mps: f64,
+    /// Lower limit of the RSS measurement standard deviation (dB; default 0.5 dB): each
+    /// reading's R is max(σᵢ, this)², so a noise-free model (σ = 0) cannot make the
+    /// innovation covariance singular.
+    pub min_rss_sigma_db: f64,
+    /// Fewest readings an epoch needs for a measurement update (default 3, the contract
+    /// of [`Tracker`]); 1 or 2 let the EKF use partial epochs, which its RSS observation
+    /// model permits. Epochs with fewer readings are predict-only steps.
+    pub min_update_readings: usize,
+    /// The LS fix that initialises the track (default [`LsTsConfig::default`]: Gauss–Newton
+    /// from LLS).
+    pub init: LsTsConfig,
+}
+
+impl Default for LsEkfConfig {
+    fn default() -> Self {
+        LsEkfConfig {
+            accel_sigma_mps2: 1.0,
+            initial_position_sigma_m: 5.0,
+            initial_speed_sigma_mps: 30.0,
+            min_rss_sigma_db: 0.5,
+            min_update_readings: Snapshot::MIN_READINGS_FOR_FIX,
+            init: LsTsConfig::default(),
+        }
+    }
+}
+
+/// The filter's state: `[x, vₓ, y, v_y]` (the order of Eq. 22) and its covariance.
+#[derive(Debug, Clone, Copy)]
+struct State {
+    time_s: f64,
+    x: Vector4<f64>,
+    P: Matrix4<f64>,
+}
+
+/// EKF tracking on raw RSS (Table III "LS-EKF"); a [`Tracker`].
+///
+/// State $[x, v_x, y, v_y]^T$ (Eq. 22) with the constant-velocity model
+/// $x \leftarrow x + v_x\Delta t$, $y \leftarrow y + v_y\Delta t$ (Eq. 23–24), Δt from
+/// the timestamps, and the white-noise-acceleration process noise
+/// $Q = \sigma_a^2 \begin{bmatrix}\Delta t^4/4 & \Delta t^3/2\\ \Delta t^3/2 & \Delta t^2\end{bmatrix}$
+/// per axis. The observation is the epoch's raw RSS vector, of whatever length the
+/// epoch has, with the path-loss model of Eq. 1 (each reading its own P0, γᵢ, d0):
+///
+/// $$h_i(\theta) = P_{0,i} - 10\gamma_i\log_{10}\frac{\|\theta-\phi_i\|}{d_0},\qquad
+/// \frac{\partial h_i}{\partial\theta} = -\frac{10\gamma_i}{\ln 10}\frac{(\theta-\phi_i)^T}{\|\theta-\phi_i\|^2},$$
+///
+/// $R = \operatorname{diag}(\max(\sigma_i, \sigma_{\min})^2)$. The track starts at the
+/// first epoch an [`LsTs`] fix succeeds on (position from the fix, velocity zero, the
+/// configured initial spreads; that estimate is flagged
+/// [`EstimateFlags::INITIALISED`]). Epochs with fewer than
+/// [`LsEkfConfig::min_update_readings`] readings are predictions, flagged
+/// [`EstimateFlags::PREDICT_ONLY`]. The distance in the Jacobian is kept ≥ d0 (Eq. 1 does
+/// not hold closer, and this keeps H finite when the state passes an RSU).
+///
+/// At high speed with Δt = 0.1 s the linearisation of the log-distance model around a
+/// poor prediction can lose the track; the paper's Table III reports exactly that for
+/// LS-EKF at 100 km/h.
+///
+/// # Units
+/// Metres, seconds, dBm.
+///
+/// # Errors
+/// [`Error::TimeReversed`] for an epoch earlier than the previous one; before the track
+/// starts, the errors of [`LsTs`] (the epoch cannot initialise it); [`Error::Model`] for a
+/// non-finite reading; [`Error::Numerical`] if the innovation covariance is not positive
+/// definite or the state stops being finite (the track is then reset). A failed step
+/// leaves the state as it was.
+///
+/// # Reference
+/// M. Page, T. L. Wickramarathne, "Enhanced situational awareness with signals of
+/// opportunity: RSS-based localization and tracking", Proc. IEEE Intell. Transp. Syst.
+/// Conf. (ITSC), 3833–3838, 2019 — the paper's [page2019enhanced]; complexity
+/// O(D^2.4 + D'^2) (§VI).
+///
+/// # Examples
+/// ```
+/// use baselines::{LsEkf, LsEkfConfig};
+/// use rss_model::Tracker;
+/// let mut ekf = LsEkf::new(LsEkfConfig::default())?;
+/// assert_eq!(ekf.name(), "LS-EKF");
+/// ekf.reset();
+/// # Ok::<(), baselines::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct LsEkf {
+    config: LsEkfConfig,
+    init: LsTs,
+    state: Option<State>,
+}
+
+impl LsEkf {
+    /// The Table III name.
+    pub const NAME: &'static str = "LS-EKF";
+
+    /// An LS-EKF tracker with no track yet.
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] naming `accel_sigma_mps2` (finite, ≥ 0),
+    /// `initial_position_sigma_m`, `initial_speed_sigma_mps`, `min_rss_sigma_db` (finite,
+    /// > 0), `min_update_readings` (≥ 1) or a field of `init`.
+    pub fn new(config: LsEkfConfig) -> Result<Self> {
+        non_negative("accel_sigma_mps2", config.accel_sigma_mps2)?;
+        positive("initial_position_sigma_m", config.initial_position_sigma_m)?;
+        positive("initial_speed_sigma_mps", config.initial_speed_sigma_mps)?;
+        positive("min_rss_sigma_db", config.min_rss_sigma_db)?;
+        at_least_one("min_update_readings", config.min_update_readings)?;
+        Ok(LsEkf { config, init: LsTs::new(config.init)?, state: None })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &LsEkfConfig {
+        &self.config
+    }
+
+    fn estimate_of(&self, s: &State, flags: EstimateFlags) -> Estimate {
+        let mut e = Estimate::fix(s.time_s, rss_model::Position::new(s.x[0], s.x[2]), Self::NAME);
+        e.covariance = Some(Matrix2::new(s.P[(0, 0)], s.P[(0, 2)], s.P[(2, 0)], s.P[(2, 2)]));
+        e.flags = flags;
+        e
+    }
+
+    fn initialise(&mut self, epoch: &Epoch) -> Result<Estimate> {
+        let fix = self.init.estimate(epoch)?;
+        let (sp, sv) = (self.config.initial_position_sigma_m, self.config.initial_speed_sigma_mps);
+        let s = State {
+            time_s: epoch.time_s,
+            x: Vector4::new(fix.position.x, 0.0, fix.position.y, 0.0),
+            P: Matrix4::from_diagonal(&Vector4::new(sp * sp, sv * sv, sp * sp, sv * sv)),
+        };
+        self.state = Some(s);
+        Ok(self.estimate_of(&s, EstimateFlags::INITIALISED | (fix.flags & EstimateFlags::NOT_CONVERGED)))
+    }
+
+    fn predict(&self, s: &State, time_s: f64) -> State {
+        let dt = time_s - s.time_s;
+        let mut F = Matrix4::identity();
+        F[(0, 1)] = dt;
+        F[(2, 3)] = dt;
+        let q = self.config.accel_sigma_mps2.powi(2);
+        let (a, b, c) = (q * dt.powi(4) / 4.0, q * dt.powi(3) / 2.0, q * dt * dt);
+        let Q = Matrix4::new(a, b, 0.0, 0.0, b, c, 0.0, 0.0, 0.0, 0.0, a, b, 0.0, 0.0, b, c);
+        State { time_s, x: F * s.x, P: F * s.P * F.transpose() + Q }
+    }
+
+    fn update(&self, s: &State, epoch: &Epoch) -> Result<State> {
+        let n = epoch.observations.len();
+        let mut H = DMatrix::zeros(n, 4);
+        let mut innovation = DVector::zeros(n);
+        let mut R = DMatrix::zeros(n, n);
+        for (i, o) in epoch.observations.iter().enumerate() {
+            let pl = &o.path_loss;
+            let v = nalgebra::Vector2::new(s.x[0] - o.rsu_position.x, s.x[2] - o.rsu_position.y);
+            let d2 = v.norm_squared().max(pl.d0_m * pl.d0_m);
+            let h = pl.p0_dbm - 5.0 * pl.exponent * (d2 / (pl.d0_m * pl.d0_m)).log10();
+            let g = -10.0 * pl.exponent / std::f64::consts::LN_10 / d2;
+            H[(i, 0)] = g * v.x;
+            H[(i, 2)] = g * v.y;
+            innovation[i] = o.rssi_dbm - h;
+            R[(i, i)] = pl.sigma_db.max(self.config.min_rss_sigma_db).powi(2);
+        }
+        let P = DMatrix::from_column_slice(4, 4, s.P.as_slice());
+        let S = &H * &P * H.transpose() + &R;
+        let numerical = Error::Numerical { method: Self::NAME, reason: "innovation covariance not positive definite" };
+        let chol = S.cholesky().ok_or(numerical)?;
+        // K = P Hᵀ S⁻¹, via the Cholesky factor (S symmetric positive definite).
+        let K = chol.solve(&(&H * &P)).transpose();
+        let x = DVector::from_column_slice(s.x.as_slice()) + &K * innovation;
+        // Joseph form: keeps P symmetric positive semidefinite under rounding.
+        let I_KH = DMatrix::identity(4, 4) - &K * &H;
+        let P = &I_KH * P * I_KH.transpose() + &K * R * K.transpose();
+        let out = State {
+            time_s: s.time_s,
+            x: Vector4::from_column_slice(x.as_slice()),
+            P: Matrix4::from_column_slice(P.as_slice()),
+        };
+        if out.x.iter().chain(out.P.iter()).all(|v| v.is_finite()) {
+            Ok(out)
+        } else {
+            Err(Error::Numerical { method: Self::NAME, reason: "the state stopped being finite" })
+        }
+    }
+}
+
+impl Tracker for LsEkf {
+    type Error = Error;
+
+    fn name(&self) -> &'static str {
+        Self::NAME
+    }
+
+    fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
+        let Some(prev) = self.state else {
+            return self.initialise(epoch);
+        };
+        if !(epoch.time_s >= prev.time_s) {
+            return Err(Error::TimeReversed { previous_s: prev.time_s, time_s: epoch.time_s });
+        }
+        let predicted = self.predict(&prev, epoch.time_s);
+        if epoch.observations.len() < self.config.min_update_readings {
+            self.state = Some(predicted);
+            return Ok(self.estimate_of(&predicted, EstimateFlags::PREDICT_ONLY));
+        }
+        epoch.require(self.config.min_update_readings)?;
+        match self.update(&predicted, epoch) {
+            Ok(s) => {
+                self.state = Some(s);
+                Ok(self.estimate_of(&s, EstimateFlags::empty()))
+            }
+            Err(e) => {
+                if matches!(e, Error::Numerical { reason: "the state stopped being finite", .. }) {
+                    self.state = None;
+                }
+                Err(e)
+            }
+        }
+    }
+
+    fn reset(&mut self) {
+        self.state = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{noise_free_epoch, noisy_epoch, rng};
+    use rss_model::Position;
+
+    const RSUS: [(f64, f64); 6] = [(0.0, -1.0), (60.0, -1.0), (120.0, -1.0), (30.0, 15.0), (90.0, 15.0), (150.0, 15.0)];
+
+    /// The three RSUs nearest to `p`, in id order.
+    fn nearest3(p: &Position) -> Vec<(f64, f64)> {
+        let mut v: Vec<(f64, f64)> = RSUS.to_vec();
+        v.sort_by(|a, b| {
+            let da = (a.0 - p.x).hypot(a.1 - p.y);
+            let db = (b.0 - p.x).hypot(b.1 - p.y);
+            da.total_cmp(&db)
+        });
+        v.truncate(3);
+        v
+    }
+
+    #[test]
+    fn noise_free_constant_velocity_track_converges_to_the_truth() {
+        let mut ekf = LsEkf::new(LsEkfConfig::default()).unwrap();
+        let mut last = None;
+        for k in 0..150 {
+            let t = 0.1 * f64::from(k);
+            let truth = Position::new(10.0 + 7.0 * t, 5.25);
+            let mut e = noise_free_epoch(&nearest3(&truth), truth, 3.0);
+            e.time_s = t;
+            let est = ekf.step(&e).unwrap();
+            if k == 0 {
+                assert!(est.flags.contains(EstimateFlags::INITIALISED));
+            }
+            last = Some((est, truth));
+        }
+        let (est, truth) = last.unwrap();
+        assert!(nalgebra::distance(&est.position, &truth) < 0.05, "{} vs {truth}", est.position);
+    }
+
+    #[test]
+    fn short_epochs_are_predictions_and_time_must_not_go_back() {
+        let mut ekf = LsEkf::new(LsEkfConfig::default()).unwrap();
+        let truth = Position::new(40.0, 5.0);
+        let e = noise_free_epoch(&nearest3(&truth), truth, 3.0);
+        ekf.step(&e).unwrap();
+        let mut short = e.clone();
+        short.observations.truncate(2);
+        short.time_s = 0.1;
+        let p = ekf.step(&short).unwrap();
+        assert!(p.flags.contains(EstimateFlags::PREDICT_ONLY));
+        let mut back = e.clone();
+        back.time_s = 0.05;
+        assert!(matches!(ekf.step(&back), Err(Error::TimeReversed { .. })));
+        ekf.reset();
+        assert!(ekf.step(&back).unwrap().flags.contains(EstimateFlags::INITIALISED));
+    }
+
+    #[test]
+    fn filtering_beats_the_per_snapshot_ls_fix_on_a_slow_track() {
+        // A correct motion model fuses many epochs, so after the transient the filter
+        // must be more accurate than the single-epoch LS-TS fixes it started from.
+        let model = crate::test_support::model(3.0);
+        let mut r = rng(8);
+        let mut ekf = LsEkf::new(LsEkfConfig::default()).unwrap();
+        let ls = LsTs::default();
+        let (mut se_ekf, mut se_ls, mut n) = (0.0, 0.0, 0);
+        for k in 0..300 {
+            let t = 0.1 * f64::from(k);
+            let truth = Position::new(5.0 + 25.0 / 3.6 * t * 0.6, 5.25);
+            let mut e = noisy_epoch(&nearest3(&truth), truth, &model, &mut r);
+            e.time_s = t;
+            let est = ekf.step(&e).unwrap();
+            if k >= 50 {
+                se_ekf += (est.position - truth).norm_squared();
+                se_ls += (ls.estimate(&e).unwrap().position - truth).norm_squared();
+                n += 1;
+            }
+        }
+        let (rmse_ekf, rmse_ls) = ((se_ekf / f64::from(n)).sqrt(), (se_ls / f64::from(n)).sqrt());
+        assert!(rmse_ekf < 0.7 * rmse_ls, "EKF {rmse_ekf} vs LS {rmse_ls}");
+    }
+
+    #[test]
+    fn invalid_configuration_is_rejected_by_name() {
+        let bad = LsEkfConfig { min_rss_sigma_db: 0.0, ..LsEkfConfig::default() };
+        assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "min_rss_sigma_db", .. })));
+        let bad = LsEkfConfig { accel_sigma_mps2: -1.0, ..LsEkfConfig::default() };
+        assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "accel_sigma_mps2", .. })));
+    }
+}
