@@ -1,0 +1,202 @@
+//! The settings of the C-RSU calibration, with documented defaults and validation.
+
+use crate::error::{Error, Result};
+
+/// How the beacons of one RSU are combined into γ̂ᵢ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Least squares through the origin of $y = P_0 - P$ on $x = 10\log_{10}(d/d_0)$:
+    /// $\hat\gamma = \sum x_k y_k / \sum x_k^2$ over all beacons (the default).
+    ///
+    /// With known P0 and iid shadowing this is the maximum-likelihood and the best
+    /// linear unbiased estimator (Gauss–Markov); its variance is
+    /// $\sigma^2 / \sum x_k^2$. See the crate documentation for why it beats Eq. 21.
+    #[default]
+    LeastSquares,
+    /// The paper's literal estimator: per anchor, Eq. 20 on the time-averaged RSSI,
+    /// then the plain mean over anchors (Eq. 21). Unbiased too, but its variance
+    /// $\frac{\sigma^2}{L^2}\sum_l \frac{1}{n_l x_l^2}$ is never smaller than that of
+    /// [`Method::LeastSquares`] and is dominated by the nearest anchor. Needs a
+    /// known P0 ([`P0Mode::Given`]).
+    PaperAverage,
+}
+
+/// Where the reference power P0 of the beacons comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum P0Mode {
+    /// Known: each beacon uses the P0 of its **sender**'s model in the deployment (the
+    /// power at d0 is a property of the transmitter; a deployment without per-RSU
+    /// models gives every beacon the nominal P0). The default.
+    #[default]
+    Given,
+    /// Fitted per receiving RSU together with γ by ordinary least squares of
+    /// $P = P_0 - \gamma x$, **when the anchor distances vary enough**: at least two
+    /// distinct anchor distances and a beacon-weighted standard deviation of
+    /// $\log_{10}(d/d_0)$ of at least [`CalibrationConfig::min_log_spread`], checked
+    /// before and after trimming. Otherwise the RSU falls back to the given P0 and is
+    /// flagged [`P0_FIT_FALLBACK`](crate::CalibrationFlags::P0_FIT_FALLBACK).
+    ///
+    /// The price of not knowing P0: the standard error of γ̂ grows from
+    /// $\sigma/\sqrt{\sum x^2}$ to $\sigma/\sqrt{\sum (x-\bar x)^2}$, by the factor
+    /// $\sqrt{\overline{\ell^2}}/\mathrm{sd}(\ell)$ with $\ell = \log_{10}(d/d_0)$
+    /// (about 6 for anchors between 16 and 120 m). The fit assumes the anchors of an
+    /// RSU transmit with one common power (the paper's Remark 5, assumption 2).
+    FitJointly,
+}
+
+/// The settings of [`Calibrator`](crate::Calibrator). `Default` gives the documented
+/// defaults; [`CalibrationConfig::validate`] checks a hand-built one.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CalibrationConfig {
+    /// The estimator (default [`Method::LeastSquares`]).
+    pub method: Method,
+    /// Known or fitted P0 (default [`P0Mode::Given`]).
+    pub p0: P0Mode,
+    /// Beacons from anchors closer than this (m) are skipped (default 5 m). Near
+    /// d0 the regressor $\log_{10}(d/d_0)$ tends to 0, Eq. 20 divides by it, and the
+    /// far-field model of Eq. 1 does not hold; coincident RSUs (d = 0) land here.
+    /// Beacons with d ≤ d0 are always skipped, whatever this value.
+    pub min_distance_m: f64,
+    /// The spread condition of [`P0Mode::FitJointly`]: the minimum beacon-weighted
+    /// standard deviation of $\log_{10}(d/d_0)$, in decades (default 0.1, i.e. anchor
+    /// distances varying by a factor of about 1.6 or more).
+    pub min_log_spread: f64,
+    /// Outlier trimming: a beacon is trimmed when its residual from a robust start
+    /// line lies more than `trim_k` robust standard deviations from the median residual, the robust
+    /// standard deviation being 1.4826·MAD of all the RSU's residuals, floored at
+    /// [`CalibrationConfig::trim_floor_db`]. `None` disables trimming. Default 3.5
+    /// (the modified z-score cut of Iglewicz & Hoaglin, 1993), which trims 0.05 % of
+    /// Gaussian data.
+    pub trim_k: Option<f64>,
+    /// Trimming applies only to an RSU with at least this many usable beacons
+    /// (default 10). The MAD of a handful of residuals is too noisy to tell an outlier
+    /// from a large Gaussian residual (its relative standard deviation is about
+    /// $1.17/\sqrt K$): with 4 beacons the 3.5-MAD cut would fall below 2σ in a
+    /// sizeable fraction of cases and trim good data.
+    pub trim_min_beacons: usize,
+    /// Floor (dB) of the robust standard deviation used for trimming (default 1 dB):
+    /// without it, noise-free or coarsely quantized RSSI (MAD = 0) would have every
+    /// beacon with a nonzero residual trimmed.
+    pub trim_floor_db: f64,
+    /// Smallest physically plausible exponent (default 1.5); smaller estimates are
+    /// clamped to it and flagged [`CLAMPED`](crate::CalibrationFlags::CLAMPED).
+    pub gamma_min: f64,
+    /// Largest physically plausible exponent (default 8); larger estimates are clamped
+    /// to it and flagged.
+    pub gamma_max: f64,
+    /// An RSU with fewer usable (kept) beacons falls back to its nominal γ
+    /// (default 1).
+    pub min_beacons: usize,
+    /// An RSU with fewer usable anchors falls back to its nominal γ (default 1).
+    pub min_anchors: usize,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        CalibrationConfig {
+            method: Method::LeastSquares,
+            p0: P0Mode::Given,
+            min_distance_m: 5.0,
+            min_log_spread: 0.1,
+            trim_k: Some(3.5),
+            trim_min_beacons: 10,
+            trim_floor_db: 1.0,
+            gamma_min: 1.5,
+            gamma_max: 8.0,
+            min_beacons: 1,
+            min_anchors: 1,
+        }
+    }
+}
+
+impl CalibrationConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] naming the field: a non-finite or negative distance,
+    /// spread or floor; `trim_k < 1`; `gamma_min ≤ 0` or `gamma_min ≥ gamma_max`;
+    /// `min_beacons` or `min_anchors` of 0; or [`Method::PaperAverage`] with
+    /// [`P0Mode::FitJointly`] (Eq. 20 needs P0 before it can divide).
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name, value, reason| Err(Error::InvalidConfig { name, value, reason });
+        if !(self.min_distance_m.is_finite() && self.min_distance_m >= 0.0) {
+            return bad("min_distance_m", self.min_distance_m, "must be a finite distance ≥ 0 m");
+        }
+        if !(self.min_log_spread.is_finite() && self.min_log_spread >= 0.0) {
+            return bad("min_log_spread", self.min_log_spread, "must be finite and ≥ 0 decades");
+        }
+        if let Some(k) = self.trim_k {
+            if !(k.is_finite() && k >= 1.0) {
+                return bad(
+                    "trim_k",
+                    k,
+                    "must be finite and ≥ 1 (a tighter cut discards good data); use None to disable",
+                );
+            }
+        }
+        if !(self.trim_floor_db.is_finite() && self.trim_floor_db >= 0.0) {
+            return bad("trim_floor_db", self.trim_floor_db, "must be finite and ≥ 0 dB");
+        }
+        if !(self.gamma_min.is_finite() && self.gamma_min > 0.0) {
+            return bad("gamma_min", self.gamma_min, "must be a finite positive exponent");
+        }
+        if !(self.gamma_max.is_finite() && self.gamma_max > self.gamma_min) {
+            return bad("gamma_max", self.gamma_max, "must be finite and greater than gamma_min");
+        }
+        if self.min_beacons == 0 {
+            return bad("min_beacons", 0.0, "an estimate needs at least one beacon");
+        }
+        if self.min_anchors == 0 {
+            return bad("min_anchors", 0.0, "an estimate needs at least one anchor");
+        }
+        if self.method == Method::PaperAverage && self.p0 == P0Mode::FitJointly {
+            return bad(
+                "p0",
+                1.0,
+                "the paper's average (Eq. 20-21) divides by a known P0; fit P0 jointly with method = least_squares",
+            );
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_are_valid() {
+        assert_eq!(CalibrationConfig::default().validate(), Ok(()));
+    }
+
+    #[test]
+    fn each_bad_field_is_named() {
+        let base = CalibrationConfig::default();
+        let cases: [(CalibrationConfig, &str); 10] = [
+            (CalibrationConfig { min_distance_m: f64::NAN, ..base }, "min_distance_m"),
+            (CalibrationConfig { min_distance_m: -1.0, ..base }, "min_distance_m"),
+            (CalibrationConfig { min_log_spread: -0.1, ..base }, "min_log_spread"),
+            (CalibrationConfig { trim_k: Some(0.5), ..base }, "trim_k"),
+            (CalibrationConfig { trim_floor_db: f64::INFINITY, ..base }, "trim_floor_db"),
+            (CalibrationConfig { gamma_min: 0.0, ..base }, "gamma_min"),
+            (CalibrationConfig { gamma_max: 1.0, ..base }, "gamma_max"),
+            (CalibrationConfig { min_beacons: 0, ..base }, "min_beacons"),
+            (CalibrationConfig { min_anchors: 0, ..base }, "min_anchors"),
+            (CalibrationConfig { method: Method::PaperAverage, p0: P0Mode::FitJointly, ..base }, "p0"),
+        ];
+        for (config, field) in cases {
+            match config.validate() {
+                Err(Error::InvalidConfig { name, .. }) => assert_eq!(name, field),
+                other => panic!("{field}: expected InvalidConfig, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn trimming_can_be_disabled_and_the_paper_average_chosen() {
+        let c = CalibrationConfig { trim_k: None, method: Method::PaperAverage, ..CalibrationConfig::default() };
+        assert_eq!(c.validate(), Ok(()));
+    }
+}

@@ -1,0 +1,408 @@
+//! The estimator for one receiving RSU: a robust start, MAD trimming, the final
+//! fit (Eq. 20–21 or least squares), and its standard errors.
+//!
+//! # Model
+//! Beacon k of the receiver comes from anchor l(k) at the known distance d (Eq. 17),
+//! with regressor $x_k = 10\log_{10}(d/d_0)$ and RSSI $P_k = P_0 - \gamma x_k + m_k$
+//! (Eq. 1, with this workspace's sign convention). With P0 known, $y_k = P_0 - P_k =
+//! \gamma x_k - m_k$ is a regression through the origin; with P0 unknown, $P_k$ on
+//! $x_k$ is an ordinary regression with intercept P0 and slope −γ.
+
+use rss_model::RsuId;
+
+use crate::config::{CalibrationConfig, Method, P0Mode};
+use crate::stats::{median, weighted_median};
+
+/// The scale factor turning a median absolute deviation into a consistent estimate of a
+/// Gaussian standard deviation, 1/Φ⁻¹(3/4).
+const MAD_TO_SIGMA: f64 = 1.482_602_218_505_602;
+
+/// Two anchor regressors closer than this (in dB per unit γ, i.e. 10·log10 units) are
+/// the same distance for the "at least two distinct distances" condition.
+const DISTINCT_X_TOL: f64 = 1e-9;
+
+/// One usable beacon of a receiving RSU.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Sample {
+    /// The anchor (sending RSU).
+    pub sender: RsuId,
+    /// $x = 10\log_{10}(d/d_0)$, positive (beacons with d ≤ d0 never get here).
+    pub x: f64,
+    /// The RSSI (dBm), finite.
+    pub rssi: f64,
+    /// The given P0 (dBm) for this beacon: its sender's.
+    pub p0: f64,
+}
+
+impl Sample {
+    /// $y = P_0 - P$, the regressand of the given-P0 fits.
+    fn y(&self) -> f64 {
+        self.p0 - self.rssi
+    }
+}
+
+/// Which model is fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Kind {
+    /// Least squares through the origin, P0 given.
+    Origin,
+    /// Eq. 20–21: the mean over anchors of the time-averaged ratios, P0 given.
+    Paper,
+    /// Least squares with intercept: P0 and γ jointly.
+    Joint,
+}
+
+impl Kind {
+    /// The model the configuration asks for first (joint fits may fall back to
+    /// [`Kind::Origin`]).
+    pub(crate) fn requested(config: &CalibrationConfig) -> Self {
+        match (config.method, config.p0) {
+            (Method::PaperAverage, _) => Kind::Paper,
+            (Method::LeastSquares, P0Mode::Given) => Kind::Origin,
+            (Method::LeastSquares, P0Mode::FitJointly) => Kind::Joint,
+        }
+    }
+
+    /// The number of fitted parameters.
+    fn parameters(self) -> usize {
+        match self {
+            Kind::Origin | Kind::Paper => 1,
+            Kind::Joint => 2,
+        }
+    }
+}
+
+/// A fitted line: γ, and P0 when fitted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Line {
+    gamma: f64,
+    p0: Option<f64>,
+}
+
+impl Line {
+    /// The residual of one beacon, in dB.
+    fn residual(&self, s: &Sample) -> f64 {
+        match self.p0 {
+            None => s.y() - self.gamma * s.x,
+            Some(a) => s.rssi - (a - self.gamma * s.x),
+        }
+    }
+}
+
+/// What the fit of one RSU produced.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Outcome {
+    /// The model actually fitted.
+    pub kind: Kind,
+    /// γ̂ before clamping.
+    pub gamma: f64,
+    /// The fitted P0 ([`Kind::Joint`] only).
+    pub p0: Option<f64>,
+    /// Which samples were kept (not trimmed).
+    pub keep: Vec<bool>,
+    /// The residual standard deviation $s = \sqrt{\mathrm{RSS}/(K - p)}$ (dB); `None`
+    /// without residual degrees of freedom.
+    pub residual_sigma: Option<f64>,
+    /// The standard error of γ̂ per unit σ: multiply by σ (the residual s, or the
+    /// nominal σ when there is none) to get the standard error.
+    pub se_per_sigma: f64,
+    /// The standard error of the fitted P0 per unit σ ([`Kind::Joint`] only).
+    pub p0_se_per_sigma: Option<f64>,
+    /// The link-clustered standard error of γ̂ (see the crate docs); `None` with too
+    /// few anchors.
+    pub link_std_error: Option<f64>,
+}
+
+/// Whether the kept samples satisfy the joint-fit condition: at least two distinct
+/// anchor distances and a beacon-weighted standard deviation of $\log_{10}(d/d_0)$ of
+/// at least `min_log_spread` decades.
+pub(crate) fn spread_ok(samples: &[Sample], keep: &[bool], min_log_spread: f64) -> bool {
+    let xs: Vec<f64> = kept(samples, keep).map(|s| s.x).collect();
+    let (Some(lo), Some(hi)) = (xs.iter().copied().min_by(f64::total_cmp), xs.iter().copied().max_by(f64::total_cmp))
+    else {
+        return false;
+    };
+    if hi - lo <= DISTINCT_X_TOL {
+        return false;
+    }
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    // x is in units of 10·log10, the spread condition in decades of log10.
+    let sd_decades = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt() / 10.0;
+    sd_decades >= min_log_spread
+}
+
+fn kept<'a>(samples: &'a [Sample], keep: &'a [bool]) -> impl Iterator<Item = &'a Sample> + 'a {
+    samples.iter().zip(keep).filter(|(_, k)| **k).map(|(s, _)| s)
+}
+
+/// Groups the kept samples by anchor (samples are sorted by sender, so each anchor's
+/// beacons are contiguous): `(x, kept samples of that anchor)`.
+fn by_anchor<'a>(samples: &'a [Sample], keep: &'a [bool]) -> Vec<Vec<&'a Sample>> {
+    let mut groups: Vec<Vec<&Sample>> = Vec::new();
+    for s in kept(samples, keep) {
+        match groups.last_mut() {
+            Some(g) if g[0].sender == s.sender => g.push(s),
+            _ => groups.push(vec![s]),
+        }
+    }
+    groups
+}
+
+/// The fit of `kind` on the kept samples; `None` when it is not determined (nothing
+/// kept, or a joint fit whose kept distances fail the spread condition).
+fn fit_on(kind: Kind, samples: &[Sample], keep: &[bool], min_log_spread: f64) -> Option<Line> {
+    match kind {
+        Kind::Origin => {
+            let (sxy, sxx) = kept(samples, keep).fold((0.0, 0.0), |(a, b), s| (a + s.x * s.y(), b + s.x * s.x));
+            (sxx > 0.0).then(|| Line { gamma: sxy / sxx, p0: None })
+        }
+        Kind::Paper => {
+            // Eq. 20 on each anchor's time-averaged y, then Eq. 21's plain mean.
+            let groups = by_anchor(samples, keep);
+            if groups.is_empty() {
+                return None;
+            }
+            let ratios = groups.iter().map(|g| g.iter().map(|s| s.y()).sum::<f64>() / g.len() as f64 / g[0].x);
+            Some(Line { gamma: ratios.sum::<f64>() / groups.len() as f64, p0: None })
+        }
+        Kind::Joint => {
+            if !spread_ok(samples, keep, min_log_spread) {
+                return None;
+            }
+            let n = kept(samples, keep).count() as f64;
+            let xbar = kept(samples, keep).map(|s| s.x).sum::<f64>() / n;
+            let pbar = kept(samples, keep).map(|s| s.rssi).sum::<f64>() / n;
+            let (sxp, sxx) = kept(samples, keep)
+                .fold((0.0, 0.0), |(a, b), s| (a + (s.x - xbar) * (s.rssi - pbar), b + (s.x - xbar).powi(2)));
+            let slope = sxp / sxx;
+            Some(Line { gamma: -slope, p0: Some(pbar - slope * xbar) })
+        }
+    }
+}
+
+/// A start that gross outliers cannot drag: for a given P0 the least-absolute-deviation
+/// line through the origin (the weighted median of the ratios $y_k/x_k$, weights
+/// $x_k$); for a joint fit the Theil–Sen line through the anchors' median RSSI.
+fn robust_start(kind: Kind, samples: &[Sample]) -> Option<Line> {
+    match kind {
+        Kind::Origin | Kind::Paper => {
+            let pairs: Vec<(f64, f64)> = samples.iter().map(|s| (s.y() / s.x, s.x)).collect();
+            weighted_median(&pairs).map(|gamma| Line { gamma, p0: None })
+        }
+        Kind::Joint => {
+            let all = vec![true; samples.len()];
+            let points: Vec<(f64, f64)> = by_anchor(samples, &all)
+                .iter()
+                .filter_map(|g| median(&g.iter().map(|s| s.rssi).collect::<Vec<_>>()).map(|m| (g[0].x, m)))
+                .collect();
+            let mut slopes = Vec::new();
+            for (i, a) in points.iter().enumerate() {
+                for b in &points[i + 1..] {
+                    if (b.0 - a.0).abs() > DISTINCT_X_TOL {
+                        slopes.push((b.1 - a.1) / (b.0 - a.0));
+                    }
+                }
+            }
+            let slope = median(&slopes)?;
+            let p0 = median(&points.iter().map(|(x, m)| m - slope * x).collect::<Vec<_>>())?;
+            Some(Line { gamma: -slope, p0: Some(p0) })
+        }
+    }
+}
+
+/// The trimming mask of a line: residuals within `k` robust standard deviations of the
+/// median residual.
+fn trim_mask(line: &Line, samples: &[Sample], k: f64, floor_db: f64) -> Vec<bool> {
+    let r: Vec<f64> = samples.iter().map(|s| line.residual(s)).collect();
+    let Some(med) = median(&r) else {
+        return Vec::new();
+    };
+    let mad = median(&r.iter().map(|ri| (ri - med).abs()).collect::<Vec<_>>()).unwrap_or(0.0);
+    let scale = (MAD_TO_SIGMA * mad).max(floor_db);
+    r.iter().map(|ri| (ri - med).abs() <= k * scale).collect()
+}
+
+/// Fits one RSU's samples (sorted by sender, then RSSI) with `kind`. `None` when the
+/// model is not determined (no samples; a joint fit whose distances do not vary
+/// enough, before or after trimming).
+pub(crate) fn fit(kind: Kind, samples: &[Sample], config: &CalibrationConfig) -> Option<Outcome> {
+    if samples.is_empty() {
+        return None;
+    }
+    let spread = config.min_log_spread;
+    let trim_k = config.trim_k.filter(|_| samples.len() >= config.trim_min_beacons);
+    let (line, keep) = match trim_k {
+        None => {
+            let keep = vec![true; samples.len()];
+            (fit_on(kind, samples, &keep, spread)?, keep)
+        }
+        Some(k) => {
+            if kind == Kind::Joint && !spread_ok(samples, &vec![true; samples.len()], spread) {
+                return None;
+            }
+            // One reweighting step (hard 0/1 weights) from a robust start, as in the
+            // reweighted least squares of Rousseeuw & Leroy (1987, §1.3): unlike
+            // iterating "fit, trim, refit" it cannot cycle between two kept sets, and
+            // the robust start keeps outliers from masking each other.
+            let start = robust_start(kind, samples)?;
+            let keep = trim_mask(&start, samples, k, config.trim_floor_db);
+            (fit_on(kind, samples, &keep, spread)?, keep)
+        }
+    };
+    Some(finish(kind, line, samples, keep))
+}
+
+/// Residual standard deviation and standard errors of the final fit.
+fn finish(kind: Kind, line: Line, samples: &[Sample], keep: Vec<bool>) -> Outcome {
+    let k = kept(samples, &keep).count();
+    let rss: f64 = kept(samples, &keep).map(|s| line.residual(s).powi(2)).sum();
+    let dof = k.saturating_sub(kind.parameters());
+    let residual_sigma = (dof > 0).then(|| (rss / dof as f64).sqrt());
+    let groups = by_anchor(samples, &keep);
+    let g = groups.len();
+    let (se_per_sigma, p0_se_per_sigma, link_std_error) = match kind {
+        Kind::Origin => {
+            // Var γ̂ = σ² / Σx². The link-clustered (CR1) variance sums the score
+            // Σ_{k∈l} x_k r_k per anchor, so shadowing shared by a link's beacons
+            // (static RSUs, Remark 5) is not mistaken for independent information.
+            let sxx: f64 = kept(samples, &keep).map(|s| s.x * s.x).sum();
+            let link = (g >= 2).then(|| {
+                let meat: f64 =
+                    groups.iter().map(|gr| gr.iter().map(|s| s.x * line.residual(s)).sum::<f64>().powi(2)).sum();
+                (g as f64 / (g as f64 - 1.0) * meat).sqrt() / sxx
+            });
+            (1.0 / sxx.sqrt(), None, link)
+        }
+        Kind::Paper => {
+            // γ̂ = (1/L) Σ_l ȳ_l / x_l: Var = σ²/L² Σ_l 1/(n_l x_l²). Between anchors,
+            // the L ratios are L estimates of one γ, so their spread gives the
+            // link-level standard error of a plain mean.
+            let lf = g as f64;
+            let per_sigma =
+                groups.iter().map(|gr| 1.0 / (gr.len() as f64 * gr[0].x * gr[0].x)).sum::<f64>().sqrt() / lf;
+            let link = (g >= 2).then(|| {
+                let ratios: Vec<f64> =
+                    groups.iter().map(|gr| gr.iter().map(|s| s.y()).sum::<f64>() / gr.len() as f64 / gr[0].x).collect();
+                let mean = ratios.iter().sum::<f64>() / lf;
+                (ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (lf - 1.0) / lf).sqrt()
+            });
+            (per_sigma, None, link)
+        }
+        Kind::Joint => {
+            let n = k as f64;
+            let xbar = kept(samples, &keep).map(|s| s.x).sum::<f64>() / n;
+            let sxx: f64 = kept(samples, &keep).map(|s| (s.x - xbar).powi(2)).sum();
+            // CR1 sandwich for the design z = (1, x): (ZᵀZ)⁻¹ (Σ_l u_l u_lᵀ) (ZᵀZ)⁻¹ with
+            // u_l = Σ_{k∈l} r_k z_k, scaled by G/(G−1)·(K−1)/(K−2).
+            let link = (g >= 3).then(|| {
+                let sx: f64 = kept(samples, &keep).map(|s| s.x).sum();
+                let sx2: f64 = kept(samples, &keep).map(|s| s.x * s.x).sum();
+                let ztz = nalgebra::Matrix2::new(n, sx, sx, sx2);
+                let mut meat = nalgebra::Matrix2::zeros();
+                for gr in &groups {
+                    let u = gr.iter().fold(nalgebra::Vector2::zeros(), |acc, s| {
+                        acc + nalgebra::Vector2::new(1.0, s.x) * line.residual(s)
+                    });
+                    meat += u * u.transpose();
+                }
+                let c = g as f64 / (g as f64 - 1.0) * (n - 1.0) / (n - 2.0);
+                ztz.try_inverse().map(|bread| (c * (bread * meat * bread)[(1, 1)]).max(0.0).sqrt())
+            });
+            (1.0 / sxx.sqrt(), Some((1.0 / n + xbar * xbar / sxx).sqrt()), link.flatten())
+        }
+    };
+    Outcome {
+        kind,
+        gamma: line.gamma,
+        p0: line.p0,
+        keep,
+        residual_sigma,
+        se_per_sigma,
+        p0_se_per_sigma,
+        link_std_error,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn sample(sender: u32, d: f64, rssi: f64) -> Sample {
+        Sample { sender: RsuId(sender), x: 10.0 * d.log10(), rssi, p0: -40.0 }
+    }
+
+    /// Samples sorted by (sender, rssi), as the caller guarantees.
+    fn sorted(mut v: Vec<Sample>) -> Vec<Sample> {
+        v.sort_by(|a, b| a.sender.cmp(&b.sender).then(a.rssi.total_cmp(&b.rssi)));
+        v
+    }
+
+    #[test]
+    fn least_squares_through_the_origin_matches_the_normal_equation_by_hand() {
+        // y = (P0 − P): 30 at x = 10 (d = 10 m), 62 at x = 20 (d = 100 m).
+        // γ̂ = (10·30 + 20·62)/(10² + 20²) = 1540/500 = 3.08.
+        let s = sorted(vec![sample(1, 10.0, -70.0), sample(2, 100.0, -102.0)]);
+        let config = CalibrationConfig { trim_k: None, ..CalibrationConfig::default() };
+        let o = fit(Kind::Origin, &s, &config).unwrap();
+        assert_relative_eq!(o.gamma, 3.08, epsilon = 1e-12);
+        // Residuals 30 − 30.8 = −0.8 and 62 − 61.6 = 0.4 → s² = 0.8/1, se = s/√500.
+        assert_relative_eq!(o.residual_sigma.unwrap(), 0.8f64.sqrt(), epsilon = 1e-12);
+        assert_relative_eq!(o.se_per_sigma, 1.0 / 500f64.sqrt(), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn the_paper_average_is_the_plain_mean_of_the_per_anchor_ratios() {
+        // Anchor 1: ratios 30/10 = 3.0 and 32/10 → mean y 31 → 3.1; anchor 2: 62/20 = 3.1.
+        // Eq. 21: (3.1 + 3.1)/2 = 3.1, though anchor 1 has two beacons.
+        let s = sorted(vec![sample(1, 10.0, -70.0), sample(1, 10.0, -72.0), sample(2, 100.0, -102.0)]);
+        let config = CalibrationConfig { trim_k: None, ..CalibrationConfig::default() };
+        let o = fit(Kind::Paper, &s, &config).unwrap();
+        assert_relative_eq!(o.gamma, 3.1, epsilon = 1e-12);
+        // Var per σ²: (1/(2·100) + 1/(1·400))/4 = 0.0075/4.
+        assert_relative_eq!(o.se_per_sigma, (0.0075f64 / 4.0).sqrt(), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn the_joint_fit_passes_through_two_exact_points() {
+        // P0 = −35, γ = 2.5: P(10 m) = −60, P(100 m) = −85.
+        let s = sorted(vec![sample(1, 10.0, -60.0), sample(2, 100.0, -85.0)]);
+        let o = fit(Kind::Joint, &s, &CalibrationConfig::default()).unwrap();
+        assert_relative_eq!(o.gamma, 2.5, epsilon = 1e-12);
+        assert_relative_eq!(o.p0.unwrap(), -35.0, epsilon = 1e-12);
+        assert_eq!(o.residual_sigma, None, "two points, two parameters: no residual dof");
+    }
+
+    #[test]
+    fn the_joint_fit_needs_distinct_distances() {
+        let s = sorted(vec![sample(1, 60.0, -90.0), sample(2, 60.0, -91.0), sample(3, 60.0, -89.0)]);
+        assert_eq!(fit(Kind::Joint, &s, &CalibrationConfig::default()), None);
+        let no_trim = CalibrationConfig { trim_k: None, min_log_spread: 0.0, ..CalibrationConfig::default() };
+        assert_eq!(fit(Kind::Joint, &s, &no_trim), None);
+    }
+
+    #[test]
+    fn a_gross_outlier_is_trimmed_and_does_not_move_the_fit() {
+        // Exact γ = 3 beacons at 10 and 100 m, plus one +40 dB garbage reading.
+        let mut v: Vec<Sample> =
+            (0..10).map(|i| sample(1 + i % 2, if i % 2 == 0 { 10.0 } else { 100.0 }, 0.0)).collect();
+        for s in &mut v {
+            s.rssi = -40.0 - 3.0 * s.x;
+        }
+        v.push(sample(1, 10.0, -30.0));
+        let v = sorted(v);
+        let o = fit(Kind::Origin, &v, &CalibrationConfig::default()).unwrap();
+        assert_eq!(o.keep.iter().filter(|k| !**k).count(), 1);
+        assert_relative_eq!(o.gamma, 3.0, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn the_spread_condition_is_in_decades_of_distance() {
+        // Two anchors at 10 and 100 m, equal beacon counts: sd of log10 d = 0.5 decades.
+        let s = sorted(vec![sample(1, 10.0, -60.0), sample(2, 100.0, -85.0)]);
+        let all = [true, true];
+        assert!(spread_ok(&s, &all, 0.5 - 1e-12));
+        assert!(!spread_ok(&s, &all, 0.5 + 1e-12));
+    }
+}
