@@ -171,3 +171,8 @@ mod stats;
 pub use calibration::{AnchorUse, BeaconCounts, Calibration, CalibrationFlags, Calibrator, RsuCalibration, calibrate};
 pub use config::{CalibrationConfig, Method, P0Mode};
 pub use error::{Error, Result};
+
+/// The README's example, compiled and run as a doctest.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
