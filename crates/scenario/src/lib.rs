@@ -1,1 +1,68 @@
-//! Placeholder crate root: this crate is filled by its own issue (see the workspace README); it exports nothing yet.
+//! Deterministic simulation of the CV2X-LOCA paper's road scenarios (§IV), and the
+//! localization metrics of its Table III.
+//!
+//! # Brief overview
+//! - [`Scenario`]: everything one run needs (road and RSUs, environment, hearing,
+//!   beacons, clocks, trajectory, sampling, vehicles, calibration), read from TOML — one
+//!   of the built-in [`PRESETS`] for the paper's four environments or a user file — and
+//!   adjusted with validated `with_*` setters.
+//! - [`simulate`]`(&scenario, seed)` → [`Simulation`]: the vehicle log G_j, the RSU log
+//!   G_i, the RSU↔RSU beacons, the truth, the true and nominal [`rss_model::Deployment`]s
+//!   and the [`rss_model::Snapshot`]s the logs represent. [`Simulation::write_dir`] writes
+//!   them in the formats of `docs/formats.md`.
+//! - [`metrics`](metrics::metrics) over [`PairedError`]s (from [`pair`]ing a track with
+//!   the truth) or [`metrics_of_positions`]: ALE, RMSE, MAE, MAPE, percentiles and
+//!   longitudinal/lateral errors, in the standard and the paper's conventions.
+//! - [`calibration_pairs`]: (RSS, distance) pairs in a reference environment for the
+//!   calibrated baselines.
+//!
+//! The frame, the RSU layout and the rules that tie the logs to the snapshots are
+//! documented in [`road`] and [`simulate`](mod@simulate); the preset values and their
+//! sources in `docs/scenario.md`.
+//!
+//! # Example
+//! ```
+//! use scenario::{Scenario, Trajectory, metrics_of_positions, simulate};
+//!
+//! // Environment (iv) at 100 km/h with a lane change, on a short road to keep it quick.
+//! let scenario = Scenario::preset("tunnel")?
+//!     .with_road_length_m(700.0)?
+//!     .with_trajectory(Trajectory::right_to_left(100.0))?;
+//! let sim = simulate(&scenario, 42)?;
+//! assert_eq!(sim, simulate(&scenario, 42)?.clone()); // a pure function of (scenario, seed)
+//!
+//! // Each instant hears at most N = 3 RSUs; the truth ends in the left lane.
+//! assert!(sim.snapshots.iter().all(|s| s.readings.len() <= 3));
+//! let last = sim.truth.last().unwrap().position;
+//! assert!((last.y - 5.25).abs() < 1e-9);
+//!
+//! // A "track" 1 m off along the road has ALE 1 m (standard) and 0.5 m (paper).
+//! let truth: Vec<_> = sim.truth.iter().map(|t| t.position).collect();
+//! let track: Vec<_> = truth.iter().map(|p| p + nalgebra::Vector2::new(1.0, 0.0)).collect();
+//! let m = metrics_of_positions(&track, &truth)?;
+//! assert!((m.standard.ale_m - 1.0).abs() < 1e-9 && (m.paper.ale_m - 0.5).abs() < 1e-9);
+//! # Ok::<(), scenario::Error>(())
+//! ```
+
+pub mod calibration;
+pub mod environment;
+pub mod error;
+pub mod io;
+pub mod metrics;
+pub mod road;
+pub mod scenario;
+pub mod simulate;
+pub mod trajectory;
+
+pub use calibration::{CalibrationPair, calibration_pairs};
+pub use environment::Environment;
+pub use error::{Error, Result};
+pub use io::{TrackFile, read_track, read_truth};
+pub use metrics::{ErrorCdf, Metrics, PairedError, Pairing, TrackPoint, metrics_of_positions, pair};
+pub use road::{HearingConfig, RoadConfig, RsuIndex, RsuLayout, RsuSpec};
+pub use scenario::{
+    BeaconConfig, CalibrationConfig, ClockConfig, DtPreset, PRESETS, SamplingConfig, Scenario, VehicleConfig,
+    preset_names,
+};
+pub use simulate::{RsuRecord, RsuTruth, Simulation, TruthRecord, VehicleRecord, simulate};
+pub use trajectory::{GeometryLocation, Plan, Trajectory};
