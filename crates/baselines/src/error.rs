@@ -108,6 +108,11 @@ pub enum Error {
         /// The known names, comma-separated.
         known: String,
     },
+    /// The trajectory filter of a tracked method (GRNN-UKF, CF-LS-UKF, SDP-ML-KF) failed:
+    /// an invalid filter configuration, time going backwards, no fix yet to start the
+    /// track from, or a numerical failure of the filter.
+    #[error("trajectory filter: {0}")]
+    Track(#[from] ukf_track::Error),
     /// A tracker was given an epoch earlier than the previous one.
     #[error("time went backwards: epoch at {time_s} s after one at {previous_s} s")]
     TimeReversed {

@@ -1,7 +1,10 @@
 //! The comparison methods of the CV2X-LOCA paper's Table III.
 
+mod calibration;
+mod cf_ls_ukf;
 mod error;
 mod geometry;
+mod grnn_ukf;
 mod lls;
 mod ls_ekf;
 mod ls_ts;
@@ -13,8 +16,11 @@ mod wcl;
 mod wcl_ts;
 mod wlls;
 
+pub use calibration::{Calibration, CalibrationPair};
+pub use cf_ls_ukf::{CfLs, CfLsUkf, CfLsUkfConfig, CurveFit};
 pub use error::{Error, Result};
 pub use geometry::{COLLINEARITY_TOL, ReferenceRsu};
+pub use grnn_ukf::{Grnn, GrnnConfig, GrnnLls, GrnnUkf, GrnnUkfConfig};
 pub use lls::{Lls, LlsConfig};
 pub use ls_ekf::{LsEkf, LsEkfConfig};
 pub use ls_ts::{LsTs, LsTsConfig, TaylorStart};
