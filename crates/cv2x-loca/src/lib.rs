@@ -1,7 +1,34 @@
 //! CV2X-LOCA: localize vehicles from the signal strength of C-V2X roadside units.
 //!
-//! This facade re-exports the stage crates under short names; the four-stage `Pipeline`
-//! is added by the pipeline issue.
+//! This facade re-exports the stage crates under short names and chains them in a
+//! [`Pipeline`]:
+//!
+//! 1. [`matching`] (`data-match`): RSU and vehicle logs → per-vehicle snapshots (Eq. 3);
+//! 2. [`coarse`] (`sdp-coarse`): the convex relaxation of the ML position (Eq. 4–15);
+//! 3. [`correction`] (`crsu-correct`): per-RSU path-loss exponents from RSU-to-RSU
+//!    beacons (Eq. 16–21);
+//! 4. [`tracking`] (`ukf-track`): the UKF with the CVLC motion model (Eq. 22–28).
+//!
+//! [`model`] (`rss-model`) holds the shared types, the path-loss model and the
+//! Cramér–Rao bounds; [`baselines`] the comparison methods of Table III; [`scenario`]
+//! the simulator and the metrics. [`methods`] builds any of them by its Table III name.
+//!
+//! See [`Pipeline`] for a complete example.
 
+pub mod error;
+pub mod methods;
+pub mod pipeline;
+
+pub use baselines;
+pub use crsu_correct as correction;
+pub use data_match as matching;
 pub use rss_model as model;
 pub use scenario;
+pub use sdp_coarse as coarse;
+pub use ukf_track as tracking;
+
+pub use error::{Error, Result};
+pub use pipeline::{
+    CoarseEstimator, CoarseStatus, Corrected, Fallback, Localization, NoCoarse, Pipeline, PipelineConfig,
+    PipelineTracker, ReportsCoarse, Skipped, TrackPoint, Variant, localize_with,
+};

@@ -1,0 +1,1 @@
+//! Every localization method by its Table III name (filled once the baselines registry lands).
