@@ -66,3 +66,7 @@ pub use scenario::{
 };
 pub use simulate::{RsuRecord, RsuTruth, Simulation, TruthRecord, VehicleRecord, simulate};
 pub use trajectory::{GeometryLocation, Plan, Trajectory};
+
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
