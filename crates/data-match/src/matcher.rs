@@ -1,0 +1,669 @@
+//! The matcher: reads the logs, accounts for every record, and groups readings into
+//! one snapshot per vehicle per instant (the paper's G_ij, Eq. 3).
+//!
+//! # The matching rules
+//!
+//! **Readings.** A vehicle-log (G_j) record `(mac, timestamp, rsu, rssi)` and an
+//! RSU-log (G_i) record `(rsu, mac, timestamp, rssi)` both say "vehicle `mac` and RSU
+//! `rsu` heard each other at `timestamp` with `rssi`". Both kinds are pooled per vehicle.
+//!
+//! **Instants (windows).** A vehicle's readings are taken in time order. A window opens
+//! at the first reading not yet in a window, at time `a`:
+//! - if a vehicle-log reading falls in `[a, a + tolerance]`, the earliest one, at `v`,
+//!   is the window's *instant*, and the window extends to `v + tolerance`;
+//! - otherwise the instant is `a` and the window ends at `a + tolerance`.
+//!
+//! The window holds every reading of the vehicle up to its end; the next reading after
+//! the end opens the next window. The vehicle clock is the reference (RSU clocks may be
+//! a few ms off, early or late), which is why a G_j time is preferred as the instant.
+//! The rule has two properties the tests check: windows never span more than twice the
+//! tolerance (no chaining of a dense stream into one giant snapshot), and consecutive
+//! instants are more than the tolerance apart, so matching the matcher's own output
+//! again gives the same snapshots (idempotence). Choose a tolerance below half the
+//! sampling interval (the default, 50 ms, suits the paper's Δt = 0.1 s) and above the
+//! clock offsets between RSUs and vehicles.
+//!
+//! **One reading per RSU and instant.** Within a window, the readings of one RSU are
+//! merged: the vehicle-log values are averaged (arithmetic mean in dB), the RSU-log values
+//! likewise, and if both logs have the link the reading is the mean of the two means,
+//! `(g_j + g_i)/2`. With one value per log this is exactly the simulator's rule. The
+//! first record of each (RSU, log) group counts as *used*, the others as *merged*.
+//! Means are summed in ascending order of the values, so the result does not depend on
+//! the input order.
+//!
+//! **Exact duplicates.** A record with the same log kind, MAC, RSU, timestamp and RSSI
+//! (as parsed values: `-60.50` equals `-60.5`, `02-00-…` equals `02:00:…`) as another
+//! record is rejected as [`RejectReason::ExactDuplicate`], naming the copy it repeats;
+//! the copy kept is the one first in (file, line) order. A duplicate would otherwise
+//! weigh twice in a mean.
+//!
+//! **Output.** Snapshots come out sorted by (MAC, instant) — so per vehicle in time
+//! order — with readings sorted by RSU id. A snapshot with fewer than three RSUs is
+//! kept ([`Snapshot::is_locatable`] is false): a tracker predicts through it.
+//!
+//! # Memory
+//! The readings go through an external merge sort ([`crate::sort`]): memory is bounded
+//! by [`MatchConfig::sort_buffer_records`] (40 bytes a record; the default 1 Mi records
+//! is 40 MiB), plus the current window, whatever the size or the order of the input.
+//! Beacons are kept in memory (the C-RSU stage needs all of them at once).
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+use rss_model::{Beacon, MacAddress, Reading, RsuId, Snapshot};
+
+use crate::error::{Error, Result};
+use crate::fields::{Columns, NumberError, parse_mac, parse_number, parse_rsu_id, show};
+use crate::lines::{CsvFile, Fields, Row};
+use crate::report::{FileReport, LogKind, RejectReason, Rejection, Report};
+use crate::rsu_table::RsuTable;
+use crate::sort::{KIND_RSU, KIND_VEHICLE, LINE_BITS, Merged, Rec, Sorter, f64_key, origin, origin_file, origin_line};
+use crate::time::parse_timestamp;
+
+/// Options of a matching run. `MatchConfig::default()` gives the documented defaults.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchConfig {
+    /// The matching tolerance (s): see the module documentation for how windows form.
+    /// Default 0.050 s.
+    pub tolerance_s: f64,
+    /// Accepted RSSI values (dBm), inclusive. Default −150 ‥ 0 dBm: a C-V2X receiver's
+    /// sensitivity is about −100 dBm, and at 5.9 GHz even 1 m of free space costs 48 dB,
+    /// so a 23 dBm transmitter is received below −25 dBm; values outside the default
+    /// are sentinels (`127`, `-9999`) or corruption.
+    pub rssi_range_dbm: (f64, f64),
+    /// Records held in memory before a sorted run is written to disk (≥ 1).
+    /// Default 2²⁰ (40 MiB).
+    pub sort_buffer_records: usize,
+    /// Where sorted runs are written. Default: [`std::env::temp_dir`].
+    pub temp_dir: Option<PathBuf>,
+    /// How many rejections the report lists one by one (all are counted). Default 1000.
+    pub max_listed_rejections: usize,
+}
+
+impl Default for MatchConfig {
+    fn default() -> Self {
+        MatchConfig {
+            tolerance_s: 0.050,
+            rssi_range_dbm: (-150.0, 0.0),
+            sort_buffer_records: 1 << 20,
+            temp_dir: None,
+            max_listed_rejections: 1000,
+        }
+    }
+}
+
+impl MatchConfig {
+    /// Checks the options.
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] for a negative or non-finite tolerance, a non-finite or
+    /// empty RSSI range, or a zero sort buffer.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name, value: String, reason| Err(Error::InvalidConfig { name, value, reason });
+        if !(self.tolerance_s.is_finite() && self.tolerance_s >= 0.0) {
+            return bad("tolerance_s", self.tolerance_s.to_string(), "must be finite and non-negative");
+        }
+        let (lo, hi) = self.rssi_range_dbm;
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return bad("rssi_range_dbm", format!("({lo}, {hi})"), "must be finite with min ≤ max");
+        }
+        if self.sort_buffer_records == 0 {
+            return bad("sort_buffer_records", "0".into(), "must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// Which logs contributed to a snapshot reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sources {
+    /// Only the vehicle log G_j.
+    Vehicle,
+    /// Only the RSU log G_i.
+    Rsu,
+    /// Both logs.
+    Both,
+}
+
+impl Sources {
+    /// The word written in `snapshots.csv`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Sources::Vehicle => "vehicle",
+            Sources::Rsu => "rsu",
+            Sources::Both => "both",
+        }
+    }
+}
+
+/// A snapshot with the provenance of each reading.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchedSnapshot {
+    /// The snapshot (readings sorted by RSU id).
+    pub snapshot: Snapshot,
+    /// `sources[k]` says which logs gave `snapshot.readings[k]`.
+    pub sources: Vec<Sources>,
+}
+
+/// What [`Matcher::finish`] returns besides the snapshots.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Finished {
+    /// The beacons, sorted by (receiver, sender, time, RSSI).
+    pub beacons: Vec<Beacon>,
+    /// The account of every record.
+    pub report: Report,
+}
+
+/// The streaming matcher. Add logs with the `add_*` methods (any number of each kind, in
+/// any order), then call [`Matcher::finish`].
+///
+/// # Examples
+/// ```
+/// use data_match::{MatchConfig, Matcher, RsuTable};
+///
+/// let rsus = RsuTable::from_reader("rsu,x,y\n1,0,0\n2,60,0\n".as_bytes(), "rsus.csv")?;
+/// let mut m = Matcher::new(&rsus, MatchConfig::default())?;
+/// m.add_vehicle_log("mac,timestamp,rsu,rssi\n02:00:00:00:00:01,0.100,1,-61.00\n".as_bytes(), "v.csv")?;
+/// m.add_rsu_log("rsu,mac,timestamp,rssi\n1,02:00:00:00:00:01,0.103,-63.00\n2,02:00:00:00:00:01,0.098,-70.5\n".as_bytes(), "r.csv")?;
+/// let mut snapshots = Vec::new();
+/// let done = m.finish(|s| { snapshots.push(s); Ok(()) })?;
+/// assert_eq!(snapshots.len(), 1);
+/// let s = &snapshots[0].snapshot;
+/// assert_eq!(s.time_s, 0.100); // the vehicle clock's time
+/// assert_eq!(s.readings[0].rssi_dbm, -62.0); // (−61 − 63)/2
+/// assert_eq!(s.readings[1].rssi_dbm, -70.5);
+/// assert!(done.report.is_clean());
+/// # Ok::<(), data_match::Error>(())
+/// ```
+pub struct Matcher {
+    config: MatchConfig,
+    ids: Vec<u32>,
+    sorter: Sorter,
+    files: Vec<FileReport>,
+    log: RejectionLog,
+    beacons: Vec<(Beacon, u64)>,
+}
+
+impl std::fmt::Debug for Matcher {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Matcher")
+            .field("config", &self.config)
+            .field("rsus", &self.ids.len())
+            .field("files", &self.files)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The rejection bookkeeping shared by the reading and the matching phase.
+struct RejectionLog {
+    listed: Vec<Rejection>,
+    not_listed: u64,
+    max_listed: usize,
+    sink: Option<(Box<dyn Write + Send>, String)>,
+}
+
+impl RejectionLog {
+    fn reject(&mut self, file: &mut FileReport, line: u64, reason: RejectReason, detail: String) -> Result<()> {
+        file.rejected += 1;
+        *file.rejected_by_reason.entry(reason).or_insert(0) += 1;
+        if let Some((w, path)) = &mut self.sink {
+            let row = csv_row(&[&file.path, &line.to_string(), reason.label(), &detail]);
+            w.write_all(row.as_bytes()).map_err(|e| Error::io(path.as_str(), e))?;
+        }
+        if self.listed.len() < self.max_listed {
+            self.listed.push(Rejection { path: file.path.clone(), line, reason, detail });
+        } else {
+            self.not_listed += 1;
+        }
+        Ok(())
+    }
+}
+
+const READING_COLUMNS: [&str; 4] = ["mac", "timestamp", "rsu", "rssi"];
+const BEACON_COLUMNS: [&str; 4] = ["receiver", "sender", "timestamp", "rssi"];
+
+impl Matcher {
+    /// A matcher for the RSUs of `rsus`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] if `config` is invalid (see [`MatchConfig::validate`]).
+    pub fn new(rsus: &RsuTable, config: MatchConfig) -> Result<Self> {
+        config.validate()?;
+        let dir = config.temp_dir.clone().unwrap_or_else(std::env::temp_dir);
+        Ok(Matcher {
+            sorter: Sorter::new(config.sort_buffer_records, dir),
+            ids: rsus.sorted_ids(),
+            files: Vec::new(),
+            log: RejectionLog {
+                listed: Vec::new(),
+                not_listed: 0,
+                max_listed: config.max_listed_rejections,
+                sink: None,
+            },
+            beacons: Vec::new(),
+            config,
+        })
+    }
+
+    /// Also writes every rejection, as it is found, to `out` as CSV with the header
+    /// `file,line,reason,detail` (the listing in the report is capped; this is not).
+    /// `name` names `out` in error messages.
+    ///
+    /// # Errors
+    /// [`Error::Io`] if the header cannot be written.
+    pub fn log_rejections_to(&mut self, out: impl Write + Send + 'static, name: &str) -> Result<()> {
+        let mut w = Box::new(out) as Box<dyn Write + Send>;
+        w.write_all(b"file,line,reason,detail\n").map_err(|e| Error::io(name, e))?;
+        self.log.sink = Some((w, name.to_owned()));
+        Ok(())
+    }
+
+    /// Adds a vehicle log G_j (`mac,timestamp,rsu,rssi`); `path` names it in the report.
+    ///
+    /// # Errors
+    /// [`Error::Io`], [`Error::MissingHeader`], [`Error::MissingColumn`],
+    /// [`Error::DuplicateColumn`], [`Error::TooLarge`]. Bad records are not errors: they
+    /// are rejected and counted in the report.
+    pub fn add_vehicle_log(&mut self, reader: impl Read, path: &str) -> Result<()> {
+        self.add_readings(LogKind::VehicleLog, reader, path)
+    }
+
+    /// Adds an RSU log G_i (`rsu,mac,timestamp,rssi`). As [`Matcher::add_vehicle_log`].
+    ///
+    /// # Errors
+    /// As [`Matcher::add_vehicle_log`].
+    pub fn add_rsu_log(&mut self, reader: impl Read, path: &str) -> Result<()> {
+        self.add_readings(LogKind::RsuLog, reader, path)
+    }
+
+    /// Adds a beacon log (`receiver,sender,timestamp,rssi`). As
+    /// [`Matcher::add_vehicle_log`].
+    ///
+    /// # Errors
+    /// As [`Matcher::add_vehicle_log`].
+    pub fn add_beacon_log(&mut self, reader: impl Read, path: &str) -> Result<()> {
+        let (mut csv, cols, file) = self.open(LogKind::Beacons, reader, path, &BEACON_COLUMNS)?;
+        let col = |k| cols.required(k, &BEACON_COLUMNS, path);
+        let (c_recv, c_send, c_time, c_rssi) = (col(0)?, col(1)?, col(2)?, col(3)?);
+        while let Some(row) = csv.next_row()? {
+            let (line, rec) = match row {
+                Row::Blank => {
+                    self.files[file].blank_lines += 1;
+                    continue;
+                }
+                Row::Record(line, rec) => (line, rec),
+            };
+            check_line(line, path)?;
+            self.files[file].records += 1;
+            let parsed = (|| {
+                let rec = check_width(rec, cols.width)?;
+                let time = timestamp(rec.get(c_time))?;
+                let receiver = self.rsu_id(rec.get(c_recv), "receiver")?;
+                let sender = self.rsu_id(rec.get(c_send), "sender")?;
+                if receiver == sender {
+                    return Err((RejectReason::SelfBeacon, format!("receiver = sender = {receiver}")));
+                }
+                let rssi_dbm = self.rssi(rec.get(c_rssi))?;
+                Ok(Beacon { receiver: RsuId(receiver), sender: RsuId(sender), time_s: time, rssi_dbm })
+            })();
+            match parsed {
+                Ok(b) => self.beacons.push((b, origin(file, line))),
+                Err((reason, detail)) => self.log.reject(&mut self.files[file], line, reason, detail)?,
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds a log file of the given kind, opened from `path`.
+    ///
+    /// # Errors
+    /// As [`Matcher::add_vehicle_log`].
+    pub fn add_path(&mut self, kind: LogKind, path: &Path) -> Result<()> {
+        let name = path.display().to_string();
+        let f = std::fs::File::open(path).map_err(|e| Error::io(&name, e))?;
+        let f = std::io::BufReader::with_capacity(1 << 16, f);
+        match kind {
+            LogKind::VehicleLog => self.add_vehicle_log(f, &name),
+            LogKind::RsuLog => self.add_rsu_log(f, &name),
+            LogKind::Beacons => self.add_beacon_log(f, &name),
+        }
+    }
+
+    /// Opens a CSV log: reads the header, finds the columns, registers the file.
+    fn open<R: Read>(
+        &mut self,
+        kind: LogKind,
+        reader: R,
+        path: &str,
+        wanted: &[&'static str],
+    ) -> Result<(CsvFile<R>, Columns, usize)> {
+        let file = self.files.len();
+        if file >= 1 << (64 - LINE_BITS) {
+            return Err(Error::TooLarge { path: path.to_owned(), what: "number of input files" });
+        }
+        let (csv, header) = CsvFile::open(reader, path)?;
+        let cols = Columns::find(&header, path, wanted)?;
+        for k in 0..wanted.len() {
+            cols.required(k, wanted, path)?;
+        }
+        let mut report = FileReport::new(path, kind);
+        report.ignored_columns.clone_from(&cols.ignored);
+        report.blank_lines = csv.line() - 1;
+        self.files.push(report);
+        Ok((csv, cols, file))
+    }
+
+    fn add_readings(&mut self, kind: LogKind, reader: impl Read, path: &str) -> Result<()> {
+        let (mut csv, cols, file) = self.open(kind, reader, path, &READING_COLUMNS)?;
+        let col = |k| cols.required(k, &READING_COLUMNS, path);
+        let (c_mac, c_time, c_rsu, c_rssi) = (col(0)?, col(1)?, col(2)?, col(3)?);
+        let code = if kind == LogKind::RsuLog { KIND_RSU } else { KIND_VEHICLE };
+        while let Some(row) = csv.next_row()? {
+            let (line, rec) = match row {
+                Row::Blank => {
+                    self.files[file].blank_lines += 1;
+                    continue;
+                }
+                Row::Record(line, rec) => (line, rec),
+            };
+            check_line(line, path)?;
+            self.files[file].records += 1;
+            let parsed = (|| {
+                let rec = check_width(rec, cols.width)?;
+                let f = rec.get(c_mac);
+                let mac = parse_mac(f).ok_or_else(|| (RejectReason::UnparsableMac, format!("mac = `{}`", show(f))))?;
+                let time = timestamp(rec.get(c_time))?;
+                let rsu = self.rsu_id(rec.get(c_rsu), "rsu")?;
+                let rssi = self.rssi(rec.get(c_rssi))?;
+                Ok(Rec::new(code, mac.0, time, rsu, rssi, origin(file, line)))
+            })();
+            match parsed {
+                Ok(r) => self.sorter.push(r)?,
+                Err((reason, detail)) => self.log.reject(&mut self.files[file], line, reason, detail)?,
+            }
+        }
+        Ok(())
+    }
+
+    /// Parses and checks an RSU id field.
+    fn rsu_id(&self, field: &[u8], name: &str) -> std::result::Result<u32, (RejectReason, String)> {
+        let id = parse_rsu_id(field)
+            .ok_or_else(|| (RejectReason::UnparsableRsuId, format!("{name} = `{}`", show(field))))?;
+        if self.ids.binary_search(&id).is_err() {
+            return Err((RejectReason::UnknownRsu, format!("{name} = {id} is not in the RSU table")));
+        }
+        Ok(id)
+    }
+
+    /// Parses and checks an RSSI field.
+    fn rssi(&self, field: &[u8]) -> std::result::Result<f64, (RejectReason, String)> {
+        let v = parse_number(field).map_err(|e| match e {
+            NumberError::NonFinite => (RejectReason::NonFiniteRssi, format!("rssi = `{}`", show(field))),
+            NumberError::Empty => (RejectReason::UnparsableRssi, "rssi is empty".to_owned()),
+            NumberError::Syntax => (RejectReason::UnparsableRssi, format!("rssi = `{}`", show(field))),
+        })?;
+        let (lo, hi) = self.config.rssi_range_dbm;
+        if !(lo..=hi).contains(&v) {
+            return Err((RejectReason::RssiOutOfRange, format!("rssi = {v} dBm is outside [{lo}, {hi}]")));
+        }
+        Ok(v)
+    }
+
+    /// Sorts and matches everything added, passing each snapshot to `sink` in
+    /// (MAC, time) order, and returns the beacons and the report.
+    ///
+    /// # Errors
+    /// [`Error::Io`] if a temporary sort run cannot be read, or the rejection log
+    /// cannot be written; any error `sink` returns (matching stops there).
+    pub fn finish(mut self, mut sink: impl FnMut(MatchedSnapshot) -> Result<()>) -> Result<Finished> {
+        let mut stats = Stats::default();
+        let merged = std::mem::replace(&mut self.sorter, Sorter::new(1, PathBuf::new())).finish()?;
+        self.match_stream(merged, &mut sink, &mut stats)?;
+        let beacons = self.finish_beacons()?;
+        if let Some((w, name)) = &mut self.log.sink {
+            w.flush().map_err(|e| Error::io(name.as_str(), e))?;
+        }
+        let mut rejected_by_reason = std::collections::BTreeMap::new();
+        for f in &self.files {
+            for (r, n) in &f.rejected_by_reason {
+                *rejected_by_reason.entry(*r).or_insert(0) += n;
+            }
+        }
+        let report = Report {
+            tolerance_s: self.config.tolerance_s,
+            files: self.files,
+            rejected_by_reason,
+            rejections: self.log.listed,
+            rejections_not_listed: self.log.not_listed,
+            snapshots: stats.snapshots,
+            locatable_snapshots: stats.locatable,
+            readings: stats.readings,
+            beacons: beacons.len() as u64,
+        };
+        Ok(Finished { beacons, report })
+    }
+
+    /// [`Matcher::finish`], collecting the snapshots.
+    ///
+    /// # Errors
+    /// As [`Matcher::finish`].
+    pub fn finish_collect(self) -> Result<(Vec<MatchedSnapshot>, Finished)> {
+        let mut out = Vec::new();
+        let done = self.finish(|s| {
+            out.push(s);
+            Ok(())
+        })?;
+        Ok((out, done))
+    }
+
+    /// The matching phase: windows over the sorted stream.
+    fn match_stream(
+        &mut self,
+        mut merged: Merged,
+        sink: &mut impl FnMut(MatchedSnapshot) -> Result<()>,
+        stats: &mut Stats,
+    ) -> Result<()> {
+        let tol = self.config.tolerance_s;
+        let mut w = Window::default();
+        // The first copy of the current run of equal-valued records.
+        let mut prev: Option<Rec> = None;
+        while let Some(r) = merged.next()? {
+            if let Some(p) = prev
+                && p.same_values(&r)
+            {
+                let first = &self.files[origin_file(p.origin)];
+                let detail = format!("same values as {}:{}", first.path, origin_line(p.origin));
+                let file = origin_file(r.origin);
+                self.log.reject(&mut self.files[file], origin_line(r.origin), RejectReason::ExactDuplicate, detail)?;
+                continue;
+            }
+            prev = Some(r);
+            let t = r.time_s();
+            if w.open && w.mac == r.mac && t <= w.end {
+                if r.kind() == KIND_VEHICLE && w.instant.is_none() {
+                    w.instant = Some(t);
+                    w.end = t + tol;
+                }
+                w.items.push(r);
+            } else {
+                if w.open {
+                    self.emit(&mut w, sink, stats)?;
+                }
+                w.open = true;
+                w.mac = r.mac;
+                w.start = t;
+                w.end = t + tol;
+                w.instant = (r.kind() == KIND_VEHICLE).then_some(t);
+                w.items.clear();
+                w.items.push(r);
+            }
+        }
+        if w.open {
+            self.emit(&mut w, sink, stats)?;
+        }
+        Ok(())
+    }
+
+    /// Merges a closed window into a snapshot and passes it on.
+    fn emit(
+        &mut self,
+        w: &mut Window,
+        sink: &mut impl FnMut(MatchedSnapshot) -> Result<()>,
+        stats: &mut Stats,
+    ) -> Result<()> {
+        // Group by RSU, then log kind; values ascending; origin last, so that which
+        // record counts as "used" is deterministic.
+        w.items.sort_unstable_by_key(|r| (r.rsu(), r.kind(), r.rssi, r.origin));
+        let mut readings = Vec::new();
+        let mut sources = Vec::new();
+        let items = &w.items;
+        let mut i = 0;
+        while i < items.len() {
+            let rsu = items[i].rsu();
+            let mut means = [None::<f64>; 2];
+            while i < items.len() && items[i].rsu() == rsu {
+                let kind = items[i].kind();
+                let (mut sum, mut n) = (0.0, 0u32);
+                let mut first = true;
+                while i < items.len() && items[i].rsu() == rsu && items[i].kind() == kind {
+                    sum += items[i].rssi_dbm();
+                    n += 1;
+                    let f = &mut self.files[origin_file(items[i].origin)];
+                    if first {
+                        f.used += 1
+                    } else {
+                        f.merged += 1
+                    }
+                    first = false;
+                    i += 1;
+                }
+                means[usize::from(kind == KIND_RSU)] = Some(sum / f64::from(n));
+            }
+            let (value, src) = match means {
+                [Some(gj), Some(gi)] => ((gj + gi) / 2.0, Sources::Both),
+                [Some(gj), None] => (gj, Sources::Vehicle),
+                [None, Some(gi)] => (gi, Sources::Rsu),
+                // A group exists only if it has at least one item.
+                [None, None] => continue,
+            };
+            readings.push(Reading { rsu: RsuId(rsu), rssi_dbm: value });
+            sources.push(src);
+        }
+        let snapshot = Snapshot {
+            mac: MacAddress(items.first().map(Rec::mac_bytes).unwrap_or_default()),
+            time_s: w.instant.unwrap_or(w.start),
+            readings,
+        };
+        stats.snapshots += 1;
+        stats.readings += snapshot.readings.len() as u64;
+        if snapshot.is_locatable() {
+            stats.locatable += 1;
+        }
+        w.open = false;
+        sink(MatchedSnapshot { snapshot, sources })
+    }
+
+    /// Sorts the beacons, rejects exact duplicates, counts the rest as used.
+    fn finish_beacons(&mut self) -> Result<Vec<Beacon>> {
+        let key = |b: &(Beacon, u64)| (b.0.receiver, b.0.sender, f64_key(b.0.time_s), f64_key(b.0.rssi_dbm), b.1);
+        self.beacons.sort_unstable_by_key(key);
+        let mut out: Vec<Beacon> = Vec::with_capacity(self.beacons.len());
+        let mut first_origin = 0;
+        for &(b, o) in &self.beacons {
+            let same = out.last().is_some_and(|p| {
+                p.receiver == b.receiver
+                    && p.sender == b.sender
+                    && p.time_s.to_bits() == b.time_s.to_bits()
+                    && p.rssi_dbm.to_bits() == b.rssi_dbm.to_bits()
+            });
+            if same {
+                let detail = format!(
+                    "same values as {}:{}",
+                    self.files[origin_file(first_origin)].path,
+                    origin_line(first_origin)
+                );
+                self.log.reject(
+                    &mut self.files[origin_file(o)],
+                    origin_line(o),
+                    RejectReason::ExactDuplicate,
+                    detail,
+                )?;
+            } else {
+                self.files[origin_file(o)].used += 1;
+                first_origin = o;
+                out.push(b);
+            }
+        }
+        self.beacons = Vec::new();
+        Ok(out)
+    }
+}
+
+/// Counters of the matching phase.
+#[derive(Default)]
+struct Stats {
+    snapshots: u64,
+    locatable: u64,
+    readings: u64,
+}
+
+/// The window being filled (see the module documentation).
+#[derive(Default)]
+struct Window {
+    open: bool,
+    mac: u64,
+    start: f64,
+    end: f64,
+    /// The earliest vehicle-log time in the window.
+    instant: Option<f64>,
+    items: Vec<Rec>,
+}
+
+/// Checks a line number fits the packed origin.
+fn check_line(line: u64, path: &str) -> Result<()> {
+    if line >= 1 << LINE_BITS {
+        return Err(Error::TooLarge { path: path.to_owned(), what: "line number" });
+    }
+    Ok(())
+}
+
+/// A record with the header's number of fields, or the reason it is malformed.
+fn check_width<'a>(
+    rec: std::result::Result<&'a Fields, &'static str>,
+    width: usize,
+) -> std::result::Result<&'a Fields, (RejectReason, String)> {
+    let rec = rec.map_err(|why| (RejectReason::MalformedLine, why.to_owned()))?;
+    if rec.len() == width {
+        Ok(rec)
+    } else {
+        Err((RejectReason::MalformedLine, format!("{} fields, the header has {width}", rec.len())))
+    }
+}
+
+/// One CSV row (RFC 4180 quoting where needed), with its line terminator.
+fn csv_row(fields: &[&str]) -> String {
+    let mut out = String::new();
+    for (k, f) in fields.iter().enumerate() {
+        if k > 0 {
+            out.push(',');
+        }
+        if f.contains([',', '"', '\n', '\r']) {
+            out.push('"');
+            out.push_str(&f.replace('"', "\"\""));
+            out.push('"');
+        } else {
+            out.push_str(f);
+        }
+    }
+    out.push('\n');
+    out
+}
+
+fn timestamp(field: &[u8]) -> std::result::Result<f64, (RejectReason, String)> {
+    let bad = |why: &dyn std::fmt::Display| {
+        (RejectReason::UnparsableTimestamp, format!("timestamp = `{}`: {why}", show(field)))
+    };
+    let s = std::str::from_utf8(field).map_err(|_| bad(&"not UTF-8"))?;
+    parse_timestamp(s).map_err(|e| bad(&e))
+}

@@ -1,0 +1,393 @@
+//! Compact reading records and their external merge sort.
+//!
+//! Matching needs each vehicle's readings in time order, and real logs are not in that
+//! order (several RSUs' logs concatenated, retransmissions, shuffled exports). Instead of
+//! a reorder buffer that must reject whatever arrives later than a guessed bound, the
+//! matcher sorts: records are collected in a buffer of at most
+//! [`MatchConfig::sort_buffer_records`](crate::MatchConfig::sort_buffer_records); a full
+//! buffer is sorted and written to a temporary *run* file; at the end the runs (and the
+//! last buffer) are merged. Memory is the buffer (40 bytes a record) plus a 64 KiB read
+//! buffer per run, whatever the size or the order of the input; temporary disk is
+//! 40 bytes a record. Input that fits in one buffer never touches the disk.
+//!
+//! The sort key is (vehicle MAC, time, log kind, RSU, RSSI, origin). It is total —
+//! the origin (file and line) is unique — so the merged order is a pure function of
+//! the set of records: whatever the input order, the same stream comes out, and
+//! records with equal values (exact duplicates) come out next to each other.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::fs::{File, OpenOptions};
+use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use crate::error::{Error, Result};
+
+/// The size of one record, in memory and in a run file.
+pub(crate) const RECORD_BYTES: usize = 40;
+
+/// Bits of [`Rec::origin`] holding the line number.
+pub(crate) const LINE_BITS: u32 = 40;
+
+/// Log kind code of a vehicle-log (G_j) record.
+pub(crate) const KIND_VEHICLE: u64 = 0;
+/// Log kind code of an RSU-log (G_i) record.
+pub(crate) const KIND_RSU: u64 = 1;
+
+/// One reading, packed so that the derived order is the sort key.
+///
+/// Field order matters: `Ord` is derived, i.e. lexicographic in declaration order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) struct Rec {
+    /// The vehicle MAC, big-endian in the low 48 bits (so the order is the order of the
+    /// written `XX:XX:…` strings).
+    pub mac: u64,
+    /// The time, as an order-preserving key ([`f64_key`]).
+    pub time: u64,
+    /// Log kind in bits 32.., RSU id in bits 0..32.
+    pub kind_rsu: u64,
+    /// The RSSI, as an order-preserving key.
+    pub rssi: u64,
+    /// File index in bits 40.., 1-based line number in bits 0..40.
+    pub origin: u64,
+}
+
+impl Rec {
+    /// Packs a reading. `time` and `rssi` must be finite with `-0.0` normalised to
+    /// `+0.0` (the field parsers guarantee both).
+    pub(crate) fn new(kind: u64, mac: [u8; 6], time: f64, rsu: u32, rssi: f64, origin: u64) -> Self {
+        let m = u64::from_be_bytes([0, 0, mac[0], mac[1], mac[2], mac[3], mac[4], mac[5]]);
+        Rec { mac: m, time: f64_key(time), kind_rsu: (kind << 32) | u64::from(rsu), rssi: f64_key(rssi), origin }
+    }
+
+    pub(crate) fn mac_bytes(&self) -> [u8; 6] {
+        let b = self.mac.to_be_bytes();
+        [b[2], b[3], b[4], b[5], b[6], b[7]]
+    }
+
+    pub(crate) fn time_s(&self) -> f64 {
+        key_f64(self.time)
+    }
+
+    pub(crate) fn rssi_dbm(&self) -> f64 {
+        key_f64(self.rssi)
+    }
+
+    pub(crate) fn kind(&self) -> u64 {
+        self.kind_rsu >> 32
+    }
+
+    pub(crate) fn rsu(&self) -> u32 {
+        // The low 32 bits are the id by construction.
+        (self.kind_rsu & 0xFFFF_FFFF) as u32
+    }
+
+    /// Whether two records carry the same values (they differ at most in origin).
+    pub(crate) fn same_values(&self, o: &Rec) -> bool {
+        self.mac == o.mac && self.time == o.time && self.kind_rsu == o.kind_rsu && self.rssi == o.rssi
+    }
+
+    fn to_bytes(self) -> [u8; RECORD_BYTES] {
+        let mut b = [0u8; RECORD_BYTES];
+        for (k, v) in [self.mac, self.time, self.kind_rsu, self.rssi, self.origin].into_iter().enumerate() {
+            b[8 * k..8 * k + 8].copy_from_slice(&v.to_le_bytes());
+        }
+        b
+    }
+
+    fn from_bytes(b: &[u8; RECORD_BYTES]) -> Self {
+        let w = |k: usize| {
+            let mut a = [0u8; 8];
+            a.copy_from_slice(&b[8 * k..8 * k + 8]);
+            u64::from_le_bytes(a)
+        };
+        Rec { mac: w(0), time: w(1), kind_rsu: w(2), rssi: w(3), origin: w(4) }
+    }
+}
+
+/// Packs file index and line into an origin.
+pub(crate) fn origin(file: usize, line: u64) -> u64 {
+    ((file as u64) << LINE_BITS) | line
+}
+
+/// The file index of an origin.
+pub(crate) fn origin_file(origin: u64) -> usize {
+    // File indices are checked to fit in 24 bits when a file is added.
+    usize::try_from(origin >> LINE_BITS).unwrap_or(usize::MAX)
+}
+
+/// The line number of an origin.
+pub(crate) fn origin_line(origin: u64) -> u64 {
+    origin & ((1 << LINE_BITS) - 1)
+}
+
+/// An order-preserving `u64` key of a non-NaN `f64` (IEEE total order).
+pub(crate) fn f64_key(v: f64) -> u64 {
+    let b = v.to_bits();
+    if b >> 63 == 1 { !b } else { b | (1 << 63) }
+}
+
+/// The inverse of [`f64_key`].
+pub(crate) fn key_f64(k: u64) -> f64 {
+    f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k })
+}
+
+const RUN_PATH: &str = "<temporary sort run>";
+
+/// A temporary file, removed when dropped.
+struct TempFile {
+    path: PathBuf,
+    file: File,
+}
+
+impl TempFile {
+    fn create(dir: &Path) -> Result<Self> {
+        static SEQ: AtomicU64 = AtomicU64::new(0);
+        let pid = std::process::id();
+        for _ in 0..100 {
+            let n = SEQ.fetch_add(1, Ordering::Relaxed);
+            let path = dir.join(format!("cv2x-data-match-{pid}-{n}.run"));
+            match OpenOptions::new().read(true).write(true).create_new(true).open(&path) {
+                Ok(file) => return Ok(TempFile { path, file }),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+                Err(e) => return Err(Error::io(format!("{RUN_PATH} in {}", dir.display()), e)),
+            }
+        }
+        Err(Error::io(RUN_PATH, std::io::Error::other("could not create a unique temporary file")))
+    }
+}
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        // Best effort: a leftover run file is harmless and named after this process.
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Collects records and sorts them, spilling sorted runs to disk when the buffer fills.
+pub(crate) struct Sorter {
+    buf: Vec<Rec>,
+    cap: usize,
+    dir: PathBuf,
+    runs: Vec<(TempFile, u64)>,
+}
+
+impl Sorter {
+    /// A sorter holding at most `cap` (≥ 1) records in memory, spilling into `dir`.
+    pub(crate) fn new(cap: usize, dir: PathBuf) -> Self {
+        Sorter { buf: Vec::new(), cap: cap.max(1), dir, runs: Vec::new() }
+    }
+
+    /// Adds a record.
+    ///
+    /// # Errors
+    /// [`Error::Io`] if a run cannot be written.
+    pub(crate) fn push(&mut self, r: Rec) -> Result<()> {
+        if self.buf.len() == self.buf.capacity() {
+            // Grow by doubling, but never past the configured capacity.
+            let want = (2 * self.buf.len()).max(64).min(self.cap);
+            self.buf.reserve_exact(want.saturating_sub(self.buf.len()));
+        }
+        self.buf.push(r);
+        if self.buf.len() >= self.cap { self.spill() } else { Ok(()) }
+    }
+
+    /// Records held so far (in memory and on disk).
+    #[cfg(test)]
+    pub(crate) fn len(&self) -> u64 {
+        self.runs.iter().map(|r| r.1).sum::<u64>() + self.buf.len() as u64
+    }
+
+    fn spill(&mut self) -> Result<()> {
+        self.buf.sort_unstable();
+        let tmp = TempFile::create(&self.dir)?;
+        {
+            let mut w = BufWriter::with_capacity(1 << 16, &tmp.file);
+            for r in &self.buf {
+                w.write_all(&r.to_bytes()).map_err(|e| Error::io(RUN_PATH, e))?;
+            }
+            w.flush().map_err(|e| Error::io(RUN_PATH, e))?;
+        }
+        self.runs.push((tmp, self.buf.len() as u64));
+        self.buf.clear();
+        Ok(())
+    }
+
+    /// The number of runs written to disk so far.
+    #[cfg(test)]
+    pub(crate) fn runs(&self) -> usize {
+        self.runs.len()
+    }
+
+    /// Sorts what is left and returns the merged stream of all records.
+    ///
+    /// # Errors
+    /// [`Error::Io`] if a run cannot be rewound.
+    pub(crate) fn finish(mut self) -> Result<Merged> {
+        self.buf.sort_unstable();
+        let mem = std::mem::take(&mut self.buf).into_iter();
+        let mut sources = Vec::with_capacity(self.runs.len());
+        for (mut tmp, len) in std::mem::take(&mut self.runs) {
+            tmp.file.seek(SeekFrom::Start(0)).map_err(|e| Error::io(RUN_PATH, e))?;
+            let reader = BufReader::with_capacity(1 << 16, tmp.file.try_clone().map_err(|e| Error::io(RUN_PATH, e))?);
+            sources.push(RunReader { _tmp: tmp, reader, left: len });
+        }
+        let mut m = Merged { mem, runs: sources, heap: BinaryHeap::new(), started: false };
+        if !m.runs.is_empty() {
+            m.prime()?;
+        }
+        Ok(m)
+    }
+}
+
+/// One run being read back.
+struct RunReader {
+    _tmp: TempFile,
+    reader: BufReader<File>,
+    left: u64,
+}
+
+impl RunReader {
+    fn next(&mut self) -> Result<Option<Rec>> {
+        if self.left == 0 {
+            return Ok(None);
+        }
+        let mut b = [0u8; RECORD_BYTES];
+        self.reader.read_exact(&mut b).map_err(|e| Error::io(RUN_PATH, e))?;
+        self.left -= 1;
+        Ok(Some(Rec::from_bytes(&b)))
+    }
+}
+
+/// The merged, sorted stream of all records.
+pub(crate) struct Merged {
+    mem: std::vec::IntoIter<Rec>,
+    runs: Vec<RunReader>,
+    /// (record, source): source `runs.len()` is the in-memory buffer.
+    heap: BinaryHeap<Reverse<(Rec, usize)>>,
+    started: bool,
+}
+
+impl Merged {
+    fn prime(&mut self) -> Result<()> {
+        for k in 0..self.runs.len() {
+            if let Some(r) = self.runs[k].next()? {
+                self.heap.push(Reverse((r, k)));
+            }
+        }
+        if let Some(r) = self.mem.next() {
+            self.heap.push(Reverse((r, self.runs.len())));
+        }
+        self.started = true;
+        Ok(())
+    }
+
+    /// The next record in key order.
+    ///
+    /// # Errors
+    /// [`Error::Io`] if a run cannot be read.
+    pub(crate) fn next(&mut self) -> Result<Option<Rec>> {
+        if !self.started {
+            // Everything fit in memory: no merge needed.
+            return Ok(self.mem.next());
+        }
+        let Some(Reverse((r, k))) = self.heap.pop() else { return Ok(None) };
+        let next = if k == self.runs.len() { self.mem.next() } else { self.runs[k].next()? };
+        if let Some(n) = next {
+            self.heap.push(Reverse((n, k)));
+        }
+        Ok(Some(r))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn f64_keys_preserve_order_and_round_trip() {
+        let vals = [f64::NEG_INFINITY, -1e300, -60.5, -1e-300, 0.0, 1e-300, 3.25, 1e300, f64::INFINITY];
+        for w in vals.windows(2) {
+            assert!(f64_key(w[0]) < f64_key(w[1]), "{} < {}", w[0], w[1]);
+        }
+        for v in vals {
+            assert_eq!(key_f64(f64_key(v)).to_bits(), v.to_bits());
+        }
+    }
+
+    #[test]
+    fn records_round_trip_through_their_fields_and_bytes() {
+        let r = Rec::new(KIND_RSU, [2, 0, 0, 0, 0, 9], -12.5, 4_000_000_000, -71.25, origin(3, 1234));
+        assert_eq!(r.mac_bytes(), [2, 0, 0, 0, 0, 9]);
+        assert_eq!(r.time_s().to_bits(), (-12.5f64).to_bits());
+        assert_eq!(r.rssi_dbm().to_bits(), (-71.25f64).to_bits());
+        assert_eq!((r.kind(), r.rsu()), (KIND_RSU, 4_000_000_000));
+        assert_eq!((origin_file(r.origin), origin_line(r.origin)), (3, 1234));
+        assert_eq!(Rec::from_bytes(&r.to_bytes()), r);
+    }
+
+    #[test]
+    fn the_order_is_mac_then_time_then_kind() {
+        let a = Rec::new(KIND_RSU, [0, 0, 0, 0, 0, 1], 5.0, 1, -60.0, 9);
+        let b = Rec::new(KIND_VEHICLE, [0, 0, 0, 0, 0, 1], 6.0, 0, -70.0, 1);
+        let c = Rec::new(KIND_VEHICLE, [0, 0, 0, 0, 0, 2], -1.0, 0, -70.0, 1);
+        let d = Rec::new(KIND_VEHICLE, [0, 0, 0, 0, 0, 1], 5.0, 7, -50.0, 2);
+        let mut v = vec![c, b, a, d];
+        v.sort_unstable();
+        assert_eq!(v, vec![d, a, b, c]);
+    }
+
+    fn pseudo_random_records(n: u64) -> Vec<Rec> {
+        // A fixed linear congruential sequence: order scrambled, values repeating.
+        let mut x: u64 = 12345;
+        (0..n)
+            .map(|i| {
+                x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                let mac = [2, 0, 0, 0, 0, (x >> 60) as u8];
+                let t = ((x >> 20) % 1000) as f64 / 10.0;
+                Rec::new((x >> 10) & 1, mac, t, ((x >> 30) % 7) as u32, -(((x >> 40) % 50) as f64), origin(0, i + 2))
+            })
+            .collect()
+    }
+
+    fn drain(mut m: Merged) -> Vec<Rec> {
+        let mut out = Vec::new();
+        while let Some(r) = m.next().unwrap() {
+            out.push(r);
+        }
+        out
+    }
+
+    #[test]
+    fn spilled_runs_merge_into_the_same_order_as_an_in_memory_sort() {
+        let recs = pseudo_random_records(1000);
+        let mut want = recs.clone();
+        want.sort_unstable();
+        for cap in [1, 7, 64, 999, 1000, 5000] {
+            let mut s = Sorter::new(cap, std::env::temp_dir());
+            for r in &recs {
+                s.push(*r).unwrap();
+            }
+            assert_eq!(s.len(), 1000);
+            let runs = s.runs();
+            assert_eq!(runs, if cap <= 1000 { 1000 / cap } else { 0 }, "cap {cap}");
+            assert_eq!(drain(s.finish().unwrap()), want, "cap {cap}");
+        }
+    }
+
+    #[test]
+    fn run_files_are_removed_when_done() {
+        let dir = std::env::temp_dir().join(format!("cv2x-dm-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut s = Sorter::new(10, dir.clone());
+        for r in pseudo_random_records(35) {
+            s.push(r).unwrap();
+        }
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 3);
+        let m = s.finish().unwrap();
+        assert_eq!(drain(m).len(), 35);
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+        std::fs::remove_dir(&dir).unwrap();
+    }
+}
