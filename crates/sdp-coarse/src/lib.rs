@@ -1,1 +1,15 @@
-//! Placeholder crate root: this crate is filled by its own issue (see the workspace README); it exports nothing yet.
+//! Coarse positioning for CV2X-LOCA (stage 2, §III-C).
+//!
+//! (Overview written below.)
+
+mod config;
+mod conic;
+mod error;
+mod estimator;
+mod instance;
+mod socp;
+
+pub use clarabel::solver::SolverStatus;
+pub use config::{Formulation, Penalty, SdpConfig};
+pub use error::{Error, Result};
+pub use estimator::{SdpEstimator, SdpFix};

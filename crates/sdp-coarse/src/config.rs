@@ -1,0 +1,220 @@
+//! The estimator's configuration: the penalty f of Eq. 9, the formulation handed to
+//! Clarabel, and the solver's tolerances.
+
+use crate::error::{Error, Result};
+
+/// The convex penalty f of Eq. 9, applied to the auxiliary vector μ of Eq. 14.
+///
+/// Each μᵢ bounds the ratio residual of reading i from above,
+/// $\mu_i \ge \tilde r_i = \max(\|\theta-\phi_i\|^2/\beta_i^2,\ \beta_i^2/\|\theta-\phi_i\|^2) \ge 1$
+/// (Eq. 10), so every penalty is minimized by the position that makes all ratios close to one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+#[non_exhaustive]
+pub enum Penalty {
+    /// $f(\mu) = \max_i \mu_i$, the Chebyshev norm of the paper's derivation (Eq. 6–7,
+    /// Remark 2): the default.
+    #[default]
+    LInf,
+    /// $f(\mu) = \|\mu\|_2$: what the authors' released code minimizes; used by the
+    /// SDP-ML-KF baseline.
+    L2,
+    /// $f(\mu) = \sum_i \mu_i$.
+    L1,
+}
+
+impl Penalty {
+    /// The value of the penalty at `mu`.
+    ///
+    /// An empty slice gives 0 for ℓ1/ℓ2 and −∞ for ℓ∞ (the maximum of nothing).
+    pub fn apply(self, mu: &[f64]) -> f64 {
+        match self {
+            Penalty::LInf => mu.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            Penalty::L2 => mu.iter().map(|m| m * m).sum::<f64>().sqrt(),
+            Penalty::L1 => mu.iter().sum(),
+        }
+    }
+
+    /// A short lower-case name (`"linf"`, `"l2"`, `"l1"`), e.g. for CSV columns.
+    pub fn name(self) -> &'static str {
+        match self {
+            Penalty::LInf => "linf",
+            Penalty::L2 => "l2",
+            Penalty::L1 => "l1",
+        }
+    }
+}
+
+/// How the relaxation of Eq. 14/15 is written for Clarabel.
+///
+/// Both forms have the same optimal θ (and the same f(μ̂)); they differ in speed and in
+/// what they need to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+#[non_exhaustive]
+pub enum Formulation {
+    /// The exact second-order-cone form (the default; pure Rust, no BLAS). Each 2×2 LMI
+    /// of Eq. 15 is the rotated cone $s_i\mu_i \ge \beta_i^2$, and since X enters only
+    /// through tr(X), the 3×3 LMI of Eq. 14 is the rotated cone $\tau \ge \|\theta\|^2$
+    /// with τ = tr(X).
+    #[default]
+    SecondOrderCone,
+    /// The literal SDP with Clarabel's PSD cone: the 2×2 and 3×3 LMIs as written in
+    /// Eq. 14/15. Needs the `psd-cone` cargo feature (BLAS/LAPACK); without it, asking
+    /// for this form is [`Error::Unavailable`].
+    PsdCone,
+}
+
+impl Formulation {
+    /// A short lower-case name (`"soc"`, `"psd"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::SecondOrderCone => "soc",
+            Formulation::PsdCone => "psd",
+        }
+    }
+
+    /// Whether this build can solve the formulation.
+    pub fn is_available(self) -> bool {
+        match self {
+            Formulation::SecondOrderCone => true,
+            Formulation::PsdCone => cfg!(feature = "psd-cone"),
+        }
+    }
+}
+
+/// Configuration of [`SdpEstimator`](crate::SdpEstimator).
+///
+/// Build it with struct-update syntax from [`SdpConfig::default`] and validate it with
+/// [`SdpConfig::validate`] (which [`SdpEstimator::new`](crate::SdpEstimator::new) calls).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SdpConfig {
+    /// The penalty f of Eq. 9. Default ℓ∞ (the paper's derivation).
+    pub penalty: Penalty,
+    /// The form handed to Clarabel. Default [`Formulation::SecondOrderCone`].
+    pub formulation: Formulation,
+    /// Clarabel's absolute and relative duality-gap tolerance and its feasibility
+    /// tolerance (`tol_gap_abs`, `tol_gap_rel`, `tol_feas`), applied to the normalized
+    /// problem (see the crate docs). Default `1e-8`, Clarabel's own default: on noisy
+    /// road instances every penalty then ends `Solved`, while at `1e-9` and below a few
+    /// per thousand stop at `AlmostSolved` (ℓ2 most often), because the problem's
+    /// degenerate optimum limits the attainable accuracy in double precision. The
+    /// position error due to the tolerance is about the tolerance times the length
+    /// scale: ≲ 10 µm at `1e-8`, ≲ 0.2 µm at `1e-10` for noise-free road-sized
+    /// instances (see `docs/sdp-coarse.md`). Must lie in `[1e-14, 1e-3]`.
+    pub tolerance: f64,
+    /// Clarabel's iteration cap (`max_iter`). Default 100; a well-posed instance takes
+    /// about 10–20 iterations. Must be at least 1.
+    pub max_iterations: u32,
+    /// Reuse one Clarabel solver per thread and problem shape, updating its data in
+    /// place (`update_A`, `update_b`) instead of building and analysing the problem
+    /// anew. Default `true`. The fix is bit-for-bit the same either way (the crate
+    /// disables Clarabel's data equilibration, the only state a reused solver would
+    /// carry over; see the crate docs), so this only changes the speed.
+    pub reuse_solver: bool,
+    /// The method name put into [`rss_model::Estimate::method`]. Default `"SDP"`; the
+    /// pipeline sets `"CV2X-LOCA"`, the baseline `"SDP-ML-KF"`.
+    pub method_name: &'static str,
+}
+
+impl Default for SdpConfig {
+    fn default() -> Self {
+        SdpConfig {
+            penalty: Penalty::LInf,
+            formulation: Formulation::SecondOrderCone,
+            tolerance: 1e-8,
+            max_iterations: 100,
+            reuse_solver: true,
+            method_name: "SDP",
+        }
+    }
+}
+
+impl SdpConfig {
+    /// The smallest admissible [`SdpConfig::tolerance`].
+    pub const MIN_TOLERANCE: f64 = 1e-14;
+    /// The largest admissible [`SdpConfig::tolerance`].
+    pub const MAX_TOLERANCE: f64 = 1e-3;
+
+    /// The default configuration with another penalty.
+    pub fn with_penalty(penalty: Penalty) -> Self {
+        SdpConfig { penalty, ..SdpConfig::default() }
+    }
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the field (`tolerance`, `max_iterations`,
+    /// `method_name`); [`Error::Unavailable`] for a formulation this build lacks.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.tolerance.is_finite()
+            && (Self::MIN_TOLERANCE..=Self::MAX_TOLERANCE).contains(&self.tolerance))
+        {
+            return Err(Error::InvalidParameter {
+                name: "tolerance",
+                value: self.tolerance,
+                reason: "must be finite and lie in [1e-14, 1e-3]",
+            });
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::InvalidParameter {
+                name: "max_iterations",
+                value: 0.0,
+                reason: "the solver needs at least one iteration",
+            });
+        }
+        if self.method_name.trim().is_empty() {
+            return Err(Error::InvalidParameter {
+                name: "method_name",
+                value: f64::NAN,
+                reason: "the method name must not be empty",
+            });
+        }
+        if !self.formulation.is_available() {
+            return Err(Error::Unavailable(self.formulation.name()));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn penalties_match_their_definitions() {
+        let mu = [1.5, 3.0, 2.0];
+        assert_relative_eq!(Penalty::LInf.apply(&mu), 3.0);
+        assert_relative_eq!(Penalty::L1.apply(&mu), 6.5);
+        assert_relative_eq!(Penalty::L2.apply(&mu), (2.25f64 + 9.0 + 4.0).sqrt());
+    }
+
+    #[test]
+    fn the_default_configuration_is_valid_and_uses_the_papers_penalty() {
+        let c = SdpConfig::default();
+        assert!(c.validate().is_ok());
+        assert_eq!(c.penalty, Penalty::LInf);
+        assert_eq!(c.formulation, Formulation::SecondOrderCone);
+    }
+
+    #[test]
+    fn invalid_fields_are_rejected_by_name() {
+        for tol in [0.0, -1e-8, f64::NAN, 1e-20, 0.5] {
+            let c = SdpConfig { tolerance: tol, ..SdpConfig::default() };
+            assert!(matches!(c.validate(), Err(Error::InvalidParameter { name: "tolerance", .. })), "{tol}");
+        }
+        let c = SdpConfig { max_iterations: 0, ..SdpConfig::default() };
+        assert!(matches!(c.validate(), Err(Error::InvalidParameter { name: "max_iterations", .. })));
+        let c = SdpConfig { method_name: " ", ..SdpConfig::default() };
+        assert!(matches!(c.validate(), Err(Error::InvalidParameter { name: "method_name", .. })));
+    }
+
+    #[test]
+    fn the_psd_form_is_available_exactly_with_its_feature() {
+        let c = SdpConfig { formulation: Formulation::PsdCone, ..SdpConfig::default() };
+        if cfg!(feature = "psd-cone") {
+            assert!(c.validate().is_ok());
+        } else {
+            assert!(matches!(c.validate(), Err(Error::Unavailable("psd"))));
+        }
+    }
+}
