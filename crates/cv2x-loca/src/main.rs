@@ -19,11 +19,19 @@ struct Cli {
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
-enum Command {}
+enum Command {
+    /// Simulate a scenario and write the logs, the truth and the resolved scenario.
+    Simulate(cli::simulate::SimulateArgs),
+    /// Compare a track with the truth: ALE, RMSE, MAE, MAPE (standard and paper conventions).
+    Evaluate(cli::evaluate::EvaluateArgs),
+}
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result: anyhow::Result<()> = match cli.command {};
+    let result: anyhow::Result<()> = match cli.command {
+        Command::Simulate(args) => cli::simulate::run(args),
+        Command::Evaluate(args) => cli::evaluate::run(args),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

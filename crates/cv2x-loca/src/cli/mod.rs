@@ -1,1 +1,4 @@
 //! Subcommand implementations of the `cv2x-loca` binary, one module each.
+
+pub mod evaluate;
+pub mod simulate;
