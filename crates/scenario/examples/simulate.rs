@@ -21,7 +21,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let locatable = sim.snapshots.iter().filter(|s| s.is_locatable()).count();
     println!("{} at {speed} km/h, seed {seed} → {}", scenario.name, out.display());
-    println!("  {} RSUs, {} instants, {} snapshots ({locatable} with ≥ 3 RSUs)", sim.rsus.len(), sim.truth.len(), sim.snapshots.len());
+    println!(
+        "  {} RSUs, {} instants, {} snapshots ({locatable} with ≥ 3 RSUs)",
+        sim.rsus.len(),
+        sim.truth.len(),
+        sim.snapshots.len()
+    );
     println!(
         "  {} vehicle-log rows, {} RSU-log rows, {} beacons",
         sim.vehicle_log.len(),

@@ -37,14 +37,14 @@ pub enum Error {
     /// A scenario could not be written as TOML (should not happen for validated scenarios).
     #[error("cannot serialize the scenario: {0}")]
     Serialize(String),
-    /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
+    /// Reading or writing a file failed. (The I/O error is part of the message rather
+    /// than a `source`, so that printing an error chain does not say it twice.)
+    #[error("{}: {error}", path.display())]
     Io {
         /// The file or directory.
         path: PathBuf,
         /// The underlying I/O error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A CSV file has a malformed row or value.
     #[error("{}:{line}: {message}", path.display())]

@@ -99,13 +99,13 @@ impl Simulation {
     /// # Errors
     /// [`Error::Io`] naming the file; [`Error::Serialize`] for the scenario.
     pub fn write_dir(&self, dir: &Path) -> Result<Vec<PathBuf>> {
-        std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_owned(), source })?;
+        std::fs::create_dir_all(dir).map_err(|error| Error::Io { path: dir.to_owned(), error })?;
         let p0 = self.scenario.environment.p0_dbm;
         let toml = self.scenario.to_toml_string()?;
         let mut paths = Vec::with_capacity(OUTPUT_FILES.len());
         for name in OUTPUT_FILES {
             let path = dir.join(name);
-            let io = |source| Error::Io { path: path.clone(), source };
+            let io = |error| Error::Io { path: path.clone(), error };
             let mut w = BufWriter::new(File::create(&path).map_err(io)?);
             match name {
                 "rsus.csv" => write_rsus(&mut w, &self.rsus, p0),
@@ -210,7 +210,7 @@ struct CsvFile {
 
 impl CsvFile {
     fn read(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_owned(), source })?;
+        let bytes = std::fs::read(path).map_err(|error| Error::Io { path: path.to_owned(), error })?;
         let newlines = bytes.iter().enumerate().filter(|(_, b)| **b == b'\n').map(|(i, _)| i).collect();
         Ok(CsvFile { bytes, newlines })
     }

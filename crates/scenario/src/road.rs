@@ -316,7 +316,7 @@ mod tests {
         assert_eq!(rsus[0].position, Position::new(0.0, -1.0));
         assert_eq!(rsus[1].position, Position::new(30.0, 15.0));
         assert_eq!(rsus[2].position, Position::new(60.0, -1.0));
-        assert!(rsus.iter().all(|r| r.position.y == -1.0 || r.position.y == 15.0));
+        assert!(rsus.iter().all(|r| (r.position.y + 1.0).abs() < 1e-12 || (r.position.y - 15.0).abs() < 1e-12));
     }
 
     #[test]

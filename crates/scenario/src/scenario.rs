@@ -211,7 +211,7 @@ impl Scenario {
     /// # Errors
     /// [`Error::Io`] if it cannot be read; as [`Scenario::from_toml_str`] otherwise.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_owned(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|error| Error::Io { path: path.to_owned(), error })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 

@@ -45,10 +45,15 @@ fn runs_do_not_depend_on_threads() {
     let s = short("tunnel").with_vehicles(3).unwrap();
     let serial: Vec<Simulation> = (0..4).map(|seed| simulate(&s, seed).unwrap()).collect();
     let parallel: Vec<Simulation> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..4).rev().map(|seed| scope.spawn({
-            let s = &s;
-            move || simulate(s, seed).unwrap()
-        })).collect();
+        let handles: Vec<_> = (0..4)
+            .rev()
+            .map(|seed| {
+                scope.spawn({
+                    let s = &s;
+                    move || simulate(s, seed).unwrap()
+                })
+            })
+            .collect();
         let mut v: Vec<Simulation> = handles.into_iter().map(|h| h.join().unwrap()).collect();
         v.reverse();
         v
@@ -90,10 +95,7 @@ fn snapshots_from_files(dir: &Path, max_offset_s: f64) -> Vec<Snapshot> {
         };
         merged.entry((k.0, k.1)).or_default().push(Reading { rsu: RsuId(k.2), rssi_dbm: v });
     }
-    merged
-        .into_iter()
-        .map(|((mac, t), readings)| Snapshot { mac, time_s: t as f64 / 1000.0, readings })
-        .collect()
+    merged.into_iter().map(|((mac, t), readings)| Snapshot { mac, time_s: t as f64 / 1000.0, readings }).collect()
 }
 
 #[test]
@@ -237,7 +239,8 @@ fn beacons_come_from_the_l_nearest_anchors_at_the_receivers_gamma() {
     for r in &sim.rsus {
         let anchors: Vec<RsuId> = per_pair.keys().filter(|k| k.0 == r.id).map(|k| k.1).collect();
         assert_eq!(anchors.len(), 4, "RSU {} hears {} anchors", r.id, anchors.len());
-        let mut d: Vec<f64> = sim.rsus.iter().filter(|q| q.id != r.id).map(|q| nalgebra::distance(&q.position, &r.position)).collect();
+        let mut d: Vec<f64> =
+            sim.rsus.iter().filter(|q| q.id != r.id).map(|q| nalgebra::distance(&q.position, &r.position)).collect();
         d.sort_by(f64::total_cmp);
         for a in &anchors {
             assert!(nalgebra::distance(&pos[a], &r.position) <= d[3] + 1e-9);
@@ -280,7 +283,8 @@ fn correlated_shadowing_follows_gudmundson() {
     let sim = simulate(&s, 9).unwrap();
     let model = sim.nominal_deployment.nominal();
     let pos: BTreeMap<RsuId, Position> = sim.rsus.iter().map(|r| (r.id, r.position)).collect();
-    let truth: BTreeMap<i64, Position> = sim.truth.iter().map(|t| ((t.time_s * 1e3).round() as i64, t.position)).collect();
+    let truth: BTreeMap<i64, Position> =
+        sim.truth.iter().map(|t| ((t.time_s * 1e3).round() as i64, t.position)).collect();
     // Residual series per link, consecutive instants only.
     let mut last: BTreeMap<RsuId, (i64, f64)> = BTreeMap::new();
     let (mut sxy, mut sxx, mut syy, mut n) = (0.0, 0.0, 0.0, 0);
