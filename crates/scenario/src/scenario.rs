@@ -436,6 +436,21 @@ mod tests {
     }
 
     #[test]
+    fn trajectory_tables_reject_unknown_keys_and_kinds() {
+        let base = PRESETS[0].1.split("[trajectory]").next().unwrap().to_owned();
+        let with = |t: &str| Scenario::from_toml_str(&format!("{base}[trajectory]\n{t}"), "t.toml");
+        assert!(with("kind = \"straight\"\nspeed_kmh = 25.0\nlane = 1\n").is_ok());
+        let msg = with("kind = \"straight\"\nspeed_kmh = 25.0\nlame = 1\n").unwrap_err().to_string();
+        assert!(msg.contains("lame"), "{msg}");
+        let msg = with("kind = \"zigzag\"\nspeed_kmh = 25.0\n").unwrap_err().to_string();
+        assert!(msg.contains("zigzag"), "{msg}");
+        let lc = with("kind = \"lane_change\"\nfrom_lane = 1\nto_lane = 0\nspeed_kmh = 60.0\n").unwrap();
+        assert_eq!(lc.trajectory, Trajectory::left_to_right(60.0));
+        let g = with("kind = \"geometry\"\nlocation = \"near_rsu\"\nduration_s = 10.0\n").unwrap();
+        assert!(g.trajectory.speed_kmh().is_none());
+    }
+
+    #[test]
     fn minimal_file_takes_table_ii_defaults() {
         let text = "name = \"mini\"\n[environment]\np0_dbm = -25.0\ngamma = 3.0\ngamma_spread = 0.0\n\
                     sigma_db = 2.0\npacket_loss = 0.0\n";

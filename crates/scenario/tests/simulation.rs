@@ -355,3 +355,33 @@ fn impossible_scenarios_are_named_errors() {
     s.hearing.nearest = Some(1);
     assert_eq!(named(simulate(&s, 0)), "hearing.nearest");
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+
+    /// Whatever the speed, N, loss and seed: snapshots are time-ordered, hold at most N
+    /// readings sorted by RSU id, each from an RSU in either log, and every instant of
+    /// the truth lies on the road in lane 0.
+    #[test]
+    fn snapshot_invariants(seed in 0u64..1000, speed in 3.6f64..125.0, n in 3u32..6, loss in 0.0f64..0.6) {
+        let mut s = Scenario::preset("urban_forest").unwrap()
+            .with_road_length_m(150.0).unwrap()
+            .with_speed_kmh(speed).unwrap()
+            .with_hearing(Some(n), None).unwrap();
+        s.environment.packet_loss = loss;
+        s.beacons.anchors = 0;
+        let sim = simulate(&s, seed).unwrap();
+        proptest::prop_assert!(sim.beacons.is_empty());
+        proptest::prop_assert!(sim.snapshots.windows(2).all(|w| w[0].time_s < w[1].time_s));
+        for snap in &sim.snapshots {
+            proptest::prop_assert!(!snap.readings.is_empty() && snap.readings.len() <= n as usize);
+            proptest::prop_assert!(snap.readings.windows(2).all(|w| w[0].rsu < w[1].rsu));
+        }
+        let offered: usize = sim.truth.len() * n as usize;
+        proptest::prop_assert!(sim.vehicle_log.len() <= offered && sim.rsu_log.len() <= offered);
+        for t in &sim.truth {
+            proptest::prop_assert!((0.0..=150.0 + 1e-9).contains(&t.position.x));
+            proptest::prop_assert!((t.position.y - 1.75).abs() < 1e-12);
+        }
+    }
+}
