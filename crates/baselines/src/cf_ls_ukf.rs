@@ -51,14 +51,20 @@ impl CurveFit {
         let pm = ps.iter().sum::<f64>() / n;
         let sxx: f64 = xs.iter().map(|x| (x - xm).powi(2)).sum();
         let sxp: f64 = xs.iter().zip(&ps).map(|(x, p)| (x - xm) * (p - pm)).sum();
-        if !(sxx > 1e-12 * n) {
-            return Err(Error::InvalidCalibration { index: None, reason: "all pairs are at (nearly) the same distance" });
+        if sxx.is_nan() || sxx <= 1e-12 * n {
+            return Err(Error::InvalidCalibration {
+                index: None,
+                reason: "all pairs are at (nearly) the same distance",
+            });
         }
         let slope = sxp / sxx;
         let p0 = pm - slope * xm;
         let exponent = -slope / 10.0;
         if !(exponent > 0.0 && exponent.is_finite() && p0.is_finite()) {
-            return Err(Error::InvalidCalibration { index: None, reason: "the fitted path-loss exponent is not positive" });
+            return Err(Error::InvalidCalibration {
+                index: None,
+                reason: "the fitted path-loss exponent is not positive",
+            });
         }
         let ssr: f64 = xs.iter().zip(&ps).map(|(x, p)| (p - p0 - slope * x).powi(2)).sum();
         let sigma = if calibration.len() > 2 { (ssr / (n - 2.0)).sqrt() } else { 0.0 };

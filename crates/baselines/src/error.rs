@@ -108,6 +108,9 @@ pub enum Error {
         /// The known names, comma-separated.
         known: String,
     },
+    /// The coarse SDP of SDP-ML-KF (`sdp-coarse`) rejected its configuration.
+    #[error("coarse SDP: {0}")]
+    Coarse(#[from] sdp_coarse::Error),
     /// The trajectory filter of a tracked method (GRNN-UKF, CF-LS-UKF, SDP-ML-KF) failed:
     /// an invalid filter configuration, time going backwards, no fix yet to start the
     /// track from, or a numerical failure of the filter.

@@ -93,7 +93,7 @@ fn scatter(points: &[Position]) -> (Vector2<f64>, Matrix2<f64>) {
 pub(crate) fn check_spread(method: &'static str, points: &[Position]) -> Result<()> {
     let (_, s) = scatter(points);
     let (lo, hi) = sym2_eigenvalues(&s);
-    if !(hi > 0.0) {
+    if hi.is_nan() || hi <= 0.0 {
         return Err(Error::DegenerateGeometry { method, reason: "all RSUs are at the same position" });
     }
     if lo <= COLLINEARITY_TOL * hi {
@@ -118,11 +118,11 @@ impl Frame {
         Frame { origin: c, scale: if rms.is_finite() && rms > 0.0 { rms } else { 1.0 } }
     }
 
-    pub fn to_local(&self, p: &Position) -> Vector2<f64> {
+    pub fn to_local(self, p: &Position) -> Vector2<f64> {
         (p.coords - self.origin) / self.scale
     }
 
-    pub fn to_world(&self, v: &Vector2<f64>) -> Position {
+    pub fn to_world(self, v: &Vector2<f64>) -> Position {
         Position::from(self.origin + v * self.scale)
     }
 }
@@ -236,7 +236,7 @@ pub(crate) fn taylor_refine(
         for (p, d_hat) in points.iter().zip(&ranges) {
             let v = theta - p;
             let d = v.norm();
-            if !(d > 1e-12) {
+            if d.is_nan() || d <= 1e-12 {
                 return Err(Error::Numerical { method, reason: "an iterate landed on an RSU" });
             }
             let u = v / d;

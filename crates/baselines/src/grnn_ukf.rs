@@ -406,7 +406,8 @@ mod tests {
 
     #[test]
     fn matched_noise_free_calibration_nearly_recovers_the_position() {
-        let est = GrnnLls::new(Grnn::fit(&exact_calibration(3.0), &GrnnConfig::default()).unwrap(), LlsConfig::default());
+        let est =
+            GrnnLls::new(Grnn::fit(&exact_calibration(3.0), &GrnnConfig::default()).unwrap(), LlsConfig::default());
         let truth = Position::new(27.0, 6.0);
         let fix = est.estimate(&noise_free_epoch(&[(0.0, -1.0), (60.0, -1.0), (30.0, 15.0)], truth, 3.0)).unwrap();
         // Calibration every 0.5 m with h = 0.25 dB: the ranges are off by centimetres.
@@ -417,7 +418,8 @@ mod tests {
     fn a_mismatched_environment_breaks_it() {
         // Calibrated at γ = 2.5, used at γ = 4: every range is badly wrong (the paper's
         // environments (iii)–(iv)); the error must be far above the matched case.
-        let est = GrnnLls::new(Grnn::fit(&exact_calibration(2.5), &GrnnConfig::default()).unwrap(), LlsConfig::default());
+        let est =
+            GrnnLls::new(Grnn::fit(&exact_calibration(2.5), &GrnnConfig::default()).unwrap(), LlsConfig::default());
         let truth = Position::new(27.0, 6.0);
         let fix = est.estimate(&noise_free_epoch(&[(0.0, -1.0), (60.0, -1.0), (30.0, 15.0)], truth, 4.0)).unwrap();
         assert!(nalgebra::distance(&fix.position, &truth) > 5.0, "{}", fix.position);
@@ -427,6 +429,9 @@ mod tests {
     fn an_empty_or_invalid_grid_is_rejected() {
         let cal = exact_calibration(3.0);
         assert!(matches!(Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![] }), Err(Error::InvalidConfig { .. })));
-        assert!(matches!(Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![1.0, -1.0] }), Err(Error::InvalidConfig { .. })));
+        assert!(matches!(
+            Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![1.0, -1.0] }),
+            Err(Error::InvalidConfig { .. })
+        ));
     }
 }

@@ -211,10 +211,13 @@ impl Tracker for LsEkf {
     }
 
     fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
+        if !epoch.time_s.is_finite() {
+            return Err(rss_model::Error::NonFinite { name: "time_s" }.into());
+        }
         let Some(prev) = self.state else {
             return self.initialise(epoch);
         };
-        if !(epoch.time_s >= prev.time_s) {
+        if epoch.time_s < prev.time_s {
             return Err(Error::TimeReversed { previous_s: prev.time_s, time_s: epoch.time_s });
         }
         let predicted = self.predict(&prev, epoch.time_s);

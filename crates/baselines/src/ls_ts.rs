@@ -82,15 +82,9 @@ impl LsTsConfig {
 /// use baselines::{LsTs, LsTsConfig};
 /// assert!(LsTs::new(LsTsConfig { max_iterations: 0, ..LsTsConfig::default() }).is_err());
 /// ```
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct LsTs {
     config: LsTsConfig,
-}
-
-impl Default for LsTs {
-    fn default() -> Self {
-        LsTs { config: LsTsConfig::default() }
-    }
 }
 
 impl LsTs {

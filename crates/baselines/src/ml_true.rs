@@ -236,7 +236,7 @@ fn ml_terms(points: &[Vector2<f64>], epoch: &Epoch, theta: &Vector2<f64>) -> Opt
     for (p, o) in points.iter().zip(&epoch.observations) {
         let v = theta - p;
         let d2 = v.norm_squared();
-        if !(d2 > 1e-18) {
+        if d2.is_nan() || d2 <= 1e-18 {
             return None;
         }
         let pl = &o.path_loss;

@@ -54,16 +54,10 @@ impl Default for WclTsConfig {
 /// use baselines::{WclTs, WclTsConfig};
 /// assert!(WclTs::new(WclTsConfig::default()).is_ok());
 /// ```
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct WclTs {
     wcl: Wcl,
     config: WclTsConfig,
-}
-
-impl Default for WclTs {
-    fn default() -> Self {
-        WclTs { wcl: Wcl::default(), config: WclTsConfig::default() }
-    }
 }
 
 impl WclTs {
