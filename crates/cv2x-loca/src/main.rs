@@ -24,6 +24,8 @@ enum Command {
     Simulate(cli::simulate::SimulateArgs),
     /// Compare a track with the truth: ALE, RMSE, MAE, MAPE (standard and paper conventions).
     Evaluate(cli::evaluate::EvaluateArgs),
+    /// Per-RSU path-loss exponents from the RSU-to-RSU beacon log (C-RSU correction, Eq. 17–21).
+    Calibrate(cli::calibrate::CalibrateArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +33,7 @@ fn main() -> ExitCode {
     let result: anyhow::Result<()> = match cli.command {
         Command::Simulate(args) => cli::simulate::run(args),
         Command::Evaluate(args) => cli::evaluate::run(args),
+        Command::Calibrate(args) => cli::calibrate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

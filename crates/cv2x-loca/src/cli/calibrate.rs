@@ -1,0 +1,115 @@
+//! `cv2x-loca calibrate`: per-RSU path-loss exponents from the RSU-to-RSU beacon log
+//! (stage 3, the C-RSU correction of the paper's §III-D, Eq. 17–21).
+//!
+//! Reads `rsus.csv` and one or more `beacons.csv` (formats in `docs/formats.md`) with
+//! `data-match`, calibrates with `crsu-correct`, and prints the per-RSU table — γ̂, its
+//! standard errors, the P0 used, the residual σ, anchors and beacons used/trimmed, and
+//! the flags — or the same as JSON. Records the reader rejects (bad ids, unparsable or
+//! out-of-range RSSI, self-addressed beacons) are summarised on stderr with their file
+//! and line; the table's own beacon line accounts for what reached the calibration.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use crsu_correct::{CalibrationConfig, Calibrator, Method, P0Mode};
+use data_match::{LogKind, MatchConfig, Matcher, RsuTable};
+use rss_model::LogDistance;
+
+/// Arguments of `cv2x-loca calibrate`.
+#[derive(Debug, clap::Args)]
+pub struct CalibrateArgs {
+    /// The RSU table (`rsu`, `x`,`y` or `lat`,`lon`, optional `p0_dbm`, `gamma`).
+    #[arg(long, value_name = "CSV")]
+    pub rsus: PathBuf,
+    /// A beacon log (`receiver`, `sender`, `timestamp`, `rssi`); repeat for several files.
+    #[arg(long, value_name = "CSV", required = true)]
+    pub beacons: Vec<PathBuf>,
+    /// Nominal P0 at d0 = 1 m (dBm) for RSUs whose row has no `p0_dbm` (a row's value
+    /// wins). Required unless every row has one.
+    #[arg(long, value_name = "DBM", allow_hyphen_values = true)]
+    pub p0: Option<f64>,
+    /// Nominal path-loss exponent for RSUs whose row has no `gamma`: the value an RSU
+    /// without a usable anchor keeps (flagged `nominal_gamma`). It does not enter any
+    /// estimate.
+    #[arg(long, value_name = "NOMINAL", default_value_t = 3.0)]
+    pub gamma: f64,
+    /// Shadowing σ (dB) used for the standard error of a fit without residual degrees
+    /// of freedom (flagged `nominal_sigma_se`).
+    #[arg(long, value_name = "DB", default_value_t = 2.0)]
+    pub sigma: f64,
+    /// Fit P0 jointly with γ for each RSU whose anchor distances spread over at least
+    /// `--min-log-spread` decades (others use the given P0, flagged `p0_fit_fallback`).
+    #[arg(long)]
+    pub fit_p0: bool,
+    /// The joint fit's spread condition: standard deviation of log10(d/d0) (decades).
+    #[arg(long, value_name = "DECADES", default_value_t = 0.1)]
+    pub min_log_spread: f64,
+    /// Use the paper's Eq. 21 (mean over anchors of the per-anchor ratios) instead of
+    /// least squares.
+    #[arg(long, conflicts_with = "fit_p0")]
+    pub paper_average: bool,
+    /// Anchors closer than this are skipped (m).
+    #[arg(long, value_name = "M", default_value_t = 5.0)]
+    pub min_distance: f64,
+    /// Trim beacons whose residual is more than K robust σ (1.4826·MAD) from the median.
+    #[arg(long, value_name = "K", default_value_t = 3.5)]
+    pub trim_k: f64,
+    /// Do not trim outliers.
+    #[arg(long, conflicts_with = "trim_k")]
+    pub no_trim: bool,
+    /// Print JSON (the calibration and the reader's report) instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `cv2x-loca calibrate`.
+///
+/// # Errors
+/// Unreadable or malformed input files, an RSU without any P0 (no `p0_dbm` and no
+/// `--p0`), or invalid settings.
+pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
+    let table = RsuTable::from_path(&args.rsus).with_context(|| format!("reading {}", args.rsus.display()))?;
+    let p0 = match args.p0 {
+        Some(p0) => p0,
+        None => match table.entries().find(|e| e.p0_dbm.is_none()) {
+            Some(e) => anyhow::bail!(
+                "RSU {} ({}, line {}) has no p0_dbm: give the nominal P0 with --p0",
+                e.rsu.id,
+                args.rsus.display(),
+                e.line
+            ),
+            // Every row has its own P0; the nominal one is then never used.
+            None => table.entries().find_map(|e| e.p0_dbm).unwrap_or(0.0),
+        },
+    };
+    let nominal = LogDistance::new(p0, args.gamma, LogDistance::D0_M, args.sigma).context("nominal path-loss model")?;
+    let deployment = table.deployment(nominal)?;
+
+    let mut matcher = Matcher::new(&table, MatchConfig::default())?;
+    for path in &args.beacons {
+        matcher.add_path(LogKind::Beacons, path)?;
+    }
+    let done = matcher.finish(|_| Ok(()))?;
+
+    let config = CalibrationConfig {
+        method: if args.paper_average { Method::PaperAverage } else { Method::LeastSquares },
+        p0: if args.fit_p0 { P0Mode::FitJointly } else { P0Mode::Given },
+        min_distance_m: args.min_distance,
+        min_log_spread: args.min_log_spread,
+        trim_k: (!args.no_trim).then_some(args.trim_k),
+        ..CalibrationConfig::default()
+    };
+    let calibration = Calibrator::new(config)?.calibrate(&deployment, &done.beacons);
+
+    if args.json {
+        let report: serde_json::Value = serde_json::from_str(&done.report.to_json())?;
+        let out = serde_json::json!({ "calibration": calibration, "input_report": report });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!("{calibration}");
+        if !done.report.is_clean() {
+            eprintln!("{}", done.report);
+        }
+    }
+    Ok(())
+}

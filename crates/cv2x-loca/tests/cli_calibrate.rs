@@ -1,0 +1,94 @@
+//! End-to-end test of `cv2x-loca calibrate`: real files in a temporary directory, the
+//! built binary, its table, its JSON and its error message.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+/// A fresh directory under the system temp dir, unique to this test process and `name`.
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("cv2x-loca-cli-calibrate-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// rsus.csv and beacons.csv: RSU 0 hears RSU 1 (16 m) and RSU 2 (60 m) noise-free with
+/// γ = 3.4 and P0 = −40 dBm, plus one unparsable and one unknown-RSU row the reader
+/// must reject. RSUs 1 and 2 hear nothing.
+fn write_inputs(dir: &std::path::Path, with_p0: bool) -> (PathBuf, PathBuf) {
+    let rsus = dir.join("rsus.csv");
+    let header = if with_p0 { "rsu,x,y,p0_dbm\n" } else { "rsu,x,y\n" };
+    let row = |id, x, y| if with_p0 { format!("{id},{x},{y},-40.0\n") } else { format!("{id},{x},{y}\n") };
+    std::fs::write(&rsus, format!("{header}{}{}{}", row(0, 0.0, 0.0), row(1, 0.0, 16.0), row(2, 60.0, 0.0))).unwrap();
+    let p = |d: f64| -40.0 - 34.0 * d.log10();
+    let beacons = dir.join("beacons.csv");
+    std::fs::write(
+        &beacons,
+        format!(
+            "receiver,sender,timestamp,rssi\n0,1,0.0,{:.6}\n0,2,0.5,{:.6}\n0,1,1.0,{:.6}\n0,2,1.5,garbage\n0,9,2.0,-70\n",
+            p(16.0),
+            p(60.0),
+            p(16.0)
+        ),
+    )
+    .unwrap();
+    (rsus, beacons)
+}
+
+fn cv2x_loca() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cv2x-loca"))
+}
+
+#[test]
+fn calibrate_prints_the_table_and_the_json_with_gamma_and_flags() {
+    let dir = temp_dir("ok");
+    let (rsus, beacons) = write_inputs(&dir, true);
+    let out = cv2x_loca().arg("calibrate").arg("--rsus").arg(&rsus).arg("--beacons").arg(&beacons).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8(out.stdout).unwrap();
+    let row0 = table.lines().find(|l| l.trim_start().starts_with("0 ")).unwrap();
+    assert!(row0.contains("3.400"), "{table}");
+    assert!(table.lines().filter(|l| l.contains("nominal_gamma")).count() == 2, "{table}");
+    assert!(table.contains("beacons: 3 total, 3 used"), "{table}");
+    // The two bad rows never reach the calibration; the reader reports them on stderr.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("beacons.csv"), "{stderr}");
+
+    let out = cv2x_loca()
+        .args(["calibrate", "--json", "--gamma", "2.5", "--rsus"])
+        .arg(&rsus)
+        .arg("--beacons")
+        .arg(&beacons)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rsus_json = &json["calibration"]["rsus"];
+    // The RSSI is written with 6 decimals: γ̂ is exact to 5e-7 dB / (10·log10 16) ≈ 4e-8.
+    assert!((rsus_json[0]["gamma"].as_f64().unwrap() - 3.4).abs() < 1e-6);
+    assert_eq!(rsus_json[0]["anchors"].as_array().unwrap().len(), 2);
+    assert_eq!(rsus_json[1]["flags"], "nominal_gamma");
+    assert!((rsus_json[1]["gamma"].as_f64().unwrap() - 2.5).abs() < 1e-12, "the fallback is --gamma");
+    assert!(json["input_report"].is_object());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn calibrate_without_any_p0_names_the_rsu_and_the_option() {
+    let dir = temp_dir("no-p0");
+    let (rsus, beacons) = write_inputs(&dir, false);
+    let out = cv2x_loca().arg("calibrate").arg("--rsus").arg(&rsus).arg("--beacons").arg(&beacons).output().unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("RSU 0") && stderr.contains("--p0"), "{stderr}");
+    // With --p0 the same files calibrate.
+    let out = cv2x_loca()
+        .args(["calibrate", "--p0", "-40", "--rsus"])
+        .arg(&rsus)
+        .arg("--beacons")
+        .arg(&beacons)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+}
