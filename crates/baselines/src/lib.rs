@@ -1,4 +1,82 @@
-//! The comparison methods of the CV2X-LOCA paper's Table III.
+//! The comparison methods of the CV2X-LOCA paper's Table III, each behind the shared
+//! [`rss_model::PositionEstimator`] or [`rss_model::Tracker`] trait, and a registry that
+//! builds any of them by its Table III name.
+//!
+//! # Brief overview
+//! Per-snapshot estimators ([`rss_model::PositionEstimator`]), ranges from Eq. 19 with
+//! each observation's own path-loss model:
+//! - [`MlTrue`] — **an oracle**: Levenberg–Marquardt on the ML cost of Eq. 2 started at
+//!   the true position, which it is given ([`GroundTruth`]); its estimates carry
+//!   [`rss_model::EstimateFlags::ORACLE`];
+//! - [`LsTs`] (Taylor-series / Gauss–Newton LS), [`Lls`] (linearised LS), [`Wlls`]
+//!   (weighted LLS), [`Wcl`] (weighted centroid), [`WclTs`] (WCL-started Taylor LS);
+//! - [`SdpLsre`] (SDP relaxation of the relative range error, solved as a second-order
+//!   cone program by Clarabel).
+//!
+//! Trackers ([`rss_model::Tracker`]):
+//! - [`LsEkf`] — an EKF on the raw RSS vector with the constant-velocity model;
+//! - [`SdpMlKf`] — the ℓ2 SDP of `sdp-coarse` then a linear Kalman filter;
+//! - [`GrnnUkf`], [`CfLsUkf`] — calibrated signal–distance models ([`Grnn`] kernel
+//!   regression, [`CurveFit`] of (P0, γ)) learned from [`Calibration`] pairs, then
+//!   LLS/LS, then the UKF of `ukf-track`.
+//!
+//! Every method has a validated `…Config` with documented defaults; iterative methods
+//! stop on a documented tolerance or cap and flag
+//! [`NOT_CONVERGED`](rss_model::EstimateFlags::NOT_CONVERGED) rather than return the last
+//! iterate silently. Degenerate input (fewer than three readings, non-finite values,
+//! collinear or coincident RSUs, implausible RSSI) is a typed [`Error`], never a panic or
+//! a NaN position.
+//!
+//! The registry: [`methods`] lists every method ([`MethodInfo`]: Table III name, one-line
+//! description, reference, what it needs); [`build`] / [`Method::build`] construct one as
+//! a [`BoxedTracker`] (per-snapshot estimators wrapped in [`rss_model::PerSnapshot`]),
+//! given the [`MethodInputs`] it needs (the truth for ML-True, calibration pairs for
+//! GRNN-UKF and CF-LS-UKF).
+//!
+//! Which methods are consistent (recover the truth from noise-free readings) and which
+//! are not (WCL is biased toward the RSUs; the calibrated methods only where the
+//! environment matches the calibration) is said in each type's documentation and in
+//! `docs/methods.md`.
+//!
+//! # Example
+//! Every registry method on one epoch of a vehicle at (30, 5) that hears three RSUs:
+//! ```
+//! use std::sync::Arc;
+//! use baselines::{Calibration, CalibrationPair, GroundTruth, MethodInputs, methods};
+//! use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+//!
+//! let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
+//! let (mac, truth) = (MacAddress::simulated(1), Position::new(30.0, 5.0));
+//! let observations = [(0.0, -1.0), (60.0, -1.0), (30.0, 15.0)]
+//!     .iter()
+//!     .enumerate()
+//!     .map(|(i, &(x, y))| {
+//!         let rsu_position = Position::new(x, y);
+//!         let rssi_dbm = model.mean_rssi_dbm(nalgebra::distance(&truth, &rsu_position));
+//!         Observation { rsu: RsuId(i as u32), rsu_position, rssi_dbm, path_loss: model }
+//!     })
+//!     .collect();
+//! let epoch = Epoch { mac, time_s: 0.0, observations };
+//!
+//! // ML-True needs the truth; GRNN-UKF and CF-LS-UKF need calibration pairs.
+//! let pairs = (1..=200).map(|k| {
+//!     let d = f64::from(k);
+//!     CalibrationPair { rssi_dbm: model.mean_rssi_dbm(d), distance_m: d }
+//! });
+//! let inputs = MethodInputs {
+//!     truth: Some(Arc::new(GroundTruth::from_samples([(mac, 0.0, truth)], 1e-3)?)),
+//!     calibration: Some(Arc::new(Calibration::new(pairs.collect())?)),
+//! };
+//! for info in methods() {
+//!     let mut tracker = info.method.build(&inputs)?;
+//!     let fix = tracker.step(&epoch)?;
+//!     let error = nalgebra::distance(&fix.position, &truth);
+//!     // Noise-free readings: all but the biased WCL land on the truth (GRNN within
+//!     // its kernel smoothing).
+//!     assert!(info.name == "WCL" || error < 0.5, "{}: {error}", info.name);
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 mod calibration;
 mod cf_ls_ukf;
@@ -33,3 +111,8 @@ pub use sdp_ml_kf::{SdpMlKf, SdpMlKfConfig};
 pub use wcl::{Wcl, WclConfig};
 pub use wcl_ts::{WclTs, WclTsConfig};
 pub use wlls::{Wlls, WllsConfig};
+
+/// The README's code blocks, compiled as doc tests so that the README stays correct.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
