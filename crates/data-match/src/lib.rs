@@ -74,7 +74,7 @@ pub mod writer;
 use std::path::PathBuf;
 
 pub use error::{Error, Result};
-pub use matcher::{Finished, MatchConfig, MatchedSnapshot, Matcher, Sources};
+pub use matcher::{ClockOffset, Finished, MatchConfig, MatchedSnapshot, Matcher, Sources};
 pub use report::{FileReport, LogKind, RejectReason, Rejection, Report};
 use rss_model::{Beacon, Snapshot};
 pub use rsu_table::{CoordinateKind, OutputPosition, RsuEntry, RsuTable};

@@ -14,7 +14,8 @@
 //! - otherwise the instant is `a` and the window ends at `a + tolerance`.
 //!
 //! The window holds every reading of the vehicle up to its end; the next reading after
-//! the end opens the next window. The vehicle clock is the reference (RSU clocks may be
+//! the end opens the next window. (RSU-log times are first corrected for the RSU's
+//! clock offset, see below.) The vehicle clock is the reference (RSU clocks may be
 //! a few ms off, early or late), which is why a G_j time is preferred as the instant.
 //! The rule has two properties the tests check: windows never span more than twice the
 //! tolerance (no chaining of a dense stream into one giant snapshot), and consecutive
@@ -22,6 +23,18 @@
 //! again gives the same snapshots (idempotence). Choose a tolerance below half the
 //! sampling interval (the default, 50 ms, suits the paper's Δt = 0.1 s) and above the
 //! clock offsets between RSUs and vehicles.
+//!
+//! **RSU clocks.** RSU clocks may be a few ms off the vehicles' (SPEC §3). Before
+//! matching, each RSU's offset is estimated from the links both logs hold: a first pass
+//! forms the windows above on the raw times, and for every window in which RSU i's link
+//! is in both logs, (earliest G_i time − earliest G_j time) of that link is a sample;
+//! the offset is the mean of the samples, rounded to the microsecond. The second pass
+//! subtracts it from RSU i's G_i times (rounding the result to the microsecond), then
+//! forms the windows on the corrected times. So an instant only the RSU log heard still
+//! gets a vehicle-clock time. An RSU that never shares a window with the vehicle log is
+//! not corrected. The offsets are in the report ([`Report::rsu_clock_offsets`]);
+//! [`MatchConfig::correct_rsu_clocks`] turns this off. Offsets must be well below the
+//! tolerance for pairs to fall in one window.
 //!
 //! **One reading per RSU and instant.** Within a window, the readings of one RSU are
 //! merged: the vehicle-log values are averaged (arithmetic mean in dB), the RSU-log values
@@ -44,9 +57,13 @@
 //! # Memory
 //! The readings go through an external merge sort ([`crate::sort`]): memory is bounded
 //! by [`MatchConfig::sort_buffer_records`] (40 bytes a record; the default 1 Mi records
-//! is 40 MiB), plus the current window, whatever the size or the order of the input.
-//! Beacons are kept in memory (the C-RSU stage needs all of them at once).
+//! is 40 MiB), plus the current window and the few records within the largest clock
+//! offset of it, whatever the size or the order of the input. The sorted runs are read
+//! twice (clock offsets, then matching). Beacons are kept in memory (the C-RSU stage
+//! needs all of them at once), 32 bytes each.
 
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
@@ -57,7 +74,9 @@ use crate::fields::{Columns, NumberError, parse_mac, parse_number, parse_rsu_id,
 use crate::lines::{CsvFile, Fields, Row};
 use crate::report::{FileReport, LogKind, RejectReason, Rejection, Report};
 use crate::rsu_table::RsuTable;
-use crate::sort::{KIND_RSU, KIND_VEHICLE, LINE_BITS, Merged, Rec, Sorter, f64_key, origin, origin_file, origin_line};
+use crate::sort::{
+    KIND_RSU, KIND_VEHICLE, LINE_BITS, Rec, Sorted, Sorter, f64_key, key_f64, origin, origin_file, origin_line,
+};
 use crate::time::parse_timestamp;
 
 /// Options of a matching run. `MatchConfig::default()` gives the documented defaults.
@@ -78,6 +97,9 @@ pub struct MatchConfig {
     pub temp_dir: Option<PathBuf>,
     /// How many rejections the report lists one by one (all are counted). Default 1000.
     pub max_listed_rejections: usize,
+    /// Estimate each RSU's clock offset from readings both logs hold and correct its
+    /// RSU-log times before matching (see the module documentation). Default true.
+    pub correct_rsu_clocks: bool,
 }
 
 impl Default for MatchConfig {
@@ -88,6 +110,7 @@ impl Default for MatchConfig {
             sort_buffer_records: 1 << 20,
             temp_dir: None,
             max_listed_rejections: 1000,
+            correct_rsu_clocks: true,
         }
     }
 }
@@ -418,8 +441,14 @@ impl Matcher {
     /// cannot be written; any error `sink` returns (matching stops there).
     pub fn finish(mut self, mut sink: impl FnMut(MatchedSnapshot) -> Result<()>) -> Result<Finished> {
         let mut stats = Stats::default();
-        let merged = std::mem::replace(&mut self.sorter, Sorter::new(1, PathBuf::new())).finish()?;
-        self.match_stream(merged, &mut sink, &mut stats)?;
+        let sorted = std::mem::replace(&mut self.sorter, Sorter::new(1, PathBuf::new())).finish();
+        let offsets = if self.config.correct_rsu_clocks {
+            estimate_clock_offsets(&sorted, self.config.tolerance_s)?
+        } else {
+            Vec::new()
+        };
+        self.match_stream(&sorted, &offsets, &mut sink, &mut stats)?;
+        drop(sorted);
         let beacons = self.finish_beacons()?;
         if let Some((w, name)) = &mut self.log.sink {
             w.flush().map_err(|e| Error::io(name.as_str(), e))?;
@@ -440,6 +469,7 @@ impl Matcher {
             locatable_snapshots: stats.locatable,
             readings: stats.readings,
             beacons: beacons.len() as u64,
+            rsu_clock_offsets: offsets,
         };
         Ok(Finished { beacons, report })
     }
@@ -457,52 +487,59 @@ impl Matcher {
         Ok((out, done))
     }
 
-    /// The matching phase: windows over the sorted stream.
+    /// The matching pass: exact duplicates out, RSU-log times corrected, windows over
+    /// the (corrected) time order, one snapshot per window.
     fn match_stream(
         &mut self,
-        mut merged: Merged,
+        sorted: &Sorted,
+        offsets: &[ClockOffset],
         sink: &mut impl FnMut(MatchedSnapshot) -> Result<()>,
         stats: &mut Stats,
     ) -> Result<()> {
-        let tol = self.config.tolerance_s;
-        let mut w = Window::default();
+        let mut merged = sorted.merge()?;
+        let shift: std::collections::BTreeMap<u32, f64> = offsets.iter().map(|o| (o.rsu.0, o.offset_s)).collect();
+        // Corrected times move by at most this much, so a record can be released from
+        // the reorder heap once the raw stream is this far past it (plus 1 ms of slack
+        // for the microsecond rounding).
+        let horizon = offsets.iter().map(|o| o.offset_s.abs()).fold(0.0, f64::max) + 1e-3;
+        let mut heap: BinaryHeap<Reverse<(u64, Rec)>> = BinaryHeap::new();
+        let mut windows = Windower::new(self.config.tolerance_s);
         // The first copy of the current run of equal-valued records.
         let mut prev: Option<Rec> = None;
         while let Some(r) = merged.next()? {
             if let Some(p) = prev
                 && p.same_values(&r)
             {
-                let first = &self.files[origin_file(p.origin)];
-                let detail = format!("same values as {}:{}", first.path, origin_line(p.origin));
+                let detail =
+                    format!("same values as {}:{}", self.files[origin_file(p.origin)].path, origin_line(p.origin));
                 let file = origin_file(r.origin);
                 self.log.reject(&mut self.files[file], origin_line(r.origin), RejectReason::ExactDuplicate, detail)?;
                 continue;
             }
+            if prev.is_some_and(|p| p.mac != r.mac) {
+                while let Some(Reverse((k, q))) = heap.pop() {
+                    windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
+                }
+            }
             prev = Some(r);
-            let t = r.time_s();
-            if w.open && w.mac == r.mac && t <= w.end {
-                if r.kind() == KIND_VEHICLE && w.instant.is_none() {
-                    w.instant = Some(t);
-                    w.end = t + tol;
+            if shift.is_empty() {
+                windows.push(r, r.time_s(), &mut |w| self.emit(w, sink, stats))?;
+                continue;
+            }
+            heap.push(Reverse((f64_key(corrected_time(&r, &shift)), r)));
+            let release = r.time_s() - horizon;
+            while let Some(Reverse((k, q))) = heap.peek().copied() {
+                if key_f64(k) >= release {
+                    break;
                 }
-                w.items.push(r);
-            } else {
-                if w.open {
-                    self.emit(&mut w, sink, stats)?;
-                }
-                w.open = true;
-                w.mac = r.mac;
-                w.start = t;
-                w.end = t + tol;
-                w.instant = (r.kind() == KIND_VEHICLE).then_some(t);
-                w.items.clear();
-                w.items.push(r);
+                heap.pop();
+                windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
             }
         }
-        if w.open {
-            self.emit(&mut w, sink, stats)?;
+        while let Some(Reverse((k, q))) = heap.pop() {
+            windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
         }
-        Ok(())
+        windows.finish(&mut |w| self.emit(w, sink, stats))
     }
 
     /// Merges a closed window into a snapshot and passes it on.
@@ -514,22 +551,22 @@ impl Matcher {
     ) -> Result<()> {
         // Group by RSU, then log kind; values ascending; origin last, so that which
         // record counts as "used" is deterministic.
-        w.items.sort_unstable_by_key(|r| (r.rsu(), r.kind(), r.rssi, r.origin));
+        w.items.sort_unstable_by_key(|(r, _)| (r.rsu(), r.kind(), r.rssi, r.origin));
         let mut readings = Vec::new();
         let mut sources = Vec::new();
         let items = &w.items;
         let mut i = 0;
         while i < items.len() {
-            let rsu = items[i].rsu();
+            let rsu = items[i].0.rsu();
             let mut means = [None::<f64>; 2];
-            while i < items.len() && items[i].rsu() == rsu {
-                let kind = items[i].kind();
+            while i < items.len() && items[i].0.rsu() == rsu {
+                let kind = items[i].0.kind();
                 let (mut sum, mut n) = (0.0, 0u32);
                 let mut first = true;
-                while i < items.len() && items[i].rsu() == rsu && items[i].kind() == kind {
-                    sum += items[i].rssi_dbm();
+                while i < items.len() && items[i].0.rsu() == rsu && items[i].0.kind() == kind {
+                    sum += items[i].0.rssi_dbm();
                     n += 1;
-                    let f = &mut self.files[origin_file(items[i].origin)];
+                    let f = &mut self.files[origin_file(items[i].0.origin)];
                     if first {
                         f.used += 1
                     } else {
@@ -551,7 +588,7 @@ impl Matcher {
             sources.push(src);
         }
         let snapshot = Snapshot {
-            mac: MacAddress(items.first().map(Rec::mac_bytes).unwrap_or_default()),
+            mac: MacAddress(items.first().map(|(r, _)| r.mac_bytes()).unwrap_or_default()),
             time_s: w.instant.unwrap_or(w.start),
             readings,
         };
@@ -560,7 +597,6 @@ impl Matcher {
         if snapshot.is_locatable() {
             stats.locatable += 1;
         }
-        w.open = false;
         sink(MatchedSnapshot { snapshot, sources })
     }
 
@@ -600,6 +636,85 @@ impl Matcher {
     }
 }
 
+/// The estimated clock offset of one RSU's log relative to the vehicle clocks.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ClockOffset {
+    /// The RSU.
+    pub rsu: RsuId,
+    /// Mean of (RSU-log time − vehicle-log time) over the paired readings, rounded to
+    /// the microsecond (s). RSU-log times of this RSU are corrected by subtracting it.
+    pub offset_s: f64,
+    /// The number of (vehicle, instant) pairs it was estimated from.
+    pub pairs: u64,
+}
+
+/// Rounds a time to the microsecond (if it is small enough for that to be exact).
+fn round_us(t: f64) -> f64 {
+    let us = t * 1e6;
+    if us.abs() < 4.0e15 { (us.round() / 1e6) + 0.0 } else { t }
+}
+
+/// The time a record is matched at: RSU-log times corrected by their RSU's offset.
+fn corrected_time(r: &Rec, shift: &std::collections::BTreeMap<u32, f64>) -> f64 {
+    let t = r.time_s();
+    if r.kind() != KIND_RSU {
+        return t;
+    }
+    match shift.get(&r.rsu()) {
+        Some(&d) => round_us(t - d),
+        None => t,
+    }
+}
+
+/// The estimation pass: windows on the raw times; for every window in which RSU i's link
+/// appears in both logs, the difference of the earliest RSU-log time and the earliest
+/// vehicle-log time of that link is one sample of RSU i's clock offset. The estimate is
+/// the mean of the samples (summed in stream order, which does not depend on the input
+/// order), rounded to the microsecond; RSUs without a sample, or with an estimate of
+/// zero, are not corrected and not listed.
+fn estimate_clock_offsets(sorted: &Sorted, tolerance_s: f64) -> Result<Vec<ClockOffset>> {
+    let mut merged = sorted.merge()?;
+    let mut acc: std::collections::BTreeMap<u32, (f64, u64)> = std::collections::BTreeMap::new();
+    let mut windows = Windower::new(tolerance_s);
+    let mut close = |w: &mut Window| {
+        // Earliest time per (RSU, kind): items arrive in time order.
+        w.items.sort_by_key(|(r, _)| (r.rsu(), r.kind(), r.time));
+        let mut i = 0;
+        while i < w.items.len() {
+            let rsu = w.items[i].0.rsu();
+            let first_vehicle = (w.items[i].0.kind() == KIND_VEHICLE).then_some(w.items[i].1);
+            let mut first_rsu = None;
+            while i < w.items.len() && w.items[i].0.rsu() == rsu {
+                if w.items[i].0.kind() == KIND_RSU && first_rsu.is_none() {
+                    first_rsu = Some(w.items[i].1);
+                }
+                i += 1;
+            }
+            if let (Some(v), Some(g)) = (first_vehicle, first_rsu) {
+                let e = acc.entry(rsu).or_insert((0.0, 0));
+                e.0 += g - v;
+                e.1 += 1;
+            }
+        }
+        Ok(())
+    };
+    let mut prev: Option<Rec> = None;
+    while let Some(r) = merged.next()? {
+        if prev.is_some_and(|p| p.same_values(&r)) {
+            continue;
+        }
+        prev = Some(r);
+        windows.push(r, r.time_s(), &mut close)?;
+    }
+    windows.finish(&mut close)?;
+    #[allow(clippy::cast_precision_loss)]
+    Ok(acc
+        .into_iter()
+        .map(|(rsu, (sum, n))| ClockOffset { rsu: RsuId(rsu), offset_s: round_us(sum / n as f64), pairs: n })
+        .filter(|o| o.offset_s.to_bits() != 0.0f64.to_bits())
+        .collect())
+}
+
 /// Counters of the matching phase.
 #[derive(Default)]
 struct Stats {
@@ -608,16 +723,62 @@ struct Stats {
     readings: u64,
 }
 
-/// The window being filled (see the module documentation).
+/// A window being filled (see the module documentation).
 #[derive(Default)]
 struct Window {
-    open: bool,
     mac: u64,
     start: f64,
     end: f64,
     /// The earliest vehicle-log time in the window.
     instant: Option<f64>,
-    items: Vec<Rec>,
+    /// The records and the times they are matched at.
+    items: Vec<(Rec, f64)>,
+}
+
+/// Forms windows from records fed in (MAC, time) order.
+struct Windower {
+    tolerance_s: f64,
+    open: bool,
+    w: Window,
+}
+
+impl Windower {
+    fn new(tolerance_s: f64) -> Self {
+        Windower { tolerance_s, open: false, w: Window::default() }
+    }
+
+    /// Adds record `r`, matched at time `t`; `close` gets each window as it closes.
+    fn push(&mut self, r: Rec, t: f64, close: &mut impl FnMut(&mut Window) -> Result<()>) -> Result<()> {
+        let w = &mut self.w;
+        if self.open && w.mac == r.mac && t <= w.end {
+            if r.kind() == KIND_VEHICLE && w.instant.is_none() {
+                w.instant = Some(t);
+                w.end = t + self.tolerance_s;
+            }
+            w.items.push((r, t));
+            return Ok(());
+        }
+        if self.open {
+            close(w)?;
+        }
+        self.open = true;
+        w.mac = r.mac;
+        w.start = t;
+        w.end = t + self.tolerance_s;
+        w.instant = (r.kind() == KIND_VEHICLE).then_some(t);
+        w.items.clear();
+        w.items.push((r, t));
+        Ok(())
+    }
+
+    /// Closes the last window.
+    fn finish(&mut self, close: &mut impl FnMut(&mut Window) -> Result<()>) -> Result<()> {
+        if self.open {
+            self.open = false;
+            close(&mut self.w)?;
+        }
+        Ok(())
+    }
 }
 
 /// Checks a line number fits the packed origin.

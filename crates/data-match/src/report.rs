@@ -190,6 +190,8 @@ pub struct Report {
     pub readings: u64,
     /// Beacons produced.
     pub beacons: u64,
+    /// The RSU clock offsets estimated and corrected (RSUs with a non-zero estimate).
+    pub rsu_clock_offsets: Vec<crate::matcher::ClockOffset>,
 }
 
 impl Report {
@@ -278,6 +280,14 @@ impl fmt::Display for Report {
             self.snapshots - self.locatable_snapshots,
             self.readings
         )?;
+        if !self.rsu_clock_offsets.is_empty() {
+            let list: Vec<String> = self
+                .rsu_clock_offsets
+                .iter()
+                .map(|o| format!("{} {:+.3} ms ({} pairs)", o.rsu, o.offset_s * 1e3, o.pairs))
+                .collect();
+            writeln!(f, "  RSU clock offsets corrected: {}", list.join(", "))?;
+        }
         if self.files.iter().any(|f| f.kind == LogKind::Beacons) {
             writeln!(f, "  beacons: {}", self.beacons)?;
         }
@@ -321,6 +331,7 @@ mod tests {
             locatable_snapshots: 1,
             readings: 3,
             beacons: 0,
+            rsu_clock_offsets: Vec::new(),
         }
     }
 

@@ -8,7 +8,8 @@
 //! buffer is sorted and written to a temporary *run* file; at the end the runs (and the
 //! last buffer) are merged. Memory is the buffer (40 bytes a record) plus a 64 KiB read
 //! buffer per run, whatever the size or the order of the input; temporary disk is
-//! 40 bytes a record. Input that fits in one buffer never touches the disk.
+//! 40 bytes a record. Input that fits in one buffer never touches the disk. The sorted
+//! result can be merged (read back in order) more than once.
 //!
 //! The sort key is (vehicle MAC, time, log kind, RSU, RSSI, origin). It is total —
 //! the origin (file and line) is unique — so the merged order is a pure function of
@@ -220,35 +221,53 @@ impl Sorter {
         self.runs.len()
     }
 
-    /// Sorts what is left and returns the merged stream of all records.
+    /// Sorts what is left; the result can be merged (read in order) any number of times.
+    pub(crate) fn finish(mut self) -> Sorted {
+        self.buf.sort_unstable();
+        Sorted { mem: std::mem::take(&mut self.buf), runs: std::mem::take(&mut self.runs) }
+    }
+}
+
+/// All records, sorted: the last in-memory buffer and the runs on disk.
+pub(crate) struct Sorted {
+    mem: Vec<Rec>,
+    runs: Vec<(TempFile, u64)>,
+}
+
+impl Sorted {
+    /// A fresh merged stream of all records in key order.
     ///
     /// # Errors
-    /// [`Error::Io`] if a run cannot be rewound.
-    pub(crate) fn finish(mut self) -> Result<Merged> {
-        self.buf.sort_unstable();
-        let mem = std::mem::take(&mut self.buf).into_iter();
-        let mut sources = Vec::with_capacity(self.runs.len());
-        for (mut tmp, len) in std::mem::take(&mut self.runs) {
-            tmp.file.seek(SeekFrom::Start(0)).map_err(|e| Error::io(RUN_PATH, e))?;
-            let reader = BufReader::with_capacity(1 << 16, tmp.file.try_clone().map_err(|e| Error::io(RUN_PATH, e))?);
-            sources.push(RunReader { _tmp: tmp, reader, left: len });
+    /// [`Error::Io`] if a run cannot be rewound or read.
+    pub(crate) fn merge(&self) -> Result<Merged<'_>> {
+        let mut runs = Vec::with_capacity(self.runs.len());
+        for (tmp, len) in &self.runs {
+            let mut f = &tmp.file;
+            f.seek(SeekFrom::Start(0)).map_err(|e| Error::io(RUN_PATH, e))?;
+            runs.push(RunReader { reader: BufReader::with_capacity(1 << 16, f), left: *len });
         }
-        let mut m = Merged { mem, runs: sources, heap: BinaryHeap::new(), started: false };
+        let mut m = Merged { mem: self.mem.iter(), runs, heap: BinaryHeap::new() };
         if !m.runs.is_empty() {
-            m.prime()?;
+            for k in 0..m.runs.len() {
+                if let Some(r) = m.runs[k].next()? {
+                    m.heap.push(Reverse((r, k)));
+                }
+            }
+            if let Some(r) = m.mem.next() {
+                m.heap.push(Reverse((*r, m.runs.len())));
+            }
         }
         Ok(m)
     }
 }
 
 /// One run being read back.
-struct RunReader {
-    _tmp: TempFile,
-    reader: BufReader<File>,
+struct RunReader<'a> {
+    reader: BufReader<&'a File>,
     left: u64,
 }
 
-impl RunReader {
+impl RunReader<'_> {
     fn next(&mut self) -> Result<Option<Rec>> {
         if self.left == 0 {
             return Ok(None);
@@ -261,39 +280,25 @@ impl RunReader {
 }
 
 /// The merged, sorted stream of all records.
-pub(crate) struct Merged {
-    mem: std::vec::IntoIter<Rec>,
-    runs: Vec<RunReader>,
+pub(crate) struct Merged<'a> {
+    mem: std::slice::Iter<'a, Rec>,
+    runs: Vec<RunReader<'a>>,
     /// (record, source): source `runs.len()` is the in-memory buffer.
     heap: BinaryHeap<Reverse<(Rec, usize)>>,
-    started: bool,
 }
 
-impl Merged {
-    fn prime(&mut self) -> Result<()> {
-        for k in 0..self.runs.len() {
-            if let Some(r) = self.runs[k].next()? {
-                self.heap.push(Reverse((r, k)));
-            }
-        }
-        if let Some(r) = self.mem.next() {
-            self.heap.push(Reverse((r, self.runs.len())));
-        }
-        self.started = true;
-        Ok(())
-    }
-
+impl Merged<'_> {
     /// The next record in key order.
     ///
     /// # Errors
     /// [`Error::Io`] if a run cannot be read.
     pub(crate) fn next(&mut self) -> Result<Option<Rec>> {
-        if !self.started {
+        if self.runs.is_empty() {
             // Everything fit in memory: no merge needed.
-            return Ok(self.mem.next());
+            return Ok(self.mem.next().copied());
         }
         let Some(Reverse((r, k))) = self.heap.pop() else { return Ok(None) };
-        let next = if k == self.runs.len() { self.mem.next() } else { self.runs[k].next()? };
+        let next = if k == self.runs.len() { self.mem.next().copied() } else { self.runs[k].next()? };
         if let Some(n) = next {
             self.heap.push(Reverse((n, k)));
         }
@@ -351,7 +356,7 @@ mod tests {
             .collect()
     }
 
-    fn drain(mut m: Merged) -> Vec<Rec> {
+    fn drain(mut m: Merged<'_>) -> Vec<Rec> {
         let mut out = Vec::new();
         while let Some(r) = m.next().unwrap() {
             out.push(r);
@@ -372,7 +377,9 @@ mod tests {
             assert_eq!(s.len(), 1000);
             let runs = s.runs();
             assert_eq!(runs, if cap <= 1000 { 1000 / cap } else { 0 }, "cap {cap}");
-            assert_eq!(drain(s.finish().unwrap()), want, "cap {cap}");
+            let sorted = s.finish();
+            assert_eq!(drain(sorted.merge().unwrap()), want, "cap {cap}");
+            assert_eq!(drain(sorted.merge().unwrap()), want, "cap {cap}, merged a second time");
         }
     }
 
@@ -385,8 +392,9 @@ mod tests {
             s.push(r).unwrap();
         }
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 3);
-        let m = s.finish().unwrap();
-        assert_eq!(drain(m).len(), 35);
+        let sorted = s.finish();
+        assert_eq!(drain(sorted.merge().unwrap()).len(), 35);
+        drop(sorted);
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
         std::fs::remove_dir(&dir).unwrap();
     }
