@@ -26,6 +26,8 @@ enum Command {
     Evaluate(cli::evaluate::EvaluateArgs),
     /// Per-RSU path-loss exponents from the RSU-to-RSU beacon log (C-RSU correction, Eq. 17–21).
     Calibrate(cli::calibrate::CalibrateArgs),
+    /// Match vehicle and RSU logs into snapshots (stage 1, Eq. 3), accounting for every record.
+    Match(cli::match_cmd::MatchArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +36,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => cli::simulate::run(args),
         Command::Evaluate(args) => cli::evaluate::run(args),
         Command::Calibrate(args) => cli::calibrate::run(args),
+        Command::Match(args) => cli::match_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -281,11 +281,16 @@ impl fmt::Display for Report {
             self.readings
         )?;
         if !self.rsu_clock_offsets.is_empty() {
-            let list: Vec<String> = self
+            // Twenty are enough to read; the JSON report has all of them.
+            let mut list: Vec<String> = self
                 .rsu_clock_offsets
                 .iter()
+                .take(20)
                 .map(|o| format!("{} {:+.3} ms ({} pairs)", o.rsu, o.offset_s * 1e3, o.pairs))
                 .collect();
+            if self.rsu_clock_offsets.len() > 20 {
+                list.push(format!("… ({} RSUs in all)", self.rsu_clock_offsets.len()));
+            }
             writeln!(f, "  RSU clock offsets corrected: {}", list.join(", "))?;
         }
         if self.files.iter().any(|f| f.kind == LogKind::Beacons) {

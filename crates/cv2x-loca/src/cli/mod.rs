@@ -2,4 +2,5 @@
 
 pub mod calibrate;
 pub mod evaluate;
+pub mod match_cmd;
 pub mod simulate;
