@@ -75,3 +75,8 @@ pub use tracker::{
     ObservationConfig, TrackerConfig, UpdateSummary,
 };
 pub use ukf::Ukf;
+
+/// The README's code blocks, compiled as doc tests so that the README stays correct.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

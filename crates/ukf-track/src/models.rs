@@ -233,6 +233,12 @@ impl PositionObservation {
         Ok(PositionObservation { R: validate_covariance("R", &R)? })
     }
 
+    /// A position observation from an `R` already checked by
+    /// [`validate_covariance`] (the tracker validates once, not per update).
+    pub(crate) fn from_validated(R: Matrix2<f64>) -> Self {
+        PositionObservation { R }
+    }
+
     /// Independent errors with standard deviations `sigma_x_m`, `sigma_y_m` (m).
     ///
     /// # Errors
@@ -293,6 +299,11 @@ impl StateObservation {
     /// `R` not finite, not symmetric or not positive definite (name `R`).
     pub fn new(R: Matrix4<f64>) -> Result<Self> {
         Ok(StateObservation { R: validate_covariance("R", &R)? })
+    }
+
+    /// A full-state observation from an `R` already checked by [`validate_covariance`].
+    pub(crate) fn from_validated(R: Matrix4<f64>) -> Self {
+        StateObservation { R }
     }
 
     /// Eq. 28's `R = diag(2.2, 1.2, 0.9, 0.5)`, read in the `[x, vₓ, y, v_y]` order.

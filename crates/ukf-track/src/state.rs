@@ -4,7 +4,7 @@
 //! This crate uses the paper's Eq. 22 order **`[x, vₓ, y, v_y]`** everywhere: position
 //! and velocity of one axis are adjacent, so the transition (Eq. 24) and the process noise
 //! are block diagonal with one 2×2 block per axis. The matrix printed as Eq. 24 is written
-//! for the order `[x, y, vₓ, v_y]`; [`crate::Cvlc::F`] is that matrix with rows and
+//! for the order `[x, y, vₓ, v_y]`; [`Cvlc`](crate::Cvlc)'s `F` is that matrix with rows and
 //! columns permuted (a test checks the permutation).
 //!
 //! # Units and frame

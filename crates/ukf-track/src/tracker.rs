@@ -494,11 +494,14 @@ impl<E: PositionEstimator> Filtered<E> {
         let summary = match (self.config.observation, previous) {
             (ObservationConfig::DifferencedState { R: R4 }, Some((t0, p0, _))) => {
                 let z = differenced_measurement((t0, p0), (time_s, fix.position))?;
-                UpdateSummary::from(&filter.update(&StateObservation::new(R4)?, &z)?)
+                // R4 was validated with the configuration.
+                UpdateSummary::from(&filter.update(&StateObservation::from_validated(R4), &z)?)
             }
             _ => {
                 let z = PositionObservation::measurement(&fix.position);
-                UpdateSummary::from(&filter.update(&PositionObservation::new(R)?, &z)?)
+                // R comes from `fix_noise`: the validated configuration or a validated
+                // fix covariance.
+                UpdateSummary::from(&filter.update(&PositionObservation::from_validated(R), &z)?)
             }
         };
         self.last_update = Some(summary);

@@ -7,7 +7,9 @@
 //! measurement covariance; filterpy reuses the propagated points instead, which drops
 //! `H Q Hᵀ` from `S` and makes the UKF differ from the Kalman filter on linear models),
 //! map them through the observation model, and form `S`, `P_xz`, `K = P_xz S⁻¹`,
-//! `x = x⁻ + K y`, `P = P⁻ − K S Kᵀ`.
+//! `x = x⁻ + K y`, `P = P⁻ − K S Kᵀ`, the last evaluated in an equivalent Joseph form
+//! with the statistically linearised observation matrix `H̃ = P_xzᵀ P⁻⁻¹` (exact for
+//! linear models), which cannot turn indefinite by rounding when `R ≪ P⁻`.
 //!
 //! Numerical notes: weighted means are taken in the deviation form
 //! `χ₀ + Σᵢ Wᵢ (χᵢ − χ₀)`, exact because the mean weights sum to one, and free of the
@@ -16,12 +18,18 @@
 //! fallback of [`crate::linalg::robust_cholesky`]; a step that would produce a
 //! non-finite state or covariance returns an error and leaves the filter unchanged.
 //!
+//! Precision note: sigma points are absolute states `x ± √((n+λ)P)ᵢ`, so each carries
+//! the rounding of `x` (about 10⁻¹⁶·|x|). The relative error this puts on `P` is about
+//! 10⁻¹⁶·|x| / √P: negligible in a local road frame (|x| of a few km, √P ≥ 10⁻³ m gives
+//! 10⁻⁹), but a track carried to 10⁷ m with millimetre uncertainty loses most digits of
+//! `P`. Keep coordinates local (as the scenario frames are) when the uncertainty is tiny.
+//!
 //! # Reference
 //! Wan & van der Merwe (2000), Algorithm 3.1 with additive noise; the paper's Eq. 25–27.
 
 #![allow(non_snake_case)]
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
 use crate::error::{Error, Result, finite};
 use crate::filter::{Filter, Gate, Innovation, check_estimate, check_measurement, innovate, step_length};
@@ -112,11 +120,12 @@ impl<P: ProcessModel, S: SigmaPoints> Ukf<P, S> {
         &self.sigma
     }
 
-    /// Draws the sigma points of the current estimate into the scratch buffer.
-    fn draw(&mut self) -> Result<()> {
+    /// Draws the sigma points of the current estimate into the scratch buffer and
+    /// returns the factorisation of `P` used.
+    fn draw(&mut self) -> Result<Cholesky<f64, Const<4>>> {
         let (chol, _) = robust_cholesky("P", self.estimate.covariance())?;
         self.sigma.points(self.estimate.state(), &chol.l(), &mut self.chi);
-        Ok(())
+        Ok(chol)
     }
 }
 
@@ -176,26 +185,39 @@ impl<P: ProcessModel, S: SigmaPoints> Filter for Ukf<P, S> {
     ) -> Result<Innovation<M>> {
         let R = model.R();
         check_measurement(z, &R)?;
-        self.draw()?;
+        let chol_P = self.draw()?;
         let Z: Vec<SVector<f64, M>> = self.chi.iter().map(|c| model.predict_observation(c)).collect();
         let z_hat = weighted_mean(&Z, self.sigma.mean_weights());
         let x = *self.estimate.state();
-        let mut Szz = R;
+        let mut Pzz = SMatrix::<f64, M, M>::zeros();
         let mut Pxz = SMatrix::<f64, 4, M>::zeros();
         for ((c, zi), w) in self.chi.iter().zip(&Z).zip(self.sigma.covariance_weights()) {
             let dz = zi - z_hat;
-            Szz += dz * dz.transpose() * *w;
+            Pzz += dz * dz.transpose() * *w;
             Pxz += (c - x) * dz.transpose() * *w;
         }
-        let Szz = symmetrize(&Szz);
-        let (innovation, chol) = innovate(z, &z_hat, &Szz, self.gate.as_ref())?;
+        let S = symmetrize(&(Pzz + R));
+        let (innovation, chol) = innovate(z, &z_hat, &S, self.gate.as_ref())?;
         if !innovation.accepted {
             return Ok(innovation);
         }
         // K = P_xz S⁻¹, computed as (S⁻¹ P_xzᵀ)ᵀ since S is symmetric.
         let K = chol.solve(&Pxz.transpose()).transpose();
         let xn: State = x + K * innovation.residual;
-        let Pn: StateCovariance = self.estimate.covariance() - K * Szz * K.transpose();
+        // P⁻ − K S Kᵀ in Joseph form with the statistically linearised observation
+        // H̃ = P_xzᵀ P⁻⁻¹ (H̃ = H for a linear model):
+        //   P = (I − K H̃) P⁻ (I − K H̃)ᵀ + K (R + N) Kᵀ,  N = P_zz − H̃ P⁻ H̃ᵀ,
+        // equal to P⁻ − K S Kᵀ in exact arithmetic but a sum of positive semi-definite
+        // terms (N is the Schur complement of the sigma points' joint covariance: the
+        // variance the nonlinearity adds, zero for linear models, PSD for non-negative
+        // covariance weights), so rounding cannot make it indefinite when the update
+        // cancels most of P⁻ (R ≪ P⁻).
+        let Pm = self.estimate.covariance();
+        let Ht = chol_P.solve(&Pxz);
+        let H = Ht.transpose();
+        let N = symmetrize(&(Pzz - H * Pm * Ht));
+        let IKH = StateCovariance::identity() - K * H;
+        let Pn: StateCovariance = IKH * Pm * IKH.transpose() + K * (R + N) * K.transpose();
         let next = StateAndCovariance::new(xn, symmetrize(&Pn));
         check_estimate(&next)?;
         self.estimate = next;
