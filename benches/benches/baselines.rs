@@ -23,8 +23,9 @@ use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 const STEPS: usize = 1000;
 
 fn drive(n: usize, model: &LogDistance, seed: u64) -> (Vec<Epoch>, GroundTruth) {
-    let rsus: Vec<Position> =
-        (0..14).flat_map(|k| [Position::new(60.0 * f64::from(k), -1.0), Position::new(60.0 * f64::from(k), 15.0)]).collect();
+    let rsus: Vec<Position> = (0..14)
+        .flat_map(|k| [Position::new(60.0 * f64::from(k), -1.0), Position::new(60.0 * f64::from(k), 15.0)])
+        .collect();
     let mac = MacAddress::simulated(1);
     let noise = Normal::new(0.0, model.sigma_db).expect("σ is valid");
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
