@@ -83,8 +83,14 @@ impl CurveFit {
 /// Ranges from Eq. 19 with the *fitted* (P0, γ) for every RSU (the epoch's models are
 /// ignored), then the Gauss–Newton LS of [`LsTs`] started from LLS.
 ///
+/// # Units
+/// Metres and dBm.
+///
 /// # Errors
 /// As [`LsTs`].
+///
+/// # Reference
+/// The positioning stage of Huang et al. 2020 (`[huang2020multi]`), see [`CfLsUkf`].
 #[derive(Debug, Clone, Copy)]
 pub struct CfLs {
     fit: CurveFit,
@@ -166,7 +172,7 @@ impl Default for CfLsUkfConfig {
 /// # Reference
 /// Z. Huang, L. Xu, Y. Lin, "Multi-stage pedestrian positioning using filtered WiFi
 /// scanner data in an urban road environment", Sensors 20(11), 3259, 2020 — the paper's
-/// [huang2020multi]; the UKF of the paper's §III-E.
+/// `[huang2020multi]`; the UKF of the paper's §III-E.
 ///
 /// # Examples
 /// ```

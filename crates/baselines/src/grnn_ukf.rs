@@ -185,8 +185,15 @@ impl Grnn {
 /// Ranges d̂ᵢ = [`Grnn::predict`]`(Pᵢ)` replace Eq. 19 (the epoch's path-loss models are
 /// ignored: the calibration *is* the model), then [`Lls`].
 ///
+/// # Units
+/// Metres and dBm.
+///
 /// # Errors
 /// As [`Lls`].
+///
+/// # Reference
+/// The regression stage of Jondhale & Deshpande 2018 (`[jondhale2018kalman]`), see
+/// [`GrnnUkf`].
 #[derive(Debug, Clone)]
 pub struct GrnnLls {
     grnn: Grnn,
@@ -265,7 +272,7 @@ impl Default for GrnnUkfConfig {
 /// # Reference
 /// S. R. Jondhale, R. S. Deshpande, "Kalman filtering framework-based real time target
 /// tracking in wireless sensor networks using generalized regression neural networks",
-/// IEEE Sensors J. 19(1), 224–233, 2018 — the paper's [jondhale2018kalman]; the UKF of
+/// IEEE Sensors J. 19(1), 224–233, 2018 — the paper's `[jondhale2018kalman]`; the UKF of
 /// the paper's §III-E.
 ///
 /// # Examples

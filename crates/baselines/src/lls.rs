@@ -38,7 +38,7 @@ pub struct LlsConfig {
 /// # Reference
 /// N. Saeed, W. Ahmad, D. M. S. Bhatti, "Localization of vehicular ad-hoc networks with
 /// RSS based distance estimation", Proc. Int. Conf. Comput. Math. Eng. Technol. (iCoMET),
-/// IEEE, 2018 — the paper's [saeed2018localization]; ranges from the paper's Eq. 19.
+/// IEEE, 2018 — the paper's `[saeed2018localization]`; ranges from the paper's Eq. 19.
 ///
 /// # Examples
 /// ```

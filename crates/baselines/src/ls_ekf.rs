@@ -91,7 +91,7 @@ struct State {
 /// # Reference
 /// M. Page, T. L. Wickramarathne, "Enhanced situational awareness with signals of
 /// opportunity: RSS-based localization and tracking", Proc. IEEE Intell. Transp. Syst.
-/// Conf. (ITSC), 3833–3838, 2019 — the paper's [page2019enhanced]; complexity
+/// Conf. (ITSC), 3833–3838, 2019 — the paper's `[page2019enhanced]`; complexity
 /// O(D^2.4 + D'^2) (§VI).
 ///
 /// # Examples

@@ -75,7 +75,7 @@ impl LsTsConfig {
 /// # Reference
 /// Z. Jianyong, L. Haiyong, C. Zili, L. Zhaohui, "RSSI based Bluetooth low energy indoor
 /// positioning", Proc. IEEE Int. Conf. Indoor Positioning Indoor Navigat. (IPIN),
-/// 526–533, 2014 — the paper's [jianyong2014rssi] ("Zhu et al."); ranges from Eq. 19.
+/// 526–533, 2014 — the paper's `[jianyong2014rssi]` ("Zhu et al."); ranges from Eq. 19.
 ///
 /// # Examples
 /// ```

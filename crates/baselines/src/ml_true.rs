@@ -168,7 +168,7 @@ impl Default for MlTrueConfig {
 /// tolerance; [`Error::Numerical`] if an iterate lands on an RSU.
 ///
 /// # Reference
-/// The ML estimator of Eq. 2 (Gholami et al., the paper's [gholami2011positioning]),
+/// The ML estimator of Eq. 2 (Gholami et al., the paper's `[gholami2011positioning]`),
 /// started at the truth as in the paper's §IV-A; complexity O((KN)²) (§VI).
 ///
 /// # Examples

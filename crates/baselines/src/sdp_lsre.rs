@@ -73,7 +73,7 @@ impl Default for SdpLsreConfig {
 /// Z. Wang, H. Zhang, T. Lu, T. A. Gulliver, "Cooperative RSS-based localization in
 /// wireless sensor networks using relative error estimation and semidefinite
 /// programming", IEEE Trans. Veh. Technol. 68(1), 483–497, 2018 — the paper's
-/// [wang2018cooperative]; the relaxation X ⪰ θθᵀ of the paper's Eq. 13–15.
+/// `[wang2018cooperative]`; the relaxation X ⪰ θθᵀ of the paper's Eq. 13–15.
 ///
 /// # Examples
 /// ```

@@ -56,7 +56,7 @@ impl Default for SdpMlKfConfig {
 /// # Reference
 /// Y. Zhang, X. Gong, K. Liu, S. Zhang, "Localization and tracking of an indoor
 /// autonomous vehicle based on the phase difference of passive UHF RFID signals",
-/// Sensors 21(9), 3286, 2021 — the paper's [zhang2021localization]; the SDP of the
+/// Sensors 21(9), 3286, 2021 — the paper's `[zhang2021localization]`; the SDP of the
 /// paper's §III-C with the ℓ2 penalty.
 ///
 /// # Examples

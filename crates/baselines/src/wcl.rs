@@ -40,7 +40,7 @@ impl Default for WclConfig {
 /// # Reference
 /// C.-H. Chen, C.-A. Lee, C.-C. Lo, "Vehicle localization and velocity estimation based
 /// on mobile phone sensing", IEEE Access 4, 803–817, 2016 — the paper's
-/// [chen2016vehicle]; ranges from Eq. 19.
+/// `[chen2016vehicle]`; ranges from Eq. 19.
 ///
 /// # Examples
 /// ```

@@ -47,7 +47,7 @@ impl Default for WclTsConfig {
 /// # Reference
 /// K. Magowe, A. Giorgetti, K. Sithamparanathan, "Closed-form approximation of weighted
 /// centroid localization performance", IEEE Sensors Letters 3(12), 1–4, 2019 — the
-/// paper's [magowe2019closed]; ranges from Eq. 19.
+/// paper's `[magowe2019closed]`; ranges from Eq. 19.
 ///
 /// # Examples
 /// ```

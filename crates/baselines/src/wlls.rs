@@ -44,7 +44,7 @@ pub struct WllsConfig {
 /// # Reference
 /// S. Ma, F. Wen, X. Zhao, Z.-M. Wang, D. Yang, "An efficient V2X based vehicle
 /// localization using single RSU and single receiver", IEEE Access 7, 46114–46121, 2019 —
-/// the paper's [ma2019efficient]; ranges from Eq. 19.
+/// the paper's `[ma2019efficient]`; ranges from Eq. 19.
 ///
 /// # Examples
 /// ```
