@@ -145,9 +145,7 @@ impl SdpConfig {
     /// [`Error::InvalidParameter`] naming the field (`tolerance`, `max_iterations`,
     /// `method_name`); [`Error::Unavailable`] for a formulation this build lacks.
     pub fn validate(&self) -> Result<()> {
-        if !(self.tolerance.is_finite()
-            && (Self::MIN_TOLERANCE..=Self::MAX_TOLERANCE).contains(&self.tolerance))
-        {
+        if !(self.tolerance.is_finite() && (Self::MIN_TOLERANCE..=Self::MAX_TOLERANCE).contains(&self.tolerance)) {
             return Err(Error::InvalidParameter {
                 name: "tolerance",
                 value: self.tolerance,

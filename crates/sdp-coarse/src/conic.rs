@@ -1,7 +1,7 @@
 //! A conic program in Clarabel's standard form, and the per-thread solver cache.
 //!
 //! Clarabel solves `minimize ½xᵀPx + qᵀx  s.t.  Ax + s = b, s ∈ K`: each cone block
-//! constrains `b − Ax`, and the blocks take the rows of A and b in list order. 
+//! constrains `b − Ax`, and the blocks take the rows of A and b in list order.
 //!
 //! # Reusing solvers
 //! Building a `DefaultSolver` (copying the data, the symbolic analysis and ordering of the
@@ -169,7 +169,8 @@ pub(crate) fn solve_reusing(problem: &ConicProblem, key: &ShapeKey) -> Result<Ra
             // A pattern mismatch would be a bug in the builders; recover with a new solver.
             cache.remove(key);
         }
-        let mut solver = DefaultSolver::new(&problem.p, &problem.q, &problem.a, &problem.b, &problem.cones, settings(key))?;
+        let mut solver =
+            DefaultSolver::new(&problem.p, &problem.q, &problem.a, &problem.b, &problem.cones, settings(key))?;
         let out = run(&mut solver);
         if cache.len() >= CACHE_CAPACITY {
             cache.clear();

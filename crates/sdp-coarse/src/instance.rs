@@ -73,7 +73,8 @@ impl Instance {
             return Err(Error::NonFinite { name: "rsu_position", index: 0 });
         }
         let inv = 1.0 / scale;
-        let phi = obs.iter().map(|o| [(o.rsu_position.x - centre.x) * inv, (o.rsu_position.y - centre.y) * inv]).collect();
+        let phi =
+            obs.iter().map(|o| [(o.rsu_position.x - centre.x) * inv, (o.rsu_position.y - centre.y) * inv]).collect();
         let beta2 = beta2.into_iter().map(|b| b * inv * inv).collect();
         Ok(Instance { centre, scale, phi, beta2 })
     }

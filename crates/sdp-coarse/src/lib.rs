@@ -7,6 +7,8 @@ mod conic;
 mod error;
 mod estimator;
 mod instance;
+#[cfg(feature = "psd-cone")]
+mod psd;
 mod socp;
 
 pub use clarabel::solver::SolverStatus;
