@@ -141,8 +141,28 @@ impl Simulation {
 
 /// Rounds to `1/scale` and turns −0 into +0 (so files never say `-0.000`).
 pub(crate) fn round_to(x: f64, scale: f64) -> f64 {
-    let r = (x * scale).round() / scale;
+    let r = round_half_away(x * scale) / scale;
     if r == 0.0 { 0.0 } else { r }
+}
+
+/// Exactly `f64::round` (half away from zero), without its libm call: on the x86-64
+/// baseline (no SSE4.1) `round` is a function call that cost a third of a simulation run.
+/// For |v| < 2⁵² the truncation `v as i64` and the fraction `v − t` are exact; larger
+/// values are already integers.
+fn round_half_away(v: f64) -> f64 {
+    if !(v.abs() < 4_503_599_627_370_496.0) {
+        return v;
+    }
+    let t = v as i64 as f64;
+    let f = v - t;
+    if f >= 0.5 {
+        t + 1.0
+    } else if f <= -0.5 {
+        t - 1.0
+    } else {
+        // Keeps the sign of a zero result (round(−0.3) = −0.0), as `f64::round` does.
+        t.copysign(v)
+    }
 }
 
 /// Milliseconds, to rounding precision: 3 decimals.
@@ -382,14 +402,30 @@ fn beacons(
         }
     }
 
+    // Precompute each (receiver, anchor) link's mean power once.
+    let links: Vec<Vec<(usize, f64, Option<f64>)>> = anchor_sets
+        .iter()
+        .enumerate()
+        .map(|(i, anchors)| {
+            anchors
+                .iter()
+                .map(|&j| {
+                    let d = nalgebra::distance(&rsus[i].position, &rsus[j].position).max(nominal.d0_m);
+                    let mean = nominal.p0_dbm - 10.0 * truth[i].gamma * (d / nominal.d0_m).log10();
+                    (j, mean, pair_shadow.get(&(i.min(j), i.max(j))).copied())
+                })
+                .collect()
+        })
+        .collect();
+
+    // Generated receiver by receiver, beat by beat: clock offsets (a few ms) are far
+    // below the interval, so the output is already sorted up to reorderings within one
+    // beat and the final sort is nearly free.
     let mut rng = stream(seed, BEACON_STREAM);
     let mut out = Vec::with_capacity(rsus.len() * l * n_msgs);
-    for (i, anchors) in anchor_sets.iter().enumerate() {
-        for &j in anchors {
-            let d = nalgebra::distance(&rsus[i].position, &rsus[j].position).max(nominal.d0_m);
-            let mean = nominal.p0_dbm - 10.0 * truth[i].gamma * (d / nominal.d0_m).log10();
-            let fixed = pair_shadow.get(&(i.min(j), i.max(j))).copied();
-            for m in 0..n_msgs {
+    for (i, anchors) in links.iter().enumerate() {
+        for m in 0..n_msgs {
+            for &(j, mean, fixed) in anchors {
                 let (z_sh, z_rx): (f64, f64) = (normal(&mut rng), normal(&mut rng));
                 let u: f64 = rng.random();
                 if u < env.packet_loss {
@@ -409,4 +445,34 @@ fn beacons(
     }
     out.sort_by_key(|b| (b.receiver, ms_key(b.time_s), b.sender));
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn fast_rounding_equals_std_round_at_the_edges() {
+        for v in [0.5, -0.5, 1.5, -2.5, 0.49999999999999994, -0.49999999999999994, 4503599627370495.5, 1e300, -0.0] {
+            assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{v}");
+        }
+        assert!(round_half_away(f64::NAN).is_nan());
+        assert_eq!(round_to(-0.0004, 1000.0).to_bits(), 0.0f64.to_bits(), "no negative zero");
+    }
+
+    proptest! {
+        #[test]
+        fn fast_rounding_equals_std_round(v in proptest::num::f64::NORMAL | proptest::num::f64::SUBNORMAL) {
+            prop_assert_eq!(round_half_away(v).to_bits(), v.round().to_bits());
+        }
+
+        #[test]
+        fn rounded_values_survive_formatting(x in -200.0f64..200.0) {
+            let r = round_cdb(x);
+            prop_assert_eq!(format!("{r:.2}").parse::<f64>().unwrap().to_bits(), r.to_bits());
+            let t = round_ms(x * 1e4);
+            prop_assert_eq!(format!("{t:.3}").parse::<f64>().unwrap().to_bits(), t.to_bits());
+        }
+    }
 }
