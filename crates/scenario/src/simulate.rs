@@ -150,7 +150,7 @@ pub(crate) fn round_to(x: f64, scale: f64) -> f64 {
 /// For |v| < 2⁵² the truncation `v as i64` and the fraction `v − t` are exact; larger
 /// values are already integers.
 fn round_half_away(v: f64) -> f64 {
-    if !(v.abs() < 4_503_599_627_370_496.0) {
+    if v.is_nan() || v.abs() >= 4_503_599_627_370_496.0 {
         return v;
     }
     let t = v as i64 as f64;
