@@ -7,13 +7,14 @@
 //! every 60 m on both sides of a 14 m road, σ = 2 dB, γ = 3), so a per-snapshot method's
 //! time is one `estimate` and a tracker's one `step` (predict + update + its coarse fix).
 //! The epochs are built outside the timed region; when a measurement needs more steps
-//! than the drive has, the tracker is reset between passes, outside the timing.
+//! than the drive has, the tracker is reset between passes, outside the timing. A second
+//! group times the one-off calibration fits of GRNN-UKF and CF-LS-UKF.
 
 use std::hint::black_box;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use baselines::{Calibration, CalibrationPair, GroundTruth, Method, MethodInputs};
+use baselines::{Calibration, CalibrationPair, CurveFit, Grnn, GrnnConfig, GroundTruth, Method, MethodInputs};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -99,5 +100,17 @@ fn per_fix(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, per_fix);
+/// One-off set-up cost of the calibrated methods: fitting GRNN (leave-one-out over the
+/// bandwidth grid) and the CF curve on the scenario's default 500 pairs.
+fn calibration_fit(c: &mut Criterion) {
+    let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).expect("valid model");
+    let cal = calibration(&model, 2);
+    let mut group = c.benchmark_group("baselines_calibration_fit");
+    group.measurement_time(Duration::from_secs(3)).sample_size(10);
+    group.bench_function("GRNN/500", |b| b.iter(|| Grnn::fit(black_box(&cal), &GrnnConfig::default())));
+    group.bench_function("CF/500", |b| b.iter(|| CurveFit::fit(black_box(&cal))));
+    group.finish();
+}
+
+criterion_group!(benches, per_fix, calibration_fit);
 criterion_main!(benches);
