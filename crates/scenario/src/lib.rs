@@ -6,7 +6,7 @@
 //!   beacons, clocks, trajectory, sampling, vehicles, calibration), read from TOML — one
 //!   of the built-in [`PRESETS`] for the paper's four environments or a user file — and
 //!   adjusted with validated `with_*` setters.
-//! - [`simulate`]`(&scenario, seed)` → [`Simulation`]: the vehicle log G_j, the RSU log
+//! - [`simulate()`](fn@simulate)`(&scenario, seed)` → [`Simulation`]: the vehicle log G_j, the RSU log
 //!   G_i, the RSU↔RSU beacons, the truth, the true and nominal [`rss_model::Deployment`]s
 //!   and the [`rss_model::Snapshot`]s the logs represent. [`Simulation::write_dir`] writes
 //!   them in the formats of `docs/formats.md`.
