@@ -161,6 +161,11 @@ impl Grnn {
                 (None, None) => break,
             };
             let u2 = delta * delta * inv2h2;
+            if nearest_u2.is_none() && u2.is_infinite() {
+                // So far from every pair that the squared distance overflows: the limit
+                // of the kernel mean is the nearest pair's distance.
+                return self.distance[i];
+            }
             let base = *nearest_u2.get_or_insert(u2);
             if u2 - base > CUTOFF {
                 break;
@@ -361,9 +366,12 @@ mod tests {
         let g = Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![5.0] }).unwrap();
         let (a, b) = ((-0.08f64).exp(), (-1.28f64).exp());
         assert!((g.predict(-62.0) - (10.0 * a + 20.0 * b) / (a + b)).abs() < 1e-12);
-        // Far outside the calibrated range it saturates at the nearest pair's distance.
+        // Far outside the calibrated range it saturates at the nearest pair's distance,
+        // even where the squared RSSI difference overflows.
         assert!((g.predict(-300.0) - 20.0).abs() < 1e-12);
         assert!((g.predict(100.0) - 10.0).abs() < 1e-12);
+        assert!((g.predict(1e300) - 10.0).abs() < 1e-12);
+        assert!((g.predict(-1e300) - 20.0).abs() < 1e-12);
     }
 
     /// Leave-one-out RMSE by the plain O(n²) formula, without the cutoff or the sorting.
