@@ -8,8 +8,9 @@
 //! `P̄ = P0 − 10 γᵢ log10(d / d0)`. The channel is reciprocal: the message RSU→vehicle
 //! (logged by the vehicle, G_j) and vehicle→RSU (logged by the RSU, G_i) share the link's
 //! shadowing m (σ dB; i.i.d. per instant, or Gudmundson-correlated along the path when
-//! `environment.decorrelation_m` is set), and each receiver adds its own independent
-//! noise (`environment.receiver_noise_db`, 0.5 dB in the presets):
+//! `environment.decorrelation_m` is set; each vehicle has its own realization), and each
+//! receiver adds its own independent noise (`environment.receiver_noise_db`, 0.5 dB in
+//! the presets):
 //! `g_j = P̄ + m + n_j`, `g_i = P̄ + m + n_i`.
 //! A beacon from anchor l heard by RSU i uses the receiver's γᵢ (the exponent C-RSU
 //! estimates for RSU i, Eq. 20–21) with fresh shadowing per message (or one static
