@@ -1,0 +1,254 @@
+//! Runs the Monte-Carlo units of the experiments in parallel and accumulates their
+//! errors into a mergeable [`State`].
+//!
+//! A unit is one run of one case: simulate the scenario with the run's seed, localize
+//! its vehicles with every method of the experiment, pair the estimates with the truth.
+//! Units are independent and their sums exact (see `accum`), so the state does not
+//! depend on the number of threads, on the order of the units, or on how they are split
+//! into shards.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::IsTerminal;
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use baselines::{Calibration, CalibrationPair, GroundTruth, MethodInputs, Needs};
+use cv2x_loca::PipelineConfig;
+use cv2x_loca::methods::{self, MethodContext};
+use nalgebra::{Matrix4, Vector4};
+use rayon::prelude::*;
+use rss_model::bounds;
+use rss_model::{Epoch, Position};
+use scenario::{Simulation, TrackPoint, simulate};
+
+use super::accum::{AlongRoad, BoundSums, ErrorSums};
+use super::experiments::{Case, Experiment, seed};
+
+/// Which Monte-Carlo runs this process does: runs `r` with `r % count == index`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// K of `--shard K/N` (0-based).
+    pub index: u32,
+    /// N of `--shard K/N`.
+    pub count: u32,
+}
+
+impl Shard {
+    /// The whole job.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `K/N` with 0 ≤ K < N.
+    pub fn parse(s: &str) -> Result<Shard> {
+        let (k, n) = s.split_once('/').context("--shard takes K/N, e.g. 0/3")?;
+        let index: u32 = k.trim().parse().context("--shard K/N: K is not a number")?;
+        let count: u32 = n.trim().parse().context("--shard K/N: N is not a number")?;
+        anyhow::ensure!(count >= 1 && index < count, "--shard K/N needs 0 <= K < N, got {index}/{count}");
+        Ok(Shard { index, count })
+    }
+
+    /// Whether this shard does run `run`.
+    pub fn owns(&self, run: u32) -> bool {
+        run % self.count == self.index
+    }
+}
+
+/// Key of an accumulator: (experiment, case key, method or bound name).
+pub type Key = (String, String, String);
+
+/// The accumulated results of some runs of some experiments.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct State {
+    /// Error sums per (experiment, case, method).
+    pub errors: BTreeMap<Key, ErrorSums>,
+    /// Errors along the road per (experiment, case, method), for Fig. 4.
+    pub along_road: BTreeMap<Key, AlongRoad>,
+    /// Cramér–Rao bound sums per (experiment, case, `CRLB` | `PCRB`).
+    pub bounds: BTreeMap<Key, BoundSums>,
+    /// The runs done per (experiment, case).
+    pub runs: BTreeMap<(String, String), BTreeSet<u32>>,
+}
+
+impl State {
+    /// Adds another state (exact and order-independent).
+    ///
+    /// # Errors
+    /// If both hold the same run of a case (overlapping shards).
+    pub fn merge(&mut self, other: State) -> Result<()> {
+        for (k, runs) in other.runs {
+            let mine = self.runs.entry(k.clone()).or_default();
+            for r in runs {
+                anyhow::ensure!(mine.insert(r), "run {r} of {}/{} is in two inputs (overlapping shards?)", k.0, k.1);
+            }
+        }
+        for (k, v) in other.errors {
+            self.errors.entry(k).or_default().merge(&v);
+        }
+        for (k, v) in other.along_road {
+            self.along_road.entry(k).or_default().merge(&v);
+        }
+        for (k, v) in other.bounds {
+            self.bounds.entry(k).or_default().merge(&v);
+        }
+        Ok(())
+    }
+}
+
+/// The prior covariance of the posterior CRB: the tuned filter's initialisation
+/// (position ± 3 m, along-road speed ± 15 m/s, lateral ± 1 m/s).
+fn pcrb_prior_information() -> Matrix4<f64> {
+    Matrix4::from_diagonal(&Vector4::new(1.0 / 9.0, 1.0 / 225.0, 1.0 / 9.0, 1.0))
+}
+
+/// DWNA accelerations of the posterior CRB's motion model (m/s², along and across):
+/// those of `ukf_track::TrackerConfig::cvlc`.
+const PCRB_ACCEL: [f64; 2] = [0.5, 1.0];
+
+/// Runs every unit of `experiments` owned by `shard`.
+///
+/// # Errors
+/// The first failing unit's error, with its experiment, case and run.
+pub fn run(experiments: &[Experiment], shard: Shard) -> Result<State> {
+    let mut state = State::default();
+    let terminal = std::io::stderr().is_terminal();
+    for exp in experiments.iter().filter(|e| e.runs > 0) {
+        let units: Vec<(&Case, u32)> =
+            exp.cases.iter().flat_map(|c| (0..exp.runs).filter(|r| shard.owns(*r)).map(move |r| (c, r))).collect();
+        let bar =
+            if terminal { indicatif::ProgressBar::new(units.len() as u64) } else { indicatif::ProgressBar::hidden() };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} runs ({elapsed}, eta {eta})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        bar.set_prefix(exp.name);
+        let started = std::time::Instant::now();
+        let done = std::sync::atomic::AtomicUsize::new(0);
+        let parts: Vec<Result<State>> = units
+            .par_iter()
+            .map(|(case, r)| {
+                let s = run_unit(exp, case, *r).with_context(|| format!("{} / {} / run {r}", exp.name, case.key));
+                bar.inc(1);
+                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if !terminal && (n == units.len() || n % 50 == 0) {
+                    eprintln!("{}: {n}/{} runs", exp.name, units.len());
+                }
+                s
+            })
+            .collect();
+        bar.finish_and_clear();
+        for p in parts {
+            state.merge(p?)?;
+        }
+        eprintln!("{}: {} runs in {:.1} s", exp.name, units.len(), started.elapsed().as_secs_f64());
+    }
+    Ok(state)
+}
+
+/// The calibration pairs of the scenario's reference environment, as the baselines take
+/// them.
+fn calibration(sim: &Simulation, seed: u64) -> Result<Calibration> {
+    let pairs = sim
+        .scenario
+        .calibration_pairs(seed)?
+        .into_iter()
+        .map(|p| CalibrationPair { rssi_dbm: p.rssi_dbm, distance_m: p.distance_m })
+        .collect();
+    Ok(Calibration::new(pairs)?)
+}
+
+/// The truth position of a vehicle at `time_s` (within the pairing tolerance).
+fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
+    let rows = sim.truth_of(epoch.mac);
+    let i = rows.partition_point(|t| t.time_s < epoch.time_s - scenario::metrics::PAIRING_TOLERANCE_S);
+    rows.get(i)
+        .filter(|t| (t.time_s - epoch.time_s).abs() <= scenario::metrics::PAIRING_TOLERANCE_S)
+        .map(|t| t.position)
+}
+
+/// One run of one case.
+fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
+    let seed = seed(exp.name, &case.key, run);
+    let sim = simulate(&case.scenario, seed)?;
+    let mut state = State::default();
+    state.runs.entry((exp.name.to_owned(), case.key.clone())).or_default().insert(run);
+    let key = |what: &str| (exp.name.to_owned(), case.key.clone(), what.to_owned());
+
+    let needs = |n: Needs| exp.methods.iter().any(|m| m.entry().needs == n);
+    let truth = needs(Needs::Truth)
+        .then(|| GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).map(Arc::new))
+        .transpose()?;
+    let calibration = needs(Needs::Calibration).then(|| calibration(&sim, seed).map(Arc::new)).transpose()?;
+    let context = MethodContext {
+        nominal: sim.nominal_deployment.clone(),
+        beacons: Arc::new(sim.beacons.clone()),
+        inputs: MethodInputs { truth, calibration },
+        pipeline: PipelineConfig::paper(),
+    };
+
+    for method in &exp.methods {
+        let localization = methods::localize(*method, &context, &sim.snapshots)?;
+        let track: Vec<TrackPoint> = localization
+            .points
+            .iter()
+            .map(|p| TrackPoint { mac: p.mac, time_s: p.estimate.time_s, position: p.estimate.position })
+            .collect();
+        let pairing = scenario::pair(&track, &sim.truth);
+        let errors = state.errors.entry(key(method.name())).or_default();
+        let mut along = AlongRoad::default();
+        for p in &pairing.pairs {
+            errors.push(p.estimate, p.truth);
+            if exp.along_road {
+                along.push(p.truth.x, p.distance_m());
+            }
+        }
+        errors.missing += pairing.unmatched_truth as u64;
+        if exp.along_road {
+            state.along_road.insert(key(method.name()), along);
+        }
+    }
+
+    if exp.bounds {
+        let mut crlb = BoundSums::default();
+        let mut pcrb = BoundSums::default();
+        for mac in &sim.vehicles {
+            let mut epochs = Vec::new();
+            let mut truths = Vec::new();
+            for s in sim.snapshots_of(*mac) {
+                let epoch = sim.true_deployment.resolve(s)?;
+                let Some(t) = truth_at(&sim, &epoch) else { continue };
+                if epoch.is_locatable()
+                    && let Ok(b) = bounds::crlb(t, bounds::epoch_links(&epoch))
+                {
+                    crlb.push(b.covariance[(0, 0)], b.covariance[(1, 1)]);
+                }
+                epochs.push(epoch);
+                truths.push(t);
+            }
+            if !epochs.is_empty() {
+                for step in bounds::track_posterior_crb(&epochs, &truths, &pcrb_prior_information(), PCRB_ACCEL)? {
+                    let p = step.position_bound();
+                    pcrb.push(p[(0, 0)], p[(1, 1)]);
+                }
+            }
+        }
+        state.bounds.insert(key("CRLB"), crlb);
+        state.bounds.insert(key("PCRB"), pcrb);
+    }
+    Ok(state)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_runs() {
+        let shards: Vec<Shard> = (0..3).map(|k| Shard::parse(&format!("{k}/3")).unwrap()).collect();
+        for r in 0..30 {
+            assert_eq!(shards.iter().filter(|s| s.owns(r)).count(), 1);
+        }
+        for bad in ["3/3", "1", "a/2", "0/0"] {
+            assert!(Shard::parse(bad).is_err(), "{bad}");
+        }
+    }
+}
