@@ -121,6 +121,23 @@ impl<E: PositionEstimator> Tracker for PerSnapshot<E> {
     fn reset(&mut self) {}
 }
 
+/// A boxed tracker is a tracker, so registries can hand out `Box<dyn Tracker<…>>`.
+impl<T: Tracker + ?Sized> Tracker for Box<T> {
+    type Error = T::Error;
+
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+
+    fn step(&mut self, epoch: &Epoch) -> Result<Estimate, Self::Error> {
+        (**self).step(epoch)
+    }
+
+    fn reset(&mut self) {
+        (**self).reset();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
