@@ -1,6 +1,113 @@
-//! Coarse positioning for CV2X-LOCA (stage 2, §III-C).
+//! Coarse positioning for CV2X-LOCA (stage 2, §III-C): the convex relaxation of the
+//! RSS maximum-likelihood position, solved by [Clarabel](https://clarabel.org).
 //!
-//! (Overview written below.)
+//! For one snapshot of N ≥ 3 readings (RSU position φᵢ, RSSI Pᵢ, path-loss model with
+//! its own γᵢ) the estimator solves the relaxation of Eq. 14/15,
+//!
+//! $$\min_{\theta,X,\mu} f(\mu)\ \text{ s.t. }\ s_i \le \beta_i^2\mu_i,\
+//!   \begin{bmatrix}s_i & \beta_i\\ \beta_i & \mu_i\end{bmatrix} \succeq 0,\
+//!   \begin{bmatrix}X & \theta\\ \theta^T & 1\end{bmatrix} \succeq 0,\qquad
+//!   s_i = \operatorname{tr}X - 2\phi_i^T\theta + \|\phi_i\|^2,$$
+//!
+//! and reports the position θ̂ with the solver's diagnostics.
+//!
+//! # Brief overview
+//! - [`SdpEstimator`] — the estimator; [`SdpEstimator::solve`] returns an [`SdpFix`],
+//!   and it implements [`rss_model::PositionEstimator`] (position and flags only).
+//! - [`SdpConfig`] — validated configuration: the [`Penalty`] f (ℓ∞ by default, the
+//!   paper's derivation; ℓ2, what the authors' released code minimizes and SDP-ML-KF
+//!   uses; ℓ1), the [`Formulation`], the solver tolerance and iteration cap, solver reuse
+//!   and the method name.
+//! - [`SdpFix`] — θ̂ with the status ([`SolverStatus`]), iterations, f(μ̂) (Remark 4's
+//!   lower bound of Eq. 9), the Eq. 9 objective at θ̂ (an upper bound), the relaxation
+//!   gap tr(X̂) − ‖θ̂‖² and μ̂.
+//! - [`Error`] — one enum: bad input (fewer than 3 readings, non-finite values, a
+//!   squared range that over- or underflows), bad configuration, or a solve that did not
+//!   reach `Solved`/`AlmostSolved` ([`Error::NotSolved`]: the caller picks the fallback).
+//!
+//! # What is fed to the solver: β², the squared range
+//! Eq. 14 compares $s_i \approx \|\theta-\phi_i\|^2$, a **squared** distance, with
+//! $\beta_i^2\mu_i$, so βᵢ² must be the squared-range estimate of Eq. 8,
+//! $\beta_i^2 = d_0^2\,10^{(P_0 - P_i)/(5\gamma_i)}$ ([`rss_model::Observation::squared_range_m2`];
+//! the exponent has 5γ, not 10γ). The authors' released MATLAB code feeds
+//! $10^{(|P|-P_0)/(10A)}$ instead, which is the range d, not d²: with it the constraints
+//! ask for ‖θ − φᵢ‖² ≈ dᵢ, a different and dimensionally inconsistent program. This
+//! crate follows the paper's equation. (Eq. 8 prints $P - P_0$ in the exponent because
+//! the paper's Eq. 1 has the sign of the path-loss term flipped; with the workspace's
+//! convention $P = P_0 - 10\gamma\log_{10}(d/d_0)$ it is $P_0 - P$.)
+//!
+//! # Formulations
+//! The default, [`Formulation::SecondOrderCone`], is exact and pure Rust: each 2×2 LMI
+//! is a rotated second-order cone, and since X enters only through tr(X) the 3×3 LMI is
+//! the rotated cone τ ≥ ‖θ‖² with τ = tr(X) (for a given θ, tr(X) under X ⪰ θθᵀ ranges
+//! over exactly [‖θ‖², ∞)). For ℓ∞ the N rotated cones further merge into one (see the
+//! `socp` module), so the ℓ∞ program has three cone blocks whatever N. The literal SDP
+//! with Clarabel's PSD cone, [`Formulation::PsdCone`], needs the `psd-cone` cargo
+//! feature (BLAS/LAPACK: `apt-get install -y libopenblas-dev libgfortran-12-dev
+//! pkg-config`); a test checks both forms agree.
+//!
+//! # Numerics
+//! - **Normalization.** Coordinates are centred on the RSUs' centroid c and divided by
+//!   $L = \sqrt{\tfrac1N\sum_i(\|\phi_i - c\|^2 + \beta_i^2)}$ before solving, and mapped
+//!   back after; the ratios μ and f(μ) are dimensionless and unchanged. Without this,
+//!   UTM coordinates (‖φ‖² ≈ 10¹³ m²) drown the ranges and Clarabel reports feasible
+//!   problems as infeasible.
+//! - **Tolerance.** [`SdpConfig::tolerance`] (default 1e-8, Clarabel's) sets the gap and
+//!   feasibility tolerances. Noise-free fixes are within about 10 µm of the truth at the
+//!   default and 0.2 µm at 1e-10. With noisy readings the optimum can be flat along a
+//!   curved cone boundary, so two solutions within the tolerance ε of the optimal value
+//!   can lie up to ~√ε·L apart (millimetres at the default): compare fixes by their
+//!   value f(μ̂), which agrees to ~ε.
+//! - **Status.** `Solved` is a fix; `AlmostSolved` is a fix flagged
+//!   [`rss_model::EstimateFlags::ALMOST_SOLVED`]; anything else is [`Error::NotSolved`].
+//!   A fix never carries a NaN.
+//! - **Collinear RSUs.** The position across the RSUs' line is then not determined; the
+//!   relaxation returns the point on the line and a relaxation gap equal to the squared
+//!   distance to the line, which is how the caller can tell.
+//! - **ℓ∞ and heterogeneous γ.** With one γ, ℓ∞ on the ratio residuals (Eq. 7) is
+//!   equivalent to the Chebyshev fit of the dB residuals (Eq. 6, Appendix A). With
+//!   per-reading γᵢ the ratio of reading i is the dB residual divided by 5γᵢ, so Eq. 9
+//!   weighs readings by 1/γᵢ; the bound still holds for Eq. 9 as stated.
+//!
+//! # Speed and threads
+//! Each thread keeps one Clarabel solver per problem shape (formulation, penalty, N,
+//! tolerance, iteration cap) and overwrites its data in place (`update_A`, `update_b`),
+//! skipping the set-up of a fresh solver. Clarabel's data equilibration, the only state
+//! a reused solver would carry from earlier problems, is disabled (the normalization
+//! above does its job), so a fix is bit-for-bit the same whatever the thread solved
+//! before, in any thread; a test checks it. Timings: `docs/performance.md`.
+//!
+//! # Example
+//! ```
+//! use rss_model::{Deployment, LogDistance, PositionEstimator, Position, Reading, Rsu, RsuId, Snapshot};
+//! use sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
+//!
+//! // Three RSUs beside a road; the vehicle at (20, 5) hears them at their mean power.
+//! let model = LogDistance::new(-40.0, 3.0, LogDistance::D0_M, 2.0)?;
+//! let rsus = [(0, 0.0, -1.0), (1, 60.0, -1.0), (2, 30.0, 15.0)]
+//!     .map(|(id, x, y)| Rsu { id: RsuId(id), position: Position::new(x, y) });
+//! let deployment = Deployment::new(rsus, model)?;
+//! let vehicle = Position::new(20.0, 5.0);
+//! let readings = deployment
+//!     .rsus()
+//!     .map(|r| Reading { rsu: r.id, rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&vehicle, &r.position)) })
+//!     .collect();
+//! let snapshot = Snapshot { mac: "00:16:EA:AE:3C:30".parse()?, time_s: 0.0, readings };
+//! let epoch = deployment.resolve(&snapshot)?;
+//!
+//! let sdp = SdpEstimator::new(SdpConfig::default())?;
+//! let fix = sdp.solve(&epoch)?;
+//! assert!(nalgebra::distance(&fix.position, &vehicle) < 1e-4);
+//! // Exact ranges: every ratio residual is 1, and the relaxation is tight.
+//! assert!((fix.lower_bound - 1.0).abs() < 1e-6);
+//! assert!(fix.relaxation_gap_m2.abs() < 1e-3);
+//!
+//! // The same estimator through the common trait, with the ℓ2 penalty.
+//! let l2 = SdpEstimator::new(SdpConfig { method_name: "SDP-ML", ..SdpConfig::with_penalty(Penalty::L2) })?;
+//! let estimate = l2.estimate(&epoch)?;
+//! assert_eq!(estimate.method, "SDP-ML");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 mod config;
 mod conic;
