@@ -62,8 +62,7 @@
 //! twice (clock offsets, then matching). Beacons are kept in memory (the C-RSU stage
 //! needs all of them at once), 32 bytes each.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
+use std::collections::VecDeque;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
@@ -502,7 +501,9 @@ impl Matcher {
         // the reorder heap once the raw stream is this far past it (plus 1 ms of slack
         // for the microsecond rounding).
         let horizon = offsets.iter().map(|o| o.offset_s.abs()).fold(0.0, f64::max) + 1e-3;
-        let mut heap: BinaryHeap<Reverse<(u64, Rec)>> = BinaryHeap::new();
+        // Records waiting for their corrected time to be final, sorted by (corrected
+        // time key, record). Corrections are a few ms, so it holds a handful.
+        let mut pending: VecDeque<(u64, Rec)> = VecDeque::new();
         let mut windows = Windower::new(self.config.tolerance_s);
         // The first copy of the current run of equal-valued records.
         let mut prev: Option<Rec> = None;
@@ -517,7 +518,7 @@ impl Matcher {
                 continue;
             }
             if prev.is_some_and(|p| p.mac != r.mac) {
-                while let Some(Reverse((k, q))) = heap.pop() {
+                while let Some((k, q)) = pending.pop_front() {
                     windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
                 }
             }
@@ -526,17 +527,21 @@ impl Matcher {
                 windows.push(r, r.time_s(), &mut |w| self.emit(w, sink, stats))?;
                 continue;
             }
-            heap.push(Reverse((f64_key(corrected_time(&r, &shift)), r)));
+            // Insert in order, searching from the back (the input is nearly sorted).
+            let entry = (f64_key(corrected_time(&r, &shift)), r);
+            let mut at = pending.len();
+            while at > 0 && pending[at - 1] > entry {
+                at -= 1;
+            }
+            pending.insert(at, entry);
             let release = r.time_s() - horizon;
-            while let Some(Reverse((k, q))) = heap.peek().copied() {
-                if key_f64(k) >= release {
-                    break;
+            while pending.front().is_some_and(|(k, _)| key_f64(*k) < release) {
+                if let Some((k, q)) = pending.pop_front() {
+                    windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
                 }
-                heap.pop();
-                windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
             }
         }
-        while let Some(Reverse((k, q))) = heap.pop() {
+        while let Some((k, q)) = pending.pop_front() {
             windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
         }
         windows.finish(&mut |w| self.emit(w, sink, stats))

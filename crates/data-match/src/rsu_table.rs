@@ -116,7 +116,7 @@ impl RsuTable {
         let (ca, cb) = if geodetic { (LAT, LON) } else { (X, Y) };
         let (ca, cb) = (cols.index[ca].unwrap_or(0), cols.index[cb].unwrap_or(0));
 
-        let mut rows: Vec<(RsuId, f64, f64, Option<f64>, Option<f64>, u64)> = Vec::new();
+        let mut rows: Vec<RawRow> = Vec::new();
         loop {
             let (line, rec) = match csv.next_row()? {
                 None => break,
@@ -157,14 +157,14 @@ impl RsuTable {
             {
                 return Err(bad(format!("`gamma` = {g} must be positive")));
             }
-            rows.push((RsuId(id), a, b, p0, gamma, line));
+            rows.push(RawRow { id: RsuId(id), a, b, p0_dbm: p0, gamma, line });
         }
         if rows.is_empty() {
             return Err(Error::EmptyRsuTable { path: path.to_owned() });
         }
 
         let kind = if geodetic {
-            let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.1, r.2)).collect();
+            let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.a, r.b)).collect();
             match LocalFrame::centred_on(&pts) {
                 Some(frame) => CoordinateKind::Geodetic(frame),
                 None => return Err(Error::EmptyRsuTable { path: path.to_owned() }),
@@ -173,7 +173,7 @@ impl RsuTable {
             CoordinateKind::Metric
         };
         let mut entries = BTreeMap::new();
-        for (id, a, b, p0_dbm, gamma, line) in rows {
+        for RawRow { id, a, b, p0_dbm, gamma, line } in rows {
             let position = match kind {
                 CoordinateKind::Metric => Position::new(a, b),
                 CoordinateKind::Geodetic(frame) => frame.to_local(a, b),
@@ -285,6 +285,18 @@ impl RsuTable {
     pub(crate) fn sorted_ids(&self) -> Vec<u32> {
         self.entries.keys().map(|id| id.0).collect()
     }
+}
+
+/// A row as read, before the coordinates are converted.
+struct RawRow {
+    id: RsuId,
+    /// `x` or `lat`.
+    a: f64,
+    /// `y` or `lon`.
+    b: f64,
+    p0_dbm: Option<f64>,
+    gamma: Option<f64>,
+    line: u64,
 }
 
 fn coordinates(path: &str, found: &'static str) -> Error {

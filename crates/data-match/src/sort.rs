@@ -297,10 +297,16 @@ impl Merged<'_> {
             // Everything fit in memory: no merge needed.
             return Ok(self.mem.next().copied());
         }
-        let Some(Reverse((r, k))) = self.heap.pop() else { return Ok(None) };
+        // Replace the smallest entry by the next record of its source in place: one
+        // sift instead of a pop and a push.
+        let Some(mut top) = self.heap.peek_mut() else { return Ok(None) };
+        let Reverse((r, k)) = *top;
         let next = if k == self.runs.len() { self.mem.next().copied() } else { self.runs[k].next()? };
-        if let Some(n) = next {
-            self.heap.push(Reverse((n, k)));
+        match next {
+            Some(n) => *top = Reverse((n, k)),
+            None => {
+                std::collections::binary_heap::PeekMut::pop(top);
+            }
         }
         Ok(Some(r))
     }

@@ -86,7 +86,7 @@ fn a_dense_stream_is_cut_into_tolerance_wide_windows_not_chained() {
     let (snaps, report) = run(config, &[(LogKind::VehicleLog, "v.csv", &vehicle(&rows))]);
     assert_eq!(snaps.len(), 20);
     for (i, s) in snaps.iter().enumerate() {
-        assert_eq!(s.snapshot.time_s, (5 * i) as f64 / 64.0);
+        assert_eq!(s.snapshot.time_s.to_bits(), ((5 * i) as f64 / 64.0).to_bits());
     }
     // Reading k+4 hits the same RSU as reading k: merged, not a second reading.
     assert_eq!((report.used(), report.merged()), (80, 20));
@@ -141,7 +141,7 @@ fn rsu_clock_offsets_are_estimated_and_give_rsu_only_instants_the_vehicle_time()
     assert_eq!(report.rsu_clock_offsets[0].pairs, 3);
     assert!((report.rsu_clock_offsets[0].offset_s - 0.004).abs() < 1e-12);
     let (snaps, report) = run(no_clock_correction(), &logs);
-    assert_eq!(snaps[2].snapshot.time_s, 0.204);
+    assert_eq!(snaps[2].snapshot.time_s.to_bits(), 0.204f64.to_bits());
     assert!(report.rsu_clock_offsets.is_empty());
 }
 

@@ -100,6 +100,12 @@ fn run(config: MatchConfig, vehicle: &[String], rsu: &[String]) -> (Vec<MatchedS
 
 type Canon = Vec<(String, u64, Vec<(u32, u64, Sources)>)>;
 
+/// A snapshot without provenance: (MAC, time bits, [(RSU, RSSI bits)]).
+type Plain = Vec<(String, u64, Vec<(u32, u64)>)>;
+
+/// Report totals: records, used, merged, rejected, by reason, clock offsets.
+type Totals = (u64, u64, u64, u64, BTreeMap<RejectReason, u64>, Vec<(u32, u64, u64)>);
+
 /// Snapshots with every float as bits, so that comparisons are exact.
 fn canon(snaps: &[MatchedSnapshot]) -> Canon {
     snaps
@@ -118,7 +124,7 @@ fn canon(snaps: &[MatchedSnapshot]) -> Canon {
 }
 
 /// The part of a report that must not depend on order or splitting.
-fn totals(r: &Report) -> (u64, u64, u64, u64, BTreeMap<RejectReason, u64>, Vec<(u32, u64, u64)>) {
+fn totals(r: &Report) -> Totals {
     let offsets = r.rsu_clock_offsets.iter().map(|o| (o.rsu.0, o.offset_s.to_bits(), o.pairs)).collect();
     (r.records(), r.used(), r.merged(), r.rejected(), r.rejected_by_reason.clone(), offsets)
 }
@@ -234,7 +240,7 @@ proptest! {
         }
         let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
         let (b, rb) = run(config, &[text], &[]);
-        let plain = |x: &[MatchedSnapshot]| -> Vec<(String, u64, Vec<(u32, u64)>)> {
+        let plain = |x: &[MatchedSnapshot]| -> Plain {
             canon(x).into_iter().map(|(m, t, r)| (m, t, r.into_iter().map(|(id, p, _)| (id, p)).collect())).collect()
         };
         prop_assert_eq!(plain(&a), plain(&b));
