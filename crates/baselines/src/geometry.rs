@@ -216,8 +216,10 @@ pub(crate) struct Refined {
 /// papers, and its sensitivity to the start point is part of what Table III measures.
 ///
 /// # Errors
-/// [`Error::Numerical`] if an iterate lands on an RSU or JᵀJ becomes singular (all
-/// RSUs in one direction from the iterate); [`Error::Diverged`] if an iterate is not finite.
+/// [`Error::Numerical`] if an iterate lands on an RSU or JᵀJ is singular at the start;
+/// [`Error::Diverged`] if an iterate is not finite or has walked so far away that every
+/// RSU lies in one direction from it (JᵀJ singular): undamped Gauss–Newton can diverge
+/// when the ranges are grossly inconsistent (large residuals).
 pub(crate) fn taylor_refine(
     method: &'static str,
     ranging: &Ranging,
@@ -243,9 +245,17 @@ pub(crate) fn taylor_refine(
             jtj += u * u.transpose();
             jtr += u * (d_hat - d);
         }
-        let step = solve_sym2(method, &jtj, &jtr).map_err(|_| Error::Numerical {
-            method,
-            reason: "JᵀJ became singular (all RSUs seen along one direction)",
+        // A singular JᵀJ at the start means the start sees every RSU along one line;
+        // later, it means the iterate has walked off towards infinity (all RSUs in one
+        // direction). The range-LS cost is coercive, so a finite minimum exists, but
+        // undamped Gauss–Newton can diverge on large-residual problems (grossly
+        // inconsistent ranges): that is the method's failure, reported as such.
+        let step = solve_sym2(method, &jtj, &jtr).map_err(|_| {
+            if it == 0 {
+                Error::Numerical { method, reason: "JᵀJ is singular at the start point" }
+            } else {
+                Error::Diverged { method, iterations: it }
+            }
         })?;
         theta += step;
         if !(theta.x.is_finite() && theta.y.is_finite()) {

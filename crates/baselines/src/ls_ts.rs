@@ -69,8 +69,10 @@ impl LsTsConfig {
 /// [`Error::Model`](crate::Error::Model), [`Error::InvalidRange`](crate::Error::InvalidRange)
 /// and [`Error::DegenerateGeometry`](crate::Error::DegenerateGeometry) as for
 /// [`Lls`](crate::Lls); [`Error::Numerical`](crate::Error::Numerical) if an iterate lands
-/// on an RSU or JᵀJ becomes singular; [`Error::Diverged`](crate::Error::Diverged) if an
-/// iterate is not finite.
+/// on an RSU or JᵀJ is singular at the start; [`Error::Diverged`](crate::Error::Diverged)
+/// if the iteration walks off to infinity, which undamped Gauss–Newton can do when the
+/// ranges are grossly inconsistent (large residuals) — the sensitivity to the start
+/// point and to bad ranges that Table III shows for the TS methods.
 ///
 /// # Reference
 /// Z. Jianyong, L. Haiyong, C. Zili, L. Zhaohui, "RSSI based Bluetooth low energy indoor

@@ -504,3 +504,63 @@ fn trackers_beat_their_own_per_snapshot_fixes_and_the_snapshot_crlb() {
         assert!(tracked > 0.01, "{method}: implausibly exact ({tracked})");
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// End to end on the simulator's logs.
+// ---------------------------------------------------------------------------------------
+
+#[test]
+fn every_method_runs_on_every_simulated_environment() {
+    // The four Table III environments (180 m of road, 25 km/h, packet loss and RSU
+    // heterogeneity as in the presets), each method given the nominal deployment as in
+    // Table III. What must hold, by construction of each method:
+    // - every fix is finite and carries the method's name;
+    // - the closed-form or convex methods (ML-True started at the truth, WCL, LLS, WLLS,
+    //   SDP-LSRE — always feasible and bounded) fix every locatable epoch: the layout
+    //   never makes the heard RSUs collinear;
+    // - the Gauss–Newton methods fail only by diverging (`Error::Diverged`, the known
+    //   weakness of undamped TS on grossly inconsistent ranges);
+    // - a tracker, once it has a position, returns one at every later epoch (it predicts
+    //   through failed fixes and short epochs).
+    for name in scenario::preset_names() {
+        let sc = scenario::Scenario::preset(name).unwrap().with_road_length_m(180.0).unwrap();
+        let sim = scenario::simulate(&sc, 7).unwrap();
+        let pairs = sc.calibration_pairs(7).unwrap();
+        let calibration = Calibration::new(
+            pairs.iter().map(|p| CalibrationPair { rssi_dbm: p.rssi_dbm, distance_m: p.distance_m }).collect(),
+        )
+        .unwrap();
+        let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).unwrap();
+        let inputs = MethodInputs { truth: Some(Arc::new(truth)), calibration: Some(Arc::new(calibration)) };
+        let mac = sim.vehicles[0];
+        let epochs: Vec<Epoch> =
+            sim.snapshots_of(mac).iter().map(|s| sim.nominal_deployment.resolve(s).unwrap()).collect();
+        assert!(epochs.iter().any(Epoch::is_locatable), "{name}: nothing locatable");
+        for method in Method::ALL {
+            let info = method.info();
+            let mut t = method.build(&inputs).unwrap();
+            let mut started = false;
+            for e in &epochs {
+                match t.step(e) {
+                    Ok(est) => {
+                        assert!(est.position.x.is_finite() && est.position.y.is_finite(), "{name} {method}");
+                        assert_eq!(est.method, method.name());
+                        started = true;
+                    }
+                    Err(err) => {
+                        if info.tracker {
+                            assert!(!started, "{name} {method}: a started track failed: {err}");
+                        } else if e.is_locatable() {
+                            let gauss_newton = matches!(method, Method::LsTs | Method::WclTs);
+                            assert!(
+                                gauss_newton && matches!(err, baselines::Error::Diverged { .. }),
+                                "{name} {method}: {err}"
+                            );
+                        }
+                    }
+                }
+            }
+            assert!(started, "{name} {method}: no fix at all");
+        }
+    }
+}
