@@ -122,3 +122,8 @@ pub use clarabel::solver::SolverStatus;
 pub use config::{Formulation, Penalty, SdpConfig};
 pub use error::{Error, Result};
 pub use estimator::{SdpEstimator, SdpFix};
+
+/// The README's example, compiled and run as a doc test.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
