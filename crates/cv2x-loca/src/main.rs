@@ -28,6 +28,10 @@ enum Command {
     Calibrate(cli::calibrate::CalibrateArgs),
     /// Match vehicle and RSU logs into snapshots (stage 1, Eq. 3), accounting for every record.
     Match(cli::match_cmd::MatchArgs),
+    /// Localize every vehicle of a log with CV2X-LOCA or another method (stages 1-4).
+    Localize(cli::localize::LocalizeArgs),
+    /// List the methods `localize --method` accepts.
+    Methods(cli::methods::MethodsArgs),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +41,8 @@ fn main() -> ExitCode {
         Command::Evaluate(args) => cli::evaluate::run(args),
         Command::Calibrate(args) => cli::calibrate::run(args),
         Command::Match(args) => cli::match_cmd::run(args),
+        Command::Localize(args) => cli::localize::run(args),
+        Command::Methods(args) => cli::methods::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,8 +13,12 @@ use crate::pipeline::{Localization, NoCoarse, Pipeline, PipelineConfig, Variant,
 /// One selectable method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Method {
-    /// CV2X-LOCA or one of its ablations.
+    /// CV2X-LOCA or one of its ablations, with the context's pipeline settings
+    /// ([`MethodContext::pipeline`], the paper's by default).
     Pipeline(Variant),
+    /// CV2X-LOCA with the project's recommended settings ([`PipelineConfig::tuned`]),
+    /// whatever the context says: named `CV2X-LOCA-tuned`.
+    TunedPipeline,
     /// A comparison method of Table III.
     Baseline(Baseline),
 }
@@ -33,11 +37,15 @@ pub struct MethodEntry {
 }
 
 impl Method {
+    /// The name of [`Method::TunedPipeline`].
+    pub const TUNED_NAME: &'static str = "CV2X-LOCA-tuned";
+
     /// Every method: Table III's twelve in the paper's row order (CV2X-LOCA last), then
-    /// the three ablations.
+    /// CV2X-LOCA with the tuned settings and the three ablations.
     pub fn all() -> Vec<Method> {
         let mut v: Vec<Method> = Baseline::ALL.into_iter().map(Method::Baseline).collect();
         v.push(Method::Pipeline(Variant::Full));
+        v.push(Method::TunedPipeline);
         v.extend([Variant::SdpOnly, Variant::SdpCrsu, Variant::SdpUkf].map(Method::Pipeline));
         v
     }
@@ -51,6 +59,7 @@ impl Method {
     pub fn name(self) -> &'static str {
         match self {
             Method::Pipeline(v) => v.name(),
+            Method::TunedPipeline => Self::TUNED_NAME,
             Method::Baseline(b) => b.name(),
         }
     }
@@ -62,6 +71,9 @@ impl Method {
     pub fn from_name(name: &str) -> Result<Method> {
         if let Some(v) = Variant::from_name(name.trim()) {
             return Ok(Method::Pipeline(v));
+        }
+        if name.trim().eq_ignore_ascii_case(Self::TUNED_NAME) {
+            return Ok(Method::TunedPipeline);
         }
         Baseline::from_name(name).map(Method::Baseline).map_err(|_| Error::InvalidConfig {
             name: "method",
@@ -90,6 +102,12 @@ impl Method {
                     Variant::SdpCrsu => "ablation: the SDP with C-RSU-corrected gamma, no filter",
                     Variant::SdpUkf => "ablation: the SDP with the nominal gamma, then the UKF",
                 },
+                needs: Needs::Nothing,
+            },
+            Method::TunedPipeline => MethodEntry {
+                method: self,
+                name: Self::TUNED_NAME,
+                description: "CV2X-LOCA with least-squares C-RSU and the UKF's process noise from lane-change physics",
                 needs: Needs::Nothing,
             },
         }
@@ -122,6 +140,11 @@ pub fn localize(method: Method, context: &MethodContext, snapshots: &[Snapshot])
             let corrected = pipeline.correct(&context.nominal, &context.beacons)?;
             pipeline.localize(&corrected, snapshots)
         }
+        Method::TunedPipeline => {
+            let pipeline = Pipeline::new(PipelineConfig::tuned())?.named(Method::TUNED_NAME);
+            let corrected = pipeline.correct(&context.nominal, &context.beacons)?;
+            pipeline.localize(&corrected, snapshots)
+        }
         Method::Baseline(b) => {
             // Build once up front so a missing input is an error of the run, not of
             // every vehicle.
@@ -138,7 +161,7 @@ mod tests {
     #[test]
     fn every_method_round_trips_through_its_name() {
         let all = Method::all();
-        assert_eq!(all.len(), 15);
+        assert_eq!(all.len(), 16);
         for m in all {
             assert_eq!(Method::from_name(m.name()).unwrap(), m);
             assert_eq!(Method::from_name(&m.name().to_lowercase()).unwrap(), m);

@@ -484,6 +484,7 @@ where
 pub struct Pipeline {
     config: PipelineConfig,
     calibrator: Option<Calibrator>,
+    name: Option<&'static str>,
 }
 
 impl Pipeline {
@@ -497,7 +498,7 @@ impl Pipeline {
         if let Some(t) = &config.tracking {
             t.validate()?;
         }
-        Ok(Pipeline { config, calibrator })
+        Ok(Pipeline { config, calibrator, name: None })
     }
 
     /// The settings.
@@ -505,9 +506,17 @@ impl Pipeline {
         &self.config
     }
 
-    /// The name of the estimates (`CV2X-LOCA`, or an ablation's name).
+    /// The name of the estimates (`CV2X-LOCA`, or an ablation's name, unless renamed
+    /// with [`Pipeline::named`]).
     pub fn name(&self) -> &'static str {
-        self.config.variant().name()
+        self.name.unwrap_or_else(|| self.config.variant().name())
+    }
+
+    /// The same pipeline naming its estimates `name` (for settings shown side by side,
+    /// e.g. `CV2X-LOCA-tuned`).
+    pub fn named(mut self, name: &'static str) -> Self {
+        self.name = Some(name);
+        self
     }
 
     /// Stage 3: per-RSU exponents from the beacons (Eq. 17–21), applied to a copy of

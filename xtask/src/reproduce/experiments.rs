@@ -6,7 +6,6 @@
 //! on the 2-core build machine (see `docs/reproduction.md`).
 
 use anyhow::Result;
-use cv2x_loca::Variant;
 use cv2x_loca::methods::Method;
 use scenario::{GeometryLocation, Scenario, Trajectory};
 
@@ -95,11 +94,9 @@ fn sweep_methods() -> Vec<Method> {
     Method::table_iii().into_iter().filter(|m| !matches!(m.name(), "GRNN-UKF" | "CF-LS-UKF")).collect()
 }
 
-/// Table III's methods followed by the ablations.
+/// Table III's methods, CV2X-LOCA with the tuned settings, and the ablations.
 fn table_methods() -> Vec<Method> {
-    let mut m = Method::table_iii();
-    m.extend([Variant::SdpOnly, Variant::SdpCrsu, Variant::SdpUkf].map(Method::Pipeline));
-    m
+    Method::all()
 }
 
 fn environment(name: &str, road_m: f64) -> Result<Scenario> {
@@ -318,7 +315,7 @@ mod tests {
         let all = experiments(Scale::quick(), &[]).unwrap();
         assert_eq!(all.iter().map(|e| e.name).collect::<Vec<_>>(), NAMES);
         assert_eq!(all[0].cases.len(), 8);
-        assert_eq!(all[0].methods.len(), 15);
+        assert_eq!(all[0].methods.len(), 16);
         assert!(experiments(Scale::quick(), &["fig9".to_owned()]).is_err());
     }
 }

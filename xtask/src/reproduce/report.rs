@@ -15,8 +15,8 @@ use super::runner::State;
 
 /// Methods the paper leaves out of its figures (after their failure in (iii)–(iv)).
 const NOT_IN_FIGURES: [&str; 2] = ["GRNN-UKF", "CF-LS-UKF"];
-/// The ablation rows.
-const ABLATIONS: [&str; 4] = ["SDP", "SDP+C-RSU", "SDP+UKF", "CV2X-LOCA"];
+/// The ablation rows: the first three are not Table III rows.
+const ABLATIONS: [&str; 5] = ["SDP", "SDP+C-RSU", "SDP+UKF", "CV2X-LOCA", "CV2X-LOCA-tuned"];
 
 fn f(v: f64) -> String {
     if v.is_finite() { format!("{v:.4}") } else { String::new() }
@@ -183,6 +183,32 @@ fn table3_markdown(exp: &Experiment, state: &State) -> String {
             }
             s.push('\n');
         }
+    }
+    // A method that returns no position for an instant (a failed or diverged fix before
+    // its track starts) is not charged an error there: say how often that happened.
+    let _ = writeln!(
+        s,
+        "## Instants without a position\n\nPercentage of the truth instants for which the method returned no \
+         position (an error such as a diverged iteration, or no track yet); the metrics above leave them out.\n"
+    );
+    let mut header = String::from("| Model |");
+    let mut rule = String::from("|---|");
+    for c in &exp.cases {
+        let _ = write!(header, " {} |", c.label);
+        rule.push_str("---:|");
+    }
+    let _ = writeln!(s, "{header}\n{rule}");
+    for m in &exp.methods {
+        let _ = write!(s, "| {} |", m.name());
+        for c in &exp.cases {
+            match state.errors.get(&(exp.name.to_owned(), c.key.clone(), m.name().to_owned())) {
+                Some(e) if e.n + e.missing > 0 => {
+                    let _ = write!(s, " {:.2} |", 100.0 * e.missing as f64 / (e.n + e.missing) as f64);
+                }
+                _ => s.push_str(" — |"),
+            }
+        }
+        s.push('\n');
     }
     s
 }

@@ -2,5 +2,7 @@
 
 pub mod calibrate;
 pub mod evaluate;
+pub mod localize;
 pub mod match_cmd;
+pub mod methods;
 pub mod simulate;

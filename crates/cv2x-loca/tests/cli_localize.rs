@@ -1,0 +1,196 @@
+//! End-to-end tests of `cv2x-loca localize` and `cv2x-loca methods`: simulate → localize
+//! → evaluate with the README's commands, every method by name, configuration
+//! precedence, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("cv2x-loca-cli-localize-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cv2x-loca")).args(args).output().unwrap()
+}
+
+fn fails_with(out: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` not in: {err}");
+    }
+}
+
+fn simulated(name: &str) -> PathBuf {
+    let dir = temp_dir(name);
+    let out = run(&[
+        "simulate",
+        "--scenario",
+        "elevated",
+        "--seed",
+        "5",
+        "--road-length-m",
+        "300",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    dir
+}
+
+fn localize(dir: &Path, extra: &[&str]) -> Output {
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let (rsus, log, rsu_log, beacons) = (p("rsus.csv"), p("vehicle_log.csv"), p("rsu_log.csv"), p("beacons.csv"));
+    let mut args = vec![
+        "localize",
+        "--rsus",
+        &rsus,
+        "--log",
+        &log,
+        "--rsu-log",
+        &rsu_log,
+        "--beacons",
+        &beacons,
+        "--gamma",
+        "2.7",
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+fn ale(dir: &Path, track: &str) -> f64 {
+    let out = run(&[
+        "evaluate",
+        "--track",
+        dir.join(track).to_str().unwrap(),
+        "--truth",
+        dir.join("truth.csv").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["standard"]["ale_m"].as_f64().unwrap_or_else(|| panic!("no standard.ale_m in {v}"))
+}
+
+#[test]
+fn simulate_localize_evaluate_gives_a_track_better_than_the_coarse_fixes() {
+    let dir = simulated("e2e");
+    let out_path = dir.join("track.csv");
+    let out = localize(&dir, &["--out", out_path.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&out_path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "mac,timestamp,x,y,var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags"
+    );
+    let first: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(first[9], "CV2X-LOCA");
+    assert_eq!(first[10], "solved");
+    assert_eq!(first[11].split(';').count(), 3, "N = 3 RSUs heard");
+    // One row per instant: 300 m at 25 km/h and 0.1 s.
+    assert_eq!(text.lines().count() - 1, 433);
+
+    // The coarse fixes alone (the SDP+C-RSU ablation) are clearly worse than the track.
+    let coarse_path = dir.join("coarse.csv");
+    assert!(localize(&dir, &["--method", "SDP+C-RSU", "--out", coarse_path.to_str().unwrap()]).status.success());
+    let (track, coarse) = (ale(&dir, "track.csv"), ale(&dir, "coarse.csv"));
+    assert!(track < coarse, "track {track} vs coarse {coarse}");
+}
+
+#[test]
+fn every_listed_method_runs_from_the_cli() {
+    let dir = simulated("methods");
+    let listing = run(&["methods"]);
+    assert!(listing.status.success());
+    let names: Vec<String> = String::from_utf8_lossy(&listing.stdout)
+        .lines()
+        .filter_map(|l| l.split_whitespace().next().map(str::to_owned))
+        .collect();
+    assert_eq!(names.len(), 16);
+    // Calibration pairs for GRNN-UKF and CF-LS-UKF: the reference curve, noise-free.
+    let calibration = dir.join("pairs.csv");
+    let mut pairs = String::from("rssi,distance\n");
+    for d in [1.0f64, 2.0, 5.0, 10.0, 20.0, 40.0, 70.0, 100.0] {
+        pairs.push_str(&format!("{},{d}\n", -25.0 - 27.0 * d.log10()));
+    }
+    std::fs::write(&calibration, pairs).unwrap();
+    for name in &names {
+        let out_path = dir.join(format!("{name}.csv"));
+        let out = localize(
+            &dir,
+            &[
+                "--method",
+                name,
+                "--truth",
+                dir.join("truth.csv").to_str().unwrap(),
+                "--calibration",
+                calibration.to_str().unwrap(),
+                "--out",
+                out_path.to_str().unwrap(),
+            ],
+        );
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = std::fs::read_to_string(&out_path).unwrap();
+        assert_eq!(text.lines().count() - 1, 433, "{name}: one row per instant");
+        let second = text.lines().nth(1).unwrap();
+        assert!(
+            second.contains(name.as_str()) || second.ends_with("no_position") || second.contains(",WCL,"),
+            "{name}: {second}"
+        );
+    }
+}
+
+#[test]
+fn flags_win_over_the_config_file_and_unknown_keys_name_their_line() {
+    let dir = simulated("config");
+    let config = dir.join("pipeline.toml");
+    std::fs::write(&config, "method = \"WCL\"\n[pipeline]\npreset = \"tuned\"\n").unwrap();
+    let out_path = dir.join("t.csv");
+    let from_file = localize(&dir, &["--config", config.to_str().unwrap(), "--out", out_path.to_str().unwrap()]);
+    assert!(from_file.status.success(), "{}", String::from_utf8_lossy(&from_file.stderr));
+    assert!(std::fs::read_to_string(&out_path).unwrap().lines().nth(1).unwrap().contains(",WCL,"));
+    let flag =
+        localize(&dir, &["--config", config.to_str().unwrap(), "--method", "LLS", "--out", out_path.to_str().unwrap()]);
+    assert!(flag.status.success());
+    assert!(std::fs::read_to_string(&out_path).unwrap().lines().nth(1).unwrap().contains(",LLS,"));
+
+    std::fs::write(&config, "[pipeline]\npreset = \"tuned\"\nsmoothing = 3\n").unwrap();
+    fails_with(
+        &localize(&dir, &["--config", config.to_str().unwrap(), "--out", out_path.to_str().unwrap()]),
+        &["line 3", "smoothing"],
+    );
+}
+
+#[test]
+fn bad_input_is_a_clear_error_not_a_panic() {
+    let dir = simulated("bad");
+    let out_path = dir.join("t.csv");
+    let o = out_path.to_str().unwrap();
+    fails_with(&localize(&dir, &["--method", "NOPE", "--out", o]), &["unknown method `NOPE`", "CV2X-LOCA"]);
+    fails_with(&localize(&dir, &["--method", "ML-True", "--out", o]), &["truth"]);
+    fails_with(&localize(&dir, &["--method", "GRNN-UKF", "--out", o]), &["calibration"]);
+    fails_with(&localize(&dir, &["--tolerance-ms", "-5", "--out", o]), &["tolerance"]);
+    let missing = run(&["localize", "--rsus", "/nonexistent/rsus.csv", "--log", "x.csv", "--gamma", "3", "--out", o]);
+    fails_with(&missing, &["/nonexistent/rsus.csv"]);
+    // RSUs without p0_dbm need --p0.
+    let rsus = dir.join("rsus_nop0.csv");
+    std::fs::write(&rsus, "rsu,x,y\n0,0,0\n1,30,16\n2,60,0\n").unwrap();
+    let log = dir.join("vehicle_log.csv");
+    let out = run(&[
+        "localize",
+        "--rsus",
+        rsus.to_str().unwrap(),
+        "--log",
+        log.to_str().unwrap(),
+        "--gamma",
+        "3",
+        "--out",
+        o,
+    ]);
+    fails_with(&out, &["--p0", "rsus_nop0.csv:2"]);
+}
