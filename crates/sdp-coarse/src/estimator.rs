@@ -28,7 +28,10 @@ pub struct SdpFix {
     /// f(μ̂), the optimal value of the relaxation (Eq. 14). Since the relaxation
     /// minimizes over a larger set, this is a lower bound of the optimal value of
     /// Eq. 9, $\min_\theta f(\tilde r(\theta))$ (Remark 4). Dimensionless; at least 1
-    /// for ℓ∞, √N for ℓ2 and N for ℓ1, with equality exactly when every range fits.
+    /// for ℓ∞, √N for ℓ2 and N for ℓ1. It attains that floor whenever the relaxation
+    /// can match every range: always for exact ranges, and also for inconsistent ones
+    /// that a positive relaxation gap absorbs (e.g. ranges that are all too long), in
+    /// which case the bound is not tight and `objective_at_fix` is larger.
     pub lower_bound: f64,
     /// f(r̃(θ̂)), the objective of Eq. 9 evaluated at the fix: an upper bound of the
     /// same optimal value (θ̂ is feasible for Eq. 9). +∞ if θ̂ coincides with an RSU.

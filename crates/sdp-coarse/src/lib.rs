@@ -53,8 +53,8 @@
 //!   UTM coordinates (‖φ‖² ≈ 10¹³ m²) drown the ranges and Clarabel reports feasible
 //!   problems as infeasible.
 //! - **Tolerance.** [`SdpConfig::tolerance`] (default 1e-8, Clarabel's) sets the gap and
-//!   feasibility tolerances. Noise-free fixes are within about 10 µm of the truth at the
-//!   default and 0.2 µm at 1e-10. With noisy readings the optimum can be flat along a
+//!   feasibility tolerances. Noise-free ℓ∞ fixes are within about 10 µm of the truth at
+//!   the default and 0.1 µm at 1e-10 (ℓ1 and ℓ2 about ten times less precise). With noisy readings the optimum can be flat along a
 //!   curved cone boundary, so two solutions within the tolerance ε of the optimal value
 //!   can lie up to ~√ε·L apart (millimetres at the default): compare fixes by their
 //!   value f(μ̂), which agrees to ~ε.
