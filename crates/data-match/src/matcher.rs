@@ -343,8 +343,8 @@ impl Matcher {
     /// As [`Matcher::add_vehicle_log`].
     pub fn add_path(&mut self, kind: LogKind, path: &Path) -> Result<()> {
         let name = path.display().to_string();
+        // No BufReader: the line reader reads into its own 64 KiB buffer.
         let f = std::fs::File::open(path).map_err(|e| Error::io(&name, e))?;
-        let f = std::io::BufReader::with_capacity(1 << 16, f);
         match kind {
             LogKind::VehicleLog => self.add_vehicle_log(f, &name),
             LogKind::RsuLog => self.add_rsu_log(f, &name),

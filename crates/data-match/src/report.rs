@@ -242,7 +242,8 @@ impl Report {
 
 impl fmt::Display for Report {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "matching report (tolerance {} ms)", self.tolerance_s * 1e3)?;
+        // Rounded to the nanosecond so that 0.03 s prints as 30 ms, not 30.000000000000004.
+        writeln!(f, "matching report (tolerance {} ms)", (self.tolerance_s * 1e9).round() / 1e6)?;
         for file in &self.files {
             writeln!(
                 f,
@@ -358,6 +359,9 @@ mod tests {
         assert!(text.contains("unknown RSU: 1"), "{text}");
         assert!(text.contains("v.csv:4: unknown RSU: rsu 99"), "{text}");
         assert!(text.contains("ignored columns: note"), "{text}");
+        assert!(text.starts_with("matching report (tolerance 50 ms)"), "{text}");
+        let r = Report { tolerance_s: 0.03, ..sample() };
+        assert!(r.to_string().starts_with("matching report (tolerance 30 ms)"), "{r}");
     }
 
     #[test]
