@@ -59,13 +59,17 @@ fn run(rsus: &RsuTable, v: &str, r: &str, config: &MatchConfig) -> Vec<MatchedSn
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("data_match");
     group.sample_size(20);
-    for (name, shuffle, buffer) in [("time_ordered", false, 1 << 20), ("shuffled", true, 1 << 20), ("spilling_10_runs", false, RECORDS / 10)] {
+    for (name, shuffle, buffer) in
+        [("time_ordered", false, 1 << 20), ("shuffled", true, 1 << 20), ("spilling_10_runs", false, RECORDS / 10)]
+    {
         let (rsus, v, r) = logs(shuffle);
         let table = RsuTable::from_reader(rsus.as_bytes(), "rsus.csv").unwrap();
         let config = MatchConfig { sort_buffer_records: buffer, ..MatchConfig::default() };
         let records = (v.lines().count() + r.lines().count() - 2) as u64;
         group.throughput(Throughput::Elements(records));
-        group.bench_with_input(BenchmarkId::new(name, records), &(v, r), |b, (v, r)| b.iter(|| run(&table, v, r, &config)));
+        group.bench_with_input(BenchmarkId::new(name, records), &(v, r), |b, (v, r)| {
+            b.iter(|| run(&table, v, r, &config))
+        });
     }
     let (rsus, v, r) = logs(false);
     let table = RsuTable::from_reader(rsus.as_bytes(), "rsus.csv").unwrap();
