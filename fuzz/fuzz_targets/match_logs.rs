@@ -30,7 +30,8 @@ fuzz_target!(|data: &[u8]| {
     let rsus = RsuTable::from_reader(table_bytes, "rsus.csv").unwrap_or(fallback);
 
     let with_headers = options & 1 == 1;
-    let headers: [&[u8]; 3] = [b"mac,timestamp,rsu,rssi\n", b"rsu,mac,timestamp,rssi\n", b"receiver,sender,timestamp,rssi\n"];
+    let headers: [&[u8]; 3] =
+        [b"mac,timestamp,rsu,rssi\n", b"rsu,mac,timestamp,rssi\n", b"receiver,sender,timestamp,rssi\n"];
     let bodies: Vec<Vec<u8>> = headers
         .iter()
         .map(|h| {
