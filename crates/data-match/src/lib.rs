@@ -11,7 +11,8 @@
 //!   [`Matcher::finish`] streams out [`MatchedSnapshot`]s (a [`Snapshot`] plus which log
 //!   gave each reading) in (MAC, time) order, and returns the beacons and a [`Report`];
 //! - [`MatchConfig`]: the tolerance (default 50 ms), the accepted RSSI range, the sort
-//!   buffer, the temporary directory;
+//!   buffer, the temporary directory, the RSU clock-offset correction (on by default;
+//!   the estimated offsets are reported as [`ClockOffset`]s);
 //! - [`Report`]: for every file, records = used + merged + rejected, rejections by
 //!   [`RejectReason`] with file and line; text via `Display`, JSON via
 //!   [`Report::to_json`];
