@@ -1,4 +1,5 @@
-//! Identifiers, positions, readings and snapshots: the data every stage passes on.
+//! Identifiers, positions, readings and snapshots: the data every stage passes on (and
+//! the calibration pairs of the calibrated baselines).
 //!
 //! # Units
 //! Positions are in metres in a local Cartesian frame (x along the road, y across it, as
@@ -62,7 +63,8 @@ impl FromStr for MacAddress {
         let mut parts = t.split(sep);
         for byte in &mut out {
             let p = parts.next().ok_or_else(bad)?;
-            if p.len() != 2 {
+            // `from_str_radix` alone would accept a sign (`+F`): require two hex digits.
+            if p.len() != 2 || !p.bytes().all(|b| b.is_ascii_hexdigit()) {
                 return Err(bad());
             }
             *byte = u8::from_str_radix(p, 16).map_err(|_| bad())?;
@@ -128,6 +130,22 @@ pub struct Beacon {
     pub rssi_dbm: f64,
 }
 
+/// One calibration measurement: an RSSI received at a known transmitter–receiver
+/// distance, in a reference environment. The simulator generates them
+/// (`scenario::calibration_pairs`); the calibrated baselines GRNN-UKF and CF-LS-UKF learn
+/// their signal–distance model from them (`baselines::Calibration`). One type for both, so
+/// the pairs pass from one to the other unconverted.
+///
+/// # Units
+/// `rssi_dbm` in dBm, `distance_m` in metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrationPair {
+    /// The measured RSSI (dBm).
+    pub rssi_dbm: f64,
+    /// The true transmitter–receiver distance (m).
+    pub distance_m: f64,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,9 +160,16 @@ mod tests {
 
     #[test]
     fn mac_rejects_wrong_lengths_and_digits() {
-        for bad in
-            ["", "00:16:EA:AE:3C", "00:16:EA:AE:3C:30:11", "0:16:EA:AE:3C:30", "00:16:EA:AE:3C:3G", "00:16-EA:AE:3C:30"]
-        {
+        for bad in [
+            "",
+            "00:16:EA:AE:3C",
+            "00:16:EA:AE:3C:30:11",
+            "0:16:EA:AE:3C:30",
+            "00:16:EA:AE:3C:3G",
+            "00:16-EA:AE:3C:30",
+            "+0:16:EA:AE:3C:30",
+            "00:16:EA:AE:3C:+F",
+        ] {
             assert!(bad.parse::<MacAddress>().is_err(), "{bad} should be rejected");
         }
     }
