@@ -8,6 +8,7 @@
 pub mod accum;
 pub mod check;
 pub mod experiments;
+pub mod paper;
 pub mod report;
 pub mod runner;
 pub mod state_file;

@@ -117,6 +117,7 @@ pub fn write_all(dir: &Path, experiments: &[Experiment], state: &State) -> Resul
         if exp.name == "table3" {
             write(dir, "table3.md", &table3_markdown(exp, state), &mut written)?;
             write(dir, "ablation.md", &ablation_markdown(exp, state), &mut written)?;
+            write(dir, "table3_vs_paper.md", &versus_paper_markdown(exp, state), &mut written)?;
             written.extend(along_road_figures(dir, exp, state)?);
             written.extend(cdf_figures(dir, exp, state)?);
         } else {
@@ -209,6 +210,38 @@ fn table3_markdown(exp: &Experiment, state: &State) -> String {
             }
         }
         s.push('\n');
+    }
+    s
+}
+
+/// Our Table III beside the paper's, cell by cell, in the paper's convention.
+fn versus_paper_markdown(exp: &Experiment, state: &State) -> String {
+    let mut s = String::from(
+        "# Table III: the paper's numbers beside ours\n\nPaper's convention (ALE = mean of half the Euclidean error; \
+         RMSE, MAE = mean of the per-axis values; MAPE a fraction). Each cell: paper / ours. The standard-convention \
+         values are in table3.md.\n",
+    );
+    for speed in [25.0, 100.0] {
+        for (i, (env, label)) in ENVIRONMENTS.iter().enumerate() {
+            let key = format!("{env}@{speed}");
+            let _ = writeln!(
+                s,
+                "\n## {label}, {speed} km/h\n\n| Model | ALE | RMSE | MAE | MAPE |\n|---|---:|---:|---:|---:|"
+            );
+            for m in exp.methods.iter().map(|m| m.name()).filter(|m| !ABLATIONS[..3].contains(m)) {
+                let paper = super::paper::table3(speed, m, i);
+                let ours = summary(state, exp.name, &key, m).map(|x| x.paper);
+                let cell = |p: Option<f64>, o: Option<f64>| format!("{} / {}", mdo(p), mdo(o));
+                let _ = writeln!(
+                    s,
+                    "| {m} | {} | {} | {} | {} |",
+                    cell(paper.map(|p| p[0]), ours.map(|o| o.ale)),
+                    cell(paper.map(|p| p[1]), ours.map(|o| o.rmse)),
+                    cell(paper.map(|p| p[2]), ours.map(|o| o.mae)),
+                    cell(paper.map(|p| p[3]), ours.and_then(|o| o.mape)),
+                );
+            }
+        }
     }
     s
 }
