@@ -2,15 +2,9 @@
 //! built binary, its table, its JSON and its error message.
 
 use std::path::PathBuf;
-use std::process::Command;
 
-/// A fresh directory under the system temp dir, unique to this test process and `name`.
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("cv2x-loca-cli-calibrate-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+mod common;
+use common::*;
 
 /// rsus.csv and beacons.csv: RSU 0 hears RSU 1 (16 m) and RSU 2 (60 m) noise-free with
 /// γ = 3.4 and P0 = −40 dBm, plus one unparsable and one unknown-RSU row the reader
@@ -35,13 +29,9 @@ fn write_inputs(dir: &std::path::Path, with_p0: bool) -> (PathBuf, PathBuf) {
     (rsus, beacons)
 }
 
-fn cv2x_loca() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cv2x-loca"))
-}
-
 #[test]
 fn calibrate_prints_the_table_and_the_json_with_gamma_and_flags() {
-    let dir = temp_dir("ok");
+    let dir = temp_dir("calibrate", "ok");
     let (rsus, beacons) = write_inputs(&dir, true);
     let out = cv2x_loca().arg("calibrate").arg("--rsus").arg(&rsus).arg("--beacons").arg(&beacons).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -75,7 +65,7 @@ fn calibrate_prints_the_table_and_the_json_with_gamma_and_flags() {
 
 #[test]
 fn calibrate_without_any_p0_names_the_rsu_and_the_option() {
-    let dir = temp_dir("no-p0");
+    let dir = temp_dir("calibrate", "no-p0");
     let (rsus, beacons) = write_inputs(&dir, false);
     let out = cv2x_loca().arg("calibrate").arg("--rsus").arg(&rsus).arg("--beacons").arg(&beacons).output().unwrap();
     assert!(!out.status.success());

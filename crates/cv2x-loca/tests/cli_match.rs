@@ -3,19 +3,10 @@
 //! and JSON report, `--rejections`, `--strict` exit code), and bad input.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-/// A fresh directory under the system temp dir, unique to this test process and `name`.
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("cv2x-loca-cli-match-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cv2x-loca")).args(args).output().unwrap()
-}
+mod common;
+use common::*;
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -46,7 +37,7 @@ fn write_inputs(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
 
 #[test]
 fn match_writes_snapshots_and_reports_every_rejected_line() {
-    let dir = temp_dir("garbage");
+    let dir = temp_dir("match", "garbage");
     let (rsus, log, rsu_log) = write_inputs(&dir);
     let out = dir.join("snapshots.csv");
     let rejections = dir.join("rejections.csv");
@@ -97,7 +88,7 @@ fn match_writes_snapshots_and_reports_every_rejected_line() {
 
 #[test]
 fn the_simulators_logs_match_cleanly_under_strict() {
-    let dir = temp_dir("simulated");
+    let dir = temp_dir("match", "simulated");
     let sim = run(&["simulate", "--scenario", "elevated", "--seed", "7", "--road-length-m", "240", "--out", s(&dir)]);
     assert!(sim.status.success(), "{}", String::from_utf8_lossy(&sim.stderr));
     let out = dir.join("snapshots.csv");
@@ -128,7 +119,7 @@ fn the_simulators_logs_match_cleanly_under_strict() {
 
 #[test]
 fn bad_input_gets_a_clear_message_and_a_non_zero_exit() {
-    let dir = temp_dir("bad");
+    let dir = temp_dir("match", "bad");
     let (rsus, log, _) = write_inputs(&dir);
     let out = dir.join("snapshots.csv");
     let fails_with = |o: Output, needle: &str| {

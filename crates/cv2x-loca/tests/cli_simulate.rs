@@ -2,29 +2,11 @@
 //! and 100 km/h into a temporary directory, evaluation of the truth against itself and
 //! of a track with a known error, and the exit code and message of each kind of bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("cv2x-loca-cli-simulate-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cv2x-loca")).args(args).output().unwrap()
-}
-
-/// Asserts a clean failure: exit code 1, a message containing every `needle`, no panic.
-fn fails_with(out: &Output, needles: &[&str]) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "stderr: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "`{n}` not in: {err}");
-    }
-}
+mod common;
+use common::*;
 
 fn simulate(preset: &str, speed: &str, dir: &Path) -> Output {
     let d = dir.to_str().unwrap();
@@ -45,7 +27,7 @@ fn num(v: &serde_json::Value, path: &[&str]) -> f64 {
 
 #[test]
 fn every_preset_simulates_at_25_and_100_kmh_and_evaluates() {
-    let root = temp_dir("presets");
+    let root = temp_dir("simulate", "presets");
     for preset in ["elevated", "urban_forest", "skyscrapers", "tunnel"] {
         for speed in ["25", "100"] {
             let dir = root.join(format!("{preset}-{speed}"));
@@ -73,7 +55,7 @@ fn every_preset_simulates_at_25_and_100_kmh_and_evaluates() {
 
 #[test]
 fn a_track_off_by_3_and_4_metres_has_the_hand_computed_metrics() {
-    let dir = temp_dir("perturbed");
+    let dir = temp_dir("simulate", "perturbed");
     assert!(simulate("tunnel", "100", &dir).status.success());
     let truth = dir.join("truth.csv");
     // Shift every truth row by (+3, −4): ‖e‖ = 5 everywhere; extra columns must be ignored.
@@ -114,7 +96,7 @@ fn a_track_off_by_3_and_4_metres_has_the_hand_computed_metrics() {
 
 #[test]
 fn bad_input_gets_a_clear_message_and_a_non_zero_exit() {
-    let dir = temp_dir("bad");
+    let dir = temp_dir("simulate", "bad");
     let out_dir = dir.join("out");
     let o = out_dir.to_str().unwrap();
 
