@@ -3,7 +3,8 @@
 //! Every other crate of the workspace depends on this one, as linfa's algorithms depend
 //! on `linfa`:
 //!
-//! - [`types`]: [`Position`], [`RsuId`], [`Rsu`], [`MacAddress`], [`Reading`], [`Snapshot`], [`Beacon`];
+//! - [`types`]: [`Position`], [`RsuId`], [`Rsu`], [`MacAddress`], [`Reading`], [`Snapshot`], [`Beacon`],
+//!   [`CalibrationPair`];
 //! - [`path_loss`]: the log-distance model [`LogDistance`] (Eq. 1) and its range
 //!   inversions (Eq. 8, 16, 19), with one documented sign convention;
 //! - [`deployment`]: [`Deployment`] (RSUs + per-RSU path-loss models) and [`Epoch`], a
@@ -45,4 +46,4 @@ pub use deployment::{Deployment, Epoch, Observation};
 pub use error::{Error, Result};
 pub use estimate::{Estimate, EstimateFlags, PerSnapshot, PositionEstimator, Tracker};
 pub use path_loss::LogDistance;
-pub use types::{Beacon, MacAddress, Position, Reading, Rsu, RsuId, Snapshot, Vector};
+pub use types::{Beacon, CalibrationPair, MacAddress, Position, Reading, Rsu, RsuId, Snapshot, Vector};

@@ -17,14 +17,9 @@ use crate::error::Result;
 use crate::scenario::{CalibrationConfig, Scenario};
 use crate::simulate::{CALIBRATION_STREAM, round_cdb, stream};
 
-/// One calibration measurement.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CalibrationPair {
-    /// The measured RSSI (dBm).
-    pub rssi_dbm: f64,
-    /// The true distance (m).
-    pub distance_m: f64,
-}
+/// One calibration measurement (defined in `rss-model`, shared with the baselines that
+/// consume it).
+pub use rss_model::CalibrationPair;
 
 /// `config.pairs` calibration pairs in `environment`, a pure function of the seed.
 ///
