@@ -7,19 +7,15 @@
 //! the reference one they are expected to break down, as the paper's Table III reports for
 //! environments (iii) and (iv); that is reproduced, not repaired.
 
-use crate::error::{Error, Result};
+use std::sync::OnceLock;
 
-/// One calibration reading: an RSSI measured at a known distance.
-///
-/// # Units
-/// `rssi_dbm` in dBm, `distance_m` in metres.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CalibrationPair {
-    /// The measured RSSI (dBm).
-    pub rssi_dbm: f64,
-    /// The true transmitter–receiver distance (m).
-    pub distance_m: f64,
-}
+use crate::error::{Error, Result};
+use crate::grnn_ukf::{Grnn, GrnnConfig};
+
+/// One calibration reading (defined in `rss-model`, the same type the simulator's
+/// `scenario::calibration_pairs` returns, so its pairs pass to [`Calibration::new`]
+/// unconverted).
+pub use rss_model::CalibrationPair;
 
 /// A validated set of calibration pairs.
 ///
@@ -33,9 +29,24 @@ pub struct CalibrationPair {
 /// assert!(Calibration::new(vec![CalibrationPair { rssi_dbm: f64::NAN, distance_m: 1.0 }]).is_err());
 /// # Ok::<(), baselines::Error>(())
 /// ```
-#[derive(Debug, Clone, PartialEq)]
+///
+/// # Shared fits
+/// The GRNN fitted on the pairs (a leave-one-out bandwidth search, tens of ms for 500
+/// pairs) is cached here the first time [`GrnnUkf::new`](crate::GrnnUkf::new) fits it, and
+/// reused by every later build with an equal [`GrnnConfig`]. A harness that shares one
+/// `Arc<Calibration>` ([`MethodInputs`](crate::MethodInputs)) across its per-vehicle
+/// trackers thus fits once. The fit is a pure function of the pairs and the
+/// configuration, so the cache never changes a result; equality compares the pairs only.
+#[derive(Debug, Clone)]
 pub struct Calibration {
     pairs: Vec<CalibrationPair>,
+    grnn: OnceLock<(GrnnConfig, Grnn)>,
+}
+
+impl PartialEq for Calibration {
+    fn eq(&self, other: &Self) -> bool {
+        self.pairs == other.pairs
+    }
 }
 
 impl Calibration {
@@ -56,7 +67,30 @@ impl Calibration {
                 return Err(Error::InvalidCalibration { index: Some(i), reason: "distance must be finite and > 0" });
             }
         }
-        Ok(Calibration { pairs })
+        Ok(Calibration { pairs, grnn: OnceLock::new() })
+    }
+
+    /// The GRNN fitted on these pairs with `config`, from the cache when it holds a fit
+    /// with an equal configuration (the first fit is the one cached).
+    ///
+    /// # Errors
+    /// As [`Grnn::fit`].
+    pub(crate) fn grnn(&self, config: &GrnnConfig) -> Result<Grnn> {
+        if let Some((c, g)) = self.grnn.get()
+            && c == config
+        {
+            return Ok(g.clone());
+        }
+        let g = Grnn::fit(self, config)?;
+        // Another thread may have cached an identical fit meanwhile; either is the same.
+        let _ = self.grnn.set((config.clone(), g.clone()));
+        Ok(g)
+    }
+
+    /// The cached fit, if any (for the tests).
+    #[cfg(test)]
+    pub(crate) fn cached_grnn(&self) -> Option<&(GrnnConfig, Grnn)> {
+        self.grnn.get()
     }
 
     /// The pairs.

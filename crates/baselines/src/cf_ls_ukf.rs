@@ -267,6 +267,33 @@ mod tests {
     }
 
     #[test]
+    fn the_fit_on_the_simulators_reference_pairs_matches_environment_i() {
+        // Every preset calibrates in environment (i) (`elevated`: P0 = −25 dBm at 1 m,
+        // γ = 2.7, shadowing σ = 2 dB plus 0.5 dB receiver noise, distances U(1, 100) m;
+        // docs/scenario.md). The OLS estimates must match those values within 4 standard
+        // errors, computed here from the pairs: SE(slope) = s/√Sxx, SE(P0) =
+        // s·√(1/n + x̄²/Sxx) with x = log10 d and s the true noise sd √(2² + 0.5²) dB. Only
+        // then can CF-LS-UKF be right in environment (i) and wrong elsewhere for the
+        // reason Table III gives.
+        for preset in ["elevated", "tunnel"] {
+            let pairs = scenario::Scenario::preset(preset).unwrap().calibration_pairs(5).unwrap();
+            let fit = CurveFit::fit(&Calibration::new(pairs.clone()).unwrap()).unwrap();
+            let s = 2.0f64.hypot(0.5);
+            let n = pairs.len() as f64;
+            let xs: Vec<f64> = pairs.iter().map(|p| p.distance_m.log10()).collect();
+            let xm = xs.iter().sum::<f64>() / n;
+            let sxx: f64 = xs.iter().map(|x| (x - xm).powi(2)).sum();
+            let se_gamma = s / sxx.sqrt() / 10.0;
+            let se_p0 = s * (1.0 / n + xm * xm / sxx).sqrt();
+            let m = fit.model();
+            assert!((m.exponent - 2.7).abs() < 4.0 * se_gamma, "{preset}: γ̂ = {} ± {se_gamma}", m.exponent);
+            assert!((m.p0_dbm + 25.0).abs() < 4.0 * se_p0, "{preset}: P̂0 = {} ± {se_p0}", m.p0_dbm);
+            // σ̂ has a standard error of about s/√(2n).
+            assert!((m.sigma_db - s).abs() < 4.0 * s / (2.0 * n).sqrt(), "{preset}: σ̂ = {}", m.sigma_db);
+        }
+    }
+
+    #[test]
     fn degenerate_calibrations_are_rejected() {
         let same = vec![CalibrationPair { rssi_dbm: -60.0, distance_m: 5.0 }; 4];
         assert!(matches!(CurveFit::fit(&Calibration::new(same).unwrap()), Err(Error::InvalidCalibration { .. })));

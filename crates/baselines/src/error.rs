@@ -49,19 +49,6 @@ pub enum Error {
         /// What failed.
         reason: &'static str,
     },
-    /// A Gauss–Newton iteration (LS-TS, WCL-TS, CF-LS) left every bounded region: an
-    /// iterate stopped being finite, or walked so far off that all RSUs lie in one
-    /// direction from it (JᵀJ singular). Undamped Gauss–Newton can do this on large-residual
-    /// problems, i.e. grossly inconsistent ranges (e.g. 2.8, 16 and 98 m from RSUs 60 m
-    /// apart, as the tunnel preset's heterogeneous exponents produce), although the
-    /// range-LS cost itself always has a finite minimum.
-    #[error("{method}: the iteration diverged after {iterations} iterations")]
-    Diverged {
-        /// The method's Table III name.
-        method: &'static str,
-        /// Iterations performed.
-        iterations: usize,
-    },
     /// Clarabel rejected the problem data or settings.
     #[error("conic solver: {0}")]
     Solver(#[from] clarabel::solver::SolverError),

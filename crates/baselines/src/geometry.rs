@@ -1,7 +1,7 @@
 //! Numerics shared by the range-based methods: range extraction (Eq. 19), the geometry
 //! check, a centred and scaled local frame, and the two trilateration cores every
-//! LS-type method is built from (the linearised LLS solve and the Taylor-series /
-//! Gauss–Newton refinement).
+//! LS-type method is built from (the linearised LLS solve and the line-searched
+//! Taylor-series / Gauss–Newton refinement).
 //!
 //! Everything here works in a *local frame*: coordinates centred on the RSUs' centroid
 //! and divided by their RMS spread. Real logs carry UTM-sized coordinates (10⁵–10⁶ m),
@@ -202,24 +202,79 @@ pub(crate) fn solve_sym2(method: &'static str, m: &Matrix2<f64>, rhs: &Vector2<f
 pub(crate) struct Refined {
     /// The last iterate (local frame).
     pub position: Vector2<f64>,
-    /// Whether the step tolerance was met before the iteration cap.
+    /// Whether the step tolerance was met before the iteration cap (and the line search
+    /// never failed).
     pub converged: bool,
 }
 
-/// The Taylor-series least-squares iteration of LS-TS, WCL-TS and CF-LS (Gauss–Newton on
-/// the range residuals):
-/// $\theta \leftarrow \theta + (J^TJ)^{-1}J^T(\hat d - d(\theta))$, rows of $J$
-/// $(\theta-\phi_i)^T/d_i(\theta)$.
+/// Sufficient-decrease constant c₁ of the Armijo condition
+/// S(θ + αp) ≤ S(θ) + c₁α∇S(θ)ᵀp: the value Nocedal & Wright recommend ("quite small, say
+/// c₁ = 10⁻⁴", *Numerical Optimization*, 2nd ed., §3.1). It only has to exclude steps that
+/// decrease the cost by a vanishing fraction of what the linear model predicts.
+pub(crate) const ARMIJO_C1: f64 = 1e-4;
+
+/// Backtracking contraction factor ρ (α ← ρα after a rejected trial step;
+/// Nocedal & Wright, Algorithm 3.1). One half: each rejection halves the step.
+pub(crate) const BACKTRACK_RHO: f64 = 0.5;
+
+/// The cost S(θ) = Σᵢ (d̂ᵢ − ‖θ − φᵢ‖)² the Taylor-series LS minimises (local frame), and a
+/// bound on its rounding error, 8ε Σᵢ |rᵢ|(d̂ᵢ + dᵢ) (each residual rᵢ is a difference of
+/// two lengths, each accurate to about ε times its size; the factor covers the squaring
+/// and the sum). Not finite when θ is not.
+pub(crate) fn range_cost(points: &[Vector2<f64>], ranges: &[f64], theta: &Vector2<f64>) -> (f64, f64) {
+    let (mut cost, mut spread) = (0.0, 0.0);
+    for (p, d_hat) in points.iter().zip(ranges) {
+        let d = (theta - p).norm();
+        let r = d_hat - d;
+        cost += r * r;
+        spread += r.abs() * (d_hat + d);
+    }
+    (cost, 8.0 * f64::EPSILON * spread)
+}
+
+/// The Taylor-series least-squares iteration of LS-TS, WCL-TS and CF-LS: Gauss–Newton on
+/// the range residuals with a backtracking (Armijo) line search,
 ///
-/// Stops when a step is shorter than `tolerance_m` (converged) or after
-/// `max_iterations` steps (not converged). Undamped on purpose: it is the method of the
-/// papers, and its sensitivity to the start point is part of what Table III measures.
+/// $$p = (J^TJ)^{-1}J^T(\hat d - d(\theta)),\qquad \theta \leftarrow \theta + \alpha p,$$
+///
+/// rows of $J$ $(\theta-\phi_i)^T/d_i(\theta)$, α the first of 1, ½, ¼, … with
+/// $S(\theta+\alpha p) \le S(\theta) + c_1\alpha\nabla S^Tp$ ([`ARMIJO_C1`],
+/// [`BACKTRACK_RHO`]), S = Σ(d̂ᵢ − dᵢ(θ))².
+///
+/// The Gauss–Newton step is always a descent direction of S
+/// (∇Sᵀp = −2 (Jᵀr)ᵀ(JᵀJ)⁻¹Jᵀr < 0 unless the gradient vanishes), so a short enough α
+/// always satisfies the condition, and every accepted iterate has a lower cost than the
+/// last. Hence every iterate stays in the sublevel set {S ≤ S(θ₀)}, which is bounded:
+///
+/// $$S(\theta) \le S_0 \implies \|\theta - c\| \le \max_i\big(\|\phi_i - c\| + \hat d_i\big) + \sqrt{S_0/N}$$
+///
+/// for the RSUs' centroid c (proof: with R = ‖θ − c‖ and aᵢ = ‖φᵢ − c‖ + d̂ᵢ, if
+/// R > maxᵢ aᵢ every residual has ‖θ − φᵢ‖ − d̂ᵢ ≥ R − aᵢ > 0, so
+/// S(θ) ≥ Σᵢ(R − aᵢ)² ≥ N(R − max aᵢ)²). The iteration cannot walk off. α = 1 is tried
+/// first, so where the full step decreases the cost enough (near the solution, small
+/// residuals) this is the undamped iteration of the papers, unchanged. Global convergence to a stationary point
+/// of S: Nocedal & Wright, *Numerical Optimization* (2nd ed.), §10.3 (Gauss–Newton with
+/// a line search; J has full rank everywhere when the RSUs are not collinear, which the
+/// callers check — JᵀJ = Σuᵢuᵢᵀ is singular only where θ and every φᵢ lie on one line).
+///
+/// Rounding: once the decrease the linear model predicts, −∇Sᵀp, is below the rounding
+/// error of S itself (see [`range_cost`]), function values can no longer tell a better
+/// point from a worse one, and the full step is accepted if it raises S by no more than
+/// that rounding error (the steps are then tiny: the gradient has vanished to working
+/// precision). The descent property holds up to those rounding errors, and this lets a
+/// tight `tolerance_m` be met instead of stalling at the cost's noise floor.
+///
+/// Stops with `converged` when the Gauss–Newton step is shorter than `tolerance_m`
+/// (taking it if it does not raise the cost beyond rounding); without, after
+/// `max_iterations` accepted steps or when the line search finds no acceptable step longer
+/// than the tolerance (which rounding can cause next to an RSU, where S is not
+/// differentiable). Trial points that are not finite
+/// or lie on an RSU are rejected like any other, so an accepted iterate never does.
 ///
 /// # Errors
-/// [`Error::Numerical`] if an iterate lands on an RSU or JᵀJ is singular at the start;
-/// [`Error::Diverged`] if an iterate is not finite or has walked so far away that every
-/// RSU lies in one direction from it (JᵀJ singular): undamped Gauss–Newton can diverge
-/// when the ranges are grossly inconsistent (large residuals).
+/// [`Error::Numerical`] if the start is not finite or lies on an RSU (the Jacobian is
+/// undefined there) or JᵀJ is numerically singular (possible only for RSUs that are
+/// collinear to working precision).
 pub(crate) fn taylor_refine(
     method: &'static str,
     ranging: &Ranging,
@@ -231,38 +286,59 @@ pub(crate) fn taylor_refine(
     let points: Vec<Vector2<f64>> = ranging.points.iter().map(|p| frame.to_local(p)).collect();
     let ranges: Vec<f64> = ranging.ranges.iter().map(|d| d / frame.scale).collect();
     let tol = tolerance_m / frame.scale;
+    // An iterate closer than this to an RSU (local units, i.e. ~1e-12 of the RSU spread)
+    // counts as on it: the unit vector (θ − φᵢ)/dᵢ is then meaningless. A NaN distance
+    // (a non-finite iterate) counts as on it too.
+    let on_rsu = |theta: &Vector2<f64>| {
+        points.iter().any(|p| (theta - p).norm().partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater))
+    };
+    if !(start.x.is_finite() && start.y.is_finite()) || on_rsu(&start) {
+        return Err(Error::Numerical { method, reason: "the start point is not finite or lies on an RSU" });
+    }
     let mut theta = start;
-    for it in 0..max_iterations {
+    let (mut cost, mut noise) = range_cost(&points, &ranges, &theta);
+    for _ in 0..max_iterations {
         let mut jtj = Matrix2::zeros();
         let mut jtr = Vector2::zeros();
         for (p, d_hat) in points.iter().zip(&ranges) {
             let v = theta - p;
             let d = v.norm();
-            if d.is_nan() || d <= 1e-12 {
-                return Err(Error::Numerical { method, reason: "an iterate landed on an RSU" });
-            }
             let u = v / d;
             jtj += u * u.transpose();
             jtr += u * (d_hat - d);
         }
-        // A singular JᵀJ at the start means the start sees every RSU along one line;
-        // later, it means the iterate has walked off towards infinity (all RSUs in one
-        // direction). The range-LS cost is coercive, so a finite minimum exists, but
-        // undamped Gauss–Newton can diverge on large-residual problems (grossly
-        // inconsistent ranges): that is the method's failure, reported as such.
-        let step = solve_sym2(method, &jtj, &jtr).map_err(|_| {
-            if it == 0 {
-                Error::Numerical { method, reason: "JᵀJ is singular at the start point" }
-            } else {
-                Error::Diverged { method, iterations: it }
+        let step = solve_sym2(method, &jtj, &jtr)
+            .map_err(|_| Error::Numerical { method, reason: "JᵀJ is singular at an iterate" })?;
+        // ∇S = −2Jᵀr, so the slope of S along the step is −2 (Jᵀr)ᵀp ≤ 0.
+        let slope = -2.0 * jtr.dot(&step);
+        let length = step.norm();
+        if length <= tol {
+            let trial = theta + step;
+            if range_cost(&points, &ranges, &trial).0 <= cost + noise && !on_rsu(&trial) {
+                theta = trial;
             }
-        })?;
-        theta += step;
-        if !(theta.x.is_finite() && theta.y.is_finite()) {
-            return Err(Error::Diverged { method, iterations: it + 1 });
-        }
-        if step.norm() <= tol {
             return Ok(Refined { position: theta, converged: true });
+        }
+        let at_noise_floor = -slope <= noise;
+        let mut alpha = 1.0;
+        let mut first_trial = true;
+        loop {
+            let trial = theta + step * alpha;
+            let (trial_cost, trial_noise) = range_cost(&points, &ranges, &trial);
+            // NaN (a non-finite trial) fails both comparisons and is rejected.
+            let armijo = trial_cost <= cost + ARMIJO_C1 * alpha * slope;
+            let within_rounding = at_noise_floor && first_trial && trial_cost <= cost + noise;
+            if (armijo || within_rounding) && !on_rsu(&trial) {
+                theta = trial;
+                (cost, noise) = (trial_cost, trial_noise);
+                break;
+            }
+            alpha *= BACKTRACK_RHO;
+            first_trial = false;
+            if alpha * length <= tol {
+                // No acceptable step longer than the tolerance: stop here, unconverged.
+                return Ok(Refined { position: theta, converged: false });
+            }
         }
     }
     Ok(Refined { position: theta, converged: false })

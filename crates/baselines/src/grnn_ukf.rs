@@ -298,12 +298,13 @@ impl GrnnUkf {
     /// The Table III name.
     pub const NAME: &'static str = "GRNN-UKF";
 
-    /// Fits the GRNN on `calibration` and sets up the filter.
+    /// Fits the GRNN on `calibration` (or reuses the fit cached in it, see
+    /// [`Calibration`]) and sets up the filter.
     ///
     /// # Errors
     /// As [`Grnn::fit`]; [`Error::Track`] for an invalid tracker configuration.
     pub fn new(calibration: &Calibration, config: GrnnUkfConfig) -> Result<Self> {
-        let grnn = Grnn::fit(calibration, &config.grnn)?;
+        let grnn = calibration.grnn(&config.grnn)?;
         Self::from_estimator(GrnnLls::new(grnn, config.lls), config.tracker)
     }
 
@@ -438,6 +439,36 @@ mod tests {
         let truth = Position::new(27.0, 6.0);
         let fix = est.estimate(&noise_free_epoch(&[(0.0, -1.0), (60.0, -1.0), (30.0, 15.0)], truth, 4.0)).unwrap();
         assert!(nalgebra::distance(&fix.position, &truth) > 5.0, "{}", fix.position);
+    }
+
+    #[test]
+    fn trackers_built_from_one_calibration_share_its_fit_per_configuration() {
+        // Noisy pairs, so that bandwidths differ in their leave-one-out error.
+        let m = model(3.0);
+        let noise = Normal::new(0.0, 2.0).unwrap();
+        let mut r = rng(6);
+        let pairs = (0..120).map(|k| {
+            let d = 1.0 + 0.8 * f64::from(k);
+            CalibrationPair { rssi_dbm: m.mean_rssi_dbm(d) + noise.sample(&mut r), distance_m: d }
+        });
+        let cal = Calibration::new(pairs.collect()).unwrap();
+        let fresh = Grnn::fit(&cal, &GrnnConfig::default()).unwrap();
+        assert!(cal.cached_grnn().is_none());
+        // The first build caches the default fit; a second build gets the same regressor.
+        for _ in 0..2 {
+            let t = GrnnUkf::new(&cal, GrnnUkfConfig::default()).unwrap();
+            assert_eq!(t.filtered().estimator().grnn(), &fresh);
+        }
+        // Another configuration is fitted for itself, not served the cached fit.
+        let one = GrnnConfig { bandwidths_db: vec![8.0] };
+        let t = GrnnUkf::new(&cal, GrnnUkfConfig { grnn: one.clone(), ..GrnnUkfConfig::default() }).unwrap();
+        assert_eq!(t.filtered().estimator().grnn(), &Grnn::fit(&cal, &one).unwrap());
+        assert!((t.filtered().estimator().grnn().bandwidth_db() - 8.0).abs() < 1e-12);
+        assert!((fresh.bandwidth_db() - 8.0).abs() > 1e-12, "the default grid must pick another h here");
+        // The cache still holds the first (default) fit.
+        assert_eq!(cal.cached_grnn(), Some(&(GrnnConfig::default(), fresh.clone())));
+        // Equality of calibrations ignores the cache.
+        assert_eq!(cal, Calibration::new(cal.pairs().to_vec()).unwrap());
     }
 
     #[test]

@@ -8,17 +8,20 @@
 //! - [`MlTrue`] — **an oracle**: Levenberg–Marquardt on the ML cost of Eq. 2 started at
 //!   the true position, which it is given ([`GroundTruth`]); its estimates carry
 //!   [`rss_model::EstimateFlags::ORACLE`];
-//! - [`LsTs`] (Taylor-series / Gauss–Newton LS), [`Lls`] (linearised LS), [`Wlls`]
+//! - [`LsTs`] (Taylor-series / Gauss–Newton LS with an Armijo line search: a descent
+//!   method whose fix never costs more than its start), [`Lls`] (linearised LS), [`Wlls`]
 //!   (weighted LLS), [`Wcl`] (weighted centroid), [`WclTs`] (WCL-started Taylor LS);
 //! - [`SdpLsre`] (SDP relaxation of the relative range error, solved as a second-order
 //!   cone program by Clarabel).
 //!
 //! Trackers ([`rss_model::Tracker`]):
-//! - [`LsEkf`] — an EKF on the raw RSS vector with the constant-velocity model;
+//! - [`LsEkf`] — an EKF on the raw RSS vector with the constant-velocity model, with a χ²
+//!   innovation gate that restarts a lost track from a fresh LS fix ([`InnovationGate`]);
 //! - [`SdpMlKf`] — the ℓ2 SDP of `sdp-coarse` then a linear Kalman filter;
 //! - [`GrnnUkf`], [`CfLsUkf`] — calibrated signal–distance models ([`Grnn`] kernel
-//!   regression, [`CurveFit`] of (P0, γ)) learned from [`Calibration`] pairs, then
-//!   LLS/LS, then the UKF of `ukf-track`.
+//!   regression, [`CurveFit`] of (P0, γ)) learned from [`Calibration`] pairs
+//!   ([`CalibrationPair`] is `rss_model`'s, the type the simulator produces), then LLS/LS,
+//!   then the UKF of `ukf-track`.
 //!
 //! Every method has a validated `…Config` with documented defaults; iterative methods
 //! stop on a documented tolerance or cap and flag
@@ -102,7 +105,7 @@ pub use error::{Error, Result};
 pub use geometry::{COLLINEARITY_TOL, ReferenceRsu};
 pub use grnn_ukf::{Grnn, GrnnConfig, GrnnLls, GrnnUkf, GrnnUkfConfig};
 pub use lls::{Lls, LlsConfig};
-pub use ls_ekf::{LsEkf, LsEkfConfig};
+pub use ls_ekf::{InnovationGate, LsEkf, LsEkfConfig};
 pub use ls_ts::{LsTs, LsTsConfig, TaylorStart};
 pub use ml_true::{GroundTruth, MlTrue, MlTrueConfig};
 pub use registry::{BoxedTracker, Method, MethodInfo, MethodInputs, Needs, build, methods};

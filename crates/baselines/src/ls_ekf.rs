@@ -31,6 +31,45 @@ pub struct LsEkfConfig {
     /// The LS fix that initialises the track (default [`LsTsConfig::default`]: Gauss–Newton
     /// from LLS).
     pub init: LsTsConfig,
+    /// The innovation gate and the restart of a lost track (default
+    /// [`InnovationGate::default`]); `None` gives the plain EKF, which applies every
+    /// update and never restarts.
+    pub gate: Option<InnovationGate>,
+}
+
+/// The innovation gate of [`LsEkf`] and its recovery rule.
+///
+/// Each update's normalised innovation squared, NIS = νᵀS⁻¹ν (ν the RSS innovation, S its
+/// predicted covariance), is χ²-distributed with N degrees of freedom (N readings) when
+/// the filter is consistent (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications
+/// to Tracking and Navigation*, 2001, §5.4.2). An update whose NIS exceeds the
+/// `probability` quantile of χ²(N) is rejected (the step is the prediction, flagged
+/// `GATED | PREDICT_ONLY`); after `reinitialise_after` consecutive rejected updates the
+/// track is taken as lost and restarted from the epoch's LS fix (flagged `INITIALISED`).
+///
+/// Why both: an EKF on the log-distance model linearises h(θ) around its prediction, and
+/// where that prediction is far from the truth (a bad first fix, a mirror solution across
+/// an RSU row) the linearisation is wrong, the gain can throw the state further away, and
+/// the plain filter has no way back; a consistent filter, by contrast, produces gated
+/// updates only at the rate 1 − `probability`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InnovationGate {
+    /// The χ² probability of the gate (default 0.999: a consistent filter loses one good
+    /// update in a thousand).
+    pub probability: f64,
+    /// Consecutive gated updates after which the track restarts from a fresh LS fix
+    /// (default 5: a consistent filter gates five independent updates in a row with
+    /// probability 10⁻¹⁵, so restarts are for lost tracks only; 0.5 s at the paper's
+    /// Δt = 0.1 s, short against a drive, yet long enough that a brief burst of gated
+    /// readings does not discard a good track). Epochs too short to update neither count
+    /// nor break the run.
+    pub reinitialise_after: usize,
+}
+
+impl Default for InnovationGate {
+    fn default() -> Self {
+        InnovationGate { probability: 0.999, reinitialise_after: 5 }
+    }
 }
 
 impl Default for LsEkfConfig {
@@ -42,6 +81,7 @@ impl Default for LsEkfConfig {
             min_rss_sigma_db: 0.5,
             min_update_readings: Snapshot::MIN_READINGS_FOR_FIX,
             init: LsTsConfig::default(),
+            gate: Some(InnovationGate::default()),
         }
     }
 }
@@ -74,9 +114,22 @@ struct State {
 /// [`EstimateFlags::PREDICT_ONLY`]. The distance in the Jacobian is kept ≥ d0 (Eq. 1 does
 /// not hold closer, and this keeps H finite when the state passes an RSU).
 ///
+/// **Innovation gate and restart** ([`LsEkfConfig::gate`], on by default): an update whose
+/// normalised innovation squared νᵀS⁻¹ν exceeds the χ²(N) quantile of
+/// [`InnovationGate::probability`] (0.999) is not applied — the estimate is the
+/// prediction, flagged [`EstimateFlags::GATED`] | [`EstimateFlags::PREDICT_ONLY`] — and
+/// after [`InnovationGate::reinitialise_after`] (5) consecutive gated updates the track
+/// restarts from that epoch's LS fix, flagged [`EstimateFlags::INITIALISED`] (if the fix
+/// fails, the next epoch tries again). This is part of the method as configured here, not
+/// of the cited paper: linearised around a prediction far from the truth (a bad first fix,
+/// or a track that slid to a wrong solution), the EKF's gain can push the state further
+/// off, and the plain filter has no way back — in environment (i) it started from a
+/// Gauss–Newton fix 4.4 km off and never recovered. `gate: None` is the plain EKF.
+/// [`LsEkf::last_nis`] reports the statistic.
+///
 /// At high speed with Δt = 0.1 s the linearisation of the log-distance model around a
-/// poor prediction can lose the track; the paper's Table III reports exactly that for
-/// LS-EKF at 100 km/h.
+/// poor prediction can still lose the track for a while (the paper's Table III reports
+/// LS-EKF degrading at 100 km/h); the gate bounds how long.
 ///
 /// # Units
 /// Metres, seconds, dBm.
@@ -108,7 +161,17 @@ pub struct LsEkf {
     config: LsEkfConfig,
     init: LsTs,
     state: Option<State>,
+    /// χ² thresholds of the gate for 1, 2, … degrees of freedom (the common epoch sizes;
+    /// larger ones are computed when needed).
+    thresholds: Vec<f64>,
+    /// Consecutive gated updates so far.
+    gated: usize,
+    /// The NIS of the last update (applied or gated) and its degrees of freedom.
+    last_nis: Option<(f64, usize)>,
 }
+
+/// Degrees of freedom whose gate thresholds are computed up front.
+const CACHED_DOF: usize = 8;
 
 impl LsEkf {
     /// The Table III name.
@@ -118,15 +181,45 @@ impl LsEkf {
     ///
     /// # Errors
     /// [`Error::InvalidConfig`] naming `accel_sigma_mps2` (finite, ≥ 0),
-    /// `initial_position_sigma_m`, `initial_speed_sigma_mps`, `min_rss_sigma_db` (finite,
-    /// > 0), `min_update_readings` (≥ 1) or a field of `init`.
+    /// `initial_position_sigma_m`, `initial_speed_sigma_mps`, `min_rss_sigma_db` (finite and
+    /// positive), `min_update_readings` (≥ 1), `gate.probability` (in (0, 1)),
+    /// `gate.reinitialise_after` (≥ 1) or a field of `init`.
     pub fn new(config: LsEkfConfig) -> Result<Self> {
         non_negative("accel_sigma_mps2", config.accel_sigma_mps2)?;
         positive("initial_position_sigma_m", config.initial_position_sigma_m)?;
         positive("initial_speed_sigma_mps", config.initial_speed_sigma_mps)?;
         positive("min_rss_sigma_db", config.min_rss_sigma_db)?;
         at_least_one("min_update_readings", config.min_update_readings)?;
-        Ok(LsEkf { config, init: LsTs::new(config.init)?, state: None })
+        let mut thresholds = Vec::new();
+        if let Some(g) = config.gate {
+            if !(g.probability > 0.0 && g.probability < 1.0) {
+                return Err(Error::InvalidConfig {
+                    name: "gate.probability",
+                    value: g.probability,
+                    reason: "must be a probability strictly between 0 and 1",
+                });
+            }
+            at_least_one("gate.reinitialise_after", g.reinitialise_after)?;
+            for dof in 1..=CACHED_DOF {
+                thresholds.push(ukf_track::chi2::chi2_quantile(g.probability, dof)?);
+            }
+        }
+        Ok(LsEkf { config, init: LsTs::new(config.init)?, state: None, thresholds, gated: 0, last_nis: None })
+    }
+
+    /// The normalised innovation squared νᵀS⁻¹ν of the last measurement update (applied
+    /// or gated) and its degrees of freedom (the number of readings); `None` before the
+    /// first update or after a (re)start. A consistent filter's NIS is χ²(N)-distributed.
+    pub fn last_nis(&self) -> Option<(f64, usize)> {
+        self.last_nis
+    }
+
+    /// The gate's NIS threshold for `dof` degrees of freedom.
+    fn threshold(&self, gate: &InnovationGate, dof: usize) -> Result<f64> {
+        match self.thresholds.get(dof.wrapping_sub(1)) {
+            Some(t) => Ok(*t),
+            None => Ok(ukf_track::chi2::chi2_quantile(gate.probability, dof)?),
+        }
     }
 
     /// The configuration.
@@ -150,6 +243,8 @@ impl LsEkf {
             P: Matrix4::from_diagonal(&Vector4::new(sp * sp, sv * sv, sp * sp, sv * sv)),
         };
         self.state = Some(s);
+        self.gated = 0;
+        self.last_nis = None;
         Ok(self.estimate_of(&s, EstimateFlags::INITIALISED | (fix.flags & EstimateFlags::NOT_CONVERGED)))
     }
 
@@ -164,7 +259,8 @@ impl LsEkf {
         State { time_s, x: F * s.x, P: F * s.P * F.transpose() + Q }
     }
 
-    fn update(&self, s: &State, epoch: &Epoch) -> Result<State> {
+    /// The measurement update and its NIS.
+    fn update(&self, s: &State, epoch: &Epoch) -> Result<(State, f64)> {
         let n = epoch.observations.len();
         let mut H = DMatrix::zeros(n, 4);
         let mut innovation = DVector::zeros(n);
@@ -184,6 +280,7 @@ impl LsEkf {
         let S = &H * &P * H.transpose() + &R;
         let numerical = Error::Numerical { method: Self::NAME, reason: "innovation covariance not positive definite" };
         let chol = S.cholesky().ok_or(numerical)?;
+        let nis = innovation.dot(&chol.solve(&innovation));
         // K = P Hᵀ S⁻¹, via the Cholesky factor (S symmetric positive definite).
         let K = chol.solve(&(&H * &P)).transpose();
         let x = DVector::from_column_slice(s.x.as_slice()) + &K * innovation;
@@ -195,8 +292,8 @@ impl LsEkf {
             x: Vector4::from_column_slice(x.as_slice()),
             P: Matrix4::from_column_slice(P.as_slice()),
         };
-        if out.x.iter().chain(out.P.iter()).all(|v| v.is_finite()) {
-            Ok(out)
+        if nis.is_finite() && out.x.iter().chain(out.P.iter()).all(|v| v.is_finite()) {
+            Ok((out, nis))
         } else {
             Err(Error::Numerical { method: Self::NAME, reason: "the state stopped being finite" })
         }
@@ -227,7 +324,24 @@ impl Tracker for LsEkf {
         }
         epoch.require(self.config.min_update_readings)?;
         match self.update(&predicted, epoch) {
-            Ok(s) => {
+            Ok((s, nis)) => {
+                let dof = epoch.observations.len();
+                self.last_nis = Some((nis, dof));
+                if let Some(gate) = self.config.gate
+                    && nis > self.threshold(&gate, dof)?
+                {
+                    self.gated += 1;
+                    if self.gated >= gate.reinitialise_after {
+                        // The track is lost: restart it from this epoch's LS fix. If the
+                        // fix fails, keep predicting and try again at the next epoch.
+                        if let Ok(estimate) = self.initialise(epoch) {
+                            return Ok(estimate);
+                        }
+                    }
+                    self.state = Some(predicted);
+                    return Ok(self.estimate_of(&predicted, EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY));
+                }
+                self.gated = 0;
                 self.state = Some(s);
                 Ok(self.estimate_of(&s, EstimateFlags::empty()))
             }
@@ -242,6 +356,8 @@ impl Tracker for LsEkf {
 
     fn reset(&mut self) {
         self.state = None;
+        self.gated = 0;
+        self.last_nis = None;
     }
 }
 
@@ -327,11 +443,80 @@ mod tests {
         assert!(rmse_ekf < 0.7 * rmse_ls, "EKF {rmse_ekf} vs LS {rmse_ls}");
     }
 
+    /// A 25 km/h drive along y = 5.25 m from x = 30 m (σ = 2 dB, γ = 3, 10 Hz) whose first
+    /// epoch carries the readings of a vehicle at (30, 200) instead: the track starts from
+    /// an LS fix about 195 m off, as it did in environment (i) from a diverged Gauss–Newton
+    /// fix. Returns the estimates and truths of steps 0..300.
+    fn run_from_a_wrong_start(config: LsEkfConfig) -> Vec<(Estimate, Position)> {
+        let model = crate::test_support::model(3.0);
+        let mut r = rng(11);
+        let mut ekf = LsEkf::new(config).unwrap();
+        (0..300)
+            .map(|k| {
+                let t = 0.1 * f64::from(k);
+                let truth = Position::new(30.0 + 25.0 / 3.6 * t, 5.25);
+                let mut e = if k == 0 {
+                    noise_free_epoch(&nearest3(&truth), Position::new(30.0, 200.0), 3.0)
+                } else {
+                    noisy_epoch(&nearest3(&truth), truth, &model, &mut r)
+                };
+                e.time_s = t;
+                (ekf.step(&e).unwrap(), truth)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_track_started_from_a_wrong_fix_is_gated_then_restarted() {
+        let gate = InnovationGate::default();
+        let out = run_from_a_wrong_start(LsEkfConfig::default());
+        let err = |k: usize| nalgebra::distance(&out[k].0.position, &out[k].1);
+        assert!(out[0].0.flags.contains(EstimateFlags::INITIALISED) && err(0) > 150.0);
+        // Readings 25 dB stronger than the wrong state predicts: NIS in the hundreds
+        // against χ²₃(0.999) = 16.3. The first k − 1 are gated (the state is the
+        // prediction), the k-th restarts the track from that epoch's LS fix.
+        for (k, (e, _)) in out.iter().enumerate().take(gate.reinitialise_after).skip(1) {
+            assert_eq!(e.flags, EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY, "step {k}");
+        }
+        let k = gate.reinitialise_after;
+        assert!(out[k].0.flags.contains(EstimateFlags::INITIALISED), "step {k}: {:?}", out[k].0.flags);
+        assert!(err(k) < 30.0, "restart {} m off", err(k));
+        // From then on a normal track: after 3 s it never leaves the neighbourhood of the
+        // RSUs it hears (half an RSU spacing), and fusing the epochs of this
+        // constant-velocity drive it beats the single-epoch Cramér–Rao bound, which no
+        // per-snapshot fix can.
+        let tail: Vec<f64> = (30..out.len()).map(err).collect();
+        assert!(tail.iter().all(|e| *e < 30.0), "max {}", tail.iter().copied().fold(0.0, f64::max));
+        let rmse = (tail.iter().map(|e| e * e).sum::<f64>() / tail.len() as f64).sqrt();
+        let model = crate::test_support::model(3.0);
+        let crlb_mse = out[30..]
+            .iter()
+            .map(|(_, truth)| {
+                let rsus: Vec<Position> = nearest3(truth).iter().map(|&(x, y)| Position::new(x, y)).collect();
+                rss_model::bounds::crlb_for_rsus(*truth, &rsus, &model).unwrap().mse_m2()
+            })
+            .sum::<f64>()
+            / tail.len() as f64;
+        assert!(rmse < crlb_mse.sqrt(), "EKF {rmse} vs single-epoch √CRLB {}", crlb_mse.sqrt());
+    }
+
     #[test]
     fn invalid_configuration_is_rejected_by_name() {
         let bad = LsEkfConfig { min_rss_sigma_db: 0.0, ..LsEkfConfig::default() };
         assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "min_rss_sigma_db", .. })));
         let bad = LsEkfConfig { accel_sigma_mps2: -1.0, ..LsEkfConfig::default() };
         assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "accel_sigma_mps2", .. })));
+        for p in [0.0, 1.0, f64::NAN] {
+            let bad = LsEkfConfig {
+                gate: Some(InnovationGate { probability: p, ..InnovationGate::default() }),
+                ..LsEkfConfig::default()
+            };
+            assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "gate.probability", .. })));
+        }
+        let bad = LsEkfConfig {
+            gate: Some(InnovationGate { reinitialise_after: 0, ..InnovationGate::default() }),
+            ..LsEkfConfig::default()
+        };
+        assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "gate.reinitialise_after", .. })));
     }
 }

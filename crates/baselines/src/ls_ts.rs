@@ -20,9 +20,10 @@ pub enum TaylorStart {
 pub struct LsTsConfig {
     /// Start point of the iteration (default [`TaylorStart::Lls`]).
     pub start: TaylorStart,
-    /// Stop when a step is shorter than this (m; default 1e-4 m, far below lane level).
+    /// Stop when a Gauss–Newton step is shorter than this (m; default 1e-4 m, far below
+    /// lane level); also the shortest trial step the line search tries.
     pub tolerance_m: f64,
-    /// Iteration cap K (default 50); reaching it sets
+    /// Iteration cap K (default 50 accepted steps); reaching it sets
     /// [`EstimateFlags::NOT_CONVERGED`].
     pub max_iterations: usize,
 }
@@ -48,17 +49,32 @@ impl LsTsConfig {
 /// Taylor-series least squares (Table III "LS-TS").
 ///
 /// Gauss–Newton on the range residuals, i.e. the first-order Taylor expansion of
-/// dᵢ(θ) = ‖θ − φᵢ‖ around the current iterate:
+/// dᵢ(θ) = ‖θ − φᵢ‖ around the current iterate, with a backtracking (Armijo) line search
+/// on the cost S(θ) = Σᵢ(d̂ᵢ − dᵢ(θ))²:
 ///
-/// $$\theta \leftarrow \theta + (J^TJ)^{-1}J^T(\hat d - d(\theta)),\qquad
+/// $$p = (J^TJ)^{-1}J^T(\hat d - d(\theta)),\qquad \theta \leftarrow \theta + \alpha p,\qquad
 /// J_{i\cdot} = \frac{(\theta-\phi_i)^T}{d_i(\theta)},$$
 ///
-/// with d̂ᵢ from Eq. 19, started from the LLS fix (or the RSU centroid), stopped when a
-/// step is shorter than [`LsTsConfig::tolerance_m`] or after
-/// [`LsTsConfig::max_iterations`] steps — the latter flagged
-/// [`EstimateFlags::NOT_CONVERGED`], never returned silently. Undamped, as in the paper:
-/// a poor start point can make it converge to a wrong local minimum, which Table III shows
-/// (WCL-TS).
+/// α the first of 1, ½, ¼, … with S(θ + αp) ≤ S(θ) + 10⁻⁴ α ∇S(θ)ᵀp (Nocedal & Wright,
+/// *Numerical Optimization*, 2nd ed., Algorithm 3.1 and §10.3), d̂ᵢ from Eq. 19, started
+/// from the LLS fix (or the RSU centroid), stopped when the Gauss–Newton step is shorter
+/// than [`LsTsConfig::tolerance_m`]. Reaching [`LsTsConfig::max_iterations`], or a line
+/// search that finds no acceptable step longer than the tolerance, is flagged
+/// [`EstimateFlags::NOT_CONVERGED`], never returned silently.
+///
+/// The line search makes it a descent method: every iterate has a lower cost than the one
+/// before, so the fix never costs more than the start, and it lies within
+///
+/// $$\|\hat\theta - c\| \le \max_i\big(\|\phi_i - c\| + \hat d_i\big) + \sqrt{S(\theta_0)/N}$$
+///
+/// of the RSUs' centroid c (θ₀ the start, N the number of readings): beyond that radius
+/// every residual is larger than the start's root-mean-square residual. The undamped
+/// iteration of the papers had no such bound: on grossly inconsistent ranges (e.g. 2.8,
+/// 16 and 98 m from RSUs 60 m apart) it walked off by kilometres. Where the full step
+/// decreases the cost (near the solution, consistent ranges) α = 1 is accepted and the
+/// iteration is the papers' undamped one. A start in the wrong basin can still lead to a
+/// wrong local minimum (the mirror solution of a vehicle outside the RSUs' hull), which
+/// Table III shows for WCL-TS; a line search cannot change which minimum is nearest.
 ///
 /// Consistent: noise-free ranges give the true position (from a start in its basin).
 ///
@@ -68,11 +84,9 @@ impl LsTsConfig {
 /// # Errors
 /// [`Error::Model`](crate::Error::Model), [`Error::InvalidRange`](crate::Error::InvalidRange)
 /// and [`Error::DegenerateGeometry`](crate::Error::DegenerateGeometry) as for
-/// [`Lls`](crate::Lls); [`Error::Numerical`](crate::Error::Numerical) if an iterate lands
-/// on an RSU or JᵀJ is singular at the start; [`Error::Diverged`](crate::Error::Diverged)
-/// if the iteration walks off to infinity, which undamped Gauss–Newton can do when the
-/// ranges are grossly inconsistent (large residuals) — the sensitivity to the start
-/// point and to bad ranges that Table III shows for the TS methods.
+/// [`Lls`](crate::Lls); [`Error::Numerical`](crate::Error::Numerical) if the start lies on
+/// an RSU or JᵀJ is numerically singular at an iterate (only for RSUs collinear to working
+/// precision).
 ///
 /// # Reference
 /// Z. Jianyong, L. Haiyong, C. Zili, L. Zhaohui, "RSSI based Bluetooth low energy indoor
@@ -187,6 +201,85 @@ mod tests {
         let fix = est.estimate(&epoch_at(&rsus)).unwrap();
         assert!(fix.flags.contains(EstimateFlags::NOT_CONVERGED));
         assert!(fix.position.x.is_finite() && fix.position.y.is_finite());
+    }
+
+    /// Σᵢ (d̂ᵢ − ‖θ − φᵢ‖)², written out independently of the solver.
+    fn cost(rsus: &[((f64, f64), f64)], theta: &Position) -> f64 {
+        rsus.iter().map(|&((x, y), d)| (d - nalgebra::distance(theta, &Position::new(x, y))).powi(2)).sum()
+    }
+
+    /// The documented radius about the RSUs' centroid c that a fix of start cost `s0`
+    /// cannot leave: maxᵢ(‖φᵢ − c‖ + d̂ᵢ) + √(s0/N).
+    fn radius(rsus: &[((f64, f64), f64)], s0: f64) -> (Position, f64) {
+        let n = rsus.len() as f64;
+        let c = Position::new(rsus.iter().map(|r| r.0.0).sum::<f64>() / n, rsus.iter().map(|r| r.0.1).sum::<f64>() / n);
+        let far = rsus.iter().map(|&((x, y), d)| nalgebra::distance(&c, &Position::new(x, y)) + d).fold(0.0, f64::max);
+        (c, far + (s0 / n).sqrt())
+    }
+
+    #[test]
+    fn grossly_inconsistent_ranges_give_a_bounded_descent_fix() {
+        // The tunnel preset's failure case: 2.8, 16 and 98 m from RSUs 60 m apart (the
+        // staggered Table II layout). No point fits these ranges; the undamped iteration
+        // walked off by kilometres. The line-searched one must return a finite fix that
+        // costs no more than its start (the LLS fix, or the WCL fix for WCL-TS), inside
+        // the documented radius, at a stationary point of the cost (it converged).
+        let rsus = [((0.0, -1.0), 2.8), ((60.0, -1.0), 16.0), ((30.0, 15.0), 98.0)];
+        let epoch = epoch_at(&rsus);
+        let cases = [
+            (LsTs::default().estimate(&epoch).unwrap(), crate::Lls::default().estimate(&epoch).unwrap()),
+            (crate::WclTs::default().estimate(&epoch).unwrap(), crate::Wcl::default().estimate(&epoch).unwrap()),
+        ];
+        for (fix, start) in cases {
+            let p = fix.position;
+            assert!(p.x.is_finite() && p.y.is_finite(), "{}: {p}", fix.method);
+            let (s, s0) = (cost(&rsus, &p), cost(&rsus, &start.position));
+            assert!(s <= s0, "{}: cost {s} > start's {s0}", fix.method);
+            let (c, r) = radius(&rsus, s0);
+            assert!(
+                nalgebra::distance(&p, &c) <= r,
+                "{}: {p} is {} m from {c}, bound {r}",
+                fix.method,
+                nalgebra::distance(&p, &c)
+            );
+            assert!(!fix.flags.contains(EstimateFlags::NOT_CONVERGED), "{}", fix.method);
+            let mut g = nalgebra::Vector2::zeros();
+            for ((x, y), d_hat) in rsus {
+                let v = p - Position::new(x, y);
+                g += v / v.norm() * (d_hat - v.norm());
+            }
+            // ‖Σuᵢrᵢ‖ = ‖JᵀJ p‖ ≤ λmax(JᵀJ)·1e-4 m ≤ N·1e-4 m at the stopping step.
+            assert!(g.norm() < 3e-4, "{}: gradient {g}", fix.method);
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 256, ..Default::default() })]
+
+        #[test]
+        fn every_fix_is_finite_no_costlier_than_its_start_and_inside_the_radius(
+            rsus in proptest::collection::vec(((-100.0f64..100.0, -100.0f64..100.0), 0.5f64..300.0), 3..7),
+        ) {
+            let epoch = epoch_at(&rsus);
+            let points: Vec<Position> = rsus.iter().map(|r| Position::new(r.0.0, r.0.1)).collect();
+            proptest::prop_assume!(crate::geometry::check_spread("T", &points).is_ok());
+            let n = rsus.len() as f64;
+            let centroid = Position::from(points.iter().fold(nalgebra::Vector2::zeros(), |a, p| a + p.coords) / n);
+            let lls = crate::Lls::default().estimate(&epoch).unwrap().position;
+            for (start, s0) in [(TaylorStart::Lls, cost(&rsus, &lls)), (TaylorStart::Centroid, cost(&rsus, &centroid))] {
+                let fix = LsTs::new(LsTsConfig { start, ..LsTsConfig::default() }).unwrap().estimate(&epoch);
+                // A start on an RSU is the one documented numerical error.
+                let Ok(fix) = fix else { continue };
+                let p = fix.position;
+                proptest::prop_assert!(p.x.is_finite() && p.y.is_finite());
+                let s = cost(&rsus, &p);
+                // Descent up to rounding (relative 1e-9, far above the solver's rounding allowance
+                // and far below any real increase).
+                proptest::prop_assert!(s <= s0 * (1.0 + 1e-9) + 1e-12, "{start:?}: cost {s} > start's {s0}");
+                let (c, r) = radius(&rsus, s0);
+                proptest::prop_assert!(nalgebra::distance(&p, &c) <= r * (1.0 + 1e-9), "{start:?}: {p} outside {r} of {c}");
+            }
+        }
     }
 
     #[test]

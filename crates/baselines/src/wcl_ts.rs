@@ -11,7 +11,7 @@ use crate::wcl::{Wcl, WclConfig};
 pub struct WclTsConfig {
     /// The weighted centroid of the start point (default exponent g = 1).
     pub wcl: WclConfig,
-    /// Stop when a step is shorter than this (m; default 1e-4 m).
+    /// Stop when a Gauss–Newton step is shorter than this (m; default 1e-4 m).
     pub tolerance_m: f64,
     /// Iteration cap (default 50); reaching it sets [`EstimateFlags::NOT_CONVERGED`].
     pub max_iterations: usize,
@@ -26,10 +26,12 @@ impl Default for WclTsConfig {
 /// WCL followed by Taylor-series least squares (Table III "WCL-TS").
 ///
 /// The [`Wcl`] estimate $\theta_0 = \sum_i \hat d_i^{-g}\phi_i / \sum_i \hat d_i^{-g}$ starts
-/// the Gauss–Newton iteration of [`LsTs`](crate::LsTs),
-/// $\theta \leftarrow \theta + (J^TJ)^{-1}J^T(\hat d - d(\theta))$, with the same stopping
-/// rule (step below [`WclTsConfig::tolerance_m`], or [`EstimateFlags::NOT_CONVERGED`] at
-/// the cap). Ranges from Eq. 19.
+/// the line-searched Gauss–Newton iteration of [`LsTs`](crate::LsTs),
+/// $\theta \leftarrow \theta + \alpha(J^TJ)^{-1}J^T(\hat d - d(\theta))$ with α from the
+/// Armijo backtracking, and the same stopping rule (step below
+/// [`WclTsConfig::tolerance_m`], or [`EstimateFlags::NOT_CONVERGED`] at the cap or when the
+/// line search stalls). Ranges from Eq. 19. As for LS-TS, the fix never costs more than
+/// the WCL start and stays within the radius about the RSUs' centroid documented there.
 ///
 /// Consistent when the centroid lies in the basin of the true position; because the WCL
 /// start is biased toward the RSUs (and always inside their hull), a vehicle far outside

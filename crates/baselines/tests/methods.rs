@@ -515,21 +515,19 @@ fn every_method_runs_on_every_simulated_environment() {
     // heterogeneity as in the presets), each method given the nominal deployment as in
     // Table III. What must hold, by construction of each method:
     // - every fix is finite and carries the method's name;
-    // - the closed-form or convex methods (ML-True started at the truth, WCL, LLS, WLLS,
-    //   SDP-LSRE — always feasible and bounded) fix every locatable epoch: the layout
-    //   never makes the heard RSUs collinear;
-    // - the Gauss–Newton methods fail only by diverging (`Error::Diverged`, the known
-    //   weakness of undamped TS on grossly inconsistent ranges);
+    // - every per-snapshot method fixes every locatable epoch: the closed-form or convex
+    //   ones (ML-True started at the truth, WCL, LLS, WLLS, SDP-LSRE) are always feasible
+    //   and bounded, and the Gauss–Newton ones (LS-TS, WCL-TS) are descent methods from a
+    //   finite start; the layout never makes the heard RSUs collinear;
+    // - a Gauss–Newton fix never has a larger range-LS cost than its start (the LLS fix
+    //   for LS-TS, the WCL fix for WCL-TS), the cost written out independently here;
     // - a tracker, once it has a position, returns one at every later epoch (it predicts
     //   through failed fixes and short epochs).
     for name in scenario::preset_names() {
         let sc = scenario::Scenario::preset(name).unwrap().with_road_length_m(180.0).unwrap();
         let sim = scenario::simulate(&sc, 7).unwrap();
-        let pairs = sc.calibration_pairs(7).unwrap();
-        let calibration = Calibration::new(
-            pairs.iter().map(|p| CalibrationPair { rssi_dbm: p.rssi_dbm, distance_m: p.distance_m }).collect(),
-        )
-        .unwrap();
+        // The simulator's pairs are the baselines' pairs (one `rss_model` type).
+        let calibration = Calibration::new(sc.calibration_pairs(7).unwrap()).unwrap();
         let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).unwrap();
         let inputs = MethodInputs { truth: Some(Arc::new(truth)), calibration: Some(Arc::new(calibration)) };
         let mac = sim.vehicles[0];
@@ -550,17 +548,69 @@ fn every_method_runs_on_every_simulated_environment() {
                     Err(err) => {
                         if info.tracker {
                             assert!(!started, "{name} {method}: a started track failed: {err}");
-                        } else if e.is_locatable() {
-                            let gauss_newton = matches!(method, Method::LsTs | Method::WclTs);
-                            assert!(
-                                gauss_newton && matches!(err, baselines::Error::Diverged { .. }),
-                                "{name} {method}: {err}"
-                            );
+                        } else {
+                            assert!(!e.is_locatable(), "{name} {method}: {err}");
                         }
                     }
                 }
             }
             assert!(started, "{name} {method}: no fix at all");
         }
+        for e in epochs.iter().filter(|e| e.is_locatable()) {
+            for (fix, start) in [
+                (LsTs::default().estimate(e).unwrap(), Lls::default().estimate(e).unwrap()),
+                (WclTs::default().estimate(e).unwrap(), Wcl::default().estimate(e).unwrap()),
+            ] {
+                let (c_fix, c_start) = (range_cost(e, &fix.position), range_cost(e, &start.position));
+                assert!(c_fix <= c_start * (1.0 + 1e-9), "{name} {}: cost {c_fix} > start's {c_start}", fix.method);
+            }
+        }
     }
+}
+
+/// Σᵢ (d̂ᵢ − ‖θ − φᵢ‖)² with the Eq. 19 ranges of the epoch's own path-loss models.
+fn range_cost(e: &Epoch, theta: &Position) -> f64 {
+    e.observations.iter().map(|o| (o.range_m() - nalgebra::distance(theta, &o.rsu_position)).powi(2)).sum()
+}
+
+#[test]
+fn ls_ekf_stays_on_the_road_where_it_used_to_diverge_in_environment_i() {
+    // Environment (i) (`elevated`), 300 m at 25 km/h, with the seed of run 1 of the
+    // harness's Table III case `elevated@25` (xtask `seed("table3", "elevated@25", 1)`).
+    // There the undamped Gauss–Newton fix of the first epoch landed 4.4 km from the
+    // vehicle, the EKF started from it with a 5 m spread, and the track ran away (mean
+    // error about 1 km). Now: the track never fails once started, and after a 3 s
+    // transient it stays within half an RSU spacing (30 m) of the vehicle and beats the
+    // per-snapshot LS-TS fixes it is built on.
+    let sc = scenario::Scenario::preset("elevated")
+        .unwrap()
+        .with_road_length_m(300.0)
+        .unwrap()
+        .with_speed_kmh(25.0)
+        .unwrap();
+    let sim = scenario::simulate(&sc, 14_465_403_790_967_806_705).unwrap();
+    let mac = sim.vehicles[0];
+    let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).unwrap();
+    let mut ekf = Method::LsEkf.build(&MethodInputs::default()).unwrap();
+    let (mut se_ekf, mut se_ls, mut n_ls, mut worst) = (0.0, 0.0, 0, 0.0f64);
+    let mut n = 0;
+    for s in sim.snapshots_of(mac) {
+        let e = sim.nominal_deployment.resolve(s).unwrap();
+        let p = truth.position_at(mac, e.time_s).unwrap();
+        let est = ekf.step(&e).unwrap();
+        assert!(est.position.x.is_finite() && est.position.y.is_finite());
+        if e.time_s >= 3.0 {
+            let err = nalgebra::distance(&est.position, &p);
+            worst = worst.max(err);
+            se_ekf += err * err;
+            n += 1;
+            if let Ok(fix) = LsTs::default().estimate(&e) {
+                se_ls += (fix.position - p).norm_squared();
+                n_ls += 1;
+            }
+        }
+    }
+    let (rmse, ls_rmse) = ((se_ekf / f64::from(n)).sqrt(), (se_ls / f64::from(n_ls)).sqrt());
+    assert!(worst < 30.0, "worst error {worst} m");
+    assert!(rmse < ls_rmse, "LS-EKF {rmse} m vs its LS-TS fixes {ls_rmse} m");
 }
