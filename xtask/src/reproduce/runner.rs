@@ -12,7 +12,7 @@ use std::io::IsTerminal;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use baselines::{Calibration, CalibrationPair, GroundTruth, MethodInputs, Needs};
+use baselines::{Calibration, GroundTruth, MethodInputs, Needs};
 use cv2x_loca::PipelineConfig;
 use cv2x_loca::methods::{self, MethodContext};
 use nalgebra::{Matrix4, Vector4};
@@ -147,13 +147,7 @@ pub fn run(experiments: &[Experiment], shard: Shard) -> Result<State> {
 /// The calibration pairs of the scenario's reference environment, as the baselines take
 /// them.
 fn calibration(sim: &Simulation, seed: u64) -> Result<Calibration> {
-    let pairs = sim
-        .scenario
-        .calibration_pairs(seed)?
-        .into_iter()
-        .map(|p| CalibrationPair { rssi_dbm: p.rssi_dbm, distance_m: p.distance_m })
-        .collect();
-    Ok(Calibration::new(pairs)?)
+    Ok(Calibration::new(sim.scenario.calibration_pairs(seed)?)?)
 }
 
 /// The truth position of a vehicle at `time_s` (within the pairing tolerance).

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
-use baselines::{Calibration, CalibrationPair, GroundTruth, MethodInputs};
+use baselines::{Calibration, GroundTruth, MethodInputs};
 use cv2x_loca::PipelineConfig;
 use cv2x_loca::methods::{self, Method, MethodContext};
 use scenario::{Scenario, simulate};
@@ -24,12 +24,7 @@ pub fn measure(road_m: f64) -> Result<(String, String)> {
     for (col, n) in [3u32, 6].into_iter().enumerate() {
         let scenario = Scenario::preset("elevated")?.with_road_length_m(road_m)?.with_hearing(Some(n), None)?;
         let sim = simulate(&scenario, 20_230_401)?;
-        let pairs = sim
-            .scenario
-            .calibration_pairs(1)?
-            .into_iter()
-            .map(|p| CalibrationPair { rssi_dbm: p.rssi_dbm, distance_m: p.distance_m })
-            .collect();
+        let pairs = sim.scenario.calibration_pairs(1)?;
         let context = MethodContext {
             nominal: sim.nominal_deployment.clone(),
             beacons: Arc::new(sim.beacons.clone()),
