@@ -32,3 +32,8 @@ pub use pipeline::{
     CoarseEstimator, CoarseStatus, Corrected, Fallback, Localization, NoCoarse, Pipeline, PipelineConfig,
     PipelineTracker, ReportsCoarse, Skipped, TrackPoint, Variant, localize_with,
 };
+
+// The README's example is compiled and run as a doc test.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

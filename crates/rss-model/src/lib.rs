@@ -47,3 +47,8 @@ pub use error::{Error, Result};
 pub use estimate::{Estimate, EstimateFlags, PerSnapshot, PositionEstimator, Tracker};
 pub use path_loss::LogDistance;
 pub use types::{Beacon, CalibrationPair, MacAddress, Position, Reading, Rsu, RsuId, Snapshot, Vector};
+
+// The README's example is compiled and run as a doc test.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
