@@ -89,9 +89,13 @@ impl Scale {
 }
 
 /// The methods of the sweeps: Table III without GRNN-UKF and CF-LS-UKF, which the paper
-/// also leaves out of Fig. 4–8 after their failure in (iii) and (iv).
+/// also leaves out of Fig. 4–8 after their failure in (iii) and (iv), plus
+/// CV2X-LOCA-tuned.
 fn sweep_methods() -> Vec<Method> {
-    Method::table_iii().into_iter().filter(|m| !matches!(m.name(), "GRNN-UKF" | "CF-LS-UKF")).collect()
+    let mut m: Vec<Method> =
+        Method::table_iii().into_iter().filter(|m| !matches!(m.name(), "GRNN-UKF" | "CF-LS-UKF")).collect();
+    m.push(Method::TunedPipeline);
+    m
 }
 
 /// Table III's methods, CV2X-LOCA with the tuned settings, and the ablations.
