@@ -23,8 +23,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let truth = sim.truth_of(sim.vehicles[0]);
     let mut crlb = (0.0, 0usize);
-    for (s, t) in sim.snapshots.iter().zip(truth) {
+    let truth_at = |time_s: f64| truth.iter().find(|t| (t.time_s - time_s).abs() < 1e-3);
+    for s in &sim.snapshots {
         let epoch = sim.true_deployment.resolve(s)?;
+        let Some(t) = truth_at(s.time_s) else { continue };
         if let Ok(b) = bounds::crlb(t.position, bounds::epoch_links(&epoch)) {
             crlb = (crlb.0 + b.mse_m2(), crlb.1 + 1);
         }
@@ -36,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (mut sum, mut n, mut failed) = (0.0, 0usize, 0usize);
         for s in &sim.snapshots {
             let epoch = sim.nominal_deployment.resolve(s)?;
-            let Some(t) = truth.iter().find(|t| (t.time_s - s.time_s).abs() < 1e-3) else { continue };
+            let Some(t) = truth_at(s.time_s) else { continue };
             match tracker.step(&epoch) {
                 Ok(e) => {
                     sum += nalgebra::distance(&e.position, &t.position);
