@@ -2,7 +2,7 @@
 //! trilateration with the fitted model, and the UKF with the CVLC model over the fixes
 //! (Huang et al. 2020).
 
-use rss_model::{Epoch, Estimate, EstimateFlags, LogDistance, PositionEstimator, Tracker};
+use rss_model::{Epoch, Estimate, EstimateFlags, LogDistance, PositionEstimator};
 use ukf_track::{Filtered, TrackerConfig};
 
 use crate::calibration::Calibration;
@@ -208,21 +208,7 @@ impl CfLsUkf {
     }
 }
 
-impl Tracker for CfLsUkf {
-    type Error = Error;
-
-    fn name(&self) -> &'static str {
-        Self::NAME
-    }
-
-    fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
-        Ok(self.inner.step(epoch)?)
-    }
-
-    fn reset(&mut self) {
-        self.inner.reset();
-    }
-}
+tracker_via_filtered!(CfLsUkf);
 
 #[cfg(test)]
 mod tests {

@@ -2,7 +2,7 @@
 //! maps RSS to distance, LLS turns the distances into a fix, and the UKF with the CVLC
 //! model filters the fixes (Jondhale & Deshpande 2018).
 
-use rss_model::{Epoch, Estimate, PositionEstimator, Tracker};
+use rss_model::{Epoch, Estimate, PositionEstimator};
 use ukf_track::{Filtered, TrackerConfig};
 
 use crate::calibration::Calibration;
@@ -322,21 +322,7 @@ impl GrnnUkf {
     }
 }
 
-impl Tracker for GrnnUkf {
-    type Error = Error;
-
-    fn name(&self) -> &'static str {
-        Self::NAME
-    }
-
-    fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
-        Ok(self.inner.step(epoch)?)
-    }
-
-    fn reset(&mut self) {
-        self.inner.reset();
-    }
-}
+tracker_via_filtered!(GrnnUkf);
 
 #[cfg(test)]
 mod tests {

@@ -81,6 +81,30 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+/// Implements [`rss_model::Tracker`] for a method type whose `inner` field is a
+/// [`ukf_track::Filtered`] tracker and which has a `NAME` constant: the tracked methods
+/// (GRNN-UKF, CF-LS-UKF, SDP-ML-KF) are their front end filtered by `ukf-track`, so
+/// their tracker impls are this one delegation.
+macro_rules! tracker_via_filtered {
+    ($method:ty) => {
+        impl rss_model::Tracker for $method {
+            type Error = crate::error::Error;
+
+            fn name(&self) -> &'static str {
+                Self::NAME
+            }
+
+            fn step(&mut self, epoch: &rss_model::Epoch) -> crate::error::Result<rss_model::Estimate> {
+                Ok(self.inner.step(epoch)?)
+            }
+
+            fn reset(&mut self) {
+                self.inner.reset();
+            }
+        }
+    };
+}
+
 mod calibration;
 mod cf_ls_ukf;
 mod error;

@@ -1,11 +1,10 @@
 //! SDP-ML-KF: the ℓ2 SDP relaxation of the ML estimator, then a linear Kalman filter with
 //! the constant-velocity model over its fixes (Zhang et al. 2021).
 
-use rss_model::{Epoch, Estimate, Tracker};
 use sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 use ukf_track::{Filtered, TrackerConfig};
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// Configuration of [`SdpMlKf`].
 #[derive(Debug, Clone, PartialEq)]
@@ -94,27 +93,13 @@ impl SdpMlKf {
     }
 }
 
-impl Tracker for SdpMlKf {
-    type Error = Error;
-
-    fn name(&self) -> &'static str {
-        Self::NAME
-    }
-
-    fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
-        Ok(self.inner.step(epoch)?)
-    }
-
-    fn reset(&mut self) {
-        self.inner.reset();
-    }
-}
+tracker_via_filtered!(SdpMlKf);
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::test_support::noise_free_epoch;
-    use rss_model::{EstimateFlags, Position};
+    use rss_model::{EstimateFlags, Position, Tracker};
 
     #[test]
     fn noise_free_constant_velocity_track_is_recovered() {
