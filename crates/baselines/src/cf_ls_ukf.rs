@@ -148,7 +148,7 @@ impl Default for CfLsUkfConfig {
     }
 }
 
-/// Curve fit + LS + UKF (Table III "CF-LS-UKF"); a [`Tracker`].
+/// Curve fit + LS + UKF (Table III "CF-LS-UKF"); a [`Tracker`](rss_model::Tracker).
 ///
 /// 1. [`CurveFit`]: one global (P0, γ) fitted on calibration pairs from a reference
 ///    environment;

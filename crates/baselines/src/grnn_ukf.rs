@@ -252,7 +252,7 @@ impl Default for GrnnUkfConfig {
     }
 }
 
-/// GRNN + LLS + UKF (Table III "GRNN-UKF"); a [`Tracker`].
+/// GRNN + LLS + UKF (Table III "GRNN-UKF"); a [`Tracker`](rss_model::Tracker).
 ///
 /// 1. [`Grnn`]: $\hat d_i = \sum_k d_k K_h(P_i - P_k) / \sum_k K_h(P_i - P_k)$, trained on
 ///    calibration pairs from a reference environment;

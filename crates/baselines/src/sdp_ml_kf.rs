@@ -27,7 +27,7 @@ impl Default for SdpMlKfConfig {
     }
 }
 
-/// SDP + linear Kalman filter (Table III "SDP-ML-KF"); a [`Tracker`].
+/// SDP + linear Kalman filter (Table III "SDP-ML-KF"); a [`Tracker`](rss_model::Tracker).
 ///
 /// 1. The convex relaxation of §III-C (Eq. 9–15, `sdp_coarse::SdpEstimator`) with
 ///    $f(\mu) = \|\mu\|_2$:
@@ -47,8 +47,8 @@ impl Default for SdpMlKfConfig {
 /// Metres, seconds, dBm.
 ///
 /// # Errors
-/// Construction: [`Error::Track`] for an invalid tracker configuration, [`Error::Coarse`]
-/// for an invalid SDP configuration. Steps: [`Error::Track`] for time going backwards,
+/// Construction: [`Error::Track`](crate::Error::Track) for an invalid tracker configuration, [`Error::Coarse`](crate::Error::Coarse)
+/// for an invalid SDP configuration. Steps: [`Error::Track`](crate::Error::Track) for time going backwards,
 /// non-finite time, or no fix yet (the SDP's own failure is in the inner tracker's
 /// `last_coarse`).
 ///
@@ -80,7 +80,7 @@ impl SdpMlKf {
     /// An SDP-ML-KF tracker with no track yet.
     ///
     /// # Errors
-    /// [`Error::Coarse`] for an invalid SDP configuration, [`Error::Track`] for an invalid
+    /// [`Error::Coarse`](crate::Error::Coarse) for an invalid SDP configuration, [`Error::Track`](crate::Error::Track) for an invalid
     /// tracker configuration.
     pub fn new(config: SdpMlKfConfig) -> Result<Self> {
         let sdp = SdpEstimator::new(config.sdp)?;
