@@ -13,25 +13,15 @@ use std::sync::Arc;
 use anyhow::{Context, bail};
 use cv2x_loca::methods::{self, Method, MethodContext};
 use cv2x_loca::{Fallback, Localization, PipelineConfig};
-use data_match::{Inputs, MatchConfig, RsuTable};
+use data_match::{MatchConfig, RsuTable};
 use rss_model::LogDistance;
 
 /// Arguments of `cv2x-loca localize`.
 #[derive(Debug, clap::Args)]
 pub struct LocalizeArgs {
-    /// The RSU table (`rsu`, `x`,`y` or `lat`,`lon`, optional `p0_dbm`, `gamma`).
-    #[arg(long, value_name = "CSV")]
-    pub rsus: PathBuf,
-    /// A vehicle log G_j (`mac`, `timestamp`, `rsu`, `rssi`); repeat for several files.
-    #[arg(long, value_name = "CSV", required = true)]
-    pub log: Vec<PathBuf>,
-    /// An RSU log G_i (`rsu`, `mac`, `timestamp`, `rssi`); repeatable.
-    #[arg(long, value_name = "CSV")]
-    pub rsu_log: Vec<PathBuf>,
-    /// An RSU-to-RSU beacon log for the C-RSU correction; repeatable. Without it every
-    /// RSU keeps the nominal γ (flagged `nominal_gamma`).
-    #[arg(long, value_name = "CSV")]
-    pub beacons: Vec<PathBuf>,
+    /// The RSU table and the logs.
+    #[command(flatten)]
+    pub inputs: super::inputs::LogInputs,
     /// The method (`cv2x-loca methods` lists them). Default CV2X-LOCA.
     #[arg(long, value_name = "NAME")]
     pub method: Option<String>,
@@ -192,14 +182,15 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     );
     let sigma = args.sigma.or(file.sigma_db).unwrap_or(2.0);
 
-    let table = RsuTable::from_path(&args.rsus).with_context(|| format!("reading {}", args.rsus.display()))?;
+    let table =
+        RsuTable::from_path(&args.inputs.rsus).with_context(|| format!("reading {}", args.inputs.rsus.display()))?;
     let p0 = match args.p0.or(file.p0_dbm) {
         Some(p) => p,
         None => match table.entries().find(|e| e.p0_dbm.is_none()) {
             Some(e) => bail!(
                 "RSU {} ({}:{}) has no p0_dbm: give the nominal P0 with --p0",
                 e.rsu.id,
-                args.rsus.display(),
+                args.inputs.rsus.display(),
                 e.line
             ),
             None => table.entries().find_map(|e| e.p0_dbm).unwrap_or(0.0),
@@ -211,7 +202,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             Some(e) => bail!(
                 "RSU {} ({}:{}) has no gamma: give the nominal path-loss exponent with --gamma",
                 e.rsu.id,
-                args.rsus.display(),
+                args.inputs.rsus.display(),
                 e.line
             ),
             None => table.entries().find_map(|e| e.gamma).unwrap_or(3.0),
@@ -220,12 +211,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let nominal = LogDistance::new(p0, gamma, LogDistance::D0_M, sigma)
         .context("nominal path-loss model (--p0, --gamma, --sigma)")?;
 
-    let inputs = Inputs {
-        rsus: args.rsus.clone(),
-        vehicle_logs: args.log.clone(),
-        rsu_logs: args.rsu_log.clone(),
-        beacon_logs: args.beacons.clone(),
-    };
+    let inputs = args.inputs.to_inputs();
     let config = MatchConfig { tolerance_s: tolerance_ms / 1000.0, ..MatchConfig::default() };
     let matched = data_match::load(&inputs, config)?;
     eprintln!("{}", matched.report);

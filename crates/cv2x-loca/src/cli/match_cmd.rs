@@ -18,19 +18,9 @@ use data_match::{LogKind, MatchConfig, Matcher, RsuTable, SnapshotWriter};
 /// Arguments of `cv2x-loca match`.
 #[derive(Debug, clap::Args)]
 pub struct MatchArgs {
-    /// The RSU table (`rsu`, `x`,`y` or `lat`,`lon`, optional `p0_dbm`, `gamma`).
-    #[arg(long, value_name = "CSV")]
-    pub rsus: PathBuf,
-    /// A vehicle log G_j (`mac`, `timestamp`, `rsu`, `rssi`); repeat for several files.
-    #[arg(long, value_name = "CSV", required = true)]
-    pub log: Vec<PathBuf>,
-    /// An RSU log G_i (`rsu`, `mac`, `timestamp`, `rssi`); repeat for several files.
-    #[arg(long, value_name = "CSV")]
-    pub rsu_log: Vec<PathBuf>,
-    /// A beacon log (`receiver`, `sender`, `timestamp`, `rssi`), checked and reported;
-    /// repeat for several files.
-    #[arg(long, value_name = "CSV")]
-    pub beacons: Vec<PathBuf>,
+    /// The RSU table and the logs.
+    #[command(flatten)]
+    pub inputs: super::inputs::LogInputs,
     /// Where to write the snapshots (`snapshots.csv` format).
     #[arg(long, value_name = "CSV")]
     pub out: PathBuf,
@@ -83,15 +73,17 @@ pub fn run(args: MatchArgs) -> anyhow::Result<()> {
         max_listed_rejections: args.max_listed,
         correct_rsu_clocks: !args.no_clock_correction,
     };
-    let rsus = RsuTable::from_path(&args.rsus)?;
+    let rsus = RsuTable::from_path(&args.inputs.rsus)?;
     let mut matcher = Matcher::new(&rsus, config)?;
     if let Some(path) = &args.rejections {
         let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         matcher.log_rejections_to(BufWriter::new(f), &path.display().to_string())?;
     }
-    for (kind, paths) in
-        [(LogKind::VehicleLog, &args.log), (LogKind::RsuLog, &args.rsu_log), (LogKind::Beacons, &args.beacons)]
-    {
+    for (kind, paths) in [
+        (LogKind::VehicleLog, &args.inputs.log),
+        (LogKind::RsuLog, &args.inputs.rsu_log),
+        (LogKind::Beacons, &args.inputs.beacons),
+    ] {
         for p in paths {
             matcher.add_path(kind, p)?;
         }

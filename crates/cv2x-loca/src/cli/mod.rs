@@ -2,6 +2,7 @@
 
 pub mod calibrate;
 pub mod evaluate;
+pub mod inputs;
 pub mod localize;
 pub mod match_cmd;
 pub mod methods;

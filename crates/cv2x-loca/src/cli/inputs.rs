@@ -1,0 +1,35 @@
+//! The input files every log-reading subcommand (`match`, `localize`) takes, in one
+//! place: the RSU table and the three kinds of log (formats in `docs/formats.md`).
+
+use std::path::PathBuf;
+
+/// The RSU table and the logs.
+#[derive(Debug, clap::Args)]
+pub struct LogInputs {
+    /// The RSU table (`rsu`, `x`,`y` or `lat`,`lon`, optional `p0_dbm`, `gamma`).
+    #[arg(long, value_name = "CSV")]
+    pub rsus: PathBuf,
+    /// A vehicle log G_j (`mac`, `timestamp`, `rsu`, `rssi`); repeat for several files.
+    #[arg(long, value_name = "CSV", required = true)]
+    pub log: Vec<PathBuf>,
+    /// An RSU log G_i (`rsu`, `mac`, `timestamp`, `rssi`); repeat for several files.
+    #[arg(long, value_name = "CSV")]
+    pub rsu_log: Vec<PathBuf>,
+    /// An RSU-to-RSU beacon log (`receiver`, `sender`, `timestamp`, `rssi`); repeat for
+    /// several files. `match` checks and reports it; `localize` uses it for the C-RSU
+    /// correction (without it every RSU keeps the nominal γ, flagged `nominal_gamma`).
+    #[arg(long, value_name = "CSV")]
+    pub beacons: Vec<PathBuf>,
+}
+
+impl LogInputs {
+    /// The files as `data-match` takes them.
+    pub fn to_inputs(&self) -> data_match::Inputs {
+        data_match::Inputs {
+            rsus: self.rsus.clone(),
+            vehicle_logs: self.log.clone(),
+            rsu_logs: self.rsu_log.clone(),
+            beacon_logs: self.beacons.clone(),
+        }
+    }
+}
