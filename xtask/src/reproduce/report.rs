@@ -315,20 +315,23 @@ fn palette(i: usize) -> RGBColor {
     C[i % C.len()]
 }
 
-/// A line chart of several named series.
+/// A line chart of several named series; `log_y` puts the y axis on a log scale (errors
+/// that span orders of magnitude between methods, as LLS's against the filters').
 fn line_chart(
     path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
+    log_y: bool,
 ) -> Result<()> {
     let pts = series.iter().flat_map(|(_, p)| p.iter().copied());
-    let (mut x0, mut x1, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, 0.0f64);
     for (x, y) in pts {
         x0 = x0.min(x);
         x1 = x1.max(x);
-        if y.is_finite() {
+        if y.is_finite() && y > 0.0 {
+            y0 = y0.min(y);
             y1 = y1.max(y);
         }
     }
@@ -336,24 +339,41 @@ fn line_chart(
         (x0, x1) = (x0.min(0.0), x0.max(0.0) + 1.0);
     }
     let y1 = if y1 > 0.0 { y1 * 1.05 } else { 1.0 };
+    let y0 = if y0.is_finite() && y0 < y1 { y0 / 1.2 } else { y1 / 10.0 };
     let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
+    // The two axis types are different Rust types: one body, expanded for each.
+    macro_rules! draw_on {
+        ($y_range:expr) => {{
+            let mut chart = ChartBuilder::on(&root)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(45)
+                .y_label_area_size(60)
+                .build_cartesian_2d(x0..x1, $y_range)?;
+            chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw()?;
+            for (i, (name, p)) in series.iter().enumerate() {
+                let color = palette(i);
+                let visible = p.iter().copied().filter(|(_, y)| y.is_finite() && (!log_y || *y > 0.0));
+                chart
+                    .draw_series(LineSeries::new(visible, color.stroke_width(2)))?
+                    .label(name.as_str())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()?;
+        }};
+    }
     let draw = || -> std::result::Result<(), Box<dyn std::error::Error>> {
         root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, 0.0..y1)?;
-        chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw()?;
-        for (i, (name, p)) in series.iter().enumerate() {
-            let color = palette(i);
-            chart
-                .draw_series(LineSeries::new(p.iter().copied().filter(|(_, y)| y.is_finite()), color.stroke_width(2)))?
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+        if log_y {
+            draw_on!((y0..y1).log_scale());
+        } else {
+            draw_on!(0.0..y1);
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).draw()?;
         root.present()?;
         Ok(())
     };
@@ -383,8 +403,9 @@ fn along_road_figures(dir: &Path, exp: &Experiment, state: &State) -> Result<Vec
             &p,
             &format!("Fig. 4: error along the road, {}", c.label),
             "x along the road (m)",
-            "mean error (m)",
+            "mean error (m, log scale)",
             &series,
+            true,
         )?;
         out.push(p);
     }
@@ -410,7 +431,7 @@ fn cdf_figures(dir: &Path, exp: &Experiment, state: &State) -> Result<Vec<PathBu
             }
         }
         let p = dir.join(format!("cdf_{}.svg", c.key.replace('@', "_")));
-        line_chart(&p, &format!("Error CDF, {}", c.label), "error (m)", "fraction of instants", &series)?;
+        line_chart(&p, &format!("Error CDF, {}", c.label), "error (m)", "fraction of instants", &series, false)?;
         out.push(p);
     }
     let p = dir.join("cdf.csv");
@@ -431,6 +452,6 @@ fn sweep_figure(dir: &Path, exp: &Experiment, state: &State) -> Result<PathBuf> 
         })
         .collect();
     let p = dir.join(format!("{}.svg", exp.name));
-    line_chart(&p, exp.title, exp.x_label.unwrap_or("case"), "ALE (m, standard convention)", &series)?;
+    line_chart(&p, exp.title, exp.x_label.unwrap_or("case"), "ALE (m, standard convention, log scale)", &series, true)?;
     Ok(p)
 }
