@@ -1,7 +1,7 @@
 //! `cargo xtask tidy`: repository hygiene checks that rustc and clippy do not make.
 //!
 //! Every Rust source file must open with a `//!` module doc comment (STYLE rule 13,
-//! after rust-analyzer's `TidyDocs`), and no test may be `#[ignore]`d.
+//! after rust-analyzer's `TidyDocs`), and no test may carry the `ignore` attribute.
 
 use std::path::{Path, PathBuf};
 
@@ -75,7 +75,8 @@ mod tests {
     fn a_file_without_module_docs_is_flagged() {
         assert_eq!(check_text("fn main() {}\n"), vec!["does not open with a `//!` doc comment"]);
         assert!(check_text("\n//! Docs.\nfn main() {}\n").is_empty());
-        assert_eq!(check_text("//! Docs.\n#[ignore]\n#[test]\nfn t() {}\n"), vec!["contains an ignored test"]);
+        let ignored = concat!("//! Docs.\n#[", "ignore]\n#[test]\nfn t() {}\n");
+        assert_eq!(check_text(ignored), vec!["contains an ignored test"]);
     }
 
     #[test]
