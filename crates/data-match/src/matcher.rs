@@ -309,15 +309,7 @@ impl Matcher {
         let col = |k| cols.required(k, &BEACON_COLUMNS, path);
         let (c_recv, c_send, c_time, c_rssi) = (col(0)?, col(1)?, col(2)?, col(3)?);
         while let Some(row) = csv.next_row()? {
-            let (line, rec) = match row {
-                Row::Blank => {
-                    self.files[file].blank_lines += 1;
-                    continue;
-                }
-                Row::Record(line, rec) => (line, rec),
-            };
-            check_line(line, path)?;
-            self.files[file].records += 1;
+            let Some((line, rec)) = counted(row, &mut self.files[file], path)? else { continue };
             let parsed = (|| {
                 let rec = check_width(rec, cols.width)?;
                 let time = timestamp(rec.get(c_time))?;
@@ -382,15 +374,7 @@ impl Matcher {
         let (c_mac, c_time, c_rsu, c_rssi) = (col(0)?, col(1)?, col(2)?, col(3)?);
         let code = if kind == LogKind::RsuLog { KIND_RSU } else { KIND_VEHICLE };
         while let Some(row) = csv.next_row()? {
-            let (line, rec) = match row {
-                Row::Blank => {
-                    self.files[file].blank_lines += 1;
-                    continue;
-                }
-                Row::Record(line, rec) => (line, rec),
-            };
-            check_line(line, path)?;
-            self.files[file].records += 1;
+            let Some((line, rec)) = counted(row, &mut self.files[file], path)? else { continue };
             let parsed = (|| {
                 let rec = check_width(rec, cols.width)?;
                 let f = rec.get(c_mac);
@@ -787,6 +771,27 @@ impl Windower {
 }
 
 /// Checks a line number fits the packed origin.
+/// Accounts for one row of a log in its file's report: a blank line is counted and
+/// yields `None`; a record is counted, its line number checked (see [`check_line`]),
+/// and returned.
+fn counted<'r>(
+    row: Row<'r>,
+    report: &mut FileReport,
+    path: &str,
+) -> Result<Option<(u64, std::result::Result<&'r crate::lines::Fields, &'static str>)>> {
+    match row {
+        Row::Blank => {
+            report.blank_lines += 1;
+            Ok(None)
+        }
+        Row::Record(line, rec) => {
+            check_line(line, path)?;
+            report.records += 1;
+            Ok(Some((line, rec)))
+        }
+    }
+}
+
 fn check_line(line: u64, path: &str) -> Result<()> {
     if line >= 1 << LINE_BITS {
         return Err(Error::TooLarge { path: path.to_owned(), what: "line number" });
