@@ -2,7 +2,7 @@
 //! RSUs, for the paper's §VI comparison (8.26, 9.42 and 11.28 ms for SDP-LSRE, SDP-ML-KF
 //! and CV2X-LOCA in MATLAB + CVX).
 //!
-//! Every method is built from the registry (`baselines::Method::build`) and driven as a
+//! Every method is built from the registry (`cv2x_baselines::Method::build`) and driven as a
 //! `Tracker` over a pre-generated 25 km/h drive of 1,000 epochs (Table II layout: RSUs
 //! every 60 m on both sides of a 14 m road, σ = 2 dB, γ = 3), so a per-snapshot method's
 //! time is one `estimate` and a tracker's one `step` (predict + update + its coarse fix).
@@ -14,12 +14,12 @@ use std::hint::black_box;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use baselines::{Calibration, CalibrationPair, CurveFit, Grnn, GrnnConfig, GroundTruth, Method, MethodInputs};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use cv2x_baselines::{Calibration, CalibrationPair, CurveFit, Grnn, GrnnConfig, GroundTruth, Method, MethodInputs};
+use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 
 const STEPS: usize = 1000;
 

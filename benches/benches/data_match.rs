@@ -5,7 +5,7 @@
 //! peak memory) come from the `match_files` example: see docs/performance.md.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use data_match::{MatchConfig, MatchedSnapshot, Matcher, RsuTable, SnapshotWriter};
+use cv2x_data_match::{MatchConfig, MatchedSnapshot, Matcher, RsuTable, SnapshotWriter};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

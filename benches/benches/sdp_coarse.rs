@@ -11,11 +11,11 @@
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
-use sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 
 const SIZES: [usize; 4] = [3, 4, 6, 8];
 

@@ -7,17 +7,17 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("simulate");
     for speed in [25.0, 100.0] {
-        let s = scenario::Scenario::preset("skyscrapers").unwrap().with_speed_kmh(speed).unwrap();
+        let s = cv2x_scenario::Scenario::preset("skyscrapers").unwrap().with_speed_kmh(speed).unwrap();
         group.bench_with_input(BenchmarkId::new("table_ii_road_kmh", speed as u32), &s, |b, s| {
             let mut seed = 0;
             b.iter(|| {
                 seed += 1;
-                scenario::simulate(s, seed).unwrap()
+                cv2x_scenario::simulate(s, seed).unwrap()
             });
         });
     }
-    let s = scenario::Scenario::preset("skyscrapers").unwrap();
-    let sim = scenario::simulate(&s, 1).unwrap();
+    let s = cv2x_scenario::Scenario::preset("skyscrapers").unwrap();
+    let sim = cv2x_scenario::simulate(&s, 1).unwrap();
     let dir = std::env::temp_dir().join(format!("cv2x-bench-simulate-{}", std::process::id()));
     group.bench_function("write_dir_25_kmh", |b| b.iter(|| sim.write_dir(&dir).unwrap()));
     group.finish();

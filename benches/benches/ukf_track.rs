@@ -8,12 +8,14 @@
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use nalgebra::{Matrix4, Vector2, Vector4};
-use rss_model::{Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker};
-use ukf_track::{
+use cv2x_rss_model::{
+    Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker,
+};
+use cv2x_ukf_track::{
     Cvlc, Filter, Filtered, KalmanFilter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance,
     StateObservation, TrackerConfig, Ukf,
 };
+use nalgebra::{Matrix4, Vector2, Vector4};
 
 /// 1000 deterministic pseudo-measurements along a 25 km/h drive (no RNG needed: a
 /// low-discrepancy wiggle stands in for the fix noise).

@@ -9,10 +9,10 @@
 //! match back to themselves).
 #![no_main]
 
-use data_match::{MatchConfig, MatchedSnapshot, Matcher, RsuTable, SnapshotWriter};
+use cv2x_data_match::{MatchConfig, MatchedSnapshot, Matcher, RsuTable, SnapshotWriter};
 use libfuzzer_sys::fuzz_target;
 
-fn run(rsus: &RsuTable, config: &MatchConfig, logs: [&[u8]; 3]) -> Option<(Vec<MatchedSnapshot>, data_match::Report)> {
+fn run(rsus: &RsuTable, config: &MatchConfig, logs: [&[u8]; 3]) -> Option<(Vec<MatchedSnapshot>, cv2x_data_match::Report)> {
     let mut m = Matcher::new(rsus, config.clone()).ok()?;
     // A file with a bad header is an error of that file; the others still count.
     let _ = m.add_vehicle_log(logs[0], "vehicle_log.csv");

@@ -6,18 +6,18 @@ use std::sync::Arc;
 
 use cv2x_loca::methods::{self, Method, MethodContext};
 use cv2x_loca::{Localization, PipelineConfig, Variant};
-use scenario::{Scenario, Simulation, TrackPoint, metrics, pair, simulate};
+use cv2x_scenario::{Scenario, Simulation, TrackPoint, metrics, pair, simulate};
 
 fn context(sim: &Simulation) -> MethodContext {
     MethodContext {
         nominal: sim.nominal_deployment.clone(),
         beacons: Arc::new(sim.beacons.clone()),
-        inputs: baselines::MethodInputs::default(),
+        inputs: cv2x_baselines::MethodInputs::default(),
         pipeline: PipelineConfig::paper(),
     }
 }
 
-fn evaluate(sim: &Simulation, track: &Localization) -> scenario::Metrics {
+fn evaluate(sim: &Simulation, track: &Localization) -> cv2x_scenario::Metrics {
     let points: Vec<TrackPoint> = track
         .points
         .iter()

@@ -7,9 +7,9 @@
 
 use std::sync::Arc;
 
-use baselines::{Calibration, GroundTruth, MethodInputs, methods};
-use rss_model::{Tracker, bounds};
-use scenario::{Scenario, simulate};
+use cv2x_baselines::{Calibration, GroundTruth, MethodInputs, methods};
+use cv2x_rss_model::{Tracker, bounds};
+use cv2x_scenario::{Scenario, simulate};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scenario = Scenario::preset("elevated")?.with_road_length_m(600.0)?;
@@ -34,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("{} instants; single-fix CRLB (RMSE) {:.2} m\n", sim.snapshots.len(), (crlb.0 / crlb.1 as f64).sqrt());
     println!("{:10}  {:>8}  {:>9}", "method", "ALE (m)", "no fix");
     for info in methods() {
-        let mut tracker = baselines::build(info.name, &inputs)?;
+        let mut tracker = cv2x_baselines::build(info.name, &inputs)?;
         let (mut sum, mut n, mut failed) = (0.0, 0usize, 0usize);
         for s in &sim.snapshots {
             let epoch = sim.nominal_deployment.resolve(s)?;

@@ -13,21 +13,21 @@ use crate::error::{Error, Result};
 use crate::grnn_ukf::{Grnn, GrnnConfig};
 
 /// One calibration reading (defined in `rss-model`, the same type the simulator's
-/// `scenario::calibration_pairs` returns, so its pairs pass to [`Calibration::new`]
+/// `cv2x_scenario::calibration_pairs` returns, so its pairs pass to [`Calibration::new`]
 /// unconverted).
-pub use rss_model::CalibrationPair;
+pub use cv2x_rss_model::CalibrationPair;
 
 /// A validated set of calibration pairs.
 ///
 /// # Examples
 /// ```
-/// use baselines::{Calibration, CalibrationPair};
+/// use cv2x_baselines::{Calibration, CalibrationPair};
 /// let pairs = [(-40.0, 1.0), (-70.0, 10.0), (-100.0, 100.0)]
 ///     .map(|(rssi_dbm, distance_m)| CalibrationPair { rssi_dbm, distance_m });
 /// let cal = Calibration::new(pairs.to_vec())?;
 /// assert_eq!(cal.len(), 3);
 /// assert!(Calibration::new(vec![CalibrationPair { rssi_dbm: f64::NAN, distance_m: 1.0 }]).is_err());
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 ///
 /// # Shared fits

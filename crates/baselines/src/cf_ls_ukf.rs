@@ -2,8 +2,8 @@
 //! trilateration with the fitted model, and the UKF with the CVLC model over the fixes
 //! (Huang et al. 2020).
 
-use rss_model::{Epoch, Estimate, EstimateFlags, LogDistance, PositionEstimator};
-use ukf_track::{Filtered, TrackerConfig};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, LogDistance, PositionEstimator};
+use cv2x_ukf_track::{Filtered, TrackerConfig};
 
 use crate::calibration::Calibration;
 use crate::error::{Error, Result};
@@ -25,11 +25,11 @@ use crate::ls_ts::{LsTs, LsTsConfig};
 ///
 /// # Examples
 /// ```
-/// use baselines::{Calibration, CalibrationPair, CurveFit};
+/// use cv2x_baselines::{Calibration, CalibrationPair, CurveFit};
 /// let pairs = [1.0, 10.0, 100.0].map(|d: f64| CalibrationPair { rssi_dbm: -40.0 - 25.0 * d.log10(), distance_m: d });
 /// let fit = CurveFit::fit(&Calibration::new(pairs.to_vec())?)?;
 /// assert!((fit.model().exponent - 2.5).abs() < 1e-12 && (fit.model().p0_dbm + 40.0).abs() < 1e-12);
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CurveFit {
@@ -148,13 +148,13 @@ impl Default for CfLsUkfConfig {
     }
 }
 
-/// Curve fit + LS + UKF (Table III "CF-LS-UKF"); a [`Tracker`](rss_model::Tracker).
+/// Curve fit + LS + UKF (Table III "CF-LS-UKF"); a [`Tracker`](cv2x_rss_model::Tracker).
 ///
 /// 1. [`CurveFit`]: one global (P0, γ) fitted on calibration pairs from a reference
 ///    environment;
 /// 2. ranges $\hat d_i = d_0 10^{(P_0 - P_i)/(10\gamma)}$ (Eq. 19 with the fitted pair) and
 ///    the Gauss–Newton LS of [`LsTs`];
-/// 3. the UKF with the CVLC model over the fixes (Eq. 22–27, `ukf_track::Filtered`).
+/// 3. the UKF with the CVLC model over the fixes (Eq. 22–27, `cv2x_ukf_track::Filtered`).
 ///
 /// Consistent where the test environment matches the calibration (a noise-free
 /// calibration recovers P0 and γ exactly). One global γ cannot follow the environment:
@@ -176,12 +176,12 @@ impl Default for CfLsUkfConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::{Calibration, CalibrationPair, CfLsUkf, CfLsUkfConfig};
-/// use rss_model::Tracker;
+/// use cv2x_baselines::{Calibration, CalibrationPair, CfLsUkf, CfLsUkfConfig};
+/// use cv2x_rss_model::Tracker;
 /// let pairs = [1.0, 10.0, 100.0].map(|d: f64| CalibrationPair { rssi_dbm: -40.0 - 30.0 * d.log10(), distance_m: d });
 /// let tracker = CfLsUkf::new(&Calibration::new(pairs.to_vec())?, CfLsUkfConfig::default())?;
 /// assert_eq!(tracker.name(), "CF-LS-UKF");
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug)]
 pub struct CfLsUkf {
@@ -216,8 +216,8 @@ mod tests {
     use crate::calibration::CalibrationPair;
     use crate::test_support::{model, noise_free_epoch, rng};
     use approx::assert_relative_eq;
+    use cv2x_rss_model::Position;
     use rand_distr::{Distribution, Normal};
-    use rss_model::Position;
 
     #[test]
     fn noise_free_calibration_recovers_p0_and_gamma_and_the_position() {
@@ -262,7 +262,7 @@ mod tests {
         // then can CF-LS-UKF be right in environment (i) and wrong elsewhere for the
         // reason Table III gives.
         for preset in ["elevated", "tunnel"] {
-            let pairs = scenario::Scenario::preset(preset).unwrap().calibration_pairs(5).unwrap();
+            let pairs = cv2x_scenario::Scenario::preset(preset).unwrap().calibration_pairs(5).unwrap();
             let fit = CurveFit::fit(&Calibration::new(pairs.clone()).unwrap()).unwrap();
             let s = 2.0f64.hypot(0.5);
             let n = pairs.len() as f64;

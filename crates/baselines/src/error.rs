@@ -1,7 +1,7 @@
 //! The error type of `baselines`: one enum for every method, so that the registry can
 //! hand out trackers of a single type (`Box<dyn Tracker<Error = Error>>`).
 
-use rss_model::{MacAddress, RsuId};
+use cv2x_rss_model::{MacAddress, RsuId};
 
 /// Everything that can go wrong when configuring or running a baseline method.
 #[derive(Debug, thiserror::Error)]
@@ -10,7 +10,7 @@ pub enum Error {
     /// The epoch was rejected by `rss-model`: fewer readings than the method needs, or a
     /// non-finite RSSI or RSU coordinate.
     #[error(transparent)]
-    Model(#[from] rss_model::Error),
+    Model(#[from] cv2x_rss_model::Error),
     /// A configuration field is outside its admissible range.
     #[error("invalid configuration `{name}` = {value}: {reason}")]
     InvalidConfig {
@@ -102,12 +102,12 @@ pub enum Error {
     },
     /// The coarse SDP of SDP-ML-KF (`sdp-coarse`) rejected its configuration.
     #[error("coarse SDP: {0}")]
-    Coarse(#[from] sdp_coarse::Error),
+    Coarse(#[from] cv2x_sdp_coarse::Error),
     /// The trajectory filter of a tracked method (GRNN-UKF, CF-LS-UKF, SDP-ML-KF) failed:
     /// an invalid filter configuration, time going backwards, no fix yet to start the
     /// track from, or a numerical failure of the filter.
     #[error("trajectory filter: {0}")]
-    Track(#[from] ukf_track::Error),
+    Track(#[from] cv2x_ukf_track::Error),
     /// A tracker was given an epoch earlier than the previous one.
     #[error("time went backwards: epoch at {time_s} s after one at {previous_s} s")]
     TimeReversed {

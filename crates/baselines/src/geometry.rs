@@ -8,8 +8,8 @@
 //! and LLS subtracts squares of them (‖φᵢ‖² − ‖φ_r‖²), which would lose most of the
 //! significant digits; in the local frame every quantity is O(1).
 
+use cv2x_rss_model::{Epoch, Observation, Position, RsuId, Snapshot};
 use nalgebra::{Matrix2, Vector2};
-use rss_model::{Epoch, Observation, Position, RsuId, Snapshot};
 
 use crate::error::{Error, Result};
 

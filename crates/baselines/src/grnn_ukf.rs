@@ -2,8 +2,8 @@
 //! maps RSS to distance, LLS turns the distances into a fix, and the UKF with the CVLC
 //! model filters the fixes (Jondhale & Deshpande 2018).
 
-use rss_model::{Epoch, Estimate, PositionEstimator};
-use ukf_track::{Filtered, TrackerConfig};
+use cv2x_rss_model::{Epoch, Estimate, PositionEstimator};
+use cv2x_ukf_track::{Filtered, TrackerConfig};
 
 use crate::calibration::Calibration;
 use crate::error::{Error, Result, positive};
@@ -48,14 +48,14 @@ impl Default for GrnnConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::{Calibration, CalibrationPair, Grnn, GrnnConfig};
+/// use cv2x_baselines::{Calibration, CalibrationPair, Grnn, GrnnConfig};
 /// let pairs = (1..=100).map(|k| {
 ///     let d = f64::from(k);
 ///     CalibrationPair { rssi_dbm: -40.0 - 30.0 * d.log10(), distance_m: d }
 /// });
 /// let grnn = Grnn::fit(&Calibration::new(pairs.collect())?, &GrnnConfig::default())?;
 /// assert!((grnn.predict(-70.0) - 10.0).abs() < 1.0);
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grnn {
@@ -252,12 +252,12 @@ impl Default for GrnnUkfConfig {
     }
 }
 
-/// GRNN + LLS + UKF (Table III "GRNN-UKF"); a [`Tracker`](rss_model::Tracker).
+/// GRNN + LLS + UKF (Table III "GRNN-UKF"); a [`Tracker`](cv2x_rss_model::Tracker).
 ///
 /// 1. [`Grnn`]: $\hat d_i = \sum_k d_k K_h(P_i - P_k) / \sum_k K_h(P_i - P_k)$, trained on
 ///    calibration pairs from a reference environment;
 /// 2. [`Lls`]: $2(\phi_i-\phi_r)^T\theta = \|\phi_i\|^2-\|\phi_r\|^2-\hat d_i^2+\hat d_r^2$;
-/// 3. the UKF with the CVLC model over the fixes (Eq. 22–27, `ukf_track::Filtered`):
+/// 3. the UKF with the CVLC model over the fixes (Eq. 22–27, `cv2x_ukf_track::Filtered`):
 ///    failed fixes and epochs with fewer than 3 readings are predict-only steps.
 ///
 /// Consistent only where the test environment matches the calibration: with noise-free
@@ -282,12 +282,12 @@ impl Default for GrnnUkfConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::{Calibration, CalibrationPair, GrnnUkf, GrnnUkfConfig};
-/// use rss_model::Tracker;
+/// use cv2x_baselines::{Calibration, CalibrationPair, GrnnUkf, GrnnUkfConfig};
+/// use cv2x_rss_model::Tracker;
 /// let pairs = (1..=50).map(|k| CalibrationPair { rssi_dbm: -40.0 - 30.0 * f64::from(k).log10(), distance_m: f64::from(k) });
 /// let tracker = GrnnUkf::new(&Calibration::new(pairs.collect())?, GrnnUkfConfig::default())?;
 /// assert_eq!(tracker.name(), "GRNN-UKF");
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug)]
 pub struct GrnnUkf {
@@ -329,8 +329,8 @@ mod tests {
     use super::*;
     use crate::calibration::CalibrationPair;
     use crate::test_support::{model, noise_free_epoch, rng};
+    use cv2x_rss_model::Position;
     use rand_distr::{Distribution, Normal};
-    use rss_model::Position;
 
     fn exact_calibration(gamma: f64) -> Calibration {
         let m = model(gamma);

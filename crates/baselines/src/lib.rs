@@ -1,20 +1,20 @@
 //! The comparison methods of the CV2X-LOCA paper's Table III, each behind the shared
-//! [`rss_model::PositionEstimator`] or [`rss_model::Tracker`] trait, and a registry that
+//! [`cv2x_rss_model::PositionEstimator`] or [`cv2x_rss_model::Tracker`] trait, and a registry that
 //! builds any of them by its Table III name.
 //!
 //! # Brief overview
-//! Per-snapshot estimators ([`rss_model::PositionEstimator`]), ranges from Eq. 19 with
+//! Per-snapshot estimators ([`cv2x_rss_model::PositionEstimator`]), ranges from Eq. 19 with
 //! each observation's own path-loss model:
 //! - [`MlTrue`] — **an oracle**: Levenberg–Marquardt on the ML cost of Eq. 2 started at
 //!   the true position, which it is given ([`GroundTruth`]); its estimates carry
-//!   [`rss_model::EstimateFlags::ORACLE`];
+//!   [`cv2x_rss_model::EstimateFlags::ORACLE`];
 //! - [`LsTs`] (Taylor-series / Gauss–Newton LS with an Armijo line search: a descent
 //!   method whose fix never costs more than its start), [`Lls`] (linearised LS), [`Wlls`]
 //!   (weighted LLS), [`Wcl`] (weighted centroid), [`WclTs`] (WCL-started Taylor LS);
 //! - [`SdpLsre`] (SDP relaxation of the relative range error, solved as a second-order
 //!   cone program by Clarabel).
 //!
-//! Trackers ([`rss_model::Tracker`]):
+//! Trackers ([`cv2x_rss_model::Tracker`]):
 //! - [`LsEkf`] — an EKF on the raw RSS vector with the constant-velocity model, with a χ²
 //!   innovation gate that restarts a lost track from a fresh LS fix ([`InnovationGate`]);
 //! - [`SdpMlKf`] — the ℓ2 SDP of `sdp-coarse` then a linear Kalman filter;
@@ -25,14 +25,14 @@
 //!
 //! Every method has a validated `…Config` with documented defaults; iterative methods
 //! stop on a documented tolerance or cap and flag
-//! [`NOT_CONVERGED`](rss_model::EstimateFlags::NOT_CONVERGED) rather than return the last
+//! [`NOT_CONVERGED`](cv2x_rss_model::EstimateFlags::NOT_CONVERGED) rather than return the last
 //! iterate silently. Degenerate input (fewer than three readings, non-finite values,
 //! collinear or coincident RSUs, implausible RSSI) is a typed [`Error`], never a panic or
 //! a NaN position.
 //!
 //! The registry: [`methods`] lists every method ([`MethodInfo`]: Table III name, one-line
 //! description, reference, what it needs); [`build`] / [`Method::build`] construct one as
-//! a [`BoxedTracker`] (per-snapshot estimators wrapped in [`rss_model::PerSnapshot`]),
+//! a [`BoxedTracker`] (per-snapshot estimators wrapped in [`cv2x_rss_model::PerSnapshot`]),
 //! given the [`MethodInputs`] it needs (the truth for ML-True, calibration pairs for
 //! GRNN-UKF and CF-LS-UKF).
 //!
@@ -45,8 +45,8 @@
 //! Every registry method on one epoch of a vehicle at (30, 5) that hears three RSUs:
 //! ```
 //! use std::sync::Arc;
-//! use baselines::{Calibration, CalibrationPair, GroundTruth, MethodInputs, methods};
-//! use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+//! use cv2x_baselines::{Calibration, CalibrationPair, GroundTruth, MethodInputs, methods};
+//! use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 //!
 //! let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
 //! let (mac, truth) = (MacAddress::simulated(1), Position::new(30.0, 5.0));
@@ -81,20 +81,20 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-/// Implements [`rss_model::Tracker`] for a method type whose `inner` field is a
-/// [`ukf_track::Filtered`] tracker and which has a `NAME` constant: the tracked methods
+/// Implements [`cv2x_rss_model::Tracker`] for a method type whose `inner` field is a
+/// [`cv2x_ukf_track::Filtered`] tracker and which has a `NAME` constant: the tracked methods
 /// (GRNN-UKF, CF-LS-UKF, SDP-ML-KF) are their front end filtered by `ukf-track`, so
 /// their tracker impls are this one delegation.
 macro_rules! tracker_via_filtered {
     ($method:ty) => {
-        impl rss_model::Tracker for $method {
+        impl cv2x_rss_model::Tracker for $method {
             type Error = crate::error::Error;
 
             fn name(&self) -> &'static str {
                 Self::NAME
             }
 
-            fn step(&mut self, epoch: &rss_model::Epoch) -> crate::error::Result<rss_model::Estimate> {
+            fn step(&mut self, epoch: &cv2x_rss_model::Epoch) -> crate::error::Result<cv2x_rss_model::Estimate> {
                 Ok(self.inner.step(epoch)?)
             }
 

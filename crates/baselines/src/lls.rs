@@ -1,6 +1,6 @@
 //! LLS: linearised least squares (Saeed et al. 2018).
 
-use rss_model::{Epoch, Estimate, PositionEstimator};
+use cv2x_rss_model::{Epoch, Estimate, PositionEstimator};
 
 use crate::error::Result;
 use crate::geometry::{Frame, Ranging, ReferenceRsu, check_spread, linearised_ls};
@@ -42,8 +42,8 @@ pub struct LlsConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::Lls;
-/// use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId};
+/// use cv2x_baselines::Lls;
+/// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId};
 ///
 /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
 /// let truth = Position::new(20.0, 5.0);
@@ -82,7 +82,7 @@ impl Lls {
 
     /// LLS on already-computed ranges (used by GRNN-UKF, whose ranges come from a
     /// regression instead of Eq. 19).
-    pub(crate) fn solve(&self, method: &'static str, ranging: &Ranging) -> Result<rss_model::Position> {
+    pub(crate) fn solve(&self, method: &'static str, ranging: &Ranging) -> Result<cv2x_rss_model::Position> {
         check_spread(method, &ranging.points)?;
         let frame = Frame::fit(&ranging.points);
         let r = self.config.reference.index(ranging);
@@ -110,7 +110,7 @@ mod tests {
     use super::*;
     use crate::test_support::{epoch_at, noise_free_epoch};
     use approx::assert_relative_eq;
-    use rss_model::Position;
+    use cv2x_rss_model::Position;
 
     #[test]
     fn noise_free_ranges_give_the_true_position_for_every_reference() {

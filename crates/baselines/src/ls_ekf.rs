@@ -2,8 +2,8 @@
 //! (Page & Wickramarathne 2019).
 #![allow(non_snake_case)] // F, Q, P, H, R, S, K: the Kalman filter's own names.
 
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator, Snapshot, Tracker};
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix4, Vector4};
-use rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator, Snapshot, Tracker};
 
 use crate::error::{Error, Result, at_least_one, non_negative, positive};
 use crate::ls_ts::{LsTs, LsTsConfig};
@@ -149,12 +149,12 @@ struct State {
 ///
 /// # Examples
 /// ```
-/// use baselines::{LsEkf, LsEkfConfig};
-/// use rss_model::Tracker;
+/// use cv2x_baselines::{LsEkf, LsEkfConfig};
+/// use cv2x_rss_model::Tracker;
 /// let mut ekf = LsEkf::new(LsEkfConfig::default())?;
 /// assert_eq!(ekf.name(), "LS-EKF");
 /// ekf.reset();
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug, Clone)]
 pub struct LsEkf {
@@ -201,7 +201,7 @@ impl LsEkf {
             }
             at_least_one("gate.reinitialise_after", g.reinitialise_after)?;
             for dof in 1..=CACHED_DOF {
-                thresholds.push(ukf_track::chi2::chi2_quantile(g.probability, dof)?);
+                thresholds.push(cv2x_ukf_track::chi2::chi2_quantile(g.probability, dof)?);
             }
         }
         Ok(LsEkf { config, init: LsTs::new(config.init)?, state: None, thresholds, gated: 0, last_nis: None })
@@ -218,7 +218,7 @@ impl LsEkf {
     fn threshold(&self, gate: &InnovationGate, dof: usize) -> Result<f64> {
         match self.thresholds.get(dof.wrapping_sub(1)) {
             Some(t) => Ok(*t),
-            None => Ok(ukf_track::chi2::chi2_quantile(gate.probability, dof)?),
+            None => Ok(cv2x_ukf_track::chi2::chi2_quantile(gate.probability, dof)?),
         }
     }
 
@@ -228,7 +228,7 @@ impl LsEkf {
     }
 
     fn estimate_of(&self, s: &State, flags: EstimateFlags) -> Estimate {
-        let mut e = Estimate::fix(s.time_s, rss_model::Position::new(s.x[0], s.x[2]), Self::NAME);
+        let mut e = Estimate::fix(s.time_s, cv2x_rss_model::Position::new(s.x[0], s.x[2]), Self::NAME);
         e.covariance = Some(Matrix2::new(s.P[(0, 0)], s.P[(0, 2)], s.P[(2, 0)], s.P[(2, 2)]));
         e.flags = flags;
         e
@@ -309,7 +309,7 @@ impl Tracker for LsEkf {
 
     fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
         if !epoch.time_s.is_finite() {
-            return Err(rss_model::Error::NonFinite { name: "time_s" }.into());
+            return Err(cv2x_rss_model::Error::NonFinite { name: "time_s" }.into());
         }
         let Some(prev) = self.state else {
             return self.initialise(epoch);
@@ -365,7 +365,7 @@ impl Tracker for LsEkf {
 mod tests {
     use super::*;
     use crate::test_support::{noise_free_epoch, noisy_epoch, rng};
-    use rss_model::Position;
+    use cv2x_rss_model::Position;
 
     const RSUS: [(f64, f64); 6] = [(0.0, -1.0), (60.0, -1.0), (120.0, -1.0), (30.0, 15.0), (90.0, 15.0), (150.0, 15.0)];
 
@@ -493,7 +493,7 @@ mod tests {
             .iter()
             .map(|(_, truth)| {
                 let rsus: Vec<Position> = nearest3(truth).iter().map(|&(x, y)| Position::new(x, y)).collect();
-                rss_model::bounds::crlb_for_rsus(*truth, &rsus, &model).unwrap().mse_m2()
+                cv2x_rss_model::bounds::crlb_for_rsus(*truth, &rsus, &model).unwrap().mse_m2()
             })
             .sum::<f64>()
             / tail.len() as f64;

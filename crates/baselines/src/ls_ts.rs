@@ -1,6 +1,6 @@
 //! LS-TS: Taylor-series least squares (Zhu et al. 2014).
 
-use rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator};
 
 use crate::error::{Result, at_least_one, positive};
 use crate::geometry::{Frame, Ranging, ReferenceRsu, check_spread, linearised_ls, taylor_refine};
@@ -95,7 +95,7 @@ impl LsTsConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::{LsTs, LsTsConfig};
+/// use cv2x_baselines::{LsTs, LsTsConfig};
 /// assert!(LsTs::new(LsTsConfig { max_iterations: 0, ..LsTsConfig::default() }).is_err());
 /// ```
 #[derive(Debug, Clone, Copy, Default)]
@@ -122,7 +122,7 @@ impl LsTs {
     }
 
     /// LS-TS on already-computed ranges; returns the position and whether it converged.
-    pub(crate) fn solve(&self, method: &'static str, ranging: &Ranging) -> Result<(rss_model::Position, bool)> {
+    pub(crate) fn solve(&self, method: &'static str, ranging: &Ranging) -> Result<(cv2x_rss_model::Position, bool)> {
         check_spread(method, &ranging.points)?;
         let frame = Frame::fit(&ranging.points);
         let start = match self.config.start {
@@ -161,7 +161,7 @@ mod tests {
     use super::*;
     use crate::test_support::{epoch_at, noise_free_epoch};
     use approx::assert_relative_eq;
-    use rss_model::Position;
+    use cv2x_rss_model::Position;
 
     #[test]
     fn noise_free_ranges_give_the_true_position_from_either_start() {

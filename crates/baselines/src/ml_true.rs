@@ -4,8 +4,8 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, MacAddress, Position, PositionEstimator, Snapshot};
 use nalgebra::{Matrix2, Vector2};
-use rss_model::{Epoch, Estimate, EstimateFlags, MacAddress, Position, PositionEstimator, Snapshot};
 
 use crate::error::{Error, Result, at_least_one, positive};
 use crate::geometry::Frame;
@@ -18,13 +18,13 @@ use crate::geometry::Frame;
 ///
 /// # Examples
 /// ```
-/// use baselines::GroundTruth;
-/// use rss_model::{MacAddress, Position};
+/// use cv2x_baselines::GroundTruth;
+/// use cv2x_rss_model::{MacAddress, Position};
 /// let mac = MacAddress::simulated(1);
 /// let truth = GroundTruth::from_samples([(mac, 0.0, Position::new(1.0, 2.0)), (mac, 0.1, Position::new(2.0, 2.0))], 1e-3)?;
 /// assert_eq!(truth.position_at(mac, 0.1004), Some(Position::new(2.0, 2.0)));
 /// assert_eq!(truth.position_at(mac, 0.05), None);
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct GroundTruth {
@@ -174,8 +174,8 @@ impl Default for MlTrueConfig {
 /// # Examples
 /// ```
 /// use std::sync::Arc;
-/// use baselines::{GroundTruth, MlTrue, MlTrueConfig};
-/// use rss_model::{EstimateFlags, Epoch, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId};
+/// use cv2x_baselines::{GroundTruth, MlTrue, MlTrueConfig};
+/// use cv2x_rss_model::{EstimateFlags, Epoch, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId};
 ///
 /// let mac = MacAddress::simulated(7);
 /// let truth = Position::new(12.0, 3.0);
@@ -321,7 +321,7 @@ mod tests {
     use super::*;
     use crate::test_support::{noise_free_epoch, noisy_epoch, rng};
     use approx::assert_relative_eq;
-    use rss_model::LogDistance;
+    use cv2x_rss_model::LogDistance;
 
     fn oracle_for(epoch: &Epoch, truth: Position, config: MlTrueConfig) -> MlTrue {
         let t = GroundTruth::from_samples([(epoch.mac, epoch.time_s, truth)], 1e-3).unwrap();

@@ -6,7 +6,7 @@ use std::fmt;
 use std::str::FromStr;
 use std::sync::Arc;
 
-use rss_model::{PerSnapshot, Tracker};
+use cv2x_rss_model::{PerSnapshot, Tracker};
 
 use crate::calibration::Calibration;
 use crate::cf_ls_ukf::{CfLsUkf, CfLsUkfConfig};
@@ -289,12 +289,12 @@ pub fn methods() -> &'static [MethodInfo] {
 ///
 /// # Examples
 /// ```
-/// use baselines::{build, methods, MethodInputs};
+/// use cv2x_baselines::{build, methods, MethodInputs};
 /// let mut tracker = build("LS-TS", &MethodInputs::default())?;
 /// assert_eq!(tracker.name(), "LS-TS");
 /// assert_eq!(methods().len(), 11);
 /// assert!(build("ML-True", &MethodInputs::default()).is_err()); // needs the truth
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 pub fn build(name: &str, inputs: &MethodInputs) -> Result<BoxedTracker> {
     Method::from_name(name)?.build(inputs)

@@ -2,8 +2,8 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator};
 use nalgebra::{Matrix3, Vector3};
-use rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator};
 
 use crate::error::{Error, Result};
 use crate::geometry::{Frame, Ranging, check_spread};
@@ -77,8 +77,8 @@ impl Default for SdpLsreConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::SdpLsre;
-/// use rss_model::PositionEstimator;
+/// use cv2x_baselines::SdpLsre;
+/// use cv2x_rss_model::PositionEstimator;
 /// assert_eq!(SdpLsre::default().name(), "SDP-LSRE");
 /// ```
 #[derive(Debug, Clone, Copy, Default)]
@@ -207,7 +207,7 @@ mod tests {
     use super::*;
     use crate::test_support::{epoch_at, noise_free_epoch, noisy_epoch, rng};
     use approx::assert_relative_eq;
-    use rss_model::Position;
+    use cv2x_rss_model::Position;
 
     fn cost(mtm: &Matrix3<f64>, mtc: &Vector3<f64>, ctc: f64, x: &Vector3<f64>) -> f64 {
         (x.transpose() * mtm * x)[(0, 0)] + 2.0 * mtc.dot(x) + ctc

@@ -1,8 +1,8 @@
 //! SDP-ML-KF: the ℓ2 SDP relaxation of the ML estimator, then a linear Kalman filter with
 //! the constant-velocity model over its fixes (Zhang et al. 2021).
 
-use sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
-use ukf_track::{Filtered, TrackerConfig};
+use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
+use cv2x_ukf_track::{Filtered, TrackerConfig};
 
 use crate::error::Result;
 
@@ -27,9 +27,9 @@ impl Default for SdpMlKfConfig {
     }
 }
 
-/// SDP + linear Kalman filter (Table III "SDP-ML-KF"); a [`Tracker`](rss_model::Tracker).
+/// SDP + linear Kalman filter (Table III "SDP-ML-KF"); a [`Tracker`](cv2x_rss_model::Tracker).
 ///
-/// 1. The convex relaxation of §III-C (Eq. 9–15, `sdp_coarse::SdpEstimator`) with
+/// 1. The convex relaxation of §III-C (Eq. 9–15, `cv2x_sdp_coarse::SdpEstimator`) with
 ///    $f(\mu) = \|\mu\|_2$:
 ///    minimize ‖μ‖₂ s.t. $s_i = \operatorname{tr}X - 2\phi_i^T\theta + \|\phi_i\|^2 \le \beta_i^2\mu_i$,
 ///    $s_i\mu_i \ge \beta_i^2$, $[[X,\theta],[\theta^T,1]] \succeq 0$, with
@@ -37,7 +37,7 @@ impl Default for SdpMlKfConfig {
 ///    when, as in Table III, the harness gives this method the nominal deployment (no
 ///    C-RSU correction);
 /// 2. a linear Kalman filter with the CV model $x \leftarrow x + v_x\Delta t$,
-///    $y \leftarrow y + v_y\Delta t$ (Eq. 23–24) over the fixes (`ukf_track::Filtered`);
+///    $y \leftarrow y + v_y\Delta t$ (Eq. 23–24) over the fixes (`cv2x_ukf_track::Filtered`);
 ///    failed fixes and epochs with fewer than 3 readings are predict-only steps.
 ///
 /// Consistent: noise-free readings make the SDP exact, and a stationary or
@@ -60,10 +60,10 @@ impl Default for SdpMlKfConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::{SdpMlKf, SdpMlKfConfig};
-/// use rss_model::Tracker;
+/// use cv2x_baselines::{SdpMlKf, SdpMlKfConfig};
+/// use cv2x_rss_model::Tracker;
 /// assert_eq!(SdpMlKf::new(SdpMlKfConfig::default())?.name(), "SDP-ML-KF");
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug)]
 pub struct SdpMlKf {
@@ -99,7 +99,7 @@ tracker_via_filtered!(SdpMlKf);
 mod tests {
     use super::*;
     use crate::test_support::noise_free_epoch;
-    use rss_model::{EstimateFlags, Position, Tracker};
+    use cv2x_rss_model::{EstimateFlags, Position, Tracker};
 
     #[test]
     fn noise_free_constant_velocity_track_is_recovered() {

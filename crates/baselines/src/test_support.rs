@@ -1,10 +1,10 @@
 //! Helpers for the unit tests: epochs built from RSU positions and a truth or from
 //! explicit ranges, with ChaCha8-seeded shadowing.
 
+use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 
 /// The test model: P0 = −40 dBm at 1 m, σ = 2 dB, exponent `gamma`.
 pub fn model(gamma: f64) -> LogDistance {

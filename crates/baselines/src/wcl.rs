@@ -1,6 +1,6 @@
 //! WCL: weighted centroid localization (Chen et al. 2016).
 
-use rss_model::{Epoch, Estimate, Position, PositionEstimator};
+use cv2x_rss_model::{Epoch, Estimate, Position, PositionEstimator};
 
 use crate::error::{Result, non_negative};
 use crate::geometry::Ranging;
@@ -44,10 +44,10 @@ impl Default for WclConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::{Wcl, WclConfig};
+/// use cv2x_baselines::{Wcl, WclConfig};
 /// let wcl = Wcl::new(WclConfig { exponent: 2.0 })?;
 /// assert!(Wcl::new(WclConfig { exponent: f64::NAN }).is_err());
-/// # Ok::<(), baselines::Error>(())
+/// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Wcl {

@@ -1,6 +1,6 @@
 //! WCL-TS: weighted centroid as the start of the Taylor-series LS (Magowe et al. 2019).
 
-use rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator};
 
 use crate::error::{Result, at_least_one, positive};
 use crate::geometry::{Frame, Ranging, check_spread, taylor_refine};
@@ -53,7 +53,7 @@ impl Default for WclTsConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::{WclTs, WclTsConfig};
+/// use cv2x_baselines::{WclTs, WclTsConfig};
 /// assert!(WclTs::new(WclTsConfig::default()).is_ok());
 /// ```
 #[derive(Debug, Clone, Copy, Default)]
@@ -110,7 +110,7 @@ mod tests {
     use super::*;
     use crate::test_support::noise_free_epoch;
     use approx::assert_relative_eq;
-    use rss_model::Position;
+    use cv2x_rss_model::Position;
 
     #[test]
     fn noise_free_ranges_give_the_true_position_inside_the_hull() {

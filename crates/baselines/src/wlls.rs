@@ -1,6 +1,6 @@
 //! WLLS: weighted linearised least squares (Ma et al. 2019).
 
-use rss_model::{Epoch, Estimate, PositionEstimator};
+use cv2x_rss_model::{Epoch, Estimate, PositionEstimator};
 
 use crate::error::Result;
 use crate::geometry::{Frame, Ranging, ReferenceRsu, check_spread, linearised_ls};
@@ -48,8 +48,8 @@ pub struct WllsConfig {
 ///
 /// # Examples
 /// ```
-/// use baselines::{Wlls, WllsConfig};
-/// use rss_model::PositionEstimator;
+/// use cv2x_baselines::{Wlls, WllsConfig};
+/// use cv2x_rss_model::PositionEstimator;
 /// let wlls = Wlls::new(WllsConfig::default());
 /// assert_eq!(wlls.name(), "WLLS");
 /// ```
@@ -116,7 +116,7 @@ mod tests {
     use crate::Lls;
     use crate::test_support::{noise_free_epoch, noisy_epoch, rng};
     use approx::assert_relative_eq;
-    use rss_model::{LogDistance, Position};
+    use cv2x_rss_model::{LogDistance, Position};
 
     #[test]
     fn noise_free_ranges_give_the_true_position() {

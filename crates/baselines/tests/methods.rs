@@ -1,21 +1,21 @@
 //! Integration tests over the public API of `baselines`: every method built from the
 //! registry (degenerate input never panics or yields a NaN position), and each method's
 //! error on a fixed seeded scenario inside a band derived independently of its output
-//! (the Cramér–Rao bound of `rss_model::bounds` and first-order error propagation written
+//! (the Cramér–Rao bound of `cv2x_rss_model::bounds` and first-order error propagation written
 //! out here).
 
 use std::sync::Arc;
 
-use baselines::{
+use cv2x_baselines::{
     Calibration, CalibrationPair, CfLs, CurveFit, Grnn, GrnnConfig, GrnnLls, GroundTruth, Lls, LlsConfig, LsTs,
     LsTsConfig, Method, MethodInputs, MlTrue, MlTrueConfig, SdpLsre, Wcl, WclTs, Wlls,
 };
+use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker};
 use nalgebra::{DMatrix, DVector, Vector2};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker};
 
 const MAC: MacAddress = MacAddress([2, 0, 0, 0, 0, 1]);
 
@@ -155,7 +155,10 @@ fn inputs_for(truth: Position) -> MethodInputs {
     MethodInputs { truth: Some(Arc::new(t)), calibration: Some(Arc::new(exact_calibration_n(&model(2.0), 40, 5.0))) }
 }
 
-fn assert_finite_or_err(method: Method, r: Result<rss_model::Estimate, baselines::Error>) -> Result<(), TestCaseError> {
+fn assert_finite_or_err(
+    method: Method,
+    r: Result<cv2x_rss_model::Estimate, cv2x_baselines::Error>,
+) -> Result<(), TestCaseError> {
     if let Ok(e) = r {
         prop_assert!(e.position.x.is_finite() && e.position.y.is_finite(), "{method}: NaN position {e:?}");
         if let Some(c) = e.covariance {
@@ -219,7 +222,7 @@ fn collinear_and_coincident_rsus_are_typed_errors_for_the_linear_methods() {
             WclTs::default().estimate(&e),
             SdpLsre::default().estimate(&e),
         ] {
-            assert!(matches!(r, Err(baselines::Error::DegenerateGeometry { .. })), "{r:?}");
+            assert!(matches!(r, Err(cv2x_baselines::Error::DegenerateGeometry { .. })), "{r:?}");
         }
     }
 }
@@ -255,7 +258,7 @@ fn crlb_rmse(points: &[Position], n: usize, m: &LogDistance) -> f64 {
         .iter()
         .map(|p| {
             let rsus: Vec<Position> = nearest(p, n).into_iter().map(|r| r.1).collect();
-            rss_model::bounds::crlb_for_rsus(*p, &rsus, m).unwrap().mse_m2()
+            cv2x_rss_model::bounds::crlb_for_rsus(*p, &rsus, m).unwrap().mse_m2()
         })
         .sum::<f64>()
         / points.len() as f64;
@@ -445,7 +448,7 @@ fn drive(seed: u64) -> Vec<(Position, Epoch)> {
         .collect()
 }
 
-fn track_rmse(tracker: &mut dyn Tracker<Error = baselines::Error>, data: &[(Position, Epoch)]) -> f64 {
+fn track_rmse(tracker: &mut dyn Tracker<Error = cv2x_baselines::Error>, data: &[(Position, Epoch)]) -> f64 {
     let mut se = 0.0;
     let mut n = 0;
     for (k, (p, e)) in data.iter().enumerate() {
@@ -477,7 +480,7 @@ fn trackers_beat_their_own_per_snapshot_fixes_and_the_snapshot_crlb() {
             .iter()
             .map(|(p, e)| {
                 let rsus: Vec<Position> = e.rsu_positions().collect();
-                rss_model::bounds::crlb_for_rsus(*p, &rsus, &m).unwrap().mse_m2()
+                cv2x_rss_model::bounds::crlb_for_rsus(*p, &rsus, &m).unwrap().mse_m2()
             })
             .sum::<f64>()
             / (data.len() - 30) as f64;
@@ -487,7 +490,7 @@ fn trackers_beat_their_own_per_snapshot_fixes_and_the_snapshot_crlb() {
     let inputs = MethodInputs { truth: None, calibration: Some(cal.clone()) };
     let grnn = GrnnLls::new(Grnn::fit(&cal, &GrnnConfig::default()).unwrap(), LlsConfig::default());
     let cfls = CfLs::new(CurveFit::fit(&cal).unwrap(), LsTsConfig::default()).unwrap();
-    let sdp = sdp_coarse::SdpEstimator::new(baselines::SdpMlKfConfig::default().sdp).unwrap();
+    let sdp = cv2x_sdp_coarse::SdpEstimator::new(cv2x_baselines::SdpMlKfConfig::default().sdp).unwrap();
     type Front = Box<dyn Fn(&Epoch) -> Option<Position>>;
     let cases: [(Method, Front); 4] = [
         (Method::LsEkf, Box::new(|e: &Epoch| LsTs::default().estimate(e).ok().map(|f| f.position))),
@@ -523,9 +526,9 @@ fn every_method_runs_on_every_simulated_environment() {
     //   for LS-TS, the WCL fix for WCL-TS), the cost written out independently here;
     // - a tracker, once it has a position, returns one at every later epoch (it predicts
     //   through failed fixes and short epochs).
-    for name in scenario::preset_names() {
-        let sc = scenario::Scenario::preset(name).unwrap().with_road_length_m(180.0).unwrap();
-        let sim = scenario::simulate(&sc, 7).unwrap();
+    for name in cv2x_scenario::preset_names() {
+        let sc = cv2x_scenario::Scenario::preset(name).unwrap().with_road_length_m(180.0).unwrap();
+        let sim = cv2x_scenario::simulate(&sc, 7).unwrap();
         // The simulator's pairs are the baselines' pairs (one `rss_model` type).
         let calibration = Calibration::new(sc.calibration_pairs(7).unwrap()).unwrap();
         let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).unwrap();
@@ -582,13 +585,13 @@ fn ls_ekf_stays_on_the_road_where_it_used_to_diverge_in_environment_i() {
     // error about 1 km). Now: the track never fails once started, and after a 3 s
     // transient it stays within half an RSU spacing (30 m) of the vehicle and beats the
     // per-snapshot LS-TS fixes it is built on.
-    let sc = scenario::Scenario::preset("elevated")
+    let sc = cv2x_scenario::Scenario::preset("elevated")
         .unwrap()
         .with_road_length_m(300.0)
         .unwrap()
         .with_speed_kmh(25.0)
         .unwrap();
-    let sim = scenario::simulate(&sc, 14_465_403_790_967_806_705).unwrap();
+    let sim = cv2x_scenario::simulate(&sc, 14_465_403_790_967_806_705).unwrap();
     let mac = sim.vehicles[0];
     let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).unwrap();
     let mut ekf = Method::LsEkf.build(&MethodInputs::default()).unwrap();

@@ -8,11 +8,11 @@
 //!
 //! Run with `cargo run -p cv2x-crsu-correct --example calibrate_road`.
 
-use crsu_correct::{CalibrationConfig, Calibrator, Method};
+use cv2x_crsu_correct::{CalibrationConfig, Calibrator, Method};
+use cv2x_rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let nominal = LogDistance::new(-40.0, 3.0, LogDistance::D0_M, 2.0)?;
@@ -48,7 +48,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .calibrate(&deployment, &beacons);
     println!("{:>4} {:>6} {:>14} {:>14}", "rsu", "true", "LS (± se)", "Eq. 21 (± se)");
     for (ls, eq21) in calibration.rsus.iter().zip(&paper.rsus) {
-        let se = |e: &crsu_correct::RsuCalibration| e.std_error.map_or("nominal".to_owned(), |s| format!("{s:.3}"));
+        let se =
+            |e: &cv2x_crsu_correct::RsuCalibration| e.std_error.map_or("nominal".to_owned(), |s| format!("{s:.3}"));
         println!(
             "{:>4} {:>6.2} {:>7.3} ± {:<5} {:>7.3} ± {:<5}",
             ls.rsu.0,

@@ -5,7 +5,7 @@
 //! For each of the scenario crate's four environment presets (whose RSUs draw their
 //! true exponents around the nominal one with the preset's spread) and each seed: one
 //! vehicle drives the 2000 m road at 100 km/h; the RSUs exchange beacons with their
-//! L = 4 nearest neighbours once a second; [`crsu_correct::calibrate`] (defaults:
+//! L = 4 nearest neighbours once a second; [`cv2x_crsu_correct::calibrate`] (defaults:
 //! least squares, given P0, MAD trimming) estimates γ̂ᵢ from them; every locatable
 //! snapshot is solved by the ℓ∞ SDP of `sdp-coarse` against the three deployments, and
 //! the fixes are compared with the truth. Errors are pooled over all fixes of all seeds.
@@ -20,10 +20,10 @@
 
 use std::collections::BTreeMap;
 
-use crsu_correct::{CalibrationConfig, Calibrator, Method};
-use rss_model::{Deployment, MacAddress, Position, Snapshot};
-use scenario::{Scenario, Simulation, metrics_of_positions, preset_names, simulate};
-use sdp_coarse::{SdpConfig, SdpEstimator};
+use cv2x_crsu_correct::{CalibrationConfig, Calibrator, Method};
+use cv2x_rss_model::{Deployment, MacAddress, Position, Snapshot};
+use cv2x_scenario::{Scenario, Simulation, metrics_of_positions, preset_names, simulate};
+use cv2x_sdp_coarse::{SdpConfig, SdpEstimator};
 
 /// Fixes of one deployment against the truth, pooled over seeds.
 #[derive(Default)]
@@ -70,7 +70,7 @@ fn row(
     let mut fallbacks = 0;
     for seed in 0..seeds {
         let sim: Simulation = simulate(&scenario, seed)?;
-        let calibration = crsu_correct::calibrate(&sim.nominal_deployment, &sim.beacons);
+        let calibration = cv2x_crsu_correct::calibrate(&sim.nominal_deployment, &sim.beacons);
         fallbacks += calibration.fallback_rsus().count();
         let calibrated = calibration.applied_to(&sim.nominal_deployment)?;
         let paper = eq21.calibrate(&sim.nominal_deployment, &sim.beacons);

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::collections::BTreeSet;
 use std::fmt;
 
-use rss_model::{Beacon, Deployment, EstimateFlags, LogDistance, RsuId};
+use cv2x_rss_model::{Beacon, Deployment, EstimateFlags, LogDistance, RsuId};
 
 use crate::config::CalibrationConfig;
 use crate::error::{Error, Result};
@@ -270,8 +270,8 @@ impl fmt::Display for Calibration {
 ///
 /// # Examples
 /// ```
-/// use crsu_correct::{CalibrationConfig, Calibrator, P0Mode};
-/// use rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
+/// use cv2x_crsu_correct::{CalibrationConfig, Calibrator, P0Mode};
+/// use cv2x_rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
 ///
 /// // Three RSUs; the true exponent around RSU 0 is 3.2, the nominal one 2.5.
 /// let nominal = LogDistance::new(-40.0, 2.5, 1.0, 2.0)?;

@@ -7,7 +7,7 @@
 //! a configuration that makes no sense and for applying a calibration to a deployment
 //! it does not fit.
 
-use rss_model::RsuId;
+use cv2x_rss_model::RsuId;
 
 /// Everything that can go wrong when calibrating or applying a calibration.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -31,7 +31,7 @@ pub enum Error {
     /// Building a per-RSU path-loss model failed (an estimate that `rss-model`
     /// rejects; cannot happen for values this crate produces, kept for safety).
     #[error(transparent)]
-    Model(#[from] rss_model::Error),
+    Model(#[from] cv2x_rss_model::Error),
 }
 
 /// `Result` with this crate's [`Error`].

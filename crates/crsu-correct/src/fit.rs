@@ -8,7 +8,7 @@
 //! \gamma x_k - m_k$ is a regression through the origin; with P0 unknown, $P_k$ on
 //! $x_k$ is an ordinary regression with intercept P0 and slope −γ.
 
-use rss_model::RsuId;
+use cv2x_rss_model::RsuId;
 
 use crate::config::{CalibrationConfig, Method, P0Mode};
 use crate::stats::{median, weighted_median};

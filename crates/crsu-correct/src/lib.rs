@@ -8,7 +8,7 @@
 //!
 //! # Brief overview
 //! - [`Calibrator`] (settings: [`CalibrationConfig`], [`Method`], [`P0Mode`]) turns a
-//!   [`Deployment`](rss_model::Deployment) and its [`Beacon`](rss_model::Beacon)s into
+//!   [`Deployment`](cv2x_rss_model::Deployment) and its [`Beacon`](cv2x_rss_model::Beacon)s into
 //!   a [`Calibration`]; [`calibrate`] does it with the defaults.
 //! - [`Calibration`] holds one [`RsuCalibration`] per RSU (γ̂ᵢ, its standard errors,
 //!   the P0 used, the anchors and beacons used or trimmed, [`CalibrationFlags`]),
@@ -17,8 +17,8 @@
 //!
 //! # Example
 //! ```
-//! use crsu_correct::{calibrate, CalibrationFlags};
-//! use rss_model::{Beacon, Deployment, EstimateFlags, LogDistance, Position, Rsu, RsuId};
+//! use cv2x_crsu_correct::{calibrate, CalibrationFlags};
+//! use cv2x_rss_model::{Beacon, Deployment, EstimateFlags, LogDistance, Position, Rsu, RsuId};
 //!
 //! // Four RSUs on the corners of a 60 m × 16 m block; nominal γ = 2.5.
 //! let nominal = LogDistance::new(-40.0, 2.5, LogDistance::D0_M, 2.0)?;
@@ -132,7 +132,7 @@
 //!    [`RsuCalibration::unclamped_gamma`];
 //! 7. an RSU with no usable anchor (or fewer than `min_beacons`/`min_anchors`) keeps
 //!    its deployment γ, flagged [`CalibrationFlags::NOMINAL_GAMMA`] — the pipeline maps
-//!    this to [`EstimateFlags::NOMINAL_GAMMA`](rss_model::EstimateFlags::NOMINAL_GAMMA)
+//!    this to [`EstimateFlags::NOMINAL_GAMMA`](cv2x_rss_model::EstimateFlags::NOMINAL_GAMMA)
 //!    with [`Calibration::estimate_flags`].
 //!
 //! # Standard errors

@@ -6,19 +6,19 @@
 pub enum Error {
     /// The shared model rejected something (an unknown RSU in a snapshot, …).
     #[error(transparent)]
-    Model(#[from] rss_model::Error),
+    Model(#[from] cv2x_rss_model::Error),
     /// Stage 2, the coarse SDP fix.
     #[error("coarse positioning: {0}")]
-    Coarse(#[from] sdp_coarse::Error),
+    Coarse(#[from] cv2x_sdp_coarse::Error),
     /// Stage 3, the C-RSU correction.
     #[error("C-RSU correction: {0}")]
-    Correction(#[from] crsu_correct::Error),
+    Correction(#[from] cv2x_crsu_correct::Error),
     /// Stage 4, the trajectory filter.
     #[error("trajectory filter: {0}")]
-    Tracking(#[from] ukf_track::Error),
+    Tracking(#[from] cv2x_ukf_track::Error),
     /// The fallback estimator.
     #[error("fallback estimator: {0}")]
-    Fallback(#[from] baselines::Error),
+    Fallback(#[from] cv2x_baselines::Error),
     /// A pipeline setting is invalid; `name` is the setting as written in a
     /// configuration file.
     #[error("invalid pipeline setting `{name}`: {reason}")]

@@ -19,13 +19,13 @@ pub mod error;
 pub mod methods;
 pub mod pipeline;
 
-pub use baselines;
-pub use crsu_correct as correction;
-pub use data_match as matching;
-pub use rss_model as model;
-pub use scenario;
-pub use sdp_coarse as coarse;
-pub use ukf_track as tracking;
+pub use cv2x_baselines as baselines;
+pub use cv2x_crsu_correct as correction;
+pub use cv2x_data_match as matching;
+pub use cv2x_rss_model as model;
+pub use cv2x_scenario as scenario;
+pub use cv2x_sdp_coarse as coarse;
+pub use cv2x_ukf_track as tracking;
 
 pub use error::{Error, Result};
 pub use pipeline::{

@@ -4,8 +4,8 @@
 
 use std::sync::Arc;
 
-use baselines::{Method as Baseline, MethodInputs, Needs};
-use rss_model::{Beacon, Deployment, Snapshot};
+use cv2x_baselines::{Method as Baseline, MethodInputs, Needs};
+use cv2x_rss_model::{Beacon, Deployment, Snapshot};
 
 use crate::error::{Error, Result};
 use crate::pipeline::{Localization, NoCoarse, Pipeline, PipelineConfig, Variant, localize_with};

@@ -18,14 +18,14 @@
 
 use std::collections::BTreeSet;
 
-use baselines::{Wcl, WclConfig};
-use crsu_correct::{Calibration, CalibrationConfig, Calibrator};
-use rayon::prelude::*;
-use rss_model::{
+use cv2x_baselines::{Wcl, WclConfig};
+use cv2x_crsu_correct::{Calibration, CalibrationConfig, Calibrator};
+use cv2x_rss_model::{
     Beacon, Deployment, Epoch, Estimate, EstimateFlags, MacAddress, PositionEstimator, RsuId, Snapshot, Tracker,
 };
-use sdp_coarse::{SdpConfig, SdpEstimator};
-use ukf_track::{Coarse, Filtered, TrackerConfig};
+use cv2x_sdp_coarse::{SdpConfig, SdpEstimator};
+use cv2x_ukf_track::{Coarse, Filtered, TrackerConfig};
+use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 
@@ -102,7 +102,10 @@ impl PipelineConfig {
     /// ([`TrackerConfig::paper`]).
     pub fn paper() -> Self {
         PipelineConfig {
-            correction: Some(CalibrationConfig { method: crsu_correct::Method::PaperAverage, ..Default::default() }),
+            correction: Some(CalibrationConfig {
+                method: cv2x_crsu_correct::Method::PaperAverage,
+                ..Default::default()
+            }),
             coarse: SdpConfig::default(),
             tracking: Some(TrackerConfig::paper()),
             fallback: Fallback::PredictOnly,
@@ -451,7 +454,7 @@ where
 /// # Examples
 /// ```
 /// use cv2x_loca::{Pipeline, PipelineConfig, Variant};
-/// use rss_model::{Deployment, LogDistance, MacAddress, Position, Reading, Rsu, RsuId, Snapshot};
+/// use cv2x_rss_model::{Deployment, LogDistance, MacAddress, Position, Reading, Rsu, RsuId, Snapshot};
 ///
 /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
 /// let rsus: Vec<Rsu> = (0..6)
@@ -561,7 +564,7 @@ impl Pipeline {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rss_model::{LogDistance, Observation, Position};
+    use cv2x_rss_model::{LogDistance, Observation, Position};
 
     fn epoch(n: u32) -> Epoch {
         let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();

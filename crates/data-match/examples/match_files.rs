@@ -14,7 +14,7 @@ use std::io::BufWriter;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use data_match::{Error, LogKind, MatchConfig, Matcher, RsuTable, SnapshotWriter};
+use cv2x_data_match::{Error, LogKind, MatchConfig, Matcher, RsuTable, SnapshotWriter};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -98,7 +98,7 @@ pub enum Error {
     },
     /// An error of the shared model types (building a deployment from the RSU table).
     #[error(transparent)]
-    Model(#[from] rss_model::Error),
+    Model(#[from] cv2x_rss_model::Error),
 }
 
 impl Error {

@@ -5,7 +5,7 @@
 //! only a field the reader needs has to be valid, and a bad one rejects just its line.
 //! Every parser ignores leading and trailing ASCII whitespace.
 
-use rss_model::MacAddress;
+use cv2x_rss_model::MacAddress;
 
 use crate::error::{Error, Result};
 use crate::lines::Fields;

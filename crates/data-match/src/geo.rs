@@ -15,7 +15,7 @@
 //! # Units
 //! Degrees for latitude and longitude, metres for east/north.
 
-use rss_model::Position;
+use cv2x_rss_model::Position;
 
 /// WGS-84 semi-major axis (m).
 pub const WGS84_A: f64 = 6_378_137.0;

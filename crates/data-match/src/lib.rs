@@ -26,7 +26,7 @@
 //!
 //! # Example
 //! ```
-//! use data_match::{MatchConfig, Matcher, RejectReason, RsuTable};
+//! use cv2x_data_match::{MatchConfig, Matcher, RejectReason, RsuTable};
 //!
 //! let rsus = RsuTable::from_reader("rsu,x,y\n1,0,0\n2,60,0\n3,30,16\n".as_bytes(), "rsus.csv")?;
 //! let vehicle_log = "\
@@ -58,7 +58,7 @@
 //! assert_eq!(r.rejected_by_reason[&RejectReason::UnknownRsu], 1); // line 5: RSU 9
 //! assert_eq!(r.rejected_by_reason[&RejectReason::ExactDuplicate], 1); // line 7
 //! assert_eq!(r.rejections.iter().map(|x| x.line).collect::<Vec<_>>(), vec![5, 7]);
-//! # Ok::<(), data_match::Error>(())
+//! # Ok::<(), cv2x_data_match::Error>(())
 //! ```
 
 pub mod error;
@@ -74,10 +74,10 @@ pub mod writer;
 
 use std::path::PathBuf;
 
+use cv2x_rss_model::{Beacon, Snapshot};
 pub use error::{Error, Result};
 pub use matcher::{ClockOffset, Finished, MatchConfig, MatchedSnapshot, Matcher, Sources};
 pub use report::{FileReport, LogKind, RejectReason, Rejection, Report};
-use rss_model::{Beacon, Snapshot};
 pub use rsu_table::{CoordinateKind, OutputPosition, RsuEntry, RsuTable};
 pub use writer::{SNAPSHOT_HEADER, SnapshotWriter};
 

@@ -66,7 +66,7 @@ use std::collections::VecDeque;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
-use rss_model::{Beacon, MacAddress, Reading, RsuId, Snapshot};
+use cv2x_rss_model::{Beacon, MacAddress, Reading, RsuId, Snapshot};
 
 use crate::error::{Error, Result};
 use crate::fields::{Columns, NumberError, parse_mac, parse_number, parse_rsu_id, show};
@@ -182,7 +182,7 @@ pub struct Finished {
 ///
 /// # Examples
 /// ```
-/// use data_match::{MatchConfig, Matcher, RsuTable};
+/// use cv2x_data_match::{MatchConfig, Matcher, RsuTable};
 ///
 /// let rsus = RsuTable::from_reader("rsu,x,y\n1,0,0\n2,60,0\n".as_bytes(), "rsus.csv")?;
 /// let mut m = Matcher::new(&rsus, MatchConfig::default())?;
@@ -196,7 +196,7 @@ pub struct Finished {
 /// assert_eq!(s.readings[0].rssi_dbm, -62.0); // (−61 − 63)/2
 /// assert_eq!(s.readings[1].rssi_dbm, -70.5);
 /// assert!(done.report.is_clean());
-/// # Ok::<(), data_match::Error>(())
+/// # Ok::<(), cv2x_data_match::Error>(())
 /// ```
 pub struct Matcher {
     config: MatchConfig,

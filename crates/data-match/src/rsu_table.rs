@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::Path;
 
-use rss_model::{Deployment, LogDistance, Position, Rsu, RsuId};
+use cv2x_rss_model::{Deployment, LogDistance, Position, Rsu, RsuId};
 
 use crate::error::{Error, Result};
 use crate::fields::{Columns, NumberError, parse_number, parse_rsu_id, show};

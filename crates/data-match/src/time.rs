@@ -66,7 +66,7 @@ pub const MAX_FRACTION_DIGITS: usize = 24;
 ///
 /// # Examples
 /// ```
-/// use data_match::time::parse_timestamp;
+/// use cv2x_data_match::time::parse_timestamp;
 /// assert_eq!(parse_timestamp("1680000000.125"), Ok(1_680_000_000.125));
 /// assert_eq!(parse_timestamp("2023-03-28T18:40:00.125+08:00"), Ok(1_680_000_000.125));
 /// assert_eq!(parse_timestamp("2023-03-28T10:40:00.125Z"), Ok(1_680_000_000.125));

@@ -161,7 +161,7 @@ fn push_mac(out: &mut Vec<u8>, mac: &[u8; 6]) {
 
 #[cfg(test)]
 mod tests {
-    use rss_model::{MacAddress, Reading, RsuId, Snapshot};
+    use cv2x_rss_model::{MacAddress, Reading, RsuId, Snapshot};
 
     use super::*;
     use crate::matcher::Sources;

@@ -1,13 +1,13 @@
 //! Matching rules on small hand-built logs, each expectation worked out by hand from
-//! the rules in `data_match::matcher`.
+//! the rules in `cv2x_data_match::matcher`.
 
 use std::io::Write;
 use std::sync::{Arc, Mutex};
 
-use data_match::{
+use cv2x_data_match::{
     Error, LogKind, MatchConfig, MatchedSnapshot, Matcher, RejectReason, Report, RsuTable, SnapshotWriter, Sources,
 };
-use rss_model::{MacAddress, RsuId};
+use cv2x_rss_model::{MacAddress, RsuId};
 
 const V1: &str = "02:00:00:00:00:01";
 const V2: &str = "02:00:00:00:00:02";
@@ -373,19 +373,19 @@ fn load_reads_every_file_and_keeps_the_rsu_table() {
         std::fs::write(&p, text).unwrap();
         p
     };
-    let inputs = data_match::Inputs {
+    let inputs = cv2x_data_match::Inputs {
         rsus: write("rsus.csv", "rsu,lat,lon\n1,31.2,121.5\n2,31.2,121.501\n3,31.201,121.5\n"),
         vehicle_logs: vec![write("v.csv", &vehicle(&[(V1, "0", 1, "-60"), (V1, "0", 2, "-61"), (V1, "0", 3, "-62")]))],
         rsu_logs: vec![write("r.csv", &rsu_log(&[(2, V1, "0.001", "-63")]))],
         beacon_logs: vec![write("b.csv", "receiver,sender,timestamp,rssi\n1,2,0,-70\n")],
     };
-    let m = data_match::load(&inputs, MatchConfig::default()).unwrap();
+    let m = cv2x_data_match::load(&inputs, MatchConfig::default()).unwrap();
     assert_eq!(m.snapshots().count(), 1);
     assert!(m.snapshots[0].snapshot.is_locatable());
     assert_eq!(m.beacons.len(), 1);
     assert_eq!(m.report.files.len(), 3);
-    assert!(matches!(m.rsus.coordinate_kind(), data_match::CoordinateKind::Geodetic(_)));
-    let missing = data_match::Inputs { vehicle_logs: vec![dir.join("nope.csv")], ..inputs.clone() };
-    assert!(matches!(data_match::load(&missing, MatchConfig::default()), Err(Error::Io { .. })));
+    assert!(matches!(m.rsus.coordinate_kind(), cv2x_data_match::CoordinateKind::Geodetic(_)));
+    let missing = cv2x_data_match::Inputs { vehicle_logs: vec![dir.join("nope.csv")], ..inputs.clone() };
+    assert!(matches!(cv2x_data_match::load(&missing, MatchConfig::default()), Err(Error::Io { .. })));
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use data_match::{MatchConfig, MatchedSnapshot, Matcher, RejectReason, Report, RsuTable, SnapshotWriter, Sources};
+use cv2x_data_match::{MatchConfig, MatchedSnapshot, Matcher, RejectReason, Report, RsuTable, SnapshotWriter, Sources};
 use proptest::prelude::*;
 
 const VEHICLE_HEADER: &str = "mac,timestamp,rsu,rssi";

@@ -11,10 +11,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use data_match::{Inputs, MatchConfig, RejectReason};
+use cv2x_data_match::{Inputs, MatchConfig, RejectReason};
+use cv2x_rss_model::Snapshot;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rss_model::Snapshot;
 
 /// A garbage line for a log with the given column order, and the reason it must get.
 fn garbage(rng: &mut ChaCha8Rng, rsu_log: bool, k: usize) -> (String, RejectReason) {
@@ -130,8 +130,8 @@ fn bits(s: &[Snapshot]) -> Bits {
         .collect()
 }
 
-fn check(scenario: &scenario::Scenario, seed: u64, name: &str) {
-    let sim = scenario::simulate(scenario, seed).unwrap();
+fn check(scenario: &cv2x_scenario::Scenario, seed: u64, name: &str) {
+    let sim = cv2x_scenario::simulate(scenario, seed).unwrap();
     let dir = std::env::temp_dir().join(format!("cv2x-dm-simulator-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     sim.write_dir(&dir).unwrap();
@@ -147,7 +147,7 @@ fn check(scenario: &scenario::Scenario, seed: u64, name: &str) {
     };
     // A small sort buffer, so that the logs go through several runs on disk.
     let config = MatchConfig { sort_buffer_records: 997, max_listed_rejections: usize::MAX, ..MatchConfig::default() };
-    let m = data_match::load(&inputs, config).unwrap();
+    let m = cv2x_data_match::load(&inputs, config).unwrap();
 
     // Exactly the simulator's snapshots, in (MAC, time) order.
     let mut want = sim.snapshots.clone();
@@ -156,7 +156,7 @@ fn check(scenario: &scenario::Scenario, seed: u64, name: &str) {
     assert_eq!(got.len(), want.len(), "{name}: snapshot count");
     assert_eq!(bits(&got), bits(&want), "{name}: snapshots differ");
     // The case the clock correction exists for is present: instants only the RSU log heard.
-    let rsu_only = m.snapshots.iter().filter(|s| s.sources.iter().all(|x| *x == data_match::Sources::Rsu)).count();
+    let rsu_only = m.snapshots.iter().filter(|s| s.sources.iter().all(|x| *x == cv2x_data_match::Sources::Rsu)).count();
 
     // Every garbage line by (file, line) with its reason; every duplicate copy.
     let mut want_rej: BTreeMap<(String, u64), RejectReason> = BTreeMap::new();
@@ -211,7 +211,8 @@ fn check(scenario: &scenario::Scenario, seed: u64, name: &str) {
 
 #[test]
 fn the_tunnel_preset_matches_back_exactly() {
-    let s = scenario::Scenario::preset("tunnel").unwrap().with_road_length_m(400.0).unwrap().with_vehicles(3).unwrap();
+    let s =
+        cv2x_scenario::Scenario::preset("tunnel").unwrap().with_road_length_m(400.0).unwrap().with_vehicles(3).unwrap();
     check(&s, 11, "tunnel");
 }
 
@@ -219,8 +220,12 @@ fn the_tunnel_preset_matches_back_exactly() {
 fn heavy_packet_loss_and_unix_times_match_back_exactly() {
     // 40 % loss in each log makes many instants heard by one log only (the RSU-only
     // ones need the clock correction); Unix-epoch times test precision.
-    let mut s =
-        scenario::Scenario::preset("skyscrapers").unwrap().with_road_length_m(400.0).unwrap().with_vehicles(2).unwrap();
+    let mut s = cv2x_scenario::Scenario::preset("skyscrapers")
+        .unwrap()
+        .with_road_length_m(400.0)
+        .unwrap()
+        .with_vehicles(2)
+        .unwrap();
     s.environment.packet_loss = 0.4;
     s.sampling.start_time_s = 1_680_000_000.0;
     s.validate().unwrap();

@@ -5,9 +5,9 @@
 //!
 //! Run with `cargo run -p cv2x-rss-model --example crlb_along_road`.
 
-use rss_model::{LogDistance, Position, bounds};
+use cv2x_rss_model::{LogDistance, Position, bounds};
 
-fn main() -> Result<(), rss_model::Error> {
+fn main() -> Result<(), cv2x_rss_model::Error> {
     let model = LogDistance::new(-25.0, 2.7, LogDistance::D0_M, 2.0)?;
     // Near side at y = −1 m every 60 m; far side at y = 15 m, shifted by 30 m.
     let rsus: Vec<Position> = (0..8)

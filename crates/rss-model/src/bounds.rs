@@ -96,8 +96,8 @@
 //!
 //! # Example
 //! ```
-//! use rss_model::bounds::{self, Link};
-//! use rss_model::{LogDistance, Position};
+//! use cv2x_rss_model::bounds::{self, Link};
+//! use cv2x_rss_model::{LogDistance, Position};
 //!
 //! let model = LogDistance::new(-40.0, 3.0, LogDistance::D0_M, 2.0)?;
 //! let rsus = [Position::new(0.0, 0.0), Position::new(60.0, 0.0), Position::new(30.0, 16.0)];
@@ -107,7 +107,7 @@
 //! let unknown = bounds::crlb_unknown_p0(vehicle, rsus.iter().map(|&p| Link::new(p, model)))?;
 //! assert!(known.rmse_m() > 0.0 && unknown.mse_m2() >= known.mse_m2());
 //! println!("RMSE ≥ {:.2} m (P0 known), ≥ {:.2} m (P0 unknown)", known.rmse_m(), unknown.rmse_m());
-//! # Ok::<(), rss_model::Error>(())
+//! # Ok::<(), cv2x_rss_model::Error>(())
 //! ```
 //!
 //! # Reference
@@ -560,7 +560,7 @@ impl PcrbStep {
 /// # Examples
 /// ```
 /// use nalgebra::{Matrix2, Matrix4};
-/// use rss_model::bounds::{dwna_process_noise, PosteriorCrb};
+/// use cv2x_rss_model::bounds::{dwna_process_noise, PosteriorCrb};
 ///
 /// // A vague prior (100 m, 10 m/s standard deviations), 0.1 s steps, 1 m/s² accelerations,
 /// // and a 4 m² position information per fix (a 0.5 m per-axis CRLB).
@@ -575,7 +575,7 @@ impl PcrbStep {
 ///     last = pcrb.step(0.1, &q, info)?.position_rmse_m();
 /// }
 /// assert!(last < (2.0f64 * 0.25).sqrt()); // better than a single fix
-/// # Ok::<(), rss_model::Error>(())
+/// # Ok::<(), cv2x_rss_model::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct PosteriorCrb {

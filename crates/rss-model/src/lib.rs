@@ -16,7 +16,7 @@
 //!
 //! # Example
 //! ```
-//! use rss_model::{Deployment, LogDistance, MacAddress, Position, Reading, Rsu, RsuId, Snapshot};
+//! use cv2x_rss_model::{Deployment, LogDistance, MacAddress, Position, Reading, Rsu, RsuId, Snapshot};
 //!
 //! let model = LogDistance::new(-40.0, 3.0, LogDistance::D0_M, 2.0)?;
 //! let rsus = [(0, 0.0, 0.0), (1, 60.0, 0.0), (2, 30.0, 16.0)]
@@ -32,7 +32,7 @@
 //! let snapshot = Snapshot { mac: "00:16:EA:AE:3C:30".parse()?, time_s: 0.0, readings };
 //! let epoch = deployment.resolve(&snapshot)?;
 //! assert!((epoch.observations[0].range_m() - 8.0f64.hypot(30.0)).abs() < 1e-9);
-//! # Ok::<(), rss_model::Error>(())
+//! # Ok::<(), cv2x_rss_model::Error>(())
 //! ```
 
 pub mod bounds;

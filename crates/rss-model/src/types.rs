@@ -132,8 +132,8 @@ pub struct Beacon {
 
 /// One calibration measurement: an RSSI received at a known transmitter–receiver
 /// distance, in a reference environment. The simulator generates them
-/// (`scenario::calibration_pairs`); the calibrated baselines GRNN-UKF and CF-LS-UKF learn
-/// their signal–distance model from them (`baselines::Calibration`). One type for both, so
+/// (`cv2x_scenario::calibration_pairs`); the calibrated baselines GRNN-UKF and CF-LS-UKF learn
+/// their signal–distance model from them (`cv2x_baselines::Calibration`). One type for both, so
 /// the pairs pass from one to the other unconverted.
 ///
 /// # Units

@@ -15,8 +15,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed: u64 = args.next().map_or(Ok(1), |s| s.parse())?;
     let out = args.next().map_or_else(|| PathBuf::from("target/scenario-example"), PathBuf::from);
 
-    let scenario = scenario::Scenario::load(&preset)?.with_speed_kmh(speed)?;
-    let sim = scenario::simulate(&scenario, seed)?;
+    let scenario = cv2x_scenario::Scenario::load(&preset)?.with_speed_kmh(speed)?;
+    let sim = cv2x_scenario::simulate(&scenario, seed)?;
     sim.write_dir(&out)?;
 
     let locatable = sim.snapshots.iter().filter(|s| s.is_locatable()).count();

@@ -19,7 +19,7 @@ use crate::simulate::{CALIBRATION_STREAM, round_cdb, stream};
 
 /// One calibration measurement (defined in `rss-model`, shared with the baselines that
 /// consume it).
-pub use rss_model::CalibrationPair;
+pub use cv2x_rss_model::CalibrationPair;
 
 /// `config.pairs` calibration pairs in `environment`, a pure function of the seed.
 ///

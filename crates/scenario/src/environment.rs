@@ -5,7 +5,7 @@
 //! The paper gives no numbers for the environments; the presets in `presets/*.toml` cite
 //! the source of each value or say "assumed" (see `docs/scenario.md`).
 
-use rss_model::LogDistance;
+use cv2x_rss_model::LogDistance;
 
 use crate::error::{Error, Result};
 use crate::road::{finite, non_negative, positive};

@@ -77,7 +77,7 @@ pub enum Error {
     NothingToEvaluate,
     /// An error of the shared model types (building a deployment or path-loss model).
     #[error(transparent)]
-    Model(#[from] rss_model::Error),
+    Model(#[from] cv2x_rss_model::Error),
 }
 
 impl Error {

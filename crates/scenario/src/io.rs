@@ -9,7 +9,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use rss_model::{Beacon, MacAddress, Position, Rsu};
+use cv2x_rss_model::{Beacon, MacAddress, Position, Rsu};
 
 use crate::error::{Error, Result};
 use crate::metrics::TrackPoint;

@@ -7,8 +7,8 @@
 //!   of the built-in [`PRESETS`] for the paper's four environments or a user file — and
 //!   adjusted with validated `with_*` setters.
 //! - [`simulate()`](fn@simulate)`(&scenario, seed)` → [`Simulation`]: the vehicle log G_j, the RSU log
-//!   G_i, the RSU↔RSU beacons, the truth, the true and nominal [`rss_model::Deployment`]s
-//!   and the [`rss_model::Snapshot`]s the logs represent. [`Simulation::write_dir`] writes
+//!   G_i, the RSU↔RSU beacons, the truth, the true and nominal [`cv2x_rss_model::Deployment`]s
+//!   and the [`cv2x_rss_model::Snapshot`]s the logs represent. [`Simulation::write_dir`] writes
 //!   them in the formats of `docs/formats.md`.
 //! - [`metrics`](metrics::metrics) over [`PairedError`]s (from [`pair`]ing a track with
 //!   the truth) or [`metrics_of_positions`]: ALE, RMSE, MAE, MAPE, percentiles and
@@ -22,7 +22,7 @@
 //!
 //! # Example
 //! ```
-//! use scenario::{Scenario, Trajectory, metrics_of_positions, simulate};
+//! use cv2x_scenario::{Scenario, Trajectory, metrics_of_positions, simulate};
 //!
 //! // Environment (iv) at 100 km/h with a lane change, on a short road to keep it quick.
 //! let scenario = Scenario::preset("tunnel")?
@@ -41,7 +41,7 @@
 //! let track: Vec<_> = truth.iter().map(|p| p + nalgebra::Vector2::new(1.0, 0.0)).collect();
 //! let m = metrics_of_positions(&track, &truth)?;
 //! assert!((m.standard.ale_m - 1.0).abs() < 1e-9 && (m.paper.ale_m - 0.5).abs() < 1e-9);
-//! # Ok::<(), scenario::Error>(())
+//! # Ok::<(), cv2x_scenario::Error>(())
 //! ```
 
 pub mod calibration;
@@ -54,16 +54,16 @@ pub mod scenario;
 pub mod simulate;
 pub mod trajectory;
 
+pub use crate::scenario::{
+    BeaconConfig, CalibrationConfig, ClockConfig, DtPreset, PRESETS, SamplingConfig, Scenario, VehicleConfig,
+    preset_names,
+};
 pub use calibration::{CalibrationPair, calibration_pairs};
 pub use environment::Environment;
 pub use error::{Error, Result};
 pub use io::{TrackFile, read_track, read_truth};
 pub use metrics::{ErrorCdf, Metrics, PairedError, Pairing, TrackPoint, metrics_of_positions, pair};
 pub use road::{HearingConfig, RoadConfig, RsuIndex, RsuLayout, RsuSpec};
-pub use scenario::{
-    BeaconConfig, CalibrationConfig, ClockConfig, DtPreset, PRESETS, SamplingConfig, Scenario, VehicleConfig,
-    preset_names,
-};
 pub use simulate::{RsuRecord, RsuTruth, Simulation, TruthRecord, VehicleRecord, simulate};
 pub use trajectory::{GeometryLocation, Plan, Trajectory};
 

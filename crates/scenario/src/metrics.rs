@@ -24,7 +24,7 @@
 //! # Percentiles
 //! Nearest rank: the p-quantile of n sorted values is the ⌈p·n⌉-th smallest.
 
-use rss_model::{MacAddress, Position, Vector};
+use cv2x_rss_model::{MacAddress, Position, Vector};
 
 use crate::error::{Error, Result};
 use crate::simulate::TruthRecord;

@@ -27,7 +27,7 @@
 //! stretch of road where the three nearest RSUs degenerate); aligned RSUs give the lower
 //! *lateral* bound, so `layout = "aligned"` is offered for comparison.
 
-use rss_model::{Position, Rsu, RsuId};
+use cv2x_rss_model::{Position, Rsu, RsuId};
 
 use crate::error::{Error, Result};
 

@@ -264,7 +264,7 @@ impl Scenario {
             return Err(Error::invalid("calibration.pairs", 0.0, "need at least one calibration pair"));
         }
         positive("calibration.min_distance_m", self.calibration.min_distance_m)?;
-        if self.calibration.min_distance_m < rss_model::LogDistance::D0_M {
+        if self.calibration.min_distance_m < cv2x_rss_model::LogDistance::D0_M {
             return Err(Error::invalid(
                 "calibration.min_distance_m",
                 self.calibration.min_distance_m,

@@ -36,10 +36,10 @@
 //! pair shadowing) and one per vehicle; every link-sample draws the same five numbers
 //! whatever the packet-loss rate or correlation setting, so sweeps share random numbers.
 
+use cv2x_rss_model::{Beacon, Deployment, LogDistance, MacAddress, Position, Reading, Rsu, RsuId, Snapshot};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use rss_model::{Beacon, Deployment, LogDistance, MacAddress, Position, Reading, Rsu, RsuId, Snapshot};
 
 use crate::environment::GAMMA_RANGE;
 use crate::error::{Error, Result};
@@ -211,10 +211,10 @@ struct Link {
 ///
 /// # Example
 /// ```
-/// let scenario = scenario::Scenario::preset("tunnel")?.with_road_length_m(200.0)?;
-/// let sim = scenario::simulate(&scenario, 7)?;
+/// let scenario = cv2x_scenario::Scenario::preset("tunnel")?.with_road_length_m(200.0)?;
+/// let sim = cv2x_scenario::simulate(&scenario, 7)?;
 /// assert!(sim.snapshots.iter().all(|s| s.readings.len() <= 3));
-/// # Ok::<(), scenario::Error>(())
+/// # Ok::<(), cv2x_scenario::Error>(())
 /// ```
 pub fn simulate(scenario: &Scenario, seed: u64) -> Result<Simulation> {
     scenario.validate()?;

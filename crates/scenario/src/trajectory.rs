@@ -23,7 +23,7 @@
 //! | `near_rsu` | 2.75 m from the RSU alone on its side, towards the centroid (inside the hull, 32.8 m from the other two) | (990, 12.25) |
 //! | `outside_hull` | in lane 0, half the triangle's x-extent beyond its last RSU | (1050, 1.75) |
 
-use rss_model::{Position, Rsu};
+use cv2x_rss_model::{Position, Rsu};
 
 use crate::error::{Error, Result};
 use crate::road::{RoadConfig, RsuIndex, positive};

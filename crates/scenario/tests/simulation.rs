@@ -5,8 +5,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use rss_model::{MacAddress, Position, Reading, RsuId, Snapshot};
-use scenario::{GeometryLocation, Scenario, Simulation, Trajectory, simulate};
+use cv2x_rss_model::{MacAddress, Position, Reading, RsuId, Snapshot};
+use cv2x_scenario::{GeometryLocation, Scenario, Simulation, Trajectory, simulate};
 
 fn short(name: &str) -> Scenario {
     Scenario::preset(name).unwrap().with_road_length_m(300.0).unwrap()
@@ -30,7 +30,7 @@ fn two_runs_write_identical_bytes_and_seeds_matter() {
     simulate(&s, 11).unwrap().write_dir(&a).unwrap();
     simulate(&s, 11).unwrap().write_dir(&b).unwrap();
     simulate(&s, 12).unwrap().write_dir(&c).unwrap();
-    for f in scenario::io::OUTPUT_FILES {
+    for f in cv2x_scenario::io::OUTPUT_FILES {
         let (x, y) = (std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap());
         assert!(!x.is_empty(), "{f} is empty");
         assert_eq!(x, y, "{f} differs between two runs with the same seed");
@@ -100,7 +100,7 @@ fn snapshots_from_files(dir: &Path, max_offset_s: f64) -> Vec<Snapshot> {
 
 #[test]
 fn snapshots_are_exactly_what_the_files_say() {
-    for name in scenario::preset_names() {
+    for name in cv2x_scenario::preset_names() {
         let s = short(name).with_vehicles(2).unwrap().with_speed_kmh(100.0).unwrap();
         let sim = simulate(&s, 5).unwrap();
         let dir = temp_dir(&format!("snap-{name}"));
@@ -109,7 +109,7 @@ fn snapshots_are_exactly_what_the_files_say() {
         assert_eq!(rebuilt.len(), sim.snapshots.len(), "{name}");
         assert_eq!(rebuilt, sim.snapshots, "{name}");
         // Truth and in-memory truth agree too.
-        let truth = scenario::read_truth(&dir.join("truth.csv")).unwrap();
+        let truth = cv2x_scenario::read_truth(&dir.join("truth.csv")).unwrap();
         assert_eq!(truth, sim.truth);
     }
 }
@@ -330,7 +330,7 @@ fn several_vehicles_share_the_trajectory_shifted_by_the_headway() {
 
 #[test]
 fn demo_sampling_steps_seven_metres_at_25_kmh() {
-    let s = short("elevated").with_dt_preset(scenario::DtPreset::Demo);
+    let s = short("elevated").with_dt_preset(cv2x_scenario::DtPreset::Demo);
     let sim = simulate(&s, 0).unwrap();
     // 300 m at 6.944 m/s: 43.2 s → instants 0, 1, …, 43.
     assert_eq!(sim.truth.len(), 44);
@@ -342,8 +342,8 @@ fn demo_sampling_steps_seven_metres_at_25_kmh() {
 
 #[test]
 fn impossible_scenarios_are_named_errors() {
-    let named = |r: scenario::Result<Simulation>| match r {
-        Err(scenario::Error::InvalidParameter { name, .. }) => name,
+    let named = |r: cv2x_scenario::Result<Simulation>| match r {
+        Err(cv2x_scenario::Error::InvalidParameter { name, .. }) => name,
         other => panic!("expected an invalid parameter, got {:?}", other.map(|s| s.seed)),
     };
     let tiny = Scenario::preset("elevated").unwrap().with_road_length_m(20.0).unwrap();

@@ -10,11 +10,11 @@
 
 use std::collections::BTreeMap;
 
+use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_sdp_coarse::{Error, Penalty, SdpConfig, SdpEstimator};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
-use sdp_coarse::{Error, Penalty, SdpConfig, SdpEstimator};
 
 fn spread_ratio(r: &[Position]) -> f64 {
     let n = r.len() as f64;

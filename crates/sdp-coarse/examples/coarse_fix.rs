@@ -5,11 +5,11 @@
 //! with σ = 2 dB log-normal shadowing. Each snapshot is solved with the three penalties;
 //! the table shows the error, the relaxation gap and the bounds of Remark 4.
 
+use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
-use sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = LogDistance::new(-40.0, 3.0, LogDistance::D0_M, 2.0)?;

@@ -6,8 +6,8 @@
 //! The snapshot: the vehicle at (25, 5) on the paper's road between RSUs alternating
 //! sides every 30 m, fixed shadowing offsets, so every run solves the same problem.
 
-use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
-use sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
+use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

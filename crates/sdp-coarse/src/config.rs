@@ -110,7 +110,7 @@ pub struct SdpConfig {
     /// disables Clarabel's data equilibration, the only state a reused solver would
     /// carry over; see the crate docs), so this only changes the speed.
     pub reuse_solver: bool,
-    /// The method name put into [`rss_model::Estimate::method`]. Default `"SDP"`; the
+    /// The method name put into [`cv2x_rss_model::Estimate::method`]. Default `"SDP"`; the
     /// pipeline sets `"CV2X-LOCA"`, the baseline `"SDP-ML-KF"`.
     pub method_name: &'static str,
 }

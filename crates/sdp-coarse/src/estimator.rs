@@ -1,7 +1,7 @@
 //! [`SdpEstimator`]: the coarse-positioning estimator of Eq. 14/15, and its result [`SdpFix`].
 
 use clarabel::solver::SolverStatus;
-use rss_model::{Epoch, Estimate, EstimateFlags, Position, PositionEstimator};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, Position, PositionEstimator};
 
 use crate::config::{Formulation, Penalty, SdpConfig};
 use crate::conic::{self, ConicProblem, ShapeKey};
@@ -91,8 +91,8 @@ impl SdpFix {
 ///
 /// # Examples
 /// ```
-/// use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
-/// use sdp_coarse::{SdpConfig, SdpEstimator};
+/// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+/// use cv2x_sdp_coarse::{SdpConfig, SdpEstimator};
 ///
 /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
 /// let vehicle = Position::new(20.0, 5.0);

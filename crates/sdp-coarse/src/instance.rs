@@ -15,7 +15,7 @@
 //! $\theta = c + L\theta'$ and the relaxation gap as $L^2(\tau' - \|\theta'\|^2)$ (the gap
 //! $\operatorname{tr}X - \|\theta\|^2$ does not change under translation).
 
-use rss_model::{Epoch, Position, Snapshot};
+use cv2x_rss_model::{Epoch, Position, Snapshot};
 
 use crate::config::Penalty;
 use crate::error::{Error, Result};
@@ -132,7 +132,7 @@ impl Instance {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
-    use rss_model::{LogDistance, MacAddress, Observation, RsuId};
+    use cv2x_rss_model::{LogDistance, MacAddress, Observation, RsuId};
 
     fn epoch(rsus: &[(f64, f64)], rssi: f64) -> Epoch {
         let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();

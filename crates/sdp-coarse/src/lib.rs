@@ -13,7 +13,7 @@
 //!
 //! # Brief overview
 //! - [`SdpEstimator`] — the estimator; [`SdpEstimator::solve`] returns an [`SdpFix`],
-//!   and it implements [`rss_model::PositionEstimator`] (position and flags only).
+//!   and it implements [`cv2x_rss_model::PositionEstimator`] (position and flags only).
 //! - [`SdpConfig`] — validated configuration: the [`Penalty`] f (ℓ∞ by default, the
 //!   paper's derivation; ℓ2, what the authors' released code minimizes and SDP-ML-KF
 //!   uses; ℓ1), the [`Formulation`], the solver tolerance and iteration cap, solver reuse
@@ -28,7 +28,7 @@
 //! # What is fed to the solver: β², the squared range
 //! Eq. 14 compares $s_i \approx \|\theta-\phi_i\|^2$, a **squared** distance, with
 //! $\beta_i^2\mu_i$, so βᵢ² must be the squared-range estimate of Eq. 8,
-//! $\beta_i^2 = d_0^2\,10^{(P_0 - P_i)/(5\gamma_i)}$ ([`rss_model::Observation::squared_range_m2`];
+//! $\beta_i^2 = d_0^2\,10^{(P_0 - P_i)/(5\gamma_i)}$ ([`cv2x_rss_model::Observation::squared_range_m2`];
 //! the exponent has 5γ, not 10γ). The authors' released MATLAB code feeds
 //! $10^{(|P|-P_0)/(10A)}$ instead, which is the range d, not d²: with it the constraints
 //! ask for ‖θ − φᵢ‖² ≈ dᵢ, a different and dimensionally inconsistent program. This
@@ -59,7 +59,7 @@
 //!   can lie up to ~√ε·L apart (millimetres at the default): compare fixes by their
 //!   value f(μ̂), which agrees to ~ε.
 //! - **Status.** `Solved` is a fix; `AlmostSolved` is a fix flagged
-//!   [`rss_model::EstimateFlags::ALMOST_SOLVED`]; anything else is [`Error::NotSolved`].
+//!   [`cv2x_rss_model::EstimateFlags::ALMOST_SOLVED`]; anything else is [`Error::NotSolved`].
 //!   A fix never carries a NaN.
 //! - **Collinear RSUs.** The position across the RSUs' line is then not determined; the
 //!   relaxation returns the point on the line and a relaxation gap equal to the squared
@@ -79,8 +79,8 @@
 //!
 //! # Example
 //! ```
-//! use rss_model::{Deployment, LogDistance, PositionEstimator, Position, Reading, Rsu, RsuId, Snapshot};
-//! use sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
+//! use cv2x_rss_model::{Deployment, LogDistance, PositionEstimator, Position, Reading, Rsu, RsuId, Snapshot};
+//! use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 //!
 //! // Three RSUs beside a road; the vehicle at (20, 5) hears them at their mean power.
 //! let model = LogDistance::new(-40.0, 3.0, LogDistance::D0_M, 2.0)?;

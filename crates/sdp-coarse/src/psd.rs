@@ -252,7 +252,7 @@ mod tests {
         // At x with θ = (0.5, −1), X = [[2, 0.3], [0.3, 4]], the slack of the last PSD
         // block must be svec [[2, 0.3, 0.5], [0.3, 4, −1], [0.5, −1, 1]].
         let inst = Instance {
-            centre: rss_model::Position::origin(),
+            centre: cv2x_rss_model::Position::origin(),
             scale: 1.0,
             phi: vec![[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]],
             beta2: vec![2.0, 0.5, 1.0],

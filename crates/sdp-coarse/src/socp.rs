@@ -166,7 +166,7 @@ pub(crate) fn unpack(x: &[f64]) -> ([f64; 2], f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rss_model::Position;
+    use cv2x_rss_model::Position;
 
     fn instance() -> Instance {
         Instance {

@@ -4,11 +4,11 @@
 mod common;
 
 use common::{inside_hull, model, noise_free, noisy, random_instances, well_posed};
+use cv2x_rss_model::{Epoch, EstimateFlags, LogDistance, Position, PositionEstimator};
+use cv2x_sdp_coarse::{Error, Penalty, SdpConfig, SdpEstimator, SolverStatus};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rss_model::{Epoch, EstimateFlags, LogDistance, Position, PositionEstimator};
-use sdp_coarse::{Error, Penalty, SdpConfig, SdpEstimator, SolverStatus};
 
 /// The tolerance at which noise-free fixes are micrometre-exact (see `SdpConfig::tolerance`).
 const TIGHT: f64 = 1e-10;
@@ -368,7 +368,7 @@ fn reusing_solvers_gives_bit_identical_fixes_in_any_order_and_thread() {
 fn public_types_are_send_and_sync() {
     fn check<T: Send + Sync>() {}
     check::<SdpEstimator>();
-    check::<sdp_coarse::SdpFix>();
+    check::<cv2x_sdp_coarse::SdpFix>();
     check::<Error>();
     check::<SdpConfig>();
 }

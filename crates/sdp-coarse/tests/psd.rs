@@ -7,9 +7,9 @@
 mod common;
 
 use common::{noise_free, noisy, random_instances};
+use cv2x_sdp_coarse::{Formulation, Penalty, SdpConfig, SdpEstimator};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use sdp_coarse::{Formulation, Penalty, SdpConfig, SdpEstimator};
 
 fn pair(penalty: Penalty, tolerance: f64) -> (SdpEstimator, SdpEstimator) {
     let soc = SdpConfig { penalty, tolerance, ..SdpConfig::default() };

@@ -9,12 +9,14 @@
 //! a plain linear least-squares (LLS) fix from three ranges, written here so that the
 //! example depends on this crate only; the real pipeline uses the SDP fix of `sdp-coarse`.
 
+use cv2x_rss_model::{
+    Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker,
+};
+use cv2x_ukf_track::{Filtered, TrackerConfig};
 use nalgebra::{Matrix2, Vector2};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker};
-use ukf_track::{Filtered, TrackerConfig};
 
 /// Linear least squares from the range of each RSU (SPEC §7, LLS), for exactly-determined
 /// or over-determined epochs.

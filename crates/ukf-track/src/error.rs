@@ -3,7 +3,7 @@
 /// Everything that can go wrong when configuring or running a filter.
 ///
 /// A failed or missing coarse fix is *not* an error: the tracker predicts through it and
-/// flags the estimate [`PREDICT_ONLY`](rss_model::EstimateFlags::PREDICT_ONLY).
+/// flags the estimate [`PREDICT_ONLY`](cv2x_rss_model::EstimateFlags::PREDICT_ONLY).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {

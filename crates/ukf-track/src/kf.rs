@@ -26,7 +26,7 @@ use crate::state::{StateAndCovariance, StateCovariance};
 ///
 /// # Examples
 /// ```
-/// use ukf_track::{Cvlc, Filter, KalmanFilter, PositionObservation, ProcessNoise, StateAndCovariance};
+/// use cv2x_ukf_track::{Cvlc, Filter, KalmanFilter, PositionObservation, ProcessNoise, StateAndCovariance};
 /// use nalgebra::{Matrix4, Vector2, Vector4};
 ///
 /// let cv = Cvlc::new(ProcessNoise::Dwna { sigma_long: 0.5, sigma_lat: 1.0 })?;
@@ -35,7 +35,7 @@ use crate::state::{StateAndCovariance, StateCovariance};
 /// kf.predict_to(0.1)?;
 /// kf.update(&PositionObservation::with_std(3.0, 3.0)?, &Vector2::new(0.8, 1.6))?;
 /// assert!(kf.estimate().covariance()[(0, 0)] < 1.0 + 0.01);
-/// # Ok::<(), ukf_track::Error>(())
+/// # Ok::<(), cv2x_ukf_track::Error>(())
 /// ```
 #[derive(Debug, Clone)]
 pub struct KalmanFilter<P: ProcessModel> {

@@ -14,7 +14,7 @@
 //! - Filters behind one [`Filter`] trait: [`Ukf`] and the linear [`KalmanFilter`]; every
 //!   update returns an [`Innovation`] (residual, `S`, NIS, log-likelihood), and an
 //!   optional χ² [`Gate`] rejects outliers. [`CvFilter`] picks one at run time.
-//! - [`Filtered`]: any [`rss_model::PositionEstimator`] as a [`rss_model::Tracker`] —
+//! - [`Filtered`]: any [`cv2x_rss_model::PositionEstimator`] as a [`cv2x_rss_model::Tracker`] —
 //!   fixes are filtered, missing or failed fixes are predict-only steps, configured by
 //!   [`TrackerConfig`] with the presets [`TrackerConfig::paper`],
 //!   [`TrackerConfig::cvlc`] and [`TrackerConfig::linear_cv`].
@@ -27,7 +27,7 @@
 //! Filter noisy fixes of a vehicle driving along the road at 25 km/h:
 //! ```
 //! use nalgebra::{Matrix4, Vector2, Vector4};
-//! use ukf_track::{Cvlc, Filter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf};
+//! use cv2x_ukf_track::{Cvlc, Filter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf};
 //!
 //! let cv = Cvlc::new(ProcessNoise::Dwna { sigma_long: 0.5, sigma_lat: 1.0 })?;
 //! let fix = PositionObservation::with_std(3.0, 3.0)?;
@@ -46,7 +46,7 @@
 //! let e = ukf.estimate();
 //! assert!((e.position().x - v * 10.0).abs() < 1.5);
 //! assert!((e.velocity().x - v).abs() < 1.0);
-//! # Ok::<(), ukf_track::Error>(())
+//! # Ok::<(), cv2x_ukf_track::Error>(())
 //! ```
 //!
 //! For the tracker adapter see [`Filtered`].

@@ -10,8 +10,8 @@
 
 #![allow(non_snake_case)]
 
+use cv2x_rss_model::Position;
 use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector4};
-use rss_model::Position;
 
 use crate::error::{Error, Result, finite, non_negative, positive};
 use crate::linalg::validate_covariance;

@@ -8,14 +8,14 @@
 //! columns permuted (a test checks the permutation).
 //!
 //! # Units and frame
-//! Metres and metres per second, in the local frame of [`rss_model::types`]: x along the
+//! Metres and metres per second, in the local frame of [`cv2x_rss_model::types`]: x along the
 //! road (longitudinal), y across it (lateral). The paper's §III-E calls x lateral, but its
 //! Table II gives the vehicle speed as vₓ = 25 km/h; the project's frame follows Table II.
 
 #![allow(non_snake_case)]
 
+use cv2x_rss_model::{Position, Vector};
 use nalgebra::{Matrix2, Matrix4, Vector4};
-use rss_model::{Position, Vector};
 
 /// The CVLC state `[x, vₓ, y, v_y]` (m, m/s, m, m/s).
 pub type State = Vector4<f64>;

@@ -24,8 +24,8 @@
 
 #![allow(non_snake_case)]
 
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, Position, PositionEstimator, Tracker};
 use nalgebra::{Matrix2, Matrix4, Vector4};
-use rss_model::{Epoch, Estimate, EstimateFlags, Position, PositionEstimator, Tracker};
 
 use crate::error::{Error, Result, finite, positive};
 use crate::filter::{CvFilter, Filter, Gate, Innovation};
@@ -316,8 +316,8 @@ impl<const M: usize> From<&Innovation<M>> for UpdateSummary {
 ///
 /// # Examples
 /// ```
-/// use rss_model::{Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker};
-/// use ukf_track::{Filtered, TrackerConfig};
+/// use cv2x_rss_model::{Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker};
+/// use cv2x_ukf_track::{Filtered, TrackerConfig};
 ///
 /// /// A stand-in estimator that always reports (10, 2).
 /// struct Constant;
@@ -337,7 +337,7 @@ impl<const M: usize> From<&Innovation<M>> for UpdateSummary {
 /// let first = tracker.step(&epoch(0.0, 3))?;
 /// assert_eq!(first.position, Position::new(10.0, 2.0));
 /// let gap = tracker.step(&epoch(0.1, 2))?; // two RSUs only: predict-only
-/// assert!(gap.flags.contains(rss_model::EstimateFlags::PREDICT_ONLY));
+/// assert!(gap.flags.contains(cv2x_rss_model::EstimateFlags::PREDICT_ONLY));
 /// assert_eq!(gap.method, "CONST-UKF");
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```

@@ -45,7 +45,7 @@ use crate::state::{State, StateAndCovariance, StateCovariance};
 ///
 /// # Examples
 /// ```
-/// use ukf_track::{Cvlc, Filter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf};
+/// use cv2x_ukf_track::{Cvlc, Filter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf};
 /// use nalgebra::{Matrix4, Vector2, Vector4};
 ///
 /// let cv = Cvlc::new(ProcessNoise::Dwna { sigma_long: 0.5, sigma_lat: 1.0 })?;
@@ -55,7 +55,7 @@ use crate::state::{State, StateAndCovariance, StateCovariance};
 /// let innovation = ukf.update(&PositionObservation::with_std(3.0, 3.0)?, &Vector2::new(0.8, 1.6))?;
 /// assert!(innovation.accepted && innovation.nis >= 0.0);
 /// assert!(ukf.estimate().position().x > 0.0);
-/// # Ok::<(), ukf_track::Error>(())
+/// # Ok::<(), cv2x_ukf_track::Error>(())
 /// ```
 #[derive(Debug, Clone)]
 pub struct Ukf<P: ProcessModel, S: SigmaPoints = MerweScaled> {

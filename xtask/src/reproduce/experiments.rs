@@ -7,7 +7,7 @@
 
 use anyhow::Result;
 use cv2x_loca::methods::Method;
-use scenario::{GeometryLocation, Scenario, Trajectory};
+use cv2x_scenario::{GeometryLocation, Scenario, Trajectory};
 
 /// The paper's four environments, (i)–(iv), by preset name.
 pub const ENVIRONMENTS: [(&str, &str); 4] = [

@@ -12,14 +12,14 @@ use std::io::IsTerminal;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use baselines::{Calibration, GroundTruth, MethodInputs, Needs};
+use cv2x_baselines::{Calibration, GroundTruth, MethodInputs, Needs};
 use cv2x_loca::PipelineConfig;
 use cv2x_loca::methods::{self, MethodContext};
+use cv2x_rss_model::bounds;
+use cv2x_rss_model::{Epoch, Position};
+use cv2x_scenario::{Simulation, TrackPoint, simulate};
 use nalgebra::{Matrix4, Vector4};
 use rayon::prelude::*;
-use rss_model::bounds;
-use rss_model::{Epoch, Position};
-use scenario::{Simulation, TrackPoint, simulate};
 
 use super::accum::{AlongRoad, BoundSums, ErrorSums};
 use super::experiments::{Case, Experiment, seed};
@@ -100,7 +100,7 @@ fn pcrb_prior_information() -> Matrix4<f64> {
 }
 
 /// DWNA accelerations of the posterior CRB's motion model (m/s², along and across):
-/// those of `ukf_track::TrackerConfig::cvlc`.
+/// those of `cv2x_ukf_track::TrackerConfig::cvlc`.
 const PCRB_ACCEL: [f64; 2] = [0.5, 1.0];
 
 /// Runs every unit of `experiments` owned by `shard`.
@@ -153,9 +153,9 @@ fn calibration(sim: &Simulation, seed: u64) -> Result<Calibration> {
 /// The truth position of a vehicle at `time_s` (within the pairing tolerance).
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
     let rows = sim.truth_of(epoch.mac);
-    let i = rows.partition_point(|t| t.time_s < epoch.time_s - scenario::metrics::PAIRING_TOLERANCE_S);
+    let i = rows.partition_point(|t| t.time_s < epoch.time_s - cv2x_scenario::metrics::PAIRING_TOLERANCE_S);
     rows.get(i)
-        .filter(|t| (t.time_s - epoch.time_s).abs() <= scenario::metrics::PAIRING_TOLERANCE_S)
+        .filter(|t| (t.time_s - epoch.time_s).abs() <= cv2x_scenario::metrics::PAIRING_TOLERANCE_S)
         .map(|t| t.position)
 }
 
@@ -186,7 +186,7 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
             .iter()
             .map(|p| TrackPoint { mac: p.mac, time_s: p.estimate.time_s, position: p.estimate.position })
             .collect();
-        let pairing = scenario::pair(&track, &sim.truth);
+        let pairing = cv2x_scenario::pair(&track, &sim.truth);
         let errors = state.errors.entry(key(method.name())).or_default();
         let mut along = AlongRoad::default();
         for p in &pairing.pairs {

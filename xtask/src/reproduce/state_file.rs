@@ -134,7 +134,7 @@ pub fn from_text(text: &str, source: &str) -> Result<State> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rss_model::Position;
+    use cv2x_rss_model::Position;
 
     #[test]
     fn a_state_survives_its_text_form_byte_for_byte() {

@@ -10,10 +10,10 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
-use baselines::{Calibration, GroundTruth, MethodInputs};
+use cv2x_baselines::{Calibration, GroundTruth, MethodInputs};
 use cv2x_loca::PipelineConfig;
 use cv2x_loca::methods::{self, Method, MethodContext};
-use scenario::{Scenario, simulate};
+use cv2x_scenario::{Scenario, simulate};
 
 /// Repetitions per method; the fastest is reported (the least disturbed by other load).
 const REPEATS: usize = 3;

@@ -3,10 +3,10 @@
 
 use std::collections::BTreeMap;
 
+use cv2x_rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
 
 /// The nominal model of the fixtures: P0 = −40 dBm at d0 = 1 m, γ = 3, σ = 2 dB.
 pub fn nominal() -> LogDistance {

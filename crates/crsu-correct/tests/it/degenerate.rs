@@ -3,8 +3,8 @@
 //! counted rejection — never a panic — and the expected values are worked out by hand.
 
 use approx::assert_relative_eq;
-use crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, Error, P0Mode, calibrate};
-use rss_model::{Beacon, Deployment, EstimateFlags, LogDistance, Position, Rsu, RsuId};
+use cv2x_crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, Error, P0Mode, calibrate};
+use cv2x_rss_model::{Beacon, Deployment, EstimateFlags, LogDistance, Position, Rsu, RsuId};
 
 use crate::common::nominal;
 
@@ -244,7 +244,7 @@ fn the_table_and_the_json_name_the_flags() {
 #[test]
 fn results_and_calibrators_are_send_and_sync() {
     fn check<T: Send + Sync>() {}
-    check::<crsu_correct::Calibration>();
+    check::<cv2x_crsu_correct::Calibration>();
     check::<Calibrator>();
     check::<Error>();
 }

@@ -11,9 +11,9 @@
 //! missing √n, a 10 instead of 10·log10, a dof slip at n = 1) fails.
 
 use approx::assert_relative_eq;
-use crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, Method, P0Mode};
+use cv2x_crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, Method, P0Mode};
+use cv2x_rss_model::{Beacon, RsuId};
 use rand_distr::{Distribution, Normal};
-use rss_model::{Beacon, RsuId};
 
 use crate::common::{mean_sd, rng, road_world, star_world};
 

@@ -3,12 +3,12 @@
 
 use std::collections::BTreeMap;
 
-use crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, Method, P0Mode};
+use cv2x_crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, Method, P0Mode};
+use cv2x_rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
 
 /// 3–8 RSUs anywhere in a 1 km square, each with a true γ in the plausible range.
 fn world() -> impl Strategy<Value = (Vec<(f64, f64, f64)>, f64)> {

@@ -11,9 +11,9 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use crsu_correct::{CalibrationConfig, Calibrator, Method, P0Mode};
-use data_match::{LogKind, MatchConfig, Matcher, RsuTable};
-use rss_model::LogDistance;
+use cv2x_crsu_correct::{CalibrationConfig, Calibrator, Method, P0Mode};
+use cv2x_data_match::{LogKind, MatchConfig, Matcher, RsuTable};
+use cv2x_rss_model::LogDistance;
 
 /// Arguments of `cv2x-loca calibrate`.
 #[derive(Debug, clap::Args)]

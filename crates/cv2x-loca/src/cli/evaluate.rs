@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use scenario::metrics::{self, Metrics};
+use cv2x_scenario::metrics::{self, Metrics};
 
 /// Which convention to print.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -37,9 +37,9 @@ pub struct EvaluateArgs {
 /// # Errors
 /// A missing or malformed file (with the line), or no track row pairing with the truth.
 pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
-    let track = scenario::read_track(&args.track)?;
-    let truth = scenario::read_truth(&args.truth)?;
-    let pairing = scenario::pair(&track.points, &truth);
+    let track = cv2x_scenario::read_track(&args.track)?;
+    let truth = cv2x_scenario::read_truth(&args.truth)?;
+    let pairing = cv2x_scenario::pair(&track.points, &truth);
     let m = metrics::metrics(&pairing.pairs)?;
     let show = |c: Convention| args.convention.is_none_or(|x| x == c);
     if args.json {

@@ -24,8 +24,8 @@ pub struct LogInputs {
 
 impl LogInputs {
     /// The files as `data-match` takes them.
-    pub fn to_inputs(&self) -> data_match::Inputs {
-        data_match::Inputs {
+    pub fn to_inputs(&self) -> cv2x_data_match::Inputs {
+        cv2x_data_match::Inputs {
             rsus: self.rsus.clone(),
             vehicle_logs: self.log.clone(),
             rsu_logs: self.rsu_log.clone(),

@@ -11,10 +11,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, bail};
+use cv2x_data_match::{MatchConfig, RsuTable};
 use cv2x_loca::methods::{self, Method, MethodContext};
 use cv2x_loca::{Fallback, Localization, PipelineConfig};
-use data_match::{MatchConfig, RsuTable};
-use rss_model::LogDistance;
+use cv2x_rss_model::LogDistance;
 
 /// Arguments of `cv2x-loca localize`.
 #[derive(Debug, clap::Args)]
@@ -78,7 +78,7 @@ struct PipelineSection {
     /// Stage 3 on or off.
     correction: Option<bool>,
     /// `least_squares` or `paper_average` (Eq. 21).
-    correction_method: Option<crsu_correct::Method>,
+    correction_method: Option<cv2x_crsu_correct::Method>,
     /// `linf` (default), `l2` or `l1`.
     penalty: Option<String>,
     /// Stage 4 on or off.
@@ -104,7 +104,7 @@ fn pipeline_config(s: &PipelineSection) -> anyhow::Result<PipelineConfig> {
         Some(other) => bail!("pipeline.preset: unknown preset `{other}` (paper, tuned)"),
     };
     if let Some(m) = s.correction_method {
-        c.correction = Some(crsu_correct::CalibrationConfig { method: m, ..c.correction.unwrap_or_default() });
+        c.correction = Some(cv2x_crsu_correct::CalibrationConfig { method: m, ..c.correction.unwrap_or_default() });
     }
     if s.correction == Some(false) {
         c.correction = None;
@@ -113,17 +113,17 @@ fn pipeline_config(s: &PipelineSection) -> anyhow::Result<PipelineConfig> {
     }
     if let Some(p) = &s.penalty {
         c.coarse.penalty = match p.as_str() {
-            "linf" => sdp_coarse::Penalty::LInf,
-            "l2" => sdp_coarse::Penalty::L2,
-            "l1" => sdp_coarse::Penalty::L1,
+            "linf" => cv2x_sdp_coarse::Penalty::LInf,
+            "l2" => cv2x_sdp_coarse::Penalty::L2,
+            "l1" => cv2x_sdp_coarse::Penalty::L1,
             other => bail!("pipeline.penalty: unknown penalty `{other}` (linf, l2, l1)"),
         };
     }
     if let Some(t) = &s.tracker {
         c.tracking = Some(match t.as_str() {
-            "paper" => ukf_track::TrackerConfig::paper(),
-            "cvlc" => ukf_track::TrackerConfig::cvlc(),
-            "linear_cv" => ukf_track::TrackerConfig::linear_cv(),
+            "paper" => cv2x_ukf_track::TrackerConfig::paper(),
+            "cvlc" => cv2x_ukf_track::TrackerConfig::cvlc(),
+            "linear_cv" => cv2x_ukf_track::TrackerConfig::linear_cv(),
             other => bail!("pipeline.tracker: unknown tracker `{other}` (paper, cvlc, linear_cv)"),
         });
     }
@@ -144,7 +144,7 @@ fn pipeline_config(s: &PipelineSection) -> anyhow::Result<PipelineConfig> {
     Ok(c)
 }
 
-fn read_calibration(path: &Path) -> anyhow::Result<baselines::Calibration> {
+fn read_calibration(path: &Path) -> anyhow::Result<cv2x_baselines::Calibration> {
     let mut rdr = csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
     let headers = rdr.headers()?.clone();
     let col = |name: &str| {
@@ -160,9 +160,9 @@ fn read_calibration(path: &Path) -> anyhow::Result<baselines::Calibration> {
                 .and_then(|v| v.trim().parse().ok())
                 .with_context(|| format!("{}:{line}: `{what}` is not a number", path.display()))
         };
-        pairs.push(baselines::CalibrationPair { rssi_dbm: num(ri, "rssi")?, distance_m: num(di, "distance")? });
+        pairs.push(cv2x_baselines::CalibrationPair { rssi_dbm: num(ri, "rssi")?, distance_m: num(di, "distance")? });
     }
-    baselines::Calibration::new(pairs).with_context(|| format!("{}", path.display()))
+    cv2x_baselines::Calibration::new(pairs).with_context(|| format!("{}", path.display()))
 }
 
 /// Runs `cv2x-loca localize`.
@@ -213,7 +213,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
 
     let inputs = args.inputs.to_inputs();
     let config = MatchConfig { tolerance_s: tolerance_ms / 1000.0, ..MatchConfig::default() };
-    let matched = data_match::load(&inputs, config)?;
+    let matched = cv2x_data_match::load(&inputs, config)?;
     eprintln!("{}", matched.report);
     if args.strict && !matched.report.is_clean() {
         bail!("--strict: {} input record(s) rejected", matched.report.rejected());
@@ -223,8 +223,8 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         .truth
         .as_deref()
         .map(|p| -> anyhow::Result<_> {
-            let rows = scenario::read_truth(p)?;
-            Ok(Arc::new(baselines::GroundTruth::from_samples(
+            let rows = cv2x_scenario::read_truth(p)?;
+            Ok(Arc::new(cv2x_baselines::GroundTruth::from_samples(
                 rows.iter().map(|t| (t.mac, t.time_s, t.position)),
                 1e-3,
             )?))
@@ -234,10 +234,10 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let context = MethodContext {
         nominal: table.deployment(nominal)?,
         beacons: Arc::new(matched.beacons.clone()),
-        inputs: baselines::MethodInputs { truth, calibration },
+        inputs: cv2x_baselines::MethodInputs { truth, calibration },
         pipeline,
     };
-    let snapshots: Vec<rss_model::Snapshot> = matched.snapshots().cloned().collect();
+    let snapshots: Vec<cv2x_rss_model::Snapshot> = matched.snapshots().cloned().collect();
     let track = methods::localize(method, &context, &snapshots)?;
     write_track(&args.out, &table, &track)?;
     eprintln!(
@@ -258,19 +258,19 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
 /// with empty coordinates and the flag `no_position`. For a geodetic RSU table, `lat`
 /// and `lon` columns follow `x` and `y` (local metres).
 fn write_track(path: &Path, table: &RsuTable, track: &Localization) -> anyhow::Result<()> {
-    let geodetic = matches!(table.coordinate_kind(), data_match::CoordinateKind::Geodetic(_));
+    let geodetic = matches!(table.coordinate_kind(), cv2x_data_match::CoordinateKind::Geodetic(_));
     let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     let mut w = std::io::BufWriter::new(file);
     let geo_header = if geodetic { ",lat,lon" } else { "" };
     writeln!(w, "mac,timestamp,x,y{geo_header},var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags")?;
     let opt = |v: Option<f64>, decimals: usize| v.map(|v| format!("{v:.decimals$}")).unwrap_or_default();
-    let mut rows: Vec<(rss_model::MacAddress, f64, String)> =
+    let mut rows: Vec<(cv2x_rss_model::MacAddress, f64, String)> =
         Vec::with_capacity(track.points.len() + track.skipped.len());
     for p in &track.points {
         let e = &p.estimate;
         let geo = if geodetic {
             match table.to_output(&e.position) {
-                Some(data_match::OutputPosition::Geodetic { lat, lon }) => format!(",{lat:.8},{lon:.8}"),
+                Some(cv2x_data_match::OutputPosition::Geodetic { lat, lon }) => format!(",{lat:.8},{lon:.8}"),
                 _ => ",,".to_owned(),
             }
         } else {

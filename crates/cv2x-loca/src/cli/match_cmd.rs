@@ -13,7 +13,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use data_match::{LogKind, MatchConfig, Matcher, RsuTable, SnapshotWriter};
+use cv2x_data_match::{LogKind, MatchConfig, Matcher, RsuTable, SnapshotWriter};
 
 /// Arguments of `cv2x-loca match`.
 #[derive(Debug, clap::Args)]
@@ -116,10 +116,10 @@ pub fn run(args: MatchArgs) -> anyhow::Result<()> {
 }
 
 /// Matches and streams the snapshots into `path`.
-fn write_snapshots(matcher: Matcher, path: &Path) -> anyhow::Result<data_match::Finished> {
+fn write_snapshots(matcher: Matcher, path: &Path) -> anyhow::Result<cv2x_data_match::Finished> {
     let name = path.display().to_string();
     let file = File::create(path).with_context(|| format!("creating {name}"))?;
-    let io_err = |source| data_match::Error::Io { path: name.clone(), source };
+    let io_err = |source| cv2x_data_match::Error::Io { path: name.clone(), source };
     let mut writer = SnapshotWriter::new(BufWriter::with_capacity(1 << 16, file)).map_err(io_err)?;
     let done = matcher.finish(|s| writer.write(&s).map_err(io_err))?;
     let inner = writer.into_inner().map_err(io_err)?;

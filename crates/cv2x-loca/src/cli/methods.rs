@@ -1,7 +1,7 @@
 //! `cv2x-loca methods`: the names `localize --method` accepts, with a one-line
 //! description each.
 
-use baselines::Needs;
+use cv2x_baselines::Needs;
 use cv2x_loca::methods::Method;
 
 /// Arguments of `cv2x-loca methods` (none).

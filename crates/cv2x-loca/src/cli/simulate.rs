@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use scenario::{DtPreset, Scenario};
+use cv2x_scenario::{DtPreset, Scenario};
 
 /// The named sampling intervals.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -63,7 +63,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if let Some(n) = args.vehicles {
         s = s.with_vehicles(n)?;
     }
-    let sim = scenario::simulate(&s, args.seed)?;
+    let sim = cv2x_scenario::simulate(&s, args.seed)?;
     let paths = sim.write_dir(&args.out)?;
     println!(
         "simulated `{}` (seed {}): {} RSUs, {} vehicle(s), {} instants, {} snapshots, {} vehicle-log / {} RSU-log rows, {} beacons",

@@ -7,10 +7,10 @@
 
 #![allow(dead_code)]
 
+use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 
 /// The path-loss model of the tests: P0 = −40 dBm at 1 m, γ = 3, σ = 2 dB.
 pub fn model() -> LogDistance {

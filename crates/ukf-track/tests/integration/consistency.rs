@@ -7,10 +7,10 @@
 
 #![allow(non_snake_case)]
 
+use cv2x_ukf_track::chi2::chi2_quantile;
+use cv2x_ukf_track::{Cvlc, Filter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf};
 use nalgebra::{Matrix2, Vector2, Vector4};
 use rand::RngExt;
-use ukf_track::chi2::chi2_quantile;
-use ukf_track::{Cvlc, Filter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf};
 
 use crate::common::{diag4, draw, gauss, rng, truth_step};
 

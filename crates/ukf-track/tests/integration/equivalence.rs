@@ -3,13 +3,13 @@
 
 #![allow(non_snake_case)]
 
-use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
-use proptest::prelude::*;
-use rand::RngExt;
-use ukf_track::{
+use cv2x_ukf_track::{
     Cvlc, Filter, KalmanFilter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, StateObservation,
     Ukf,
 };
+use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use proptest::prelude::*;
+use rand::RngExt;
 
 use crate::common::{diag4, gauss, rel_diff, rng, truth_step};
 

@@ -3,10 +3,10 @@
 
 #![allow(non_snake_case)]
 
-use nalgebra::{Vector2, Vector4};
-use ukf_track::{
+use cv2x_ukf_track::{
     Cvlc, Filter, Gate, KalmanFilter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf,
 };
+use nalgebra::{Vector2, Vector4};
 
 use crate::common::{diag4, gauss, rng, truth_step};
 

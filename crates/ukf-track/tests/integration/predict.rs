@@ -4,8 +4,8 @@
 #![allow(non_snake_case)]
 
 use approx::{assert_abs_diff_eq, assert_relative_eq};
+use cv2x_ukf_track::{Cvlc, Error, Filter, KalmanFilter, MerweScaled, ProcessNoise, StateAndCovariance, Ukf};
 use nalgebra::{Matrix4, Vector4};
-use ukf_track::{Cvlc, Error, Filter, KalmanFilter, MerweScaled, ProcessNoise, StateAndCovariance, Ukf};
 
 use crate::common::diag4;
 

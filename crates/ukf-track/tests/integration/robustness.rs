@@ -9,9 +9,11 @@
 
 #![allow(non_snake_case)]
 
+use cv2x_ukf_track::linalg::is_symmetric_positive_definite;
+use cv2x_ukf_track::{
+    Cvlc, Filter, KalmanFilter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf,
+};
 use nalgebra::{Matrix2, Vector2, Vector4};
-use ukf_track::linalg::is_symmetric_positive_definite;
-use ukf_track::{Cvlc, Filter, KalmanFilter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance, Ukf};
 
 use crate::common::{diag4, gauss, rng};
 

@@ -7,14 +7,14 @@
 use std::collections::BTreeMap;
 
 use approx::assert_relative_eq;
-use nalgebra::{Matrix2, Matrix4};
-use rss_model::{
+use cv2x_rss_model::{
     Epoch, Estimate, EstimateFlags, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker,
 };
-use ukf_track::{
+use cv2x_ukf_track::{
     Coarse, Error, FilterKind, Filtered, InitialCovariance, InitialVelocity, MeasurementNoise, ObservationConfig,
     ProcessNoise, TrackerConfig,
 };
+use nalgebra::{Matrix2, Matrix4};
 
 /// What the scripted estimator returns at an instant (keyed by milliseconds).
 #[derive(Debug, Clone)]
@@ -184,8 +184,8 @@ fn the_fix_covariance_is_used_when_configured() {
     // Without a covariance the fallback R = 100 I applies. The axes stay decoupled, so
     // per axis x⁺ = x⁻ + P⁻/(P⁻ + 100)·(z − x⁻), with x⁻, P⁻ from a copy of the filter.
     let mut copy = tr.filter().unwrap().clone();
-    ukf_track::Filter::predict_to(&mut copy, 0.2).unwrap();
-    let prior = *ukf_track::Filter::estimate(&copy);
+    cv2x_ukf_track::Filter::predict_to(&mut copy, 0.2).unwrap();
+    let prior = *cv2x_ukf_track::Filter::estimate(&copy);
     let e2 = tr.step(&epoch(0.2, 3)).unwrap();
     for (i, s, z) in [(0, 0, 2.0), (1, 2, 1.0)] {
         let (xm, pm) = (prior.state()[s], prior.covariance()[(s, s)]);
@@ -205,7 +205,7 @@ fn the_paper_preset_observes_differenced_velocities() {
     // By hand, per axis (kalman_axis): P⁻ = F Z0 Fᵀ + I (Q = I per 0.1 s), H = I,
     // R diagonal, x⁺ = x⁻ + P⁻ (P⁻ + R)⁻¹ (z − x⁻), z = (fix, difference quotient).
     let f = tr.filter().unwrap();
-    let s = ukf_track::Filter::estimate(f);
+    let s = cv2x_ukf_track::Filter::estimate(f);
     // x axis: prior mean (10, 0), z = (10.8, 8.0).
     let x_axis = kalman_axis(10.0, 0.25, 0.4, [10.8, 8.0], [2.2, 1.2]);
     let y_axis = kalman_axis(2.0, 0.2, 0.01, [2.1, 1.0], [0.9, 0.5]);
@@ -239,7 +239,7 @@ fn two_point_initialisation_uses_the_difference_quotient() {
     tr.step(&epoch(0.1, 2)).unwrap();
     let e = tr.step(&epoch(0.2, 3)).unwrap();
     assert_eq!(e.flags, EstimateFlags::INITIALISED);
-    let s = ukf_track::Filter::estimate(tr.filter().unwrap());
+    let s = cv2x_ukf_track::Filter::estimate(tr.filter().unwrap());
     assert_relative_eq!(s.state()[0], 11.0);
     assert_relative_eq!(s.state()[1], 5.0, max_relative = 1e-12);
     assert_relative_eq!(s.state()[3], -1.0, max_relative = 1e-12);
@@ -261,7 +261,7 @@ fn an_outlier_fix_is_gated_and_flagged() {
     let mut tr = Filtered::new(script.clone(), TrackerConfig::cvlc().with_gate(0.999), "TEST").unwrap();
     tr.step(&epoch(0.0, 3)).unwrap();
     assert!(tr.step(&epoch(0.1, 3)).unwrap().flags.is_empty());
-    let before = *ukf_track::Filter::estimate(tr.filter().unwrap());
+    let before = *cv2x_ukf_track::Filter::estimate(tr.filter().unwrap());
     let e = tr.step(&epoch(0.2, 3)).unwrap();
     assert_eq!(e.flags, EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY);
     assert!(!tr.last_update().unwrap().accepted);
@@ -317,7 +317,7 @@ fn invalid_configurations_name_the_parameter() {
     };
     assert_eq!(bad_q.validate(), Err(Error::NonFinite { name: "sigma_long" }));
     let bad_p0 = TrackerConfig {
-        initialisation: ukf_track::Initialisation {
+        initialisation: cv2x_ukf_track::Initialisation {
             velocity: InitialVelocity::Zero,
             covariance: InitialCovariance::Fixed(-Matrix4::identity()),
         },
@@ -336,8 +336,8 @@ fn invalid_configurations_name_the_parameter() {
 fn trackers_and_filters_are_send_and_sync() {
     fn check<T: Send + Sync>() {}
     check::<Filtered<Scripted>>();
-    check::<ukf_track::Ukf<ukf_track::Cvlc>>();
-    check::<ukf_track::KalmanFilter<ukf_track::Cvlc>>();
+    check::<cv2x_ukf_track::Ukf<cv2x_ukf_track::Cvlc>>();
+    check::<cv2x_ukf_track::KalmanFilter<cv2x_ukf_track::Cvlc>>();
     check::<TrackerConfig>();
     check::<Error>();
 }
