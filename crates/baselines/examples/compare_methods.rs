@@ -7,7 +7,7 @@
 
 use std::sync::Arc;
 
-use cv2x_baselines::{Calibration, GroundTruth, MethodInputs, methods};
+use cv2x_baselines::{Calibration, GroundTruth, MethodInputs, baselines};
 use cv2x_rss_model::{Tracker, bounds};
 use cv2x_scenario::{Scenario, simulate};
 
@@ -33,8 +33,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!("{} instants; single-fix CRLB (RMSE) {:.2} m\n", sim.snapshots.len(), (crlb.0 / crlb.1 as f64).sqrt());
     println!("{:10}  {:>8}  {:>9}", "method", "ALE (m)", "no fix");
-    for info in methods() {
-        let mut tracker = cv2x_baselines::build(info.name, &inputs)?;
+    for method in baselines() {
+        let mut tracker = cv2x_baselines::build(method, &inputs)?;
         let (mut sum, mut n, mut failed) = (0.0, 0usize, 0usize);
         for s in &sim.snapshots {
             let epoch = sim.nominal_deployment.resolve(s)?;
@@ -47,8 +47,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 Err(_) => failed += 1,
             }
         }
-        let oracle = if info.is_oracle() { " (oracle)" } else { "" };
-        println!("{:10}  {:8.2}  {failed:9}{oracle}", info.name, sum / n.max(1) as f64);
+        let oracle = if method.info().is_oracle() { " (oracle)" } else { "" };
+        println!("{:10}  {:8.2}  {failed:9}{oracle}", method.name(), sum / n.max(1) as f64);
     }
     Ok(())
 }

@@ -2,6 +2,8 @@
 //! trilateration with the fitted model, and the UKF with the CVLC model over the fixes
 //! (Huang et al. 2020).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, LogDistance, PositionEstimator};
 use cv2x_ukf_track::{Filtered, TrackerConfig};
 
@@ -99,7 +101,7 @@ pub struct CfLs {
 
 impl CfLs {
     /// The estimator's name (not a Table III row: CF-LS-UKF filters its fixes).
-    pub const NAME: &'static str = "CF-LS";
+    pub const ID: MethodId = MethodId::CfLs;
 
     /// From a fit and the LS configuration.
     ///
@@ -118,14 +120,14 @@ impl CfLs {
 impl PositionEstimator for CfLs {
     type Error = Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
         let ranging = Ranging::from_epoch(epoch, |o| self.fit.model.range_m(o.rssi_dbm))?;
-        let (position, converged) = self.ls.solve(Self::NAME, &ranging)?;
-        let mut e = Estimate::fix(epoch.time_s, position, Self::NAME);
+        let (position, converged) = self.ls.solve(Self::ID, &ranging)?;
+        let mut e = Estimate::fix(epoch.time_s, position, Self::ID);
         if !converged {
             e.flags |= EstimateFlags::NOT_CONVERGED;
         }
@@ -190,7 +192,7 @@ pub struct CfLsUkf {
 
 impl CfLsUkf {
     /// The Table III name.
-    pub const NAME: &'static str = "CF-LS-UKF";
+    pub const ID: MethodId = MethodId::CfLsUkf;
 
     /// Fits the curve on `calibration` and sets up the filter.
     ///
@@ -199,10 +201,10 @@ impl CfLsUkf {
     /// tracker configuration.
     pub fn new(calibration: &Calibration, config: CfLsUkfConfig) -> Result<Self> {
         let est = CfLs::new(CurveFit::fit(calibration)?, config.ls)?;
-        Ok(CfLsUkf { inner: Filtered::new(est, config.tracker, Self::NAME)? })
+        Ok(CfLsUkf { inner: Filtered::new(est, config.tracker, Self::ID)? })
     }
 
-    /// The filtering tracker (its `last_coarse` holds the CF-LS fix of the last step).
+    /// The filtering tracker (its `coarse_outcome` holds the CF-LS fix of the last step).
     pub fn filtered(&self) -> &Filtered<CfLs> {
         &self.inner
     }
@@ -227,9 +229,9 @@ mod tests {
             CalibrationPair { rssi_dbm: m.mean_rssi_dbm(d), distance_m: d }
         });
         let fit = CurveFit::fit(&Calibration::new(pairs.collect()).unwrap()).unwrap();
-        assert_relative_eq!(fit.model().exponent, 3.3, epsilon = 1e-10);
-        assert_relative_eq!(fit.model().p0_dbm, -40.0, epsilon = 1e-9);
-        assert!(fit.model().sigma_db < 1e-9);
+        assert_relative_eq!(fit.model().exponent(), 3.3, epsilon = 1e-10);
+        assert_relative_eq!(fit.model().p0_dbm(), -40.0, epsilon = 1e-9);
+        assert!(fit.model().sigma_db() < 1e-9);
         let truth = Position::new(35.0, 3.0);
         let est = CfLs::new(fit, LsTsConfig::default()).unwrap();
         let e = noise_free_epoch(&[(0.0, -1.0), (60.0, -1.0), (30.0, 15.0)], truth, 3.3);
@@ -248,8 +250,8 @@ mod tests {
             CalibrationPair { rssi_dbm: m.mean_rssi_dbm(d) + noise.sample(&mut r), distance_m: d }
         });
         let fit = CurveFit::fit(&Calibration::new(pairs.collect()).unwrap()).unwrap();
-        assert!((fit.model().exponent - 2.7).abs() < 0.05, "γ̂ = {}", fit.model().exponent);
-        assert!((fit.model().sigma_db - 2.0).abs() < 0.15, "σ̂ = {}", fit.model().sigma_db);
+        assert!((fit.model().exponent() - 2.7).abs() < 0.05, "γ̂ = {}", fit.model().exponent());
+        assert!((fit.model().sigma_db() - 2.0).abs() < 0.15, "σ̂ = {}", fit.model().sigma_db());
     }
 
     #[test]
@@ -272,10 +274,10 @@ mod tests {
             let se_gamma = s / sxx.sqrt() / 10.0;
             let se_p0 = s * (1.0 / n + xm * xm / sxx).sqrt();
             let m = fit.model();
-            assert!((m.exponent - 2.7).abs() < 4.0 * se_gamma, "{preset}: γ̂ = {} ± {se_gamma}", m.exponent);
-            assert!((m.p0_dbm + 25.0).abs() < 4.0 * se_p0, "{preset}: P̂0 = {} ± {se_p0}", m.p0_dbm);
+            assert!((m.exponent() - 2.7).abs() < 4.0 * se_gamma, "{preset}: γ̂ = {} ± {se_gamma}", m.exponent());
+            assert!((m.p0_dbm() + 25.0).abs() < 4.0 * se_p0, "{preset}: P̂0 = {} ± {se_p0}", m.p0_dbm());
             // σ̂ has a standard error of about s/√(2n).
-            assert!((m.sigma_db - s).abs() < 4.0 * s / (2.0 * n).sqrt(), "{preset}: σ̂ = {}", m.sigma_db);
+            assert!((m.sigma_db() - s).abs() < 4.0 * s / (2.0 * n).sqrt(), "{preset}: σ̂ = {}", m.sigma_db());
         }
     }
 

@@ -1,6 +1,8 @@
 //! The error type of `baselines`: one enum for every method, so that the registry can
 //! hand out trackers of a single type (`Box<dyn Tracker<Error = Error>>`).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{MacAddress, RsuId};
 
 /// Everything that can go wrong when configuring or running a baseline method.
@@ -27,7 +29,7 @@ pub enum Error {
     #[error("{method}: degenerate RSU geometry: {reason}")]
     DegenerateGeometry {
         /// The method's Table III name.
-        method: &'static str,
+        method: MethodId,
         /// What is degenerate.
         reason: &'static str,
     },
@@ -45,7 +47,7 @@ pub enum Error {
     #[error("{method}: numerical failure: {reason}")]
     Numerical {
         /// The method's Table III name.
-        method: &'static str,
+        method: MethodId,
         /// What failed.
         reason: &'static str,
     },
@@ -57,7 +59,7 @@ pub enum Error {
     #[error("{method}: the conic solver stopped with status {status:?}")]
     NotSolved {
         /// The method's Table III name.
-        method: &'static str,
+        method: MethodId,
         /// Clarabel's status.
         status: clarabel::solver::SolverStatus,
     },
@@ -74,7 +76,7 @@ pub enum Error {
     #[error("method {method} needs {input}, which was not supplied")]
     MissingInput {
         /// The method's Table III name.
-        method: &'static str,
+        method: MethodId,
         /// The missing input (`"truth"`, `"calibration pairs"`).
         input: &'static str,
     },
@@ -93,13 +95,9 @@ pub enum Error {
         reason: &'static str,
     },
     /// The registry knows no method of this name.
-    #[error("unknown method `{name}`; known methods: {known}")]
-    UnknownMethod {
-        /// The requested name.
-        name: String,
-        /// The known names, comma-separated.
-        known: String,
-    },
+    /// The method is not built by this crate.
+    #[error("{0} is not a comparison method of this crate (CV2X-LOCA and its variants are built by the facade `cv2x-loca`)")]
+    NotABaseline(cv2x_rss_model::MethodId),
     /// The coarse SDP of SDP-ML-KF (`sdp-coarse`) rejected its configuration.
     #[error("coarse SDP: {0}")]
     Coarse(#[from] cv2x_sdp_coarse::Error),

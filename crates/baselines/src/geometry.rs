@@ -8,6 +8,8 @@
 //! and LLS subtracts squares of them (‖φᵢ‖² − ‖φ_r‖²), which would lose most of the
 //! significant digits; in the local frame every quantity is O(1).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{Epoch, Observation, Position, RsuId, Snapshot};
 use nalgebra::{Matrix2, Vector2};
 
@@ -90,7 +92,7 @@ fn scatter(points: &[Position]) -> (Vector2<f64>, Matrix2<f64>) {
 
 /// Rejects RSU sets that are coincident or collinear (see [`COLLINEARITY_TOL`]): the
 /// methods that call this need the RSUs to span the plane.
-pub(crate) fn check_spread(method: &'static str, points: &[Position]) -> Result<()> {
+pub(crate) fn check_spread(method: MethodId, points: &[Position]) -> Result<()> {
     let (_, s) = scatter(points);
     let (lo, hi) = sym2_eigenvalues(&s);
     if hi.is_nan() || hi <= 0.0 {
@@ -157,7 +159,7 @@ impl ReferenceRsu {
 /// `weights[i]` is the weight of row i (ignored for i = r); `None` means unit weights.
 /// The caller has checked the geometry; a singular normal matrix is still reported.
 pub(crate) fn linearised_ls(
-    method: &'static str,
+    method: MethodId,
     ranging: &Ranging,
     frame: &Frame,
     reference: usize,
@@ -185,7 +187,7 @@ pub(crate) fn linearised_ls(
 /// Solves a symmetric positive (semi)definite 2×2 system, rejecting a numerically
 /// singular matrix (condition number above 10¹²) instead of returning a huge or NaN
 /// solution.
-pub(crate) fn solve_sym2(method: &'static str, m: &Matrix2<f64>, rhs: &Vector2<f64>) -> Result<Vector2<f64>> {
+pub(crate) fn solve_sym2(method: MethodId, m: &Matrix2<f64>, rhs: &Vector2<f64>) -> Result<Vector2<f64>> {
     let (lo, hi) = sym2_eigenvalues(m);
     if !(hi.is_finite() && hi > 0.0 && lo > 1e-12 * hi) {
         return Err(Error::DegenerateGeometry { method, reason: "the normal equations are singular" });
@@ -276,7 +278,7 @@ pub(crate) fn range_cost(points: &[Vector2<f64>], ranges: &[f64], theta: &Vector
 /// undefined there) or JᵀJ is numerically singular (possible only for RSUs that are
 /// collinear to working precision).
 pub(crate) fn taylor_refine(
-    method: &'static str,
+    method: MethodId,
     ranging: &Ranging,
     frame: &Frame,
     start: Vector2<f64>,
@@ -360,13 +362,13 @@ mod tests {
     #[test]
     fn collinear_and_coincident_rsus_are_detected() {
         let line = [Position::new(0.0, 0.0), Position::new(30.0, 15.0), Position::new(90.0, 45.0)];
-        assert!(matches!(check_spread("T", &line), Err(Error::DegenerateGeometry { .. })));
+        assert!(matches!(check_spread(MethodId::Lls, &line), Err(Error::DegenerateGeometry { .. })));
         let same = [Position::new(5.0, 5.0); 3];
-        assert!(matches!(check_spread("T", &same), Err(Error::DegenerateGeometry { .. })));
+        assert!(matches!(check_spread(MethodId::Lls, &same), Err(Error::DegenerateGeometry { .. })));
         let two_distinct = [Position::new(0.0, 0.0), Position::new(0.0, 0.0), Position::new(60.0, 14.0)];
-        assert!(check_spread("T", &two_distinct).is_err());
+        assert!(check_spread(MethodId::Lls, &two_distinct).is_err());
         let ok = [Position::new(0.0, 0.0), Position::new(60.0, 0.0), Position::new(30.0, 16.0)];
-        assert!(check_spread("T", &ok).is_ok());
+        assert!(check_spread(MethodId::Lls, &ok).is_ok());
     }
 
     #[test]

@@ -2,6 +2,8 @@
 //! maps RSS to distance, LLS turns the distances into a fix, and the UKF with the CVLC
 //! model filters the fixes (Jondhale & Deshpande 2018).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{Epoch, Estimate, PositionEstimator};
 use cv2x_ukf_track::{Filtered, TrackerConfig};
 
@@ -207,7 +209,7 @@ pub struct GrnnLls {
 
 impl GrnnLls {
     /// The estimator's name (not a Table III row: GRNN-UKF filters its fixes).
-    pub const NAME: &'static str = "GRNN-LLS";
+    pub const ID: MethodId = MethodId::GrnnLls;
 
     /// From a fitted regressor.
     pub fn new(grnn: Grnn, lls: LlsConfig) -> Self {
@@ -223,14 +225,14 @@ impl GrnnLls {
 impl PositionEstimator for GrnnLls {
     type Error = Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
         let ranging = Ranging::from_epoch(epoch, |o| self.grnn.predict(o.rssi_dbm))?;
-        let position = self.lls.solve(Self::NAME, &ranging)?;
-        Ok(Estimate::fix(epoch.time_s, position, Self::NAME))
+        let position = self.lls.solve(Self::ID, &ranging)?;
+        Ok(Estimate::fix(epoch.time_s, position, Self::ID))
     }
 }
 
@@ -272,7 +274,7 @@ impl Default for GrnnUkfConfig {
 /// Construction: as [`Grnn::fit`] and an invalid tracker configuration
 /// ([`Error::Track`]). Steps: [`Error::Track`] for time going backwards, non-finite time,
 /// or no fix yet to start the track from (the reason is in the inner tracker's
-/// `last_coarse`).
+/// `coarse_outcome`).
 ///
 /// # Reference
 /// S. R. Jondhale, R. S. Deshpande, "Kalman filtering framework-based real time target
@@ -296,7 +298,7 @@ pub struct GrnnUkf {
 
 impl GrnnUkf {
     /// The Table III name.
-    pub const NAME: &'static str = "GRNN-UKF";
+    pub const ID: MethodId = MethodId::GrnnUkf;
 
     /// Fits the GRNN on `calibration` (or reuses the fit cached in it, see
     /// [`Calibration`]) and sets up the filter.
@@ -313,10 +315,10 @@ impl GrnnUkf {
     /// # Errors
     /// [`Error::Track`] for an invalid tracker configuration.
     pub fn from_estimator(estimator: GrnnLls, tracker: TrackerConfig) -> Result<Self> {
-        Ok(GrnnUkf { inner: Filtered::new(estimator, tracker, Self::NAME)? })
+        Ok(GrnnUkf { inner: Filtered::new(estimator, tracker, Self::ID)? })
     }
 
-    /// The filtering tracker (its `last_coarse` holds the GRNN-LLS fix of the last step).
+    /// The filtering tracker (its `coarse_outcome` holds the GRNN-LLS fix of the last step).
     pub fn filtered(&self) -> &Filtered<GrnnLls> {
         &self.inner
     }

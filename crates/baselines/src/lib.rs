@@ -30,9 +30,10 @@
 //! collinear or coincident RSUs, implausible RSSI) is a typed [`Error`], never a panic or
 //! a NaN position.
 //!
-//! The registry: [`methods`] lists every method ([`MethodInfo`]: Table III name, one-line
-//! description, reference, what it needs); [`build`] / [`Method::build`] construct one as
-//! a [`BoxedTracker`] (per-snapshot estimators wrapped in [`cv2x_rss_model::PerSnapshot`]),
+//! The registry: [`baselines`] lists the comparison methods by their
+//! [`MethodId`](cv2x_rss_model::MethodId) (whose [`info`](cv2x_rss_model::MethodId::info)
+//! gives the Table III name, one-line description, reference and what it needs);
+//! [`build`] constructs one as a [`BoxedTracker`] (per-snapshot estimators wrapped in [`cv2x_rss_model::PerSnapshot`]),
 //! given the [`MethodInputs`] it needs (the truth for ML-True, calibration pairs for
 //! GRNN-UKF and CF-LS-UKF).
 //!
@@ -45,7 +46,7 @@
 //! Every registry method on one epoch of a vehicle at (30, 5) that hears three RSUs:
 //! ```
 //! use std::sync::Arc;
-//! use cv2x_baselines::{Calibration, CalibrationPair, GroundTruth, MethodInputs, methods};
+//! use cv2x_baselines::{Calibration, CalibrationPair, GroundTruth, MethodInputs, baselines, build};
 //! use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 //!
 //! let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
@@ -70,19 +71,19 @@
 //!     truth: Some(Arc::new(GroundTruth::from_samples([(mac, 0.0, truth)], 1e-3)?)),
 //!     calibration: Some(Arc::new(Calibration::new(pairs.collect())?)),
 //! };
-//! for info in methods() {
-//!     let mut tracker = info.method.build(&inputs)?;
+//! for method in baselines() {
+//!     let mut tracker = build(method, &inputs)?;
 //!     let fix = tracker.step(&epoch)?;
 //!     let error = nalgebra::distance(&fix.position, &truth);
 //!     // Noise-free readings: all but the biased WCL land on the truth (GRNN within
 //!     // its kernel smoothing).
-//!     assert!(info.name == "WCL" || error < 0.5, "{}: {error}", info.name);
+//!     assert!(method.name() == "WCL" || error < 0.5, "{method}: {error}");
 //! }
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 /// Implements [`cv2x_rss_model::Tracker`] for a method type whose `inner` field is a
-/// [`cv2x_ukf_track::Filtered`] tracker and which has a `NAME` constant: the tracked methods
+/// [`cv2x_ukf_track::Filtered`] tracker and which has an `ID` constant: the tracked methods
 /// (GRNN-UKF, CF-LS-UKF, SDP-ML-KF) are their front end filtered by `ukf-track`, so
 /// their tracker impls are this one delegation.
 macro_rules! tracker_via_filtered {
@@ -90,8 +91,8 @@ macro_rules! tracker_via_filtered {
         impl cv2x_rss_model::Tracker for $method {
             type Error = crate::error::Error;
 
-            fn name(&self) -> &'static str {
-                Self::NAME
+            fn method(&self) -> cv2x_rss_model::MethodId {
+                Self::ID
             }
 
             fn step(&mut self, epoch: &cv2x_rss_model::Epoch) -> crate::error::Result<cv2x_rss_model::Estimate> {
@@ -101,9 +102,14 @@ macro_rules! tracker_via_filtered {
             fn reset(&mut self) {
                 self.inner.reset();
             }
+
+            fn last_coarse(&self) -> Option<&cv2x_rss_model::Estimate> {
+                cv2x_rss_model::Tracker::last_coarse(&self.inner)
+            }
         }
     };
 }
+
 
 mod calibration;
 mod cf_ls_ukf;
@@ -132,7 +138,7 @@ pub use lls::{Lls, LlsConfig};
 pub use ls_ekf::{InnovationGate, LsEkf, LsEkfConfig};
 pub use ls_ts::{LsTs, LsTsConfig, TaylorStart};
 pub use ml_true::{GroundTruth, MlTrue, MlTrueConfig};
-pub use registry::{BoxedTracker, Method, MethodInfo, MethodInputs, Needs, build, methods};
+pub use registry::{BoxedTracker, MethodInputs, baselines, build};
 pub use sdp_lsre::{SdpLsre, SdpLsreConfig};
 pub use sdp_ml_kf::{SdpMlKf, SdpMlKfConfig};
 pub use wcl::{Wcl, WclConfig};

@@ -1,5 +1,7 @@
 //! LLS: linearised least squares (Saeed et al. 2018).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{Epoch, Estimate, PositionEstimator};
 
 use crate::error::Result;
@@ -68,7 +70,7 @@ pub struct Lls {
 
 impl Lls {
     /// The Table III name.
-    pub const NAME: &'static str = "LLS";
+    pub const ID: MethodId = MethodId::Lls;
 
     /// An LLS estimator. Every [`LlsConfig`] is valid.
     pub fn new(config: LlsConfig) -> Self {
@@ -82,7 +84,7 @@ impl Lls {
 
     /// LLS on already-computed ranges (used by GRNN-UKF, whose ranges come from a
     /// regression instead of Eq. 19).
-    pub(crate) fn solve(&self, method: &'static str, ranging: &Ranging) -> Result<cv2x_rss_model::Position> {
+    pub(crate) fn solve(&self, method: MethodId, ranging: &Ranging) -> Result<cv2x_rss_model::Position> {
         check_spread(method, &ranging.points)?;
         let frame = Frame::fit(&ranging.points);
         let r = self.config.reference.index(ranging);
@@ -94,14 +96,14 @@ impl Lls {
 impl PositionEstimator for Lls {
     type Error = crate::Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
         let ranging = Ranging::eq19(epoch)?;
-        let position = self.solve(Self::NAME, &ranging)?;
-        Ok(Estimate::fix(epoch.time_s, position, Self::NAME))
+        let position = self.solve(Self::ID, &ranging)?;
+        Ok(Estimate::fix(epoch.time_s, position, Self::ID))
     }
 }
 
@@ -121,7 +123,7 @@ mod tests {
             let fix = Lls::new(LlsConfig { reference }).estimate(&epoch).unwrap();
             assert_relative_eq!(fix.position.x, truth.x, epsilon = 1e-8);
             assert_relative_eq!(fix.position.y, truth.y, epsilon = 1e-8);
-            assert_eq!(fix.method, "LLS");
+            assert_eq!(fix.method, MethodId::Lls);
             assert!(fix.flags.is_empty());
         }
     }

@@ -2,6 +2,8 @@
 //! (Page & Wickramarathne 2019).
 #![allow(non_snake_case)] // F, Q, P, H, R, S, K: the Kalman filter's own names.
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator, Snapshot, Tracker};
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix4, Vector4};
 
@@ -175,7 +177,7 @@ const CACHED_DOF: usize = 8;
 
 impl LsEkf {
     /// The Table III name.
-    pub const NAME: &'static str = "LS-EKF";
+    pub const ID: MethodId = MethodId::LsEkf;
 
     /// An LS-EKF tracker with no track yet.
     ///
@@ -228,7 +230,7 @@ impl LsEkf {
     }
 
     fn estimate_of(&self, s: &State, flags: EstimateFlags) -> Estimate {
-        let mut e = Estimate::fix(s.time_s, cv2x_rss_model::Position::new(s.x[0], s.x[2]), Self::NAME);
+        let mut e = Estimate::fix(s.time_s, cv2x_rss_model::Position::new(s.x[0], s.x[2]), Self::ID);
         e.covariance = Some(Matrix2::new(s.P[(0, 0)], s.P[(0, 2)], s.P[(2, 0)], s.P[(2, 2)]));
         e.flags = flags;
         e
@@ -268,17 +270,17 @@ impl LsEkf {
         for (i, o) in epoch.observations.iter().enumerate() {
             let pl = &o.path_loss;
             let v = nalgebra::Vector2::new(s.x[0] - o.rsu_position.x, s.x[2] - o.rsu_position.y);
-            let d2 = v.norm_squared().max(pl.d0_m * pl.d0_m);
-            let h = pl.p0_dbm - 5.0 * pl.exponent * (d2 / (pl.d0_m * pl.d0_m)).log10();
-            let g = -10.0 * pl.exponent / std::f64::consts::LN_10 / d2;
+            let d2 = v.norm_squared().max(pl.d0_m() * pl.d0_m());
+            let h = pl.p0_dbm() - 5.0 * pl.exponent() * (d2 / (pl.d0_m() * pl.d0_m())).log10();
+            let g = -10.0 * pl.exponent() / std::f64::consts::LN_10 / d2;
             H[(i, 0)] = g * v.x;
             H[(i, 2)] = g * v.y;
             innovation[i] = o.rssi_dbm - h;
-            R[(i, i)] = pl.sigma_db.max(self.config.min_rss_sigma_db).powi(2);
+            R[(i, i)] = pl.sigma_db().max(self.config.min_rss_sigma_db).powi(2);
         }
         let P = DMatrix::from_column_slice(4, 4, s.P.as_slice());
         let S = &H * &P * H.transpose() + &R;
-        let numerical = Error::Numerical { method: Self::NAME, reason: "innovation covariance not positive definite" };
+        let numerical = Error::Numerical { method: Self::ID, reason: "innovation covariance not positive definite" };
         let chol = S.cholesky().ok_or(numerical)?;
         let nis = innovation.dot(&chol.solve(&innovation));
         // K = P Hᵀ S⁻¹, via the Cholesky factor (S symmetric positive definite).
@@ -295,7 +297,7 @@ impl LsEkf {
         if nis.is_finite() && out.x.iter().chain(out.P.iter()).all(|v| v.is_finite()) {
             Ok((out, nis))
         } else {
-            Err(Error::Numerical { method: Self::NAME, reason: "the state stopped being finite" })
+            Err(Error::Numerical { method: Self::ID, reason: "the state stopped being finite" })
         }
     }
 }
@@ -303,8 +305,8 @@ impl LsEkf {
 impl Tracker for LsEkf {
     type Error = Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {

@@ -1,5 +1,7 @@
 //! LS-TS: Taylor-series least squares (Zhu et al. 2014).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator};
 
 use crate::error::{Result, at_least_one, positive};
@@ -105,7 +107,7 @@ pub struct LsTs {
 
 impl LsTs {
     /// The Table III name.
-    pub const NAME: &'static str = "LS-TS";
+    pub const ID: MethodId = MethodId::LsTs;
 
     /// An LS-TS estimator.
     ///
@@ -122,7 +124,7 @@ impl LsTs {
     }
 
     /// LS-TS on already-computed ranges; returns the position and whether it converged.
-    pub(crate) fn solve(&self, method: &'static str, ranging: &Ranging) -> Result<(cv2x_rss_model::Position, bool)> {
+    pub(crate) fn solve(&self, method: MethodId, ranging: &Ranging) -> Result<(cv2x_rss_model::Position, bool)> {
         check_spread(method, &ranging.points)?;
         let frame = Frame::fit(&ranging.points);
         let start = match self.config.start {
@@ -141,14 +143,14 @@ impl LsTs {
 impl PositionEstimator for LsTs {
     type Error = crate::Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
         let ranging = Ranging::eq19(epoch)?;
-        let (position, converged) = self.solve(Self::NAME, &ranging)?;
-        let mut e = Estimate::fix(epoch.time_s, position, Self::NAME);
+        let (position, converged) = self.solve(Self::ID, &ranging)?;
+        let mut e = Estimate::fix(epoch.time_s, position, Self::ID);
         if !converged {
             e.flags |= EstimateFlags::NOT_CONVERGED;
         }
@@ -262,7 +264,7 @@ mod tests {
         ) {
             let epoch = epoch_at(&rsus);
             let points: Vec<Position> = rsus.iter().map(|r| Position::new(r.0.0, r.0.1)).collect();
-            proptest::prop_assume!(crate::geometry::check_spread("T", &points).is_ok());
+            proptest::prop_assume!(crate::geometry::check_spread(MethodId::Lls, &points).is_ok());
             let n = rsus.len() as f64;
             let centroid = Position::from(points.iter().fold(nalgebra::Vector2::zeros(), |a, p| a + p.coords) / n);
             let lls = crate::Lls::default().estimate(&epoch).unwrap().position;

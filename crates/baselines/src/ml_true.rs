@@ -1,6 +1,8 @@
 //! ML-True: the maximum-likelihood estimator of Eq. 2 started at the true position — an
 //! **oracle** benchmark, not a method a vehicle can run.
 
+use cv2x_rss_model::MethodId;
+
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -203,7 +205,7 @@ pub struct MlTrue {
 
 impl MlTrue {
     /// The Table III name.
-    pub const NAME: &'static str = "ML-True";
+    pub const ID: MethodId = MethodId::MlTrue;
 
     /// An ML-True oracle over `truth`.
     ///
@@ -240,9 +242,9 @@ fn ml_terms(points: &[Vector2<f64>], epoch: &Epoch, theta: &Vector2<f64>) -> Opt
             return None;
         }
         let pl = &o.path_loss;
-        let h = pl.p0_dbm - 5.0 * pl.exponent * (d2 / (pl.d0_m * pl.d0_m)).log10();
+        let h = pl.p0_dbm() - 5.0 * pl.exponent() * (d2 / (pl.d0_m() * pl.d0_m())).log10();
         let r = o.rssi_dbm - h;
-        let j = v * (-10.0 * pl.exponent / std::f64::consts::LN_10 / d2);
+        let j = v * (-10.0 * pl.exponent() / std::f64::consts::LN_10 / d2);
         cost += r * r;
         jtj += j * j.transpose();
         jtr += j * r;
@@ -253,8 +255,8 @@ fn ml_terms(points: &[Vector2<f64>], epoch: &Epoch, theta: &Vector2<f64>) -> Opt
 impl PositionEstimator for MlTrue {
     type Error = Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
@@ -267,7 +269,7 @@ impl PositionEstimator for MlTrue {
         // θ − φᵢ exact for UTM-sized coordinates.
         let frame = Frame { origin: Frame::fit(&epoch.rsu_positions().collect::<Vec<_>>()).origin, scale: 1.0 };
         let points: Vec<Vector2<f64>> = epoch.observations.iter().map(|o| frame.to_local(&o.rsu_position)).collect();
-        let numerical = Error::Numerical { method: Self::NAME, reason: "an iterate landed on an RSU" };
+        let numerical = Error::Numerical { method: Self::ID, reason: "an iterate landed on an RSU" };
         let mut theta = frame.to_local(&start);
         let (mut cost, mut jtj, mut jtr) = ml_terms(&points, epoch, &theta).ok_or(numerical)?;
         let mut lambda = self.config.initial_damping;
@@ -307,7 +309,7 @@ impl PositionEstimator for MlTrue {
                 }
             }
         }
-        let mut e = Estimate::fix(epoch.time_s, frame.to_world(&theta), Self::NAME);
+        let mut e = Estimate::fix(epoch.time_s, frame.to_world(&theta), Self::ID);
         e.flags |= EstimateFlags::ORACLE;
         if !converged {
             e.flags |= EstimateFlags::NOT_CONVERGED;
@@ -336,7 +338,7 @@ mod tests {
             .map(|o| {
                 let d = nalgebra::distance(&theta, &o.rsu_position);
                 let r =
-                    -(o.rssi_dbm - o.path_loss.p0_dbm) - 10.0 * o.path_loss.exponent * (d / o.path_loss.d0_m).log10();
+                    -(o.rssi_dbm - o.path_loss.p0_dbm()) - 10.0 * o.path_loss.exponent() * (d / o.path_loss.d0_m()).log10();
                 r * r
             })
             .sum()
@@ -350,7 +352,7 @@ mod tests {
         assert!(nalgebra::distance(&fix.position, &truth) < 1e-9);
         assert!(fix.flags.contains(EstimateFlags::ORACLE));
         assert!(!fix.flags.contains(EstimateFlags::NOT_CONVERGED));
-        assert_eq!(fix.method, "ML-True");
+        assert_eq!(fix.method, MethodId::MlTrue);
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! SDP-LSRE: semidefinite relaxation of least-squares relative error (Wang et al. 2018).
 
+use cv2x_rss_model::MethodId;
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator};
@@ -97,7 +99,7 @@ pub(crate) struct LsreSolution {
 
 impl SdpLsre {
     /// The Table III name.
-    pub const NAME: &'static str = "SDP-LSRE";
+    pub const ID: MethodId = MethodId::SdpLsre;
 
     /// An SDP-LSRE estimator.
     ///
@@ -175,7 +177,7 @@ impl SdpLsre {
             _ => false,
         };
         if !usable || !x.iter().all(|v| v.is_finite()) {
-            return Err(Error::NotSolved { method: Self::NAME, status });
+            return Err(Error::NotSolved { method: Self::ID, status });
         }
         Ok(LsreSolution { x, status })
     }
@@ -184,17 +186,17 @@ impl SdpLsre {
 impl PositionEstimator for SdpLsre {
     type Error = Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
         let ranging = Ranging::eq19(epoch)?;
-        check_spread(Self::NAME, &ranging.points)?;
+        check_spread(Self::ID, &ranging.points)?;
         let frame = Frame::fit(&ranging.points);
         let sol = self.solve_local(&ranging, &frame)?;
         let theta = nalgebra::Vector2::new(sol.x.x, sol.x.y);
-        let mut e = Estimate::fix(epoch.time_s, frame.to_world(&theta), Self::NAME);
+        let mut e = Estimate::fix(epoch.time_s, frame.to_world(&theta), Self::ID);
         if sol.status == SolverStatus::AlmostSolved {
             e.flags |= EstimateFlags::ALMOST_SOLVED;
         }

@@ -1,6 +1,8 @@
 //! SDP-ML-KF: the ℓ2 SDP relaxation of the ML estimator, then a linear Kalman filter with
 //! the constant-velocity model over its fixes (Zhang et al. 2021).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 use cv2x_ukf_track::{Filtered, TrackerConfig};
 
@@ -21,7 +23,7 @@ pub struct SdpMlKfConfig {
 impl Default for SdpMlKfConfig {
     fn default() -> Self {
         SdpMlKfConfig {
-            sdp: SdpConfig { method_name: SdpMlKf::COARSE_NAME, ..SdpConfig::with_penalty(Penalty::L2) },
+            sdp: SdpConfig { method: SdpMlKf::COARSE_ID, ..SdpConfig::with_penalty(Penalty::L2) },
             tracker: TrackerConfig::linear_cv(),
         }
     }
@@ -50,7 +52,7 @@ impl Default for SdpMlKfConfig {
 /// Construction: [`Error::Track`](crate::Error::Track) for an invalid tracker configuration, [`Error::Coarse`](crate::Error::Coarse)
 /// for an invalid SDP configuration. Steps: [`Error::Track`](crate::Error::Track) for time going backwards,
 /// non-finite time, or no fix yet (the SDP's own failure is in the inner tracker's
-/// `last_coarse`).
+/// `coarse_outcome`).
 ///
 /// # Reference
 /// Y. Zhang, X. Gong, K. Liu, S. Zhang, "Localization and tracking of an indoor
@@ -72,10 +74,10 @@ pub struct SdpMlKf {
 
 impl SdpMlKf {
     /// The Table III name.
-    pub const NAME: &'static str = "SDP-ML-KF";
+    pub const ID: MethodId = MethodId::SdpMlKf;
 
     /// The name of its coarse (per-snapshot) fixes.
-    pub const COARSE_NAME: &'static str = "SDP-ML";
+    pub const COARSE_ID: MethodId = MethodId::SdpMl;
 
     /// An SDP-ML-KF tracker with no track yet.
     ///
@@ -84,10 +86,10 @@ impl SdpMlKf {
     /// tracker configuration.
     pub fn new(config: SdpMlKfConfig) -> Result<Self> {
         let sdp = SdpEstimator::new(config.sdp)?;
-        Ok(SdpMlKf { inner: Filtered::new(sdp, config.tracker, Self::NAME)? })
+        Ok(SdpMlKf { inner: Filtered::new(sdp, config.tracker, Self::ID)? })
     }
 
-    /// The filtering tracker (its `last_coarse` holds the SDP fix of the last step).
+    /// The filtering tracker (its `coarse_outcome` holds the SDP fix of the last step).
     pub fn filtered(&self) -> &Filtered<SdpEstimator> {
         &self.inner
     }
@@ -117,6 +119,6 @@ mod tests {
         }
         let (est, truth) = last.unwrap();
         assert!(nalgebra::distance(&est.position, &truth) < 0.05, "{} vs {truth}", est.position);
-        assert!(t.filtered().last_coarse().fix().is_some());
+        assert!(t.filtered().coarse_outcome().fix().is_some());
     }
 }

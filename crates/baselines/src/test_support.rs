@@ -40,7 +40,7 @@ pub fn epoch_at(rsus_and_ranges: &[((f64, f64), f64)]) -> Epoch {
 
 /// An epoch at `truth` with log-normal shadowing of `model.sigma_db`.
 pub fn noisy_epoch(rsus: &[(f64, f64)], truth: Position, model: &LogDistance, rng: &mut ChaCha8Rng) -> Epoch {
-    let noise = Normal::new(0.0, model.sigma_db).unwrap();
+    let noise = Normal::new(0.0, model.sigma_db()).unwrap();
     epoch_with(rsus, |p| model.mean_rssi_dbm(nalgebra::distance(&truth, p)) + noise.sample(rng), *model)
 }
 

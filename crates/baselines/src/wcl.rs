@@ -1,5 +1,7 @@
 //! WCL: weighted centroid localization (Chen et al. 2016).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{Epoch, Estimate, Position, PositionEstimator};
 
 use crate::error::{Result, non_negative};
@@ -56,7 +58,7 @@ pub struct Wcl {
 
 impl Wcl {
     /// The Table III name.
-    pub const NAME: &'static str = "WCL";
+    pub const ID: MethodId = MethodId::Wcl;
 
     /// A WCL estimator.
     ///
@@ -93,13 +95,13 @@ impl Wcl {
 impl PositionEstimator for Wcl {
     type Error = crate::Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
         let ranging = Ranging::eq19(epoch)?;
-        Ok(Estimate::fix(epoch.time_s, self.centroid(&ranging), Self::NAME))
+        Ok(Estimate::fix(epoch.time_s, self.centroid(&ranging), Self::ID))
     }
 }
 

@@ -1,5 +1,7 @@
 //! WCL-TS: weighted centroid as the start of the Taylor-series LS (Magowe et al. 2019).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator};
 
 use crate::error::{Result, at_least_one, positive};
@@ -64,7 +66,7 @@ pub struct WclTs {
 
 impl WclTs {
     /// The Table III name.
-    pub const NAME: &'static str = "WCL-TS";
+    pub const ID: MethodId = MethodId::WclTs;
 
     /// A WCL-TS estimator.
     ///
@@ -86,18 +88,18 @@ impl WclTs {
 impl PositionEstimator for WclTs {
     type Error = crate::Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
         let ranging = Ranging::eq19(epoch)?;
-        check_spread(Self::NAME, &ranging.points)?;
+        check_spread(Self::ID, &ranging.points)?;
         let frame = Frame::fit(&ranging.points);
         let start = frame.to_local(&self.wcl.centroid(&ranging));
         let out =
-            taylor_refine(Self::NAME, &ranging, &frame, start, self.config.tolerance_m, self.config.max_iterations)?;
-        let mut e = Estimate::fix(epoch.time_s, frame.to_world(&out.position), Self::NAME);
+            taylor_refine(Self::ID, &ranging, &frame, start, self.config.tolerance_m, self.config.max_iterations)?;
+        let mut e = Estimate::fix(epoch.time_s, frame.to_world(&out.position), Self::ID);
         if !out.converged {
             e.flags |= EstimateFlags::NOT_CONVERGED;
         }

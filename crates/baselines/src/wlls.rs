@@ -1,5 +1,7 @@
 //! WLLS: weighted linearised least squares (Ma et al. 2019).
 
+use cv2x_rss_model::MethodId;
+
 use cv2x_rss_model::{Epoch, Estimate, PositionEstimator};
 
 use crate::error::Result;
@@ -60,7 +62,7 @@ pub struct Wlls {
 
 impl Wlls {
     /// The Table III name.
-    pub const NAME: &'static str = "WLLS";
+    pub const ID: MethodId = MethodId::Wlls;
 
     /// A WLLS estimator. Every [`WllsConfig`] is valid.
     pub fn new(config: WllsConfig) -> Self {
@@ -76,13 +78,13 @@ impl Wlls {
 impl PositionEstimator for Wlls {
     type Error = crate::Error;
 
-    fn name(&self) -> &'static str {
-        Self::NAME
+    fn method(&self) -> MethodId {
+        Self::ID
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
         let ranging = Ranging::eq19(epoch)?;
-        check_spread(Self::NAME, &ranging.points)?;
+        check_spread(Self::ID, &ranging.points)?;
         let frame = Frame::fit(&ranging.points);
         let r = self.config.reference.index(&ranging);
         let s2: Vec<f64> = epoch
@@ -105,8 +107,8 @@ impl PositionEstimator for Wlls {
             })
             .collect();
         let weights: Vec<f64> = var.iter().map(|v| 1.0 / (v + var[r])).collect();
-        let local = linearised_ls(Self::NAME, &ranging, &frame, r, Some(&weights))?;
-        Ok(Estimate::fix(epoch.time_s, frame.to_world(&local), Self::NAME))
+        let local = linearised_ls(Self::ID, &ranging, &frame, r, Some(&weights))?;
+        Ok(Estimate::fix(epoch.time_s, frame.to_world(&local), Self::ID))
     }
 }
 

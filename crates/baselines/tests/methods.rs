@@ -6,11 +6,13 @@
 
 use std::sync::Arc;
 
-use cv2x_baselines::{
+use cv2x_baselines::{baselines, build, 
     Calibration, CalibrationPair, CfLs, CurveFit, Grnn, GrnnConfig, GrnnLls, GroundTruth, Lls, LlsConfig, LsTs,
-    LsTsConfig, Method, MethodInputs, MlTrue, MlTrueConfig, SdpLsre, Wcl, WclTs, Wlls,
+    LsTsConfig, MethodInputs, MlTrue, MlTrueConfig, SdpLsre, Wcl, WclTs, Wlls,
 };
-use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker};
+use cv2x_rss_model::{
+    Epoch, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker,
+};
 use nalgebra::{DMatrix, DVector, Vector2};
 use proptest::prelude::*;
 use rand::SeedableRng;
@@ -38,11 +40,11 @@ fn nearest(p: &Position, n: usize) -> Vec<(u32, Position)> {
 }
 
 fn epoch(truth: &Position, rsus: &[(u32, Position)], m: &LogDistance, time_s: f64, rng: &mut ChaCha8Rng) -> Epoch {
-    let noise = Normal::new(0.0, m.sigma_db.max(1e-300)).unwrap();
+    let noise = Normal::new(0.0, m.sigma_db().max(1e-300)).unwrap();
     let observations = rsus
         .iter()
         .map(|(id, p)| {
-            let z = if m.sigma_db > 0.0 { noise.sample(rng) } else { 0.0 };
+            let z = if m.sigma_db() > 0.0 { noise.sample(rng) } else { 0.0 };
             Observation {
                 rsu: RsuId(*id),
                 rsu_position: *p,
@@ -156,7 +158,7 @@ fn inputs_for(truth: Position) -> MethodInputs {
 }
 
 fn assert_finite_or_err(
-    method: Method,
+    method: MethodId,
     r: Result<cv2x_rss_model::Estimate, cv2x_baselines::Error>,
 ) -> Result<(), TestCaseError> {
     if let Ok(e) = r {
@@ -179,13 +181,13 @@ proptest! {
         let good = epoch(&good_truth, &nearest(&good_truth, 3), &model(0.0), 0.0, &mut ChaCha8Rng::seed_from_u64(0));
         let bad = case_epoch(&case, 1.0);
         let bad2 = case_epoch(&case, 2.0);
-        for method in Method::ALL {
+        for method in baselines() {
             // Fresh tracker: the degenerate epoch is the first one it sees.
-            let mut fresh = method.build(&inputs).unwrap();
+            let mut fresh = build(method, &inputs).unwrap();
             assert_finite_or_err(method, fresh.step(&bad))?;
             assert_finite_or_err(method, fresh.step(&bad2))?;
             // Initialised tracker.
-            let mut warm = method.build(&MethodInputs { truth: Some(Arc::new(GroundTruth::from_samples(
+            let mut warm = build(method, &MethodInputs { truth: Some(Arc::new(GroundTruth::from_samples(
                 [(MAC, 0.0, good_truth), (MAC, 1.0, case.truth), (MAC, 2.0, case.truth)], 1e-3).unwrap())), ..inputs.clone() }).unwrap();
             let _ = warm.step(&good);
             assert_finite_or_err(method, warm.step(&bad))?;
@@ -492,14 +494,14 @@ fn trackers_beat_their_own_per_snapshot_fixes_and_the_snapshot_crlb() {
     let cfls = CfLs::new(CurveFit::fit(&cal).unwrap(), LsTsConfig::default()).unwrap();
     let sdp = cv2x_sdp_coarse::SdpEstimator::new(cv2x_baselines::SdpMlKfConfig::default().sdp).unwrap();
     type Front = Box<dyn Fn(&Epoch) -> Option<Position>>;
-    let cases: [(Method, Front); 4] = [
-        (Method::LsEkf, Box::new(|e: &Epoch| LsTs::default().estimate(e).ok().map(|f| f.position))),
-        (Method::GrnnUkf, Box::new(move |e: &Epoch| grnn.estimate(e).ok().map(|f| f.position))),
-        (Method::CfLsUkf, Box::new(move |e: &Epoch| cfls.estimate(e).ok().map(|f| f.position))),
-        (Method::SdpMlKf, Box::new(move |e: &Epoch| sdp.estimate(e).ok().map(|f| f.position))),
+    let cases: [(MethodId, Front); 4] = [
+        (MethodId::LsEkf, Box::new(|e: &Epoch| LsTs::default().estimate(e).ok().map(|f| f.position))),
+        (MethodId::GrnnUkf, Box::new(move |e: &Epoch| grnn.estimate(e).ok().map(|f| f.position))),
+        (MethodId::CfLsUkf, Box::new(move |e: &Epoch| cfls.estimate(e).ok().map(|f| f.position))),
+        (MethodId::SdpMlKf, Box::new(move |e: &Epoch| sdp.estimate(e).ok().map(|f| f.position))),
     ];
     for (method, front) in cases {
-        let mut t = method.build(&inputs).unwrap();
+        let mut t = build(method, &inputs).unwrap();
         let tracked = track_rmse(t.as_mut(), &data);
         let snap = snapshot_rmse(&*front, &data);
         assert!(tracked < snap, "{method}: tracked {tracked:.3} ≥ its fixes {snap:.3}");
@@ -537,15 +539,15 @@ fn every_method_runs_on_every_simulated_environment() {
         let epochs: Vec<Epoch> =
             sim.snapshots_of(mac).iter().map(|s| sim.nominal_deployment.resolve(s).unwrap()).collect();
         assert!(epochs.iter().any(Epoch::is_locatable), "{name}: nothing locatable");
-        for method in Method::ALL {
+        for method in baselines() {
             let info = method.info();
-            let mut t = method.build(&inputs).unwrap();
+            let mut t = build(method, &inputs).unwrap();
             let mut started = false;
             for e in &epochs {
                 match t.step(e) {
                     Ok(est) => {
                         assert!(est.position.x.is_finite() && est.position.y.is_finite(), "{name} {method}");
-                        assert_eq!(est.method, method.name());
+                        assert_eq!(est.method, method);
                         started = true;
                     }
                     Err(err) => {
@@ -594,7 +596,7 @@ fn ls_ekf_stays_on_the_road_where_it_used_to_diverge_in_environment_i() {
     let sim = cv2x_scenario::simulate(&sc, 14_465_403_790_967_806_705).unwrap();
     let mac = sim.vehicles[0];
     let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).unwrap();
-    let mut ekf = Method::LsEkf.build(&MethodInputs::default()).unwrap();
+    let mut ekf = build(MethodId::LsEkf, &MethodInputs::default()).unwrap();
     let (mut se_ekf, mut se_ls, mut n_ls, mut worst) = (0.0, 0.0, 0, 0.0f64);
     let mut n = 0;
     for s in sim.snapshots_of(mac) {

@@ -24,7 +24,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // Each RSU but the last hears its 4 nearest neighbours 10 times (seeded).
     let mut rng = ChaCha8Rng::seed_from_u64(2023);
-    let noise = Normal::new(0.0, nominal.sigma_db)?;
+    let noise = Normal::new(0.0, nominal.sigma_db())?;
     let mut beacons = Vec::new();
     for rx in rsus.iter().take(9) {
         let mut others: Vec<&Rsu> = rsus.iter().filter(|o| o.id != rx.id).collect();
@@ -62,6 +62,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
 
     let set = calibration.apply(&mut deployment)?;
-    println!("\napplied to {set} RSUs; RSU 9 keeps γ = {}", deployment.path_loss(RsuId(9)).exponent);
+    println!("\napplied to {set} RSUs; RSU 9 keeps γ = {}", deployment.path_loss(RsuId(9)).exponent());
     Ok(())
 }

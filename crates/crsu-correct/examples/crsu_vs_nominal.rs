@@ -76,8 +76,8 @@ fn row(
         let paper = eq21.calibrate(&sim.nominal_deployment, &sim.beacons);
         for t in &sim.rsu_truth {
             true_g.push(t.gamma);
-            nominal_g.push(sim.nominal_deployment.path_loss(t.rsu).exponent);
-            corrected_g.push(calibrated.path_loss(t.rsu).exponent);
+            nominal_g.push(sim.nominal_deployment.path_loss(t.rsu).exponent());
+            corrected_g.push(calibrated.path_loss(t.rsu).exponent());
             eq21_g.push(paper.gamma(t.rsu).unwrap_or(f64::NAN));
         }
         let truth: BTreeMap<(MacAddress, u64), Position> =

@@ -205,8 +205,8 @@ impl Calibration {
             .iter()
             .map(|e| {
                 let base = *deployment.path_loss(e.rsu);
-                let p0 = if e.flags.contains(CalibrationFlags::P0_FITTED) { e.p0_dbm } else { base.p0_dbm };
-                Ok((e.rsu, LogDistance::new(p0, e.gamma, base.d0_m, base.sigma_db)?))
+                let p0 = if e.flags.contains(CalibrationFlags::P0_FITTED) { e.p0_dbm } else { base.p0_dbm() };
+                Ok((e.rsu, LogDistance::new(p0, e.gamma, base.d0_m(), base.sigma_db())?))
             })
             .collect::<Result<Vec<_>>>()?;
         for (id, model) in &models {
@@ -371,7 +371,7 @@ impl Calibrator {
             }
             let model = deployment.path_loss(tx.id);
             let d = nalgebra::distance(&rx.position, &tx.position);
-            if d < config.min_distance_m || d <= model.d0_m {
+            if d < config.min_distance_m || d <= model.d0_m() {
                 counts.too_close += 1;
                 acc.too_close += 1;
                 continue;
@@ -379,9 +379,9 @@ impl Calibrator {
             acc.distances.insert(tx.id, d);
             acc.samples.push(Sample {
                 sender: tx.id,
-                x: 10.0 * (d / model.d0_m).log10(),
+                x: 10.0 * (d / model.d0_m()).log10(),
                 rssi: b.rssi_dbm,
-                p0: model.p0_dbm,
+                p0: model.p0_dbm(),
             });
         }
         let rsus = deployment
@@ -404,12 +404,12 @@ impl Calibrator {
         let samples = &acc.samples;
         let fallback = || RsuCalibration {
             rsu,
-            gamma: own.exponent,
+            gamma: own.exponent(),
             unclamped_gamma: None,
             std_error: None,
             link_std_error: None,
             residual_sigma_db: None,
-            p0_dbm: own.p0_dbm,
+            p0_dbm: own.p0_dbm(),
             p0_std_error: None,
             anchors: anchor_uses(acc, None),
             beacons_used: 0,
@@ -447,7 +447,7 @@ impl Calibrator {
         }
         let sigma = residual_sigma.unwrap_or_else(|| {
             flags |= CalibrationFlags::NOMINAL_SIGMA_SE;
-            own.sigma_db
+            own.sigma_db()
         });
         let clamped = gamma.clamp(config.gamma_min, config.gamma_max);
         if clamped.to_bits() != gamma.to_bits() {

@@ -270,10 +270,10 @@ impl RsuTable {
         for e in self.entries.values() {
             if e.p0_dbm.is_some() || e.gamma.is_some() {
                 let m = LogDistance::new(
-                    e.p0_dbm.unwrap_or(nominal.p0_dbm),
-                    e.gamma.unwrap_or(nominal.exponent),
-                    nominal.d0_m,
-                    nominal.sigma_db,
+                    e.p0_dbm.unwrap_or(nominal.p0_dbm()),
+                    e.gamma.unwrap_or(nominal.exponent()),
+                    nominal.d0_m(),
+                    nominal.sigma_db(),
                 )?;
                 d.set_path_loss(e.rsu.id, m)?;
             }
@@ -339,10 +339,10 @@ mod tests {
         assert_eq!(t.get(RsuId(1)).unwrap().gamma, None);
         let nominal = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
         let d = t.deployment(nominal).unwrap();
-        assert_abs_diff_eq!(d.path_loss(RsuId(1)).p0_dbm, -38.0);
-        assert_abs_diff_eq!(d.path_loss(RsuId(1)).exponent, 3.0);
-        assert_abs_diff_eq!(d.path_loss(RsuId(2)).exponent, 3.5);
-        assert_abs_diff_eq!(d.path_loss(RsuId(3)).p0_dbm, -40.0);
+        assert_abs_diff_eq!(d.path_loss(RsuId(1)).p0_dbm(), -38.0);
+        assert_abs_diff_eq!(d.path_loss(RsuId(1)).exponent(), 3.0);
+        assert_abs_diff_eq!(d.path_loss(RsuId(2)).exponent(), 3.5);
+        assert_abs_diff_eq!(d.path_loss(RsuId(3)).p0_dbm(), -40.0);
     }
 
     #[test]

@@ -231,24 +231,20 @@ fn scaled_gradient(vehicle: &Position, link: &Link) -> Result<(Vector2<f64>, f64
     let m = &link.path_loss;
     // Re-validate: the fields of `LogDistance` are public, so a hand-built model may be
     // out of range; this names the offending parameter.
-    LogDistance::new(m.p0_dbm, m.exponent, m.d0_m, m.sigma_db)?;
+    LogDistance::new(m.p0_dbm(), m.exponent(), m.d0_m(), m.sigma_db())?;
     if !(link.rsu_position.x.is_finite() && link.rsu_position.y.is_finite()) {
         return Err(Error::NonFinite { name: "rsu_position" });
     }
-    if m.sigma_db <= 0.0 {
-        return Err(Error::InvalidParameter {
-            name: "sigma_db",
-            value: m.sigma_db,
-            reason: "σ = 0 dB gives infinite Fisher information (a noise-free reading fixes its range)",
-        });
+    if m.sigma_db() <= 0.0 {
+        return Err(Error::invalid("sigma_db", m.sigma_db(), "σ = 0 dB gives infinite Fisher information (a noise-free reading fixes its range)"));
     }
-    let inv_sigma = 1.0 / m.sigma_db;
+    let inv_sigma = 1.0 / m.sigma_db();
     let delta = vehicle - link.rsu_position;
     let d = delta.norm();
-    if d < m.d0_m {
+    if d < m.d0_m() {
         return Ok((Vector2::zeros(), inv_sigma));
     }
-    let b = 10.0 * m.exponent / (m.sigma_db * std::f64::consts::LN_10);
+    let b = 10.0 * m.exponent() / (m.sigma_db() * std::f64::consts::LN_10);
     // u/d = delta/d².
     Ok((-b * delta / (d * d), inv_sigma))
 }
@@ -445,7 +441,7 @@ pub fn dwna_process_noise(dt_s: f64, accel_sigma_x_mps2: f64, accel_sigma_y_mps2
             return Err(Error::NonFinite { name });
         }
         if v < 0.0 {
-            return Err(Error::InvalidParameter { name, value: v, reason: "must not be negative" });
+            return Err(Error::invalid(name, v, "must not be negative"));
         }
     }
     let g = Vector2::new(0.5 * dt_s * dt_s, dt_s);
@@ -486,7 +482,7 @@ fn check_information_like<const N: usize>(
     let scale = m.amax();
     let asym = (m - m.transpose()).amax();
     if asym > SYMMETRY_TOL * scale {
-        return Err(Error::InvalidParameter { name, value: asym, reason: "the matrix is not symmetric" });
+        return Err(Error::invalid(name, asym, "the matrix is not symmetric"));
     }
     // A dynamic copy: the eigen-decomposition is not generic over `Const<N>` without
     // extra trait bounds, and these matrices are at most 4 × 4.
@@ -494,18 +490,10 @@ fn check_information_like<const N: usize>(
     let min_eig = SymmetricEigen::new(sym.clone()).eigenvalues.min();
     if definite {
         if min_eig <= 0.0 || Cholesky::new(sym).is_none() {
-            return Err(Error::InvalidParameter {
-                name,
-                value: min_eig,
-                reason: "the matrix is not positive definite (value: its smallest eigenvalue)",
-            });
+            return Err(Error::invalid(name, min_eig, "the matrix is not positive definite (value: its smallest eigenvalue)"));
         }
     } else if min_eig < -SYMMETRY_TOL * scale {
-        return Err(Error::InvalidParameter {
-            name,
-            value: min_eig,
-            reason: "the matrix is not positive semi-definite (value: its smallest eigenvalue)",
-        });
+        return Err(Error::invalid(name, min_eig, "the matrix is not positive semi-definite (value: its smallest eigenvalue)"));
     }
     Ok(())
 }
@@ -646,7 +634,7 @@ impl PosteriorCrb {
             return Err(Error::NonFinite { name: "dt_s" });
         }
         if dt_s < 0.0 {
-            return Err(Error::InvalidParameter { name: "dt_s", value: dt_s, reason: "time must not go backwards" });
+            return Err(Error::invalid("dt_s", dt_s, "time must not go backwards"));
         }
         self.step_with_transition(&cv_transition(dt_s), process_noise, position_information)
     }
@@ -746,11 +734,7 @@ pub fn track_posterior_crb(
     accel_sigma_mps2: [f64; 2],
 ) -> Result<Vec<PcrbStep>> {
     if truth.len() != epochs.len() {
-        return Err(Error::InvalidParameter {
-            name: "truth",
-            value: truth.len() as f64,
-            reason: "need exactly one true position per epoch",
-        });
+        return Err(Error::invalid("truth", truth.len() as f64, "need exactly one true position per epoch"));
     }
     let mut pcrb = PosteriorCrb::new(prior_information)?;
     let mut out = Vec::with_capacity(epochs.len());
@@ -758,11 +742,7 @@ pub fn track_posterior_crb(
     for (epoch, &position) in epochs.iter().zip(truth) {
         let t = epoch.time_s;
         if !t.is_finite() || previous_time.is_some_and(|p| t < p) {
-            return Err(Error::InvalidParameter {
-                name: "time_s",
-                value: t,
-                reason: "epoch times must be finite and non-decreasing",
-            });
+            return Err(Error::invalid("time_s", t, "epoch times must be finite and non-decreasing"));
         }
         let info = epoch_position_information(epoch, position)?;
         let step = match previous_time {
@@ -919,17 +899,14 @@ mod tests {
         // Off the line the same RSUs determine the position.
         assert!(crlb_for_rsus(Position::new(30.0, 5.0), &line, &m).is_ok());
         // σ = 0: infinite information.
-        let exact = LogDistance { sigma_db: 0.0, ..m };
+        let exact = m.with_sigma_db(0.0).unwrap();
         assert!(matches!(
             crlb_for_rsus(Position::new(30.0, 5.0), &line, &exact),
             Err(Error::InvalidParameter { name: "sigma_db", .. })
         ));
-        // A hand-built, invalid model and non-finite coordinates are named.
-        let bad = LogDistance { exponent: -1.0, ..m };
-        assert!(matches!(
-            position_information(v, [Link::new(Position::origin(), bad)]),
-            Err(Error::InvalidParameter { name: "exponent", .. })
-        ));
+        // An invalid model cannot be built at all (the fields are private), and
+        // non-finite coordinates are named.
+        assert!(matches!(m.with_exponent(-1.0), Err(Error::InvalidParameter { name: "exponent", .. })));
         assert_eq!(crlb_for_rsus(Position::new(f64::NAN, 0.0), &line, &m), Err(Error::NonFinite { name: "vehicle" }));
         assert_eq!(
             crlb_for_rsus(Position::new(1.0, 1.0), &[Position::new(f64::INFINITY, 0.0), Position::origin()], &m),
@@ -1036,7 +1013,7 @@ mod tests {
         let rsus =
             [Position::new(0.0, 0.0), Position::new(40.0, 0.0), Position::new(20.0, 30.0), Position::new(20.0, -30.0)];
         let truth = Position::new(5.0, 5.0);
-        let noise = Normal::new(0.0, m.sigma_db).unwrap();
+        let noise = Normal::new(0.0, m.sigma_db()).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(20240602);
         let n = 4000;
         let (mut known_err, mut unknown_err) = (Vec::with_capacity(n), Vec::with_capacity(n));

@@ -101,11 +101,7 @@ impl Deployment {
                 return Err(Error::NonFinite { name: "rsu.position" });
             }
             if map.insert(r.id, r).is_some() {
-                return Err(Error::InvalidParameter {
-                    name: "rsu.id",
-                    value: f64::from(r.id.0),
-                    reason: "duplicate RSU id",
-                });
+                return Err(Error::invalid_text("rsu.id", r.id.to_string(), "duplicate RSU id"));
             }
         }
         Ok(Deployment { rsus: map, nominal, per_rsu: BTreeMap::new() })

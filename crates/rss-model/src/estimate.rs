@@ -9,6 +9,7 @@
 use nalgebra::Matrix2;
 
 use crate::deployment::Epoch;
+use crate::method::MethodId;
 use crate::types::Position;
 
 bitflags::bitflags! {
@@ -54,15 +55,15 @@ pub struct Estimate {
     pub position: Position,
     /// The method's own covariance of `position` (m²), if it has one (filters do).
     pub covariance: Option<Matrix2<f64>>,
-    /// The name of the method that produced the position (its Table III name).
-    pub method: &'static str,
+    /// The method that produced the position (a fallback names itself).
+    pub method: MethodId,
     /// How the estimate was obtained.
     pub flags: EstimateFlags,
 }
 
 impl Estimate {
     /// A plain fix without covariance or flags.
-    pub fn fix(time_s: f64, position: Position, method: &'static str) -> Self {
+    pub fn fix(time_s: f64, position: Position, method: MethodId) -> Self {
         Estimate { time_s, position, covariance: None, method, flags: EstimateFlags::empty() }
     }
 }
@@ -72,8 +73,8 @@ pub trait PositionEstimator {
     /// The method's error type.
     type Error: std::error::Error + Send + Sync + 'static;
 
-    /// The method's name as printed in Table III (`"LLS"`, `"WCL"`, …).
-    fn name(&self) -> &'static str;
+    /// The method (its name is Table III's: `LLS`, `WCL`, …).
+    fn method(&self) -> MethodId;
 
     /// Estimates the vehicle's position from one epoch.
     ///
@@ -87,8 +88,8 @@ pub trait Tracker {
     /// The method's error type.
     type Error: std::error::Error + Send + Sync + 'static;
 
-    /// The method's name as printed in Table III.
-    fn name(&self) -> &'static str;
+    /// The method.
+    fn method(&self) -> MethodId;
 
     /// Consumes the next epoch (time must not decrease) and returns the current estimate.
     /// An epoch with fewer than three observations is a predict-only step once the
@@ -101,6 +102,12 @@ pub trait Tracker {
 
     /// Forgets all state: the next [`Tracker::step`] starts a new track.
     fn reset(&mut self);
+
+    /// The coarse (per-snapshot) fix behind the last estimate, for a tracker built on
+    /// one (CV2X-LOCA's SDP fix, LS-EKF's LS start, …); `None` by default.
+    fn last_coarse(&self) -> Option<&Estimate> {
+        None
+    }
 }
 
 /// Runs a [`PositionEstimator`] as a stateless [`Tracker`].
@@ -110,8 +117,8 @@ pub struct PerSnapshot<E>(pub E);
 impl<E: PositionEstimator> Tracker for PerSnapshot<E> {
     type Error = E::Error;
 
-    fn name(&self) -> &'static str {
-        self.0.name()
+    fn method(&self) -> MethodId {
+        self.0.method()
     }
 
     fn step(&mut self, epoch: &Epoch) -> Result<Estimate, Self::Error> {
@@ -121,12 +128,49 @@ impl<E: PositionEstimator> Tracker for PerSnapshot<E> {
     fn reset(&mut self) {}
 }
 
+/// An estimator "A, else B": `primary`'s fix, or — where it fails on an epoch with
+/// enough readings for a fix — `fallback`'s, flagged [`EstimateFlags::FALLBACK`] and
+/// named by the fallback's own [`MethodId`].
+///
+/// Too few readings is not a failure of the primary method, so it is not covered: the
+/// epoch stays an error (a filter then predicts through it). When both fail, the
+/// primary's error is returned, since it says why the method the user chose gave no fix.
+#[derive(Debug, Clone)]
+pub struct OrElse<A, B> {
+    /// The method whose fixes are wanted.
+    pub primary: A,
+    /// The method that replaces a failed fix.
+    pub fallback: B,
+}
+
+impl<A: PositionEstimator, B: PositionEstimator> PositionEstimator for OrElse<A, B> {
+    type Error = A::Error;
+
+    fn method(&self) -> MethodId {
+        self.primary.method()
+    }
+
+    fn estimate(&self, epoch: &Epoch) -> Result<Estimate, Self::Error> {
+        match self.primary.estimate(epoch) {
+            Ok(e) => Ok(e),
+            Err(primary_error) if epoch.is_locatable() => match self.fallback.estimate(epoch) {
+                Ok(mut e) => {
+                    e.flags |= EstimateFlags::FALLBACK;
+                    Ok(e)
+                }
+                Err(_) => Err(primary_error),
+            },
+            Err(primary_error) => Err(primary_error),
+        }
+    }
+}
+
 /// A boxed tracker is a tracker, so registries can hand out `Box<dyn Tracker<…>>`.
 impl<T: Tracker + ?Sized> Tracker for Box<T> {
     type Error = T::Error;
 
-    fn name(&self) -> &'static str {
-        (**self).name()
+    fn method(&self) -> MethodId {
+        (**self).method()
     }
 
     fn step(&mut self, epoch: &Epoch) -> Result<Estimate, Self::Error> {
@@ -135,6 +179,10 @@ impl<T: Tracker + ?Sized> Tracker for Box<T> {
 
     fn reset(&mut self) {
         (**self).reset();
+    }
+
+    fn last_coarse(&self) -> Option<&Estimate> {
+        (**self).last_coarse()
     }
 }
 
@@ -146,6 +194,61 @@ mod tests {
     fn flag_names_are_lower_case_and_pipe_separated() {
         assert_eq!(EstimateFlags::empty().names(), "");
         assert_eq!((EstimateFlags::PREDICT_ONLY | EstimateFlags::FALLBACK).names(), "predict_only|fallback");
+    }
+
+    /// A test estimator: fails on epochs whose first RSSI is below `floor`, else returns
+    /// the first RSU's position.
+    struct FirstRsu {
+        id: MethodId,
+        floor: f64,
+    }
+
+    impl PositionEstimator for FirstRsu {
+        type Error = crate::Error;
+        fn method(&self) -> MethodId {
+            self.id
+        }
+        fn estimate(&self, epoch: &Epoch) -> Result<Estimate, crate::Error> {
+            let o = epoch.observations.first().ok_or(crate::Error::TooFewReadings { needed: 1, got: 0 })?;
+            if o.rssi_dbm < self.floor {
+                return Err(crate::Error::NonFinite { name: "test" });
+            }
+            Ok(Estimate::fix(epoch.time_s, o.rsu_position, self.id))
+        }
+    }
+
+    fn epoch_with(n: u32, rssi_dbm: f64) -> Epoch {
+        let path_loss = crate::LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
+        let observations = (0..n)
+            .map(|i| crate::Observation {
+                rsu: crate::RsuId(i),
+                rsu_position: Position::new(f64::from(i), 0.0),
+                rssi_dbm,
+                path_loss,
+            })
+            .collect();
+        Epoch { mac: crate::MacAddress::simulated(1), time_s: 2.0, observations }
+    }
+
+    #[test]
+    fn or_else_falls_back_only_on_a_failed_locatable_epoch_and_names_the_fallback() {
+        let both = OrElse {
+            primary: FirstRsu { id: MethodId::Sdp, floor: -80.0 },
+            fallback: FirstRsu { id: MethodId::Wcl, floor: -200.0 },
+        };
+        assert_eq!(both.method(), MethodId::Sdp);
+        let fine = both.estimate(&epoch_with(3, -60.0)).unwrap();
+        assert_eq!((fine.method, fine.flags), (MethodId::Sdp, EstimateFlags::empty()));
+        let replaced = both.estimate(&epoch_with(3, -90.0)).unwrap();
+        assert_eq!((replaced.method, replaced.flags), (MethodId::Wcl, EstimateFlags::FALLBACK));
+        // Two readings: not locatable, so the primary's failure stands.
+        assert!(both.estimate(&epoch_with(2, -90.0)).is_err());
+        // Both fail: the primary's error.
+        let neither = OrElse {
+            primary: FirstRsu { id: MethodId::Sdp, floor: -80.0 },
+            fallback: FirstRsu { id: MethodId::Wcl, floor: -85.0 },
+        };
+        assert_eq!(neither.estimate(&epoch_with(3, -90.0)), Err(crate::Error::NonFinite { name: "test" }));
     }
 
     #[test]

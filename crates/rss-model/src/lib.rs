@@ -9,8 +9,13 @@
 //!   inversions (Eq. 8, 16, 19), with one documented sign convention;
 //! - [`deployment`]: [`Deployment`] (RSUs + per-RSU path-loss models) and [`Epoch`], a
 //!   snapshot resolved into self-contained [`Observation`]s;
-//! - [`estimate`]: [`Estimate`], [`EstimateFlags`] and the two traits every method
-//!   implements, [`PositionEstimator`] and [`Tracker`];
+//! - [`estimate`]: [`Estimate`], [`EstimateFlags`], the two traits every method
+//!   implements, [`PositionEstimator`] and [`Tracker`], and the fallback combinator
+//!   [`OrElse`];
+//! - [`method`]: [`MethodId`], the one identity of every method, and its [`MethodInfo`];
+//! - [`param`] and [`error`]: the shared vocabulary of rejected parameters;
+//! - [`track`]: what a run produces, [`TrackPoint`]s and [`Skipped`] instants (the rows
+//!   of `track.csv`);
 //! - [`bounds`]: the Fisher information, the Cramér–Rao bound of a fix, and the
 //!   posterior CRB of a constant-velocity track.
 //!
@@ -39,12 +44,17 @@ pub mod bounds;
 pub mod deployment;
 pub mod error;
 pub mod estimate;
+pub mod method;
+pub mod param;
+pub mod track;
 pub mod path_loss;
 pub mod types;
 
 pub use deployment::{Deployment, Epoch, Observation};
 pub use error::{Error, Result};
-pub use estimate::{Estimate, EstimateFlags, PerSnapshot, PositionEstimator, Tracker};
+pub use estimate::{Estimate, EstimateFlags, OrElse, PerSnapshot, PositionEstimator, Tracker};
+pub use method::{Family, MethodId, MethodInfo, Needs};
+pub use track::{CoarseStatus, Localization, SkipReason, Skipped, TrackPoint};
 pub use path_loss::LogDistance;
 pub use types::{Beacon, CalibrationPair, MacAddress, Position, Reading, Rsu, RsuId, Snapshot, Vector};
 

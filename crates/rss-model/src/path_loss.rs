@@ -26,16 +26,33 @@ use crate::error::{Error, Result};
 /// # Units
 /// `p0_dbm` in dBm at the reference distance `d0_m` (metres); `exponent` (γ, the PLE)
 /// dimensionless; `sigma_db` the shadowing standard deviation in dB.
+///
+/// The fields are private so that every model in use has passed [`LogDistance::new`]'s
+/// checks; deserialization goes through the same checks.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "LogDistanceFields")]
 pub struct LogDistance {
-    /// Received power at the reference distance, P0 (dBm).
-    pub p0_dbm: f64,
-    /// Path-loss exponent γ (2 in free space, up to about 6 in obstructed places).
-    pub exponent: f64,
-    /// Reference distance d0 (m); the paper uses 1 m.
-    pub d0_m: f64,
-    /// Standard deviation σ of the log-normal shadowing (dB).
-    pub sigma_db: f64,
+    p0_dbm: f64,
+    exponent: f64,
+    d0_m: f64,
+    sigma_db: f64,
+}
+
+/// The serialized form of [`LogDistance`], validated on the way in.
+#[derive(serde::Deserialize)]
+struct LogDistanceFields {
+    p0_dbm: f64,
+    exponent: f64,
+    d0_m: f64,
+    sigma_db: f64,
+}
+
+impl TryFrom<LogDistanceFields> for LogDistance {
+    type Error = Error;
+
+    fn try_from(f: LogDistanceFields) -> Result<Self> {
+        LogDistance::new(f.p0_dbm, f.exponent, f.d0_m, f.sigma_db)
+    }
 }
 
 impl LogDistance {
@@ -54,27 +71,51 @@ impl LogDistance {
             }
         }
         if exponent <= 0.0 {
-            return Err(Error::InvalidParameter {
-                name: "exponent",
-                value: exponent,
-                reason: "the path-loss exponent must be positive",
-            });
+            return Err(Error::invalid("exponent", exponent, "the path-loss exponent must be positive"));
         }
         if d0_m <= 0.0 {
-            return Err(Error::InvalidParameter {
-                name: "d0_m",
-                value: d0_m,
-                reason: "the reference distance must be positive",
-            });
+            return Err(Error::invalid("d0_m", d0_m, "the reference distance must be positive"));
         }
         if sigma_db < 0.0 {
-            return Err(Error::InvalidParameter {
-                name: "sigma_db",
-                value: sigma_db,
-                reason: "a standard deviation cannot be negative",
-            });
+            return Err(Error::invalid("sigma_db", sigma_db, "a standard deviation cannot be negative"));
         }
         Ok(LogDistance { p0_dbm, exponent, d0_m, sigma_db })
+    }
+
+    /// Received power at the reference distance, P0 (dBm).
+    pub fn p0_dbm(&self) -> f64 {
+        self.p0_dbm
+    }
+
+    /// Path-loss exponent γ (2 in free space, up to about 6 in obstructed places).
+    pub fn exponent(&self) -> f64 {
+        self.exponent
+    }
+
+    /// Reference distance d0 (m); the paper uses 1 m.
+    pub fn d0_m(&self) -> f64 {
+        self.d0_m
+    }
+
+    /// Standard deviation σ of the log-normal shadowing (dB).
+    pub fn sigma_db(&self) -> f64 {
+        self.sigma_db
+    }
+
+    /// The same model with another P0 (dBm).
+    ///
+    /// # Errors
+    /// As [`LogDistance::new`].
+    pub fn with_p0_dbm(self, p0_dbm: f64) -> Result<Self> {
+        Self::new(p0_dbm, self.exponent, self.d0_m, self.sigma_db)
+    }
+
+    /// The same model with another shadowing σ (dB).
+    ///
+    /// # Errors
+    /// As [`LogDistance::new`].
+    pub fn with_sigma_db(self, sigma_db: f64) -> Result<Self> {
+        Self::new(self.p0_dbm, self.exponent, self.d0_m, sigma_db)
     }
 
     /// The same model with another exponent (e.g. a C-RSU-corrected γ̂ᵢ).

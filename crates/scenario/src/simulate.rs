@@ -302,8 +302,8 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<Simulation> {
             let mut readings = Vec::with_capacity(ids.len());
             for &i in &ids {
                 let rsu = &rsus[i];
-                let d = nalgebra::distance(&p, &rsu.position).max(nominal.d0_m);
-                let mean = nominal.p0_dbm - ten_gamma[i] * (d / nominal.d0_m).log10();
+                let d = nalgebra::distance(&p, &rsu.position).max(nominal.d0_m());
+                let mean = nominal.p0_dbm() - ten_gamma[i] * (d / nominal.d0_m()).log10();
                 let (z_sh, z_j, z_i): (f64, f64, f64) = (normal(&mut rng), normal(&mut rng), normal(&mut rng));
                 let (u_j, u_i): (f64, f64) = (rng.random(), rng.random());
                 let shadow = match env.decorrelation_m {
@@ -411,8 +411,8 @@ fn beacons(
             anchors
                 .iter()
                 .map(|&j| {
-                    let d = nalgebra::distance(&rsus[i].position, &rsus[j].position).max(nominal.d0_m);
-                    let mean = nominal.p0_dbm - 10.0 * truth[i].gamma * (d / nominal.d0_m).log10();
+                    let d = nalgebra::distance(&rsus[i].position, &rsus[j].position).max(nominal.d0_m());
+                    let mean = nominal.p0_dbm() - 10.0 * truth[i].gamma * (d / nominal.d0_m()).log10();
                     (j, mean, pair_shadow.get(&(i.min(j), i.max(j))).copied())
                 })
                 .collect()

@@ -255,7 +255,7 @@ fn beacons_come_from_the_l_nearest_anchors_at_the_receivers_gamma() {
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         let d = nalgebra::distance(&pos[rx], &pos[tx]);
         let gamma_hat = (p0 - mean) / (10.0 * d.log10());
-        let gamma = sim.true_deployment.path_loss(*rx).exponent;
+        let gamma = sim.true_deployment.path_loss(*rx).exponent();
         assert!((gamma_hat - gamma).abs() < 0.25, "γ̂ {gamma_hat} vs γ {gamma} for {rx}←{tx}");
     }
 }
@@ -264,12 +264,12 @@ fn beacons_come_from_the_l_nearest_anchors_at_the_receivers_gamma() {
 fn per_rsu_exponents_are_drawn_around_the_nominal_one() {
     let s = Scenario::preset("tunnel").unwrap(); // γ̄ = 2.4, spread 0.3, 67 RSUs
     let sim = simulate(&s.clone().with_road_length_m(2000.0).unwrap(), 8).unwrap();
-    let g: Vec<f64> = sim.rsus.iter().map(|r| sim.true_deployment.path_loss(r.id).exponent).collect();
+    let g: Vec<f64> = sim.rsus.iter().map(|r| sim.true_deployment.path_loss(r.id).exponent()).collect();
     let (m, sd) = mean_std(&g);
     assert!((m - 2.4).abs() < 0.12, "mean γ {m}");
     assert!(sd > 0.15 && sd < 0.4, "spread {sd}");
     assert!(g.iter().all(|&x| (2.0..=6.0).contains(&x)));
-    assert!(sim.rsus.iter().all(|r| (sim.nominal_deployment.path_loss(r.id).exponent - 2.4).abs() < 1e-12));
+    assert!(sim.rsus.iter().all(|r| (sim.nominal_deployment.path_loss(r.id).exponent() - 2.4).abs() < 1e-12));
     assert!(sim.rsus.iter().all(|r| !sim.nominal_deployment.has_own_path_loss(r.id)));
 }
 

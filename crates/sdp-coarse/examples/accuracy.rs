@@ -88,7 +88,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let rsus: Vec<Position> = (0..40)
         .flat_map(|k| [Position::new(60.0 * f64::from(k), -1.0), Position::new(60.0 * f64::from(k) + 30.0, 15.0)])
         .collect();
-    let shadowing = Normal::new(0.0, model.sigma_db)?;
+    let shadowing = Normal::new(0.0, model.sigma_db())?;
     for penalty in penalties {
         for tol in tolerances {
             let est = SdpEstimator::new(SdpConfig { penalty, tolerance: tol, ..SdpConfig::default() })?;

@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .flat_map(|k| [Position::new(60.0 * f64::from(k), -1.0), Position::new(60.0 * f64::from(k) + 30.0, 15.0)])
         .collect();
     let mut rng = ChaCha8Rng::seed_from_u64(2023);
-    let shadowing = Normal::new(0.0, model.sigma_db)?;
+    let shadowing = Normal::new(0.0, model.sigma_db())?;
     let estimators = [Penalty::LInf, Penalty::L2, Penalty::L1]
         .map(|p| SdpEstimator::new(SdpConfig::with_penalty(p)).map(|e| (p, e)))
         .into_iter()

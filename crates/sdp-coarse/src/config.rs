@@ -1,6 +1,7 @@
 //! The estimator's configuration: the penalty f of Eq. 9, the formulation handed to
 //! Clarabel, and the solver's tolerances.
 
+use cv2x_rss_model::MethodId;
 use crate::error::{Error, Result};
 
 /// The convex penalty f of Eq. 9, applied to the auxiliary vector μ of Eq. 14.
@@ -110,9 +111,9 @@ pub struct SdpConfig {
     /// disables Clarabel's data equilibration, the only state a reused solver would
     /// carry over; see the crate docs), so this only changes the speed.
     pub reuse_solver: bool,
-    /// The method name put into [`cv2x_rss_model::Estimate::method`]. Default `"SDP"`; the
-    /// pipeline sets `"CV2X-LOCA"`, the baseline `"SDP-ML-KF"`.
-    pub method_name: &'static str,
+    /// The method put into [`cv2x_rss_model::Estimate::method`]: the one whose coarse
+    /// stage this is. Default [`MethodId::Sdp`]; SDP-ML-KF sets [`MethodId::SdpMl`].
+    pub method: MethodId,
 }
 
 impl Default for SdpConfig {
@@ -123,7 +124,7 @@ impl Default for SdpConfig {
             tolerance: 1e-8,
             max_iterations: 100,
             reuse_solver: true,
-            method_name: "SDP",
+            method: MethodId::Sdp,
         }
     }
 }
@@ -142,8 +143,7 @@ impl SdpConfig {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the field (`tolerance`, `max_iterations`,
-    /// `method_name`); [`Error::Unavailable`] for a formulation this build lacks.
+    /// [`Error::InvalidParameter`] naming the field (`tolerance`, `max_iterations`); [`Error::Unavailable`] for a formulation this build lacks.
     pub fn validate(&self) -> Result<()> {
         if !(self.tolerance.is_finite() && (Self::MIN_TOLERANCE..=Self::MAX_TOLERANCE).contains(&self.tolerance)) {
             return Err(Error::InvalidParameter {
@@ -157,13 +157,6 @@ impl SdpConfig {
                 name: "max_iterations",
                 value: 0.0,
                 reason: "the solver needs at least one iteration",
-            });
-        }
-        if self.method_name.trim().is_empty() {
-            return Err(Error::InvalidParameter {
-                name: "method_name",
-                value: f64::NAN,
-                reason: "the method name must not be empty",
             });
         }
         if !self.formulation.is_available() {
@@ -202,8 +195,6 @@ mod tests {
         }
         let c = SdpConfig { max_iterations: 0, ..SdpConfig::default() };
         assert!(matches!(c.validate(), Err(Error::InvalidParameter { name: "max_iterations", .. })));
-        let c = SdpConfig { method_name: " ", ..SdpConfig::default() };
-        assert!(matches!(c.validate(), Err(Error::InvalidParameter { name: "method_name", .. })));
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! [`SdpEstimator`]: the coarse-positioning estimator of Eq. 14/15, and its result [`SdpFix`].
 
 use clarabel::solver::SolverStatus;
-use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, Position, PositionEstimator};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, MethodId, Position, PositionEstimator};
 
 use crate::config::{Formulation, Penalty, SdpConfig};
 use crate::conic::{self, ConicProblem, ShapeKey};
@@ -66,8 +66,8 @@ impl SdpFix {
         self.objective_at_fix - self.lower_bound
     }
 
-    /// The fix as an [`Estimate`] named `method`.
-    pub fn to_estimate(&self, method: &'static str) -> Estimate {
+    /// The fix as an [`Estimate`] of `method`.
+    pub fn to_estimate(&self, method: MethodId) -> Estimate {
         Estimate { time_s: self.time_s, position: self.position, covariance: None, method, flags: self.flags }
     }
 }
@@ -233,12 +233,12 @@ fn unpack(formulation: Formulation, x: &[f64]) -> ([f64; 2], f64) {
 impl PositionEstimator for SdpEstimator {
     type Error = Error;
 
-    fn name(&self) -> &'static str {
-        self.config.method_name
+    fn method(&self) -> MethodId {
+        self.config.method
     }
 
     /// [`SdpEstimator::solve`], keeping the position and flags.
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate> {
-        Ok(self.solve(epoch)?.to_estimate(self.config.method_name))
+        Ok(self.solve(epoch)?.to_estimate(self.config.method))
     }
 }

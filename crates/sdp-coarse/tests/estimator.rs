@@ -4,7 +4,7 @@
 mod common;
 
 use common::{inside_hull, model, noise_free, noisy, random_instances, well_posed};
-use cv2x_rss_model::{Epoch, EstimateFlags, LogDistance, Position, PositionEstimator};
+use cv2x_rss_model::{Epoch, EstimateFlags, LogDistance, MethodId, Position, PositionEstimator};
 use cv2x_sdp_coarse::{Error, Penalty, SdpConfig, SdpEstimator, SolverStatus};
 use proptest::prelude::*;
 use rand::SeedableRng;
@@ -289,7 +289,8 @@ fn bad_epochs_are_typed_errors() {
     inf.observations[0].rsu_position.x = f64::NEG_INFINITY;
     assert!(matches!(est.solve(&inf), Err(Error::NonFinite { name: "rsu_position", index: 0 })));
     let mut broken = e.clone();
-    broken.observations[1].path_loss.exponent = f64::NAN;
+    // A finite RSSI so low that its squared range (Eq. 8) overflows.
+    broken.observations[1].rssi_dbm = -1e5;
     assert!(matches!(est.solve(&broken), Err(Error::InvalidSquaredRange { index: 1, .. })));
     assert!(matches!(est.objective(&e, &Position::new(f64::NAN, 0.0)), Err(Error::NonFinite { name: "position", .. })));
     // The trait reports the same errors.
@@ -311,19 +312,19 @@ fn a_solve_that_stops_early_is_not_solved_never_a_nan() {
 fn the_estimator_trait_maps_the_fix_and_names_the_method() {
     let rsus = [Position::new(0.0, 0.0), Position::new(60.0, 0.0), Position::new(30.0, 16.0)];
     let e = noisy(&rsus, Position::new(20.0, 5.0), &mut ChaCha8Rng::seed_from_u64(2));
-    let est = SdpEstimator::new(SdpConfig { method_name: "SDP-ML-KF", penalty: Penalty::L2, ..SdpConfig::default() })
+    let est = SdpEstimator::new(SdpConfig { method: MethodId::SdpMl, penalty: Penalty::L2, ..SdpConfig::default() })
         .unwrap();
     let fix = est.solve(&e).unwrap();
     let estimate = est.estimate(&e).unwrap();
-    assert_eq!(est.name(), "SDP-ML-KF");
-    assert_eq!(estimate.method, "SDP-ML-KF");
+    assert_eq!(est.method(), MethodId::SdpMl);
+    assert_eq!(estimate.method, MethodId::SdpMl);
     assert_eq!(estimate.position, fix.position);
     assert_eq!(estimate.time_s.to_bits(), 12.5f64.to_bits());
     assert_eq!(estimate.flags, EstimateFlags::empty());
     assert!(estimate.covariance.is_none());
     let mut almost = fix.clone();
     almost.flags = EstimateFlags::ALMOST_SOLVED;
-    assert_eq!(almost.to_estimate("X").flags, EstimateFlags::ALMOST_SOLVED);
+    assert_eq!(almost.to_estimate(MethodId::Sdp).flags, EstimateFlags::ALMOST_SOLVED);
 }
 
 fn bits(p: &Position) -> (u64, u64) {

@@ -9,7 +9,7 @@
 //! a plain linear least-squares (LLS) fix from three ranges, written here so that the
 //! example depends on this crate only; the real pipeline uses the SDP fix of `sdp-coarse`.
 
-use cv2x_rss_model::{
+use cv2x_rss_model::{MethodId, 
     Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker,
 };
 use cv2x_ukf_track::{Filtered, TrackerConfig};
@@ -29,8 +29,8 @@ struct Degenerate;
 impl PositionEstimator for Lls {
     type Error = Degenerate;
 
-    fn name(&self) -> &'static str {
-        "LLS"
+    fn method(&self) -> MethodId {
+        MethodId::Lls
     }
 
     fn estimate(&self, epoch: &Epoch) -> Result<Estimate, Degenerate> {
@@ -46,7 +46,7 @@ impl PositionEstimator for Lls {
             atb += a * b;
         }
         let theta = ata.try_inverse().ok_or(Degenerate)? * atb;
-        Ok(Estimate::fix(epoch.time_s, Position::from(theta), "LLS"))
+        Ok(Estimate::fix(epoch.time_s, Position::from(theta), MethodId::Lls))
     }
 }
 
@@ -67,7 +67,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
 
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let shadowing = Normal::new(0.0, model.sigma_db)?;
+    let shadowing = Normal::new(0.0, model.sigma_db())?;
     let mut epochs = Vec::new();
     for k in 0..600 {
         let t = 0.1 * f64::from(k);
@@ -90,11 +90,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
 
     for (name, config) in [("cvlc (tuned)", TrackerConfig::cvlc()), ("paper (Eq. 28)", TrackerConfig::paper())] {
-        let mut tracker = Filtered::new(Lls, config, "LLS-UKF")?;
+        let mut tracker = Filtered::new(Lls, config, MethodId::Lls)?;
         let (mut raw, mut filtered, mut n_raw, mut n) = (0.0, 0.0, 0, 0);
         for e in &epochs {
             let est = tracker.step(e)?;
-            if let Some(fix) = tracker.last_coarse().fix() {
+            if let Some(fix) = tracker.coarse_outcome().fix() {
                 raw += nalgebra::distance(&fix.position, &truth(e.time_s));
                 n_raw += 1;
             }

@@ -45,7 +45,7 @@ pub enum Error {
     },
     /// A tracker has no position to report yet: no epoch so far produced a coarse fix to
     /// initialise the filter from (the reason is in
-    /// [`Filtered::last_coarse`](crate::Filtered::last_coarse)).
+    /// [`Filtered::coarse_outcome`](crate::Filtered::coarse_outcome)).
     #[error("no fix yet to initialise the track at {time_s} s")]
     NoFixYet {
         /// The epoch's instant (s).

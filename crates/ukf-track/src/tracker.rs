@@ -24,7 +24,7 @@
 
 #![allow(non_snake_case)]
 
-use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, Position, PositionEstimator, Tracker};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, MethodId, Position, PositionEstimator, Tracker};
 use nalgebra::{Matrix2, Matrix4, Vector4};
 
 use crate::error::{Error, Result, finite, positive};
@@ -316,16 +316,16 @@ impl<const M: usize> From<&Innovation<M>> for UpdateSummary {
 ///
 /// # Examples
 /// ```
-/// use cv2x_rss_model::{Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker};
+/// use cv2x_rss_model::{Epoch, Estimate, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker};
 /// use cv2x_ukf_track::{Filtered, TrackerConfig};
 ///
 /// /// A stand-in estimator that always reports (10, 2).
 /// struct Constant;
 /// impl PositionEstimator for Constant {
 ///     type Error = std::convert::Infallible;
-///     fn name(&self) -> &'static str { "CONST" }
+///     fn method(&self) -> MethodId { MethodId::Wcl }
 ///     fn estimate(&self, e: &Epoch) -> Result<Estimate, Self::Error> {
-///         Ok(Estimate::fix(e.time_s, Position::new(10.0, 2.0), "CONST"))
+///         Ok(Estimate::fix(e.time_s, Position::new(10.0, 2.0), MethodId::Wcl))
 ///     }
 /// }
 ///
@@ -333,19 +333,19 @@ impl<const M: usize> From<&Innovation<M>> for UpdateSummary {
 /// let obs = |i: u32| Observation { rsu: RsuId(i), rsu_position: Position::new(60.0 * f64::from(i), 0.0), rssi_dbm: -70.0, path_loss: model };
 /// let epoch = |t: f64, n: u32| Epoch { mac: MacAddress::simulated(1), time_s: t, observations: (0..n).map(obs).collect() };
 ///
-/// let mut tracker = Filtered::new(Constant, TrackerConfig::cvlc(), "CONST-UKF")?;
+/// let mut tracker = Filtered::new(Constant, TrackerConfig::cvlc(), MethodId::SdpUkf)?;
 /// let first = tracker.step(&epoch(0.0, 3))?;
 /// assert_eq!(first.position, Position::new(10.0, 2.0));
 /// let gap = tracker.step(&epoch(0.1, 2))?; // two RSUs only: predict-only
 /// assert!(gap.flags.contains(cv2x_rss_model::EstimateFlags::PREDICT_ONLY));
-/// assert_eq!(gap.method, "CONST-UKF");
+/// assert_eq!(gap.method, MethodId::SdpUkf);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 #[derive(Debug, Clone)]
 pub struct Filtered<E: PositionEstimator> {
     estimator: E,
     config: TrackerConfig,
-    method: &'static str,
+    method: MethodId,
     process: Cvlc,
     gate: Option<Gate>,
     filter: Option<CvFilter>,
@@ -364,12 +364,12 @@ fn carried(flags: EstimateFlags) -> EstimateFlags {
 }
 
 impl<E: PositionEstimator> Filtered<E> {
-    /// Filters the fixes of `estimator` as configured; the estimates carry the name
-    /// `method` (e.g. `"CV2X-LOCA"`, `"SDP-ML-KF"`).
+    /// Filters the fixes of `estimator` as configured; the estimates carry the id
+    /// `method` (e.g. [`MethodId::Cv2xLoca`], [`MethodId::SdpMlKf`]).
     ///
     /// # Errors
     /// An invalid configuration (see [`TrackerConfig::validate`]).
-    pub fn new(estimator: E, config: TrackerConfig, method: &'static str) -> Result<Self> {
+    pub fn new(estimator: E, config: TrackerConfig, method: MethodId) -> Result<Self> {
         config.validate()?;
         let process = Cvlc::new(config.process_noise)?;
         let gate = config.gate_probability.map(Gate::new).transpose()?;
@@ -405,7 +405,7 @@ impl<E: PositionEstimator> Filtered<E> {
 
     /// The coarse estimator's outcome in the last step (the raw fix a pipeline reports
     /// as `coarse_x`, `coarse_y`, with its flags).
-    pub fn last_coarse(&self) -> &Coarse<E::Error> {
+    pub fn coarse_outcome(&self) -> &Coarse<E::Error> {
         &self.coarse
     }
 
@@ -555,13 +555,21 @@ fn embed_position(R: &Matrix2<f64>) -> Matrix4<f64> {
 impl<E: PositionEstimator> Tracker for Filtered<E> {
     type Error = Error;
 
-    fn name(&self) -> &'static str {
+    fn method(&self) -> MethodId {
         self.method
+    }
+
+    /// The last step's coarse fix, usable or not (an unusable one is still what the
+    /// estimator returned, and is reported as such).
+    fn last_coarse(&self) -> Option<&Estimate> {
+        match &self.coarse {
+            Coarse::Fix(e) | Coarse::Unusable(e) => Some(e),
+            Coarse::None | Coarse::NotLocatable | Coarse::Failed(_) => None,
+        }
     }
 
     fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
         let t = finite("time_s", epoch.time_s)?;
-        // (No let-chains: the workspace's MSRV is 1.85.)
         if let Some(previous_s) = self.last_time_s.filter(|&p| t < p) {
             return Err(Error::TimeWentBackwards { previous_s, current_s: t });
         }

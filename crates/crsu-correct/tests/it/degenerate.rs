@@ -208,9 +208,9 @@ fn apply_sets_gamma_and_a_fitted_p0_and_refuses_a_deployment_missing_an_rsu() {
     let mut applied = d.clone();
     assert_eq!(cal.apply(&mut applied), Ok(1));
     let m = applied.path_loss(RsuId(0));
-    assert_relative_eq!(m.exponent, 2.7, epsilon = 1e-12);
-    assert_relative_eq!(m.p0_dbm, -33.0, epsilon = 1e-9);
-    assert_relative_eq!(m.sigma_db, 2.0);
+    assert_relative_eq!(m.exponent(), 2.7, epsilon = 1e-12);
+    assert_relative_eq!(m.p0_dbm(), -33.0, epsilon = 1e-9);
+    assert_relative_eq!(m.sigma_db(), 2.0);
     assert!(!applied.has_own_path_loss(RsuId(1)));
 
     let mut smaller = deployment(&[(1, 10.0, 0.0), (2, 0.0, 300.0)]);

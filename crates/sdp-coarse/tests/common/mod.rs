@@ -42,7 +42,7 @@ pub fn noise_free(rsus: &[Position], vehicle: Position) -> Epoch {
 
 /// A noisy epoch (σ = 2 dB shadowing) drawn from `rng`.
 pub fn noisy(rsus: &[Position], vehicle: Position, rng: &mut ChaCha8Rng) -> Epoch {
-    let n = Normal::new(0.0, model().sigma_db).unwrap();
+    let n = Normal::new(0.0, model().sigma_db()).unwrap();
     let noise: Vec<f64> = rsus.iter().map(|_| n.sample(rng)).collect();
     epoch_with(rsus, vehicle, &vec![model(); rsus.len()], &noise)
 }

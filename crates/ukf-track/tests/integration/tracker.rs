@@ -7,7 +7,7 @@
 use std::collections::BTreeMap;
 
 use approx::assert_relative_eq;
-use cv2x_rss_model::{
+use cv2x_rss_model::{MethodId, 
     Epoch, Estimate, EstimateFlags, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker,
 };
 use cv2x_ukf_track::{
@@ -40,17 +40,17 @@ impl Scripted {
 
 impl PositionEstimator for Scripted {
     type Error = Failure;
-    fn name(&self) -> &'static str {
-        "SCRIPT"
+    fn method(&self) -> MethodId {
+        MethodId::Sdp
     }
     fn estimate(&self, e: &Epoch) -> Result<Estimate, Failure> {
         match self.0.get(&((e.time_s * 1000.0).round() as i64)) {
-            Some(Out::Fix(x, y)) => Ok(Estimate::fix(e.time_s, Position::new(*x, *y), "SCRIPT")),
+            Some(Out::Fix(x, y)) => Ok(Estimate::fix(e.time_s, Position::new(*x, *y), MethodId::Sdp)),
             Some(Out::FixWith(x, y, c, f)) => Ok(Estimate {
                 time_s: e.time_s,
                 position: Position::new(*x, *y),
                 covariance: *c,
-                method: "SCRIPT",
+                method: MethodId::Sdp,
                 flags: *f,
             }),
             _ => Err(Failure),
@@ -92,7 +92,7 @@ fn axis_by_hand(p: f64, v: f64, C: Matrix2<f64>, Q: Matrix2<f64>, dt: f64, z: f6
 fn first_fix_initialises_and_later_fixes_update_as_the_kalman_formula_says() {
     let script = Scripted::default().with(0.0, Out::Fix(10.0, 2.0)).with(0.1, Out::Fix(11.0, 2.5));
     for config in [TrackerConfig::cvlc(), TrackerConfig::linear_cv()] {
-        let mut tr = Filtered::new(script.clone(), config, "TEST").unwrap();
+        let mut tr = Filtered::new(script.clone(), config, MethodId::SdpUkf).unwrap();
         let e0 = tr.step(&epoch(0.0, 3)).unwrap();
         assert_eq!(e0.position, Position::new(10.0, 2.0));
         assert_eq!(e0.flags, EstimateFlags::INITIALISED);
@@ -115,12 +115,12 @@ fn first_fix_initialises_and_later_fixes_update_as_the_kalman_formula_says() {
 #[test]
 fn missing_or_failed_fixes_are_flagged_predict_only_steps() {
     let script = Scripted::default().with(0.0, Out::Fix(10.0, 2.0)).with(0.3, Out::Fix(12.0, 2.0));
-    let mut tr = Filtered::new(script, TrackerConfig::cvlc(), "TEST").unwrap();
+    let mut tr = Filtered::new(script, TrackerConfig::cvlc(), MethodId::SdpUkf).unwrap();
     tr.step(&epoch(0.0, 3)).unwrap();
     // Two RSUs only: not locatable, the estimator is not even run.
     let e = tr.step(&epoch(0.1, 2)).unwrap();
     assert_eq!(e.flags, EstimateFlags::PREDICT_ONLY);
-    assert!(matches!(tr.last_coarse(), Coarse::NotLocatable));
+    assert!(matches!(tr.coarse_outcome(), Coarse::NotLocatable));
     assert!(tr.last_update().is_none());
     // Hand formula of the predicted variance: 9 + Δt²·225 + DWNA.
     assert_relative_eq!(
@@ -131,7 +131,7 @@ fn missing_or_failed_fixes_are_flagged_predict_only_steps() {
     // Locatable, but the estimator fails.
     let e = tr.step(&epoch(0.2, 3)).unwrap();
     assert_eq!(e.flags, EstimateFlags::PREDICT_ONLY);
-    assert!(matches!(tr.last_coarse(), Coarse::Failed(Failure)));
+    assert!(matches!(tr.coarse_outcome(), Coarse::Failed(Failure)));
     // Two DWNA steps of 0.1 s (not one of 0.2 s): P₂ = F P₁ Fᵀ + Q, written out.
     let q = dwna(0.5, 0.1);
     let (p1, c1, v1) = (9.0 + 0.01 * 225.0 + q[(0, 0)], 0.1 * 225.0 + q[(0, 1)], 225.0 + q[(1, 1)]);
@@ -140,22 +140,22 @@ fn missing_or_failed_fixes_are_flagged_predict_only_steps() {
     // A fix again.
     let e = tr.step(&epoch(0.3, 3)).unwrap();
     assert!(!e.flags.contains(EstimateFlags::PREDICT_ONLY));
-    assert_eq!(tr.last_coarse().fix().unwrap().position, Position::new(12.0, 2.0));
+    assert_eq!(tr.coarse_outcome().fix().unwrap().position, Position::new(12.0, 2.0));
 }
 
 #[test]
 fn a_track_needs_a_first_fix_and_time_must_not_go_backwards() {
     let script = Scripted::default().with(0.2, Out::Fix(10.0, 2.0));
-    let mut tr = Filtered::new(script, TrackerConfig::cvlc(), "TEST").unwrap();
+    let mut tr = Filtered::new(script, TrackerConfig::cvlc(), MethodId::SdpUkf).unwrap();
     assert_eq!(tr.step(&epoch(0.0, 2)), Err(Error::NoFixYet { time_s: 0.0 }));
     assert_eq!(tr.step(&epoch(0.1, 3)), Err(Error::NoFixYet { time_s: 0.1 }));
-    assert!(matches!(tr.last_coarse(), Coarse::Failed(_)));
+    assert!(matches!(tr.coarse_outcome(), Coarse::Failed(_)));
     assert!(tr.step(&epoch(0.2, 3)).is_ok());
     assert_eq!(tr.step(&epoch(0.15, 3)), Err(Error::TimeWentBackwards { previous_s: 0.2, current_s: 0.15 }));
     assert_eq!(tr.step(&epoch(f64::NAN, 3)), Err(Error::NonFinite { name: "time_s" }));
     // After a reset a new track may start anywhere in time.
     tr.reset();
-    assert!(matches!(tr.last_coarse(), Coarse::None));
+    assert!(matches!(tr.coarse_outcome(), Coarse::None));
     assert_eq!(tr.step(&epoch(0.0, 2)), Err(Error::NoFixYet { time_s: 0.0 }));
     assert!(tr.filter().is_none());
 }
@@ -173,7 +173,7 @@ fn the_fix_covariance_is_used_when_configured() {
         observation: ObservationConfig::Position(MeasurementNoise::FromFix { fallback }),
         ..TrackerConfig::linear_cv()
     };
-    let mut tr = Filtered::new(script, config, "TEST").unwrap();
+    let mut tr = Filtered::new(script, config, MethodId::SdpUkf).unwrap();
     let e0 = tr.step(&epoch(0.0, 3)).unwrap();
     assert_relative_eq!(e0.covariance.unwrap(), cov, epsilon = 1e-12);
     let e1 = tr.step(&epoch(0.1, 3)).unwrap();
@@ -196,7 +196,7 @@ fn the_fix_covariance_is_used_when_configured() {
 #[test]
 fn the_paper_preset_observes_differenced_velocities() {
     let script = Scripted::default().with(0.0, Out::Fix(10.0, 2.0)).with(0.1, Out::Fix(10.8, 2.1));
-    let mut tr = Filtered::new(script, TrackerConfig::paper(), "CV2X-LOCA").unwrap();
+    let mut tr = Filtered::new(script, TrackerConfig::paper(), MethodId::Cv2xLoca).unwrap();
     let e0 = tr.step(&epoch(0.0, 3)).unwrap();
     // Z0 position block.
     assert_relative_eq!(e0.covariance.unwrap(), Matrix2::new(0.25, 0.0, 0.0, 0.2), epsilon = 1e-15);
@@ -234,7 +234,7 @@ fn two_point_initialisation_uses_the_difference_quotient() {
     let script = Scripted::default().with(0.0, Out::Fix(10.0, 2.0)).with(0.2, Out::Fix(11.0, 1.8));
     let mut config = TrackerConfig::linear_cv();
     config.initialisation.velocity = InitialVelocity::TwoPoint;
-    let mut tr = Filtered::new(script, config, "TEST").unwrap();
+    let mut tr = Filtered::new(script, config, MethodId::SdpUkf).unwrap();
     tr.step(&epoch(0.0, 3)).unwrap();
     tr.step(&epoch(0.1, 2)).unwrap();
     let e = tr.step(&epoch(0.2, 3)).unwrap();
@@ -258,7 +258,7 @@ fn an_outlier_fix_is_gated_and_flagged() {
         .with(0.0, Out::Fix(10.0, 2.0))
         .with(0.1, Out::Fix(10.5, 2.0))
         .with(0.2, Out::Fix(400.0, 2.0));
-    let mut tr = Filtered::new(script.clone(), TrackerConfig::cvlc().with_gate(0.999), "TEST").unwrap();
+    let mut tr = Filtered::new(script.clone(), TrackerConfig::cvlc().with_gate(0.999), MethodId::SdpUkf).unwrap();
     tr.step(&epoch(0.0, 3)).unwrap();
     assert!(tr.step(&epoch(0.1, 3)).unwrap().flags.is_empty());
     let before = *cv2x_ukf_track::Filter::estimate(tr.filter().unwrap());
@@ -268,9 +268,9 @@ fn an_outlier_fix_is_gated_and_flagged() {
     // The position is the prediction x + vₓΔt.
     assert_relative_eq!(e.position.x, before.state()[0] + 0.1 * before.state()[1], max_relative = 1e-12);
     // The raw fix is still reported.
-    assert_eq!(tr.last_coarse().fix().unwrap().position, Position::new(400.0, 2.0));
+    assert_eq!(tr.coarse_outcome().fix().unwrap().position, Position::new(400.0, 2.0));
     // Without a gate (the default) the outlier is applied.
-    let mut open = Filtered::new(script, TrackerConfig::cvlc(), "TEST").unwrap();
+    let mut open = Filtered::new(script, TrackerConfig::cvlc(), MethodId::SdpUkf).unwrap();
     for t in [0.0, 0.1] {
         open.step(&epoch(t, 3)).unwrap();
     }
@@ -283,17 +283,17 @@ fn fix_flags_are_carried_and_the_method_name_is_configurable() {
     let script = Scripted::default()
         .with(0.0, Out::FixWith(0.0, 0.0, None, flags))
         .with(0.1, Out::FixWith(f64::NAN, 0.0, None, EstimateFlags::empty()));
-    let mut tr = Filtered::new(script, TrackerConfig::cvlc(), "SDP-ML-KF").unwrap();
-    assert_eq!(tr.name(), "SDP-ML-KF");
+    let mut tr = Filtered::new(script, TrackerConfig::cvlc(), MethodId::SdpMlKf).unwrap();
+    assert_eq!(tr.method(), MethodId::SdpMlKf);
     let e = tr.step(&epoch(0.0, 3)).unwrap();
-    assert_eq!(e.method, "SDP-ML-KF");
+    assert_eq!(e.method, MethodId::SdpMlKf);
     // The fix's own PREDICT_ONLY is not the tracker's: it is dropped.
     assert_eq!(e.flags, EstimateFlags::INITIALISED | EstimateFlags::NOMINAL_GAMMA | EstimateFlags::ALMOST_SOLVED);
-    assert_eq!(tr.last_coarse().fix().unwrap().flags, flags);
+    assert_eq!(tr.coarse_outcome().fix().unwrap().flags, flags);
     // A NaN fix is unusable: predict-only, reported as such.
     let e = tr.step(&epoch(0.1, 3)).unwrap();
     assert_eq!(e.flags, EstimateFlags::PREDICT_ONLY);
-    assert!(matches!(tr.last_coarse(), Coarse::Unusable(_)));
+    assert!(matches!(tr.coarse_outcome(), Coarse::Unusable(_)));
     assert!(e.position.x.is_finite());
 }
 
@@ -304,7 +304,7 @@ fn invalid_configurations_name_the_parameter() {
         ..TrackerConfig::cvlc()
     };
     assert!(matches!(
-        Filtered::new(Scripted::default(), bad_r, "X"),
+        Filtered::new(Scripted::default(), bad_r, MethodId::SdpUkf),
         Err(Error::NotPositiveDefinite { name: "R", .. })
     ));
     let mut bad_v = TrackerConfig::cvlc();
