@@ -47,6 +47,7 @@ pub mod estimate;
 pub mod method;
 pub mod param;
 pub mod track;
+pub mod truth;
 pub mod path_loss;
 pub mod types;
 
@@ -55,6 +56,7 @@ pub use error::{Error, Result};
 pub use estimate::{Estimate, EstimateFlags, OrElse, PerSnapshot, PositionEstimator, Tracker};
 pub use method::{Family, MethodId, MethodInfo, Needs};
 pub use track::{CoarseStatus, Localization, SkipReason, Skipped, TrackPoint};
+pub use truth::TruthPoint;
 pub use path_loss::LogDistance;
 pub use types::{Beacon, CalibrationPair, MacAddress, Position, Reading, Rsu, RsuId, Snapshot, Vector};
 

@@ -1,0 +1,101 @@
+//! The error type of `cv2x-formats`.
+//!
+//! An [`Error`] means a file cannot be used: it cannot be read, its header lacks a
+//! required column, or — for the files read strictly (RSU table, truth, track,
+//! snapshots, calibration pairs, and the logs when read whole) — a row is malformed.
+//! Every variant names the file, and every row error its 1-based physical line.
+//!
+//! The matcher (`cv2x-data-match`) reads logs leniently instead: a bad record of a log
+//! is a [`FieldError`](crate::logs::FieldError) it counts as a rejection, not an error.
+
+/// Everything that makes a file unusable.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// Reading or writing the file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file, as the caller named it.
+        path: String,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file has no header row (it is empty, or holds only blank lines).
+    #[error("{path}: no header row (the file is empty)")]
+    MissingHeader {
+        /// The file.
+        path: String,
+    },
+    /// The header line is unusable (longer than the line limit, or badly quoted).
+    #[error("{path}:{line}: bad header: {message}")]
+    BadHeader {
+        /// The file.
+        path: String,
+        /// The header's line.
+        line: u64,
+        /// What is wrong.
+        message: &'static str,
+    },
+    /// A required column is not in the header.
+    #[error("{path}: the header has no `{column}` column (columns are matched by name; see docs/formats.md)")]
+    MissingColumn {
+        /// The file.
+        path: String,
+        /// The missing column's name.
+        column: &'static str,
+    },
+    /// A column the reader uses appears twice in the header, so which one holds the
+    /// data is ambiguous.
+    #[error("{path}: the header names column `{column}` more than once")]
+    DuplicateColumn {
+        /// The file.
+        path: String,
+        /// The repeated column's name.
+        column: &'static str,
+    },
+    /// A row of a file read strictly is invalid (a wrong field count, a value that does
+    /// not parse, an RSU listed twice, …).
+    #[error("{path}:{line}: {message}")]
+    Row {
+        /// The file.
+        path: String,
+        /// The 1-based physical line of the row (0 for in-memory tables).
+        line: u64,
+        /// What is wrong.
+        message: String,
+    },
+    /// The RSU table has both `x`/`y` and `lat`/`lon` columns, or neither pair.
+    #[error("{path}: the RSU table needs either `x`,`y` or `lat`,`lon` columns (exactly one pair); {found}")]
+    Coordinates {
+        /// The RSU table's file.
+        path: String,
+        /// What the header holds instead.
+        found: &'static str,
+    },
+    /// The RSU table holds no RSU.
+    #[error("{path}: the RSU table lists no RSU")]
+    EmptyRsuTable {
+        /// The RSU table's file.
+        path: String,
+    },
+    /// An error of the shared model types (building a deployment from the RSU table, a
+    /// calibration pair out of range).
+    #[error(transparent)]
+    Model(#[from] cv2x_rss_model::Error),
+}
+
+impl Error {
+    /// An [`Error::Io`] for `path`.
+    pub fn io(path: impl Into<String>, source: std::io::Error) -> Self {
+        Error::Io { path: path.into(), source }
+    }
+
+    /// An [`Error::Row`] for line `line` of `path`.
+    pub fn row(path: impl Into<String>, line: u64, message: impl Into<String>) -> Self {
+        Error::Row { path: path.into(), line, message: message.into() }
+    }
+}
+
+/// `Result` with this crate's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;

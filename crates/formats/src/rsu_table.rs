@@ -1,0 +1,499 @@
+//! The RSU table (`rsus.csv`): ids, positions and the optional per-RSU path-loss
+//! parameters a user may know.
+//!
+//! Positions are given either as `x`, `y` in metres or as `lat`, `lon` in WGS-84
+//! degrees. Degrees are converted to a local east-north frame ([`LocalFrame`]) centred
+//! on the RSUs' mean position; the table remembers which kind it was given
+//! ([`CoordinateKind`]) so that results can be written back in the same kind
+//! ([`RsuTable::to_output`]).
+//!
+//! Unlike a log, the table is configuration: a bad row is an [`Error::Row`] that
+//! names the line, not a counted rejection.
+
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::Path;
+
+use cv2x_rss_model::{Deployment, LogDistance, Position, Rsu, RsuId};
+
+use std::io::{self, Write};
+
+use crate::error::{Error, Result};
+use crate::fields::Columns;
+use crate::geo::LocalFrame;
+use crate::strict::{StrictCsv, StrictRow};
+
+/// The kind of coordinates an RSU table was written in.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CoordinateKind {
+    /// `x`, `y` in metres: positions are used as given.
+    Metric,
+    /// `lat`, `lon` in degrees, converted to metres in this frame.
+    Geodetic(LocalFrame),
+}
+
+impl CoordinateKind {
+    /// Writes a position (metres, the table's frame) in this kind of coordinates:
+    /// unchanged for a metric table, degrees for a geodetic one. `None` if a geodetic
+    /// conversion is impossible (non-finite or absurdly far position).
+    pub fn to_output(&self, p: &Position) -> Option<OutputPosition> {
+        match self {
+            CoordinateKind::Metric => Some(OutputPosition::Metric { x: p.x, y: p.y }),
+            CoordinateKind::Geodetic(frame) => {
+                frame.to_geodetic(p).map(|(lat, lon)| OutputPosition::Geodetic { lat, lon })
+            }
+        }
+    }
+}
+
+/// A position written in the table's own kind of coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutputPosition {
+    /// Metres, local frame.
+    Metric {
+        /// x (m).
+        x: f64,
+        /// y (m).
+        y: f64,
+    },
+    /// WGS-84 degrees.
+    Geodetic {
+        /// Latitude (degrees).
+        lat: f64,
+        /// Longitude (degrees).
+        lon: f64,
+    },
+}
+
+/// One row of the RSU table.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RsuEntry {
+    /// The RSU and its position in metres (converted if the table is geodetic).
+    pub rsu: Rsu,
+    /// The known received power at d0 = 1 m (dBm), if the table gives one.
+    pub p0_dbm: Option<f64>,
+    /// The known path-loss exponent γ, if the table gives one.
+    pub gamma: Option<f64>,
+    /// The 1-based line of the row.
+    pub line: u64,
+}
+
+/// The RSUs of a deployment, read from `rsus.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RsuTable {
+    entries: BTreeMap<RsuId, RsuEntry>,
+    kind: CoordinateKind,
+    path: String,
+}
+
+const ID: usize = 0;
+const X: usize = 1;
+const Y: usize = 2;
+const LAT: usize = 3;
+const LON: usize = 4;
+const P0: usize = 5;
+const GAMMA: usize = 6;
+const COLUMNS: [&str; 7] = ["rsu", "x", "y", "lat", "lon", "p0_dbm", "gamma"];
+
+impl RsuTable {
+    /// Reads the table from a file.
+    ///
+    /// # Errors
+    /// As [`RsuTable::from_reader`], and [`Error::Io`] if the file cannot be opened.
+    pub fn from_path(path: &Path) -> Result<Self> {
+        let name = path.display().to_string();
+        let file = std::fs::File::open(path).map_err(|e| Error::io(&name, e))?;
+        Self::from_reader(file, &name)
+    }
+
+    /// Reads the table from CSV text; `path` names it in messages.
+    ///
+    /// # Errors
+    /// [`Error::MissingHeader`], [`Error::MissingColumn`] (`rsu`),
+    /// [`Error::Coordinates`] (not exactly one of the pairs `x`,`y` / `lat`,`lon`),
+    /// [`Error::Row`] for a row with a wrong field count, a bad id, a non-finite
+    /// coordinate, a latitude outside ±90° or a longitude outside ±180°, a non-finite
+    /// `p0_dbm`, a `gamma` that is not positive, or an id that appears twice;
+    /// [`Error::EmptyRsuTable`] if there is no row.
+    pub fn from_reader(reader: impl Read, path: &str) -> Result<Self> {
+        let mut csv = StrictCsv::open(reader, path, &COLUMNS, &[ID], true)?;
+        let geodetic = is_geodetic(csv.columns(), path)?;
+        let mut rows: Vec<RawRow> = Vec::new();
+        while let Some(row) = csv.next_row()? {
+            rows.push(RawRow::read(&row, geodetic)?);
+        }
+        Self::from_raw_rows(rows, geodetic, path)
+    }
+
+    /// The table of rows read: converts geodetic coordinates in the frame centred on
+    /// them, and rejects an id listed twice.
+    fn from_raw_rows(rows: Vec<RawRow>, geodetic: bool, path: &str) -> Result<Self> {
+        if rows.is_empty() {
+            return Err(Error::EmptyRsuTable { path: path.to_owned() });
+        }
+        let kind = if geodetic {
+            let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.a, r.b)).collect();
+            match LocalFrame::centred_on(&pts) {
+                Some(frame) => CoordinateKind::Geodetic(frame),
+                None => return Err(Error::EmptyRsuTable { path: path.to_owned() }),
+            }
+        } else {
+            CoordinateKind::Metric
+        };
+        let mut entries = BTreeMap::new();
+        for RawRow { id, a, b, p0_dbm, gamma, line } in rows {
+            let position = match kind {
+                CoordinateKind::Metric => Position::new(a, b),
+                CoordinateKind::Geodetic(frame) => frame.to_local(a, b),
+            };
+            let entry = RsuEntry { rsu: Rsu { id, position }, p0_dbm, gamma, line };
+            if let Some(first) = entries.insert(id, entry) {
+                return Err(Error::row(path, line, format!("RSU {id} is already listed on line {}", first.line)));
+            }
+        }
+        Ok(RsuTable { entries, kind, path: path.to_owned() })
+    }
+
+    /// A table of RSUs given in metres (no per-RSU parameters), e.g. from a simulator.
+    ///
+    /// # Errors
+    /// [`Error::EmptyRsuTable`] for no RSU; [`Error::Row`] (line 0) for a repeated
+    /// id or a non-finite coordinate.
+    pub fn from_rsus(rsus: impl IntoIterator<Item = Rsu>) -> Result<Self> {
+        let path = "<in-memory RSU table>";
+        let mut entries = BTreeMap::new();
+        for rsu in rsus {
+            let bad = |message: String| Error::row(path, 0, message);
+            if !(rsu.position.x.is_finite() && rsu.position.y.is_finite()) {
+                return Err(bad(format!("RSU {} has a non-finite position", rsu.id)));
+            }
+            if entries.insert(rsu.id, RsuEntry { rsu, p0_dbm: None, gamma: None, line: 0 }).is_some() {
+                return Err(bad(format!("RSU {} is listed twice", rsu.id)));
+            }
+        }
+        if entries.is_empty() {
+            return Err(Error::EmptyRsuTable { path: path.to_owned() });
+        }
+        Ok(RsuTable { entries, kind: CoordinateKind::Metric, path: path.to_owned() })
+    }
+
+    /// The RSUs, sorted by id, positions in metres.
+    pub fn rsus(&self) -> impl ExactSizeIterator<Item = Rsu> + '_ {
+        self.entries.values().map(|e| e.rsu)
+    }
+
+    /// The rows, sorted by id.
+    pub fn entries(&self) -> impl ExactSizeIterator<Item = &RsuEntry> + '_ {
+        self.entries.values()
+    }
+
+    /// The row of RSU `id`.
+    pub fn get(&self, id: RsuId) -> Option<&RsuEntry> {
+        self.entries.get(&id)
+    }
+
+    /// The number of RSUs.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether the table is empty (never true for a table that was read successfully).
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// The kind of coordinates the table was given in.
+    pub fn coordinate_kind(&self) -> CoordinateKind {
+        self.kind
+    }
+
+    /// The file the table was read from, as named by the caller.
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    /// Writes a position (metres, the table's frame) in the table's own kind of
+    /// coordinates: unchanged for a metric table, degrees for a geodetic one. `None` if
+    /// a geodetic conversion is impossible (non-finite or absurdly far position).
+    pub fn to_output(&self, p: &Position) -> Option<OutputPosition> {
+        self.kind.to_output(p)
+    }
+
+    /// A [`Deployment`] of these RSUs: every link uses `nominal`, except that an RSU with
+    /// a known `p0_dbm` or `gamma` gets `nominal` with those values replaced.
+    ///
+    /// # Errors
+    /// [`Error::Model`] if a combined model is invalid.
+    pub fn deployment(&self, nominal: LogDistance) -> Result<Deployment> {
+        let mut d = Deployment::new(self.rsus(), nominal)?;
+        for e in self.entries.values() {
+            if e.p0_dbm.is_some() || e.gamma.is_some() {
+                let m = LogDistance::new(
+                    e.p0_dbm.unwrap_or(nominal.p0_dbm()),
+                    e.gamma.unwrap_or(nominal.exponent()),
+                    nominal.d0_m(),
+                    nominal.sigma_db(),
+                )?;
+                d.set_path_loss(e.rsu.id, m)?;
+            }
+        }
+        Ok(d)
+    }
+
+    /// Writes the table in its own kind of coordinates — `rsu,x,y` (metres) or
+    /// `rsu,lat,lon` (degrees, converted back from the local frame) — then `p0_dbm` and
+    /// `gamma` columns if any row has them (empty where a row has none), one row per RSU
+    /// in id order. Numbers are written in the shortest form that reads back to the same
+    /// value, so a metric table reads back equal.
+    ///
+    /// # Errors
+    /// Any I/O error of `w`; [`io::ErrorKind::InvalidData`] if a position cannot be
+    /// converted back to degrees.
+    pub fn write<W: Write>(&self, mut w: W) -> io::Result<()> {
+        let with_p0 = self.entries.values().any(|e| e.p0_dbm.is_some());
+        let with_gamma = self.entries.values().any(|e| e.gamma.is_some());
+        let (a, b) = match self.kind {
+            CoordinateKind::Metric => ("x", "y"),
+            CoordinateKind::Geodetic(_) => ("lat", "lon"),
+        };
+        write!(w, "rsu,{a},{b}")?;
+        if with_p0 {
+            write!(w, ",p0_dbm")?;
+        }
+        if with_gamma {
+            write!(w, ",gamma")?;
+        }
+        writeln!(w)?;
+        let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+        for e in self.entries.values() {
+            let (a, b) = match self.to_output(&e.rsu.position) {
+                Some(OutputPosition::Metric { x, y }) => (x, y),
+                Some(OutputPosition::Geodetic { lat, lon }) => (lat, lon),
+                None => {
+                    let why = format!("RSU {} has no geodetic position", e.rsu.id);
+                    return Err(io::Error::new(io::ErrorKind::InvalidData, why));
+                }
+            };
+            write!(w, "{},{a},{b}", e.rsu.id)?;
+            if with_p0 {
+                write!(w, ",{}", opt(e.p0_dbm))?;
+            }
+            if with_gamma {
+                write!(w, ",{}", opt(e.gamma))?;
+            }
+            writeln!(w)?;
+        }
+        Ok(())
+    }
+
+    /// The ids, sorted (the matcher's fast membership test).
+    pub fn sorted_ids(&self) -> Vec<u32> {
+        self.entries.keys().map(|id| id.0).collect()
+    }
+}
+
+/// A row as read, before the coordinates are converted.
+struct RawRow {
+    id: RsuId,
+    /// `x` or `lat`.
+    a: f64,
+    /// `y` or `lon`.
+    b: f64,
+    p0_dbm: Option<f64>,
+    gamma: Option<f64>,
+    line: u64,
+}
+
+impl RawRow {
+    /// Reads and checks one row: the id, the coordinates (degrees in range for a
+    /// geodetic table), the optional parameters (γ positive).
+    fn read(row: &StrictRow<'_>, geodetic: bool) -> Result<Self> {
+        let id = row.rsu(ID)?;
+        let (ca, cb) = if geodetic { (LAT, LON) } else { (X, Y) };
+        let (a, b) = (row.number(ca)?, row.number(cb)?);
+        if geodetic && !(-90.0..=90.0).contains(&a) {
+            return Err(row.err(format!("`lat` = {a} is outside [-90, 90] degrees")));
+        }
+        if geodetic && !(-180.0..=180.0).contains(&b) {
+            return Err(row.err(format!("`lon` = {b} is outside [-180, 180] degrees")));
+        }
+        let p0_dbm = row.optional_number(P0)?;
+        let gamma = row.optional_number(GAMMA)?;
+        if let Some(g) = gamma
+            && g <= 0.0
+        {
+            return Err(row.err(format!("`gamma` = {g} must be positive")));
+        }
+        Ok(RawRow { id, a, b, p0_dbm, gamma, line: row.line })
+    }
+}
+
+/// Whether the header gives `lat`,`lon` (true) or `x`,`y` (false).
+///
+/// # Errors
+/// [`Error::Coordinates`] unless exactly one complete pair is present.
+fn is_geodetic(cols: &Columns, path: &str) -> Result<bool> {
+    let has = |k: usize| cols.index[k].is_some();
+    match (has(X) && has(Y), has(LAT) && has(LON), has(X) || has(Y), has(LAT) || has(LON)) {
+        (true, false, _, false) => Ok(false),
+        (false, true, false, _) => Ok(true),
+        (true, true, _, _) => Err(coordinates(path, "it has both")),
+        (false, false, false, false) => Err(coordinates(path, "it has neither")),
+        _ => Err(coordinates(path, "a pair is incomplete or mixed")),
+    }
+}
+
+fn coordinates(path: &str, found: &'static str) -> Error {
+    Error::Coordinates { path: path.to_owned(), found }
+}
+
+/// Writes the simulator's RSU table `rsu,x,y,p0_dbm`: positions in metres with
+/// 3 decimals, one P0 for every RSU with 2 (the paper treats P0 as known from a 1 m
+/// reference measurement, §III-D). The simulator rounds positions to 1 mm first, so
+/// the file reads back to the same values.
+///
+/// # Errors
+/// Any I/O error of `w`.
+pub fn write_rsus<W: Write>(mut w: W, rsus: &[Rsu], p0_dbm: f64) -> io::Result<()> {
+    writeln!(w, "rsu,x,y,p0_dbm")?;
+    for r in rsus {
+        writeln!(w, "{},{:.3},{:.3},{:.2}", r.id, r.position.x, r.position.y, p0_dbm)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use approx::assert_abs_diff_eq;
+
+    use super::*;
+
+    fn read(s: &str) -> Result<RsuTable> {
+        RsuTable::from_reader(s.as_bytes(), "rsus.csv")
+    }
+
+    #[test]
+    fn reads_metric_tables_in_any_column_order() {
+        let t = read("y,rsu,x,note\n1.5,7,60,a\n-1.5,3,0,b\n").unwrap();
+        assert_eq!(t.len(), 2);
+        let ids: Vec<u32> = t.rsus().map(|r| r.id.0).collect();
+        assert_eq!(ids, vec![3, 7], "sorted by id");
+        assert_eq!(t.get(RsuId(7)).unwrap().rsu.position, Position::new(60.0, 1.5));
+        assert_eq!(t.coordinate_kind(), CoordinateKind::Metric);
+        assert_eq!(t.to_output(&Position::new(1.0, 2.0)), Some(OutputPosition::Metric { x: 1.0, y: 2.0 }));
+    }
+
+    #[test]
+    fn optional_parameters_may_be_blank_and_build_the_deployment() {
+        let t = read("rsu,x,y,p0_dbm,gamma\n1,0,0,-38,\n2,60,0,,3.5\n3,30,16,,\n").unwrap();
+        assert_eq!(t.get(RsuId(1)).unwrap().p0_dbm, Some(-38.0));
+        assert_eq!(t.get(RsuId(1)).unwrap().gamma, None);
+        let nominal = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
+        let d = t.deployment(nominal).unwrap();
+        assert_abs_diff_eq!(d.path_loss(RsuId(1)).p0_dbm(), -38.0);
+        assert_abs_diff_eq!(d.path_loss(RsuId(1)).exponent(), 3.0);
+        assert_abs_diff_eq!(d.path_loss(RsuId(2)).exponent(), 3.5);
+        assert_abs_diff_eq!(d.path_loss(RsuId(3)).p0_dbm(), -40.0);
+    }
+
+    #[test]
+    fn geodetic_tables_are_centred_and_convert_back() {
+        // Three RSUs around (31.2°, 121.5°): the frame is centred on their mean.
+        let t = read("rsu,lat,lon\n1,31.2,121.499\n2,31.2,121.501\n3,31.201,121.5\n").unwrap();
+        let CoordinateKind::Geodetic(frame) = t.coordinate_kind() else { panic!("expected geodetic") };
+        assert_abs_diff_eq!(frame.origin_lat_deg, 31.200_333_333_333_33, epsilon = 1e-9);
+        assert_abs_diff_eq!(frame.origin_lon_deg, 121.5, epsilon = 1e-9);
+        // RSUs 1 and 2 are 0.002° of longitude apart: N cos φ Δλ ≈ 190.6 m.
+        let p1 = t.get(RsuId(1)).unwrap().rsu.position;
+        let p2 = t.get(RsuId(2)).unwrap().rsu.position;
+        let s = 31.2f64.to_radians().sin();
+        let n = crate::geo::WGS84_A / (1.0 - crate::geo::WGS84_E2 * s * s).sqrt();
+        assert_abs_diff_eq!((p1 - p2).norm(), n * 31.2f64.to_radians().cos() * 0.002f64.to_radians(), epsilon = 0.01);
+        let Some(OutputPosition::Geodetic { lat, lon }) = t.to_output(&p1) else { panic!("expected degrees") };
+        assert_abs_diff_eq!(lat, 31.2, epsilon = 1e-9);
+        assert_abs_diff_eq!(lon, 121.499, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn bad_tables_are_errors_naming_the_line() {
+        let line = |s: &str| match read(s) {
+            Err(Error::Row { line, .. }) => line,
+            other => panic!("expected an RSU-table error, got {other:?}"),
+        };
+        assert_eq!(line("rsu,x,y\n1,0,0\n1,5,5\n"), 3, "repeated id");
+        assert_eq!(line("rsu,x,y\n1,0,0\n\nx,5,5\n"), 4, "bad id (blank line skipped but counted)");
+        assert_eq!(line("rsu,x,y\n1,0,NaN\n"), 2);
+        assert_eq!(line("rsu,x,y\n1,0\n"), 2, "missing field");
+        assert_eq!(line("rsu,lat,lon\n1,91,0\n"), 2);
+        assert_eq!(line("rsu,lat,lon\n1,0,181\n"), 2);
+        assert_eq!(line("rsu,x,y,gamma\n1,0,0,0\n"), 2);
+        assert_eq!(line("rsu,x,y,p0_dbm\n1,0,0,inf\n"), 2);
+    }
+
+    fn write(t: &RsuTable) -> String {
+        let mut out = Vec::new();
+        t.write(&mut out).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
+    #[test]
+    fn the_simulator_table_has_three_and_two_decimals() {
+        let rsus = [
+            Rsu { id: RsuId(1), position: Position::new(0.0, 1.5) },
+            Rsu { id: RsuId(20), position: Position::new(60.125, -2.0) },
+        ];
+        let mut out = Vec::new();
+        write_rsus(&mut out, &rsus, -40.0).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert_eq!(text, "rsu,x,y,p0_dbm\n1,0.000,1.500,-40.00\n20,60.125,-2.000,-40.00\n");
+        let t = read(&text).unwrap();
+        assert_eq!(t.rsus().collect::<Vec<_>>(), rsus.to_vec());
+        assert_eq!(t.get(RsuId(20)).unwrap().p0_dbm, Some(-40.0));
+    }
+
+    #[test]
+    fn geodetic_tables_write_back_in_degrees() {
+        let t = read("rsu,lat,lon,gamma\n1,31.2,121.499,\n2,31.2,121.501,2.5\n3,31.201,121.5,\n").unwrap();
+        let text = write(&t);
+        assert!(text.starts_with("rsu,lat,lon,gamma\n"), "{text}");
+        let back = read(&text).unwrap();
+        for (a, b) in t.entries().zip(back.entries()) {
+            assert_abs_diff_eq!((a.rsu.position - b.rsu.position).norm(), 0.0, epsilon = 1e-6);
+            assert_eq!((a.rsu.id, a.gamma), (b.rsu.id, b.gamma));
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn metric_tables_round_trip(
+            rows in proptest::collection::btree_map(
+                0u32..10_000,
+                (-1e6f64..1e6, -1e6f64..1e6, proptest::option::of(-120.0f64..0.0), proptest::option::of(1.0f64..6.0)),
+                1..20,
+            )
+        ) {
+            let mut text = String::from("rsu,x,y,p0_dbm,gamma\n");
+            for (id, (x, y, p0, g)) in &rows {
+                let o = |v: &Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+                text.push_str(&format!("{id},{x},{y},{},{}\n", o(p0), o(g)));
+            }
+            let t = read(&text).unwrap();
+            let back = read(&write(&t)).unwrap();
+            let strip = |t: &RsuTable| t.entries().map(|e| (e.rsu, e.p0_dbm, e.gamma)).collect::<Vec<_>>();
+            proptest::prop_assert_eq!(strip(&t), strip(&back));
+            proptest::prop_assert_eq!(back.len(), rows.len());
+        }
+    }
+
+    #[test]
+    fn header_problems_are_typed_errors() {
+        assert!(matches!(read(""), Err(Error::MissingHeader { .. })));
+        assert!(matches!(read("x,y\n1,2\n"), Err(Error::MissingColumn { column: "rsu", .. })));
+        assert!(matches!(read("rsu,x,y,lat,lon\n"), Err(Error::Coordinates { .. })));
+        assert!(matches!(read("rsu,x,lon\n"), Err(Error::Coordinates { .. })));
+        assert!(matches!(read("rsu,note\n"), Err(Error::Coordinates { .. })));
+        assert!(matches!(read("rsu,x,y\n"), Err(Error::EmptyRsuTable { .. })));
+    }
+}
