@@ -7,7 +7,7 @@
 
 use std::sync::Arc;
 
-use cv2x_baselines::{Calibration, GroundTruth, MethodInputs, baselines};
+use cv2x_baselines::{GroundTruth, MethodInputs, RangeCalibration, baselines};
 use cv2x_rss_model::{Tracker, bounds};
 use cv2x_scenario::{Scenario, simulate};
 
@@ -19,7 +19,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)),
             GroundTruth::DEFAULT_TOLERANCE_S,
         )?)),
-        calibration: Some(Arc::new(Calibration::new(scenario.calibration_pairs(1)?)?)),
+        calibration: Some(Arc::new(RangeCalibration::new(scenario.calibration_pairs(1)?)?)),
     };
     let truth = sim.truth_of(sim.vehicles[0]);
     let mut crlb = (0.0, 0usize);

@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::grnn_ukf::{Grnn, GrnnConfig};
 
 /// One calibration reading (defined in `rss-model`, the same type the simulator's
-/// `cv2x_scenario::calibration_pairs` returns, so its pairs pass to [`Calibration::new`]
+/// `cv2x_scenario::calibration_pairs` returns, so its pairs pass to [`RangeCalibration::new`]
 /// unconverted).
 pub use cv2x_rss_model::CalibrationPair;
 
@@ -21,12 +21,12 @@ pub use cv2x_rss_model::CalibrationPair;
 ///
 /// # Examples
 /// ```
-/// use cv2x_baselines::{Calibration, CalibrationPair};
+/// use cv2x_baselines::{CalibrationPair, RangeCalibration};
 /// let pairs = [(-40.0, 1.0), (-70.0, 10.0), (-100.0, 100.0)]
 ///     .map(|(rssi_dbm, distance_m)| CalibrationPair { rssi_dbm, distance_m });
-/// let cal = Calibration::new(pairs.to_vec())?;
+/// let cal = RangeCalibration::new(pairs.to_vec())?;
 /// assert_eq!(cal.len(), 3);
-/// assert!(Calibration::new(vec![CalibrationPair { rssi_dbm: f64::NAN, distance_m: 1.0 }]).is_err());
+/// assert!(RangeCalibration::new(vec![CalibrationPair { rssi_dbm: f64::NAN, distance_m: 1.0 }]).is_err());
 /// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 ///
@@ -34,22 +34,22 @@ pub use cv2x_rss_model::CalibrationPair;
 /// The GRNN fitted on the pairs (a leave-one-out bandwidth search, tens of ms for 500
 /// pairs) is cached here the first time [`GrnnUkf::new`](crate::GrnnUkf::new) fits it, and
 /// reused by every later build with an equal [`GrnnConfig`]. A harness that shares one
-/// `Arc<Calibration>` ([`MethodInputs`](crate::MethodInputs)) across its per-vehicle
+/// `Arc<RangeCalibration>` ([`MethodInputs`](crate::MethodInputs)) across its per-vehicle
 /// trackers thus fits once. The fit is a pure function of the pairs and the
 /// configuration, so the cache never changes a result; equality compares the pairs only.
 #[derive(Debug, Clone)]
-pub struct Calibration {
+pub struct RangeCalibration {
     pairs: Vec<CalibrationPair>,
     grnn: OnceLock<(GrnnConfig, Grnn)>,
 }
 
-impl PartialEq for Calibration {
+impl PartialEq for RangeCalibration {
     fn eq(&self, other: &Self) -> bool {
         self.pairs == other.pairs
     }
 }
 
-impl Calibration {
+impl RangeCalibration {
     /// Checks and wraps the pairs.
     ///
     /// # Errors
@@ -67,7 +67,7 @@ impl Calibration {
                 return Err(Error::InvalidCalibration { index: Some(i), reason: "distance must be finite and > 0" });
             }
         }
-        Ok(Calibration { pairs, grnn: OnceLock::new() })
+        Ok(RangeCalibration { pairs, grnn: OnceLock::new() })
     }
 
     /// The GRNN fitted on these pairs with `config`, from the cache when it holds a fit

@@ -7,7 +7,7 @@ use cv2x_rss_model::MethodId;
 use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, LogDistance, PositionEstimator};
 use cv2x_ukf_track::{Filtered, TrackerConfig};
 
-use crate::calibration::Calibration;
+use crate::calibration::RangeCalibration;
 use crate::error::{Error, Result};
 use crate::geometry::Ranging;
 use crate::ls_ts::{LsTs, LsTsConfig};
@@ -27,10 +27,10 @@ use crate::ls_ts::{LsTs, LsTsConfig};
 ///
 /// # Examples
 /// ```
-/// use cv2x_baselines::{Calibration, CalibrationPair, CurveFit};
+/// use cv2x_baselines::{CalibrationPair, CurveFit, RangeCalibration};
 /// let pairs = [1.0, 10.0, 100.0].map(|d: f64| CalibrationPair { rssi_dbm: -40.0 - 25.0 * d.log10(), distance_m: d });
-/// let fit = CurveFit::fit(&Calibration::new(pairs.to_vec())?)?;
-/// assert!((fit.model().exponent - 2.5).abs() < 1e-12 && (fit.model().p0_dbm + 40.0).abs() < 1e-12);
+/// let fit = CurveFit::fit(&RangeCalibration::new(pairs.to_vec())?)?;
+/// assert!((fit.model().exponent() - 2.5).abs() < 1e-12 && (fit.model().p0_dbm() + 40.0).abs() < 1e-12);
 /// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,7 +44,7 @@ impl CurveFit {
     /// # Errors
     /// [`Error::InvalidCalibration`] if all pairs share one distance (the slope is
     /// undetermined) or the fitted γ is not positive (power not falling with distance).
-    pub fn fit(calibration: &Calibration) -> Result<Self> {
+    pub fn fit(calibration: &RangeCalibration) -> Result<Self> {
         let d0 = LogDistance::D0_M;
         let n = calibration.len() as f64;
         let xs: Vec<f64> = calibration.pairs().iter().map(|p| (p.distance_m / d0).log10()).collect();
@@ -178,11 +178,11 @@ impl Default for CfLsUkfConfig {
 ///
 /// # Examples
 /// ```
-/// use cv2x_baselines::{Calibration, CalibrationPair, CfLsUkf, CfLsUkfConfig};
+/// use cv2x_baselines::{CalibrationPair, CfLsUkf, CfLsUkfConfig, RangeCalibration};
 /// use cv2x_rss_model::Tracker;
 /// let pairs = [1.0, 10.0, 100.0].map(|d: f64| CalibrationPair { rssi_dbm: -40.0 - 30.0 * d.log10(), distance_m: d });
-/// let tracker = CfLsUkf::new(&Calibration::new(pairs.to_vec())?, CfLsUkfConfig::default())?;
-/// assert_eq!(tracker.name(), "CF-LS-UKF");
+/// let tracker = CfLsUkf::new(&RangeCalibration::new(pairs.to_vec())?, CfLsUkfConfig::default())?;
+/// assert_eq!(tracker.method(), cv2x_rss_model::MethodId::CfLsUkf);
 /// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug)]
@@ -199,7 +199,7 @@ impl CfLsUkf {
     /// # Errors
     /// As [`CurveFit::fit`], [`LsTsConfig::validate`]; [`Error::Track`] for an invalid
     /// tracker configuration.
-    pub fn new(calibration: &Calibration, config: CfLsUkfConfig) -> Result<Self> {
+    pub fn new(calibration: &RangeCalibration, config: CfLsUkfConfig) -> Result<Self> {
         let est = CfLs::new(CurveFit::fit(calibration)?, config.ls)?;
         Ok(CfLsUkf { inner: Filtered::new(est, config.tracker, Self::ID)? })
     }
@@ -228,7 +228,7 @@ mod tests {
             let d = 2.0 * f64::from(k);
             CalibrationPair { rssi_dbm: m.mean_rssi_dbm(d), distance_m: d }
         });
-        let fit = CurveFit::fit(&Calibration::new(pairs.collect()).unwrap()).unwrap();
+        let fit = CurveFit::fit(&RangeCalibration::new(pairs.collect()).unwrap()).unwrap();
         assert_relative_eq!(fit.model().exponent(), 3.3, epsilon = 1e-10);
         assert_relative_eq!(fit.model().p0_dbm(), -40.0, epsilon = 1e-9);
         assert!(fit.model().sigma_db() < 1e-9);
@@ -249,7 +249,7 @@ mod tests {
             let d = 1.0 + 0.1 * f64::from(k);
             CalibrationPair { rssi_dbm: m.mean_rssi_dbm(d) + noise.sample(&mut r), distance_m: d }
         });
-        let fit = CurveFit::fit(&Calibration::new(pairs.collect()).unwrap()).unwrap();
+        let fit = CurveFit::fit(&RangeCalibration::new(pairs.collect()).unwrap()).unwrap();
         assert!((fit.model().exponent() - 2.7).abs() < 0.05, "γ̂ = {}", fit.model().exponent());
         assert!((fit.model().sigma_db() - 2.0).abs() < 0.15, "σ̂ = {}", fit.model().sigma_db());
     }
@@ -265,7 +265,7 @@ mod tests {
         // reason Table III gives.
         for preset in ["elevated", "tunnel"] {
             let pairs = cv2x_scenario::Scenario::preset(preset).unwrap().calibration_pairs(5).unwrap();
-            let fit = CurveFit::fit(&Calibration::new(pairs.clone()).unwrap()).unwrap();
+            let fit = CurveFit::fit(&RangeCalibration::new(pairs.clone()).unwrap()).unwrap();
             let s = 2.0f64.hypot(0.5);
             let n = pairs.len() as f64;
             let xs: Vec<f64> = pairs.iter().map(|p| p.distance_m.log10()).collect();
@@ -284,11 +284,14 @@ mod tests {
     #[test]
     fn degenerate_calibrations_are_rejected() {
         let same = vec![CalibrationPair { rssi_dbm: -60.0, distance_m: 5.0 }; 4];
-        assert!(matches!(CurveFit::fit(&Calibration::new(same).unwrap()), Err(Error::InvalidCalibration { .. })));
+        assert!(matches!(CurveFit::fit(&RangeCalibration::new(same).unwrap()), Err(Error::InvalidCalibration { .. })));
         let rising = vec![
             CalibrationPair { rssi_dbm: -80.0, distance_m: 1.0 },
             CalibrationPair { rssi_dbm: -60.0, distance_m: 10.0 },
         ];
-        assert!(matches!(CurveFit::fit(&Calibration::new(rising).unwrap()), Err(Error::InvalidCalibration { .. })));
+        assert!(matches!(
+            CurveFit::fit(&RangeCalibration::new(rising).unwrap()),
+            Err(Error::InvalidCalibration { .. })
+        ));
     }
 }

@@ -9,20 +9,14 @@ use cv2x_rss_model::{MacAddress, RsuId};
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// The epoch was rejected by `rss-model`: fewer readings than the method needs, or a
-    /// non-finite RSSI or RSU coordinate.
+    /// The shared vocabulary of `rss-model`: a configuration field outside its admissible
+    /// range ([`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter), naming the
+    /// field of the `…Config` struct), an epoch with fewer readings than the method needs
+    /// or a non-finite RSSI, RSU coordinate or time
+    /// ([`NonFinite`](cv2x_rss_model::Error::NonFinite)), or a tracker given an epoch
+    /// earlier than the previous one ([`TimeReversed`](cv2x_rss_model::Error::TimeReversed)).
     #[error(transparent)]
     Model(#[from] cv2x_rss_model::Error),
-    /// A configuration field is outside its admissible range.
-    #[error("invalid configuration `{name}` = {value}: {reason}")]
-    InvalidConfig {
-        /// The field's name as it appears in the `…Config` struct.
-        name: &'static str,
-        /// The offending value.
-        value: f64,
-        /// Why it is rejected.
-        reason: &'static str,
-    },
     /// The RSU geometry of the epoch does not determine a position for this method
     /// (collinear or coincident RSUs make the linear systems of LLS/WLLS/SDP-LSRE
     /// rank-deficient).
@@ -94,9 +88,10 @@ pub enum Error {
         /// Why the sample is rejected.
         reason: &'static str,
     },
-    /// The registry knows no method of this name.
     /// The method is not built by this crate.
-    #[error("{0} is not a comparison method of this crate (CV2X-LOCA and its variants are built by the facade `cv2x-loca`)")]
+    #[error(
+        "{0} is not a comparison method of this crate (CV2X-LOCA and its variants are built by the facade `cv2x-loca`)"
+    )]
     NotABaseline(cv2x_rss_model::MethodId),
     /// The coarse SDP of SDP-ML-KF (`sdp-coarse`) rejected its configuration.
     #[error("coarse SDP: {0}")]
@@ -106,42 +101,34 @@ pub enum Error {
     /// track from, or a numerical failure of the filter.
     #[error("trajectory filter: {0}")]
     Track(#[from] cv2x_ukf_track::Error),
-    /// A tracker was given an epoch earlier than the previous one.
-    #[error("time went backwards: epoch at {time_s} s after one at {previous_s} s")]
-    TimeReversed {
-        /// The previous epoch's instant (s).
-        previous_s: f64,
-        /// The offending epoch's instant (s).
-        time_s: f64,
-    },
 }
 
 /// `Result` with this crate's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
-/// Checks that a configuration value is finite and strictly positive.
+/// Checks that a configuration value is finite and strictly positive
+/// ([`cv2x_rss_model::param::positive`]).
 pub(crate) fn positive(name: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::InvalidConfig { name, value, reason: "must be a finite number > 0" })
-    }
+    cv2x_rss_model::param::positive(name, value)?;
+    Ok(())
 }
 
-/// Checks that a configuration value is finite and not negative.
+/// Checks that a configuration value is finite and not negative
+/// ([`cv2x_rss_model::param::non_negative`]).
 pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(Error::InvalidConfig { name, value, reason: "must be a finite number ≥ 0" })
-    }
+    cv2x_rss_model::param::non_negative(name, value)?;
+    Ok(())
 }
 
-/// Checks that an iteration cap is at least one.
+/// Checks that an iteration cap or a count is at least one
+/// ([`cv2x_rss_model::param::at_least`]).
 pub(crate) fn at_least_one(name: &'static str, value: usize) -> Result<()> {
-    if value >= 1 {
-        Ok(())
-    } else {
-        Err(Error::InvalidConfig { name, value: value as f64, reason: "must be at least 1" })
-    }
+    cv2x_rss_model::param::at_least(name, value, 1)?;
+    Ok(())
+}
+
+/// An [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) error for a value
+/// written as text (an empty list, a rejected combination).
+pub(crate) fn invalid_text(name: &'static str, value: impl Into<String>, reason: &'static str) -> Error {
+    cv2x_rss_model::Error::invalid_text(name, value, reason).into()
 }

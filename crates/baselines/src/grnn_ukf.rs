@@ -7,7 +7,7 @@ use cv2x_rss_model::MethodId;
 use cv2x_rss_model::{Epoch, Estimate, PositionEstimator};
 use cv2x_ukf_track::{Filtered, TrackerConfig};
 
-use crate::calibration::Calibration;
+use crate::calibration::RangeCalibration;
 use crate::error::{Error, Result, positive};
 use crate::geometry::Ranging;
 use crate::lls::{Lls, LlsConfig};
@@ -50,12 +50,12 @@ impl Default for GrnnConfig {
 ///
 /// # Examples
 /// ```
-/// use cv2x_baselines::{Calibration, CalibrationPair, Grnn, GrnnConfig};
+/// use cv2x_baselines::{CalibrationPair, Grnn, GrnnConfig, RangeCalibration};
 /// let pairs = (1..=100).map(|k| {
 ///     let d = f64::from(k);
 ///     CalibrationPair { rssi_dbm: -40.0 - 30.0 * d.log10(), distance_m: d }
 /// });
-/// let grnn = Grnn::fit(&Calibration::new(pairs.collect())?, &GrnnConfig::default())?;
+/// let grnn = Grnn::fit(&RangeCalibration::new(pairs.collect())?, &GrnnConfig::default())?;
 /// assert!((grnn.predict(-70.0) - 10.0).abs() < 1.0);
 /// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
@@ -77,11 +77,11 @@ impl Grnn {
     /// cross-validation.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] (`bandwidths_db`) for an empty grid or a bandwidth that is
+    /// [`Error::Model`] (an invalid parameter) (`bandwidths_db`) for an empty grid or a bandwidth that is
     /// not finite and > 0.
-    pub fn fit(calibration: &Calibration, config: &GrnnConfig) -> Result<Self> {
+    pub fn fit(calibration: &RangeCalibration, config: &GrnnConfig) -> Result<Self> {
         if config.bandwidths_db.is_empty() {
-            return Err(Error::InvalidConfig { name: "bandwidths_db", value: 0.0, reason: "the grid is empty" });
+            return Err(crate::error::invalid_text("bandwidths_db", "[]", "the grid is empty"));
         }
         for h in &config.bandwidths_db {
             positive("bandwidths_db", *h)?;
@@ -284,11 +284,11 @@ impl Default for GrnnUkfConfig {
 ///
 /// # Examples
 /// ```
-/// use cv2x_baselines::{Calibration, CalibrationPair, GrnnUkf, GrnnUkfConfig};
+/// use cv2x_baselines::{CalibrationPair, GrnnUkf, GrnnUkfConfig, RangeCalibration};
 /// use cv2x_rss_model::Tracker;
 /// let pairs = (1..=50).map(|k| CalibrationPair { rssi_dbm: -40.0 - 30.0 * f64::from(k).log10(), distance_m: f64::from(k) });
-/// let tracker = GrnnUkf::new(&Calibration::new(pairs.collect())?, GrnnUkfConfig::default())?;
-/// assert_eq!(tracker.name(), "GRNN-UKF");
+/// let tracker = GrnnUkf::new(&RangeCalibration::new(pairs.collect())?, GrnnUkfConfig::default())?;
+/// assert_eq!(tracker.method(), cv2x_rss_model::MethodId::GrnnUkf);
 /// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug)]
@@ -301,11 +301,11 @@ impl GrnnUkf {
     pub const ID: MethodId = MethodId::GrnnUkf;
 
     /// Fits the GRNN on `calibration` (or reuses the fit cached in it, see
-    /// [`Calibration`]) and sets up the filter.
+    /// [`RangeCalibration`]) and sets up the filter.
     ///
     /// # Errors
     /// As [`Grnn::fit`]; [`Error::Track`] for an invalid tracker configuration.
-    pub fn new(calibration: &Calibration, config: GrnnUkfConfig) -> Result<Self> {
+    pub fn new(calibration: &RangeCalibration, config: GrnnUkfConfig) -> Result<Self> {
         let grnn = calibration.grnn(&config.grnn)?;
         Self::from_estimator(GrnnLls::new(grnn, config.lls), config.tracker)
     }
@@ -334,20 +334,20 @@ mod tests {
     use cv2x_rss_model::Position;
     use rand_distr::{Distribution, Normal};
 
-    fn exact_calibration(gamma: f64) -> Calibration {
+    fn exact_calibration(gamma: f64) -> RangeCalibration {
         let m = model(gamma);
         let pairs = (0..400).map(|k| {
             let d = 1.0 + 0.5 * f64::from(k);
             CalibrationPair { rssi_dbm: m.mean_rssi_dbm(d), distance_m: d }
         });
-        Calibration::new(pairs.collect()).unwrap()
+        RangeCalibration::new(pairs.collect()).unwrap()
     }
 
     #[test]
     fn a_hand_worked_two_point_regression() {
         // Pairs (−60, 10) and (−70, 20) with h = 5 dB: at −62 the weights are
         // e^{−4/50} and e^{−64/50}, so d̂ = (10 e^{−0.08} + 20 e^{−1.28}) / (e^{−0.08} + e^{−1.28}).
-        let cal = Calibration::new(vec![
+        let cal = RangeCalibration::new(vec![
             CalibrationPair { rssi_dbm: -60.0, distance_m: 10.0 },
             CalibrationPair { rssi_dbm: -70.0, distance_m: 20.0 },
         ])
@@ -398,7 +398,7 @@ mod tests {
             })
             .collect();
         let config = GrnnConfig::default();
-        let g = Grnn::fit(&Calibration::new(pairs.clone()).unwrap(), &config).unwrap();
+        let g = Grnn::fit(&RangeCalibration::new(pairs.clone()).unwrap(), &config).unwrap();
         let scores: Vec<f64> = config.bandwidths_db.iter().map(|h| brute_force_loo(&pairs, *h)).collect();
         let best = scores.iter().copied().fold(f64::INFINITY, f64::min);
         assert!((g.cv_rmse_m() - best).abs() <= 1e-9 * best, "{} vs {best}", g.cv_rmse_m());
@@ -439,7 +439,7 @@ mod tests {
             let d = 1.0 + 0.8 * f64::from(k);
             CalibrationPair { rssi_dbm: m.mean_rssi_dbm(d) + noise.sample(&mut r), distance_m: d }
         });
-        let cal = Calibration::new(pairs.collect()).unwrap();
+        let cal = RangeCalibration::new(pairs.collect()).unwrap();
         let fresh = Grnn::fit(&cal, &GrnnConfig::default()).unwrap();
         assert!(cal.cached_grnn().is_none());
         // The first build caches the default fit; a second build gets the same regressor.
@@ -456,16 +456,19 @@ mod tests {
         // The cache still holds the first (default) fit.
         assert_eq!(cal.cached_grnn(), Some(&(GrnnConfig::default(), fresh.clone())));
         // Equality of calibrations ignores the cache.
-        assert_eq!(cal, Calibration::new(cal.pairs().to_vec()).unwrap());
+        assert_eq!(cal, RangeCalibration::new(cal.pairs().to_vec()).unwrap());
     }
 
     #[test]
     fn an_empty_or_invalid_grid_is_rejected() {
         let cal = exact_calibration(3.0);
-        assert!(matches!(Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![] }), Err(Error::InvalidConfig { .. })));
+        assert!(matches!(
+            Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![] }),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { .. }))
+        ));
         assert!(matches!(
             Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![1.0, -1.0] }),
-            Err(Error::InvalidConfig { .. })
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { .. }))
         ));
     }
 }

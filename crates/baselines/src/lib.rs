@@ -19,7 +19,7 @@
 //!   innovation gate that restarts a lost track from a fresh LS fix ([`InnovationGate`]);
 //! - [`SdpMlKf`] — the ℓ2 SDP of `sdp-coarse` then a linear Kalman filter;
 //! - [`GrnnUkf`], [`CfLsUkf`] — calibrated signal–distance models ([`Grnn`] kernel
-//!   regression, [`CurveFit`] of (P0, γ)) learned from [`Calibration`] pairs
+//!   regression, [`CurveFit`] of (P0, γ)) learned from [`RangeCalibration`] pairs
 //!   ([`CalibrationPair`] is `rss_model`'s, the type the simulator produces), then LLS/LS,
 //!   then the UKF of `ukf-track`.
 //!
@@ -46,8 +46,8 @@
 //! Every registry method on one epoch of a vehicle at (30, 5) that hears three RSUs:
 //! ```
 //! use std::sync::Arc;
-//! use cv2x_baselines::{Calibration, CalibrationPair, GroundTruth, MethodInputs, baselines, build};
-//! use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+//! use cv2x_baselines::{CalibrationPair, GroundTruth, MethodInputs, RangeCalibration, baselines, build};
+//! use cv2x_rss_model::{Epoch, LogDistance, MacAddress, MethodId, Observation, Position, RsuId};
 //!
 //! let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
 //! let (mac, truth) = (MacAddress::simulated(1), Position::new(30.0, 5.0));
@@ -69,7 +69,7 @@
 //! });
 //! let inputs = MethodInputs {
 //!     truth: Some(Arc::new(GroundTruth::from_samples([(mac, 0.0, truth)], 1e-3)?)),
-//!     calibration: Some(Arc::new(Calibration::new(pairs.collect())?)),
+//!     calibration: Some(Arc::new(RangeCalibration::new(pairs.collect())?)),
 //! };
 //! for method in baselines() {
 //!     let mut tracker = build(method, &inputs)?;
@@ -77,7 +77,7 @@
 //!     let error = nalgebra::distance(&fix.position, &truth);
 //!     // Noise-free readings: all but the biased WCL land on the truth (GRNN within
 //!     // its kernel smoothing).
-//!     assert!(method.name() == "WCL" || error < 0.5, "{method}: {error}");
+//!     assert!(method == MethodId::Wcl || error < 0.5, "{method}: {error}");
 //! }
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -110,7 +110,6 @@ macro_rules! tracker_via_filtered {
     };
 }
 
-
 mod calibration;
 mod cf_ls_ukf;
 mod error;
@@ -129,7 +128,7 @@ mod wcl;
 mod wcl_ts;
 mod wlls;
 
-pub use calibration::{Calibration, CalibrationPair};
+pub use calibration::{CalibrationPair, RangeCalibration};
 pub use cf_ls_ukf::{CfLs, CfLsUkf, CfLsUkfConfig, CurveFit};
 pub use error::{Error, Result};
 pub use geometry::{COLLINEARITY_TOL, ReferenceRsu};

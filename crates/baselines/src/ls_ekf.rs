@@ -137,7 +137,7 @@ struct State {
 /// Metres, seconds, dBm.
 ///
 /// # Errors
-/// [`Error::TimeReversed`] for an epoch earlier than the previous one; before the track
+/// [`Error::Model`] ([`TimeReversed`](cv2x_rss_model::Error::TimeReversed)) for an epoch earlier than the previous one; before the track
 /// starts, the errors of [`LsTs`] (the epoch cannot initialise it); [`Error::Model`] for a
 /// non-finite reading; [`Error::Numerical`] if the innovation covariance is not positive
 /// definite or the state stops being finite (the track is then reset). A failed step
@@ -154,7 +154,7 @@ struct State {
 /// use cv2x_baselines::{LsEkf, LsEkfConfig};
 /// use cv2x_rss_model::Tracker;
 /// let mut ekf = LsEkf::new(LsEkfConfig::default())?;
-/// assert_eq!(ekf.name(), "LS-EKF");
+/// assert_eq!(ekf.method(), cv2x_rss_model::MethodId::LsEkf);
 /// ekf.reset();
 /// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
@@ -182,7 +182,7 @@ impl LsEkf {
     /// An LS-EKF tracker with no track yet.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] naming `accel_sigma_mps2` (finite, ≥ 0),
+    /// [`Error::Model`] (an invalid parameter) naming `accel_sigma_mps2` (finite, ≥ 0),
     /// `initial_position_sigma_m`, `initial_speed_sigma_mps`, `min_rss_sigma_db` (finite and
     /// positive), `min_update_readings` (≥ 1), `gate.probability` (in (0, 1)),
     /// `gate.reinitialise_after` (≥ 1) or a field of `init`.
@@ -194,13 +194,7 @@ impl LsEkf {
         at_least_one("min_update_readings", config.min_update_readings)?;
         let mut thresholds = Vec::new();
         if let Some(g) = config.gate {
-            if !(g.probability > 0.0 && g.probability < 1.0) {
-                return Err(Error::InvalidConfig {
-                    name: "gate.probability",
-                    value: g.probability,
-                    reason: "must be a probability strictly between 0 and 1",
-                });
-            }
+            cv2x_rss_model::param::open_probability("gate.probability", g.probability)?;
             at_least_one("gate.reinitialise_after", g.reinitialise_after)?;
             for dof in 1..=CACHED_DOF {
                 thresholds.push(cv2x_ukf_track::chi2::chi2_quantile(g.probability, dof)?);
@@ -317,7 +311,7 @@ impl Tracker for LsEkf {
             return self.initialise(epoch);
         };
         if epoch.time_s < prev.time_s {
-            return Err(Error::TimeReversed { previous_s: prev.time_s, time_s: epoch.time_s });
+            return Err(cv2x_rss_model::Error::TimeReversed { previous_s: prev.time_s, time_s: epoch.time_s }.into());
         }
         let predicted = self.predict(&prev, epoch.time_s);
         if epoch.observations.len() < self.config.min_update_readings {
@@ -415,7 +409,7 @@ mod tests {
         assert!(p.flags.contains(EstimateFlags::PREDICT_ONLY));
         let mut back = e.clone();
         back.time_s = 0.05;
-        assert!(matches!(ekf.step(&back), Err(Error::TimeReversed { .. })));
+        assert!(matches!(ekf.step(&back), Err(Error::Model(cv2x_rss_model::Error::TimeReversed { .. }))));
         ekf.reset();
         assert!(ekf.step(&back).unwrap().flags.contains(EstimateFlags::INITIALISED));
     }
@@ -505,20 +499,32 @@ mod tests {
     #[test]
     fn invalid_configuration_is_rejected_by_name() {
         let bad = LsEkfConfig { min_rss_sigma_db: 0.0, ..LsEkfConfig::default() };
-        assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "min_rss_sigma_db", .. })));
+        assert!(matches!(
+            LsEkf::new(bad),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "min_rss_sigma_db", .. }))
+        ));
         let bad = LsEkfConfig { accel_sigma_mps2: -1.0, ..LsEkfConfig::default() };
-        assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "accel_sigma_mps2", .. })));
+        assert!(matches!(
+            LsEkf::new(bad),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "accel_sigma_mps2", .. }))
+        ));
         for p in [0.0, 1.0, f64::NAN] {
             let bad = LsEkfConfig {
                 gate: Some(InnovationGate { probability: p, ..InnovationGate::default() }),
                 ..LsEkfConfig::default()
             };
-            assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "gate.probability", .. })));
+            assert!(matches!(
+                LsEkf::new(bad),
+                Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "gate.probability", .. }))
+            ));
         }
         let bad = LsEkfConfig {
             gate: Some(InnovationGate { reinitialise_after: 0, ..InnovationGate::default() }),
             ..LsEkfConfig::default()
         };
-        assert!(matches!(LsEkf::new(bad), Err(Error::InvalidConfig { name: "gate.reinitialise_after", .. })));
+        assert!(matches!(
+            LsEkf::new(bad),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "gate.reinitialise_after", .. }))
+        ));
     }
 }

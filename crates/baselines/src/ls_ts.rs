@@ -40,7 +40,7 @@ impl LsTsConfig {
     /// Checks the fields.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`](crate::Error::InvalidConfig) naming `tolerance_m` (must be
+    /// [`Error::Model`](crate::Error::Model) (an invalid parameter) naming `tolerance_m` (must be
     /// finite and > 0) or `max_iterations` (≥ 1).
     pub fn validate(&self) -> Result<()> {
         positive("tolerance_m", self.tolerance_m)?;
@@ -287,8 +287,14 @@ mod tests {
     #[test]
     fn invalid_configuration_is_rejected_by_name() {
         let bad = LsTsConfig { tolerance_m: 0.0, ..LsTsConfig::default() };
-        assert!(matches!(LsTs::new(bad), Err(crate::Error::InvalidConfig { name: "tolerance_m", .. })));
+        assert!(matches!(
+            LsTs::new(bad),
+            Err(crate::Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "tolerance_m", .. }))
+        ));
         let bad = LsTsConfig { max_iterations: 0, ..LsTsConfig::default() };
-        assert!(matches!(LsTs::new(bad), Err(crate::Error::InvalidConfig { name: "max_iterations", .. })));
+        assert!(matches!(
+            LsTs::new(bad),
+            Err(crate::Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "max_iterations", .. }))
+        ));
     }
 }

@@ -42,7 +42,7 @@ impl GroundTruth {
     /// An empty truth with the given time tolerance (s).
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] (`tolerance_s`) unless finite and > 0.
+    /// [`Error::Model`] (an invalid parameter) (`tolerance_s`) unless finite and > 0.
     pub fn new(tolerance_s: f64) -> Result<Self> {
         positive("tolerance_s", tolerance_s)?;
         Ok(GroundTruth { tracks: BTreeMap::new(), tolerance_s })
@@ -210,7 +210,7 @@ impl MlTrue {
     /// An ML-True oracle over `truth`.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] naming `tolerance_m`, `max_iterations` or
+    /// [`Error::Model`] (an invalid parameter) naming `tolerance_m`, `max_iterations` or
     /// `initial_damping` (must be finite and > 0).
     pub fn new(truth: Arc<GroundTruth>, config: MlTrueConfig) -> Result<Self> {
         positive("tolerance_m", config.tolerance_m)?;
@@ -337,8 +337,8 @@ mod tests {
             .iter()
             .map(|o| {
                 let d = nalgebra::distance(&theta, &o.rsu_position);
-                let r =
-                    -(o.rssi_dbm - o.path_loss.p0_dbm()) - 10.0 * o.path_loss.exponent() * (d / o.path_loss.d0_m()).log10();
+                let r = -(o.rssi_dbm - o.path_loss.p0_dbm())
+                    - 10.0 * o.path_loss.exponent() * (d / o.path_loss.d0_m()).log10();
                 r * r
             })
             .sum()

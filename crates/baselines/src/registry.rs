@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use cv2x_rss_model::{Family, MethodId, PerSnapshot, Tracker};
 
-use crate::calibration::Calibration;
+use crate::calibration::RangeCalibration;
 use crate::cf_ls_ukf::{CfLsUkf, CfLsUkfConfig};
 use crate::error::{Error, Result};
 use crate::grnn_ukf::{GrnnUkf, GrnnUkfConfig};
@@ -31,7 +31,7 @@ pub struct MethodInputs {
     /// True positions (ML-True only).
     pub truth: Option<Arc<GroundTruth>>,
     /// Calibration pairs from a reference environment (GRNN-UKF, CF-LS-UKF).
-    pub calibration: Option<Arc<Calibration>>,
+    pub calibration: Option<Arc<RangeCalibration>>,
 }
 
 /// Builds the comparison method `method` with its default configuration as a boxed
@@ -54,8 +54,9 @@ pub struct MethodInputs {
 /// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 pub fn build(method: MethodId, inputs: &MethodInputs) -> Result<BoxedTracker> {
-    let calibration =
-        || inputs.calibration.as_deref().ok_or(Error::MissingInput { method, input: "calibration pairs (--calibration)" });
+    let calibration = || {
+        inputs.calibration.as_deref().ok_or(Error::MissingInput { method, input: "calibration pairs (--calibration)" })
+    };
     Ok(match method {
         MethodId::MlTrue => {
             let truth = inputs.truth.clone().ok_or(Error::MissingInput { method, input: "the truth (--truth)" })?;
@@ -102,7 +103,8 @@ mod tests {
         for m in [MethodId::Cv2xLoca, MethodId::Sdp, MethodId::GrnnLls] {
             assert!(matches!(build(m, &none), Err(Error::NotABaseline(x)) if x == m));
         }
-        for (m, input) in [(MethodId::MlTrue, "truth"), (MethodId::GrnnUkf, "calibration"), (MethodId::CfLsUkf, "calibration")]
+        for (m, input) in
+            [(MethodId::MlTrue, "truth"), (MethodId::GrnnUkf, "calibration"), (MethodId::CfLsUkf, "calibration")]
         {
             assert!(matches!(build(m, &none), Err(Error::MissingInput { input: i, .. }) if i.contains(input)));
         }

@@ -81,7 +81,7 @@ impl Default for SdpLsreConfig {
 /// ```
 /// use cv2x_baselines::SdpLsre;
 /// use cv2x_rss_model::PositionEstimator;
-/// assert_eq!(SdpLsre::default().name(), "SDP-LSRE");
+/// assert_eq!(SdpLsre::default().method(), cv2x_rss_model::MethodId::SdpLsre);
 /// ```
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SdpLsre {
@@ -104,13 +104,11 @@ impl SdpLsre {
     /// An SDP-LSRE estimator.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] naming `max_iterations` (zero) or `tolerance` (not finite
+    /// [`Error::Model`] (an invalid parameter) naming `max_iterations` (zero) or `tolerance` (not finite
     /// and > 0).
     pub fn new(config: SdpLsreConfig) -> Result<Self> {
         crate::error::positive("tolerance", config.tolerance)?;
-        if config.max_iterations == 0 {
-            return Err(Error::InvalidConfig { name: "max_iterations", value: 0.0, reason: "must be at least 1" });
-        }
+        cv2x_rss_model::param::at_least("max_iterations", config.max_iterations as usize, 1)?;
         Ok(SdpLsre { config })
     }
 
@@ -161,10 +159,12 @@ impl SdpLsre {
             .tol_gap_rel(self.config.tolerance)
             .tol_feas(self.config.tolerance)
             .build()
-            .map_err(|_| Error::InvalidConfig {
-                name: "max_iterations",
-                value: f64::from(self.config.max_iterations),
-                reason: "rejected by Clarabel's settings builder",
+            .map_err(|_| {
+                crate::error::invalid_text(
+                    "max_iterations",
+                    self.config.max_iterations.to_string(),
+                    "rejected by Clarabel's settings builder",
+                )
             })?;
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)?;
         solver.solve();

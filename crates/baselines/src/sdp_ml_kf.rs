@@ -64,7 +64,7 @@ impl Default for SdpMlKfConfig {
 /// ```
 /// use cv2x_baselines::{SdpMlKf, SdpMlKfConfig};
 /// use cv2x_rss_model::Tracker;
-/// assert_eq!(SdpMlKf::new(SdpMlKfConfig::default())?.name(), "SDP-ML-KF");
+/// assert_eq!(SdpMlKf::new(SdpMlKfConfig::default())?.method(), cv2x_rss_model::MethodId::SdpMlKf);
 /// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug)]

@@ -63,7 +63,7 @@ impl Wcl {
     /// A WCL estimator.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`](crate::Error::InvalidConfig) (`exponent`) unless the
+    /// [`Error::Model`](crate::Error::Model) (an invalid parameter) (`exponent`) unless the
     /// exponent is finite and ≥ 0.
     pub fn new(config: WclConfig) -> Result<Self> {
         non_negative("exponent", config.exponent)?;
@@ -146,7 +146,7 @@ mod tests {
         for g in [-1.0, f64::INFINITY, f64::NAN] {
             assert!(matches!(
                 Wcl::new(WclConfig { exponent: g }),
-                Err(crate::Error::InvalidConfig { name: "exponent", .. })
+                Err(crate::Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "exponent", .. }))
             ));
         }
     }

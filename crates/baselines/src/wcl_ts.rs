@@ -71,7 +71,7 @@ impl WclTs {
     /// A WCL-TS estimator.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`](crate::Error::InvalidConfig) naming `exponent`,
+    /// [`Error::Model`](crate::Error::Model) (an invalid parameter) naming `exponent`,
     /// `tolerance_m` or `max_iterations`.
     pub fn new(config: WclTsConfig) -> Result<Self> {
         positive("tolerance_m", config.tolerance_m)?;
@@ -138,8 +138,14 @@ mod tests {
     #[test]
     fn invalid_configuration_is_rejected_by_name() {
         let bad = WclTsConfig { wcl: WclConfig { exponent: -2.0 }, ..WclTsConfig::default() };
-        assert!(matches!(WclTs::new(bad), Err(crate::Error::InvalidConfig { name: "exponent", .. })));
+        assert!(matches!(
+            WclTs::new(bad),
+            Err(crate::Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "exponent", .. }))
+        ));
         let bad = WclTsConfig { tolerance_m: f64::NAN, ..WclTsConfig::default() };
-        assert!(matches!(WclTs::new(bad), Err(crate::Error::InvalidConfig { name: "tolerance_m", .. })));
+        assert!(matches!(
+            WclTs::new(bad),
+            Err(crate::Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "tolerance_m", .. }))
+        ));
     }
 }

@@ -53,7 +53,7 @@ pub struct WllsConfig {
 /// use cv2x_baselines::{Wlls, WllsConfig};
 /// use cv2x_rss_model::PositionEstimator;
 /// let wlls = Wlls::new(WllsConfig::default());
-/// assert_eq!(wlls.name(), "WLLS");
+/// assert_eq!(wlls.method(), cv2x_rss_model::MethodId::Wlls);
 /// ```
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Wlls {

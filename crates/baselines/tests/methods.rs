@@ -6,9 +6,9 @@
 
 use std::sync::Arc;
 
-use cv2x_baselines::{baselines, build, 
-    Calibration, CalibrationPair, CfLs, CurveFit, Grnn, GrnnConfig, GrnnLls, GroundTruth, Lls, LlsConfig, LsTs,
-    LsTsConfig, MethodInputs, MlTrue, MlTrueConfig, SdpLsre, Wcl, WclTs, Wlls,
+use cv2x_baselines::{
+    CalibrationPair, CfLs, CurveFit, Grnn, GrnnConfig, GrnnLls, GroundTruth, Lls, LlsConfig, LsTs, LsTsConfig,
+    MethodInputs, MlTrue, MlTrueConfig, RangeCalibration, SdpLsre, Wcl, WclTs, Wlls, baselines, build,
 };
 use cv2x_rss_model::{
     Epoch, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker,
@@ -57,16 +57,16 @@ fn epoch(truth: &Position, rsus: &[(u32, Position)], m: &LogDistance, time_s: f6
 }
 
 /// Exact (noise-free) calibration pairs of `m`, `n` of them every `step` m from 1 m.
-fn exact_calibration_n(m: &LogDistance, n: u32, step: f64) -> Calibration {
+fn exact_calibration_n(m: &LogDistance, n: u32, step: f64) -> RangeCalibration {
     let pairs = (0..n).map(|k| {
         let d = 1.0 + step * f64::from(k);
         CalibrationPair { rssi_dbm: m.mean_rssi_dbm(d), distance_m: d }
     });
-    Calibration::new(pairs.collect()).unwrap()
+    RangeCalibration::new(pairs.collect()).unwrap()
 }
 
 /// Exact calibration pairs every 0.5 m from 1 m to 200 m.
-fn exact_calibration(m: &LogDistance) -> Calibration {
+fn exact_calibration(m: &LogDistance) -> RangeCalibration {
     exact_calibration_n(m, 400, 0.5)
 }
 
@@ -532,7 +532,7 @@ fn every_method_runs_on_every_simulated_environment() {
         let sc = cv2x_scenario::Scenario::preset(name).unwrap().with_road_length_m(180.0).unwrap();
         let sim = cv2x_scenario::simulate(&sc, 7).unwrap();
         // The simulator's pairs are the baselines' pairs (one `rss_model` type).
-        let calibration = Calibration::new(sc.calibration_pairs(7).unwrap()).unwrap();
+        let calibration = RangeCalibration::new(sc.calibration_pairs(7).unwrap()).unwrap();
         let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).unwrap();
         let inputs = MethodInputs { truth: Some(Arc::new(truth)), calibration: Some(Arc::new(calibration)) };
         let mac = sim.vehicles[0];

@@ -8,7 +8,7 @@
 //!
 //! Run with `cargo run -p cv2x-crsu-correct --example calibrate_road`.
 
-use cv2x_crsu_correct::{CalibrationConfig, Calibrator, Method};
+use cv2x_crsu_correct::{CalibrationConfig, Calibrator, FitMethod};
 use cv2x_rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -44,7 +44,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let calibration = Calibrator::new(CalibrationConfig::default())?.calibrate(&deployment, &beacons);
     println!("{calibration}\n");
-    let paper = Calibrator::new(CalibrationConfig { method: Method::PaperAverage, ..Default::default() })?
+    let paper = Calibrator::new(CalibrationConfig { method: FitMethod::PaperAverage, ..Default::default() })?
         .calibrate(&deployment, &beacons);
     println!("{:>4} {:>6} {:>14} {:>14}", "rsu", "true", "LS (± se)", "Eq. 21 (± se)");
     for (ls, eq21) in calibration.rsus.iter().zip(&paper.rsus) {

@@ -20,7 +20,7 @@
 
 use std::collections::BTreeMap;
 
-use cv2x_crsu_correct::{CalibrationConfig, Calibrator, Method};
+use cv2x_crsu_correct::{CalibrationConfig, Calibrator, FitMethod};
 use cv2x_rss_model::{Deployment, MacAddress, Position, Snapshot};
 use cv2x_scenario::{Scenario, Simulation, metrics_of_positions, preset_names, simulate};
 use cv2x_sdp_coarse::{SdpConfig, SdpEstimator};
@@ -64,7 +64,7 @@ fn row(
     let mut scenario = Scenario::preset(name)?.with_speed_kmh(100.0)?;
     scenario.environment.decorrelation_m = decorrelation_m;
     let env = scenario.environment;
-    let eq21 = Calibrator::new(CalibrationConfig { method: Method::PaperAverage, ..Default::default() })?;
+    let eq21 = Calibrator::new(CalibrationConfig { method: FitMethod::PaperAverage, ..Default::default() })?;
     let (mut nominal, mut corrected, mut oracle) = (Pool::default(), Pool::default(), Pool::default());
     let (mut true_g, mut nominal_g, mut corrected_g, mut eq21_g) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut fallbacks = 0;

@@ -324,7 +324,7 @@ impl Calibrator {
     /// A calibrator with validated settings.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`], as [`CalibrationConfig::validate`].
+    /// [`Error::Model`] (an invalid parameter), as [`CalibrationConfig::validate`].
     pub fn new(config: CalibrationConfig) -> Result<Self> {
         config.validate()?;
         Ok(Calibrator { config })

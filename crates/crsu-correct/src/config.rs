@@ -1,11 +1,14 @@
 //! The settings of the C-RSU calibration, with documented defaults and validation.
 
+use cv2x_rss_model::param::{at_least, non_negative, positive};
+
 use crate::error::{Error, Result};
 
-/// How the beacons of one RSU are combined into γ̂ᵢ.
+/// How the beacons of one RSU are fitted into γ̂ᵢ (the estimator of Eq. 20–21 or its
+/// least-squares replacement).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Method {
+pub enum FitMethod {
     /// Least squares through the origin of $y = P_0 - P$ on $x = 10\log_{10}(d/d_0)$:
     /// $\hat\gamma = \sum x_k y_k / \sum x_k^2$ over all beacons (the default).
     ///
@@ -17,7 +20,7 @@ pub enum Method {
     /// The paper's literal estimator: per anchor, Eq. 20 on the time-averaged RSSI,
     /// then the plain mean over anchors (Eq. 21). Unbiased too, but its variance
     /// $\frac{\sigma^2}{L^2}\sum_l \frac{1}{n_l x_l^2}$ is never smaller than that of
-    /// [`Method::LeastSquares`] and is dominated by the nearest anchor. Needs a
+    /// [`FitMethod::LeastSquares`] and is dominated by the nearest anchor. Needs a
     /// known P0 ([`P0Mode::Given`]).
     PaperAverage,
 }
@@ -50,8 +53,8 @@ pub enum P0Mode {
 /// defaults; [`CalibrationConfig::validate`] checks a hand-built one.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CalibrationConfig {
-    /// The estimator (default [`Method::LeastSquares`]).
-    pub method: Method,
+    /// The estimator (default [`FitMethod::LeastSquares`]).
+    pub method: FitMethod,
     /// Known or fitted P0 (default [`P0Mode::Given`]).
     pub p0: P0Mode,
     /// Beacons from anchors closer than this (m) are skipped (default 5 m). Near
@@ -96,7 +99,7 @@ pub struct CalibrationConfig {
 impl Default for CalibrationConfig {
     fn default() -> Self {
         CalibrationConfig {
-            method: Method::LeastSquares,
+            method: FitMethod::LeastSquares,
             p0: P0Mode::Given,
             min_distance_m: 5.0,
             min_log_spread: 0.1,
@@ -115,51 +118,45 @@ impl CalibrationConfig {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] naming the field: a non-finite or negative distance,
+    /// [`Error::Model`] wrapping [`cv2x_rss_model::Error::InvalidParameter`] (or
+    /// `NonFinite`) naming the field: a non-finite or negative distance,
     /// spread or floor; `trim_k < 1`; `gamma_min ≤ 0` or `gamma_min ≥ gamma_max`;
-    /// `min_beacons` or `min_anchors` of 0; or [`Method::PaperAverage`] with
+    /// `min_beacons` or `min_anchors` of 0; or [`FitMethod::PaperAverage`] with
     /// [`P0Mode::FitJointly`] (Eq. 20 needs P0 before it can divide).
     pub fn validate(&self) -> Result<()> {
-        let bad = |name, value, reason| Err(Error::InvalidConfig { name, value, reason });
-        if !(self.min_distance_m.is_finite() && self.min_distance_m >= 0.0) {
-            return bad("min_distance_m", self.min_distance_m, "must be a finite distance ≥ 0 m");
-        }
-        if !(self.min_log_spread.is_finite() && self.min_log_spread >= 0.0) {
-            return bad("min_log_spread", self.min_log_spread, "must be finite and ≥ 0 decades");
-        }
+        non_negative("min_distance_m", self.min_distance_m)?;
+        non_negative("min_log_spread", self.min_log_spread)?;
         if let Some(k) = self.trim_k {
             if !(k.is_finite() && k >= 1.0) {
-                return bad(
+                return Err(invalid(
                     "trim_k",
                     k,
                     "must be finite and ≥ 1 (a tighter cut discards good data); use None to disable",
-                );
+                ));
             }
         }
-        if !(self.trim_floor_db.is_finite() && self.trim_floor_db >= 0.0) {
-            return bad("trim_floor_db", self.trim_floor_db, "must be finite and ≥ 0 dB");
-        }
-        if !(self.gamma_min.is_finite() && self.gamma_min > 0.0) {
-            return bad("gamma_min", self.gamma_min, "must be a finite positive exponent");
-        }
+        non_negative("trim_floor_db", self.trim_floor_db)?;
+        positive("gamma_min", self.gamma_min)?;
         if !(self.gamma_max.is_finite() && self.gamma_max > self.gamma_min) {
-            return bad("gamma_max", self.gamma_max, "must be finite and greater than gamma_min");
+            return Err(invalid("gamma_max", self.gamma_max, "must be finite and greater than gamma_min"));
         }
-        if self.min_beacons == 0 {
-            return bad("min_beacons", 0.0, "an estimate needs at least one beacon");
-        }
-        if self.min_anchors == 0 {
-            return bad("min_anchors", 0.0, "an estimate needs at least one anchor");
-        }
-        if self.method == Method::PaperAverage && self.p0 == P0Mode::FitJointly {
-            return bad(
+        at_least("min_beacons", self.min_beacons, 1)?;
+        at_least("min_anchors", self.min_anchors, 1)?;
+        if self.method == FitMethod::PaperAverage && self.p0 == P0Mode::FitJointly {
+            return Err(cv2x_rss_model::Error::invalid_text(
                 "p0",
-                1.0,
+                "fit_jointly",
                 "the paper's average (Eq. 20-21) divides by a known P0; fit P0 jointly with method = least_squares",
-            );
+            )
+            .into());
         }
         Ok(())
     }
+}
+
+/// [`cv2x_rss_model::Error::invalid`] as this crate's error.
+fn invalid(name: &'static str, value: f64, reason: &'static str) -> Error {
+    cv2x_rss_model::Error::invalid(name, value, reason).into()
 }
 
 #[cfg(test)]
@@ -184,19 +181,29 @@ mod tests {
             (CalibrationConfig { gamma_max: 1.0, ..base }, "gamma_max"),
             (CalibrationConfig { min_beacons: 0, ..base }, "min_beacons"),
             (CalibrationConfig { min_anchors: 0, ..base }, "min_anchors"),
-            (CalibrationConfig { method: Method::PaperAverage, p0: P0Mode::FitJointly, ..base }, "p0"),
+            (CalibrationConfig { method: FitMethod::PaperAverage, p0: P0Mode::FitJointly, ..base }, "p0"),
         ];
         for (config, field) in cases {
             match config.validate() {
-                Err(Error::InvalidConfig { name, .. }) => assert_eq!(name, field),
-                other => panic!("{field}: expected InvalidConfig, got {other:?}"),
+                Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name, .. })) => assert_eq!(name, field),
+                other => panic!("{field}: expected InvalidParameter, got {other:?}"),
             }
         }
     }
 
     #[test]
+    fn an_enum_field_is_reported_by_its_name_not_a_number() {
+        let c = CalibrationConfig { method: FitMethod::PaperAverage, p0: P0Mode::FitJointly, ..Default::default() };
+        let text = c.validate().unwrap_err().to_string();
+        assert!(text.starts_with("invalid parameter `p0` = fit_jointly: "), "{text}");
+        let text =
+            CalibrationConfig { min_distance_m: -1e300, ..Default::default() }.validate().unwrap_err().to_string();
+        assert!(text.contains("`min_distance_m` = -1e300"), "{text}");
+    }
+
+    #[test]
     fn trimming_can_be_disabled_and_the_paper_average_chosen() {
-        let c = CalibrationConfig { trim_k: None, method: Method::PaperAverage, ..CalibrationConfig::default() };
+        let c = CalibrationConfig { trim_k: None, method: FitMethod::PaperAverage, ..CalibrationConfig::default() };
         assert_eq!(c.validate(), Ok(()));
     }
 }

@@ -13,23 +13,15 @@ use cv2x_rss_model::RsuId;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// A [`CalibrationConfig`](crate::CalibrationConfig) field is outside its
-    /// admissible range, or two fields contradict each other.
-    #[error("invalid calibration setting `{name}` = {value}: {reason}")]
-    InvalidConfig {
-        /// The field's name in [`CalibrationConfig`](crate::CalibrationConfig).
-        name: &'static str,
-        /// The offending value (for enum-valued fields, 0 or 1 as documented by `reason`).
-        value: f64,
-        /// Why the value is rejected.
-        reason: &'static str,
-    },
     /// [`Calibration::apply`](crate::Calibration::apply) was given a deployment that
     /// lacks an RSU the calibration has an estimate for. Nothing was changed.
     #[error("the deployment has no RSU {0}, which the calibration has an estimate for")]
     UnknownRsu(RsuId),
-    /// Building a per-RSU path-loss model failed (an estimate that `rss-model`
-    /// rejects; cannot happen for values this crate produces, kept for safety).
+    /// A [`CalibrationConfig`](crate::CalibrationConfig) field is outside its
+    /// admissible range or contradicts another ([`cv2x_rss_model::Error::InvalidParameter`]
+    /// naming the field, the shared vocabulary of the workspace); or building a per-RSU
+    /// path-loss model failed (an estimate that `rss-model` rejects; cannot happen for
+    /// values this crate produces, kept for safety).
     #[error(transparent)]
     Model(#[from] cv2x_rss_model::Error),
 }

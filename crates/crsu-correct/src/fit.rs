@@ -10,7 +10,7 @@
 
 use cv2x_rss_model::RsuId;
 
-use crate::config::{CalibrationConfig, Method, P0Mode};
+use crate::config::{CalibrationConfig, FitMethod, P0Mode};
 use crate::stats::{median, weighted_median};
 
 /// The scale factor turning a median absolute deviation into a consistent estimate of a
@@ -57,9 +57,9 @@ impl Kind {
     /// [`Kind::Origin`]).
     pub(crate) fn requested(config: &CalibrationConfig) -> Self {
         match (config.method, config.p0) {
-            (Method::PaperAverage, _) => Kind::Paper,
-            (Method::LeastSquares, P0Mode::Given) => Kind::Origin,
-            (Method::LeastSquares, P0Mode::FitJointly) => Kind::Joint,
+            (FitMethod::PaperAverage, _) => Kind::Paper,
+            (FitMethod::LeastSquares, P0Mode::Given) => Kind::Origin,
+            (FitMethod::LeastSquares, P0Mode::FitJointly) => Kind::Joint,
         }
     }
 

@@ -7,7 +7,7 @@
 //! positioning stage then uses for the readings of RSU i instead of one nominal γ.
 //!
 //! # Brief overview
-//! - [`Calibrator`] (settings: [`CalibrationConfig`], [`Method`], [`P0Mode`]) turns a
+//! - [`Calibrator`] (settings: [`CalibrationConfig`], [`FitMethod`], [`P0Mode`]) turns a
 //!   [`Deployment`](cv2x_rss_model::Deployment) and its [`Beacon`](cv2x_rss_model::Beacon)s into
 //!   a [`Calibration`]; [`calibrate`] does it with the defaults.
 //! - [`Calibration`] holds one [`RsuCalibration`] per RSU (γ̂ᵢ, its standard errors,
@@ -47,7 +47,7 @@
 //! assert_eq!(calibration.estimate_flags([RsuId(0), RsuId(1)]), EstimateFlags::NOMINAL_GAMMA);
 //!
 //! assert_eq!(calibration.apply(&mut deployment)?, 1);
-//! assert!((deployment.path_loss(RsuId(0)).exponent - 3.4).abs() < 1e-9);
+//! assert!((deployment.path_loss(RsuId(0)).exponent() - 3.4).abs() < 1e-9);
 //! assert_eq!(deployment.path_loss(RsuId(1)), &nominal);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -57,10 +57,10 @@
 //! $y = \gamma x - m$, $m \sim \mathcal N(0, \sigma^2)$. The paper divides (Eq. 20,
 //! $\hat\gamma_{il} = y_{il}/x_{il}$) and averages over the L anchors (Eq. 21). Since an
 //! RSU hears each anchor many times, the time average of each anchor's RSSI goes into
-//! Eq. 20 ([`Method::PaperAverage`]). This is unbiased (x is known, y linear in m),
+//! Eq. 20 ([`FitMethod::PaperAverage`]). This is unbiased (x is known, y linear in m),
 //! with variance
 //! $$\mathrm{Var}\,\hat\gamma_{\mathrm{Eq.21}} = \frac{\sigma^2}{L^2}\sum_l \frac{1}{n_l x_l^2}$$
-//! for $n_l$ beacons of anchor l. The default [`Method::LeastSquares`] fits the line
+//! for $n_l$ beacons of anchor l. The default [`FitMethod::LeastSquares`] fits the line
 //! through the origin, $\hat\gamma = \sum_k x_k y_k / \sum_k x_k^2$ over all beacons:
 //! with P0 known and iid Gaussian shadowing it is the maximum-likelihood estimator and,
 //! by Gauss–Markov, the best linear unbiased one, with
@@ -169,7 +169,7 @@ mod fit;
 mod stats;
 
 pub use calibration::{AnchorUse, BeaconCounts, Calibration, CalibrationFlags, Calibrator, RsuCalibration, calibrate};
-pub use config::{CalibrationConfig, Method, P0Mode};
+pub use config::{CalibrationConfig, FitMethod, P0Mode};
 pub use error::{Error, Result};
 
 /// The README's example, compiled and run as a doctest.

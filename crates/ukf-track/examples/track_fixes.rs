@@ -9,8 +9,8 @@
 //! a plain linear least-squares (LLS) fix from three ranges, written here so that the
 //! example depends on this crate only; the real pipeline uses the SDP fix of `sdp-coarse`.
 
-use cv2x_rss_model::{MethodId, 
-    Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker,
+use cv2x_rss_model::{
+    Epoch, Estimate, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker,
 };
 use cv2x_ukf_track::{Filtered, TrackerConfig};
 use nalgebra::{Matrix2, Vector2};

@@ -6,7 +6,7 @@
 //! above (Numerical Recipes, 3rd ed., §6.2); quantiles by bisection. Accurate to about
 //! 10⁻¹² in probability for the degrees of freedom used here (1 to a few thousand).
 
-use crate::error::{Error, Result, positive};
+use crate::error::{Result, invalid, non_finite, positive};
 
 /// ln Γ(x) for x > 0 (Lanczos approximation, g = 7, 9 coefficients; relative error
 /// below 10⁻¹⁴).
@@ -87,14 +87,14 @@ fn gamma_p(a: f64, x: f64) -> f64 {
 /// The χ² cumulative distribution function `Pr(X ≤ x)` with `dof` degrees of freedom.
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] (name `dof`) for `dof = 0`; [`Error::NonFinite`] for a
+/// [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) (name `dof`) for `dof = 0`; [`NonFinite`](cv2x_rss_model::Error::NonFinite) for a
 /// NaN `x`.
 pub fn chi2_cdf(x: f64, dof: usize) -> Result<f64> {
     if dof == 0 {
-        return Err(Error::InvalidParameter { name: "dof", value: 0.0, reason: "must be at least 1" });
+        return Err(cv2x_rss_model::Error::invalid_text("dof", "0", "must be at least 1").into());
     }
     if x.is_nan() {
-        return Err(Error::NonFinite { name: "x" });
+        return Err(non_finite("x"));
     }
     if x == f64::INFINITY {
         return Ok(1.0);
@@ -105,11 +105,11 @@ pub fn chi2_cdf(x: f64, dof: usize) -> Result<f64> {
 /// The χ² quantile: the `x` with `Pr(X ≤ x) = p` for `dof` degrees of freedom.
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] for `dof = 0` or `p` outside the open interval (0, 1).
+/// [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) for `dof = 0` or `p` outside the open interval (0, 1).
 pub fn chi2_quantile(p: f64, dof: usize) -> Result<f64> {
     positive("p", p)?;
     if p >= 1.0 {
-        return Err(Error::InvalidParameter { name: "p", value: p, reason: "a probability below 1 is required" });
+        return Err(invalid("p", p, "a probability below 1 is required"));
     }
     chi2_cdf(0.0, dof)?;
     let k = dof as f64;

@@ -7,25 +7,17 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// A parameter is outside its admissible range (α ≤ 0, a negative standard
-    /// deviation, a gate probability outside (0, 1), …).
-    #[error("invalid parameter `{name}` = {value}: {reason}")]
-    InvalidParameter {
-        /// The parameter's name as it appears in the API.
-        name: &'static str,
-        /// The offending value (for a matrix: the offending entry or eigen-quantity).
-        value: f64,
-        /// Why the value is rejected.
-        reason: &'static str,
-    },
-    /// A value that must be finite (a time stamp, a measurement, a noise matrix, or the
-    /// state after a step) is NaN or infinite. A step that would produce a non-finite
-    /// state is refused and leaves the filter as it was.
-    #[error("non-finite value for `{name}`")]
-    NonFinite {
-        /// What was non-finite.
-        name: &'static str,
-    },
+    /// The shared vocabulary of `rss-model`: a parameter outside its admissible range
+    /// ([`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter): α ≤ 0, a negative
+    /// standard deviation, a gate probability outside (0, 1), an asymmetric covariance, …,
+    /// naming the parameter and printing the value readably); a value that must be finite
+    /// (a time stamp, a measurement, a noise matrix, or the state after a step) that is
+    /// NaN or infinite ([`NonFinite`](cv2x_rss_model::Error::NonFinite)); or a step asked
+    /// for an instant before the filter's current time
+    /// ([`TimeReversed`](cv2x_rss_model::Error::TimeReversed)). A step that fails leaves
+    /// the filter as it was.
+    #[error(transparent)]
+    Model(#[from] cv2x_rss_model::Error),
     /// A matrix that must be symmetric positive definite is not, even after the
     /// documented jitter fallback (see [`crate::linalg::robust_cholesky`]).
     #[error("`{name}` is not positive definite (after jitter up to {max_jitter:e})")]
@@ -34,14 +26,6 @@ pub enum Error {
         name: &'static str,
         /// The largest diagonal jitter tried (0 where no jitter is allowed).
         max_jitter: f64,
-    },
-    /// A step was asked for an instant before the filter's current time.
-    #[error("time went backwards: {current_s} s after {previous_s} s")]
-    TimeWentBackwards {
-        /// The filter's (or tracker's) current time (s).
-        previous_s: f64,
-        /// The requested time (s).
-        current_s: f64,
     },
     /// A tracker has no position to report yet: no epoch so far produced a coarse fix to
     /// initialise the filter from (the reason is in
@@ -56,19 +40,34 @@ pub enum Error {
 /// `Result` with this crate's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// [`NonFinite`](cv2x_rss_model::Error::NonFinite) naming `name`.
+pub(crate) fn non_finite(name: &'static str) -> Error {
+    cv2x_rss_model::Error::NonFinite { name }.into()
+}
+
+/// [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) naming `name`.
+pub(crate) fn invalid(name: &'static str, value: f64, reason: &'static str) -> Error {
+    cv2x_rss_model::Error::invalid(name, value, reason).into()
+}
+
+/// [`TimeReversed`](cv2x_rss_model::Error::TimeReversed): `time_s` is before `previous_s`.
+pub(crate) fn time_reversed(previous_s: f64, time_s: f64) -> Error {
+    cv2x_rss_model::Error::TimeReversed { previous_s, time_s }.into()
+}
+
 /// Checks that `value` is finite.
 pub(crate) fn finite(name: &'static str, value: f64) -> Result<f64> {
-    if value.is_finite() { Ok(value) } else { Err(Error::NonFinite { name }) }
+    Ok(cv2x_rss_model::param::finite(name, value)?)
 }
 
-/// Checks that `value` is finite and strictly positive.
+/// Checks that `value` is finite (else `NonFinite`) and strictly positive.
 pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64> {
     finite(name, value)?;
-    if value > 0.0 { Ok(value) } else { Err(Error::InvalidParameter { name, value, reason: "must be positive" }) }
+    Ok(cv2x_rss_model::param::positive(name, value)?)
 }
 
-/// Checks that `value` is finite and not negative.
+/// Checks that `value` is finite (else `NonFinite`) and not negative.
 pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64> {
     finite(name, value)?;
-    if value >= 0.0 { Ok(value) } else { Err(Error::InvalidParameter { name, value, reason: "must not be negative" }) }
+    Ok(cv2x_rss_model::param::non_negative(name, value)?)
 }

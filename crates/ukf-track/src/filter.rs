@@ -7,7 +7,7 @@
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
 use crate::chi2::chi2_quantile;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, non_finite, time_reversed};
 use crate::kf::KalmanFilter;
 use crate::linalg::robust_cholesky;
 use crate::models::{Cvlc, ObservationModel};
@@ -18,7 +18,7 @@ use crate::ukf::Ukf;
 /// A recursive Bayesian filter on the 4-D CVLC state with its own clock.
 ///
 /// Time only moves forward: [`predict_to`](Filter::predict_to) an instant before
-/// [`time_s`](Filter::time_s) is [`Error::TimeWentBackwards`]; to the same instant it is a
+/// [`time_s`](Filter::time_s) is [`TimeReversed`](cv2x_rss_model::Error::TimeReversed); to the same instant it is a
 /// no-op, so several measurements of one instant can be applied in turn.
 pub trait Filter {
     /// The current estimate.
@@ -37,7 +37,7 @@ pub trait Filter {
     /// be any non-negative length (variable steps, gaps).
     ///
     /// # Errors
-    /// [`Error::NonFinite`] for a non-finite time, [`Error::TimeWentBackwards`], or a
+    /// [`NonFinite`](cv2x_rss_model::Error::NonFinite) for a non-finite time, [`TimeReversed`](cv2x_rss_model::Error::TimeReversed), or a
     /// numerical failure (the filter is then unchanged).
     fn predict_to(&mut self, time_s: f64) -> Result<()>;
 
@@ -46,7 +46,7 @@ pub trait Filter {
     /// [`Innovation::accepted`] is `false`.
     ///
     /// # Errors
-    /// [`Error::NonFinite`] for a non-finite `z` or `R`, [`Error::NotPositiveDefinite`]
+    /// [`NonFinite`](cv2x_rss_model::Error::NonFinite) for a non-finite `z` or `R`, [`Error::NotPositiveDefinite`]
     /// for an innovation covariance that cannot be factored (the filter is then
     /// unchanged).
     fn update<const M: usize, O: ObservationModel<M>>(
@@ -85,7 +85,7 @@ impl Gate {
     /// A gate keeping measurements with NIS up to the `probability` quantile.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] (name `p`) unless `0 < probability < 1`.
+    /// [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) (name `p`) unless `0 < probability < 1`.
     pub fn new(probability: f64) -> Result<Self> {
         let mut thresholds = [0.0; 4];
         for (k, t) in thresholds.iter_mut().enumerate() {
@@ -102,7 +102,7 @@ impl Gate {
     /// The NIS threshold for `dof` degrees of freedom (cached for 1 to 4).
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for `dof = 0`.
+    /// [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) for `dof = 0`.
     pub fn threshold(&self, dof: usize) -> Result<f64> {
         match dof {
             1..=4 => Ok(self.thresholds[dof - 1]),
@@ -130,7 +130,7 @@ pub(crate) fn innovate<const M: usize>(
     let ln_det = 2.0 * chol.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>();
     let log_likelihood = -0.5 * (nis + ln_det + M as f64 * (2.0 * std::f64::consts::PI).ln());
     if !nis.is_finite() || !log_likelihood.is_finite() {
-        return Err(Error::NonFinite { name: "innovation" });
+        return Err(non_finite("innovation"));
     }
     let accepted = match gate {
         Some(g) => nis <= g.threshold(M)?,
@@ -142,10 +142,10 @@ pub(crate) fn innovate<const M: usize>(
 /// Checks the measurement and the noise covariance of an update.
 pub(crate) fn check_measurement<const M: usize>(z: &SVector<f64, M>, R: &SMatrix<f64, M, M>) -> Result<()> {
     if z.iter().any(|v| !v.is_finite()) {
-        return Err(Error::NonFinite { name: "z" });
+        return Err(non_finite("z"));
     }
     if R.iter().any(|v| !v.is_finite()) {
-        return Err(Error::NonFinite { name: "R" });
+        return Err(non_finite("R"));
     }
     Ok(())
 }
@@ -153,10 +153,10 @@ pub(crate) fn check_measurement<const M: usize>(z: &SVector<f64, M>, R: &SMatrix
 /// Checks a candidate time step: finite, not backwards. Returns Δt.
 pub(crate) fn step_length(previous_s: f64, current_s: f64) -> Result<f64> {
     if !current_s.is_finite() {
-        return Err(Error::NonFinite { name: "time_s" });
+        return Err(non_finite("time_s"));
     }
     if current_s < previous_s {
-        return Err(Error::TimeWentBackwards { previous_s, current_s });
+        return Err(time_reversed(previous_s, current_s));
     }
     Ok(current_s - previous_s)
 }
@@ -164,10 +164,10 @@ pub(crate) fn step_length(previous_s: f64, current_s: f64) -> Result<f64> {
 /// Checks a candidate estimate before it is committed.
 pub(crate) fn check_estimate(e: &StateAndCovariance) -> Result<()> {
     if e.state().iter().any(|v| !v.is_finite()) {
-        return Err(Error::NonFinite { name: "state" });
+        return Err(non_finite("state"));
     }
     if e.covariance().iter().any(|v| !v.is_finite()) {
-        return Err(Error::NonFinite { name: "P" });
+        return Err(non_finite("P"));
     }
     Ok(())
 }
@@ -267,8 +267,11 @@ mod tests {
 
     #[test]
     fn time_cannot_go_backwards() {
-        assert_eq!(step_length(1.0, 0.5), Err(Error::TimeWentBackwards { previous_s: 1.0, current_s: 0.5 }));
-        assert_eq!(step_length(1.0, f64::NAN), Err(Error::NonFinite { name: "time_s" }));
+        assert_eq!(
+            step_length(1.0, 0.5),
+            Err(Error::Model(cv2x_rss_model::Error::TimeReversed { previous_s: 1.0, time_s: 0.5 }))
+        );
+        assert_eq!(step_length(1.0, f64::NAN), Err(Error::Model(cv2x_rss_model::Error::NonFinite { name: "time_s" })));
         assert_eq!(step_length(1.0, 1.0), Ok(0.0));
     }
 }

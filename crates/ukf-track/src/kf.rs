@@ -13,7 +13,7 @@
 
 use nalgebra::SVector;
 
-use crate::error::{Error, Result, finite};
+use crate::error::{Result, finite, non_finite};
 use crate::filter::{Filter, Gate, Innovation, check_estimate, check_measurement, innovate, step_length};
 use crate::linalg::{symmetrize, validate_covariance};
 use crate::models::{ObservationModel, ProcessModel};
@@ -49,12 +49,12 @@ impl<P: ProcessModel> KalmanFilter<P> {
     /// A filter starting from `initial` at instant `time_s`.
     ///
     /// # Errors
-    /// [`Error::NonFinite`] for a non-finite time or state; the initial covariance not
+    /// [`NonFinite`](cv2x_rss_model::Error::NonFinite) for a non-finite time or state; the initial covariance not
     /// symmetric positive definite (name `P0`).
     pub fn new(process: P, initial: StateAndCovariance, time_s: f64) -> Result<Self> {
         finite("time_s", time_s)?;
         if initial.state().iter().any(|v| !v.is_finite()) {
-            return Err(Error::NonFinite { name: "x0" });
+            return Err(non_finite("x0"));
         }
         let P0 = validate_covariance("P0", initial.covariance())?;
         Ok(KalmanFilter { process, estimate: StateAndCovariance::new(*initial.state(), P0), time_s, gate: None })

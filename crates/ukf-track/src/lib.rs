@@ -21,7 +21,7 @@
 //! - [`chi2`]: χ² CDF and quantiles for gates and consistency tests (NIS, NEES).
 //!
 //! Δt always comes from the time stamps: variable steps and gaps are predicted exactly
-//! with `F(Δt)` and `Q(Δt)`; time going backwards is [`Error::TimeWentBackwards`].
+//! with `F(Δt)` and `Q(Δt)`; time going backwards is [`TimeReversed`](cv2x_rss_model::Error::TimeReversed).
 //!
 //! # Example
 //! Filter noisy fixes of a vehicle driving along the road at 25 km/h:

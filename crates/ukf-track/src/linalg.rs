@@ -14,7 +14,7 @@
 
 use nalgebra::{Cholesky, Const, SMatrix};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, invalid, non_finite};
 
 /// The smallest jitter tried, relative to the largest diagonal entry of the matrix.
 pub const JITTER_START: f64 = 1e-12;
@@ -35,7 +35,7 @@ pub fn symmetrize<const N: usize>(A: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> 
 /// factorisation and the jitter added (0 when none was needed).
 ///
 /// # Errors
-/// [`Error::NonFinite`] if `A` holds NaN or infinity; [`Error::NotPositiveDefinite`]
+/// [`NonFinite`](cv2x_rss_model::Error::NonFinite) if `A` holds NaN or infinity; [`Error::NotPositiveDefinite`]
 /// (with `name`) if even the largest jitter does not make `A` positive definite — a
 /// genuinely indefinite matrix, not rounding.
 pub fn robust_cholesky<const N: usize>(
@@ -43,7 +43,7 @@ pub fn robust_cholesky<const N: usize>(
     A: &SMatrix<f64, N, N>,
 ) -> Result<(Cholesky<f64, Const<N>>, f64)> {
     if A.iter().any(|v| !v.is_finite()) {
-        return Err(Error::NonFinite { name });
+        return Err(non_finite(name));
     }
     if let Some(c) = Cholesky::new(*A) {
         return Ok((c, 0.0));
@@ -68,15 +68,15 @@ pub fn robust_cholesky<const N: usize>(
 /// positive definite without jitter. Returns it exactly symmetrized.
 ///
 /// # Errors
-/// [`Error::NonFinite`], [`Error::InvalidParameter`] (asymmetric) or
+/// [`NonFinite`](cv2x_rss_model::Error::NonFinite), [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) (asymmetric) or
 /// [`Error::NotPositiveDefinite`], each naming `name`.
 pub fn validate_covariance<const N: usize>(name: &'static str, A: &SMatrix<f64, N, N>) -> Result<SMatrix<f64, N, N>> {
     if A.iter().any(|v| !v.is_finite()) {
-        return Err(Error::NonFinite { name });
+        return Err(non_finite(name));
     }
     let asym = (A - A.transpose()).amax();
     if asym > 1e-9 * A.amax() {
-        return Err(Error::InvalidParameter { name, value: asym, reason: "a covariance matrix must be symmetric" });
+        return Err(invalid(name, asym, "a covariance matrix must be symmetric"));
     }
     let S = symmetrize(A);
     if Cholesky::new(S).is_none() {
@@ -121,14 +121,14 @@ mod tests {
         assert!(matches!(robust_cholesky("P", &A), Err(Error::NotPositiveDefinite { name: "P", .. })));
         let mut B = Matrix2::identity();
         B[(0, 1)] = f64::NAN;
-        assert_eq!(robust_cholesky("P", &B).err(), Some(Error::NonFinite { name: "P" }));
+        assert_eq!(robust_cholesky("P", &B).err(), Some(Error::Model(cv2x_rss_model::Error::NonFinite { name: "P" })));
     }
 
     #[test]
     fn validation_rejects_asymmetric_and_indefinite_covariances() {
         assert!(matches!(
             validate_covariance("R", &Matrix2::new(1.0, 0.5, 0.0, 1.0)),
-            Err(Error::InvalidParameter { name: "R", .. })
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "R", .. }))
         ));
         assert!(matches!(
             validate_covariance("R", &Matrix2::new(1.0, 2.0, 2.0, 1.0)),

@@ -13,7 +13,7 @@
 use cv2x_rss_model::Position;
 use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector4};
 
-use crate::error::{Error, Result, finite, non_negative, positive};
+use crate::error::{Result, finite, invalid, non_finite, non_negative, positive};
 use crate::linalg::validate_covariance;
 use crate::state::{State, StateCovariance, VX, VY, X, Y};
 
@@ -99,7 +99,7 @@ impl ProcessNoise {
     /// positive semi-definite per-step `Q` and a positive `nominal_dt`.
     ///
     /// # Errors
-    /// [`Error::NonFinite`] or [`Error::InvalidParameter`] naming the parameter.
+    /// [`NonFinite`](cv2x_rss_model::Error::NonFinite) or [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) naming the parameter.
     pub fn validate(&self) -> Result<()> {
         match *self {
             ProcessNoise::Dwna { sigma_long, sigma_lat } => {
@@ -113,23 +113,15 @@ impl ProcessNoise {
             ProcessNoise::PerStep { Q, nominal_dt } => {
                 positive("nominal_dt", nominal_dt)?;
                 if Q.iter().any(|v| !v.is_finite()) {
-                    return Err(Error::NonFinite { name: "Q" });
+                    return Err(non_finite("Q"));
                 }
                 if Q != Q.transpose() {
-                    return Err(Error::InvalidParameter {
-                        name: "Q",
-                        value: (Q - Q.transpose()).amax(),
-                        reason: "a covariance matrix must be symmetric",
-                    });
+                    return Err(invalid("Q", (Q - Q.transpose()).amax(), "a covariance matrix must be symmetric"));
                 }
                 // Semi-definiteness: the smallest eigenvalue may be zero, not negative.
                 let min = Q.symmetric_eigenvalues().min();
                 if min < -1e-12 * Q.amax() {
-                    return Err(Error::InvalidParameter {
-                        name: "Q",
-                        value: min,
-                        reason: "a covariance matrix must be positive semi-definite",
-                    });
+                    return Err(invalid("Q", min, "a covariance matrix must be positive semi-definite"));
                 }
             }
         }
@@ -330,7 +322,7 @@ impl ObservationModel<4> for StateObservation {
 /// position and the difference quotient `(current − previous) / (t − t_prev)`.
 ///
 /// # Errors
-/// [`Error::NonFinite`] for a non-finite time or coordinate; [`Error::InvalidParameter`]
+/// [`NonFinite`](cv2x_rss_model::Error::NonFinite) for a non-finite time or coordinate; [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter)
 /// (name `dt`) unless `t − t_prev > 0`.
 pub fn differenced_measurement(previous: (f64, Position), current: (f64, Position)) -> Result<SVector<f64, 4>> {
     let (t0, p0) = previous;
@@ -343,7 +335,7 @@ pub fn differenced_measurement(previous: (f64, Position), current: (f64, Positio
     }
     let dt = t1 - t0;
     if dt <= 0.0 {
-        return Err(Error::InvalidParameter { name: "dt", value: dt, reason: "fixes must be strictly time-ordered" });
+        return Err(invalid("dt", dt, "fixes must be strictly time-ordered"));
     }
     Ok(SVector::<f64, 4>::new(p1.x, (p1.x - p0.x) / dt, p1.y, (p1.y - p0.y) / dt))
 }
@@ -351,6 +343,7 @@ pub fn differenced_measurement(previous: (f64, Position), current: (f64, Positio
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::Error;
     use approx::{assert_abs_diff_eq, assert_relative_eq};
 
     #[test]
@@ -412,13 +405,13 @@ mod tests {
     #[test]
     fn invalid_noise_parameters_are_named() {
         let e = Cvlc::new(ProcessNoise::Dwna { sigma_long: -1.0, sigma_lat: 1.0 }).unwrap_err();
-        assert!(matches!(e, Error::InvalidParameter { name: "sigma_long", .. }));
+        assert!(matches!(e, Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "sigma_long", .. })));
         let e = Cvlc::new(ProcessNoise::Cwna { q_long: 1.0, q_lat: f64::NAN }).unwrap_err();
-        assert_eq!(e, Error::NonFinite { name: "q_lat" });
+        assert_eq!(e, Error::Model(cv2x_rss_model::Error::NonFinite { name: "q_lat" }));
         let e = Cvlc::new(ProcessNoise::PerStep { Q: -Matrix4::identity(), nominal_dt: 0.1 }).unwrap_err();
-        assert!(matches!(e, Error::InvalidParameter { name: "Q", .. }));
+        assert!(matches!(e, Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "Q", .. })));
         let e = Cvlc::new(ProcessNoise::PerStep { Q: Matrix4::identity(), nominal_dt: 0.0 }).unwrap_err();
-        assert!(matches!(e, Error::InvalidParameter { name: "nominal_dt", .. }));
+        assert!(matches!(e, Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "nominal_dt", .. })));
     }
 
     #[test]

@@ -7,7 +7,7 @@
 
 #![allow(non_snake_case)]
 
-use crate::error::{Error, Result, finite, positive};
+use crate::error::{Result, finite, invalid, positive};
 use crate::linalg::robust_cholesky;
 use crate::state::{State, StateCovariance};
 
@@ -77,7 +77,7 @@ impl MerweScaled {
     /// (β = 2 for Gaussians) and secondary scaling `kappa` (κ > −n = −4).
     ///
     /// # Errors
-    /// [`Error::NonFinite`] or [`Error::InvalidParameter`] naming `alpha`, `beta` or
+    /// [`NonFinite`](cv2x_rss_model::Error::NonFinite) or [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) naming `alpha`, `beta` or
     /// `kappa`.
     pub fn new(alpha: f64, beta: f64, kappa: f64) -> Result<Self> {
         positive("alpha", alpha)?;
@@ -85,11 +85,7 @@ impl MerweScaled {
         finite("kappa", kappa)?;
         let n = N as f64;
         if n + kappa <= 0.0 {
-            return Err(Error::InvalidParameter {
-                name: "kappa",
-                value: kappa,
-                reason: "n + κ must be positive (κ > −4)",
-            });
+            return Err(invalid("kappa", kappa, "n + κ must be positive (κ > −4)"));
         }
         let c = alpha * alpha * (n + kappa); // n + λ
         let lambda = c - n;
@@ -148,6 +144,7 @@ impl SigmaPoints for MerweScaled {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::Error;
     use approx::{assert_abs_diff_eq, assert_relative_eq};
     use proptest::prelude::*;
 
@@ -169,9 +166,18 @@ mod tests {
 
     #[test]
     fn invalid_parameters_are_named() {
-        assert!(matches!(MerweScaled::new(0.0, 2.0, 0.0), Err(Error::InvalidParameter { name: "alpha", .. })));
-        assert!(matches!(MerweScaled::new(1.0, 2.0, -4.0), Err(Error::InvalidParameter { name: "kappa", .. })));
-        assert_eq!(MerweScaled::new(1.0, f64::NAN, 0.0), Err(Error::NonFinite { name: "beta" }));
+        assert!(matches!(
+            MerweScaled::new(0.0, 2.0, 0.0),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "alpha", .. }))
+        ));
+        assert!(matches!(
+            MerweScaled::new(1.0, 2.0, -4.0),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "kappa", .. }))
+        ));
+        assert_eq!(
+            MerweScaled::new(1.0, f64::NAN, 0.0),
+            Err(Error::Model(cv2x_rss_model::Error::NonFinite { name: "beta" }))
+        );
     }
 
     fn spd() -> impl Strategy<Value = StateCovariance> {

@@ -27,7 +27,7 @@
 use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, MethodId, Position, PositionEstimator, Tracker};
 use nalgebra::{Matrix2, Matrix4, Vector4};
 
-use crate::error::{Error, Result, finite, positive};
+use crate::error::{Error, Result, finite, positive, time_reversed};
 use crate::filter::{CvFilter, Filter, Gate, Innovation};
 use crate::kf::KalmanFilter;
 use crate::linalg::validate_covariance;
@@ -218,7 +218,7 @@ impl TrackerConfig {
     /// Checks every parameter.
     ///
     /// # Errors
-    /// [`Error::NonFinite`], [`Error::InvalidParameter`] or [`Error::NotPositiveDefinite`]
+    /// [`NonFinite`](cv2x_rss_model::Error::NonFinite), [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) or [`Error::NotPositiveDefinite`]
     /// naming the parameter (`R`, `P0`, `sigma_vx`, `p`, …).
     pub fn validate(&self) -> Result<()> {
         self.process_noise.validate()?;
@@ -304,7 +304,7 @@ impl<const M: usize> From<&Innovation<M>> for UpdateSummary {
 /// filter on the CVLC model: a [`Tracker`].
 ///
 /// # Errors
-/// [`Tracker::step`] fails with [`Error::TimeWentBackwards`], [`Error::NonFinite`] (the
+/// [`Tracker::step`] fails with [`TimeReversed`](cv2x_rss_model::Error::TimeReversed), [`NonFinite`](cv2x_rss_model::Error::NonFinite) (the
 /// epoch's time), [`Error::NoFixYet`] before the first usable fix, or a numerical error
 /// of the filter (which is then unchanged). Estimator failures are not errors.
 ///
@@ -571,7 +571,7 @@ impl<E: PositionEstimator> Tracker for Filtered<E> {
     fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
         let t = finite("time_s", epoch.time_s)?;
         if let Some(previous_s) = self.last_time_s.filter(|&p| t < p) {
-            return Err(Error::TimeWentBackwards { previous_s, current_s: t });
+            return Err(time_reversed(previous_s, t));
         }
         self.last_time_s = Some(t);
         self.last_update = None;

@@ -31,7 +31,7 @@
 
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
-use crate::error::{Error, Result, finite};
+use crate::error::{Result, finite, invalid, non_finite};
 use crate::filter::{Filter, Gate, Innovation, check_estimate, check_measurement, innovate, step_length};
 use crate::linalg::{robust_cholesky, symmetrize, validate_covariance};
 use crate::models::{ObservationModel, ProcessModel};
@@ -72,13 +72,13 @@ impl<P: ProcessModel, S: SigmaPoints> Ukf<P, S> {
     /// A filter starting from `initial` at instant `time_s`.
     ///
     /// # Errors
-    /// [`Error::NonFinite`] for a non-finite time or state; the initial covariance not
-    /// symmetric positive definite (name `P0`); [`Error::InvalidParameter`] (name
+    /// [`NonFinite`](cv2x_rss_model::Error::NonFinite) for a non-finite time or state; the initial covariance not
+    /// symmetric positive definite (name `P0`); [`InvalidParameter`](cv2x_rss_model::Error::InvalidParameter) (name
     /// `sigma_points`) if the sigma points break the [`SigmaPoints`] contract.
     pub fn new(process: P, sigma: S, initial: StateAndCovariance, time_s: f64) -> Result<Self> {
         finite("time_s", time_s)?;
         if initial.state().iter().any(|v| !v.is_finite()) {
-            return Err(Error::NonFinite { name: "x0" });
+            return Err(non_finite("x0"));
         }
         let P0 = validate_covariance("P0", initial.covariance())?;
         let n = sigma.num_sigmas();
@@ -88,11 +88,11 @@ impl<P: ProcessModel, S: SigmaPoints> Ukf<P, S> {
             || sigma.covariance_weights().len() != n
             || (sum - 1.0).abs() > 1e-9
         {
-            return Err(Error::InvalidParameter {
-                name: "sigma_points",
-                value: sum,
-                reason: "need num_sigmas mean and covariance weights, mean weights summing to 1",
-            });
+            return Err(invalid(
+                "sigma_points",
+                sum,
+                "need num_sigmas mean and covariance weights, mean weights summing to 1",
+            ));
         }
         Ok(Ukf {
             process,

@@ -11,7 +11,7 @@
 //! missing √n, a 10 instead of 10·log10, a dof slip at n = 1) fails.
 
 use approx::assert_relative_eq;
-use cv2x_crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, Method, P0Mode};
+use cv2x_crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, FitMethod, P0Mode};
 use cv2x_rss_model::{Beacon, RsuId};
 use rand_distr::{Distribution, Normal};
 
@@ -83,7 +83,7 @@ fn the_paper_average_is_unbiased_but_has_the_larger_spread_its_formula_predicts(
     let se_paper = SIGMA / 10.0 / 4.0 * (ell.iter().map(|l| 1.0 / (n as f64 * l * l)).sum::<f64>()).sqrt();
     // The theoretical ratio here is 1.43, so the comparison below is not a coin toss.
     assert!(se_paper > 1.3 * se_ls);
-    let paper = Calibrator::new(CalibrationConfig { method: Method::PaperAverage, ..Default::default() }).unwrap();
+    let paper = Calibrator::new(CalibrationConfig { method: FitMethod::PaperAverage, ..Default::default() }).unwrap();
     let ls = Calibrator::new(CalibrationConfig::default()).unwrap();
     let (mut gp, mut gl, mut se_reported) = (Vec::new(), Vec::new(), Vec::new());
     for rep in 0..REPS {

@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use cv2x_crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, Method, P0Mode};
+use cv2x_crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, FitMethod, P0Mode};
 use cv2x_rss_model::{Beacon, Deployment, LogDistance, Position, Rsu, RsuId};
 use proptest::prelude::*;
 use rand::SeedableRng;
@@ -55,7 +55,7 @@ proptest! {
     ) {
         let d = deployment(&rsus);
         let beacons = exact_beacons(&rsus, -40.0, copies);
-        for method in [Method::LeastSquares, Method::PaperAverage] {
+        for method in [FitMethod::LeastSquares, FitMethod::PaperAverage] {
             let cal = Calibrator::new(CalibrationConfig { method, ..Default::default() }).unwrap().calibrate(&d, &beacons);
             for e in &cal.rsus {
                 let truth = rsus[e.rsu.0 as usize].2;
@@ -126,7 +126,7 @@ proptest! {
             .iter()
             .map(|&(r, s, p)| Beacon { receiver: RsuId(r), sender: RsuId(s), time_s: 0.0, rssi_dbm: p })
             .collect();
-        for method in [Method::LeastSquares, Method::PaperAverage] {
+        for method in [FitMethod::LeastSquares, FitMethod::PaperAverage] {
             let cal = Calibrator::new(CalibrationConfig { method, ..Default::default() }).unwrap().calibrate(&d, &beacons);
             let b = cal.beacons;
             prop_assert_eq!(b.total, beacons.len());

@@ -66,9 +66,15 @@ fn predicting_to_the_same_instant_is_a_no_op_and_backwards_is_an_error() {
     let before = *ukf.estimate();
     ukf.predict_to(3.0).unwrap();
     assert_eq!(*ukf.estimate(), before);
-    assert_eq!(ukf.predict_to(2.9), Err(Error::TimeWentBackwards { previous_s: 3.0, current_s: 2.9 }));
-    assert_eq!(kf.predict_to(2.0), Err(Error::TimeWentBackwards { previous_s: 3.0, current_s: 2.0 }));
-    assert_eq!(kf.predict_to(f64::INFINITY), Err(Error::NonFinite { name: "time_s" }));
+    assert_eq!(
+        ukf.predict_to(2.9),
+        Err(Error::Model(cv2x_rss_model::Error::TimeReversed { previous_s: 3.0, time_s: 2.9 }))
+    );
+    assert_eq!(
+        kf.predict_to(2.0),
+        Err(Error::Model(cv2x_rss_model::Error::TimeReversed { previous_s: 3.0, time_s: 2.0 }))
+    );
+    assert_eq!(kf.predict_to(f64::INFINITY), Err(Error::Model(cv2x_rss_model::Error::NonFinite { name: "time_s" })));
     // The failed calls left the filters untouched.
     assert_eq!(*ukf.estimate(), before);
     assert_abs_diff_eq!(kf.time_s(), 3.0);
@@ -84,7 +90,13 @@ fn bad_initial_conditions_are_typed_errors() {
         Err(Error::NotPositiveDefinite { name: "P0", .. })
     ));
     let nan = StateAndCovariance::new(Vector4::new(f64::NAN, 0.0, 0.0, 0.0), Matrix4::identity());
-    assert!(matches!(KalmanFilter::new(cv, nan, 0.0), Err(Error::NonFinite { name: "x0" })));
+    assert!(matches!(
+        KalmanFilter::new(cv, nan, 0.0),
+        Err(Error::Model(cv2x_rss_model::Error::NonFinite { name: "x0" }))
+    ));
     let ok = StateAndCovariance::new(x, Matrix4::identity());
-    assert!(matches!(KalmanFilter::new(cv, ok, f64::NAN), Err(Error::NonFinite { name: "time_s" })));
+    assert!(matches!(
+        KalmanFilter::new(cv, ok, f64::NAN),
+        Err(Error::Model(cv2x_rss_model::Error::NonFinite { name: "time_s" }))
+    ));
 }

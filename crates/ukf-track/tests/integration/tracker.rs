@@ -7,8 +7,9 @@
 use std::collections::BTreeMap;
 
 use approx::assert_relative_eq;
-use cv2x_rss_model::{MethodId, 
-    Epoch, Estimate, EstimateFlags, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker,
+use cv2x_rss_model::{
+    Epoch, Estimate, EstimateFlags, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId,
+    Tracker,
 };
 use cv2x_ukf_track::{
     Coarse, Error, FilterKind, Filtered, InitialCovariance, InitialVelocity, MeasurementNoise, ObservationConfig,
@@ -151,8 +152,11 @@ fn a_track_needs_a_first_fix_and_time_must_not_go_backwards() {
     assert_eq!(tr.step(&epoch(0.1, 3)), Err(Error::NoFixYet { time_s: 0.1 }));
     assert!(matches!(tr.coarse_outcome(), Coarse::Failed(_)));
     assert!(tr.step(&epoch(0.2, 3)).is_ok());
-    assert_eq!(tr.step(&epoch(0.15, 3)), Err(Error::TimeWentBackwards { previous_s: 0.2, current_s: 0.15 }));
-    assert_eq!(tr.step(&epoch(f64::NAN, 3)), Err(Error::NonFinite { name: "time_s" }));
+    assert_eq!(
+        tr.step(&epoch(0.15, 3)),
+        Err(Error::Model(cv2x_rss_model::Error::TimeReversed { previous_s: 0.2, time_s: 0.15 }))
+    );
+    assert_eq!(tr.step(&epoch(f64::NAN, 3)), Err(Error::Model(cv2x_rss_model::Error::NonFinite { name: "time_s" })));
     // After a reset a new track may start anywhere in time.
     tr.reset();
     assert!(matches!(tr.coarse_outcome(), Coarse::None));
@@ -309,13 +313,19 @@ fn invalid_configurations_name_the_parameter() {
     ));
     let mut bad_v = TrackerConfig::cvlc();
     bad_v.initialisation.covariance = InitialCovariance::FromFix { sigma_vx: -1.0, sigma_vy: 1.0 };
-    assert!(matches!(bad_v.validate(), Err(Error::InvalidParameter { name: "sigma_vx", .. })));
-    assert!(matches!(TrackerConfig::cvlc().with_gate(1.5).validate(), Err(Error::InvalidParameter { name: "p", .. })));
+    assert!(matches!(
+        bad_v.validate(),
+        Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "sigma_vx", .. }))
+    ));
+    assert!(matches!(
+        TrackerConfig::cvlc().with_gate(1.5).validate(),
+        Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "p", .. }))
+    ));
     let bad_q = TrackerConfig {
         process_noise: ProcessNoise::Dwna { sigma_long: f64::NAN, sigma_lat: 1.0 },
         ..TrackerConfig::cvlc()
     };
-    assert_eq!(bad_q.validate(), Err(Error::NonFinite { name: "sigma_long" }));
+    assert_eq!(bad_q.validate(), Err(Error::Model(cv2x_rss_model::Error::NonFinite { name: "sigma_long" })));
     let bad_p0 = TrackerConfig {
         initialisation: cv2x_ukf_track::Initialisation {
             velocity: InitialVelocity::Zero,
