@@ -31,7 +31,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&dir)?;
 
     let n_rsus = 67u32;
-    let rsu_pos = |i: u32| (f64::from(i) * 30.0, if i % 2 == 0 { -1.0 } else { 15.0 });
+    let rsu_pos = |i: u32| (f64::from(i) * 30.0, if i.is_multiple_of(2) { -1.0 } else { 15.0 });
     let mut rsus = String::from("rsu,x,y\n");
     for i in 0..n_rsus {
         let (x, y) = rsu_pos(i);

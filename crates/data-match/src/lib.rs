@@ -5,8 +5,9 @@
 //!
 //! # Brief overview
 //!
-//! - [`RsuTable`]: `rsus.csv`, positions in metres or degrees (converted to a local
-//!   east-north frame, [`geo::LocalFrame`], and back), optional per-RSU P0 and γ;
+//! - [`RsuTable`] (from `cv2x-formats`, which owns every file format): `rsus.csv`,
+//!   positions in metres or degrees (converted to a local east-north frame,
+//!   [`geo::LocalFrame`], and back), optional per-RSU P0 and γ;
 //! - [`Matcher`]: add any number of vehicle logs, RSU logs and beacon logs, then
 //!   [`Matcher::finish`] streams out [`MatchedSnapshot`]s (a [`Snapshot`] plus which log
 //!   gave each reading) in (MAC, time) order, and returns the beacons and a [`Report`];
@@ -16,13 +17,14 @@
 //! - [`Report`]: for every file, records = used + merged + rejected, rejections by
 //!   [`RejectReason`] with file and line; text via `Display`, JSON via
 //!   [`Report::to_json`];
-//! - [`SnapshotWriter`]: writes `snapshots.csv`;
+//! - [`SnapshotWriter`] (from `cv2x-formats`): writes `snapshots.csv`;
 //! - [`load`] / [`load_with`]: everything above from file paths in one call — what the
 //!   `cv2x-loca match` and `localize` commands use.
 //!
 //! The matching rules (how instants form, how readings of one link merge, what an
 //! exact duplicate is) are in [`matcher`]; timestamps and their formats in [`time`];
-//! memory bounds in [`sort`]. File formats: `docs/formats.md` of the repository.
+//! memory bounds in [`sort`]. File formats: `docs/formats.md` of the repository, read
+//! with `cv2x-formats`' line-exact reader.
 //!
 //! # Example
 //! ```
@@ -61,25 +63,26 @@
 //! # Ok::<(), cv2x_data_match::Error>(())
 //! ```
 
+mod clock;
 pub mod error;
-pub mod fields;
-pub mod geo;
-pub mod lines;
 pub mod matcher;
+mod rejections;
 pub mod report;
-pub mod rsu_table;
 pub mod sort;
-pub mod time;
-pub mod writer;
+mod window;
 
 use std::path::PathBuf;
 
 use cv2x_rss_model::{Beacon, Snapshot};
 pub use error::{Error, Result};
 pub use matcher::{ClockOffset, Finished, MatchConfig, MatchedSnapshot, Matcher, Sources};
-pub use report::{FileReport, LogKind, RejectReason, Rejection, Report};
-pub use rsu_table::{CoordinateKind, OutputPosition, RsuEntry, RsuTable};
-pub use writer::{SNAPSHOT_HEADER, SnapshotWriter};
+pub use report::{FileReport, RejectReason, Rejection, Report};
+
+// The file formats this crate reads and writes are `cv2x-formats`'; re-exported so
+// that a user of the matcher needs one dependency.
+pub use cv2x_formats::{
+    CoordinateKind, LogKind, OutputPosition, RsuEntry, RsuTable, SNAPSHOT_HEADER, SnapshotWriter, geo, time,
+};
 
 /// The input files of a run.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

@@ -62,21 +62,25 @@
 //! twice (clock offsets, then matching). Beacons are kept in memory (the C-RSU stage
 //! needs all of them at once), 32 bytes each.
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
-use cv2x_rss_model::{Beacon, MacAddress, Reading, RsuId, Snapshot};
+use cv2x_formats::{FieldError, FieldErrorKind, LogFields, LogKind, LogReader, LogRow, RsuTable};
+use cv2x_rss_model::{Beacon, MacAddress, Reading, RsuId, Snapshot, param};
 
+pub use cv2x_formats::{MatchedSnapshot, Sources};
+
+pub use crate::clock::ClockOffset;
+
+use crate::clock::{corrected_time, estimate_clock_offsets};
 use crate::error::{Error, Result};
-use crate::fields::{Columns, NumberError, parse_mac, parse_number, parse_rsu_id, show};
-use crate::lines::{CsvFile, Fields, Row};
-use crate::report::{FileReport, LogKind, RejectReason, Rejection, Report};
-use crate::rsu_table::RsuTable;
+use crate::rejections::RejectionLog;
+use crate::report::{FileReport, RejectReason, Report};
 use crate::sort::{
     KIND_RSU, KIND_VEHICLE, LINE_BITS, Rec, Sorted, Sorter, f64_key, key_f64, origin, origin_file, origin_line,
 };
-use crate::time::parse_timestamp;
+use crate::window::{Window, Windower};
 
 /// Options of a matching run. `MatchConfig::default()` gives the documented defaults.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,54 +122,20 @@ impl MatchConfig {
     /// Checks the options.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] for a negative or non-finite tolerance, a non-finite or
-    /// empty RSSI range, or a zero sort buffer.
+    /// [`Error::Model`] ([`cv2x_rss_model::Error::InvalidParameter`]) for a negative or
+    /// non-finite tolerance, a non-finite or empty RSSI range, or a zero sort buffer.
     pub fn validate(&self) -> Result<()> {
-        let bad = |name, value: String, reason| Err(Error::InvalidConfig { name, value, reason });
-        if !(self.tolerance_s.is_finite() && self.tolerance_s >= 0.0) {
-            return bad("tolerance_s", self.tolerance_s.to_string(), "must be finite and non-negative");
-        }
+        param::non_negative("tolerance_s", self.tolerance_s)?;
         let (lo, hi) = self.rssi_range_dbm;
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-            return bad("rssi_range_dbm", format!("({lo}, {hi})"), "must be finite with min ≤ max");
+            let value = format!("({lo}, {hi})");
+            return Err(
+                cv2x_rss_model::Error::invalid_text("rssi_range_dbm", value, "must be finite with min ≤ max").into()
+            );
         }
-        if self.sort_buffer_records == 0 {
-            return bad("sort_buffer_records", "0".into(), "must be at least 1");
-        }
+        param::at_least("sort_buffer_records", self.sort_buffer_records, 1)?;
         Ok(())
     }
-}
-
-/// Which logs contributed to a snapshot reading.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Sources {
-    /// Only the vehicle log G_j.
-    Vehicle,
-    /// Only the RSU log G_i.
-    Rsu,
-    /// Both logs.
-    Both,
-}
-
-impl Sources {
-    /// The word written in `snapshots.csv`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Sources::Vehicle => "vehicle",
-            Sources::Rsu => "rsu",
-            Sources::Both => "both",
-        }
-    }
-}
-
-/// A snapshot with the provenance of each reading.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MatchedSnapshot {
-    /// The snapshot (readings sorted by RSU id).
-    pub snapshot: Snapshot,
-    /// `sources[k]` says which logs gave `snapshot.readings[k]`.
-    pub sources: Vec<Sources>,
 }
 
 /// What [`Matcher::finish`] returns besides the snapshots.
@@ -217,39 +187,11 @@ impl std::fmt::Debug for Matcher {
     }
 }
 
-/// The rejection bookkeeping shared by the reading and the matching phase.
-struct RejectionLog {
-    listed: Vec<Rejection>,
-    not_listed: u64,
-    max_listed: usize,
-    sink: Option<(Box<dyn Write + Send>, String)>,
-}
-
-impl RejectionLog {
-    fn reject(&mut self, file: &mut FileReport, line: u64, reason: RejectReason, detail: String) -> Result<()> {
-        file.rejected += 1;
-        *file.rejected_by_reason.entry(reason).or_insert(0) += 1;
-        if let Some((w, path)) = &mut self.sink {
-            let row = csv_row(&[&file.path, &line.to_string(), reason.label(), &detail]);
-            w.write_all(row.as_bytes()).map_err(|e| Error::io(path.as_str(), e))?;
-        }
-        if self.listed.len() < self.max_listed {
-            self.listed.push(Rejection { path: file.path.clone(), line, reason, detail });
-        } else {
-            self.not_listed += 1;
-        }
-        Ok(())
-    }
-}
-
-const READING_COLUMNS: [&str; 4] = ["mac", "timestamp", "rsu", "rssi"];
-const BEACON_COLUMNS: [&str; 4] = ["receiver", "sender", "timestamp", "rssi"];
-
 impl Matcher {
     /// A matcher for the RSUs of `rsus`.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] if `config` is invalid (see [`MatchConfig::validate`]).
+    /// [`Error::Model`] if `config` is invalid (see [`MatchConfig::validate`]).
     pub fn new(rsus: &RsuTable, config: MatchConfig) -> Result<Self> {
         config.validate()?;
         let dir = config.temp_dir.clone().unwrap_or_else(std::env::temp_dir);
@@ -284,9 +226,9 @@ impl Matcher {
     /// Adds a vehicle log G_j (`mac,timestamp,rsu,rssi`); `path` names it in the report.
     ///
     /// # Errors
-    /// [`Error::Io`], [`Error::MissingHeader`], [`Error::MissingColumn`],
-    /// [`Error::DuplicateColumn`], [`Error::TooLarge`]. Bad records are not errors: they
-    /// are rejected and counted in the report.
+    /// [`Error::Format`] (the file cannot be read, has no header, lacks a column or
+    /// repeats one), [`Error::TooLarge`]. Bad records are not errors: they are rejected
+    /// and counted in the report.
     pub fn add_vehicle_log(&mut self, reader: impl Read, path: &str) -> Result<()> {
         self.add_readings(LogKind::VehicleLog, reader, path)
     }
@@ -305,28 +247,27 @@ impl Matcher {
     /// # Errors
     /// As [`Matcher::add_vehicle_log`].
     pub fn add_beacon_log(&mut self, reader: impl Read, path: &str) -> Result<()> {
-        let (mut csv, cols, file) = self.open(LogKind::Beacons, reader, path, &BEACON_COLUMNS)?;
-        let col = |k| cols.required(k, &BEACON_COLUMNS, path);
-        let (c_recv, c_send, c_time, c_rssi) = (col(0)?, col(1)?, col(2)?, col(3)?);
-        while let Some(row) = csv.next_row()? {
+        let (mut log, file) = self.open(LogKind::Beacons, reader, path)?;
+        while let Some(row) = log.next_row()? {
             let Some((line, rec)) = counted(row, &mut self.files[file], path)? else { continue };
-            let parsed = (|| {
-                let rec = check_width(rec, cols.width)?;
-                let time = timestamp(rec.get(c_time))?;
-                let receiver = self.rsu_id(rec.get(c_recv), "receiver")?;
-                let sender = self.rsu_id(rec.get(c_send), "sender")?;
-                if receiver == sender {
-                    return Err((RejectReason::SelfBeacon, format!("receiver = sender = {receiver}")));
-                }
-                let rssi_dbm = self.rssi(rec.get(c_rssi))?;
-                Ok(Beacon { receiver: RsuId(receiver), sender: RsuId(sender), time_s: time, rssi_dbm })
-            })();
-            match parsed {
+            match rec.map_err(rejection).and_then(|f| self.beacon(&f)) {
                 Ok(b) => self.beacons.push((b, origin(file, line))),
                 Err((reason, detail)) => self.log.reject(&mut self.files[file], line, reason, detail)?,
             }
         }
         Ok(())
+    }
+
+    /// Parses and checks a beacon record, in the order of [`RejectReason`].
+    fn beacon(&self, f: &LogFields<'_>) -> std::result::Result<Beacon, (RejectReason, String)> {
+        let time_s = f.timestamp().map_err(rejection)?;
+        let receiver = self.known(f.receiver(), "receiver")?;
+        let sender = self.known(f.sender(), "sender")?;
+        if receiver == sender {
+            return Err((RejectReason::SelfBeacon, format!("receiver = sender = {receiver}")));
+        }
+        let rssi_dbm = self.rssi(f.rssi())?;
+        Ok(Beacon { receiver: RsuId(receiver), sender: RsuId(sender), time_s, rssi_dbm })
     }
 
     /// Adds a log file of the given kind, opened from `path`.
@@ -336,7 +277,7 @@ impl Matcher {
     pub fn add_path(&mut self, kind: LogKind, path: &Path) -> Result<()> {
         let name = path.display().to_string();
         // No BufReader: the line reader reads into its own 64 KiB buffer.
-        let f = std::fs::File::open(path).map_err(|e| Error::io(&name, e))?;
+        let f = std::fs::File::open(path).map_err(|e| cv2x_formats::Error::io(&name, e))?;
         match kind {
             LogKind::VehicleLog => self.add_vehicle_log(f, &name),
             LogKind::RsuLog => self.add_rsu_log(f, &name),
@@ -344,47 +285,26 @@ impl Matcher {
         }
     }
 
-    /// Opens a CSV log: reads the header, finds the columns, registers the file.
-    fn open<R: Read>(
-        &mut self,
-        kind: LogKind,
-        reader: R,
-        path: &str,
-        wanted: &[&'static str],
-    ) -> Result<(CsvFile<R>, Columns, usize)> {
+    /// Opens a log: reads the header, finds the columns, registers the file.
+    fn open<R: Read>(&mut self, kind: LogKind, reader: R, path: &str) -> Result<(LogReader<R>, usize)> {
         let file = self.files.len();
         if file >= 1 << (64 - LINE_BITS) {
             return Err(Error::TooLarge { path: path.to_owned(), what: "number of input files" });
         }
-        let (csv, header) = CsvFile::open(reader, path)?;
-        let cols = Columns::find(&header, path, wanted)?;
-        for k in 0..wanted.len() {
-            cols.required(k, wanted, path)?;
-        }
+        let log = LogReader::open(kind, reader, path)?;
         let mut report = FileReport::new(path, kind);
-        report.ignored_columns.clone_from(&cols.ignored);
-        report.blank_lines = csv.line() - 1;
+        report.ignored_columns = log.ignored_columns().to_vec();
+        report.blank_lines = log.header_line() - 1;
         self.files.push(report);
-        Ok((csv, cols, file))
+        Ok((log, file))
     }
 
     fn add_readings(&mut self, kind: LogKind, reader: impl Read, path: &str) -> Result<()> {
-        let (mut csv, cols, file) = self.open(kind, reader, path, &READING_COLUMNS)?;
-        let col = |k| cols.required(k, &READING_COLUMNS, path);
-        let (c_mac, c_time, c_rsu, c_rssi) = (col(0)?, col(1)?, col(2)?, col(3)?);
+        let (mut log, file) = self.open(kind, reader, path)?;
         let code = if kind == LogKind::RsuLog { KIND_RSU } else { KIND_VEHICLE };
-        while let Some(row) = csv.next_row()? {
+        while let Some(row) = log.next_row()? {
             let Some((line, rec)) = counted(row, &mut self.files[file], path)? else { continue };
-            let parsed = (|| {
-                let rec = check_width(rec, cols.width)?;
-                let f = rec.get(c_mac);
-                let mac = parse_mac(f).ok_or_else(|| (RejectReason::UnparsableMac, format!("mac = `{}`", show(f))))?;
-                let time = timestamp(rec.get(c_time))?;
-                let rsu = self.rsu_id(rec.get(c_rsu), "rsu")?;
-                let rssi = self.rssi(rec.get(c_rssi))?;
-                Ok(Rec::new(code, mac.0, time, rsu, rssi, origin(file, line)))
-            })();
-            match parsed {
+            match rec.map_err(rejection).and_then(|f| self.reading(&f, code, origin(file, line))) {
                 Ok(r) => self.sorter.push(r)?,
                 Err((reason, detail)) => self.log.reject(&mut self.files[file], line, reason, detail)?,
             }
@@ -392,23 +312,31 @@ impl Matcher {
         Ok(())
     }
 
-    /// Parses and checks an RSU id field.
-    fn rsu_id(&self, field: &[u8], name: &str) -> std::result::Result<u32, (RejectReason, String)> {
-        let id = parse_rsu_id(field)
-            .ok_or_else(|| (RejectReason::UnparsableRsuId, format!("{name} = `{}`", show(field))))?;
+    /// Parses and checks a vehicle- or RSU-log record, in the order of [`RejectReason`].
+    fn reading(&self, f: &LogFields<'_>, code: u64, origin: u64) -> std::result::Result<Rec, (RejectReason, String)> {
+        let mac = f.mac().map_err(rejection)?;
+        let time = f.timestamp().map_err(rejection)?;
+        let rsu = self.known(f.rsu(), "rsu")?;
+        let rssi = self.rssi(f.rssi())?;
+        Ok(Rec::new(code, mac.0, time, rsu, rssi, origin))
+    }
+
+    /// An RSU id field that parsed, if the RSU is in the table.
+    fn known(
+        &self,
+        id: std::result::Result<u32, FieldError>,
+        name: &str,
+    ) -> std::result::Result<u32, (RejectReason, String)> {
+        let id = id.map_err(rejection)?;
         if self.ids.binary_search(&id).is_err() {
             return Err((RejectReason::UnknownRsu, format!("{name} = {id} is not in the RSU table")));
         }
         Ok(id)
     }
 
-    /// Parses and checks an RSSI field.
-    fn rssi(&self, field: &[u8]) -> std::result::Result<f64, (RejectReason, String)> {
-        let v = parse_number(field).map_err(|e| match e {
-            NumberError::NonFinite => (RejectReason::NonFiniteRssi, format!("rssi = `{}`", show(field))),
-            NumberError::Empty => (RejectReason::UnparsableRssi, "rssi is empty".to_owned()),
-            NumberError::Syntax => (RejectReason::UnparsableRssi, format!("rssi = `{}`", show(field))),
-        })?;
+    /// An RSSI field that parsed, if it is within the accepted range.
+    fn rssi(&self, v: std::result::Result<f64, FieldError>) -> std::result::Result<f64, (RejectReason, String)> {
+        let v = v.map_err(rejection)?;
         let (lo, hi) = self.config.rssi_range_dbm;
         if !(lo..=hi).contains(&v) {
             return Err((RejectReason::RssiOutOfRange, format!("rssi = {v} dBm is outside [{lo}, {hi}]")));
@@ -436,7 +364,7 @@ impl Matcher {
         if let Some((w, name)) = &mut self.log.sink {
             w.flush().map_err(|e| Error::io(name.as_str(), e))?;
         }
-        let mut rejected_by_reason = std::collections::BTreeMap::new();
+        let mut rejected_by_reason = BTreeMap::new();
         for f in &self.files {
             for (r, n) in &f.rejected_by_reason {
                 *rejected_by_reason.entry(*r).or_insert(0) += n;
@@ -480,7 +408,7 @@ impl Matcher {
         stats: &mut Stats,
     ) -> Result<()> {
         let mut merged = sorted.merge()?;
-        let shift: std::collections::BTreeMap<u32, f64> = offsets.iter().map(|o| (o.rsu.0, o.offset_s)).collect();
+        let shift: BTreeMap<u32, f64> = offsets.iter().map(|o| (o.rsu.0, o.offset_s)).collect();
         // Corrected times move by at most this much, so a record can be released from
         // the reorder heap once the raw stream is this far past it (plus 1 ms of slack
         // for the microsecond rounding).
@@ -625,85 +553,6 @@ impl Matcher {
     }
 }
 
-/// The estimated clock offset of one RSU's log relative to the vehicle clocks.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ClockOffset {
-    /// The RSU.
-    pub rsu: RsuId,
-    /// Mean of (RSU-log time − vehicle-log time) over the paired readings, rounded to
-    /// the microsecond (s). RSU-log times of this RSU are corrected by subtracting it.
-    pub offset_s: f64,
-    /// The number of (vehicle, instant) pairs it was estimated from.
-    pub pairs: u64,
-}
-
-/// Rounds a time to the microsecond (if it is small enough for that to be exact).
-fn round_us(t: f64) -> f64 {
-    let us = t * 1e6;
-    if us.abs() < 4.0e15 { (us.round() / 1e6) + 0.0 } else { t }
-}
-
-/// The time a record is matched at: RSU-log times corrected by their RSU's offset.
-fn corrected_time(r: &Rec, shift: &std::collections::BTreeMap<u32, f64>) -> f64 {
-    let t = r.time_s();
-    if r.kind() != KIND_RSU {
-        return t;
-    }
-    match shift.get(&r.rsu()) {
-        Some(&d) => round_us(t - d),
-        None => t,
-    }
-}
-
-/// The estimation pass: windows on the raw times; for every window in which RSU i's link
-/// appears in both logs, the difference of the earliest RSU-log time and the earliest
-/// vehicle-log time of that link is one sample of RSU i's clock offset. The estimate is
-/// the mean of the samples (summed in stream order, which does not depend on the input
-/// order), rounded to the microsecond; RSUs without a sample, or with an estimate of
-/// zero, are not corrected and not listed.
-fn estimate_clock_offsets(sorted: &Sorted, tolerance_s: f64) -> Result<Vec<ClockOffset>> {
-    let mut merged = sorted.merge()?;
-    let mut acc: std::collections::BTreeMap<u32, (f64, u64)> = std::collections::BTreeMap::new();
-    let mut windows = Windower::new(tolerance_s);
-    let mut close = |w: &mut Window| {
-        // Earliest time per (RSU, kind): items arrive in time order.
-        w.items.sort_by_key(|(r, _)| (r.rsu(), r.kind(), r.time));
-        let mut i = 0;
-        while i < w.items.len() {
-            let rsu = w.items[i].0.rsu();
-            let first_vehicle = (w.items[i].0.kind() == KIND_VEHICLE).then_some(w.items[i].1);
-            let mut first_rsu = None;
-            while i < w.items.len() && w.items[i].0.rsu() == rsu {
-                if w.items[i].0.kind() == KIND_RSU && first_rsu.is_none() {
-                    first_rsu = Some(w.items[i].1);
-                }
-                i += 1;
-            }
-            if let (Some(v), Some(g)) = (first_vehicle, first_rsu) {
-                let e = acc.entry(rsu).or_insert((0.0, 0));
-                e.0 += g - v;
-                e.1 += 1;
-            }
-        }
-        Ok(())
-    };
-    let mut prev: Option<Rec> = None;
-    while let Some(r) = merged.next()? {
-        if prev.is_some_and(|p| p.same_values(&r)) {
-            continue;
-        }
-        prev = Some(r);
-        windows.push(r, r.time_s(), &mut close)?;
-    }
-    windows.finish(&mut close)?;
-    #[allow(clippy::cast_precision_loss)]
-    Ok(acc
-        .into_iter()
-        .map(|(rsu, (sum, n))| ClockOffset { rsu: RsuId(rsu), offset_s: round_us(sum / n as f64), pairs: n })
-        .filter(|o| o.offset_s.to_bits() != 0.0f64.to_bits())
-        .collect())
-}
-
 /// Counters of the matching phase.
 #[derive(Default)]
 struct Stats {
@@ -712,79 +561,21 @@ struct Stats {
     readings: u64,
 }
 
-/// A window being filled (see the module documentation).
-#[derive(Default)]
-struct Window {
-    mac: u64,
-    start: f64,
-    end: f64,
-    /// The earliest vehicle-log time in the window.
-    instant: Option<f64>,
-    /// The records and the times they are matched at.
-    items: Vec<(Rec, f64)>,
-}
-
-/// Forms windows from records fed in (MAC, time) order.
-struct Windower {
-    tolerance_s: f64,
-    open: bool,
-    w: Window,
-}
-
-impl Windower {
-    fn new(tolerance_s: f64) -> Self {
-        Windower { tolerance_s, open: false, w: Window::default() }
-    }
-
-    /// Adds record `r`, matched at time `t`; `close` gets each window as it closes.
-    fn push(&mut self, r: Rec, t: f64, close: &mut impl FnMut(&mut Window) -> Result<()>) -> Result<()> {
-        let w = &mut self.w;
-        if self.open && w.mac == r.mac && t <= w.end {
-            if r.kind() == KIND_VEHICLE && w.instant.is_none() {
-                w.instant = Some(t);
-                w.end = t + self.tolerance_s;
-            }
-            w.items.push((r, t));
-            return Ok(());
-        }
-        if self.open {
-            close(w)?;
-        }
-        self.open = true;
-        w.mac = r.mac;
-        w.start = t;
-        w.end = t + self.tolerance_s;
-        w.instant = (r.kind() == KIND_VEHICLE).then_some(t);
-        w.items.clear();
-        w.items.push((r, t));
-        Ok(())
-    }
-
-    /// Closes the last window.
-    fn finish(&mut self, close: &mut impl FnMut(&mut Window) -> Result<()>) -> Result<()> {
-        if self.open {
-            self.open = false;
-            close(&mut self.w)?;
-        }
-        Ok(())
-    }
-}
-
 /// Checks a line number fits the packed origin.
 /// Accounts for one row of a log in its file's report: a blank line is counted and
 /// yields `None`; a record is counted, its line number checked (see [`check_line`]),
 /// and returned.
 fn counted<'r>(
-    row: Row<'r>,
+    row: LogRow<'r>,
     report: &mut FileReport,
     path: &str,
-) -> Result<Option<(u64, std::result::Result<&'r crate::lines::Fields, &'static str>)>> {
+) -> Result<Option<(u64, std::result::Result<LogFields<'r>, FieldError>)>> {
     match row {
-        Row::Blank => {
+        LogRow::Blank => {
             report.blank_lines += 1;
             Ok(None)
         }
-        Row::Record(line, rec) => {
+        LogRow::Record(line, rec) => {
             check_line(line, path)?;
             report.records += 1;
             Ok(Some((line, rec)))
@@ -792,6 +583,7 @@ fn counted<'r>(
     }
 }
 
+/// Checks a line number fits the packed origin.
 fn check_line(line: u64, path: &str) -> Result<()> {
     if line >= 1 << LINE_BITS {
         return Err(Error::TooLarge { path: path.to_owned(), what: "line number" });
@@ -799,42 +591,18 @@ fn check_line(line: u64, path: &str) -> Result<()> {
     Ok(())
 }
 
-/// A record with the header's number of fields, or the reason it is malformed.
-fn check_width<'a>(
-    rec: std::result::Result<&'a Fields, &'static str>,
-    width: usize,
-) -> std::result::Result<&'a Fields, (RejectReason, String)> {
-    let rec = rec.map_err(|why| (RejectReason::MalformedLine, why.to_owned()))?;
-    if rec.len() == width {
-        Ok(rec)
-    } else {
-        Err((RejectReason::MalformedLine, format!("{} fields, the header has {width}", rec.len())))
-    }
-}
-
-/// One CSV row (RFC 4180 quoting where needed), with its line terminator.
-fn csv_row(fields: &[&str]) -> String {
-    let mut out = String::new();
-    for (k, f) in fields.iter().enumerate() {
-        if k > 0 {
-            out.push(',');
-        }
-        if f.contains([',', '"', '\n', '\r']) {
-            out.push('"');
-            out.push_str(&f.replace('"', "\"\""));
-            out.push('"');
-        } else {
-            out.push_str(f);
-        }
-    }
-    out.push('\n');
-    out
-}
-
-fn timestamp(field: &[u8]) -> std::result::Result<f64, (RejectReason, String)> {
-    let bad = |why: &dyn std::fmt::Display| {
-        (RejectReason::UnparsableTimestamp, format!("timestamp = `{}`: {why}", show(field)))
+/// The rejection of a field that does not parse.
+fn rejection(e: FieldError) -> (RejectReason, String) {
+    let reason = match e.kind {
+        FieldErrorKind::MalformedLine => RejectReason::MalformedLine,
+        FieldErrorKind::Mac => RejectReason::UnparsableMac,
+        FieldErrorKind::Timestamp => RejectReason::UnparsableTimestamp,
+        FieldErrorKind::RsuId => RejectReason::UnparsableRsuId,
+        FieldErrorKind::NonFiniteRssi => RejectReason::NonFiniteRssi,
+        FieldErrorKind::Rssi => RejectReason::UnparsableRssi,
+        // `FieldErrorKind` is non-exhaustive: a kind added later is at least a line
+        // this version cannot read.
+        _ => RejectReason::MalformedLine,
     };
-    let s = std::str::from_utf8(field).map_err(|_| bad(&"not UTF-8"))?;
-    parse_timestamp(s).map_err(|e| bad(&e))
+    (reason, e.detail)
 }

@@ -20,28 +20,7 @@
 use std::collections::BTreeMap;
 use std::fmt;
 
-/// Which kind of log a file is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LogKind {
-    /// The vehicle log G_j (`vehicle_log.csv`).
-    VehicleLog,
-    /// The RSU log G_i (`rsu_log.csv`).
-    RsuLog,
-    /// The RSU-to-RSU beacon log (`beacons.csv`).
-    Beacons,
-}
-
-impl LogKind {
-    /// A short human name.
-    pub fn label(self) -> &'static str {
-        match self {
-            LogKind::VehicleLog => "vehicle log",
-            LogKind::RsuLog => "RSU log",
-            LogKind::Beacons => "beacon log",
-        }
-    }
-}
+pub use cv2x_formats::LogKind;
 
 /// Why a record was rejected. Checks run in the order of the variants below; a record
 /// gets the first reason that applies.

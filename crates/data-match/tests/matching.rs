@@ -7,6 +7,7 @@ use std::sync::{Arc, Mutex};
 use cv2x_data_match::{
     Error, LogKind, MatchConfig, MatchedSnapshot, Matcher, RejectReason, Report, RsuTable, SnapshotWriter, Sources,
 };
+use cv2x_formats::Error as F;
 use cv2x_rss_model::{MacAddress, RsuId};
 
 const V1: &str = "02:00:00:00:00:01";
@@ -343,24 +344,30 @@ fn the_rejection_log_holds_every_rejection_beyond_the_listing_limit() {
 #[test]
 fn bad_headers_and_configurations_are_errors() {
     let mut m = Matcher::new(&rsus(), MatchConfig::default()).unwrap();
-    assert!(matches!(m.add_vehicle_log("".as_bytes(), "v"), Err(Error::MissingHeader { .. })));
-    assert!(matches!(m.add_vehicle_log("\n\n".as_bytes(), "v"), Err(Error::MissingHeader { .. })));
+    assert!(matches!(m.add_vehicle_log("".as_bytes(), "v"), Err(Error::Format(F::MissingHeader { .. }))));
+    assert!(matches!(m.add_vehicle_log("\n\n".as_bytes(), "v"), Err(Error::Format(F::MissingHeader { .. }))));
     assert!(matches!(
         m.add_vehicle_log("mac,timestamp,rsu\n".as_bytes(), "v"),
-        Err(Error::MissingColumn { column: "rssi", .. })
+        Err(Error::Format(F::MissingColumn { column: "rssi", .. }))
     ));
     assert!(matches!(
         m.add_rsu_log("rsu,mac,timestamp,rssi,rsu\n".as_bytes(), "r"),
-        Err(Error::DuplicateColumn { .. })
+        Err(Error::Format(F::DuplicateColumn { .. }))
     ));
-    assert!(matches!(m.add_beacon_log("\"receiver,sender\n".as_bytes(), "b"), Err(Error::BadHeader { line: 1, .. })));
+    assert!(matches!(
+        m.add_beacon_log("\"receiver,sender\n".as_bytes(), "b"),
+        Err(Error::Format(F::BadHeader { line: 1, .. }))
+    ));
     for bad in [
         MatchConfig { tolerance_s: -0.1, ..MatchConfig::default() },
         MatchConfig { tolerance_s: f64::NAN, ..MatchConfig::default() },
         MatchConfig { rssi_range_dbm: (0.0, -10.0), ..MatchConfig::default() },
         MatchConfig { sort_buffer_records: 0, ..MatchConfig::default() },
     ] {
-        assert!(matches!(Matcher::new(&rsus(), bad), Err(Error::InvalidConfig { .. })));
+        assert!(matches!(
+            Matcher::new(&rsus(), bad),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { .. }))
+        ));
     }
 }
 
@@ -386,6 +393,6 @@ fn load_reads_every_file_and_keeps_the_rsu_table() {
     assert_eq!(m.report.files.len(), 3);
     assert!(matches!(m.rsus.coordinate_kind(), cv2x_data_match::CoordinateKind::Geodetic(_)));
     let missing = cv2x_data_match::Inputs { vehicle_logs: vec![dir.join("nope.csv")], ..inputs.clone() };
-    assert!(matches!(cv2x_data_match::load(&missing, MatchConfig::default()), Err(Error::Io { .. })));
+    assert!(matches!(cv2x_data_match::load(&missing, MatchConfig::default()), Err(Error::Format(F::Io { .. }))));
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -417,8 +417,8 @@ mod tests {
         let text = "rssi,rsu,timestamp,mac\n-60.5,3,2023-03-28T18:40:00.125+0800,02-00-00-00-00-0a\n";
         let rows = read_vehicle_log(text.as_bytes(), "v.csv").unwrap();
         assert_eq!(rows[0].mac, MacAddress::simulated(10));
-        assert_eq!(rows[0].time_s, 1_680_000_000.125);
-        assert_eq!((rows[0].rsu, rows[0].rssi_dbm), (RsuId(3), -60.5));
+        assert_eq!(rows[0].time_s.to_bits(), 1_680_000_000.125f64.to_bits());
+        assert_eq!((rows[0].rsu, rows[0].rssi_dbm.to_bits()), (RsuId(3), (-60.5f64).to_bits()));
     }
 
     #[test]

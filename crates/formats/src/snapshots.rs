@@ -125,8 +125,9 @@ impl<W: Write> SnapshotWriter<W> {
 /// snapshot, in file order. `locatable` is ignored (it follows from the readings).
 ///
 /// # Errors
-/// [`Error::Io`], [`Error::MissingHeader`], [`Error::MissingColumn`] (`mac`,
-/// `timestamp`, `rsu`, `rssi`), or [`Error::Row`] for a row that does not parse.
+/// [`crate::Error::Io`], [`crate::Error::MissingHeader`], [`crate::Error::MissingColumn`]
+/// (`mac`, `timestamp`, `rsu`, `rssi`), or [`crate::Error::Row`] for a row that does not
+/// parse.
 pub fn read_snapshots(reader: impl Read, path: &str) -> Result<Vec<MatchedSnapshot>> {
     const COLUMNS: [&str; 5] = ["mac", "timestamp", "rsu", "rssi", "sources"];
     let mut csv = StrictCsv::open(reader, path, &COLUMNS, &[0, 1, 2, 3], false)?;
