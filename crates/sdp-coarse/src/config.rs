@@ -1,8 +1,8 @@
 //! The estimator's configuration: the penalty f of Eq. 9, the formulation handed to
 //! Clarabel, and the solver's tolerances.
 
-use cv2x_rss_model::MethodId;
 use crate::error::{Error, Result};
+use cv2x_rss_model::{MethodId, param};
 
 /// The convex penalty f of Eq. 9, applied to the auxiliary vector μ of Eq. 14.
 ///
@@ -45,29 +45,36 @@ impl Penalty {
     }
 }
 
-/// How the relaxation of Eq. 14/15 is written for Clarabel.
+/// How the relaxation of Eq. 14/15 is written, and by which solver it is solved.
 ///
-/// Both forms have the same optimal θ (and the same f(μ̂)); they differ in speed and in
-/// what they need to build.
+/// Every form has the same optimal value f(μ̂) and, after the [`TieBreak`], the same θ̂;
+/// they differ in speed and in what they need to build.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 #[non_exhaustive]
 pub enum Formulation {
-    /// The exact second-order-cone form (the default; pure Rust, no BLAS). Each 2×2 LMI
-    /// of Eq. 15 is the rotated cone $s_i\mu_i \ge \beta_i^2$, and since X enters only
-    /// through tr(X), the 3×3 LMI of Eq. 14 is the rotated cone $\tau \ge \|\theta\|^2$
-    /// with τ = tr(X).
+    /// The exact second-order-cone form solved by this crate's dedicated dense
+    /// interior-point method (the default; pure Rust, no allocation in the solver):
+    /// the program of [`Formulation::SecondOrderCone`], row for row, with the Newton
+    /// system reduced to a dense 5 × 5 matrix for ℓ∞. About 20× faster than Clarabel on
+    /// the same program (`docs/performance.md`).
     #[default]
+    Dedicated,
+    /// The exact second-order-cone form solved by Clarabel. Each 2×2 LMI of Eq. 15 is
+    /// the rotated cone $s_i\mu_i \ge \beta_i^2$, and since X enters only through tr(X),
+    /// the 3×3 LMI of Eq. 14 is the rotated cone $\tau \ge \|\theta\|^2$ with τ = tr(X).
     SecondOrderCone,
     /// The literal SDP with Clarabel's PSD cone: the 2×2 and 3×3 LMIs as written in
     /// Eq. 14/15. Needs the `psd-cone` cargo feature (BLAS/LAPACK); without it, asking
-    /// for this form is [`Error::Unavailable`].
+    /// for this form is [`Error::Unavailable`]. Its tie-break program is the
+    /// second-order-cone one, solved by Clarabel.
     PsdCone,
 }
 
 impl Formulation {
-    /// A short lower-case name (`"soc"`, `"psd"`).
+    /// A short lower-case name (`"dedicated"`, `"soc"`, `"psd"`).
     pub fn name(self) -> &'static str {
         match self {
+            Formulation::Dedicated => "dedicated",
             Formulation::SecondOrderCone => "soc",
             Formulation::PsdCone => "psd",
         }
@@ -76,8 +83,43 @@ impl Formulation {
     /// Whether this build can solve the formulation.
     pub fn is_available(self) -> bool {
         match self {
-            Formulation::SecondOrderCone => true,
+            Formulation::Dedicated | Formulation::SecondOrderCone => true,
             Formulation::PsdCone => cfg!(feature = "psd-cone"),
+        }
+    }
+}
+
+/// Which point of the optimal set of Eq. 14 a fix reports when the optimum is not unique.
+///
+/// When the readings that fix the optimal value come from RSUs on one line (three RSUs
+/// on one side of a road), the optimal set is a segment across that line, metres long:
+/// along it the relaxation gap trades against the distance to the line, at the same
+/// optimal value. Interior-point solvers stop somewhere inside it, each at its own
+/// point; a tie-break makes the fix a property of the program instead of the solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+#[non_exhaustive]
+pub enum TieBreak {
+    /// The point of the optimal set with the **largest relaxation gap**
+    /// $\operatorname{tr}X - \|\theta\|^2$ (the default). A second program over the
+    /// optimal set, f(μ) ≤ f(μ̂)·(1 + δ) with δ = 10·[`SdpConfig::tolerance`],
+    /// maximizes τ − ‖θ‖² — concave, so its maximizer is unique, frame-invariant and,
+    /// where the optimum of Eq. 14 is unique, that optimum. On a segment across an RSU
+    /// line it is the segment's centre, the foot of the perpendicular on the line
+    /// (measured to give lower errors than the solvers' own points: `docs/sdp-coarse.md`).
+    /// Both solvers solve the same second program, so they return the same point.
+    #[default]
+    MaxGap,
+    /// No second program: the point the solver stops at (one solve; which point of a
+    /// non-unique optimal set it is depends on the solver).
+    SolverPoint,
+}
+
+impl TieBreak {
+    /// A short lower-case name (`"max_gap"`, `"solver_point"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TieBreak::MaxGap => "max_gap",
+            TieBreak::SolverPoint => "solver_point",
         }
     }
 }
@@ -90,10 +132,13 @@ impl Formulation {
 pub struct SdpConfig {
     /// The penalty f of Eq. 9. Default ℓ∞ (the paper's derivation).
     pub penalty: Penalty,
-    /// The form handed to Clarabel. Default [`Formulation::SecondOrderCone`].
+    /// The form of the program and its solver. Default [`Formulation::Dedicated`].
     pub formulation: Formulation,
-    /// Clarabel's absolute and relative duality-gap tolerance and its feasibility
-    /// tolerance (`tol_gap_abs`, `tol_gap_rel`, `tol_feas`), applied to the normalized
+    /// The point reported when the optimum is not unique. Default [`TieBreak::MaxGap`].
+    pub tie_break: TieBreak,
+    /// The solver's absolute and relative duality-gap tolerance and its feasibility
+    /// tolerance (Clarabel's `tol_gap_abs`, `tol_gap_rel`, `tol_feas`; the dedicated
+    /// solver uses the same three with the same meaning), applied to the normalized
     /// problem (see the crate docs). Default `1e-8`, Clarabel's own default: on noisy
     /// road instances every penalty then ends `Solved`, while at `1e-9` and below a few
     /// per thousand stop at `AlmostSolved` (ℓ2 most often), because the problem's
@@ -102,12 +147,12 @@ pub struct SdpConfig {
     /// scale: ≲ 10 µm at `1e-8`, ≲ 0.2 µm at `1e-10` for noise-free road-sized
     /// instances (see `docs/sdp-coarse.md`). Must lie in `[1e-14, 1e-3]`.
     pub tolerance: f64,
-    /// Clarabel's iteration cap (`max_iter`). Default 100; a well-posed instance takes
-    /// about 10–20 iterations. Must be at least 1.
+    /// The solver's iteration cap per program (Clarabel's `max_iter`). Default 100; a
+    /// well-posed instance takes about 10–20 iterations. Must be at least 1.
     pub max_iterations: u32,
     /// Reuse one Clarabel solver per thread and problem shape, updating its data in
     /// place (`update_A`, `update_b`) instead of building and analysing the problem
-    /// anew. Default `true`. The fix is bit-for-bit the same either way (the crate
+    /// anew; for the dedicated solver, reuse the thread's workspace. Default `true`. The fix is bit-for-bit the same either way (the crate
     /// disables Clarabel's data equilibration, the only state a reused solver would
     /// carry over; see the crate docs), so this only changes the speed.
     pub reuse_solver: bool,
@@ -120,7 +165,8 @@ impl Default for SdpConfig {
     fn default() -> Self {
         SdpConfig {
             penalty: Penalty::LInf,
-            formulation: Formulation::SecondOrderCone,
+            formulation: Formulation::Dedicated,
+            tie_break: TieBreak::MaxGap,
             tolerance: 1e-8,
             max_iterations: 100,
             reuse_solver: true,
@@ -143,22 +189,12 @@ impl SdpConfig {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the field (`tolerance`, `max_iterations`); [`Error::Unavailable`] for a formulation this build lacks.
+    /// [`Error::Model`] with [`cv2x_rss_model::Error::InvalidParameter`] naming the field
+    /// (`tolerance`, `max_iterations`); [`Error::Unavailable`] for a formulation this
+    /// build lacks.
     pub fn validate(&self) -> Result<()> {
-        if !(self.tolerance.is_finite() && (Self::MIN_TOLERANCE..=Self::MAX_TOLERANCE).contains(&self.tolerance)) {
-            return Err(Error::InvalidParameter {
-                name: "tolerance",
-                value: self.tolerance,
-                reason: "must be finite and lie in [1e-14, 1e-3]",
-            });
-        }
-        if self.max_iterations == 0 {
-            return Err(Error::InvalidParameter {
-                name: "max_iterations",
-                value: 0.0,
-                reason: "the solver needs at least one iteration",
-            });
-        }
+        param::in_range("tolerance", self.tolerance, Self::MIN_TOLERANCE, Self::MAX_TOLERANCE)?;
+        param::at_least("max_iterations", self.max_iterations as usize, 1)?;
         if !self.formulation.is_available() {
             return Err(Error::Unavailable(self.formulation.name()));
         }
@@ -184,17 +220,27 @@ mod tests {
         let c = SdpConfig::default();
         assert!(c.validate().is_ok());
         assert_eq!(c.penalty, Penalty::LInf);
-        assert_eq!(c.formulation, Formulation::SecondOrderCone);
+        assert_eq!(c.formulation, Formulation::Dedicated);
+        assert_eq!(c.tie_break, TieBreak::MaxGap);
     }
 
     #[test]
     fn invalid_fields_are_rejected_by_name() {
         for tol in [0.0, -1e-8, f64::NAN, 1e-20, 0.5] {
             let c = SdpConfig { tolerance: tol, ..SdpConfig::default() };
-            assert!(matches!(c.validate(), Err(Error::InvalidParameter { name: "tolerance", .. })), "{tol}");
+            assert!(
+                matches!(
+                    c.validate(),
+                    Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "tolerance", .. }))
+                ),
+                "{tol}"
+            );
         }
         let c = SdpConfig { max_iterations: 0, ..SdpConfig::default() };
-        assert!(matches!(c.validate(), Err(Error::InvalidParameter { name: "max_iterations", .. })));
+        assert!(matches!(
+            c.validate(),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "max_iterations", .. }))
+        ));
     }
 
     #[test]

@@ -98,6 +98,8 @@ pub(crate) struct ShapeKey {
     pub penalty: Penalty,
     /// The number of readings.
     pub readings: usize,
+    /// Whether this is the tie-break program (`socp::build` with a bound).
+    pub tie_break: bool,
     /// The tolerance's bit pattern.
     pub tolerance_bits: u64,
     /// The iteration cap.
@@ -131,7 +133,8 @@ pub(crate) fn settings(key: &ShapeKey) -> DefaultSettings<f64> {
         // program (three cones) reaches the same fixes and statuses without it on every
         // instance we measured (noise-free and σ = 2, 6 dB road instances); the ℓ1 and ℓ2
         // programs need it (without it a quarter of the ℓ2 solves stall), so they keep it.
-        iterative_refinement_enable: key.penalty != Penalty::LInf,
+        // The tie-break program keeps it too (it was not measured without).
+        iterative_refinement_enable: key.penalty != Penalty::LInf || key.tie_break,
         ..DefaultSettings::default()
     }
 }

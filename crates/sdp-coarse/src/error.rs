@@ -1,4 +1,9 @@
 //! The error type of `sdp-coarse`.
+//!
+//! Bad configuration values, too few readings and a non-finite query position are the
+//! workspace's shared vocabulary, [`cv2x_rss_model::Error`] (wrapped as
+//! [`Error::Model`]), built by the checks of [`cv2x_rss_model::param`]; what only this
+//! crate can say (which reading is unusable, how the solver stopped) has its own variant.
 
 use clarabel::solver::{SolverError, SolverStatus};
 
@@ -6,18 +11,17 @@ use clarabel::solver::{SolverError, SolverStatus};
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// The epoch has fewer readings than a 2-D fix needs (three).
-    #[error("need at least {needed} readings for a fix, got {got}")]
-    TooFewReadings {
-        /// The minimum number of readings.
-        needed: usize,
-        /// The number supplied.
-        got: usize,
-    },
+    /// A shared-model error: a configuration value outside its range
+    /// ([`cv2x_rss_model::Error::InvalidParameter`] naming the [`SdpConfig`](crate::SdpConfig)
+    /// field), fewer than three readings ([`cv2x_rss_model::Error::TooFewReadings`]), a
+    /// non-finite query position ([`cv2x_rss_model::Error::NonFinite`], name `position`),
+    /// or an invalid path-loss model handed to [`SdpEstimator::fix_from`](crate::SdpEstimator::fix_from).
+    #[error(transparent)]
+    Model(#[from] cv2x_rss_model::Error),
     /// A value of reading `index` (in epoch order) is NaN or infinite.
     #[error("reading {index}: non-finite `{name}`")]
-    NonFinite {
-        /// What was non-finite (`rssi_dbm`, `rsu_position`, `position`).
+    NonFiniteReading {
+        /// What was non-finite (`rssi_dbm`, `rsu_position`).
         name: &'static str,
         /// The position of the reading in `Epoch::observations`.
         index: usize,
@@ -34,16 +38,6 @@ pub enum Error {
         /// The reading's RSSI (dBm).
         rssi_dbm: f64,
     },
-    /// A configuration value is outside its admissible range.
-    #[error("invalid parameter `{name}` = {value}: {reason}")]
-    InvalidParameter {
-        /// The field of [`SdpConfig`](crate::SdpConfig).
-        name: &'static str,
-        /// The offending value.
-        value: f64,
-        /// Why the value is rejected.
-        reason: &'static str,
-    },
     /// The requested formulation is not compiled in (the PSD-cone form needs the
     /// `psd-cone` cargo feature).
     #[error("formulation `{0}` is not available in this build (enable the `psd-cone` feature)")]
@@ -52,8 +46,9 @@ pub enum Error {
     /// happens: the problem is built to Clarabel's rules).
     #[error("Clarabel rejected the problem: {0}")]
     Solver(#[from] SolverError),
-    /// Clarabel ran but did not reach `Solved` or `AlmostSolved` (infeasibility
-    /// certificate, iteration limit, numerical error, …). The caller chooses the fallback.
+    /// The solver (dedicated or Clarabel) ran but did not reach `Solved` or
+    /// `AlmostSolved` (iteration limit, numerical error, insufficient progress, …). The
+    /// caller chooses the fallback.
     #[error("the solver stopped with status {0:?}")]
     NotSolved(SolverStatus),
 }

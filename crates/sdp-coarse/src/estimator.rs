@@ -1,10 +1,11 @@
 //! [`SdpEstimator`]: the coarse-positioning estimator of Eq. 14/15, and its result [`SdpFix`].
 
 use clarabel::solver::SolverStatus;
-use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, MethodId, Position, PositionEstimator};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, LogDistance, MethodId, Position, PositionEstimator, param};
 
-use crate::config::{Formulation, Penalty, SdpConfig};
+use crate::config::{Formulation, Penalty, SdpConfig, TieBreak};
 use crate::conic::{self, ConicProblem, ShapeKey};
+use crate::dedicated;
 use crate::error::{Error, Result};
 use crate::instance::Instance;
 use crate::socp;
@@ -114,10 +115,10 @@ impl SdpFix {
 /// ```
 ///
 /// # Errors
-/// [`Error::TooFewReadings`] (fewer than 3), [`Error::NonFinite`] and
-/// [`Error::InvalidSquaredRange`] for unusable readings, [`Error::NotSolved`] when
-/// Clarabel stops short of `Solved`/`AlmostSolved`, [`Error::Solver`] if it rejects the
-/// data (not expected).
+/// [`Error::Model`] with [`cv2x_rss_model::Error::TooFewReadings`] (fewer than 3),
+/// [`Error::NonFiniteReading`] and [`Error::InvalidSquaredRange`] for unusable readings,
+/// [`Error::NotSolved`] when the solver stops short of `Solved`/`AlmostSolved`,
+/// [`Error::Solver`] if Clarabel rejects the data (not expected).
 ///
 /// # Panics
 /// Never on user input.
@@ -156,36 +157,75 @@ impl SdpEstimator {
     /// See the type's docs.
     pub fn solve(&self, epoch: &Epoch) -> Result<SdpFix> {
         let inst = Instance::from_epoch(epoch)?;
+        self.solve_instance(&inst, epoch.time_s)
+    }
+
+    /// A one-off fix from RSU positions and RSSI readings alone, all with one path-loss
+    /// model: `readings` holds (RSU position φᵢ in m, RSSI Pᵢ in dBm). The fix's
+    /// `time_s` is 0. For per-reading models (C-RSU-corrected γ̂ᵢ) build an [`Epoch`]
+    /// and call [`SdpEstimator::solve`].
+    ///
+    /// # Examples
+    /// ```
+    /// use cv2x_sdp_coarse::{LogDistance, Position, SdpEstimator};
+    ///
+    /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
+    /// let vehicle = Position::new(20.0, 5.0);
+    /// let readings: Vec<(Position, f64)> = [(0.0, 0.0), (60.0, 0.0), (30.0, 16.0)]
+    ///     .map(|(x, y)| Position::new(x, y))
+    ///     .map(|p| (p, model.mean_rssi_dbm(nalgebra::distance(&p, &vehicle))))
+    ///     .to_vec();
+    /// let fix = SdpEstimator::default().fix_from(&readings, &model)?;
+    /// assert!(nalgebra::distance(&fix.position, &vehicle) < 1e-5);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`SdpEstimator::solve`]; reading indices are positions in `readings`.
+    pub fn fix_from(&self, readings: &[(Position, f64)], model: &LogDistance) -> Result<SdpFix> {
+        let inst = Instance::from_readings(readings.iter().map(|&(p, rssi)| (p, rssi, model.squared_range_m2(rssi))))?;
+        self.solve_instance(&inst, 0.0)
+    }
+
+    fn solve_instance(&self, inst: &Instance, time_s: f64) -> Result<SdpFix> {
         let c = &self.config;
-        let key = ShapeKey {
-            formulation: c.formulation,
-            penalty: c.penalty,
-            readings: inst.len(),
-            tolerance_bits: c.tolerance.to_bits(),
-            max_iterations: c.max_iterations,
-        };
-        let problem = build(c.formulation, &inst, c.penalty)?;
-        let raw =
-            if c.reuse_solver { conic::solve_reusing(&problem, &key)? } else { conic::solve_fresh(&problem, &key)? };
-        let flags = match raw.status {
-            SolverStatus::Solved => EstimateFlags::empty(),
-            SolverStatus::AlmostSolved => EstimateFlags::ALMOST_SOLVED,
-            other => return Err(Error::NotSolved(other)),
-        };
-        let (theta, tau) = unpack(c.formulation, &raw.x);
-        if !(theta.iter().all(|v| v.is_finite()) && tau.is_finite()) {
-            // A "solved" status with non-finite values is a numerical failure: never
-            // hand out a NaN position.
-            return Err(Error::NotSolved(SolverStatus::NumericalError));
+        let first = self.point(inst, None)?;
+        let mut status = accepted(first.status)?;
+        let mut iterations = first.iterations;
+        let lower_bound = c.penalty.apply(&inst.ratio_bounds(first.theta, first.gap()));
+        let mut point = first;
+        // A relaxation gap of (nearly) zero at the first solution means the optimal set
+        // is (nearly) a single point: an interior-point method stops in the relative
+        // interior of the optimal set, where the gap, concave, is positive as soon as
+        // it is positive anywhere on the set. Then the second program is skipped.
+        if c.tie_break == TieBreak::MaxGap && first.gap() > TIE_BREAK_SLACK * c.tolerance {
+            // The tie-break program over {f(μ) ≤ f(μ̂)(1 + δ)} (see `TieBreak::MaxGap`).
+            let bound = lower_bound * (1.0 + TIE_BREAK_SLACK * c.tolerance);
+            let second = if bound.is_finite() { self.point(inst, Some(bound)).ok() } else { None };
+            match second {
+                Some(p) if accepted(p.status).is_ok() => {
+                    iterations += p.iterations;
+                    status = worse(status, p.status);
+                    point = p;
+                }
+                // The second program failed (not seen in the cross-check runs): keep the
+                // first solution and flag the fix.
+                other => {
+                    iterations += other.map_or(0, |p| p.iterations);
+                    status = SolverStatus::AlmostSolved;
+                }
+            }
         }
-        let gap = tau - (theta[0] * theta[0] + theta[1] * theta[1]);
+        let (theta, gap) = (point.theta, point.gap());
         let mu = inst.ratio_bounds(theta, gap);
+        let flags =
+            if status == SolverStatus::AlmostSolved { EstimateFlags::ALMOST_SOLVED } else { EstimateFlags::empty() };
         Ok(SdpFix {
-            time_s: epoch.time_s,
+            time_s,
             position: inst.to_world(theta),
-            status: raw.status,
-            iterations: raw.iterations,
-            lower_bound: c.penalty.apply(&mu),
+            status,
+            iterations,
+            lower_bound,
             objective_at_fix: inst.objective(c.penalty, theta),
             relaxation_gap_m2: inst.scale * inst.scale * gap,
             mu,
@@ -195,25 +235,94 @@ impl SdpEstimator {
         })
     }
 
+    /// One program solved by the configured solver: the relaxation (`bound` = None) or
+    /// the tie-break program.
+    fn point(&self, inst: &Instance, bound: Option<f64>) -> Result<Point> {
+        let c = &self.config;
+        let raw = match (c.formulation, bound) {
+            (Formulation::Dedicated, _) => {
+                let settings = crate::ipm::Settings::new(c.tolerance, c.max_iterations);
+                let p = dedicated::solve(inst, c.penalty, bound, &settings, c.reuse_solver);
+                Point { theta: p.theta, tau: p.tau, status: p.outcome.status, iterations: p.outcome.iterations }
+            }
+            (formulation, _) => {
+                // The PSD form's tie-break program is the SOC one (same optimal set).
+                let formulation = if bound.is_some() { Formulation::SecondOrderCone } else { formulation };
+                let key = ShapeKey {
+                    formulation,
+                    penalty: c.penalty,
+                    readings: inst.len(),
+                    tie_break: bound.is_some(),
+                    tolerance_bits: c.tolerance.to_bits(),
+                    max_iterations: c.max_iterations,
+                };
+                let problem = build(formulation, inst, c.penalty, bound)?;
+                let raw = if c.reuse_solver {
+                    conic::solve_reusing(&problem, &key)?
+                } else {
+                    conic::solve_fresh(&problem, &key)?
+                };
+                let (theta, tau) = unpack(formulation, &raw.x);
+                Point { theta, tau, status: raw.status, iterations: raw.iterations }
+            }
+        };
+        if !(raw.theta.iter().all(|v| v.is_finite()) && raw.tau.is_finite()) {
+            // A "solved" status with non-finite values is a numerical failure: never
+            // hand out a NaN position.
+            return Ok(Point { status: SolverStatus::NumericalError, ..raw });
+        }
+        Ok(raw)
+    }
+
     /// The objective of the non-convex estimator, f(r̃(θ)) of Eq. 9–10, at `position`
     /// for this epoch and penalty. Every [`SdpFix::lower_bound`] of the same epoch is at
     /// most this value, for every position (Remark 4).
     ///
     /// # Errors
-    /// As [`SdpEstimator::solve`] for the epoch; [`Error::NonFinite`] (name `position`,
-    /// index 0) for a non-finite position.
+    /// As [`SdpEstimator::solve`] for the epoch; [`Error::Model`] with
+    /// [`cv2x_rss_model::Error::NonFinite`] (name `position`) for a non-finite position.
     pub fn objective(&self, epoch: &Epoch, position: &Position) -> Result<f64> {
-        if !(position.x.is_finite() && position.y.is_finite()) {
-            return Err(Error::NonFinite { name: "position", index: 0 });
-        }
+        param::finite("position", position.x)?;
+        param::finite("position", position.y)?;
         let inst = Instance::from_epoch(epoch)?;
         Ok(inst.objective(self.config.penalty, inst.to_normalized(position)))
     }
 }
 
-fn build(formulation: Formulation, inst: &Instance, penalty: Penalty) -> Result<ConicProblem> {
+/// δ of [`TieBreak::MaxGap`] in units of the tolerance.
+const TIE_BREAK_SLACK: f64 = 10.0;
+
+/// A solution of one program in the normalized frame.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    theta: [f64; 2],
+    tau: f64,
+    status: SolverStatus,
+    iterations: u32,
+}
+
+impl Point {
+    /// τ' − ‖θ'‖².
+    fn gap(&self) -> f64 {
+        self.tau - (self.theta[0] * self.theta[0] + self.theta[1] * self.theta[1])
+    }
+}
+
+/// `Solved` and `AlmostSolved` are fixes; anything else is [`Error::NotSolved`].
+fn accepted(status: SolverStatus) -> Result<SolverStatus> {
+    match status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(status),
+        other => Err(Error::NotSolved(other)),
+    }
+}
+
+fn worse(a: SolverStatus, b: SolverStatus) -> SolverStatus {
+    if a == SolverStatus::Solved { b } else { a }
+}
+
+fn build(formulation: Formulation, inst: &Instance, penalty: Penalty, bound: Option<f64>) -> Result<ConicProblem> {
     match formulation {
-        Formulation::SecondOrderCone => Ok(socp::build(inst, penalty)),
+        Formulation::SecondOrderCone | Formulation::Dedicated => Ok(socp::build(inst, penalty, bound)),
         #[cfg(feature = "psd-cone")]
         Formulation::PsdCone => Ok(crate::psd::build(inst, penalty)),
         #[cfg(not(feature = "psd-cone"))]

@@ -37,44 +37,53 @@ impl Instance {
     /// Validates `epoch` and normalizes it.
     ///
     /// # Errors
-    /// [`Error::TooFewReadings`] for fewer than three observations; [`Error::NonFinite`]
-    /// for a non-finite RSSI or RSU coordinate; [`Error::InvalidSquaredRange`] if β²
-    /// (Eq. 8) is not positive and finite.
+    /// [`Error::Model`] (`TooFewReadings`) for fewer than three observations;
+    /// [`Error::NonFiniteReading`] for a non-finite RSSI or RSU coordinate;
+    /// [`Error::InvalidSquaredRange`] if β² (Eq. 8) is not positive and finite.
     pub fn from_epoch(epoch: &Epoch) -> Result<Self> {
-        let obs = &epoch.observations;
+        Self::from_readings(epoch.observations.iter().map(|o| (o.rsu_position, o.rssi_dbm, o.squared_range_m2())))
+    }
+
+    /// Validates and normalizes readings given as (RSU position, RSSI, β² of Eq. 8).
+    ///
+    /// # Errors
+    /// As [`Instance::from_epoch`].
+    pub fn from_readings<I>(readings: I) -> Result<Self>
+    where
+        I: ExactSizeIterator<Item = (Position, f64, f64)> + Clone,
+    {
+        let count = readings.len();
         let needed = Snapshot::MIN_READINGS_FOR_FIX;
-        if obs.len() < needed {
-            return Err(Error::TooFewReadings { needed, got: obs.len() });
+        if count < needed {
+            return Err(cv2x_rss_model::Error::TooFewReadings { needed, got: count }.into());
         }
-        let mut beta2 = Vec::with_capacity(obs.len());
-        for (index, o) in obs.iter().enumerate() {
-            if !o.rssi_dbm.is_finite() {
-                return Err(Error::NonFinite { name: "rssi_dbm", index });
+        let mut beta2 = Vec::with_capacity(count);
+        for (index, (position, rssi_dbm, b2)) in readings.clone().enumerate() {
+            if !rssi_dbm.is_finite() {
+                return Err(Error::NonFiniteReading { name: "rssi_dbm", index });
             }
-            if !(o.rsu_position.x.is_finite() && o.rsu_position.y.is_finite()) {
-                return Err(Error::NonFinite { name: "rsu_position", index });
+            if !(position.x.is_finite() && position.y.is_finite()) {
+                return Err(Error::NonFiniteReading { name: "rsu_position", index });
             }
             // We feed β² = d0²·10^((P0 − P)/(5γ)), the *squared* range of Eq. 8, because
             // the constraint of Eq. 14 compares it with sᵢ ≈ ‖θ − φᵢ‖² (see crate docs).
-            let b2 = o.squared_range_m2();
             if !(b2.is_finite() && b2 > 0.0) {
-                return Err(Error::InvalidSquaredRange { index, value: b2, rssi_dbm: o.rssi_dbm });
+                return Err(Error::InvalidSquaredRange { index, value: b2, rssi_dbm });
             }
             beta2.push(b2);
         }
-        let n = obs.len() as f64;
-        let (sx, sy) = obs.iter().fold((0.0, 0.0), |(x, y), o| (x + o.rsu_position.x, y + o.rsu_position.y));
+        let n = count as f64;
+        let (sx, sy) = readings.clone().fold((0.0, 0.0), |(x, y), (p, _, _)| (x + p.x, y + p.y));
         let centre = Position::new(sx / n, sy / n);
-        let spread: f64 = obs.iter().map(|o| (o.rsu_position - centre).norm_squared()).sum();
+        let spread: f64 = readings.clone().map(|(p, _, _)| (p - centre).norm_squared()).sum();
         let scale = ((spread + beta2.iter().sum::<f64>()) / n).sqrt();
         // β² > 0 for every reading, so the scale is positive; it is finite unless the
         // coordinates are near f64::MAX, which squaring overflows.
         if !(scale.is_finite() && scale > 0.0) {
-            return Err(Error::NonFinite { name: "rsu_position", index: 0 });
+            return Err(Error::NonFiniteReading { name: "rsu_position", index: 0 });
         }
         let inv = 1.0 / scale;
-        let phi =
-            obs.iter().map(|o| [(o.rsu_position.x - centre.x) * inv, (o.rsu_position.y - centre.y) * inv]).collect();
+        let phi = readings.map(|(p, _, _)| [(p.x - centre.x) * inv, (p.y - centre.y) * inv]).collect();
         let beta2 = beta2.into_iter().map(|b| b * inv * inv).collect();
         Ok(Instance { centre, scale, phi, beta2 })
     }
@@ -182,13 +191,13 @@ mod tests {
         let mut e = epoch(&[(0.0, 0.0), (30.0, 0.0), (0.0, 30.0)], -70.0);
         assert!(matches!(
             Instance::from_epoch(&Epoch { observations: e.observations[..2].to_vec(), ..e.clone() }),
-            Err(Error::TooFewReadings { needed: 3, got: 2 })
+            Err(Error::Model(cv2x_rss_model::Error::TooFewReadings { needed: 3, got: 2 }))
         ));
         e.observations[1].rssi_dbm = f64::NAN;
-        assert!(matches!(Instance::from_epoch(&e), Err(Error::NonFinite { name: "rssi_dbm", index: 1 })));
+        assert!(matches!(Instance::from_epoch(&e), Err(Error::NonFiniteReading { name: "rssi_dbm", index: 1 })));
         e.observations[1].rssi_dbm = -70.0;
         e.observations[2].rsu_position.y = f64::INFINITY;
-        assert!(matches!(Instance::from_epoch(&e), Err(Error::NonFinite { name: "rsu_position", index: 2 })));
+        assert!(matches!(Instance::from_epoch(&e), Err(Error::NonFiniteReading { name: "rsu_position", index: 2 })));
         e.observations[2].rsu_position.y = 30.0;
         // 10^((−40 + 1e6)/15) overflows: β² = ∞.
         e.observations[0].rssi_dbm = -1e6;

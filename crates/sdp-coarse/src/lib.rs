@@ -1,5 +1,6 @@
 //! Coarse positioning for CV2X-LOCA (stage 2, §III-C): the convex relaxation of the
-//! RSS maximum-likelihood position, solved by [Clarabel](https://clarabel.org).
+//! RSS maximum-likelihood position, solved by a dedicated dense interior-point method
+//! (default) or by [Clarabel](https://clarabel.org).
 //!
 //! For one snapshot of N ≥ 3 readings (RSU position φᵢ, RSSI Pᵢ, path-loss model with
 //! its own γᵢ) the estimator solves the relaxation of Eq. 14/15,
@@ -36,15 +37,29 @@
 //! the paper's Eq. 1 has the sign of the path-loss term flipped; with the workspace's
 //! convention $P = P_0 - 10\gamma\log_{10}(d/d_0)$ it is $P_0 - P$.)
 //!
-//! # Formulations
-//! The default, [`Formulation::SecondOrderCone`], is exact and pure Rust: each 2×2 LMI
-//! is a rotated second-order cone, and since X enters only through tr(X) the 3×3 LMI is
-//! the rotated cone τ ≥ ‖θ‖² with τ = tr(X) (for a given θ, tr(X) under X ⪰ θθᵀ ranges
-//! over exactly [‖θ‖², ∞)). For ℓ∞ the N rotated cones further merge into one (see the
-//! `socp` module), so the ℓ∞ program has three cone blocks whatever N. The literal SDP
-//! with Clarabel's PSD cone, [`Formulation::PsdCone`], needs the `psd-cone` cargo
-//! feature (BLAS/LAPACK: `apt-get install -y libopenblas-dev libgfortran-12-dev
-//! pkg-config`); a test checks both forms agree.
+//! # Formulations and solvers
+//! The relaxation is solved in its exact second-order-cone form: each 2×2 LMI is a
+//! rotated second-order cone, and since X enters only through tr(X) the 3×3 LMI is the
+//! rotated cone τ ≥ ‖θ‖² with τ = tr(X) (for a given θ, tr(X) under X ⪰ θθᵀ ranges over
+//! exactly [‖θ‖², ∞)). For ℓ∞ the N rotated cones further merge into one (see the
+//! `socp` module), so the ℓ∞ program has 5 variables and three cone blocks whatever N.
+//! - [`Formulation::Dedicated`] (default): that program solved by this crate's small
+//!   dense primal–dual interior-point method (Nesterov–Todd scaling, Mehrotra
+//!   predictor–corrector, normal equations of size 5 for ℓ∞), with a per-thread
+//!   workspace: no allocation in the solver.
+//! - [`Formulation::SecondOrderCone`]: the same program, entry for entry, solved by
+//!   Clarabel (the cross-check reference; `tests/crosscheck.rs`).
+//! - [`Formulation::PsdCone`]: the literal SDP with Clarabel's PSD cone, behind the
+//!   `psd-cone` cargo feature (BLAS/LAPACK: `apt-get install -y libopenblas-dev
+//!   libgfortran-12-dev pkg-config`); a test checks it agrees.
+//!
+//! # The tie-break
+//! The optimum of Eq. 14 is not always unique: when the readings that set the optimal
+//! value come from RSUs on one line (three RSUs on one side of a road), the optimal set
+//! is a segment across the line, metres long, and each solver stops at its own point of
+//! it. [`TieBreak::MaxGap`] (default) reports the point of the optimal set with the
+//! largest relaxation gap tr X − ‖θ‖², a unique point (the gap is strictly concave in
+//! θ) found by a second small program that both solvers solve.
 //!
 //! # Numerics
 //! - **Normalization.** Coordinates are centred on the RSUs' centroid c and divided by
@@ -79,7 +94,7 @@
 //!
 //! # Example
 //! ```
-//! use cv2x_rss_model::{Deployment, LogDistance, PositionEstimator, Position, Reading, Rsu, RsuId, Snapshot};
+//! use cv2x_rss_model::{Deployment, LogDistance, MethodId, PositionEstimator, Position, Reading, Rsu, RsuId, Snapshot};
 //! use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 //!
 //! // Three RSUs beside a road; the vehicle at (20, 5) hears them at their mean power.
@@ -103,23 +118,28 @@
 //! assert!(fix.relaxation_gap_m2.abs() < 1e-3);
 //!
 //! // The same estimator through the common trait, with the ℓ2 penalty.
-//! let l2 = SdpEstimator::new(SdpConfig { method_name: "SDP-ML", ..SdpConfig::with_penalty(Penalty::L2) })?;
+//! let l2 = SdpEstimator::new(SdpConfig { method: MethodId::SdpMl, ..SdpConfig::with_penalty(Penalty::L2) })?;
 //! let estimate = l2.estimate(&epoch)?;
-//! assert_eq!(estimate.method, "SDP-ML");
+//! assert_eq!(estimate.method, MethodId::SdpMl);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 mod config;
 mod conic;
+mod dedicated;
 mod error;
 mod estimator;
 mod instance;
+mod ipm;
 #[cfg(feature = "psd-cone")]
 mod psd;
 mod socp;
 
 pub use clarabel::solver::SolverStatus;
-pub use config::{Formulation, Penalty, SdpConfig};
+pub use config::{Formulation, Penalty, SdpConfig, TieBreak};
+/// The input types a fix takes, re-exported so that a crate depending on this one alone
+/// can compute a fix.
+pub use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 pub use error::{Error, Result};
 pub use estimator::{SdpEstimator, SdpFix};
 

@@ -79,10 +79,26 @@ fn push_ratio(a: &mut Triplets, b: &mut Vec<f64>, row: usize, sign: f64, p: [f64
     b.push(sign * (p[0] * p[0] + p[1] * p[1]) / b2);
 }
 
-/// Builds the conic program for `inst`.
-pub(crate) fn build(inst: &Instance, penalty: Penalty) -> ConicProblem {
+/// Builds the conic program for `inst`: without `bound` the relaxation of Eq. 14/15;
+/// with a bound f̄ on the objective the tie-break program of `dedicated` (maximize the
+/// gap g subject to the same constraints, f(μ) ≤ f̄ as one more nonnegative row after the
+/// others, and τ − g ≥ ‖θ‖² in place of τ ≥ ‖θ‖²; g is the last variable).
+pub(crate) fn build(inst: &Instance, penalty: Penalty, bound: Option<f64>) -> ConicProblem {
     let n = inst.len();
-    let nvar = num_variables(penalty, n);
+    let nvar = num_variables(penalty, n) + usize::from(bound.is_some());
+    let gap = num_variables(penalty, n);
+    // The objective row f(μ) ≤ f̄ of the tie-break program, b − Ax = f̄ − f.
+    let bound_row = |a: &mut Triplets, b: &mut Vec<f64>| {
+        if let Some(f) = bound {
+            let row = b.len();
+            match penalty {
+                Penalty::LInf => a.push(row, W0, 1.0),
+                Penalty::L1 => (0..n).for_each(|i| a.push(row, W0 + i, 1.0)),
+                Penalty::L2 => a.push(row, W0 + n, 1.0),
+            }
+            b.push(f);
+        }
+    };
     let mut a = Triplets::default();
     let mut b = Vec::new();
     let mut cones = Vec::new();
@@ -100,7 +116,8 @@ pub(crate) fn build(inst: &Instance, penalty: Penalty) -> ConicProblem {
             push_ratio(&mut a, &mut b, row, 1.0, p, b2);
             a.push(row, M, 1.0);
         }
-        cones.push(NonnegativeConeT(2 * n));
+        bound_row(&mut a, &mut b);
+        cones.push(NonnegativeConeT(b.len()));
         // (m + t, m − t, 2) ∈ SOC(3) ⇔ m t ≥ 1, m + t ≥ 0.
         let row = b.len();
         a.push(row, M, -1.0);
@@ -116,7 +133,8 @@ pub(crate) fn build(inst: &Instance, penalty: Penalty) -> ConicProblem {
             push_ratio(&mut a, &mut b, row, -1.0, p, b2);
             a.push(row, W0 + i, -1.0);
         }
-        cones.push(NonnegativeConeT(n));
+        bound_row(&mut a, &mut b);
+        cones.push(NonnegativeConeT(b.len()));
         // Eq. 15: (uᵢ + μᵢ, uᵢ − μᵢ, 2) ∈ SOC(3) ⇔ uᵢμᵢ ≥ 1, uᵢ + μᵢ ≥ 0.
         for (i, (p, b2)) in readings().enumerate() {
             for mu_sign in [-1.0, 1.0] {
@@ -135,6 +153,11 @@ pub(crate) fn build(inst: &Instance, penalty: Penalty) -> ConicProblem {
     a.push(row + 1, TAU, -0.5);
     a.push(row + 2, THETA1, -1.0);
     a.push(row + 3, THETA2, -1.0);
+    if bound.is_some() {
+        // τ − g in place of τ.
+        a.push(row, gap, 0.5);
+        a.push(row + 1, gap, 0.5);
+    }
     b.extend([0.5, -0.5, 0.0, 0.0]);
     cones.push(SecondOrderConeT(4));
 
@@ -153,6 +176,11 @@ pub(crate) fn build(inst: &Instance, penalty: Penalty) -> ConicProblem {
             cones.push(SecondOrderConeT(n + 1));
             q[W0 + n] = 1.0;
         }
+    }
+    if bound.is_some() {
+        // Maximize the gap instead.
+        q.fill(0.0);
+        q[gap] = -1.0;
     }
     let m = b.len();
     ConicProblem { p: Triplets::default().into_csc(nvar, nvar), a: a.into_csc(m, nvar), b, q, cones }
@@ -192,7 +220,7 @@ mod tests {
     fn linf_rows_evaluate_to_the_documented_expressions() {
         // A hand-picked point: θ = (0.2, −0.3), τ = 0.5, t = 4, m = 0.25.
         let inst = instance();
-        let p = build(&inst, Penalty::LInf);
+        let p = build(&inst, Penalty::LInf, None);
         let s = slack(&p, &[0.2, -0.3, 0.5, 4.0, 0.25]);
         // s₀ = τ − 2φ₀ᵀθ + k₀ = 0.5 − 0.4 + 1 = 1.1, u₀ = 1.1/2: t − u₀.
         assert!((s[0] - (4.0 - 0.55)).abs() < 1e-12);
@@ -212,7 +240,7 @@ mod tests {
     #[test]
     fn l1_and_l2_rows_bound_each_ratio_by_its_own_mu() {
         let inst = instance();
-        let p = build(&inst, Penalty::L2);
+        let p = build(&inst, Penalty::L2, None);
         // θ = (0.2, −0.3), τ = 0.5, μ = (1.5, 2.5, 3.5), t = 5.
         let s = slack(&p, &[0.2, -0.3, 0.5, 1.5, 2.5, 3.5, 5.0]);
         // μ₂ − u₂ with s₂ = 0.5 + 0.4 + 1 = 1.9, β₂² = 1.
@@ -225,7 +253,7 @@ mod tests {
         }
         assert_eq!(p.cones.len(), 6);
         assert_eq!(p.q, vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
-        let p1 = build(&inst, Penalty::L1);
+        let p1 = build(&inst, Penalty::L1, None);
         assert_eq!(p1.q, vec![0.0, 0.0, 0.0, 1.0, 1.0, 1.0]);
         assert_eq!(p1.p.nnz(), 0);
     }
@@ -243,7 +271,7 @@ mod tests {
         let mut zeroed = inst.clone();
         zeroed.phi[0] = [0.0, 0.0];
         for penalty in [Penalty::LInf, Penalty::L2, Penalty::L1] {
-            let (p, z) = (build(&inst, penalty), build(&zeroed, penalty));
+            let (p, z) = (build(&inst, penalty, None), build(&zeroed, penalty, None));
             assert_eq!(p.a.colptr, z.a.colptr);
             assert_eq!(p.a.rowval, z.a.rowval);
             assert_eq!(p.b.len(), p.cones.iter().map(dim).sum::<usize>());

@@ -281,20 +281,23 @@ fn bad_epochs_are_typed_errors() {
     let est = SdpEstimator::default();
     let mut two = e.clone();
     two.observations.pop();
-    assert!(matches!(est.solve(&two), Err(Error::TooFewReadings { needed: 3, got: 2 })));
+    assert!(matches!(est.solve(&two), Err(Error::Model(cv2x_rss_model::Error::TooFewReadings { needed: 3, got: 2 }))));
     let mut nan = e.clone();
     nan.observations[2].rssi_dbm = f64::NAN;
-    assert!(matches!(est.solve(&nan), Err(Error::NonFinite { name: "rssi_dbm", index: 2 })));
+    assert!(matches!(est.solve(&nan), Err(Error::NonFiniteReading { name: "rssi_dbm", index: 2 })));
     let mut inf = e.clone();
     inf.observations[0].rsu_position.x = f64::NEG_INFINITY;
-    assert!(matches!(est.solve(&inf), Err(Error::NonFinite { name: "rsu_position", index: 0 })));
+    assert!(matches!(est.solve(&inf), Err(Error::NonFiniteReading { name: "rsu_position", index: 0 })));
     let mut broken = e.clone();
     // A finite RSSI so low that its squared range (Eq. 8) overflows.
     broken.observations[1].rssi_dbm = -1e5;
     assert!(matches!(est.solve(&broken), Err(Error::InvalidSquaredRange { index: 1, .. })));
-    assert!(matches!(est.objective(&e, &Position::new(f64::NAN, 0.0)), Err(Error::NonFinite { name: "position", .. })));
+    assert!(matches!(
+        est.objective(&e, &Position::new(f64::NAN, 0.0)),
+        Err(Error::Model(cv2x_rss_model::Error::NonFinite { name: "position" }))
+    ));
     // The trait reports the same errors.
-    assert!(matches!(est.estimate(&two), Err(Error::TooFewReadings { .. })));
+    assert!(matches!(est.estimate(&two), Err(Error::Model(cv2x_rss_model::Error::TooFewReadings { .. }))));
 }
 
 #[test]
@@ -312,8 +315,8 @@ fn a_solve_that_stops_early_is_not_solved_never_a_nan() {
 fn the_estimator_trait_maps_the_fix_and_names_the_method() {
     let rsus = [Position::new(0.0, 0.0), Position::new(60.0, 0.0), Position::new(30.0, 16.0)];
     let e = noisy(&rsus, Position::new(20.0, 5.0), &mut ChaCha8Rng::seed_from_u64(2));
-    let est = SdpEstimator::new(SdpConfig { method: MethodId::SdpMl, penalty: Penalty::L2, ..SdpConfig::default() })
-        .unwrap();
+    let est =
+        SdpEstimator::new(SdpConfig { method: MethodId::SdpMl, penalty: Penalty::L2, ..SdpConfig::default() }).unwrap();
     let fix = est.solve(&e).unwrap();
     let estimate = est.estimate(&e).unwrap();
     assert_eq!(est.method(), MethodId::SdpMl);

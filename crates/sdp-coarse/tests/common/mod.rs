@@ -7,6 +7,8 @@
 
 #![allow(dead_code)]
 
+pub mod crosscheck;
+
 use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
