@@ -55,6 +55,10 @@ pub enum MethodId {
     GrnnLls,
     /// The coarse stage of SDP-ML-KF: the ℓ2 SDP.
     SdpMl,
+    /// CV2X-LOCA-RSS: stages 1 and 3 of CV2X-LOCA (matching, C-RSU γ̂ᵢ), the SDP fix as
+    /// initialiser and fallback, and a robust iterated EKF on each heard RSU's raw RSS
+    /// (Eq. 1) instead of on the fixes (`cv2x-rss-track`).
+    Cv2xLocaRss,
 }
 
 /// What a method needs beyond the epochs.
@@ -124,7 +128,7 @@ use Family::{Baseline, CoarseStage, Pipeline};
 use MethodId as M;
 
 /// The table, in the order of the enum's declaration.
-const INFO: [MethodInfo; 20] = [
+const INFO: [MethodInfo; 21] = [
     info(
         M::MlTrue,
         "ML-True",
@@ -308,11 +312,22 @@ const INFO: [MethodInfo; 20] = [
         Needs::Nothing,
         CoarseStage,
     ),
+    info(
+        M::Cv2xLocaRss,
+        "CV2X-LOCA-RSS",
+        "C-RSU-corrected gamma, a robust iterated EKF on the raw RSS with a joint power offset, the l-inf SDP fix as initialiser and fallback",
+        "this project (issue 14, docs/tracker.md)",
+        true,
+        Needs::Nothing,
+        // Not yet selectable: the facade's `Localizer` does not build it yet (until it
+        // does, listing it as a pipeline method would break the facade's tests).
+        CoarseStage,
+    ),
 ];
 
 impl MethodId {
     /// Every method, in the order of the enum (Table III's rows first).
-    pub const ALL: [MethodId; 20] = [
+    pub const ALL: [MethodId; 21] = [
         M::MlTrue,
         M::LsTs,
         M::Wcl,
@@ -333,6 +348,7 @@ impl MethodId {
         M::CfLs,
         M::GrnnLls,
         M::SdpMl,
+        M::Cv2xLocaRss,
     ];
 
     /// The twelve rows of Table III, in the paper's order (CV2X-LOCA last).

@@ -1,0 +1,220 @@
+//! [`RssTrackConfig`]: every setting of the raw-RSS tracker, each part a switch, with
+//! documented defaults that come from the physics of the scenario, not from a test's
+//! error.
+
+use std::collections::BTreeMap;
+
+use cv2x_rss_model::{Error, Result, RsuId, param};
+
+/// The prior of a (re)started track around its SDP fix.
+///
+/// # Units
+/// Standard deviations in m and m/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InitialSigma {
+    /// Position, per axis (m). Default 10 m: the order of the single-fix Cramér–Rao
+    /// bound midway between RSUs at the paper's 60 m spacing (about 10 m laterally, see
+    /// `cv2x_ukf_track::TrackerConfig::cvlc`), so the SDP fix is trusted no more than one
+    /// snapshot can deserve.
+    pub position_m: f64,
+    /// Along-road velocity (m/s). Default 15 m/s: the direction of travel is unknown;
+    /// ±30 m/s at 2σ covers 25–100 km/h either way (the tuned UKF's value).
+    pub vx_mps: f64,
+    /// Across-road velocity (m/s). Default 1 m/s: the peak lateral speed of a 3.5 m lane
+    /// change in 4 s is `(W/2)(π/T) ≈ 1.4 m/s`.
+    pub vy_mps: f64,
+}
+
+impl Default for InitialSigma {
+    fn default() -> Self {
+        InitialSigma { position_m: 10.0, vx_mps: 15.0, vy_mps: 1.0 }
+    }
+}
+
+/// The vehicle's unknown power offset b (dB), estimated jointly as a fifth state: every
+/// reading of the vehicle is shifted by the same b (its on-board unit's transmit power
+/// and antenna gains differ from the nominal P0 of the RSU table).
+///
+/// # Units
+/// dB and dB/√s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PowerOffset {
+    /// Prior standard deviation of b (dB). Default 3 dB: on-board units differ by
+    /// "several dB" (issue 14); 3GPP TS 36.101 allows ±2 dB on the 23 dBm class-3
+    /// output power alone, before antenna and cable differences.
+    pub prior_sigma_db: f64,
+    /// Random-walk intensity of b (dB/√s). Default 0.01 dB/√s (0.17 dB over a 5 min
+    /// drive): the offset is a property of the hardware; the small drift only keeps the
+    /// filter from becoming certain of it (temperature drift of the PA).
+    pub drift_db_per_sqrt_s: f64,
+}
+
+impl Default for PowerOffset {
+    fn default() -> Self {
+        PowerOffset { prior_sigma_db: 3.0, drift_db_per_sqrt_s: 0.01 }
+    }
+}
+
+/// The test that declares a track lost: the normalised innovation squared of an epoch,
+/// $\nu^\top S^{-1}\nu$ at the prediction, above the χ² quantile `probability` (N
+/// degrees of freedom for N readings) on every epoch for `duration_s` seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Divergence {
+    /// The χ² probability of the per-epoch test. Default 0.9999.
+    pub probability: f64,
+    /// How long the test must fail without a break before the track is restarted from
+    /// the SDP fix (s). Default 1 s (ten epochs at the paper's Δt = 0.1 s: a consistent
+    /// track fails ten tests in a row with probability 10⁻⁴⁰).
+    pub duration_s: f64,
+}
+
+impl Default for Divergence {
+    fn default() -> Self {
+        Divergence { probability: 0.9999, duration_s: 1.0 }
+    }
+}
+
+/// The settings of [`RssTracker`](crate::RssTracker). Every part of the method is a
+/// switch (`None`/`false`/`1`), so each can be measured alone (the ablation of
+/// `docs/tracker.md`).
+///
+/// # Units
+/// Metres, seconds, dB, m/s².
+#[derive(Debug, Clone, PartialEq)]
+pub struct RssTrackConfig {
+    /// DWNA acceleration standard deviations (along x, across y) in m/s². Default
+    /// (0.5, 1.0): speed fluctuations of cruising traffic, and a 3.5 m lane change in
+    /// 4 s, whose sinusoidal profile peaks at `(W/2)(π/T)² ≈ 1.1 m/s²` — the values of
+    /// the tuned UKF and of the reproduction's posterior CRB.
+    pub accel_sigma_mps2: [f64; 2],
+    /// The prior of a (re)started track.
+    pub initial: InitialSigma,
+    /// The joint power offset state, or `None` to trust every P0 exactly. Default on.
+    pub power_offset: Option<PowerOffset>,
+    /// The maximum number of Gauss–Newton iterations of the update (1: the plain EKF,
+    /// linearised at the prediction). Default 10; the iteration stops earlier once a
+    /// step moves the position by less than 1 mm.
+    pub iterations: usize,
+    /// The Huber threshold k (in standard deviations of a reading): a reading whose
+    /// residual exceeds kσ is down-weighted to influence kσ. `None`: Gaussian
+    /// likelihood. Default 2.0 (relative efficiency ≈ 0.99 under Gaussian noise, only
+    /// 4.6 % of clean readings are touched; a reading 10σ off counts one fifth).
+    pub huber_k: Option<f64>,
+    /// The fewest readings an epoch needs to update the track (epochs with fewer are
+    /// predict-only). Default 1: a raw-RSS update uses even one reading, where a
+    /// coarse-fix filter must predict through the epoch (it has no fix).
+    pub min_readings: usize,
+    /// A track that has had no update for longer than this (s) is restarted from the SDP
+    /// fix at the next locatable epoch. Default 5 s: after 5 s of prediction the lateral
+    /// standard deviation grows by σₐT²/2 ≈ 12 m, more than a fix's, so the prediction
+    /// no longer helps.
+    pub restart_gap_s: f64,
+    /// The divergence test, or `None` to never restart a consistent-looking track.
+    pub divergence: Option<Divergence>,
+    /// Per-RSU standard errors of the C-RSU exponent γ̂ᵢ (from
+    /// `cv2x_crsu_correct::RsuCalibration::std_error`). With one, the reading variance is
+    /// $\sigma_i^2 + (10\log_{10}(d_i/d_0))^2\,\mathrm{se}(\hat\gamma_i)^2$ (the delta
+    /// method on Eq. 1). Empty by default (the facade fills it when stage 3 ran).
+    pub gamma_std_errors: BTreeMap<RsuId, f64>,
+}
+
+impl Default for RssTrackConfig {
+    fn default() -> Self {
+        RssTrackConfig {
+            accel_sigma_mps2: [0.5, 1.0],
+            initial: InitialSigma::default(),
+            power_offset: Some(PowerOffset::default()),
+            iterations: 10,
+            huber_k: Some(2.0),
+            min_readings: 1,
+            restart_gap_s: 5.0,
+            divergence: Some(Divergence::default()),
+            gamma_std_errors: BTreeMap::new(),
+        }
+    }
+}
+
+impl RssTrackConfig {
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] or [`Error::NonFinite`] naming the setting
+    /// (`accel_sigma_x_mps2`, `initial.position_m`, `power_offset.prior_sigma_db`,
+    /// `iterations`, `huber_k`, `min_readings`, `restart_gap_s`,
+    /// `divergence.probability`, `gamma_std_error`, …).
+    pub fn validate(&self) -> Result<()> {
+        param::non_negative("accel_sigma_x_mps2", self.accel_sigma_mps2[0])?;
+        param::non_negative("accel_sigma_y_mps2", self.accel_sigma_mps2[1])?;
+        param::positive("initial.position_m", self.initial.position_m)?;
+        param::positive("initial.vx_mps", self.initial.vx_mps)?;
+        param::positive("initial.vy_mps", self.initial.vy_mps)?;
+        if let Some(b) = &self.power_offset {
+            param::positive("power_offset.prior_sigma_db", b.prior_sigma_db)?;
+            param::non_negative("power_offset.drift_db_per_sqrt_s", b.drift_db_per_sqrt_s)?;
+        }
+        param::at_least("iterations", self.iterations, 1)?;
+        if self.iterations > 100 {
+            return Err(Error::invalid_text("iterations", self.iterations.to_string(), "must be at most 100"));
+        }
+        if let Some(k) = self.huber_k {
+            param::positive("huber_k", k)?;
+        }
+        param::at_least("min_readings", self.min_readings, 1)?;
+        param::positive("restart_gap_s", self.restart_gap_s)?;
+        if let Some(d) = &self.divergence {
+            param::open_probability("divergence.probability", d.probability)?;
+            param::positive("divergence.duration_s", d.duration_s)?;
+        }
+        for &se in self.gamma_std_errors.values() {
+            param::non_negative("gamma_std_error", se)?;
+        }
+        Ok(())
+    }
+
+    /// The same settings with per-RSU standard errors of γ̂ᵢ (see
+    /// [`RssTrackConfig::gamma_std_errors`]).
+    pub fn with_gamma_std_errors(mut self, std_errors: impl IntoIterator<Item = (RsuId, f64)>) -> Self {
+        self.gamma_std_errors = std_errors.into_iter().collect();
+        self
+    }
+
+    /// The number of states: 4 (`[x, vₓ, y, v_y]`), or 5 with the power offset b.
+    pub fn state_dim(&self) -> usize {
+        if self.power_offset.is_some() { 5 } else { 4 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_are_valid_and_bad_settings_are_named() {
+        RssTrackConfig::default().validate().unwrap();
+        let bad = |c: RssTrackConfig, name: &str| match c.validate() {
+            Err(Error::InvalidParameter { name: n, .. }) => assert_eq!(n, name),
+            other => panic!("{name}: {other:?}"),
+        };
+        bad(RssTrackConfig { iterations: 0, ..Default::default() }, "iterations");
+        bad(RssTrackConfig { huber_k: Some(-1.0), ..Default::default() }, "huber_k");
+        bad(RssTrackConfig { min_readings: 0, ..Default::default() }, "min_readings");
+        bad(RssTrackConfig { accel_sigma_mps2: [-1.0, 1.0], ..Default::default() }, "accel_sigma_x_mps2");
+        bad(
+            RssTrackConfig {
+                initial: InitialSigma { position_m: 0.0, ..Default::default() },
+                ..Default::default()
+            },
+            "initial.position_m",
+        );
+        bad(
+            RssTrackConfig {
+                divergence: Some(Divergence { probability: 1.0, duration_s: 1.0 }),
+                ..Default::default()
+            },
+            "divergence.probability",
+        );
+        bad(RssTrackConfig::default().with_gamma_std_errors([(RsuId(1), -0.1)]), "gamma_std_error");
+        assert_eq!(RssTrackConfig::default().state_dim(), 5);
+        assert_eq!(RssTrackConfig { power_offset: None, ..Default::default() }.state_dim(), 4);
+    }
+}

@@ -1,0 +1,202 @@
+//! The two models of the tracker, as functions (STYLE rule 28): the constant-velocity
+//! motion model with DWNA process noise, and the raw-RSS observation model of Eq. 1 with
+//! its Jacobian.
+//!
+//! # State
+//! `[x, vₓ, y, v_y]` (m, m/s; the order of SPEC §6 and `cv2x_rss_model::bounds`), and
+//! with the power offset a fifth state b (dB) at index [`OFFSET`]: the state dimension
+//! `D` is a const generic, 4 or 5.
+//!
+//! # Observation (Eq. 1)
+//! Reading i of RSU φᵢ with model (P0ᵢ, γᵢ, d0, σᵢ):
+//!
+//! $$h_i(\mathbf x) = P_{0,i} + b - 10\gamma_i\log_{10}\frac{d_i}{d_0},\qquad
+//!   d_i = \lVert(x, y) - \varphi_i\rVert,$$
+//!
+//! $$\frac{\partial h_i}{\partial (x, y)} = -\frac{10\gamma_i}{\ln 10}\,\frac{(x, y) - \varphi_i}{d_i^2},
+//!   \qquad \frac{\partial h_i}{\partial b} = 1,$$
+//!
+//! with $d_i$ clamped to $d_0$ as in [`LogDistance::mean_rssi_dbm`](cv2x_rss_model::LogDistance::mean_rssi_dbm)
+//! (inside the d0 disc the mean is flat and the position gradient zero). The variance of
+//! a reading is $\sigma_i^2$, plus $(10\log_{10}(d_i/d_0))^2\,\mathrm{se}(\hat\gamma_i)^2$
+//! when the standard error of the C-RSU exponent is known (first-order propagation of
+//! the exponent's error through Eq. 1).
+#![allow(non_snake_case)]
+
+use std::f64::consts::LN_10;
+
+use cv2x_rss_model::{Error, Observation, Result};
+use nalgebra::{SMatrix, SVector};
+
+/// The index of the power offset b in a 5-state vector.
+pub const OFFSET: usize = 4;
+
+/// Whether a `D`-state vector carries the power offset.
+pub const fn has_offset<const D: usize>() -> bool {
+    D > OFFSET
+}
+
+/// The constant-velocity transition over `dt_s` (Eq. 22–24 in the order
+/// `[x, vₓ, y, v_y]`), the identity on b.
+pub fn transition<const D: usize>(dt_s: f64) -> SMatrix<f64, D, D> {
+    let mut F = SMatrix::<f64, D, D>::identity();
+    F[(0, 1)] = dt_s;
+    F[(2, 3)] = dt_s;
+    F
+}
+
+/// The DWNA process noise over `dt_s`: per axis $\sigma_a^2\,g g^\top$ with
+/// $g = (\Delta t^2/2, \Delta t)$ (Bar-Shalom, Li & Kirubarajan 2001, §6.3.3), the same as
+/// [`cv2x_rss_model::bounds::dwna_process_noise`]; and a random walk
+/// $q_b\,\Delta t$ on b.
+pub fn process_noise<const D: usize>(dt_s: f64, accel_sigma_mps2: [f64; 2], offset_drift: f64) -> SMatrix<f64, D, D> {
+    let mut Q = SMatrix::<f64, D, D>::zeros();
+    let (g0, g1) = (0.5 * dt_s * dt_s, dt_s);
+    for (axis, s) in accel_sigma_mps2.iter().enumerate() {
+        let i = 2 * axis;
+        let s2 = s * s;
+        Q[(i, i)] = s2 * g0 * g0;
+        Q[(i, i + 1)] = s2 * g0 * g1;
+        Q[(i + 1, i)] = s2 * g0 * g1;
+        Q[(i + 1, i + 1)] = s2 * g1 * g1;
+    }
+    if has_offset::<D>() {
+        Q[(OFFSET, OFFSET)] = offset_drift * offset_drift * dt_s;
+    }
+    Q
+}
+
+/// One reading's predicted value, gradient and variance at a state.
+#[derive(Debug, Clone, Copy)]
+pub struct Linearised<const D: usize> {
+    /// $h_i(\mathbf x)$ (dBm).
+    pub mean_dbm: f64,
+    /// $\nabla h_i(\mathbf x)$ (dB/m, dB·s/m, dB/dB).
+    pub gradient: SVector<f64, D>,
+    /// The reading's variance at this state (dB²).
+    pub variance_db2: f64,
+}
+
+/// Eq. 1 and its Jacobian for observation `o` at state `x` (module docs), with the
+/// exponent's standard error `gamma_se` if known.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] (name `sigma_db`) for a model with σ = 0, whose reading
+/// would carry infinite information.
+pub fn linearise<const D: usize>(x: &SVector<f64, D>, o: &Observation, gamma_se: Option<f64>) -> Result<Linearised<D>> {
+    let m = &o.path_loss;
+    if m.sigma_db() <= 0.0 {
+        return Err(Error::invalid("sigma_db", m.sigma_db(), "a raw-RSS update needs σ > 0 (σ = 0 is an exact range)"));
+    }
+    let dx = x[0] - o.rsu_position.x;
+    let dy = x[2] - o.rsu_position.y;
+    let d2 = dx * dx + dy * dy;
+    let d0 = m.d0_m();
+    let mut gradient = SVector::<f64, D>::zeros();
+    let offset = if has_offset::<D>() { x[OFFSET] } else { 0.0 };
+    if has_offset::<D>() {
+        gradient[OFFSET] = 1.0;
+    }
+    let (mean_dbm, log_ratio) = if d2 < d0 * d0 {
+        (m.p0_dbm() + offset, 0.0)
+    } else {
+        let log_ratio = 0.5 * (d2 / (d0 * d0)).log10();
+        let k = -10.0 * m.exponent() / (LN_10 * d2);
+        gradient[0] = k * dx;
+        gradient[2] = k * dy;
+        (m.p0_dbm() + offset - 10.0 * m.exponent() * log_ratio, log_ratio)
+    };
+    let mut variance_db2 = m.sigma_db() * m.sigma_db();
+    if let Some(se) = gamma_se {
+        let l = 10.0 * log_ratio * se;
+        variance_db2 += l * l;
+    }
+    Ok(Linearised { mean_dbm, gradient, variance_db2 })
+}
+
+/// The Huber weight $\psi(e)/e$ of a standardised residual e: 1 inside ±k, k/|e|
+/// outside (Huber 1964).
+pub fn huber_weight(e: f64, k: Option<f64>) -> f64 {
+    match k {
+        Some(k) if e.abs() > k => k / e.abs(),
+        _ => 1.0,
+    }
+}
+
+/// Twice the Huber loss, $2\rho_k(e)$: $e^2$ inside ±k, $2k|e| - k^2$ outside (the
+/// Gaussian $e^2$ for `None`).
+pub fn huber_cost(e: f64, k: Option<f64>) -> f64 {
+    match k {
+        Some(k) if e.abs() > k => 2.0 * k * e.abs() - k * k,
+        _ => e * e,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use cv2x_rss_model::{LogDistance, Position, RsuId};
+
+    fn obs(model: LogDistance) -> Observation {
+        Observation { rsu: RsuId(0), rsu_position: Position::new(3.0, -4.0), rssi_dbm: -70.0, path_loss: model }
+    }
+
+    #[test]
+    fn the_mean_is_eq_1_and_the_gradient_matches_finite_differences() {
+        let m = LogDistance::new(-25.0, 2.7, 1.0, 2.0).unwrap();
+        let x = SVector::<f64, 5>::from_column_slice(&[23.0, 7.0, 11.0, 0.1, 1.5]);
+        let l = linearise(&x, &obs(m), Some(0.05)).unwrap();
+        let d = (20.0f64).hypot(15.0);
+        assert_relative_eq!(l.mean_dbm, m.mean_rssi_dbm(d) + 1.5, epsilon = 1e-12);
+        let h = 1e-6;
+        for i in 0..5 {
+            let mut xp = x;
+            xp[i] += h;
+            let mut xm = x;
+            xm[i] -= h;
+            let fd = (linearise(&xp, &obs(m), None).unwrap().mean_dbm - linearise(&xm, &obs(m), None).unwrap().mean_dbm)
+                / (2.0 * h);
+            assert_relative_eq!(l.gradient[i], fd, epsilon = 1e-7);
+        }
+        // σ² + (10 log10 d · se)².
+        assert_relative_eq!(l.variance_db2, 4.0 + (10.0 * d.log10() * 0.05).powi(2), epsilon = 1e-12);
+        let l4 = linearise(&SVector::<f64, 4>::from_column_slice(&[23.0, 7.0, 11.0, 0.1]), &obs(m), None).unwrap();
+        assert_relative_eq!(l4.mean_dbm, m.mean_rssi_dbm(d), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn inside_the_reference_disc_the_position_gradient_is_zero() {
+        let m = LogDistance::new(-25.0, 2.7, 1.0, 2.0).unwrap();
+        let x = SVector::<f64, 4>::from_column_slice(&[3.2, 0.0, -4.1, 0.0]);
+        let l = linearise(&x, &obs(m), None).unwrap();
+        assert_relative_eq!(l.mean_dbm, -25.0);
+        assert!(l.gradient.norm() < 1e-300);
+        let zero = m.with_sigma_db(0.0).unwrap();
+        assert!(matches!(linearise(&x, &obs(zero), None), Err(Error::InvalidParameter { name: "sigma_db", .. })));
+    }
+
+    #[test]
+    fn the_process_noise_is_the_shared_dwna_model() {
+        let q = process_noise::<4>(0.3, [0.5, 1.0], 0.0);
+        let r = cv2x_rss_model::bounds::dwna_process_noise(0.3, 0.5, 1.0).unwrap();
+        assert_relative_eq!(q, r, epsilon = 1e-15);
+        let q5 = process_noise::<5>(2.0, [0.5, 1.0], 0.1);
+        assert_relative_eq!(q5[(OFFSET, OFFSET)], 0.02, epsilon = 1e-15);
+        let f = transition::<5>(2.0);
+        assert_relative_eq!(f * SVector::<f64, 5>::new(1.0, 2.0, 3.0, -1.0, 4.0), SVector::<f64, 5>::new(5.0, 2.0, 1.0, -1.0, 4.0));
+    }
+
+    #[test]
+    fn huber_weights_and_costs_agree() {
+        assert_relative_eq!(huber_weight(1.0, Some(2.0)), 1.0);
+        assert_relative_eq!(huber_weight(-10.0, Some(2.0)), 0.2);
+        assert_relative_eq!(huber_weight(10.0, None), 1.0);
+        // The cost is continuous at k and its derivative 2ψ(e) = 2 w(e) e.
+        assert_relative_eq!(huber_cost(2.0, Some(2.0)), 4.0);
+        let h = 1e-6;
+        let e = 5.0;
+        let d = (huber_cost(e + h, Some(2.0)) - huber_cost(e - h, Some(2.0))) / (2.0 * h);
+        assert_relative_eq!(d, 2.0 * huber_weight(e, Some(2.0)) * e, epsilon = 1e-6);
+    }
+}

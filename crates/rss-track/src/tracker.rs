@@ -1,0 +1,570 @@
+//! [`RssTracker`]: the raw-RSS tracker of one vehicle, a [`Tracker`] over its epochs.
+//!
+//! # One step
+//! 1. **Start** (no track, or a restart): at the first epoch with at least three
+//!    readings, the ℓ∞ SDP fix of Eq. 14 (`cv2x-sdp-coarse`; a weighted centroid if the
+//!    solver fails) gives the position, with zero velocity and the prior
+//!    [`InitialSigma`](crate::InitialSigma); the power offset starts at 0 ± its prior σ,
+//!    or keeps its estimate on a restart (it belongs to the vehicle, not to the track).
+//!    The same epoch's readings then update this prior. Flag `initialised`.
+//! 2. **Predict** with the constant-velocity DWNA model (Eq. 22–24) over the time since
+//!    the last epoch.
+//! 3. **Update** on the epoch's raw readings (at least
+//!    [`RssTrackConfig::min_readings`]) with the robust iterated EKF of
+//!    [`filter`](crate::filter); epochs with fewer are predict-only (flag `predict_only`).
+//! 4. **Guard**: a covariance that is not positive definite after a prediction or an
+//!    update resets the track, which restarts from the SDP fix (STYLE rule 29, flag
+//!    `fallback`); so does a track without an update for
+//!    [`RssTrackConfig::restart_gap_s`], or one whose innovations fail the χ² test for
+//!    [`Divergence::duration_s`](crate::Divergence::duration_s).
+#![allow(non_snake_case)]
+
+use cv2x_rss_model::{Epoch, Error, Estimate, EstimateFlags, MethodId, Position, PositionEstimator, Result, Tracker};
+use cv2x_sdp_coarse::SdpEstimator;
+use nalgebra::{Matrix2, SMatrix, SVector};
+
+use crate::config::RssTrackConfig;
+use crate::filter::{Gaussian, UpdateSettings, predict, update};
+use crate::model::{OFFSET, has_offset, transition};
+use crate::smoother::{Step, smooth};
+
+/// Counters of what a tracker did (for diagnostics and the harness).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TrackStats {
+    /// Measurement updates.
+    pub updates: u64,
+    /// Predict-only steps.
+    pub predict_only: u64,
+    /// Track starts, the first included.
+    pub starts: u64,
+    /// Restarts after a gap longer than the restart time.
+    pub gap_restarts: u64,
+    /// Restarts after the divergence test failed for its duration.
+    pub divergence_restarts: u64,
+    /// Resets because a covariance stopped being positive definite.
+    pub covariance_resets: u64,
+    /// Starts from the weighted centroid because the SDP failed.
+    pub centroid_starts: u64,
+    /// Readings down-weighted by the Huber likelihood.
+    pub downweighted_readings: u64,
+}
+
+/// Why the track (re)starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Start {
+    First,
+    Gap,
+    Divergence,
+    Reset,
+}
+
+/// The tracker for a fixed state dimension `D` (4, or 5 with the power offset).
+#[derive(Debug, Clone)]
+struct Track<const D: usize> {
+    config: RssTrackConfig,
+    sdp: SdpEstimator,
+    method: MethodId,
+    state: Option<Gaussian<D>>,
+    /// The last power-offset estimate and variance, kept across restarts.
+    offset: Option<(f64, f64)>,
+    last_time: Option<f64>,
+    last_update_time: f64,
+    inconsistent_since: Option<f64>,
+    /// χ² quantiles of the divergence test for N = 1, 2, … readings.
+    gates: Vec<f64>,
+    pending: Option<Start>,
+    last_coarse: Option<Estimate>,
+    history: Option<Vec<Step<D>>>,
+    stats: TrackStats,
+}
+
+impl<const D: usize> Track<D> {
+    fn new(config: RssTrackConfig, method: MethodId, keep_history: bool) -> Result<Self> {
+        config.validate()?;
+        let gates = match &config.divergence {
+            Some(d) => (1..=8)
+                .map(|n| cv2x_ukf_track::chi2::chi2_quantile(d.probability, n).map_err(into_model_error))
+                .collect::<Result<Vec<f64>>>()?,
+            None => Vec::new(),
+        };
+        Ok(Track {
+            config,
+            sdp: SdpEstimator::default(),
+            method,
+            state: None,
+            offset: None,
+            last_time: None,
+            last_update_time: f64::NEG_INFINITY,
+            inconsistent_since: None,
+            gates,
+            pending: Some(Start::First),
+            last_coarse: None,
+            history: keep_history.then(Vec::new),
+            stats: TrackStats::default(),
+        })
+    }
+
+    fn gate(&self, n: usize) -> Option<f64> {
+        let d = self.config.divergence.as_ref()?;
+        match self.gates.get(n.checked_sub(1)?) {
+            Some(&g) => Some(g),
+            None => cv2x_ukf_track::chi2::chi2_quantile(d.probability, n).ok(),
+        }
+    }
+
+    fn drift(&self) -> f64 {
+        self.config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s)
+    }
+
+    /// The prior of a (re)started track at `fix`.
+    fn start_prior(&self, fix: Position) -> Gaussian<D> {
+        let s = &self.config.initial;
+        let mut x = SVector::<f64, D>::zeros();
+        x[0] = fix.x;
+        x[2] = fix.y;
+        let mut diag = SVector::<f64, D>::zeros();
+        diag[0] = s.position_m * s.position_m;
+        diag[1] = s.vx_mps * s.vx_mps;
+        diag[2] = s.position_m * s.position_m;
+        diag[3] = s.vy_mps * s.vy_mps;
+        if has_offset::<D>() {
+            let prior = self.config.power_offset.map_or(1.0, |b| b.prior_sigma_db * b.prior_sigma_db);
+            let (b, var) = self.offset.unwrap_or((0.0, prior));
+            x[OFFSET] = b;
+            diag[OFFSET] = var;
+        }
+        Gaussian { x, P: SMatrix::from_diagonal(&diag) }
+    }
+
+    /// The SDP fix of `epoch` with the readings corrected by the offset estimate (else
+    /// a weighted centroid), and whether the centroid was used.
+    fn coarse_fix(&self, epoch: &Epoch) -> Result<(Estimate, bool)> {
+        let b = if has_offset::<D>() { self.offset.map_or(0.0, |o| o.0) } else { 0.0 };
+        let mut corrected = epoch.clone();
+        for o in &mut corrected.observations {
+            o.rssi_dbm -= b;
+        }
+        match self.sdp.estimate(&corrected) {
+            Ok(e) => Ok((e, false)),
+            Err(_) => weighted_centroid(&corrected).map(|e| (e, true)),
+        }
+    }
+
+    fn settings(&self) -> UpdateSettings<'_> {
+        UpdateSettings {
+            iterations: self.config.iterations,
+            huber_k: self.config.huber_k,
+            gamma_std_errors: &self.config.gamma_std_errors,
+        }
+    }
+
+    fn forget_track(&mut self, why: Start) {
+        if let Some(s) = &self.state
+            && has_offset::<D>()
+            && s.P[(OFFSET, OFFSET)].is_finite()
+            && s.P[(OFFSET, OFFSET)] > 0.0
+        {
+            self.offset = Some((s.x[OFFSET], s.P[(OFFSET, OFFSET)]));
+        }
+        self.state = None;
+        self.inconsistent_since = None;
+        self.pending = Some(why);
+    }
+
+    fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
+        let t = epoch.time_s;
+        if !t.is_finite() {
+            return Err(Error::NonFinite { name: "time_s" });
+        }
+        if let Some(prev) = self.last_time
+            && t < prev
+        {
+            return Err(Error::TimeReversed { previous_s: prev, time_s: t });
+        }
+        self.last_coarse = None;
+        let mut flags = EstimateFlags::empty();
+
+        // A silent track is restarted once the readings allow a fix.
+        if self.state.is_some() && t - self.last_update_time > self.config.restart_gap_s && epoch.is_locatable() {
+            self.stats.gap_restarts += 1;
+            self.forget_track(Start::Gap);
+        }
+
+        let mut predicted = None;
+        let mut dt = 0.0;
+        if let (Some(s), Some(prev)) = (&self.state, self.last_time) {
+            dt = t - prev;
+            match predict(s, dt, self.config.accel_sigma_mps2, self.drift()) {
+                Ok(p) => predicted = Some(p),
+                Err(_) => {
+                    self.stats.covariance_resets += 1;
+                    self.forget_track(Start::Reset);
+                }
+            }
+        }
+
+        let prior = match predicted {
+            Some(p) => p,
+            None => {
+                if !epoch.is_locatable() {
+                    self.last_time = Some(t);
+                    return Err(Error::TooFewReadings {
+                        needed: cv2x_rss_model::Snapshot::MIN_READINGS_FOR_FIX,
+                        got: epoch.observations.len(),
+                    });
+                }
+                let (fix, centroid) = self.coarse_fix(epoch)?;
+                let why = self.pending.take().unwrap_or(Start::Reset);
+                self.stats.starts += 1;
+                if centroid {
+                    self.stats.centroid_starts += 1;
+                }
+                flags |= EstimateFlags::INITIALISED;
+                if centroid || why == Start::Reset || why == Start::Divergence {
+                    flags |= EstimateFlags::FALLBACK;
+                }
+                let prior = self.start_prior(fix.position);
+                self.last_coarse = Some(fix);
+                dt = 0.0;
+                prior
+            }
+        };
+
+        let posterior = if epoch.observations.len() >= self.config.min_readings {
+            match update(&prior, &epoch.observations, &self.settings()) {
+                Ok(u) => {
+                    self.stats.updates += 1;
+                    self.stats.downweighted_readings += u.downweighted as u64;
+                    self.last_update_time = t;
+                    if !u.converged {
+                        flags |= EstimateFlags::NOT_CONVERGED;
+                    }
+                    self.check_divergence(t, epoch, u.nis);
+                    u.posterior
+                }
+                Err(e @ (Error::NonFinite { .. } | Error::InvalidParameter { .. })) => return Err(e),
+                Err(_) => {
+                    // A numerical failure (not positive definite): reset, never propagate.
+                    self.stats.covariance_resets += 1;
+                    self.forget_track(Start::Reset);
+                    self.last_time = Some(t);
+                    return self.step_after_reset(epoch);
+                }
+            }
+        } else {
+            self.stats.predict_only += 1;
+            flags |= EstimateFlags::PREDICT_ONLY;
+            prior
+        };
+        if let Some(h) = &mut self.history {
+            h.push(Step { time_s: t, dt_s: dt, predicted: prior, filtered: posterior, restart: flags.contains(EstimateFlags::INITIALISED) });
+        }
+        self.state = Some(posterior);
+        self.last_time = Some(t);
+        if self.pending == Some(Start::Divergence) {
+            // The divergence test fired on this epoch: restart at the next one.
+            self.stats.divergence_restarts += 1;
+            self.forget_track(Start::Divergence);
+        }
+        Ok(self.estimate(t, &posterior, flags))
+    }
+
+    /// After a numerical reset inside an update: restart from this epoch's fix if it
+    /// has one.
+    fn step_after_reset(&mut self, epoch: &Epoch) -> Result<Estimate> {
+        if !epoch.is_locatable() {
+            return Err(Error::SingularInformation);
+        }
+        let (fix, _) = self.coarse_fix(epoch)?;
+        let prior = self.start_prior(fix.position);
+        let flags = EstimateFlags::INITIALISED | EstimateFlags::FALLBACK;
+        self.pending = None;
+        self.stats.starts += 1;
+        self.last_coarse = Some(fix);
+        // The prior alone: an update just failed on these readings.
+        self.state = Some(prior);
+        self.last_update_time = epoch.time_s;
+        if let Some(h) = &mut self.history {
+            h.push(Step { time_s: epoch.time_s, dt_s: 0.0, predicted: prior, filtered: prior, restart: true });
+        }
+        Ok(self.estimate(epoch.time_s, &prior, flags | EstimateFlags::PREDICT_ONLY))
+    }
+
+    fn check_divergence(&mut self, t: f64, epoch: &Epoch, nis: f64) {
+        let Some(d) = self.config.divergence else { return };
+        let Some(gate) = self.gate(epoch.observations.len()) else { return };
+        if nis > gate {
+            let since = *self.inconsistent_since.get_or_insert(t);
+            if t - since >= d.duration_s && epoch.is_locatable() {
+                self.pending = Some(Start::Divergence);
+            }
+        } else {
+            self.inconsistent_since = None;
+        }
+    }
+
+    fn estimate(&self, t: f64, g: &Gaussian<D>, flags: EstimateFlags) -> Estimate {
+        let cov = Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]);
+        Estimate { time_s: t, position: Position::new(g.x[0], g.x[2]), covariance: Some(cov), method: self.method, flags }
+    }
+
+    fn reset(&mut self) {
+        self.state = None;
+        self.offset = None;
+        self.last_time = None;
+        self.last_update_time = f64::NEG_INFINITY;
+        self.inconsistent_since = None;
+        self.pending = Some(Start::First);
+        self.last_coarse = None;
+        if let Some(h) = &mut self.history {
+            h.clear();
+        }
+    }
+
+    fn smoothed(&self) -> Option<Vec<Smoothed>> {
+        let h = self.history.as_ref()?;
+        Some(
+            smooth(h, |dt| transition::<D>(dt))
+                .into_iter()
+                .zip(h)
+                .map(|(g, s)| Smoothed {
+                    time_s: s.time_s,
+                    position: Position::new(g.x[0], g.x[2]),
+                    velocity: nalgebra::Vector2::new(g.x[1], g.x[3]),
+                    covariance: Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]),
+                    offset_db: has_offset::<D>().then(|| g.x[OFFSET]),
+                })
+                .collect(),
+        )
+    }
+
+    fn state(&self) -> Option<TrackState> {
+        self.state.as_ref().map(|g| TrackState {
+            position: Position::new(g.x[0], g.x[2]),
+            velocity: nalgebra::Vector2::new(g.x[1], g.x[3]),
+            position_covariance: Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]),
+            offset_db: has_offset::<D>().then(|| (g.x[OFFSET], g.P[(OFFSET, OFFSET)].sqrt())),
+        })
+    }
+}
+
+/// The chi² helper reports through `cv2x-ukf-track`'s error; its parameter errors are
+/// the shared model's.
+fn into_model_error(e: cv2x_ukf_track::Error) -> Error {
+    match e {
+        cv2x_ukf_track::Error::Model(m) => m,
+        other => Error::invalid_text("divergence.probability", other.to_string(), "rejected by the χ² quantile"),
+    }
+}
+
+/// The weighted centroid of the RSUs, weights 1/d̂ᵢ (Eq. 19 ranges): the fallback start
+/// when the SDP fails (it cannot fail on finite readings).
+fn weighted_centroid(epoch: &Epoch) -> Result<Estimate> {
+    epoch.require(cv2x_rss_model::Snapshot::MIN_READINGS_FOR_FIX)?;
+    let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for o in &epoch.observations {
+        let w = 1.0 / o.range_m().max(o.path_loss.d0_m());
+        sw += w;
+        sx += w * o.rsu_position.x;
+        sy += w * o.rsu_position.y;
+    }
+    if !(sw.is_finite() && sw > 0.0) {
+        return Err(Error::NonFinite { name: "rssi_dbm" });
+    }
+    Ok(Estimate::fix(epoch.time_s, Position::new(sx / sw, sy / sw), MethodId::Wcl))
+}
+
+/// The current state of a track, for inspection.
+///
+/// # Units
+/// m, m/s, m², dB.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackState {
+    /// Position (m).
+    pub position: Position,
+    /// Velocity (m/s).
+    pub velocity: nalgebra::Vector2<f64>,
+    /// Position covariance (m²).
+    pub position_covariance: Matrix2<f64>,
+    /// The power offset estimate and its standard deviation (dB), with the offset state.
+    pub offset_db: Option<(f64, f64)>,
+}
+
+/// One step of the fixed-interval smoothed track ([`RssTracker::smoothed`]).
+///
+/// # Units
+/// s, m, m/s, m², dB.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Smoothed {
+    /// The epoch's time (s).
+    pub time_s: f64,
+    /// Smoothed position (m).
+    pub position: Position,
+    /// Smoothed velocity (m/s).
+    pub velocity: nalgebra::Vector2<f64>,
+    /// Smoothed position covariance (m²).
+    pub covariance: Matrix2<f64>,
+    /// Smoothed power offset (dB), with the offset state.
+    pub offset_db: Option<f64>,
+}
+
+#[derive(Debug, Clone)]
+enum Inner {
+    Four(Box<Track<4>>),
+    Five(Box<Track<5>>),
+}
+
+/// The raw-RSS tracker of one vehicle (method CV2X-LOCA-RSS): a robust iterated EKF on
+/// each heard RSU's RSSI through Eq. 1 with that RSU's own (C-RSU) path-loss model,
+/// started and restarted from the SDP fix (see the [module docs](self) for one step).
+///
+/// # Examples
+/// ```
+/// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId, Tracker};
+/// use cv2x_rss_track::{RssTrackConfig, RssTracker};
+///
+/// let model = LogDistance::new(-25.0, 2.7, 1.0, 2.0)?;
+/// let rsus: Vec<Position> =
+///     (0..12).map(|i| Position::new(30.0 * f64::from(i), if i % 2 == 0 { -1.0 } else { 15.0 })).collect();
+/// let mut tracker = RssTracker::new(RssTrackConfig::default())?;
+/// let mut last = None;
+/// for k in 0..100 {
+///     let t = 0.1 * f64::from(k);
+///     let truth = Position::new(40.0 + 7.0 * t, 1.75);
+///     // The three nearest RSUs, each heard at its mean power (no shadowing).
+///     let mut near: Vec<&Position> = rsus.iter().collect();
+///     near.sort_by(|a, b| nalgebra::distance(a, &truth).total_cmp(&nalgebra::distance(b, &truth)));
+///     let observations = near[..3]
+///         .iter()
+///         .map(|&&p| Observation {
+///             rsu: RsuId(0),
+///             rsu_position: p,
+///             rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&p, &truth)),
+///             path_loss: model,
+///         })
+///         .collect();
+///     last = Some((tracker.step(&Epoch { mac: MacAddress::simulated(1), time_s: t, observations })?, truth));
+/// }
+/// let (estimate, truth) = last.unwrap();
+/// assert!(nalgebra::distance(&estimate.position, &truth) < 0.1);
+/// # Ok::<(), cv2x_rss_model::Error>(())
+/// ```
+///
+/// # Errors
+/// [`Tracker::step`] fails with [`Error::TooFewReadings`] before the first epoch with
+/// three readings (no position yet), [`Error::TimeReversed`] when time goes backwards,
+/// [`Error::NonFinite`] for a non-finite time, RSSI or RSU position, and
+/// [`Error::InvalidParameter`] (`sigma_db`) for a path-loss model with σ = 0. A failed
+/// step leaves the track as it was (except that time has advanced).
+///
+/// # Units
+/// Positions in m, times in s, RSSI in dBm, covariances in m².
+///
+/// # Reference
+/// Eq. 1 (observation), Eq. 14 (the SDP start), Eq. 22–24 (motion) of Huang, Chen et
+/// al., CV2X-LOCA; Bell & Cathey 1993 (IEKF = Gauss–Newton); Huber 1964.
+///
+/// # Errors of the constructor
+/// See [`RssTracker::new`].
+#[derive(Debug, Clone)]
+pub struct RssTracker {
+    inner: Inner,
+}
+
+impl RssTracker {
+    /// A tracker with validated settings, naming its estimates
+    /// [`MethodId::Cv2xLocaRss`].
+    ///
+    /// # Errors
+    /// As [`RssTrackConfig::validate`].
+    pub fn new(config: RssTrackConfig) -> Result<Self> {
+        Self::build(config, false)
+    }
+
+    /// [`RssTracker::new`] that also records every step for the fixed-interval smoother
+    /// ([`RssTracker::smoothed`]): for offline logs.
+    ///
+    /// # Errors
+    /// As [`RssTrackConfig::validate`].
+    pub fn with_history(config: RssTrackConfig) -> Result<Self> {
+        Self::build(config, true)
+    }
+
+    fn build(config: RssTrackConfig, history: bool) -> Result<Self> {
+        let method = MethodId::Cv2xLocaRss;
+        let inner = if config.power_offset.is_some() {
+            Inner::Five(Box::new(Track::new(config, method, history)?))
+        } else {
+            Inner::Four(Box::new(Track::new(config, method, history)?))
+        };
+        Ok(RssTracker { inner })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &RssTrackConfig {
+        match &self.inner {
+            Inner::Four(t) => &t.config,
+            Inner::Five(t) => &t.config,
+        }
+    }
+
+    /// What the tracker did so far.
+    pub fn stats(&self) -> TrackStats {
+        match &self.inner {
+            Inner::Four(t) => t.stats,
+            Inner::Five(t) => t.stats,
+        }
+    }
+
+    /// The current state, if a track is running.
+    pub fn state(&self) -> Option<TrackState> {
+        match &self.inner {
+            Inner::Four(t) => t.state(),
+            Inner::Five(t) => t.state(),
+        }
+    }
+
+    /// The Rauch–Tung–Striebel smoothed track over every step so far (one entry per
+    /// successful step, in order), each segment between restarts smoothed on its own;
+    /// `None` unless built with [`RssTracker::with_history`].
+    pub fn smoothed(&self) -> Option<Vec<Smoothed>> {
+        match &self.inner {
+            Inner::Four(t) => t.smoothed(),
+            Inner::Five(t) => t.smoothed(),
+        }
+    }
+}
+
+impl Tracker for RssTracker {
+    type Error = Error;
+
+    fn method(&self) -> MethodId {
+        match &self.inner {
+            Inner::Four(t) => t.method,
+            Inner::Five(t) => t.method,
+        }
+    }
+
+    fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
+        match &mut self.inner {
+            Inner::Four(t) => t.step(epoch),
+            Inner::Five(t) => t.step(epoch),
+        }
+    }
+
+    fn reset(&mut self) {
+        match &mut self.inner {
+            Inner::Four(t) => t.reset(),
+            Inner::Five(t) => t.reset(),
+        }
+    }
+
+    /// The SDP fix (or centroid) the track was (re)started from, on the step that
+    /// started it; `None` on the other steps, whose estimates rest on no coarse fix.
+    fn last_coarse(&self) -> Option<&Estimate> {
+        match &self.inner {
+            Inner::Four(t) => t.last_coarse.as_ref(),
+            Inner::Five(t) => t.last_coarse.as_ref(),
+        }
+    }
+}
