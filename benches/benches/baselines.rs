@@ -2,7 +2,7 @@
 //! RSUs, for the paper's §VI comparison (8.26, 9.42 and 11.28 ms for SDP-LSRE, SDP-ML-KF
 //! and CV2X-LOCA in MATLAB + CVX).
 //!
-//! Every method is built from the registry (`cv2x_baselines::Method::build`) and driven as a
+//! Every method is built from the registry (`cv2x_baselines::build`) and driven as a
 //! `Tracker` over a pre-generated 25 km/h drive of 1,000 epochs (Table II layout: RSUs
 //! every 60 m on both sides of a 14 m road, σ = 2 dB, γ = 3), so a per-snapshot method's
 //! time is one `estimate` and a tracker's one `step` (predict + update + its coarse fix).
@@ -15,7 +15,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use cv2x_baselines::{Calibration, CalibrationPair, CurveFit, Grnn, GrnnConfig, GroundTruth, Method, MethodInputs};
+use cv2x_baselines::{
+    CalibrationPair, CurveFit, Grnn, GrnnConfig, GroundTruth, MethodInputs, RangeCalibration,
+};
 use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -28,7 +30,7 @@ fn drive(n: usize, model: &LogDistance, seed: u64) -> (Vec<Epoch>, GroundTruth) 
         .flat_map(|k| [Position::new(60.0 * f64::from(k), -1.0), Position::new(60.0 * f64::from(k), 15.0)])
         .collect();
     let mac = MacAddress::simulated(1);
-    let noise = Normal::new(0.0, model.sigma_db).expect("σ is valid");
+    let noise = Normal::new(0.0, model.sigma_db()).expect("σ is valid");
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut truth = GroundTruth::new(1e-3).expect("tolerance is valid");
     let epochs = (0..STEPS)
@@ -55,8 +57,8 @@ fn drive(n: usize, model: &LogDistance, seed: u64) -> (Vec<Epoch>, GroundTruth) 
     (epochs, truth)
 }
 
-fn calibration(model: &LogDistance, seed: u64) -> Calibration {
-    let noise = Normal::new(0.0, model.sigma_db).expect("σ is valid");
+fn calibration(model: &LogDistance, seed: u64) -> RangeCalibration {
+    let noise = Normal::new(0.0, model.sigma_db()).expect("σ is valid");
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let pairs = (0..500)
         .map(|k| {
@@ -64,7 +66,7 @@ fn calibration(model: &LogDistance, seed: u64) -> Calibration {
             CalibrationPair { rssi_dbm: model.mean_rssi_dbm(d) + noise.sample(&mut rng), distance_m: d }
         })
         .collect();
-    Calibration::new(pairs).expect("valid calibration")
+    RangeCalibration::new(pairs).expect("valid calibration")
 }
 
 fn per_fix(c: &mut Criterion) {
@@ -75,8 +77,8 @@ fn per_fix(c: &mut Criterion) {
     for n in [3usize, 6] {
         let (epochs, truth) = drive(n, &model, 1);
         let inputs = MethodInputs { truth: Some(Arc::new(truth)), calibration: Some(cal.clone()) };
-        for method in Method::ALL {
-            let mut tracker = method.build(&inputs).expect("registry builds every method");
+        for method in cv2x_baselines::baselines() {
+            let mut tracker = cv2x_baselines::build(method, &inputs).expect("registry builds every method");
             group.bench_with_input(BenchmarkId::new(method.name(), n), &epochs, |b, epochs| {
                 b.iter_custom(|iters| {
                     let mut total = Duration::ZERO;

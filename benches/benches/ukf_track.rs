@@ -8,7 +8,7 @@
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use cv2x_rss_model::{
+use cv2x_rss_model::{MethodId, 
     Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker,
 };
 use cv2x_ukf_track::{
@@ -81,12 +81,12 @@ struct Replay(Vec<Position>);
 
 impl PositionEstimator for Replay {
     type Error = std::convert::Infallible;
-    fn name(&self) -> &'static str {
-        "REPLAY"
+    fn method(&self) -> MethodId {
+        MethodId::Sdp
     }
     fn estimate(&self, e: &Epoch) -> Result<Estimate, Self::Error> {
         let k = (e.time_s * 10.0).round() as usize % self.0.len();
-        Ok(Estimate::fix(e.time_s, self.0[k], "REPLAY"))
+        Ok(Estimate::fix(e.time_s, self.0[k], MethodId::Sdp))
     }
 }
 
@@ -106,7 +106,7 @@ fn tracker_step(c: &mut Criterion) {
         [("cvlc", TrackerConfig::cvlc()), ("paper", TrackerConfig::paper()), ("linear_cv", TrackerConfig::linear_cv())]
     {
         group.bench_function(BenchmarkId::new("filtered", name), |b| {
-            let mut tr = Filtered::new(Replay(fixes.clone()), config.clone(), "BENCH").unwrap();
+            let mut tr = Filtered::new(Replay(fixes.clone()), config.clone(), MethodId::SdpUkf).unwrap();
             let mut epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations: observations.clone() };
             let mut k = 0usize;
             b.iter(|| {

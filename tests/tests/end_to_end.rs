@@ -4,28 +4,23 @@
 use std::fmt::Write as _;
 use std::sync::Arc;
 
-use cv2x_loca::methods::{self, Method, MethodContext};
-use cv2x_loca::{Localization, PipelineConfig, Variant};
-use cv2x_scenario::{Scenario, Simulation, TrackPoint, metrics, pair, simulate};
+use cv2x_loca::{MethodContext, localize};
+use cv2x_metrics::pair;
+use cv2x_rss_model::{Localization, MethodId};
+use cv2x_scenario::{Scenario, Simulation, simulate};
 
 fn context(sim: &Simulation) -> MethodContext {
     MethodContext {
         nominal: sim.nominal_deployment.clone(),
         beacons: Arc::new(sim.beacons.clone()),
         inputs: cv2x_baselines::MethodInputs::default(),
-        pipeline: PipelineConfig::paper(),
     }
 }
 
-fn evaluate(sim: &Simulation, track: &Localization) -> cv2x_scenario::Metrics {
-    let points: Vec<TrackPoint> = track
-        .points
-        .iter()
-        .map(|p| TrackPoint { mac: p.mac, time_s: p.estimate.time_s, position: p.estimate.position })
-        .collect();
-    let pairing = pair(&points, &sim.truth);
+fn evaluate(sim: &Simulation, track: &Localization) -> cv2x_metrics::Metrics {
+    let pairing = pair(&track.points, &sim.truth);
     assert_eq!(pairing.unmatched_track, 0);
-    metrics::metrics(&pairing.pairs).unwrap()
+    cv2x_metrics::metrics(&pairing.pairs).unwrap()
 }
 
 /// Environment (i) at 25 km/h (Table II settings) on a 600 m stretch: the filtered track
@@ -37,9 +32,9 @@ fn cv2x_loca_in_environment_i_beats_its_coarse_fixes_and_reaches_lane_width() {
     let scenario = Scenario::preset("elevated").unwrap().with_road_length_m(600.0).unwrap();
     let sim = simulate(&scenario, 7).unwrap();
     let ctx = context(&sim);
-    let coarse = evaluate(&sim, &methods::localize(Method::Pipeline(Variant::SdpCrsu), &ctx, &sim.snapshots).unwrap());
-    let tuned = evaluate(&sim, &methods::localize(Method::TunedPipeline, &ctx, &sim.snapshots).unwrap());
-    let paper = evaluate(&sim, &methods::localize(Method::Pipeline(Variant::Full), &ctx, &sim.snapshots).unwrap());
+    let coarse = evaluate(&sim, &localize(MethodId::SdpCrsu, &ctx, &sim.snapshots).unwrap());
+    let tuned = evaluate(&sim, &localize(MethodId::Cv2xLocaTuned, &ctx, &sim.snapshots).unwrap());
+    let paper = evaluate(&sim, &localize(MethodId::Cv2xLoca, &ctx, &sim.snapshots).unwrap());
     eprintln!(
         "coarse (SDP+C-RSU): ALE {:.2} m; CV2X-LOCA paper preset: ALE {:.2} m (paper conv. {:.2}); tuned: ALE {:.2} m (paper conv. {:.2}), RMSE {:.2} m",
         coarse.standard.ale_m,
@@ -72,7 +67,7 @@ fn track_bytes(track: &Localization) -> String {
         );
     }
     for k in &track.skipped {
-        let _ = writeln!(s, "{},{:?},skipped,{}", k.mac, k.time_s, k.reason);
+        let _ = writeln!(s, "{},{:?},skipped,{},{}", k.mac, k.time_s, k.reason.name(), k.detail);
     }
     s
 }
@@ -84,13 +79,13 @@ fn tracks_do_not_depend_on_the_number_of_threads() {
     let scenario = Scenario::preset("tunnel").unwrap().with_road_length_m(300.0).unwrap().with_vehicles(3).unwrap();
     let sim = simulate(&scenario, 11).unwrap();
     let ctx = context(&sim);
-    for method in [Method::Pipeline(Variant::Full), Method::from_name("LS-EKF").unwrap()] {
+    for method in [MethodId::Cv2xLoca, MethodId::LsEkf] {
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            track_bytes(&pool.install(|| methods::localize(method, &ctx, &sim.snapshots).unwrap()))
+            track_bytes(&pool.install(|| localize(method, &ctx, &sim.snapshots).unwrap()))
         };
         let one = run(1);
         assert!(one.lines().count() > 100);
-        assert_eq!(one, run(2), "{}", method.name());
+        assert_eq!(one, run(2), "{method}");
     }
 }

@@ -94,7 +94,8 @@ fn every_listed_method_runs_from_the_cli() {
         .lines()
         .filter_map(|l| l.split_whitespace().next().map(str::to_owned))
         .collect();
-    assert_eq!(names.len(), 16);
+    // Table III's twelve, CV2X-LOCA-tuned and -authors, and the three ablations.
+    assert_eq!(names.len(), 17);
     // Calibration pairs for GRNN-UKF and CF-LS-UKF: the reference curve, noise-free.
     let calibration = dir.join("pairs.csv");
     let mut pairs = String::from("rssi,distance\n");
@@ -132,7 +133,7 @@ fn every_listed_method_runs_from_the_cli() {
 fn flags_win_over_the_config_file_and_unknown_keys_name_their_line() {
     let dir = simulated("config");
     let config = dir.join("pipeline.toml");
-    std::fs::write(&config, "method = \"WCL\"\n[pipeline]\npreset = \"tuned\"\n").unwrap();
+    std::fs::write(&config, "method = \"WCL\"\n").unwrap();
     let out_path = dir.join("t.csv");
     let from_file = localize(&dir, &["--config", config.to_str().unwrap(), "--out", out_path.to_str().unwrap()]);
     assert!(from_file.status.success(), "{}", String::from_utf8_lossy(&from_file.stderr));
@@ -141,6 +142,28 @@ fn flags_win_over_the_config_file_and_unknown_keys_name_their_line() {
         localize(&dir, &["--config", config.to_str().unwrap(), "--method", "LLS", "--out", out_path.to_str().unwrap()]);
     assert!(flag.status.success());
     assert!(std::fs::read_to_string(&out_path).unwrap().lines().nth(1).unwrap().contains(",LLS,"));
+
+    // A [pipeline] section with a method that has no pipeline stages would be ignored:
+    // it is rejected instead.
+    std::fs::write(&config, "method = \"WCL\"\n[pipeline]\npreset = \"tuned\"\n").unwrap();
+    fails_with(
+        &localize(&dir, &["--config", config.to_str().unwrap(), "--out", out_path.to_str().unwrap()]),
+        &["[pipeline]", "WCL"],
+    );
+
+    // A preset's rows are named by the preset, and switching a stage off names the
+    // ablation that ran.
+    for (toml, method) in [
+        ("[pipeline]\npreset = \"tuned\"\n", "CV2X-LOCA-tuned"),
+        ("[pipeline]\npreset = \"tuned\"\ntracking = false\n", "SDP+C-RSU"),
+        ("[pipeline]\ncorrection = false\n", "SDP+UKF"),
+    ] {
+        std::fs::write(&config, toml).unwrap();
+        let out = localize(&dir, &["--config", config.to_str().unwrap(), "--out", out_path.to_str().unwrap()]);
+        assert!(out.status.success(), "{toml}: {}", String::from_utf8_lossy(&out.stderr));
+        let row = std::fs::read_to_string(&out_path).unwrap().lines().nth(1).unwrap().to_owned();
+        assert_eq!(row.split(',').nth(9), Some(method), "{toml}: {row}");
+    }
 
     std::fs::write(&config, "[pipeline]\npreset = \"tuned\"\nsmoothing = 3\n").unwrap();
     fails_with(

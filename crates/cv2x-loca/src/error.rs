@@ -1,12 +1,21 @@
 //! The error type of the facade: one variant per stage, wrapping the stage crate's error.
 
-/// Everything the [`Pipeline`](crate::Pipeline) can fail with.
+use cv2x_rss_model::{MethodId, RsuId, SkipReason};
+
+/// Everything the facade can fail with.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// The shared model rejected something (an unknown RSU in a snapshot, …).
+    /// The shared model rejected something (an unknown RSU in a snapshot, a setting out
+    /// of range, …).
     #[error(transparent)]
     Model(#[from] cv2x_rss_model::Error),
+    /// A file could not be read (its path and line are named).
+    #[error(transparent)]
+    Formats(#[from] cv2x_formats::Error),
+    /// Stage 1, reading and matching the logs.
+    #[error(transparent)]
+    Matching(#[from] cv2x_data_match::Error),
     /// Stage 2, the coarse SDP fix.
     #[error("coarse positioning: {0}")]
     Coarse(#[from] cv2x_sdp_coarse::Error),
@@ -16,18 +25,37 @@ pub enum Error {
     /// Stage 4, the trajectory filter.
     #[error("trajectory filter: {0}")]
     Tracking(#[from] cv2x_ukf_track::Error),
-    /// The fallback estimator.
-    #[error("fallback estimator: {0}")]
-    Fallback(#[from] cv2x_baselines::Error),
-    /// A pipeline setting is invalid; `name` is the setting as written in a
-    /// configuration file.
-    #[error("invalid pipeline setting `{name}`: {reason}")]
-    InvalidConfig {
-        /// The setting.
-        name: &'static str,
-        /// Why it is rejected.
-        reason: String,
+    /// A comparison method (or the pipeline's weighted-centroid fallback).
+    #[error(transparent)]
+    Baseline(#[from] cv2x_baselines::Error),
+    /// A coarse stage was asked to localize on its own.
+    #[error("{0} is the coarse stage of a tracking method, not a method to run alone")]
+    NotSelectable(MethodId),
+    /// An RSU of the table has no path-loss value and none was given.
+    #[error("RSU {rsu} ({path}:{line}) has no `{column}`: give the nominal value with {flag}")]
+    MissingNominal {
+        /// The RSU.
+        rsu: RsuId,
+        /// The RSU table.
+        path: String,
+        /// The RSU's line in it.
+        line: u64,
+        /// The missing column (`p0_dbm`, `gamma`).
+        column: &'static str,
+        /// The command-line flag that supplies it (`--p0`, `--gamma`).
+        flag: &'static str,
     },
+}
+
+impl Error {
+    /// Why an epoch that failed with this error has no position.
+    pub fn skip_reason(&self) -> SkipReason {
+        match self {
+            Error::Tracking(cv2x_ukf_track::Error::NoFixYet { .. }) => SkipReason::NoFixYet,
+            Error::Model(cv2x_rss_model::Error::TooFewReadings { .. }) => SkipReason::NotLocatable,
+            _ => SkipReason::MethodFailed,
+        }
+    }
 }
 
 /// `Result` with the facade's [`Error`].

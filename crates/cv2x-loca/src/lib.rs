@@ -1,37 +1,48 @@
 //! CV2X-LOCA: localize vehicles from the signal strength of C-V2X roadside units.
 //!
-//! This facade re-exports the stage crates under short names and chains them in a
-//! [`Pipeline`]:
+//! This facade re-exports the stage crates under short names and chains them:
 //!
-//! 1. [`matching`] (`data-match`): RSU and vehicle logs → per-vehicle snapshots (Eq. 3);
-//! 2. [`coarse`] (`sdp-coarse`): the convex relaxation of the ML position (Eq. 4–15);
-//! 3. [`correction`] (`crsu-correct`): per-RSU path-loss exponents from RSU-to-RSU
+//! 1. [`matching`] (`cv2x-data-match`): RSU and vehicle logs → per-vehicle snapshots
+//!    (Eq. 3);
+//! 2. [`coarse`] (`cv2x-sdp-coarse`): the convex relaxation of the ML position
+//!    (Eq. 4–15);
+//! 3. [`correction`] (`cv2x-crsu-correct`): per-RSU path-loss exponents from RSU-to-RSU
 //!    beacons (Eq. 16–21);
-//! 4. [`tracking`] (`ukf-track`): the UKF with the CVLC motion model (Eq. 22–28).
+//! 4. [`tracking`] (`cv2x-ukf-track`): the UKF with the CVLC motion model (Eq. 22–28).
 //!
-//! [`model`] (`rss-model`) holds the shared types, the path-loss model and the
-//! Cramér–Rao bounds; [`baselines`] the comparison methods of Table III; [`scenario`]
-//! the simulator and the metrics. [`methods`] builds any of them by its Table III name.
+//! [`model`] (`cv2x-rss-model`) holds the shared types, the method ids, the path-loss
+//! model and the Cramér–Rao bounds; [`baselines`] the comparison methods of Table III.
 //!
-//! See [`Pipeline`] for a complete example.
+//! - [`Pipeline`] runs stages 2–4 with [`PipelineConfig`] settings;
+//! - [`Localizer`] builds any method by its [`MethodId`](model::MethodId);
+//! - [`localize_logs`] goes from log files to tracks in one call.
+//!
+//! The facade has no command-line dependency: the `cv2x-loca` tool is the package
+//! `cv2x-loca-cli`. The `parallel` feature localizes the vehicles of a log on rayon's
+//! pool (same output, same order).
 
-pub mod error;
-pub mod methods;
-pub mod pipeline;
+mod coarse_stage;
+mod config;
+mod drive;
+mod error;
+mod logs;
+mod methods;
+mod pipeline;
 
 pub use cv2x_baselines as baselines;
 pub use cv2x_crsu_correct as correction;
 pub use cv2x_data_match as matching;
 pub use cv2x_rss_model as model;
-pub use cv2x_scenario as scenario;
 pub use cv2x_sdp_coarse as coarse;
 pub use cv2x_ukf_track as tracking;
 
-pub use error::{Error, Result};
-pub use pipeline::{
-    CoarseEstimator, CoarseStatus, Corrected, Fallback, Localization, NoCoarse, Pipeline, PipelineConfig,
-    PipelineTracker, ReportsCoarse, Skipped, TrackPoint, Variant, localize_with,
-};
+pub use crate::coarse_stage::CoarseStage;
+pub use crate::config::{Fallback, PipelineConfig, Preset};
+pub use crate::drive::{localize_vehicle, localize_vehicles};
+pub use crate::error::{Error, Result};
+pub use crate::logs::{LogRun, NominalPathLoss, localize_logs};
+pub use crate::methods::{Localizer, MethodContext, MethodTracker, Prepared, localize};
+pub use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
 
 // The README's example is compiled and run as a doc test.
 #[cfg(doctest)]

@@ -1,157 +1,221 @@
-//! Every localization method by its Table III name: the eleven baselines, CV2X-LOCA and
-//! its ablations, behind one constructor, so the CLI (`--method`) and the experiment
-//! harness drive them all the same way.
+//! Every localization method behind one constructor: a [`Localizer`] is built from a
+//! [`MethodId`] (the one table of methods is [`MethodId::info`]) or from custom
+//! [`PipelineConfig`] settings, [`prepared`](Localizer::prepare) for one deployment
+//! (stage 3 runs here for the pipelines), and then hands out one [`MethodTracker`] per
+//! vehicle. The CLI (`--method`) and the experiment harness drive every method this way.
 
 use std::sync::Arc;
 
-use cv2x_baselines::{Method as Baseline, MethodInputs, Needs};
-use cv2x_rss_model::{Beacon, Deployment, Snapshot};
+use cv2x_baselines::{BoxedTracker, MethodInputs};
+use cv2x_crsu_correct::Calibration;
+use cv2x_rss_model::{Beacon, Deployment, Epoch, Estimate, Family, Localization, MethodId, Snapshot, Tracker};
 
+use crate::config::PipelineConfig;
+use crate::drive::{localize_vehicle, localize_vehicles};
 use crate::error::{Error, Result};
-use crate::pipeline::{Localization, NoCoarse, Pipeline, PipelineConfig, Variant, localize_with};
+use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
 
-/// One selectable method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Method {
-    /// CV2X-LOCA or one of its ablations, with the context's pipeline settings
-    /// ([`MethodContext::pipeline`], the paper's by default).
-    Pipeline(Variant),
-    /// CV2X-LOCA with the project's recommended settings ([`PipelineConfig::tuned`]),
-    /// whatever the context says: named `CV2X-LOCA-tuned`.
-    TunedPipeline,
-    /// A comparison method of Table III.
-    Baseline(Baseline),
-}
-
-/// A method's entry, as `cv2x-loca methods` prints it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct MethodEntry {
-    /// The method.
-    pub method: Method,
-    /// Its name (Table III's, or the ablation's).
-    pub name: &'static str,
-    /// One line saying what it does.
-    pub description: &'static str,
-    /// What it needs beyond the logs.
-    pub needs: Needs,
-}
-
-impl Method {
-    /// The name of [`Method::TunedPipeline`].
-    pub const TUNED_NAME: &'static str = "CV2X-LOCA-tuned";
-
-    /// Every method: Table III's twelve in the paper's row order (CV2X-LOCA last), then
-    /// CV2X-LOCA with the tuned settings and the three ablations.
-    pub fn all() -> Vec<Method> {
-        let mut v: Vec<Method> = Baseline::ALL.into_iter().map(Method::Baseline).collect();
-        v.push(Method::Pipeline(Variant::Full));
-        v.push(Method::TunedPipeline);
-        v.extend([Variant::SdpOnly, Variant::SdpCrsu, Variant::SdpUkf].map(Method::Pipeline));
-        v
-    }
-
-    /// The twelve methods of Table III, in the paper's row order.
-    pub fn table_iii() -> Vec<Method> {
-        Method::all().into_iter().take(12).collect()
-    }
-
-    /// The name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Pipeline(v) => v.name(),
-            Method::TunedPipeline => Self::TUNED_NAME,
-            Method::Baseline(b) => b.name(),
-        }
-    }
-
-    /// The method of that name (case-insensitive).
-    ///
-    /// # Errors
-    /// [`Error::InvalidConfig`] (`method`) listing the valid names.
-    pub fn from_name(name: &str) -> Result<Method> {
-        if let Some(v) = Variant::from_name(name.trim()) {
-            return Ok(Method::Pipeline(v));
-        }
-        if name.trim().eq_ignore_ascii_case(Self::TUNED_NAME) {
-            return Ok(Method::TunedPipeline);
-        }
-        Baseline::from_name(name).map(Method::Baseline).map_err(|_| Error::InvalidConfig {
-            name: "method",
-            reason: format!(
-                "unknown method `{name}`; known: {}",
-                Method::all().into_iter().map(Method::name).collect::<Vec<_>>().join(", ")
-            ),
-        })
-    }
-
-    /// Its entry.
-    pub fn entry(self) -> MethodEntry {
-        match self {
-            Method::Baseline(b) => {
-                let i = b.info();
-                MethodEntry { method: self, name: i.name, description: i.description, needs: i.needs }
-            }
-            Method::Pipeline(v) => MethodEntry {
-                method: self,
-                name: v.name(),
-                description: match v {
-                    Variant::Full => {
-                        "the four stages: C-RSU-corrected gamma, the l-inf SDP of Eq. 14, UKF with the CVLC model"
-                    }
-                    Variant::SdpOnly => "ablation: the l-inf SDP of Eq. 14 with the nominal gamma, no filter",
-                    Variant::SdpCrsu => "ablation: the SDP with C-RSU-corrected gamma, no filter",
-                    Variant::SdpUkf => "ablation: the SDP with the nominal gamma, then the UKF",
-                },
-                needs: Needs::Nothing,
-            },
-            Method::TunedPipeline => MethodEntry {
-                method: self,
-                name: Self::TUNED_NAME,
-                description: "CV2X-LOCA with least-squares C-RSU and the UKF's process noise from lane-change physics",
-                needs: Needs::Nothing,
-            },
-        }
-    }
-}
-
-/// Everything a method may need to localize the vehicles of one log.
+/// Everything a method may need beyond the snapshots.
 #[derive(Debug, Clone)]
 pub struct MethodContext {
     /// The RSUs with the nominal path-loss model (what uncorrected methods are given).
     pub nominal: Deployment,
     /// RSU-to-RSU beacons for the C-RSU stage (may be empty: every RSU then keeps the
-    /// nominal γ, flagged).
+    /// nominal γ, flagged `nominal_gamma`).
     pub beacons: Arc<Vec<Beacon>>,
     /// Truth and calibration pairs for the methods that need them.
     pub inputs: MethodInputs,
-    /// The settings of the pipeline variants.
-    pub pipeline: PipelineConfig,
 }
 
-/// Localizes every vehicle of `snapshots` with `method`.
-///
-/// # Errors
-/// A method that needs an input the context lacks (truth, calibration pairs), an invalid
-/// setting, or a snapshot naming an unknown RSU.
-pub fn localize(method: Method, context: &MethodContext, snapshots: &[Snapshot]) -> Result<Localization> {
-    match method {
-        Method::Pipeline(v) => {
-            let pipeline = Pipeline::new(context.pipeline.clone().with_variant(v))?;
-            let corrected = pipeline.correct(&context.nominal, &context.beacons)?;
-            pipeline.localize(&corrected, snapshots)
-        }
-        Method::TunedPipeline => {
-            let pipeline = Pipeline::new(PipelineConfig::tuned())?.named(Method::TUNED_NAME);
-            let corrected = pipeline.correct(&context.nominal, &context.beacons)?;
-            pipeline.localize(&corrected, snapshots)
-        }
-        Method::Baseline(b) => {
-            // Build once up front so a missing input is an error of the run, not of
-            // every vehicle.
-            b.build(&context.inputs)?;
-            localize_with(&context.nominal, snapshots, || Ok(NoCoarse(b.build(&context.inputs)?)))
+/// A method ready to be prepared for a deployment.
+#[derive(Debug, Clone)]
+pub enum Localizer {
+    /// CV2X-LOCA, a preset of it, an ablation, or custom pipeline settings.
+    Pipeline(Pipeline),
+    /// A comparison method of Table III.
+    Baseline(MethodId),
+}
+
+impl Localizer {
+    /// The method `method` with its own settings (a pipeline method with its preset).
+    ///
+    /// # Errors
+    /// [`Error::NotSelectable`] for a coarse stage; invalid preset settings (not
+    /// expected).
+    pub fn new(method: MethodId) -> Result<Self> {
+        match method.info().family {
+            Family::Baseline => Ok(Localizer::Baseline(method)),
+            Family::Pipeline => match PipelineConfig::of(method) {
+                Some(config) => Localizer::pipeline(config),
+                None => Err(Error::NotSelectable(method)),
+            },
+            Family::CoarseStage => Err(Error::NotSelectable(method)),
         }
     }
+
+    /// The pipeline with custom settings; its method is [`PipelineConfig::method`].
+    ///
+    /// # Errors
+    /// An invalid setting of any stage.
+    pub fn pipeline(config: PipelineConfig) -> Result<Self> {
+        Ok(Localizer::Pipeline(Pipeline::new(config)?))
+    }
+
+    /// The method that runs (and names the estimates).
+    pub fn method(&self) -> MethodId {
+        match self {
+            Localizer::Pipeline(p) => p.method(),
+            Localizer::Baseline(m) => *m,
+        }
+    }
+
+    /// Prepares the method for `context`'s deployment: runs the C-RSU correction of a
+    /// pipeline that has it, and checks that a baseline has the inputs it needs, so that
+    /// a missing input is an error of the run, not of every vehicle.
+    ///
+    /// # Errors
+    /// A method that needs an input the context lacks (truth, calibration pairs), or a
+    /// calibration inconsistent with the deployment.
+    pub fn prepare(&self, context: &MethodContext) -> Result<Prepared> {
+        Ok(match self {
+            Localizer::Pipeline(p) => {
+                let corrected = p.correct(&context.nominal, &context.beacons)?;
+                Prepared::Pipeline { pipeline: p.clone(), corrected }
+            }
+            Localizer::Baseline(m) => {
+                cv2x_baselines::build(*m, &context.inputs)?;
+                Prepared::Baseline { method: *m, inputs: context.inputs.clone(), deployment: context.nominal.clone() }
+            }
+        })
+    }
+}
+
+/// A method prepared for one deployment: hands out a fresh tracker per vehicle.
+#[derive(Debug, Clone)]
+pub enum Prepared {
+    /// A pipeline with its stage-3 result.
+    Pipeline {
+        /// The pipeline.
+        pipeline: Pipeline,
+        /// Its corrected deployment.
+        corrected: Corrected,
+    },
+    /// A comparison method.
+    Baseline {
+        /// The method.
+        method: MethodId,
+        /// The inputs it needs.
+        inputs: MethodInputs,
+        /// The nominal deployment it localizes with.
+        deployment: Deployment,
+    },
+}
+
+impl Prepared {
+    /// The deployment the snapshots are resolved with (C-RSU-corrected for a pipeline
+    /// with stage 3).
+    pub fn deployment(&self) -> &Deployment {
+        match self {
+            Prepared::Pipeline { corrected, .. } => &corrected.deployment,
+            Prepared::Baseline { deployment, .. } => deployment,
+        }
+    }
+
+    /// The C-RSU calibration, if stage 3 ran.
+    pub fn calibration(&self) -> Option<&Calibration> {
+        match self {
+            Prepared::Pipeline { corrected, .. } => corrected.calibration.as_ref(),
+            Prepared::Baseline { .. } => None,
+        }
+    }
+
+    /// A fresh tracker for one vehicle.
+    ///
+    /// # Errors
+    /// The method's construction errors (checked once by [`Localizer::prepare`], so not
+    /// expected).
+    pub fn tracker(&self) -> Result<MethodTracker> {
+        Ok(match self {
+            Prepared::Pipeline { pipeline, corrected } => MethodTracker::Pipeline(pipeline.tracker(corrected)?),
+            Prepared::Baseline { method, inputs, .. } => {
+                MethodTracker::Baseline(cv2x_baselines::build(*method, inputs)?)
+            }
+        })
+    }
+
+    /// Localizes the snapshots of one vehicle with a fresh tracker.
+    ///
+    /// # Errors
+    /// A snapshot naming an RSU the deployment lacks.
+    pub fn localize_vehicle<'a>(&self, snapshots: impl IntoIterator<Item = &'a Snapshot>) -> Result<Localization> {
+        localize_vehicle(&mut self.tracker()?, self.deployment(), snapshots)
+    }
+
+    /// Localizes every vehicle of `snapshots`, one fresh tracker each.
+    ///
+    /// # Errors
+    /// A snapshot naming an RSU the deployment lacks.
+    pub fn localize(&self, snapshots: &[Snapshot]) -> Result<Localization> {
+        localize_vehicles(self.deployment(), snapshots, || self.tracker())
+    }
+}
+
+/// The tracker of any method, with the facade's error type.
+pub enum MethodTracker {
+    /// A pipeline's.
+    Pipeline(PipelineTracker),
+    /// A comparison method's.
+    Baseline(BoxedTracker),
+}
+
+impl std::fmt::Debug for MethodTracker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MethodTracker::Pipeline(t) => f.debug_tuple("Pipeline").field(t).finish(),
+            // A boxed baseline is opaque: its method names it.
+            MethodTracker::Baseline(t) => f.debug_tuple("Baseline").field(&t.method()).finish(),
+        }
+    }
+}
+
+impl Tracker for MethodTracker {
+    type Error = Error;
+
+    fn method(&self) -> MethodId {
+        match self {
+            MethodTracker::Pipeline(t) => t.method(),
+            MethodTracker::Baseline(t) => t.method(),
+        }
+    }
+
+    fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
+        match self {
+            MethodTracker::Pipeline(t) => t.step(epoch),
+            MethodTracker::Baseline(t) => Ok(t.step(epoch)?),
+        }
+    }
+
+    fn reset(&mut self) {
+        match self {
+            MethodTracker::Pipeline(t) => t.reset(),
+            MethodTracker::Baseline(t) => t.reset(),
+        }
+    }
+
+    fn last_coarse(&self) -> Option<&Estimate> {
+        match self {
+            MethodTracker::Pipeline(t) => t.last_coarse(),
+            MethodTracker::Baseline(t) => t.last_coarse(),
+        }
+    }
+}
+
+/// Localizes every vehicle of `snapshots` with `method` (its own settings).
+///
+/// # Errors
+/// As [`Localizer::new`], [`Localizer::prepare`] and [`Prepared::localize`].
+pub fn localize(method: MethodId, context: &MethodContext, snapshots: &[Snapshot]) -> Result<Localization> {
+    Localizer::new(method)?.prepare(context)?.localize(snapshots)
 }
 
 #[cfg(test)]
@@ -159,22 +223,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_method_round_trips_through_its_name() {
-        let all = Method::all();
-        assert_eq!(all.len(), 16);
-        for m in all {
-            assert_eq!(Method::from_name(m.name()).unwrap(), m);
-            assert_eq!(Method::from_name(&m.name().to_lowercase()).unwrap(), m);
-            assert!(!m.entry().description.is_empty());
+    fn every_selectable_method_builds_and_coarse_stages_do_not() {
+        for m in MethodId::ALL {
+            let built = Localizer::new(m);
+            if m.info().family == Family::CoarseStage {
+                assert!(matches!(built, Err(Error::NotSelectable(x)) if x == m));
+            } else {
+                assert_eq!(built.unwrap().method(), m);
+            }
         }
-        assert!(matches!(Method::from_name("NOPE"), Err(Error::InvalidConfig { name: "method", .. })));
-    }
-
-    #[test]
-    fn table_iii_has_the_papers_twelve_rows_ending_with_cv2x_loca() {
-        let t = Method::table_iii();
-        assert_eq!(t.len(), 12);
-        assert_eq!(t[0].name(), "ML-True");
-        assert_eq!(t[11].name(), "CV2X-LOCA");
     }
 }

@@ -6,7 +6,7 @@
 //! on the 2-core build machine (see `docs/reproduction.md`).
 
 use anyhow::Result;
-use cv2x_loca::methods::Method;
+use cv2x_rss_model::MethodId as Method;
 use cv2x_scenario::{GeometryLocation, Scenario, Trajectory};
 
 /// The paper's four environments, (i)–(iv), by preset name.
@@ -93,19 +93,31 @@ impl Scale {
 /// CV2X-LOCA-tuned.
 fn sweep_methods() -> Vec<Method> {
     let mut m: Vec<Method> =
-        Method::table_iii().into_iter().filter(|m| !matches!(m.name(), "GRNN-UKF" | "CF-LS-UKF")).collect();
-    m.push(Method::TunedPipeline);
+        Method::TABLE_III.into_iter().filter(|m| !matches!(m, Method::GrnnUkf | Method::CfLsUkf)).collect();
+    m.push(Method::Cv2xLocaTuned);
     m
 }
 
 /// Table III's methods, CV2X-LOCA with the tuned settings, and the ablations.
 fn table_methods() -> Vec<Method> {
-    Method::all()
+    Method::selectable().filter(|m| *m != Method::Cv2xLocaAuthors).collect()
 }
 
 fn environment(name: &str, road_m: f64) -> Result<Scenario> {
     Ok(Scenario::preset(name)?.with_road_length_m(road_m)?)
 }
+
+/// The builder of each experiment, in the order of [`NAMES`].
+const BUILDERS: [(&str, fn(Scale) -> Result<Experiment>); 8] = [
+    ("table3", table3),
+    ("fig5", fig5),
+    ("fig6", fig6),
+    ("fig7", fig7),
+    ("fig8-sigma", fig8_sigma),
+    ("fig8-range", fig8_range),
+    ("fig8-spacing", fig8_spacing),
+    ("timing", timing),
+];
 
 /// Builds the experiments named in `only` (all if empty).
 pub fn experiments(scale: Scale, only: &[String]) -> Result<Vec<Experiment>> {
@@ -113,164 +125,157 @@ pub fn experiments(scale: Scale, only: &[String]) -> Result<Vec<Experiment>> {
         anyhow::ensure!(NAMES.contains(&o.as_str()), "unknown experiment `{o}`; known: {}", NAMES.join(", "));
     }
     let wanted = |n: &str| only.is_empty() || only.iter().any(|o| o == n);
-    let mut out = Vec::new();
+    BUILDERS.iter().filter(|(name, _)| wanted(name)).map(|(_, build)| build(scale)).collect()
+}
 
-    if wanted("table3") {
-        let mut cases = Vec::new();
-        for speed in [25.0, 100.0] {
-            for (env, label) in ENVIRONMENTS {
-                cases.push(Case {
-                    key: format!("{env}@{speed}"),
-                    label: format!("{label}, {speed} km/h"),
-                    x: speed,
-                    scenario: environment(env, scale.table_road_m)?.with_speed_kmh(speed)?,
-                });
-            }
+/// One case per value of a swept setting, on environment (i) with the sweeps' road.
+fn sweep_cases(
+    scale: Scale,
+    values: &[f64],
+    key: impl Fn(f64) -> String,
+    label: impl Fn(f64) -> String,
+    setting: impl Fn(Scenario, f64) -> Result<Scenario>,
+) -> Result<Vec<Case>> {
+    values
+        .iter()
+        .map(|&v| {
+            Ok(Case {
+                key: key(v),
+                label: label(v),
+                x: v,
+                scenario: setting(environment("elevated", scale.sweep_road_m)?, v)?,
+            })
+        })
+        .collect()
+}
+
+fn table3(scale: Scale) -> Result<Experiment> {
+    let mut cases = Vec::new();
+    for speed in [25.0, 100.0] {
+        for (env, label) in ENVIRONMENTS {
+            cases.push(Case {
+                key: format!("{env}@{speed}"),
+                label: format!("{label}, {speed} km/h"),
+                x: speed,
+                scenario: environment(env, scale.table_road_m)?.with_speed_kmh(speed)?,
+            });
         }
-        out.push(Experiment {
-            name: "table3",
-            title: "Table III: localization performance by environment and speed (with Fig. 4, the CDFs and the ablations)",
-            x_label: None,
-            cases,
-            methods: table_methods(),
-            runs: scale.table_runs,
-            bounds: true,
-            along_road: true,
-        });
     }
-    if wanted("fig5") {
-        let cases = [3.6, 10.0, 25.0, 50.0, 75.0, 100.0, 125.0]
-            .into_iter()
-            .map(|v| {
-                Ok(Case {
-                    key: format!("v{v}"),
-                    label: format!("{v} km/h"),
-                    x: v,
-                    scenario: environment("elevated", scale.sweep_road_m)?.with_speed_kmh(v)?,
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        out.push(sweep("fig5", "Fig. 5: ALE vs vehicle speed, environment (i)", "speed (km/h)", cases, scale));
-    }
-    if wanted("fig6") {
-        let cases = [
-            (GeometryLocation::Centroid, "(i) centroid"),
-            (GeometryLocation::NearRsu, "(ii) near one RSU"),
-            (GeometryLocation::OutsideHull, "(iii) outside the hull"),
-        ]
-        .into_iter()
-        .enumerate()
-        .map(|(i, (location, label))| {
-            Ok(Case {
-                key: format!("{location:?}"),
-                label: label.to_owned(),
-                x: i as f64 + 1.0,
-                scenario: environment("elevated", scale.sweep_road_m)?
-                    .with_trajectory(Trajectory::Geometry { location, duration_s: scale.static_s })?,
-            })
+    Ok(Experiment {
+        name: "table3",
+        title: "Table III: localization performance by environment and speed (with Fig. 4, the CDFs and the ablations)",
+        x_label: None,
+        cases,
+        methods: table_methods(),
+        runs: scale.table_runs,
+        bounds: true,
+        along_road: true,
+    })
+}
+
+fn fig5(scale: Scale) -> Result<Experiment> {
+    let cases = sweep_cases(
+        scale,
+        &[3.6, 10.0, 25.0, 50.0, 75.0, 100.0, 125.0],
+        |v| format!("v{v}"),
+        |v| format!("{v} km/h"),
+        |s, v| Ok(s.with_speed_kmh(v)?),
+    )?;
+    Ok(sweep("fig5", "Fig. 5: ALE vs vehicle speed, environment (i)", "speed (km/h)", cases, scale))
+}
+
+fn fig6(scale: Scale) -> Result<Experiment> {
+    let cases = [
+        (GeometryLocation::Centroid, "(i) centroid"),
+        (GeometryLocation::NearRsu, "(ii) near one RSU"),
+        (GeometryLocation::OutsideHull, "(iii) outside the hull"),
+    ]
+    .into_iter()
+    .enumerate()
+    .map(|(i, (location, label))| {
+        Ok(Case {
+            key: format!("{location:?}"),
+            label: label.to_owned(),
+            x: i as f64 + 1.0,
+            scenario: environment("elevated", scale.sweep_road_m)?
+                .with_trajectory(Trajectory::Geometry { location, duration_s: scale.static_s })?,
         })
-        .collect::<Result<Vec<_>>>()?;
-        out.push(sweep(
-            "fig6",
-            "Fig. 6: ALE at three vehicle–RSU geometries, environment (i)",
-            "location",
-            cases,
-            scale,
-        ));
-    }
-    if wanted("fig7") {
-        let cases = [
-            (Trajectory::straight(25.0), "(i) no lane change"),
-            (Trajectory::right_to_left(25.0), "(ii) right to left"),
-            (Trajectory::left_to_right(25.0), "(iii) left to right"),
-        ]
-        .into_iter()
-        .enumerate()
-        .map(|(i, (t, label))| {
-            Ok(Case {
-                key: format!("traj{i}"),
-                label: label.to_owned(),
-                x: i as f64 + 1.0,
-                scenario: environment("elevated", scale.sweep_road_m)?.with_trajectory(t)?,
-            })
+    })
+    .collect::<Result<Vec<_>>>()?;
+    Ok(sweep("fig6", "Fig. 6: ALE at three vehicle–RSU geometries, environment (i)", "location", cases, scale))
+}
+
+fn fig7(scale: Scale) -> Result<Experiment> {
+    let cases = [
+        (Trajectory::straight(25.0), "(i) no lane change"),
+        (Trajectory::right_to_left(25.0), "(ii) right to left"),
+        (Trajectory::left_to_right(25.0), "(iii) left to right"),
+    ]
+    .into_iter()
+    .enumerate()
+    .map(|(i, (t, label))| {
+        Ok(Case {
+            key: format!("traj{i}"),
+            label: label.to_owned(),
+            x: i as f64 + 1.0,
+            scenario: environment("elevated", scale.sweep_road_m)?.with_trajectory(t)?,
         })
-        .collect::<Result<Vec<_>>>()?;
-        out.push(sweep(
-            "fig7",
-            "Fig. 7: ALE for three trajectories, environment (i), 25 km/h",
-            "trajectory",
-            cases,
-            scale,
-        ));
-    }
-    if wanted("fig8-sigma") {
-        let cases = [2.0, 3.0, 4.0, 5.0, 6.0]
-            .into_iter()
-            .map(|s| {
-                Ok(Case {
-                    key: format!("sigma{s}"),
-                    label: format!("σ = {s} dB"),
-                    x: s,
-                    scenario: environment("elevated", scale.sweep_road_m)?.with_sigma_db(s)?,
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        out.push(sweep("fig8-sigma", "Fig. 8a: ALE vs shadowing σ, environment (i)", "σ (dB)", cases, scale));
-    }
-    if wanted("fig8-range") {
-        let cases = [60.0, 120.0, 180.0, 240.0, 300.0]
-            .into_iter()
-            .map(|r| {
-                Ok(Case {
-                    key: format!("range{r}"),
-                    label: format!("range {r} m"),
-                    x: r,
-                    scenario: environment("elevated", scale.sweep_road_m)?.with_hearing(None, Some(r))?,
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        out.push(sweep(
-            "fig8-range",
-            "Fig. 8b: ALE vs communication range (all RSUs in range heard), environment (i)",
-            "communication range (m)",
-            cases,
-            scale,
-        ));
-    }
-    if wanted("fig8-spacing") {
-        let cases = [30.0, 60.0, 90.0, 120.0, 150.0, 180.0, 210.0]
-            .into_iter()
-            .map(|d| {
-                Ok(Case {
-                    key: format!("spacing{d}"),
-                    label: format!("spacing {d} m"),
-                    x: d,
-                    scenario: environment("elevated", scale.sweep_road_m)?.with_rsu_spacing_m(d)?,
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        out.push(sweep(
-            "fig8-spacing",
-            "Fig. 8c: ALE vs RSU spacing dr1, environment (i)",
-            "RSU spacing (m)",
-            cases,
-            scale,
-        ));
-    }
-    if wanted("timing") {
-        // Not a Monte-Carlo experiment: handled by the timing module.
-        out.push(Experiment {
-            name: "timing",
-            title: "§VI: time per fix of every method (in-process measurement)",
-            x_label: None,
-            cases: Vec::new(),
-            methods: Method::all(),
-            runs: 0,
-            bounds: false,
-            along_road: false,
-        });
-    }
-    Ok(out)
+    })
+    .collect::<Result<Vec<_>>>()?;
+    Ok(sweep("fig7", "Fig. 7: ALE for three trajectories, environment (i), 25 km/h", "trajectory", cases, scale))
+}
+
+fn fig8_sigma(scale: Scale) -> Result<Experiment> {
+    let cases = sweep_cases(
+        scale,
+        &[2.0, 3.0, 4.0, 5.0, 6.0],
+        |s| format!("sigma{s}"),
+        |s| format!("σ = {s} dB"),
+        |sc, s| Ok(sc.with_sigma_db(s)?),
+    )?;
+    Ok(sweep("fig8-sigma", "Fig. 8a: ALE vs shadowing σ, environment (i)", "σ (dB)", cases, scale))
+}
+
+fn fig8_range(scale: Scale) -> Result<Experiment> {
+    let cases = sweep_cases(
+        scale,
+        &[60.0, 120.0, 180.0, 240.0, 300.0],
+        |r| format!("range{r}"),
+        |r| format!("range {r} m"),
+        |s, r| Ok(s.with_hearing(None, Some(r))?),
+    )?;
+    Ok(sweep(
+        "fig8-range",
+        "Fig. 8b: ALE vs communication range (all RSUs in range heard), environment (i)",
+        "communication range (m)",
+        cases,
+        scale,
+    ))
+}
+
+fn fig8_spacing(scale: Scale) -> Result<Experiment> {
+    let cases = sweep_cases(
+        scale,
+        &[30.0, 60.0, 90.0, 120.0, 150.0, 180.0, 210.0],
+        |d| format!("spacing{d}"),
+        |d| format!("spacing {d} m"),
+        |s, d| Ok(s.with_rsu_spacing_m(d)?),
+    )?;
+    Ok(sweep("fig8-spacing", "Fig. 8c: ALE vs RSU spacing dr1, environment (i)", "RSU spacing (m)", cases, scale))
+}
+
+/// Not a Monte-Carlo experiment: handled by the timing module.
+fn timing(_: Scale) -> Result<Experiment> {
+    Ok(Experiment {
+        name: "timing",
+        title: "§VI: time per fix of every method (in-process measurement)",
+        x_label: None,
+        cases: Vec::new(),
+        methods: table_methods(),
+        runs: 0,
+        bounds: false,
+        along_road: false,
+    })
 }
 
 fn sweep(name: &'static str, title: &'static str, x_label: &'static str, cases: Vec<Case>, scale: Scale) -> Experiment {

@@ -12,12 +12,11 @@ use std::io::IsTerminal;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use cv2x_baselines::{Calibration, GroundTruth, MethodInputs, Needs};
-use cv2x_loca::PipelineConfig;
-use cv2x_loca::methods::{self, MethodContext};
+use cv2x_baselines::{GroundTruth, MethodInputs, RangeCalibration};
+use cv2x_loca::MethodContext;
 use cv2x_rss_model::bounds;
-use cv2x_rss_model::{Epoch, Position};
-use cv2x_scenario::{Simulation, TrackPoint, simulate};
+use cv2x_rss_model::{Epoch, Needs, Position};
+use cv2x_scenario::{Simulation, simulate};
 use nalgebra::{Matrix4, Vector4};
 use rayon::prelude::*;
 
@@ -146,17 +145,15 @@ pub fn run(experiments: &[Experiment], shard: Shard) -> Result<State> {
 
 /// The calibration pairs of the scenario's reference environment, as the baselines take
 /// them.
-fn calibration(sim: &Simulation, seed: u64) -> Result<Calibration> {
-    Ok(Calibration::new(sim.scenario.calibration_pairs(seed)?)?)
+fn calibration(sim: &Simulation, seed: u64) -> Result<RangeCalibration> {
+    Ok(RangeCalibration::new(sim.scenario.calibration_pairs(seed)?)?)
 }
 
 /// The truth position of a vehicle at `time_s` (within the pairing tolerance).
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
     let rows = sim.truth_of(epoch.mac);
-    let i = rows.partition_point(|t| t.time_s < epoch.time_s - cv2x_scenario::metrics::PAIRING_TOLERANCE_S);
-    rows.get(i)
-        .filter(|t| (t.time_s - epoch.time_s).abs() <= cv2x_scenario::metrics::PAIRING_TOLERANCE_S)
-        .map(|t| t.position)
+    let i = rows.partition_point(|t| t.time_s < epoch.time_s - cv2x_metrics::PAIRING_TOLERANCE_S);
+    rows.get(i).filter(|t| (t.time_s - epoch.time_s).abs() <= cv2x_metrics::PAIRING_TOLERANCE_S).map(|t| t.position)
 }
 
 /// One run of one case.
@@ -167,7 +164,7 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
     state.runs.entry((exp.name.to_owned(), case.key.clone())).or_default().insert(run);
     let key = |what: &str| (exp.name.to_owned(), case.key.clone(), what.to_owned());
 
-    let needs = |n: Needs| exp.methods.iter().any(|m| m.entry().needs == n);
+    let needs = |n: Needs| exp.methods.iter().any(|m| m.info().needs == n);
     let truth = needs(Needs::Truth)
         .then(|| GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).map(Arc::new))
         .transpose()?;
@@ -176,17 +173,11 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
         nominal: sim.nominal_deployment.clone(),
         beacons: Arc::new(sim.beacons.clone()),
         inputs: MethodInputs { truth, calibration },
-        pipeline: PipelineConfig::paper(),
     };
 
     for method in &exp.methods {
-        let localization = methods::localize(*method, &context, &sim.snapshots)?;
-        let track: Vec<TrackPoint> = localization
-            .points
-            .iter()
-            .map(|p| TrackPoint { mac: p.mac, time_s: p.estimate.time_s, position: p.estimate.position })
-            .collect();
-        let pairing = cv2x_scenario::pair(&track, &sim.truth);
+        let localization = cv2x_loca::localize(*method, &context, &sim.snapshots)?;
+        let pairing = cv2x_metrics::pair(&localization.points, &sim.truth);
         let errors = state.errors.entry(key(method.name())).or_default();
         let mut along = AlongRoad::default();
         for p in &pairing.pairs {

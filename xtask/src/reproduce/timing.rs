@@ -10,9 +10,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
-use cv2x_baselines::{Calibration, GroundTruth, MethodInputs};
-use cv2x_loca::PipelineConfig;
-use cv2x_loca::methods::{self, Method, MethodContext};
+use cv2x_baselines::{GroundTruth, MethodInputs, RangeCalibration};
+use cv2x_loca::MethodContext;
+use cv2x_rss_model::MethodId as Method;
 use cv2x_scenario::{Scenario, simulate};
 
 /// Repetitions per method; the fastest is reported (the least disturbed by other load).
@@ -20,7 +20,8 @@ const REPEATS: usize = 3;
 
 /// Measures every method; returns (Markdown, CSV).
 pub fn measure(road_m: f64) -> Result<(String, String)> {
-    let mut rows: Vec<(Method, [f64; 2])> = Method::all().into_iter().map(|m| (m, [f64::NAN; 2])).collect();
+    let mut rows: Vec<(Method, [f64; 2])> =
+        Method::selectable().filter(|m| *m != Method::Cv2xLocaAuthors).map(|m| (m, [f64::NAN; 2])).collect();
     for (col, n) in [3u32, 6].into_iter().enumerate() {
         let scenario = Scenario::preset("elevated")?.with_road_length_m(road_m)?.with_hearing(Some(n), None)?;
         let sim = simulate(&scenario, 20_230_401)?;
@@ -33,16 +34,15 @@ pub fn measure(road_m: f64) -> Result<(String, String)> {
                     sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)),
                     1e-3,
                 )?)),
-                calibration: Some(Arc::new(Calibration::new(pairs)?)),
+                calibration: Some(Arc::new(RangeCalibration::new(pairs)?)),
             },
-            pipeline: PipelineConfig::paper(),
         };
         let epochs = sim.snapshots.len().max(1) as f64;
         for (m, times) in &mut rows {
             let mut best = f64::INFINITY;
             for _ in 0..REPEATS {
                 let t = Instant::now();
-                let out = methods::localize(*m, &context, &sim.snapshots)?;
+                let out = cv2x_loca::localize(*m, &context, &sim.snapshots)?;
                 std::hint::black_box(out);
                 best = best.min(t.elapsed().as_secs_f64());
             }

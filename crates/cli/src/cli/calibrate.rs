@@ -11,7 +11,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use cv2x_crsu_correct::{CalibrationConfig, Calibrator, Method, P0Mode};
+use cv2x_crsu_correct::{CalibrationConfig, Calibrator, FitMethod, P0Mode};
 use cv2x_data_match::{LogKind, MatchConfig, Matcher, RsuTable};
 use cv2x_rss_model::LogDistance;
 
@@ -92,7 +92,7 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     let done = matcher.finish(|_| Ok(()))?;
 
     let config = CalibrationConfig {
-        method: if args.paper_average { Method::PaperAverage } else { Method::LeastSquares },
+        method: if args.paper_average { FitMethod::PaperAverage } else { FitMethod::LeastSquares },
         p0: if args.fit_p0 { P0Mode::FitJointly } else { P0Mode::Given },
         min_distance_m: args.min_distance,
         min_log_spread: args.min_log_spread,

@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use cv2x_scenario::metrics::{self, Metrics};
+use cv2x_metrics::Metrics;
 
 /// Which convention to print.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -37,10 +37,10 @@ pub struct EvaluateArgs {
 /// # Errors
 /// A missing or malformed file (with the line), or no track row pairing with the truth.
 pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
-    let track = cv2x_scenario::read_track(&args.track)?;
-    let truth = cv2x_scenario::read_truth(&args.truth)?;
-    let pairing = cv2x_scenario::pair(&track.points, &truth);
-    let m = metrics::metrics(&pairing.pairs)?;
+    let track = cv2x_formats::read_positions_path(&args.track)?;
+    let truth = cv2x_formats::read_truth_path(&args.truth)?;
+    let pairing = cv2x_metrics::pair_positions(track.points.iter().copied(), &truth);
+    let m = cv2x_metrics::metrics(&pairing.pairs)?;
     let show = |c: Convention| args.convention.is_none_or(|x| x == c);
     if args.json {
         let mut out = serde_json::json!({
@@ -48,7 +48,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
             "track_rows_without_truth": pairing.unmatched_track,
             "duplicate_track_rows": pairing.duplicate_track,
             "truth_rows_without_estimate": pairing.unmatched_truth,
-            "track_rows_without_position": track.without_estimate,
+            "track_rows_without_position": track.without_position,
             "mape_excluded_zero_truth": { "x": m.mape_excluded.0, "y": m.mape_excluded.1 },
         });
         if show(Convention::Standard) {
@@ -63,7 +63,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
     println!(
         "paired {} estimates with the truth ({} track rows without truth, {} duplicate track rows, \
          {} truth instants without estimate, {} track rows without position)",
-        m.count, pairing.unmatched_track, pairing.duplicate_track, pairing.unmatched_truth, track.without_estimate
+        m.count, pairing.unmatched_track, pairing.duplicate_track, pairing.unmatched_truth, track.without_position
     );
     if show(Convention::Standard) {
         print_standard(&m);

@@ -10,11 +10,10 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use cv2x_data_match::{MatchConfig, RsuTable};
-use cv2x_loca::methods::{self, Method, MethodContext};
-use cv2x_loca::{Fallback, Localization, PipelineConfig};
-use cv2x_rss_model::LogDistance;
+use cv2x_loca::{Fallback, Localizer, NominalPathLoss, PipelineConfig, Preset, localize_logs};
+use cv2x_rss_model::{Localization, MethodId};
 
 /// Arguments of `cv2x-loca localize`.
 #[derive(Debug, clap::Args)]
@@ -60,35 +59,54 @@ pub struct LocalizeArgs {
 #[derive(Debug, Default, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ConfigFile {
-    method: Option<String>,
+    method: Option<MethodId>,
     p0_dbm: Option<f64>,
     gamma: Option<f64>,
     sigma_db: Option<f64>,
     tolerance_ms: Option<f64>,
-    #[serde(default)]
-    pipeline: PipelineSection,
+    pipeline: Option<PipelineSection>,
 }
 
-/// The `[pipeline]` table of the `--config` file.
+/// The `[pipeline]` table of the `--config` file: custom settings of the pipeline.
 #[derive(Debug, Default, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PipelineSection {
-    /// `paper` (default) or `tuned`: the starting point the other keys modify.
-    preset: Option<String>,
+    /// The starting point the other keys modify (default: the preset of `method`, else
+    /// `paper`).
+    preset: Option<Preset>,
     /// Stage 3 on or off.
     correction: Option<bool>,
     /// `least_squares` or `paper_average` (Eq. 21).
-    correction_method: Option<cv2x_crsu_correct::Method>,
+    correction_method: Option<cv2x_crsu_correct::FitMethod>,
     /// `linf` (default), `l2` or `l1`.
-    penalty: Option<String>,
+    penalty: Option<PenaltyName>,
     /// Stage 4 on or off.
     tracking: Option<bool>,
-    /// `paper`, `cvlc` or `linear_cv`.
-    tracker: Option<String>,
+    /// The filter preset.
+    tracker: Option<TrackerPreset>,
     /// A χ² innovation gate probability (e.g. 0.999); absent: no gate.
     gate_probability: Option<f64>,
-    /// `predict_only` or `weighted_centroid`.
-    fallback: Option<String>,
+    /// What replaces a failed coarse fix.
+    fallback: Option<Fallback>,
+}
+
+/// The coarse SDP's penalty on the μᵢ of Eq. 14, as written in the config file.
+#[derive(Debug, Clone, Copy, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum PenaltyName {
+    Linf,
+    L2,
+    L1,
+}
+
+/// The filter presets of `cv2x-ukf-track`, as written in the config file.
+#[derive(Debug, Clone, Copy, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum TrackerPreset {
+    Paper,
+    Cvlc,
+    LinearCv,
+    Authors,
 }
 
 fn read_config(path: &Path) -> anyhow::Result<ConfigFile> {
@@ -97,54 +115,58 @@ fn read_config(path: &Path) -> anyhow::Result<ConfigFile> {
     toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
-fn pipeline_config(s: &PipelineSection) -> anyhow::Result<PipelineConfig> {
-    let mut c = match s.preset.as_deref() {
-        None | Some("paper") => PipelineConfig::paper(),
-        Some("tuned") => PipelineConfig::tuned(),
-        Some(other) => bail!("pipeline.preset: unknown preset `{other}` (paper, tuned)"),
-    };
+/// The settings of a `[pipeline]` section, starting from `base` (the preset of the
+/// method asked for). Every key changes the settings it names.
+fn pipeline_config(s: &PipelineSection, base: PipelineConfig) -> PipelineConfig {
+    let mut c = s.preset.map_or(base, Preset::config);
     if let Some(m) = s.correction_method {
         c.correction = Some(cv2x_crsu_correct::CalibrationConfig { method: m, ..c.correction.unwrap_or_default() });
     }
-    if s.correction == Some(false) {
-        c.correction = None;
-    } else if s.correction == Some(true) && c.correction.is_none() {
-        c.correction = Some(Default::default());
-    }
-    if let Some(p) = &s.penalty {
-        c.coarse.penalty = match p.as_str() {
-            "linf" => cv2x_sdp_coarse::Penalty::LInf,
-            "l2" => cv2x_sdp_coarse::Penalty::L2,
-            "l1" => cv2x_sdp_coarse::Penalty::L1,
-            other => bail!("pipeline.penalty: unknown penalty `{other}` (linf, l2, l1)"),
+    if let Some(p) = s.penalty {
+        c.coarse.penalty = match p {
+            PenaltyName::Linf => cv2x_sdp_coarse::Penalty::LInf,
+            PenaltyName::L2 => cv2x_sdp_coarse::Penalty::L2,
+            PenaltyName::L1 => cv2x_sdp_coarse::Penalty::L1,
         };
     }
-    if let Some(t) = &s.tracker {
-        c.tracking = Some(match t.as_str() {
-            "paper" => cv2x_ukf_track::TrackerConfig::paper(),
-            "cvlc" => cv2x_ukf_track::TrackerConfig::cvlc(),
-            "linear_cv" => cv2x_ukf_track::TrackerConfig::linear_cv(),
-            other => bail!("pipeline.tracker: unknown tracker `{other}` (paper, cvlc, linear_cv)"),
+    if let Some(t) = s.tracker {
+        c.tracking = Some(match t {
+            TrackerPreset::Paper => cv2x_ukf_track::TrackerConfig::paper(),
+            TrackerPreset::Cvlc => cv2x_ukf_track::TrackerConfig::cvlc(),
+            TrackerPreset::LinearCv => cv2x_ukf_track::TrackerConfig::linear_cv(),
+            TrackerPreset::Authors => cv2x_ukf_track::TrackerConfig::authors(),
         });
     }
-    if s.tracking == Some(false) {
-        c.tracking = None;
-        c.fallback = Fallback::WeightedCentroid;
-    }
+    let correction = s.correction.unwrap_or(c.correction.is_some());
+    let tracking = s.tracking.unwrap_or(c.tracking.is_some());
+    c = c.with_stages(correction, tracking);
     if let (Some(p), Some(t)) = (s.gate_probability, c.tracking.as_mut()) {
         *t = t.clone().with_gate(p);
     }
-    if let Some(f) = &s.fallback {
-        c.fallback = match f.as_str() {
-            "predict_only" => Fallback::PredictOnly,
-            "weighted_centroid" => Fallback::WeightedCentroid,
-            other => bail!("pipeline.fallback: unknown fallback `{other}` (predict_only, weighted_centroid)"),
-        };
+    if let Some(f) = s.fallback {
+        c.fallback = f;
     }
-    Ok(c)
+    c
 }
 
-fn read_calibration(path: &Path) -> anyhow::Result<cv2x_baselines::Calibration> {
+/// The method to run: `--method`, else the file's `method`, else CV2X-LOCA; with a
+/// `[pipeline]` section, a pipeline method's settings modified by it.
+fn localizer(args: &LocalizeArgs, file: &ConfigFile) -> anyhow::Result<Localizer> {
+    let method = match &args.method {
+        Some(name) => MethodId::from_name(name)?,
+        None => file.method.unwrap_or(MethodId::Cv2xLoca),
+    };
+    match (&file.pipeline, PipelineConfig::of(method)) {
+        (Some(section), Some(base)) => Ok(Localizer::pipeline(pipeline_config(section, base))?),
+        (Some(_), None) => anyhow::bail!(
+            "{}: a [pipeline] section sets CV2X-LOCA's stages, but the method is {method}, which has none",
+            args.config.as_deref().map_or_else(String::new, |p| p.display().to_string())
+        ),
+        (None, _) => Ok(Localizer::new(method)?),
+    }
+}
+
+fn read_calibration(path: &Path) -> anyhow::Result<cv2x_baselines::RangeCalibration> {
     let mut rdr = csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
     let headers = rdr.headers()?.clone();
     let col = |name: &str| {
@@ -162,7 +184,7 @@ fn read_calibration(path: &Path) -> anyhow::Result<cv2x_baselines::Calibration> 
         };
         pairs.push(cv2x_baselines::CalibrationPair { rssi_dbm: num(ri, "rssi")?, distance_m: num(di, "distance")? });
     }
-    cv2x_baselines::Calibration::new(pairs).with_context(|| format!("{}", path.display()))
+    cv2x_baselines::RangeCalibration::new(pairs).with_context(|| format!("{}", path.display()))
 }
 
 /// Runs `cv2x-loca localize`.
@@ -172,58 +194,22 @@ fn read_calibration(path: &Path) -> anyhow::Result<cv2x_baselines::Calibration> 
 /// any rejected record with `--strict`.
 pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let file = args.config.as_deref().map(read_config).transpose()?.unwrap_or_default();
-    let method_name = args.method.clone().or(file.method.clone()).unwrap_or_else(|| "CV2X-LOCA".to_owned());
-    let method = Method::from_name(&method_name)?;
-    let pipeline = pipeline_config(&file.pipeline)?;
+    let localizer = localizer(&args, &file)?;
     let tolerance_ms = args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0);
     anyhow::ensure!(
         tolerance_ms.is_finite() && tolerance_ms > 0.0,
         "--tolerance-ms must be positive, got {tolerance_ms}"
     );
-    let sigma = args.sigma.or(file.sigma_db).unwrap_or(2.0);
-
-    let table =
-        RsuTable::from_path(&args.inputs.rsus).with_context(|| format!("reading {}", args.inputs.rsus.display()))?;
-    let p0 = match args.p0.or(file.p0_dbm) {
-        Some(p) => p,
-        None => match table.entries().find(|e| e.p0_dbm.is_none()) {
-            Some(e) => bail!(
-                "RSU {} ({}:{}) has no p0_dbm: give the nominal P0 with --p0",
-                e.rsu.id,
-                args.inputs.rsus.display(),
-                e.line
-            ),
-            None => table.entries().find_map(|e| e.p0_dbm).unwrap_or(0.0),
-        },
+    let nominal = NominalPathLoss {
+        p0_dbm: args.p0.or(file.p0_dbm),
+        gamma: args.gamma.or(file.gamma),
+        sigma_db: args.sigma.or(file.sigma_db).unwrap_or(2.0),
     };
-    let gamma = match args.gamma.or(file.gamma) {
-        Some(g) => g,
-        None => match table.entries().find(|e| e.gamma.is_none()) {
-            Some(e) => bail!(
-                "RSU {} ({}:{}) has no gamma: give the nominal path-loss exponent with --gamma",
-                e.rsu.id,
-                args.inputs.rsus.display(),
-                e.line
-            ),
-            None => table.entries().find_map(|e| e.gamma).unwrap_or(3.0),
-        },
-    };
-    let nominal = LogDistance::new(p0, gamma, LogDistance::D0_M, sigma)
-        .context("nominal path-loss model (--p0, --gamma, --sigma)")?;
-
-    let inputs = args.inputs.to_inputs();
-    let config = MatchConfig { tolerance_s: tolerance_ms / 1000.0, ..MatchConfig::default() };
-    let matched = cv2x_data_match::load(&inputs, config)?;
-    eprintln!("{}", matched.report);
-    if args.strict && !matched.report.is_clean() {
-        bail!("--strict: {} input record(s) rejected", matched.report.rejected());
-    }
-
     let truth = args
         .truth
         .as_deref()
         .map(|p| -> anyhow::Result<_> {
-            let rows = cv2x_scenario::read_truth(p)?;
+            let rows = cv2x_formats::read_truth_path(p)?;
             Ok(Arc::new(cv2x_baselines::GroundTruth::from_samples(
                 rows.iter().map(|t| (t.mac, t.time_s, t.position)),
                 1e-3,
@@ -231,25 +217,26 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         })
         .transpose()?;
     let calibration = args.calibration.as_deref().map(read_calibration).transpose()?.map(Arc::new);
-    let context = MethodContext {
-        nominal: table.deployment(nominal)?,
-        beacons: Arc::new(matched.beacons.clone()),
-        inputs: cv2x_baselines::MethodInputs { truth, calibration },
-        pipeline,
-    };
-    let snapshots: Vec<cv2x_rss_model::Snapshot> = matched.snapshots().cloned().collect();
-    let track = methods::localize(method, &context, &snapshots)?;
-    write_track(&args.out, &table, &track)?;
+    let inputs = args.inputs.to_inputs();
+    let config = MatchConfig { tolerance_s: tolerance_ms / 1000.0, ..MatchConfig::default() };
+    let method_inputs = cv2x_baselines::MethodInputs { truth, calibration };
+    let run = localize_logs(&inputs, config, &localizer, &nominal, method_inputs)?;
+    eprintln!("{}", run.report);
+    if args.strict && !run.report.is_clean() {
+        anyhow::bail!("--strict: {} input record(s) rejected", run.report.rejected());
+    }
+    let track = &run.localization;
+    write_track(&args.out, &run.rsus, track)?;
     eprintln!(
         "{}: {} positions for {} instants ({} without a position) written to {}",
-        method.name(),
+        localizer.method(),
         track.points.len(),
-        snapshots.len(),
+        run.snapshots,
         track.skipped.len(),
         args.out.display()
     );
     if let Some(first) = track.skipped.first() {
-        eprintln!("  e.g. {} at {:.3} s: {}", first.mac, first.time_s, first.reason);
+        eprintln!("  e.g. {} at {:.3} s: {} ({})", first.mac, first.time_s, first.detail, first.reason.name());
     }
     Ok(())
 }
@@ -290,8 +277,8 @@ fn write_track(path: &Path, table: &RsuTable, track: &Localization) -> anyhow::R
                 opt(cov.map(|c| c[(0, 0)]), 4),
                 opt(cov.map(|c| c[(0, 1)]), 4),
                 opt(cov.map(|c| c[(1, 1)]), 4),
-                opt(p.coarse.as_ref().map(|c| c.position.x), 3),
-                opt(p.coarse.as_ref().map(|c| c.position.y), 3),
+                opt(p.coarse.map(|c| c.x), 3),
+                opt(p.coarse.map(|c| c.y), 3),
                 e.method,
                 p.coarse_status.name(),
                 rsus,

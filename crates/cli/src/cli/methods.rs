@@ -1,28 +1,28 @@
 //! `cv2x-loca methods`: the names `localize --method` accepts, with a one-line
-//! description each.
+//! description each (the one table of methods, `MethodId::info`).
 
-use cv2x_baselines::Needs;
-use cv2x_loca::methods::Method;
+use cv2x_rss_model::{MethodId, Needs};
 
 /// Arguments of `cv2x-loca methods` (none).
 #[derive(Debug, clap::Args)]
 pub struct MethodsArgs {}
 
-/// Prints every method.
+/// Prints every selectable method.
 ///
 /// # Errors
 /// None in practice (writing to stdout).
 pub fn run(_: MethodsArgs) -> anyhow::Result<()> {
-    let all = Method::all();
-    let width = all.iter().map(|m| m.name().len()).max().unwrap_or(0);
-    for m in all {
-        let e = m.entry();
-        let needs = match e.needs {
+    let width = MethodId::selectable().map(|m| m.name().len()).max().unwrap_or(0);
+    for m in MethodId::selectable() {
+        let info = m.info();
+        let needs = match info.needs {
             Needs::Nothing => "",
             Needs::Truth => "  [needs --truth: an ORACLE]",
             Needs::Calibration => "  [needs --calibration]",
         };
-        println!("{:width$}  {}{needs}", e.name, e.description);
+        let aliases =
+            if info.aliases.is_empty() { String::new() } else { format!(" (also: {})", info.aliases.join(", ")) };
+        println!("{:width$}  {}{aliases}{needs}", info.name, info.description);
     }
     Ok(())
 }

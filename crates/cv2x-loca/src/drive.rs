@@ -1,0 +1,91 @@
+//! Running trackers over the snapshots of a log: one fresh tracker per vehicle, every
+//! instant accounted for as a [`TrackPoint`] or a [`Skipped`] entry.
+//!
+//! Vehicles are independent, so with the `parallel` feature they run on rayon's pool;
+//! either way the result is collected in MAC order and does not depend on the number of
+//! threads.
+
+use std::collections::BTreeMap;
+
+use cv2x_rss_model::{
+    CoarseStatus, Deployment, Localization, MacAddress, SkipReason, Skipped, Snapshot, TrackPoint, Tracker,
+};
+
+use crate::error::{Error, Result};
+
+/// Runs `tracker` over the time-ordered snapshots of one vehicle.
+///
+/// The snapshots are sorted by time here (a stable sort: the matcher's order within an
+/// instant is kept), so a tracker never sees time go backwards. A tracker's error on one
+/// epoch is not an error of the run: that instant is [`Skipped`] with its reason.
+///
+/// # Errors
+/// A snapshot naming an RSU the deployment lacks.
+pub fn localize_vehicle<'a, T>(
+    tracker: &mut T,
+    deployment: &Deployment,
+    snapshots: impl IntoIterator<Item = &'a Snapshot>,
+) -> Result<Localization>
+where
+    T: Tracker + ?Sized,
+    T::Error: Into<Error>,
+{
+    let mut snaps: Vec<&Snapshot> = snapshots.into_iter().collect();
+    snaps.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    let mut out = Localization::default();
+    for s in snaps {
+        let epoch = deployment.resolve(s)?;
+        match tracker.step(&epoch) {
+            Ok(estimate) => {
+                let coarse = tracker.last_coarse();
+                out.points.push(TrackPoint {
+                    mac: s.mac,
+                    coarse: coarse.map(|c| c.position),
+                    coarse_status: CoarseStatus::of(coarse),
+                    estimate,
+                    rsus: s.readings.iter().map(|r| r.rsu).collect(),
+                });
+            }
+            Err(e) => {
+                let e: Error = e.into();
+                let reason = if epoch.is_locatable() { e.skip_reason() } else { SkipReason::NotLocatable };
+                out.skipped.push(Skipped { mac: s.mac, time_s: s.time_s, reason, detail: e.to_string() });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Runs one fresh tracker from `make` per vehicle over the snapshots of a log (in any
+/// order), in parallel with the `parallel` feature; the result is in MAC order.
+///
+/// # Errors
+/// A snapshot naming an RSU the deployment lacks, or a failure of `make`.
+pub fn localize_vehicles<T, F>(deployment: &Deployment, snapshots: &[Snapshot], make: F) -> Result<Localization>
+where
+    T: Tracker,
+    T::Error: Into<Error>,
+    F: Fn() -> Result<T> + Sync,
+{
+    let mut by_vehicle: BTreeMap<MacAddress, Vec<&Snapshot>> = BTreeMap::new();
+    for s in snapshots {
+        by_vehicle.entry(s.mac).or_default().push(s);
+    }
+    let one = |snaps: &Vec<&Snapshot>| -> Result<Localization> {
+        let mut tracker = make()?;
+        localize_vehicle(&mut tracker, deployment, snaps.iter().copied())
+    };
+    let vehicles: Vec<&Vec<&Snapshot>> = by_vehicle.values().collect();
+    #[cfg(feature = "parallel")]
+    let per_vehicle: Vec<Result<Localization>> = {
+        use rayon::prelude::*;
+        vehicles.into_par_iter().map(one).collect()
+    };
+    #[cfg(not(feature = "parallel"))]
+    let per_vehicle: Vec<Result<Localization>> = vehicles.into_iter().map(one).collect();
+    let mut all = Localization::default();
+    for v in per_vehicle {
+        all.extend(v?);
+    }
+    Ok(all)
+}
