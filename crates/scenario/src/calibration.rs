@@ -24,7 +24,7 @@ pub use cv2x_rss_model::CalibrationPair;
 /// `config.pairs` calibration pairs in `environment`, a pure function of the seed.
 ///
 /// # Errors
-/// [`crate::Error::InvalidParameter`] for an invalid environment.
+/// [`crate::Error::Model`] (an invalid parameter) for an invalid environment.
 pub fn calibration_pairs(
     environment: &Environment,
     config: &CalibrationConfig,

@@ -54,7 +54,7 @@ impl Environment {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the field (`environment.sigma_db`, …).
+    /// [`Error::Model`] (an invalid parameter) naming the field (`environment.sigma_db`, …).
     pub fn validate(&self) -> Result<()> {
         finite("environment.p0_dbm", self.p0_dbm)?;
         positive("environment.gamma", self.gamma)?;
@@ -115,7 +115,7 @@ mod tests {
         ];
         for (e, name) in cases {
             match e.validate() {
-                Err(Error::InvalidParameter { name: n, .. }) => assert_eq!(n, name),
+                Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: n, .. })) => assert_eq!(n, name),
                 other => panic!("{name}: expected an error, got {other:?}"),
             }
         }

@@ -1,5 +1,6 @@
-//! Deterministic simulation of the CV2X-LOCA paper's road scenarios (§IV), and the
-//! localization metrics of its Table III.
+//! Deterministic simulation of the CV2X-LOCA paper's road scenarios (§IV). (The
+//! localization metrics of its Table III are `cv2x-metrics`'; the file formats
+//! `cv2x-formats`'.)
 //!
 //! # Brief overview
 //! - [`Scenario`]: everything one run needs (road and RSUs, environment, hearing,
@@ -9,10 +10,7 @@
 //! - [`simulate()`](fn@simulate)`(&scenario, seed)` → [`Simulation`]: the vehicle log G_j, the RSU log
 //!   G_i, the RSU↔RSU beacons, the truth, the true and nominal [`cv2x_rss_model::Deployment`]s
 //!   and the [`cv2x_rss_model::Snapshot`]s the logs represent. [`Simulation::write_dir`] writes
-//!   them in the formats of `docs/formats.md`.
-//! - [`metrics`](metrics::metrics) over [`PairedError`]s (from [`pair`]ing a track with
-//!   the truth) or [`metrics_of_positions`]: ALE, RMSE, MAE, MAPE, percentiles and
-//!   longitudinal/lateral errors, in the standard and the paper's conventions.
+//!   them in the formats of `docs/formats.md` (through `cv2x-formats`).
 //! - [`calibration_pairs`]: (RSS, distance) pairs in a reference environment for the
 //!   calibrated baselines.
 //!
@@ -22,7 +20,7 @@
 //!
 //! # Example
 //! ```
-//! use cv2x_scenario::{Scenario, Trajectory, metrics_of_positions, simulate};
+//! use cv2x_scenario::{Scenario, Trajectory, simulate};
 //!
 //! // Environment (iv) at 100 km/h with a lane change, on a short road to keep it quick.
 //! let scenario = Scenario::preset("tunnel")?
@@ -36,11 +34,8 @@
 //! let last = sim.truth.last().unwrap().position;
 //! assert!((last.y - 5.25).abs() < 1e-9);
 //!
-//! // A "track" 1 m off along the road has ALE 1 m (standard) and 0.5 m (paper).
-//! let truth: Vec<_> = sim.truth.iter().map(|t| t.position).collect();
-//! let track: Vec<_> = truth.iter().map(|p| p + nalgebra::Vector2::new(1.0, 0.0)).collect();
-//! let m = metrics_of_positions(&track, &truth)?;
-//! assert!((m.standard.ale_m - 1.0).abs() < 1e-9 && (m.paper.ale_m - 0.5).abs() < 1e-9);
+//! // One truth row per vehicle and instant, on the vehicle clock, to the millisecond.
+//! assert!(sim.truth.windows(2).all(|w| w[0].time_s < w[1].time_s));
 //! # Ok::<(), cv2x_scenario::Error>(())
 //! ```
 
@@ -48,7 +43,6 @@ pub mod calibration;
 pub mod environment;
 pub mod error;
 pub mod io;
-pub mod metrics;
 pub mod road;
 pub mod scenario;
 pub mod simulate;
@@ -61,10 +55,8 @@ pub use crate::scenario::{
 pub use calibration::{CalibrationPair, calibration_pairs};
 pub use environment::Environment;
 pub use error::{Error, Result};
-pub use io::{TrackFile, read_track, read_truth};
-pub use metrics::{ErrorCdf, Metrics, PairedError, Pairing, TrackPoint, metrics_of_positions, pair};
 pub use road::{HearingConfig, RoadConfig, RsuIndex, RsuLayout, RsuSpec};
-pub use simulate::{RsuRecord, RsuTruth, Simulation, TruthRecord, VehicleRecord, simulate};
+pub use simulate::{RsuRecord, RsuTruth, Simulation, TruthPoint, VehicleRecord, simulate};
 pub use trajectory::{GeometryLocation, Plan, Trajectory};
 
 #[cfg(doctest)]

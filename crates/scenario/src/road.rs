@@ -107,7 +107,7 @@ impl RoadConfig {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the field.
+    /// [`Error::Model`] (an invalid parameter) naming the field.
     pub fn validate(&self) -> Result<()> {
         positive("road.length_m", self.length_m)?;
         positive("road.lane_width_m", self.lane_width_m)?;
@@ -202,7 +202,7 @@ impl HearingConfig {
     /// Checks the fields.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for N < 3, a non-positive range, or neither set.
+    /// [`Error::Model`] (an invalid parameter) for N < 3, a non-positive range, or neither set.
     pub fn validate(&self) -> Result<()> {
         if let Some(n) = self.nearest.filter(|&n| n < 3) {
             return Err(Error::invalid(
@@ -337,9 +337,15 @@ mod tests {
     #[test]
     fn bad_road_parameters_are_named() {
         let bad = RoadConfig { rsu_spacing_m: -60.0, ..RoadConfig::default() };
-        assert!(matches!(bad.validate(), Err(Error::InvalidParameter { name: "road.rsu_spacing_m", .. })));
+        assert!(matches!(
+            bad.validate(),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "road.rsu_spacing_m", .. }))
+        ));
         let bad = RoadConfig { length_m: f64::NAN, ..RoadConfig::default() };
-        assert!(matches!(bad.validate(), Err(Error::InvalidParameter { name: "road.length_m", .. })));
+        assert!(matches!(
+            bad.validate(),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "road.length_m", .. }))
+        ));
         let dup = RoadConfig {
             rsus: vec![
                 RsuSpec { id: 1, x: 0.0, y: 0.0 },
@@ -348,9 +354,15 @@ mod tests {
             ],
             ..RoadConfig::default()
         };
-        assert!(matches!(dup.validate(), Err(Error::InvalidParameter { name: "road.rsus.id", .. })));
+        assert!(matches!(
+            dup.validate(),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "road.rsus.id", .. }))
+        ));
         let few = HearingConfig { nearest: Some(2), range_m: None };
-        assert!(matches!(few.validate(), Err(Error::InvalidParameter { name: "hearing.nearest", .. })));
+        assert!(matches!(
+            few.validate(),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "hearing.nearest", .. }))
+        ));
     }
 
     #[test]

@@ -198,7 +198,7 @@ impl Scenario {
     ///
     /// # Errors
     /// [`Error::Toml`] (with the line) for malformed TOML, a wrong type or an unknown
-    /// key; [`Error::InvalidParameter`] for a value out of range.
+    /// key; [`Error::Model`] (an invalid parameter) for a value out of range.
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self> {
         let s: Scenario = toml::from_str(text)
             .map_err(|e| Error::Toml { source_name: source_name.to_owned(), message: e.to_string() })?;
@@ -246,7 +246,7 @@ impl Scenario {
     /// Checks every parameter.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the first offending key.
+    /// [`Error::Model`] (an invalid parameter) naming the first offending key.
     pub fn validate(&self) -> Result<()> {
         self.road.validate()?;
         self.environment.validate()?;
@@ -285,7 +285,7 @@ impl Scenario {
     /// The same scenario at another along-road speed.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] (`trajectory.speed_kmh`) for a non-positive speed or a
+    /// [`Error::Model`] (an invalid parameter) (`trajectory.speed_kmh`) for a non-positive speed or a
     /// static trajectory.
     pub fn with_speed_kmh(mut self, v: f64) -> Result<Self> {
         self.trajectory = self.trajectory.with_speed_kmh(v)?;
@@ -305,7 +305,7 @@ impl Scenario {
     /// Another shadowing σ (dB; Fig. 8a).
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] (`environment.sigma_db`).
+    /// [`Error::Model`] (an invalid parameter) (`environment.sigma_db`).
     pub fn with_sigma_db(mut self, sigma: f64) -> Result<Self> {
         non_negative("environment.sigma_db", sigma)?;
         self.environment.sigma_db = sigma;
@@ -315,7 +315,7 @@ impl Scenario {
     /// Another RSU spacing dr1 (m; Fig. 8c).
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] (`road.rsu_spacing_m`).
+    /// [`Error::Model`] (an invalid parameter) (`road.rsu_spacing_m`).
     pub fn with_rsu_spacing_m(mut self, spacing: f64) -> Result<Self> {
         positive("road.rsu_spacing_m", spacing)?;
         self.road.rsu_spacing_m = spacing;
@@ -326,7 +326,7 @@ impl Scenario {
     /// is `None`, else the `nearest` nearest within range.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] (`hearing.range_m` or `hearing.nearest`).
+    /// [`Error::Model`] (an invalid parameter) (`hearing.range_m` or `hearing.nearest`).
     pub fn with_hearing(mut self, nearest: Option<u32>, range_m: Option<f64>) -> Result<Self> {
         let h = HearingConfig { nearest, range_m };
         h.validate()?;
@@ -337,7 +337,7 @@ impl Scenario {
     /// Another sampling interval Δt (s).
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] (`sampling.dt_s`).
+    /// [`Error::Model`] (an invalid parameter) (`sampling.dt_s`).
     pub fn with_dt_s(mut self, dt: f64) -> Result<Self> {
         positive("sampling.dt_s", dt)?;
         self.sampling.dt_s = dt;
@@ -354,7 +354,7 @@ impl Scenario {
     /// on the road).
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] (`road.length_m`, or the trajectory's key).
+    /// [`Error::Model`] (an invalid parameter) (`road.length_m`, or the trajectory's key).
     pub fn with_road_length_m(mut self, length: f64) -> Result<Self> {
         positive("road.length_m", length)?;
         self.road.length_m = length;
@@ -365,7 +365,7 @@ impl Scenario {
     /// Another number of vehicles.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] (`vehicles.count`) for zero.
+    /// [`Error::Model`] (an invalid parameter) (`vehicles.count`) for zero.
     pub fn with_vehicles(mut self, count: u32) -> Result<Self> {
         if count == 0 {
             return Err(Error::invalid("vehicles.count", 0.0, "simulate at least one vehicle"));
@@ -490,7 +490,7 @@ mod tests {
     fn builder_setters_validate_their_argument() {
         let s = Scenario::preset("elevated").unwrap();
         let named = |r: Result<Scenario>| match r {
-            Err(Error::InvalidParameter { name, .. }) => name,
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name, .. })) => name,
             other => panic!("expected an invalid parameter, got {other:?}"),
         };
         assert_eq!(named(s.clone().with_speed_kmh(-1.0)), "trajectory.speed_kmh");

@@ -36,7 +36,9 @@
 //! pair shadowing) and one per vehicle; every link-sample draws the same five numbers
 //! whatever the packet-loss rate or correlation setting, so sweeps share random numbers.
 
-use cv2x_rss_model::{Beacon, Deployment, LogDistance, MacAddress, Position, Reading, Rsu, RsuId, Snapshot};
+use std::collections::BTreeMap;
+
+use cv2x_rss_model::{Beacon, Deployment, LogDistance, MacAddress, Position, Reading, Rsu, Snapshot};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -45,54 +47,10 @@ use crate::environment::GAMMA_RANGE;
 use crate::error::{Error, Result};
 use crate::road::RsuIndex;
 use crate::scenario::Scenario;
+use crate::trajectory::Plan;
 
-/// One row of the vehicle log G_j (`vehicle_log.csv`): vehicle `mac` heard RSU `rsu`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct VehicleRecord {
-    /// The receiving vehicle.
-    pub mac: MacAddress,
-    /// Reception time (s), vehicle clock, rounded to 1 ms.
-    pub time_s: f64,
-    /// The sending RSU.
-    pub rsu: RsuId,
-    /// RSSI (dBm), rounded to 0.01 dB.
-    pub rssi_dbm: f64,
-}
-
-/// One row of the RSU log G_i (`rsu_log.csv`): RSU `rsu` heard vehicle `mac`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RsuRecord {
-    /// The receiving RSU.
-    pub rsu: RsuId,
-    /// The sending vehicle.
-    pub mac: MacAddress,
-    /// Reception time (s), the RSU's clock, rounded to 1 ms.
-    pub time_s: f64,
-    /// RSSI (dBm), rounded to 0.01 dB.
-    pub rssi_dbm: f64,
-}
-
-/// One row of the ground truth (`truth.csv`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TruthRecord {
-    /// The vehicle.
-    pub mac: MacAddress,
-    /// The instant (s), vehicle clock.
-    pub time_s: f64,
-    /// The true position (m), rounded to 1 mm.
-    pub position: Position,
-}
-
-/// What the simulator drew for one RSU (hidden from estimators; `rsu_truth.csv`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RsuTruth {
-    /// The RSU.
-    pub rsu: RsuId,
-    /// Its true path-loss exponent γᵢ.
-    pub gamma: f64,
-    /// Its clock's offset from the vehicle clock (s): RSU time = vehicle time + offset.
-    pub clock_offset_s: f64,
-}
+pub use cv2x_formats::{RsuRecord, RsuTruth, VehicleRecord};
+pub use cv2x_rss_model::TruthPoint;
 
 /// The result of one run.
 #[derive(Debug, Clone, PartialEq)]
@@ -119,7 +77,7 @@ pub struct Simulation {
     /// RSU↔RSU beacons, sorted by (receiver, time, sender).
     pub beacons: Vec<Beacon>,
     /// Ground truth at every instant, sorted by (MAC, time).
-    pub truth: Vec<TruthRecord>,
+    pub truth: Vec<TruthPoint>,
     /// The snapshots the logs represent, sorted by (MAC, time).
     pub snapshots: Vec<Snapshot>,
 }
@@ -133,48 +91,15 @@ impl Simulation {
     }
 
     /// The truth rows of one vehicle, time-ordered.
-    pub fn truth_of(&self, mac: MacAddress) -> &[TruthRecord] {
+    pub fn truth_of(&self, mac: MacAddress) -> &[TruthPoint] {
         let lo = self.truth.partition_point(|s| s.mac < mac);
         let hi = self.truth.partition_point(|s| s.mac <= mac);
         &self.truth[lo..hi]
     }
 }
 
-/// Rounds to `1/scale` and turns −0 into +0 (so files never say `-0.000`).
-pub(crate) fn round_to(x: f64, scale: f64) -> f64 {
-    let r = round_half_away(x * scale) / scale;
-    if r == 0.0 { 0.0 } else { r }
-}
-
-/// Exactly `f64::round` (half away from zero), without its libm call: on the x86-64
-/// baseline (no SSE4.1) `round` is a function call that cost a third of a simulation run.
-/// For |v| < 2⁵² the truncation `v as i64` and the fraction `v − t` are exact; larger
-/// values are already integers.
-fn round_half_away(v: f64) -> f64 {
-    if v.is_nan() || v.abs() >= 4_503_599_627_370_496.0 {
-        return v;
-    }
-    let t = v as i64 as f64;
-    let f = v - t;
-    if f >= 0.5 {
-        t + 1.0
-    } else if f <= -0.5 {
-        t - 1.0
-    } else {
-        // Keeps the sign of a zero result (round(−0.3) = −0.0), as `f64::round` does.
-        t.copysign(v)
-    }
-}
-
-/// Milliseconds, to rounding precision: 3 decimals.
-pub(crate) fn round_ms(t: f64) -> f64 {
-    round_to(t, 1000.0)
-}
-
-/// Hundredths of a dB: 2 decimals.
-pub(crate) fn round_cdb(p: f64) -> f64 {
-    round_to(p, 100.0)
-}
+// One way of rounding, owned by the formats (the files hold these precisions).
+pub(crate) use cv2x_formats::decimal::{round_cdb, round_mm, round_ms};
 
 // Stream numbers of the ChaCha8 generator; vehicles use VEHICLE_STREAM + index.
 const GAMMA_STREAM: u64 = 1;
@@ -205,9 +130,9 @@ struct Link {
 /// Runs `scenario` with `seed`.
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] for an invalid scenario, a road too short for three RSUs,
-/// or more anchors than other RSUs; [`Error::Model`] should the path-loss parameters be
-/// rejected by `rss-model`.
+/// [`Error::Model`] with an invalid parameter for an invalid scenario, a road too short
+/// for three RSUs, or more anchors than other RSUs, or should the path-loss parameters
+/// be rejected by `rss-model`.
 ///
 /// # Example
 /// ```
@@ -217,8 +142,59 @@ struct Link {
 /// # Ok::<(), cv2x_scenario::Error>(())
 /// ```
 pub fn simulate(scenario: &Scenario, seed: u64) -> Result<Simulation> {
+    let rsus = checked_rsus(scenario)?;
+    let nominal = scenario.environment.nominal_model()?;
+    let rsu_truth = draw_rsu_truth(scenario, seed, &rsus);
+    let nominal_deployment = Deployment::new(rsus.iter().copied(), nominal)?;
+    let mut true_deployment = nominal_deployment.clone();
+    for t in &rsu_truth {
+        true_deployment.set_path_loss(t.rsu, nominal.with_exponent(t.gamma)?)?;
+    }
+
+    let plan = scenario.trajectory.plan(&scenario.road, &rsus)?;
+    let n_instants = (plan.duration_s / scenario.sampling.dt_s + 1e-9).floor() as usize + 1;
+    let index = RsuIndex::new(&rsus);
+    let drive = Drive {
+        scenario,
+        plan: &plan,
+        rsus: &rsus,
+        rsu_truth: &rsu_truth,
+        index: &index,
+        nominal: &nominal,
+        ten_gamma: rsu_truth.iter().map(|t| 10.0 * t.gamma).collect(),
+        n_instants,
+    };
+    let vehicles: Vec<MacAddress> = (0..scenario.vehicles.count).map(|v| MacAddress::simulated(v + 1)).collect();
+    let mut logs = Logs::with_capacity(vehicles.len() * n_instants);
+    let mut last_time = scenario.sampling.start_time_s;
+    for (v, &mac) in vehicles.iter().enumerate() {
+        last_time = last_time.max(drive.vehicle(seed, v, mac, &mut logs));
+    }
+    logs.rsu_log.sort_by_key(|r| (r.rsu, ms_key(r.time_s), r.mac));
+    let beacons = if scenario.beacons.anchors > 0 {
+        beacons(scenario, seed, &rsus, &index, &rsu_truth, &nominal, last_time)
+    } else {
+        Vec::new()
+    };
+    Ok(Simulation {
+        scenario: scenario.clone(),
+        seed,
+        rsus,
+        rsu_truth,
+        true_deployment,
+        nominal_deployment,
+        vehicles,
+        vehicle_log: logs.vehicle_log,
+        rsu_log: logs.rsu_log,
+        beacons,
+        truth: logs.truth,
+        snapshots: logs.snapshots,
+    })
+}
+
+/// The scenario's RSUs, after checking that the scenario is valid and can be run.
+fn checked_rsus(scenario: &Scenario) -> Result<Vec<Rsu>> {
     scenario.validate()?;
-    let env = &scenario.environment;
     let rsus = scenario.road.rsus();
     if rsus.len() < 3 {
         return Err(Error::invalid(
@@ -231,134 +207,188 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<Simulation> {
     if anchors >= rsus.len() {
         return Err(Error::invalid("beacons.anchors", anchors as f64, "each RSU needs that many other RSUs to hear"));
     }
-    let nominal = env.nominal_model()?;
+    Ok(rsus)
+}
 
-    // Per-RSU truth, drawn in id order from dedicated streams.
+/// Per-RSU truth, drawn in id order from dedicated streams.
+fn draw_rsu_truth(scenario: &Scenario, seed: u64, rsus: &[Rsu]) -> Vec<RsuTruth> {
+    let env = &scenario.environment;
     let mut gamma_rng = stream(seed, GAMMA_STREAM);
     let mut clock_rng = stream(seed, CLOCK_STREAM);
     let max_offset_s = scenario.clocks.max_offset_ms * 1e-3;
-    let rsu_truth: Vec<RsuTruth> = rsus
-        .iter()
+    rsus.iter()
         .map(|r| {
             let gamma = (env.gamma + env.gamma_spread * normal(&mut gamma_rng)).clamp(GAMMA_RANGE.0, GAMMA_RANGE.1);
             let u: f64 = clock_rng.random();
             RsuTruth { rsu: r.id, gamma, clock_offset_s: (2.0 * u - 1.0) * max_offset_s }
         })
-        .collect();
-    let nominal_deployment = Deployment::new(rsus.iter().copied(), nominal)?;
-    let mut true_deployment = nominal_deployment.clone();
-    for t in &rsu_truth {
-        true_deployment.set_path_loss(t.rsu, nominal.with_exponent(t.gamma)?)?;
+        .collect()
+}
+
+/// The records of every vehicle, as they are generated.
+struct Logs {
+    vehicle_log: Vec<VehicleRecord>,
+    rsu_log: Vec<RsuRecord>,
+    truth: Vec<TruthPoint>,
+    snapshots: Vec<Snapshot>,
+}
+
+impl Logs {
+    fn with_capacity(instants: usize) -> Self {
+        Logs {
+            vehicle_log: Vec::with_capacity(instants * 3),
+            rsu_log: Vec::with_capacity(instants * 3),
+            truth: Vec::with_capacity(instants),
+            snapshots: Vec::with_capacity(instants),
+        }
     }
-    let ten_gamma: Vec<f64> = rsu_truth.iter().map(|t| 10.0 * t.gamma).collect();
+}
 
-    let plan = scenario.trajectory.plan(&scenario.road, &rsus)?;
-    let dt = scenario.sampling.dt_s;
-    let n_instants = (plan.duration_s / dt + 1e-9).floor() as usize + 1;
-    let count = scenario.vehicles.count as usize;
-    let index = RsuIndex::new(&rsus);
-    let nearest = scenario.hearing.nearest.map(|n| n as usize);
+/// What every vehicle's drive shares.
+struct Drive<'a> {
+    scenario: &'a Scenario,
+    plan: &'a Plan,
+    rsus: &'a [Rsu],
+    rsu_truth: &'a [RsuTruth],
+    index: &'a RsuIndex,
+    nominal: &'a LogDistance,
+    /// 10 γᵢ per RSU.
+    ten_gamma: Vec<f64>,
+    n_instants: usize,
+}
 
-    let mut sim = Simulation {
-        scenario: scenario.clone(),
-        seed,
-        vehicles: (0..scenario.vehicles.count).map(|v| MacAddress::simulated(v + 1)).collect(),
-        rsus: rsus.clone(),
-        rsu_truth,
-        true_deployment,
-        nominal_deployment,
-        vehicle_log: Vec::with_capacity(count * n_instants * 3),
-        rsu_log: Vec::with_capacity(count * n_instants * 3),
-        beacons: Vec::new(),
-        truth: Vec::with_capacity(count * n_instants),
-        snapshots: Vec::with_capacity(count * n_instants),
-    };
-
-    let mut heard: Vec<(f64, usize)> = Vec::with_capacity(16);
-    let mut ids: Vec<usize> = Vec::with_capacity(16);
-    let loss = env.packet_loss;
-    let (sigma, sigma_rx) = (env.sigma_db, env.receiver_noise_db);
-    let mut last_time = scenario.sampling.start_time_s;
-    for (v, &mac) in sim.vehicles.iter().enumerate() {
+impl Drive<'_> {
+    /// Drives vehicle `v` (0-based) along the plan: its truth, its log rows and the RSU
+    /// log's rows of it, its snapshots. Returns its last instant.
+    fn vehicle(&self, seed: u64, v: usize, mac: MacAddress, logs: &mut Logs) -> f64 {
+        let s = self.scenario;
         let mut rng = stream(seed, VEHICLE_STREAM + v as u64);
-        let mut links = vec![Link { seen: false, shadow_db: 0.0, last: Position::origin() }; rsus.len()];
-        let t0 = scenario.sampling.start_time_s + v as f64 * scenario.vehicles.headway_s;
-        for k in 0..n_instants {
-            let t = round_ms(t0 + k as f64 * dt);
+        let mut links = vec![Link { seen: false, shadow_db: 0.0, last: Position::origin() }; self.rsus.len()];
+        let mut heard: Vec<(f64, usize)> = Vec::with_capacity(16);
+        let mut ids: Vec<usize> = Vec::with_capacity(16);
+        let t0 = s.sampling.start_time_s + v as f64 * s.vehicles.headway_s;
+        let mut last_time = f64::NEG_INFINITY;
+        for k in 0..self.n_instants {
+            let t = round_ms(t0 + k as f64 * s.sampling.dt_s);
             last_time = last_time.max(t);
-            let p = plan.position(t - t0);
-            let p = Position::new(round_ms(p.x), round_ms(p.y));
-            sim.truth.push(TruthRecord { mac, time_s: t, position: p });
+            let p = self.plan.position(t - t0);
+            let p = Position::new(round_mm(p.x), round_mm(p.y));
+            logs.truth.push(TruthPoint { mac, time_s: t, position: p });
 
             ids.clear();
-            match plan.fixed_rsus {
+            match self.plan.fixed_rsus {
                 Some(tri) => ids.extend_from_slice(&tri),
                 None => {
-                    index.heard(p, nearest, scenario.hearing.range_m, &mut heard);
+                    self.index.heard(p, s.hearing.nearest.map(|n| n as usize), s.hearing.range_m, &mut heard);
                     ids.extend(heard.iter().map(|&(_, i)| i));
                 }
             }
             ids.sort_unstable(); // index order = id order: readings sorted by RSU id
             let mut readings = Vec::with_capacity(ids.len());
             for &i in &ids {
-                let rsu = &rsus[i];
-                let d = nalgebra::distance(&p, &rsu.position).max(nominal.d0_m());
-                let mean = nominal.p0_dbm() - ten_gamma[i] * (d / nominal.d0_m()).log10();
-                let (z_sh, z_j, z_i): (f64, f64, f64) = (normal(&mut rng), normal(&mut rng), normal(&mut rng));
-                let (u_j, u_i): (f64, f64) = (rng.random(), rng.random());
-                let shadow = match env.decorrelation_m {
-                    None => sigma * z_sh,
-                    Some(dc) => {
-                        let link = &mut links[i];
-                        link.shadow_db = if link.seen {
-                            // Gudmundson: ρ = exp(−Δs/d_c) over the distance moved since
-                            // this link was last sampled; AR(1) keeps the variance σ².
-                            let rho = (-nalgebra::distance(&p, &link.last) / dc).exp();
-                            rho * link.shadow_db + (1.0 - rho * rho).max(0.0).sqrt() * sigma * z_sh
-                        } else {
-                            sigma * z_sh
-                        };
-                        link.seen = true;
-                        link.last = p;
-                        link.shadow_db
-                    }
-                };
-                let g_j = round_cdb(mean + shadow + sigma_rx * z_j);
-                let g_i = round_cdb(mean + shadow + sigma_rx * z_i);
-                let (keep_j, keep_i) = (u_j >= loss, u_i >= loss);
-                if keep_j {
-                    sim.vehicle_log.push(VehicleRecord { mac, time_s: t, rsu: rsu.id, rssi_dbm: g_j });
-                }
-                if keep_i {
-                    let ts = round_ms(t + sim.rsu_truth[i].clock_offset_s);
-                    sim.rsu_log.push(RsuRecord { rsu: rsu.id, mac, time_s: ts, rssi_dbm: g_i });
-                }
-                let value = match (keep_j, keep_i) {
-                    (true, true) => Some((g_j + g_i) / 2.0),
-                    (true, false) => Some(g_j),
-                    (false, true) => Some(g_i),
-                    (false, false) => None,
-                };
-                if let Some(rssi_dbm) = value {
-                    readings.push(Reading { rsu: rsu.id, rssi_dbm });
+                if let Some(rssi_dbm) = self.link(&mut rng, &mut links[i], i, mac, t, p, logs) {
+                    readings.push(Reading { rsu: self.rsus[i].id, rssi_dbm });
                 }
             }
             if !readings.is_empty() {
-                sim.snapshots.push(Snapshot { mac, time_s: t, readings });
+                logs.snapshots.push(Snapshot { mac, time_s: t, readings });
             }
         }
+        last_time
     }
-    sim.rsu_log.sort_by_key(|r| (r.rsu, ms_key(r.time_s), r.mac));
 
-    if anchors > 0 {
-        sim.beacons = beacons(scenario, seed, &rsus, &index, &sim.rsu_truth, &nominal, last_time);
+    /// One sample of the link between the vehicle at `p` and RSU index `i` at instant
+    /// `t`: draws its five random numbers, logs what each side kept, and returns the
+    /// snapshot reading (`None` if both logs lost it).
+    #[allow(clippy::too_many_arguments)]
+    fn link(
+        &self,
+        rng: &mut ChaCha8Rng,
+        link: &mut Link,
+        i: usize,
+        mac: MacAddress,
+        t: f64,
+        p: Position,
+        logs: &mut Logs,
+    ) -> Option<f64> {
+        let env = &self.scenario.environment;
+        let rsu = &self.rsus[i];
+        let nominal = self.nominal;
+        let d = nalgebra::distance(&p, &rsu.position).max(nominal.d0_m());
+        let mean = nominal.p0_dbm() - self.ten_gamma[i] * (d / nominal.d0_m()).log10();
+        let (z_sh, z_j, z_i): (f64, f64, f64) = (normal(rng), normal(rng), normal(rng));
+        let (u_j, u_i): (f64, f64) = (rng.random(), rng.random());
+        let shadow = match env.decorrelation_m {
+            None => env.sigma_db * z_sh,
+            Some(dc) => {
+                link.shadow_db = if link.seen {
+                    // Gudmundson: ρ = exp(−Δs/d_c) over the distance moved since
+                    // this link was last sampled; AR(1) keeps the variance σ².
+                    let rho = (-nalgebra::distance(&p, &link.last) / dc).exp();
+                    rho * link.shadow_db + (1.0 - rho * rho).max(0.0).sqrt() * env.sigma_db * z_sh
+                } else {
+                    env.sigma_db * z_sh
+                };
+                link.seen = true;
+                link.last = p;
+                link.shadow_db
+            }
+        };
+        let g_j = round_cdb(mean + shadow + env.receiver_noise_db * z_j);
+        let g_i = round_cdb(mean + shadow + env.receiver_noise_db * z_i);
+        let (keep_j, keep_i) = (u_j >= env.packet_loss, u_i >= env.packet_loss);
+        if keep_j {
+            logs.vehicle_log.push(VehicleRecord { mac, time_s: t, rsu: rsu.id, rssi_dbm: g_j });
+        }
+        if keep_i {
+            let ts = round_ms(t + self.rsu_truth[i].clock_offset_s);
+            logs.rsu_log.push(RsuRecord { rsu: rsu.id, mac, time_s: ts, rssi_dbm: g_i });
+        }
+        match (keep_j, keep_i) {
+            (true, true) => Some((g_j + g_i) / 2.0),
+            (true, false) => Some(g_j),
+            (false, true) => Some(g_i),
+            (false, false) => None,
+        }
     }
-    Ok(sim)
 }
 
 /// An exact integer key for a time already rounded to 1 ms.
 pub(crate) fn ms_key(t: f64) -> i64 {
     (t * 1000.0).round() as i64
+}
+
+/// The anchors of each RSU: the L nearest others (query L + 1 and drop self; ties by
+/// id), sorted.
+fn anchor_sets(rsus: &[Rsu], index: &RsuIndex, l: usize) -> Vec<Vec<usize>> {
+    let mut buf = Vec::with_capacity(l + 2);
+    rsus.iter()
+        .enumerate()
+        .map(|(i, r)| {
+            index.heard(r.position, Some(l + 1), None, &mut buf);
+            let mut a: Vec<usize> = buf.iter().map(|&(_, j)| j).filter(|&j| j != i).take(l).collect();
+            a.sort_unstable();
+            a
+        })
+        .collect()
+}
+
+/// Static shadowing per unordered RSU pair (RSUs do not move), drawn in pair order;
+/// used only by the correlated model, empty otherwise.
+fn pair_shadows(scenario: &Scenario, seed: u64, anchor_sets: &[Vec<usize>]) -> BTreeMap<(usize, usize), f64> {
+    let env = &scenario.environment;
+    let mut pair_shadow = BTreeMap::new();
+    if env.decorrelation_m.is_some() {
+        let mut pairs: Vec<(usize, usize)> =
+            anchor_sets.iter().enumerate().flat_map(|(i, a)| a.iter().map(move |&j| (i.min(j), i.max(j)))).collect();
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut rng = stream(seed, PAIR_SHADOW_STREAM);
+        for p in pairs {
+            pair_shadow.insert(p, env.sigma_db * normal(&mut rng));
+        }
+    }
+    pair_shadow
 }
 
 /// Every RSU hears its L nearest other RSUs' beacons over the detection period.
@@ -377,31 +407,8 @@ fn beacons(
     let start = scenario.sampling.start_time_s;
     let n_msgs = ((end_s - start) / interval + 1e-9).floor().max(0.0) as usize + 1;
 
-    // Anchor sets: the L nearest others (query L + 1 and drop self; ties by id).
-    let mut buf = Vec::with_capacity(l + 2);
-    let anchor_sets: Vec<Vec<usize>> = rsus
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            index.heard(r.position, Some(l + 1), None, &mut buf);
-            let mut a: Vec<usize> = buf.iter().map(|&(_, j)| j).filter(|&j| j != i).take(l).collect();
-            a.sort_unstable();
-            a
-        })
-        .collect();
-
-    // Static shadowing per unordered RSU pair, used only by the correlated model.
-    let mut pair_shadow = std::collections::BTreeMap::new();
-    if env.decorrelation_m.is_some() {
-        let mut pairs: Vec<(usize, usize)> =
-            anchor_sets.iter().enumerate().flat_map(|(i, a)| a.iter().map(move |&j| (i.min(j), i.max(j)))).collect();
-        pairs.sort_unstable();
-        pairs.dedup();
-        let mut rng = stream(seed, PAIR_SHADOW_STREAM);
-        for p in pairs {
-            pair_shadow.insert(p, env.sigma_db * normal(&mut rng));
-        }
-    }
+    let anchor_sets = anchor_sets(rsus, index, l);
+    let pair_shadow = pair_shadows(scenario, seed, &anchor_sets);
 
     // Precompute each (receiver, anchor) link's mean power once.
     let links: Vec<Vec<(usize, f64, Option<f64>)>> = anchor_sets
@@ -446,34 +453,4 @@ fn beacons(
     }
     out.sort_by_key(|b| (b.receiver, ms_key(b.time_s), b.sender));
     out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use proptest::prelude::*;
-
-    #[test]
-    fn fast_rounding_equals_std_round_at_the_edges() {
-        for v in [0.5, -0.5, 1.5, -2.5, 0.49999999999999994, -0.49999999999999994, 4503599627370495.5, 1e300, -0.0] {
-            assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{v}");
-        }
-        assert!(round_half_away(f64::NAN).is_nan());
-        assert_eq!(round_to(-0.0004, 1000.0).to_bits(), 0.0f64.to_bits(), "no negative zero");
-    }
-
-    proptest! {
-        #[test]
-        fn fast_rounding_equals_std_round(v in proptest::num::f64::NORMAL | proptest::num::f64::SUBNORMAL) {
-            prop_assert_eq!(round_half_away(v).to_bits(), v.round().to_bits());
-        }
-
-        #[test]
-        fn rounded_values_survive_formatting(x in -200.0f64..200.0) {
-            let r = round_cdb(x);
-            prop_assert_eq!(format!("{r:.2}").parse::<f64>().unwrap().to_bits(), r.to_bits());
-            let t = round_ms(x * 1e4);
-            prop_assert_eq!(format!("{t:.3}").parse::<f64>().unwrap().to_bits(), t.to_bits());
-        }
-    }
 }

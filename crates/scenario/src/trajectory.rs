@@ -130,7 +130,7 @@ impl Trajectory {
     /// The same trajectory at another speed.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] (`trajectory.speed_kmh`) for a non-positive speed or a
+    /// [`Error::Model`] (an invalid parameter) (`trajectory.speed_kmh`) for a non-positive speed or a
     /// static trajectory.
     pub fn with_speed_kmh(self, v: f64) -> Result<Self> {
         positive("trajectory.speed_kmh", v)?;
@@ -148,7 +148,7 @@ impl Trajectory {
     /// Checks the trajectory against the road.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the field.
+    /// [`Error::Model`] (an invalid parameter) naming the field.
     pub fn validate(&self, road: &RoadConfig) -> Result<()> {
         let lane_ok = |name: &'static str, lane: u32| {
             if lane < road.lanes {
@@ -357,14 +357,26 @@ mod tests {
     fn bad_trajectories_are_named() {
         let road = RoadConfig::default();
         let e = Trajectory::straight(-5.0).validate(&road);
-        assert!(matches!(e, Err(Error::InvalidParameter { name: "trajectory.speed_kmh", .. })));
+        assert!(matches!(
+            e,
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "trajectory.speed_kmh", .. }))
+        ));
         let e = Trajectory::Straight { lane: 4, speed_kmh: 25.0 }.validate(&road);
-        assert!(matches!(e, Err(Error::InvalidParameter { name: "trajectory.lane", .. })));
+        assert!(matches!(
+            e,
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "trajectory.lane", .. }))
+        ));
         let e = Trajectory::LaneChange { from_lane: 0, to_lane: 1, start_x_m: 500.0, end_x_m: 400.0, speed_kmh: 25.0 }
             .validate(&road);
-        assert!(matches!(e, Err(Error::InvalidParameter { name: "trajectory.end_x_m", .. })));
+        assert!(matches!(
+            e,
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "trajectory.end_x_m", .. }))
+        ));
         let s = Trajectory::Static { x_m: 0.0, y_m: 0.0, duration_s: 1.0 };
-        assert!(matches!(s.with_speed_kmh(25.0), Err(Error::InvalidParameter { name: "trajectory.speed_kmh", .. })));
+        assert!(matches!(
+            s.with_speed_kmh(25.0),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "trajectory.speed_kmh", .. }))
+        ));
         assert!(Trajectory::straight(25.0).with_speed_kmh(0.0).is_err());
     }
 }

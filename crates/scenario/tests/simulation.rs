@@ -109,7 +109,7 @@ fn snapshots_are_exactly_what_the_files_say() {
         assert_eq!(rebuilt.len(), sim.snapshots.len(), "{name}");
         assert_eq!(rebuilt, sim.snapshots, "{name}");
         // Truth and in-memory truth agree too.
-        let truth = cv2x_scenario::read_truth(&dir.join("truth.csv")).unwrap();
+        let truth = cv2x_formats::read_truth_path(&dir.join("truth.csv")).unwrap();
         assert_eq!(truth, sim.truth);
     }
 }
@@ -343,7 +343,7 @@ fn demo_sampling_steps_seven_metres_at_25_kmh() {
 #[test]
 fn impossible_scenarios_are_named_errors() {
     let named = |r: cv2x_scenario::Result<Simulation>| match r {
-        Err(cv2x_scenario::Error::InvalidParameter { name, .. }) => name,
+        Err(cv2x_scenario::Error::Model(cv2x_rss_model::Error::InvalidParameter { name, .. })) => name,
         other => panic!("expected an invalid parameter, got {:?}", other.map(|s| s.seed)),
     };
     let tiny = Scenario::preset("elevated").unwrap().with_road_length_m(20.0).unwrap();

@@ -3,8 +3,8 @@
 //! Every error is rounded to a micrometre and summed as an integer, so the sums do not
 //! depend on the order in which runs, shards or threads deliver them: a run split over
 //! shards and merged gives byte-identical tables (`cargo xtask merge`). The formulas are
-//! those of `cv2x_scenario::metrics` (SPEC §9), pooled over every instant of every run; a
-//! test checks them against `cv2x_scenario::metrics` on the same errors.
+//! those of `cv2x_metrics` (SPEC §9), pooled over every instant of every run; a
+//! test checks them against `cv2x_metrics` on the same errors.
 
 use std::collections::BTreeMap;
 
@@ -21,7 +21,7 @@ pub const CDF_BINS: usize = 2000;
 /// Width of an along-road bin of Fig. 4 (m).
 pub const ROAD_BIN_M: f64 = 20.0;
 /// Truth components smaller than this (m) are left out of MAPE, as in `scenario`.
-const MAPE_ZERO_M: f64 = cv2x_scenario::metrics::MAPE_ZERO_M;
+const MAPE_ZERO_M: f64 = cv2x_metrics::MAPE_ZERO_M;
 
 fn fixed(v: f64, scale: f64) -> i128 {
     (v * scale).round() as i128
@@ -262,7 +262,7 @@ mod tests {
 
     #[test]
     fn pooled_sums_give_the_metrics_of_scenario() {
-        // Independent reference: cv2x_scenario::metrics on the same errors.
+        // Independent reference: cv2x_metrics on the same errors.
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let truth: Vec<Position> =
             (0..500).map(|i| Position::new(f64::from(i) * 0.7, 1.75 + 3.5 * f64::from(i % 2))).collect();
@@ -270,7 +270,7 @@ mod tests {
             .iter()
             .map(|t| t + nalgebra::Vector2::new(rng.random_range(-5.0..5.0), rng.random_range(-3.0..3.0)))
             .collect();
-        let reference = cv2x_scenario::metrics_of_positions(&est, &truth).unwrap();
+        let reference = cv2x_metrics::metrics_of_positions(&est, &truth).unwrap();
         let mut s = ErrorSums::default();
         for (e, t) in est.iter().zip(&truth) {
             s.push(*e, *t);
