@@ -1,13 +1,16 @@
 //! The `cv2x-loca` command-line tool: simulate, match, calibrate, localize, evaluate.
 //!
 //! Each subcommand lives in its own module under `cli/`; this file only parses the
-//! command line and maps errors to a message on stderr and a non-zero exit code.
+//! command line and maps errors to a message on stderr and a non-zero exit code (a
+//! closed standard output ends the run quietly). Every output file goes through
+//! [`output`].
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
 mod cli;
+mod output;
 
 /// Localize vehicles from the RSSI of C-V2X roadside units (CV2X-LOCA).
 #[derive(Debug, Parser)]
@@ -36,6 +39,10 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = output::install_interrupt_cleanup() {
+        eprintln!("error: {e:#}");
+        return ExitCode::FAILURE;
+    }
     let result: anyhow::Result<()> = match cli.command {
         Command::Simulate(args) => cli::simulate::run(args),
         Command::Evaluate(args) => cli::evaluate::run(args),
@@ -46,6 +53,9 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of our standard output has gone (`… | head`): it has what it
+        // wanted, so end quietly, as ripgrep does.
+        Err(e) if output::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE

@@ -1,7 +1,7 @@
 //! The input files every log-reading subcommand (`match`, `localize`) takes, in one
 //! place: the RSU table and the three kinds of log (formats in `docs/formats.md`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The RSU table and the logs.
 #[derive(Debug, clap::Args)]
@@ -23,6 +23,15 @@ pub struct LogInputs {
 }
 
 impl LogInputs {
+    /// Every file, with the flag that names it (for the check that no output is one).
+    pub fn files(&self) -> Vec<(&'static str, &Path)> {
+        let mut v: Vec<(&'static str, &Path)> = vec![("--rsus", self.rsus.as_path())];
+        v.extend(self.log.iter().map(|p| ("--log", p.as_path())));
+        v.extend(self.rsu_log.iter().map(|p| ("--rsu-log", p.as_path())));
+        v.extend(self.beacons.iter().map(|p| ("--beacons", p.as_path())));
+        v
+    }
+
     /// The files as `data-match` takes them.
     pub fn to_inputs(&self) -> cv2x_data_match::Inputs {
         cv2x_data_match::Inputs {

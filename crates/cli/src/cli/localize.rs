@@ -6,14 +6,15 @@
 //! `--config pipeline.toml` file, the defaults. Unknown keys in the file are an error
 //! that names their line.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
-use cv2x_data_match::{MatchConfig, RsuTable};
+use cv2x_data_match::MatchConfig;
 use cv2x_loca::{Fallback, Localizer, NominalPathLoss, PipelineConfig, Preset, localize_logs};
-use cv2x_rss_model::{Localization, MethodId};
+use cv2x_rss_model::MethodId;
+
+use crate::output::{Output, refuse_inputs_as_outputs};
 
 /// Arguments of `cv2x-loca localize`.
 #[derive(Debug, clap::Args)]
@@ -50,7 +51,10 @@ pub struct LocalizeArgs {
     /// Fail (non-zero exit) if any input record was rejected.
     #[arg(long)]
     pub strict: bool,
-    /// The output track.
+    /// Succeed even if no instant got a position (by default such a run fails).
+    #[arg(long)]
+    pub allow_empty: bool,
+    /// The output track (`-`: standard output). Never one of the inputs.
     #[arg(long, value_name = "CSV")]
     pub out: PathBuf,
 }
@@ -166,33 +170,13 @@ fn localizer(args: &LocalizeArgs, file: &ConfigFile) -> anyhow::Result<Localizer
     }
 }
 
-fn read_calibration(path: &Path) -> anyhow::Result<cv2x_baselines::RangeCalibration> {
-    let mut rdr = csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
-    let headers = rdr.headers()?.clone();
-    let col = |name: &str| {
-        headers.iter().position(|h| h.trim() == name).with_context(|| format!("{}: no `{name}` column", path.display()))
-    };
-    let (ri, di) = (col("rssi")?, col("distance")?);
-    let mut pairs = Vec::new();
-    for (i, rec) in rdr.records().enumerate() {
-        let line = i + 2;
-        let rec = rec.with_context(|| format!("{}:{line}: malformed row", path.display()))?;
-        let num = |j: usize, what: &str| -> anyhow::Result<f64> {
-            rec.get(j)
-                .and_then(|v| v.trim().parse().ok())
-                .with_context(|| format!("{}:{line}: `{what}` is not a number", path.display()))
-        };
-        pairs.push(cv2x_baselines::CalibrationPair { rssi_dbm: num(ri, "rssi")?, distance_m: num(di, "distance")? });
-    }
-    cv2x_baselines::RangeCalibration::new(pairs).with_context(|| format!("{}", path.display()))
-}
-
 /// Runs `cv2x-loca localize`.
 ///
 /// # Errors
 /// Unreadable or malformed inputs or configuration, a method whose inputs are missing,
 /// any rejected record with `--strict`.
 pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
+    refuse_inputs_as_outputs(&[("--out", &args.out)], &input_files(&args))?;
     let file = args.config.as_deref().map(read_config).transpose()?.unwrap_or_default();
     let localizer = localizer(&args, &file)?;
     let tolerance_ms = args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0);
@@ -216,7 +200,14 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             )?))
         })
         .transpose()?;
-    let calibration = args.calibration.as_deref().map(read_calibration).transpose()?.map(Arc::new);
+    let calibration = args
+        .calibration
+        .as_deref()
+        .map(|p| -> anyhow::Result<_> {
+            let pairs = cv2x_formats::read_calibration_path(p)?;
+            Ok(Arc::new(cv2x_baselines::RangeCalibration::new(pairs).with_context(|| format!("{}", p.display()))?))
+        })
+        .transpose()?;
     let inputs = args.inputs.to_inputs();
     let config = MatchConfig { tolerance_s: tolerance_ms / 1000.0, ..MatchConfig::default() };
     let method_inputs = cv2x_baselines::MethodInputs { truth, calibration };
@@ -226,7 +217,10 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         anyhow::bail!("--strict: {} input record(s) rejected", run.report.rejected());
     }
     let track = &run.localization;
-    write_track(&args.out, &run.rsus, track)?;
+    let mut out = Output::create(&args.out)?;
+    cv2x_formats::write_track(&mut out, run.rsus.coordinate_kind(), track)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    out.commit()?;
     eprintln!(
         "{}: {} positions for {} instants ({} without a position) written to {}",
         localizer.method(),
@@ -238,62 +232,22 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     if let Some(first) = track.skipped.first() {
         eprintln!("  e.g. {} at {:.3} s: {} ({})", first.mac, first.time_s, first.detail, first.reason.name());
     }
+    if track.points.is_empty() && !args.allow_empty {
+        anyhow::bail!(
+            "no position for any of the {} instants ({} input records, {} rejected); --allow-empty accepts such a run",
+            run.snapshots,
+            run.report.records(),
+            run.report.rejected()
+        );
+    }
     Ok(())
 }
 
-/// Writes the track CSV of `docs/formats.md`; instants without a position get a row
-/// with empty coordinates and the flag `no_position`. For a geodetic RSU table, `lat`
-/// and `lon` columns follow `x` and `y` (local metres).
-fn write_track(path: &Path, table: &RsuTable, track: &Localization) -> anyhow::Result<()> {
-    let geodetic = matches!(table.coordinate_kind(), cv2x_data_match::CoordinateKind::Geodetic(_));
-    let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    let geo_header = if geodetic { ",lat,lon" } else { "" };
-    writeln!(w, "mac,timestamp,x,y{geo_header},var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags")?;
-    let opt = |v: Option<f64>, decimals: usize| v.map(|v| format!("{v:.decimals$}")).unwrap_or_default();
-    let mut rows: Vec<(cv2x_rss_model::MacAddress, f64, String)> =
-        Vec::with_capacity(track.points.len() + track.skipped.len());
-    for p in &track.points {
-        let e = &p.estimate;
-        let geo = if geodetic {
-            match table.to_output(&e.position) {
-                Some(cv2x_data_match::OutputPosition::Geodetic { lat, lon }) => format!(",{lat:.8},{lon:.8}"),
-                _ => ",,".to_owned(),
-            }
-        } else {
-            String::new()
-        };
-        let cov = e.covariance;
-        let rsus = p.rsus.iter().map(|r| r.to_string()).collect::<Vec<_>>().join(";");
-        rows.push((
-            p.mac,
-            e.time_s,
-            format!(
-                "{},{:.3},{:.3},{:.3}{geo},{},{},{},{},{},{},{},{},{}",
-                p.mac,
-                e.time_s,
-                e.position.x,
-                e.position.y,
-                opt(cov.map(|c| c[(0, 0)]), 4),
-                opt(cov.map(|c| c[(0, 1)]), 4),
-                opt(cov.map(|c| c[(1, 1)]), 4),
-                opt(p.coarse.map(|c| c.x), 3),
-                opt(p.coarse.map(|c| c.y), 3),
-                e.method,
-                p.coarse_status.name(),
-                rsus,
-                e.flags.names()
-            ),
-        ));
-    }
-    for s in &track.skipped {
-        let geo = if geodetic { ",," } else { "" };
-        rows.push((s.mac, s.time_s, format!("{},{:.3},,{geo},,,,,,,none,,no_position", s.mac, s.time_s)));
-    }
-    rows.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    for (_, _, r) in rows {
-        writeln!(w, "{r}")?;
-    }
-    w.flush()?;
-    Ok(())
+/// Every input file of the run, with the flag that names it.
+fn input_files(args: &LocalizeArgs) -> Vec<(&'static str, &Path)> {
+    let mut v: Vec<(&'static str, &Path)> = args.inputs.files();
+    v.extend(args.config.as_deref().map(|p| ("--config", p)));
+    v.extend(args.truth.as_deref().map(|p| ("--truth", p)));
+    v.extend(args.calibration.as_deref().map(|p| ("--calibration", p)));
+    v
 }
