@@ -351,21 +351,17 @@ impl MethodId {
         M::Cv2xLocaRss,
     ];
 
-    /// The twelve rows of Table III, in the paper's order (CV2X-LOCA last).
-    pub const TABLE_III: [MethodId; 12] = [
-        M::MlTrue,
-        M::LsTs,
-        M::Wcl,
-        M::Lls,
-        M::Wlls,
-        M::WclTs,
-        M::LsEkf,
-        M::SdpLsre,
-        M::GrnnUkf,
-        M::CfLsUkf,
-        M::SdpMlKf,
-        M::Cv2xLoca,
-    ];
+    /// The twelve rows of Table III, in the paper's order (CV2X-LOCA last): the first
+    /// twelve of [`MethodId::ALL`].
+    pub const TABLE_III: [MethodId; 12] = {
+        let mut rows = [MethodId::MlTrue; 12];
+        let mut i = 0;
+        while i < rows.len() {
+            rows[i] = MethodId::ALL[i];
+            i += 1;
+        }
+        rows
+    };
 
     /// The entry of this method.
     pub const fn info(self) -> &'static MethodInfo {
