@@ -1,18 +1,20 @@
-//! Time per coarse fix of `sdp-coarse` (the Eq. 14/15 relaxation on Clarabel) for
-//! N = 3, 4, 6, 8 readings: the default ℓ∞ penalty with per-thread solver reuse (the
-//! default) and with a fresh solver per fix, and the ℓ2 penalty of SDP-ML-KF.
+//! Time per coarse fix of `sdp-coarse` (the Eq. 14/15 relaxation) for N = 3, 4, 6, 8
+//! readings. Group `coarse`: the default configuration (ℓ∞, the dedicated solver, the
+//! max-gap tie-break) as `coarse/dedicated/N`, and the same configuration on Clarabel
+//! as `coarse/clarabel/N`, side by side in one run. Group `sdp_coarse`: the older
+//! variants (Clarabel with and without solver reuse, ℓ2 on the dedicated solver).
 //!
 //! Each benchmark cycles through 256 seeded noisy snapshots (the paper's road: RSUs on
 //! both sides every 60 m, the vehicle anywhere on the 14 m carriageway hearing its N
 //! nearest RSUs with σ = 2 dB), so one iteration is one fix of a typical instance.
 //!
-//! Run with `cargo bench -p cv2x-loca-benches --bench sdp_coarse`.
+//! Run with `cargo bench -p cv2x-loca-benches --bench sdp_coarse -- coarse/`.
 
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
-use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
+use cv2x_sdp_coarse::{Formulation, Penalty, SdpConfig, SdpEstimator};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -22,7 +24,7 @@ const SIZES: [usize; 4] = [3, 4, 6, 8];
 /// 256 snapshots with `n` readings each.
 fn snapshots(n: usize) -> Vec<Epoch> {
     let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
-    let shadowing = Normal::new(0.0, model.sigma_db).unwrap();
+    let shadowing = Normal::new(0.0, model.sigma_db()).unwrap();
     let rsus: Vec<Position> = (0..40)
         .flat_map(|k| [Position::new(60.0 * f64::from(k), -1.0), Position::new(60.0 * f64::from(k) + 30.0, 15.0)])
         .collect();
@@ -46,16 +48,11 @@ fn snapshots(n: usize) -> Vec<Epoch> {
         .collect()
 }
 
-fn fixes(c: &mut Criterion) {
-    let variants = [
-        ("linf", SdpConfig::default()),
-        ("linf_fresh_solver", SdpConfig { reuse_solver: false, ..SdpConfig::default() }),
-        ("l2", SdpConfig::with_penalty(Penalty::L2)),
-    ];
-    let mut group = c.benchmark_group("sdp_coarse");
+fn bench_group(c: &mut Criterion, group_name: &str, variants: &[(&str, SdpConfig)]) {
+    let mut group = c.benchmark_group(group_name);
     for n in SIZES {
         let epochs = snapshots(n);
-        for (name, config) in variants {
+        for &(name, config) in variants {
             let est = SdpEstimator::new(config).unwrap();
             // Every snapshot must solve: a benchmark of failures would measure nothing.
             assert!(epochs.iter().all(|e| est.solve(e).is_ok()), "{name} N={n}");
@@ -72,5 +69,26 @@ fn fixes(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, fixes);
+fn coarse(c: &mut Criterion) {
+    let clarabel = SdpConfig { formulation: Formulation::SecondOrderCone, ..SdpConfig::default() };
+    bench_group(c, "coarse", &[("dedicated", SdpConfig::default()), ("clarabel", clarabel)]);
+}
+
+fn variants(c: &mut Criterion) {
+    let clarabel = SdpConfig { formulation: Formulation::SecondOrderCone, ..SdpConfig::default() };
+    bench_group(
+        c,
+        "sdp_coarse",
+        &[
+            ("linf_clarabel_fresh_solver", SdpConfig { reuse_solver: false, ..clarabel }),
+            ("l2_dedicated", SdpConfig::with_penalty(Penalty::L2)),
+            (
+                "l2_clarabel",
+                SdpConfig { formulation: Formulation::SecondOrderCone, ..SdpConfig::with_penalty(Penalty::L2) },
+            ),
+        ],
+    );
+}
+
+criterion_group!(benches, coarse, variants);
 criterion_main!(benches);
