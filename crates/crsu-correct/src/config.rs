@@ -126,14 +126,14 @@ impl CalibrationConfig {
     pub fn validate(&self) -> Result<()> {
         non_negative("min_distance_m", self.min_distance_m)?;
         non_negative("min_log_spread", self.min_log_spread)?;
-        if let Some(k) = self.trim_k {
-            if !(k.is_finite() && k >= 1.0) {
-                return Err(invalid(
-                    "trim_k",
-                    k,
-                    "must be finite and ≥ 1 (a tighter cut discards good data); use None to disable",
-                ));
-            }
+        if let Some(k) = self.trim_k
+            && !(k.is_finite() && k >= 1.0)
+        {
+            return Err(invalid(
+                "trim_k",
+                k,
+                "must be finite and ≥ 1 (a tighter cut discards good data); use None to disable",
+            ));
         }
         non_negative("trim_floor_db", self.trim_floor_db)?;
         positive("gamma_min", self.gamma_min)?;

@@ -6,7 +6,8 @@
 //!   [`StateAndCovariance`].
 //! - Models as traits, adskalman style: [`ProcessModel`] (`F`, `Q`, `predict`) and
 //!   [`ObservationModel`] (`H`, `R`, `predict_observation`). The paper's models:
-//!   [`Cvlc`] (Eq. 23–24) with [`ProcessNoise`] (DWNA, CWNA or a fixed per-step `Q`),
+//!   [`Cvlc`] (Eq. 23–24) with [`ProcessNoise`] (DWNA, CWNA, a per-step `Q` scaled
+//!   with Δt, or one held per step),
 //!   [`PositionObservation`] (a coarse fix) and [`StateObservation`] (the 4-D
 //!   differenced-fix observation of the `paper` preset's reading of Eq. 28).
 //! - Sigma points separate from the filter (filterpy's split): [`SigmaPoints`] and
@@ -17,7 +18,8 @@
 //! - [`Filtered`]: any [`cv2x_rss_model::PositionEstimator`] as a [`cv2x_rss_model::Tracker`] —
 //!   fixes are filtered, missing or failed fixes are predict-only steps, configured by
 //!   [`TrackerConfig`] with the presets [`TrackerConfig::paper`],
-//!   [`TrackerConfig::cvlc`] and [`TrackerConfig::linear_cv`].
+//!   [`TrackerConfig::cvlc`], [`TrackerConfig::linear_cv`] and [`TrackerConfig::authors`]
+//!   (the tuning of the authors' released code, [`AuthorsProcessNoise`]).
 //! - [`chi2`]: χ² CDF and quantiles for gates and consistency tests (NIS, NEES).
 //!
 //! Δt always comes from the time stamps: variable steps and gaps are predicted exactly
@@ -71,8 +73,8 @@ pub use models::{
 pub use sigma::{MerweScaled, SigmaPoints};
 pub use state::{State, StateAndCovariance, StateCovariance};
 pub use tracker::{
-    Coarse, FilterKind, Filtered, InitialCovariance, InitialVelocity, Initialisation, MeasurementNoise,
-    ObservationConfig, TrackerConfig, UpdateSummary,
+    AUTHORS_Q_DIAGONAL, AUTHORS_STEP_S, AuthorsProcessNoise, Coarse, FilterKind, Filtered, InitialCovariance,
+    InitialVelocity, Initialisation, MeasurementNoise, ObservationConfig, TrackerConfig, UpdateSummary,
 };
 pub use ukf::Ukf;
 

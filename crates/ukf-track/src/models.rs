@@ -92,6 +92,17 @@ pub enum ProcessNoise {
         /// The step length `Q` is given for (s).
         nominal_dt: f64,
     },
+    /// A fixed discrete covariance added once per prediction step, whatever the step's
+    /// length Δt > 0 (a step of Δt = 0 adds nothing): the literal reading of a filter
+    /// loop that adds `Q` every iteration, as the authors' released MATLAB code does.
+    /// Unlike the other variants it does not describe a noise process in time: two
+    /// steps of Δt add twice the noise of one step of 2Δt, so the result depends on the
+    /// data rate. Offered to reproduce that code (see
+    /// [`TrackerConfig::authors`](crate::TrackerConfig::authors)), not as a model.
+    HeldPerStep {
+        /// The covariance added per prediction step, in the `[x, vₓ, y, v_y]` order.
+        Q: Matrix4<f64>,
+    },
 }
 
 impl ProcessNoise {
@@ -112,21 +123,28 @@ impl ProcessNoise {
             }
             ProcessNoise::PerStep { Q, nominal_dt } => {
                 positive("nominal_dt", nominal_dt)?;
-                if Q.iter().any(|v| !v.is_finite()) {
-                    return Err(non_finite("Q"));
-                }
-                if Q != Q.transpose() {
-                    return Err(invalid("Q", (Q - Q.transpose()).amax(), "a covariance matrix must be symmetric"));
-                }
-                // Semi-definiteness: the smallest eigenvalue may be zero, not negative.
-                let min = Q.symmetric_eigenvalues().min();
-                if min < -1e-12 * Q.amax() {
-                    return Err(invalid("Q", min, "a covariance matrix must be positive semi-definite"));
-                }
+                validate_per_step(&Q)?;
             }
+            ProcessNoise::HeldPerStep { Q } => validate_per_step(&Q)?,
         }
         Ok(())
     }
+}
+
+/// Checks a per-step `Q`: finite, symmetric, positive semi-definite.
+fn validate_per_step(Q: &Matrix4<f64>) -> Result<()> {
+    if Q.iter().any(|v| !v.is_finite()) {
+        return Err(non_finite("Q"));
+    }
+    if *Q != Q.transpose() {
+        return Err(invalid("Q", (Q - Q.transpose()).amax(), "a covariance matrix must be symmetric"));
+    }
+    // Semi-definiteness: the smallest eigenvalue may be zero, not negative.
+    let min = Q.symmetric_eigenvalues().min();
+    if min < -1e-12 * Q.amax() {
+        return Err(invalid("Q", min, "a covariance matrix must be positive semi-definite"));
+    }
+    Ok(())
 }
 
 /// The constant-velocity lane-changing model (CVLC, Jo et al. 2016; the paper's
@@ -197,6 +215,13 @@ impl ProcessModel for Cvlc {
             }
             ProcessNoise::Cwna { q_long, q_lat } => per_axis(Self::cwna_block(q_long, dt), Self::cwna_block(q_lat, dt)),
             ProcessNoise::PerStep { Q, nominal_dt } => Q * (dt / nominal_dt),
+            ProcessNoise::HeldPerStep { Q } => {
+                if dt > 0.0 {
+                    Q
+                } else {
+                    Matrix4::zeros()
+                }
+            }
         }
     }
 
@@ -400,6 +425,21 @@ mod tests {
         let cv = Cvlc::new(ProcessNoise::PerStep { Q: Matrix4::identity(), nominal_dt: 0.1 }).unwrap();
         assert_relative_eq!(cv.Q(0.1), Matrix4::identity(), epsilon = 1e-15);
         assert_relative_eq!(cv.Q(0.3), Matrix4::identity() * 3.0, epsilon = 1e-14);
+    }
+
+    #[test]
+    fn held_noise_is_the_same_for_every_step_length() {
+        let Q = Matrix4::from_diagonal(&Vector4::new(0.02, 0.025, 0.02, 0.025));
+        let cv = Cvlc::new(ProcessNoise::HeldPerStep { Q }).unwrap();
+        for dt in [0.1, 1.0, 3.7] {
+            assert_eq!(cv.Q(dt), Q);
+        }
+        assert_eq!(cv.Q(0.0), Matrix4::zeros());
+        let bad = Matrix4::new(1.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+        assert!(matches!(
+            Cvlc::new(ProcessNoise::HeldPerStep { Q: bad }),
+            Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: "Q", .. }))
+        ));
     }
 
     #[test]

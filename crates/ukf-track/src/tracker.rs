@@ -87,6 +87,15 @@ pub enum InitialVelocity {
     /// differenced velocity is very noisy (σ ≈ √2·σ_fix/Δt), so `Zero` with a wide
     /// velocity prior is usually better.
     TwoPoint,
+    /// The authors' released code: the track starts **at the first fix** with state
+    /// `[z₁, (z₂ − z₁)/Δt]` (position of the first fix, velocity the difference to the
+    /// second over their time difference Δt = t₂ − t₁) and covariance `P0` of
+    /// [`InitialCovariance`]; the second fix is then an ordinary predict + update from
+    /// t₁ to t₂. Until the second fix arrives the filter holds the first fix with zero
+    /// velocity (predict-only steps in between report it). The code's `x₂ − x₁` is a
+    /// velocity per step of its T = 1 s, i.e. this difference quotient when Δt = T.
+    /// Both fix steps are flagged `INITIALISED`.
+    FirstDifference,
 }
 
 /// The covariance of a new track.
@@ -113,6 +122,30 @@ pub struct Initialisation {
     pub covariance: InitialCovariance,
 }
 
+/// How [`TrackerConfig::authors_with`] carries the authors' per-step process noise,
+/// given for their step T = 1 s, to the data's Δt (0.1 s in the paper).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AuthorsProcessNoise {
+    /// `Q` as printed, added once per filter step whatever Δt
+    /// ([`ProcessNoise::HeldPerStep`]): the code's loop run on the paper's 10 Hz data
+    /// unchanged. The default: it is what the released code does per iteration.
+    #[default]
+    HeldPerStep,
+    /// `Q` as printed is the noise of one T = 1 s step and accrues in proportion to
+    /// time, `Q·Δt/1 s` ([`ProcessNoise::PerStep`] with `nominal_dt = 1`): white noise
+    /// on every state component (a random walk per component, as a diagonal `Q` implies;
+    /// a continuous white-noise *acceleration* would instead couple position and
+    /// velocity, [`ProcessNoise::Cwna`]). At Δt = 0.1 s this is a tenth of the first.
+    ScaledWithDt,
+}
+
+/// The authors' per-step process noise `Q = 0.01·diag(2, 2.5, 2, 2.5)` in the
+/// `[x, vₓ, y, v_y]` order (`Algorithm/SDP_A_UKF/main.m`).
+pub const AUTHORS_Q_DIAGONAL: [f64; 4] = [0.02, 0.025, 0.02, 0.025];
+
+/// The step `T` (s) the authors' `Q` is given for.
+pub const AUTHORS_STEP_S: f64 = 1.0;
+
 /// The configuration of a [`Filtered`] tracker.
 ///
 /// # Presets
@@ -120,6 +153,7 @@ pub struct Initialisation {
 /// - [`TrackerConfig::cvlc`] (the [`Default`]): the UKF with noise chosen from the
 ///   physics of the scenario.
 /// - [`TrackerConfig::linear_cv`]: the same noise with the linear Kalman filter.
+/// - [`TrackerConfig::authors`]: the tuning of the authors' released MATLAB code.
 ///
 /// None of the values is tuned against a test's error.
 #[derive(Debug, Clone, PartialEq)]
@@ -193,6 +227,45 @@ impl TrackerConfig {
             initialisation: Initialisation {
                 velocity: InitialVelocity::Zero,
                 covariance: InitialCovariance::FromFix { sigma_vx: 15.0, sigma_vy: 1.0 },
+            },
+            gate_probability: None,
+        }
+    }
+
+    /// The filter of the authors' released MATLAB code (`Algorithm/SDP_A_UKF/main.m` of
+    /// their public repository), as read for CV2X-LOCA-authors, with its `Q` held per
+    /// step ([`AuthorsProcessNoise::HeldPerStep`]); see [`TrackerConfig::authors_with`].
+    pub fn authors() -> Self {
+        TrackerConfig::authors_with(AuthorsProcessNoise::default())
+    }
+
+    /// The authors' filter with the given carriage of `Q` to the data's Δt:
+    ///
+    /// - state `[x, vₓ, y, v_y]` and the constant-velocity `F(Δt)` of Eq. 24 (their
+    ///   code's `F` with T = 1 s; here Δt comes from the time stamps as for every preset);
+    /// - process noise `Q = 0.01·diag(2, 2.5, 2, 2.5)` per step of T = 1 s
+    ///   ([`AUTHORS_Q_DIAGONAL`]), carried to Δt by `carry`;
+    /// - measurement: the 2-D coarse fix, `H = [[1,0,0,0],[0,0,1,0]]`, `R = 100·I₂` m²
+    ///   ([`ObservationConfig::Position`] with a fixed `R`); with a linear `H` their "UKF"
+    ///   is a linear filter, and the UKF here reproduces the Kalman filter exactly on it;
+    /// - `P0 = 10·I₄`, initial state from the first two fixes
+    ///   ([`InitialVelocity::FirstDifference`]);
+    /// - sigma points α = 1, β = 2, κ = 0 ([`MerweScaled::default`]); no gate.
+    ///
+    /// Nothing here is tuned: the values are the code's.
+    pub fn authors_with(carry: AuthorsProcessNoise) -> Self {
+        let Q = Matrix4::from_diagonal(&Vector4::from(AUTHORS_Q_DIAGONAL));
+        let process_noise = match carry {
+            AuthorsProcessNoise::HeldPerStep => ProcessNoise::HeldPerStep { Q },
+            AuthorsProcessNoise::ScaledWithDt => ProcessNoise::PerStep { Q, nominal_dt: AUTHORS_STEP_S },
+        };
+        TrackerConfig {
+            filter: FilterKind::Ukf(MerweScaled::default()),
+            process_noise,
+            observation: ObservationConfig::Position(MeasurementNoise::Fixed(Matrix2::identity() * 100.0)),
+            initialisation: Initialisation {
+                velocity: InitialVelocity::FirstDifference,
+                covariance: InitialCovariance::Fixed(Matrix4::identity() * 10.0),
             },
             gate_probability: None,
         }
@@ -444,18 +517,45 @@ impl<E: PositionEstimator> Filtered<E> {
     /// Initialises the track from its first fix.
     fn initialise(&mut self, fix: &Estimate, R: Matrix2<f64>, time_s: f64) -> Result<()> {
         let x0 = State::new(fix.position.x, 0.0, fix.position.y, 0.0);
-        let P0 = match self.config.initialisation.covariance {
+        let P0 = self.initial_covariance(&R);
+        self.filter = Some(self.make_filter(StateAndCovariance::new(x0, P0), time_s)?);
+        self.awaiting_second_fix = self.config.initialisation.velocity != InitialVelocity::Zero;
+        Ok(())
+    }
+
+    /// The covariance of a new track whose first fix has noise `R`.
+    fn initial_covariance(&self, R: &Matrix2<f64>) -> StateCovariance {
+        match self.config.initialisation.covariance {
             InitialCovariance::Fixed(P0) => P0,
             InitialCovariance::FromFix { sigma_vx, sigma_vy } => {
-                let mut P0 = embed_position(&R);
+                let mut P0 = embed_position(R);
                 P0[(VX, VX)] = sigma_vx * sigma_vx;
                 P0[(VY, VY)] = sigma_vy * sigma_vy;
                 P0
             }
-        };
-        self.filter = Some(self.make_filter(StateAndCovariance::new(x0, P0), time_s)?);
-        self.awaiting_second_fix = self.config.initialisation.velocity == InitialVelocity::TwoPoint;
-        Ok(())
+        }
+    }
+
+    /// Restarts the track at the first fix with the velocity differenced to the second
+    /// ([`InitialVelocity::FirstDifference`]), then predicts to the second fix and
+    /// updates with it. Returns whether the update was accepted.
+    fn initialise_first_difference(
+        &mut self,
+        first: (f64, Position, Matrix2<f64>),
+        fix: &Estimate,
+        R: Matrix2<f64>,
+        time_s: f64,
+    ) -> Result<bool> {
+        let (t1, p1, R1) = first;
+        let v = (fix.position - p1) / (time_s - t1);
+        let x0 = State::new(p1.x, v.x, p1.y, v.y);
+        let mut filter = self.make_filter(StateAndCovariance::new(x0, self.initial_covariance(&R1)), t1)?;
+        filter.predict_to(time_s)?;
+        // The previous accepted fix is the first one, so a differenced observation
+        // (not used by the authors' preset) would difference against it.
+        self.filter = Some(filter);
+        self.awaiting_second_fix = false;
+        self.update_with(fix, R, time_s)
     }
 
     /// Re-initialises the track by two-point differencing.
@@ -593,7 +693,16 @@ impl<E: PositionEstimator> Tracker for Filtered<E> {
         let R = self.fix_noise(&fix);
         let first = self.last_fix.filter(|(t1, ..)| self.awaiting_second_fix && *t1 < t);
         if let Some(first) = first {
-            self.initialise_two_point(first, &fix, R, t)?;
+            let accepted = match self.config.initialisation.velocity {
+                InitialVelocity::FirstDifference => self.initialise_first_difference(first, &fix, R, t)?,
+                InitialVelocity::TwoPoint | InitialVelocity::Zero => {
+                    self.initialise_two_point(first, &fix, R, t)?;
+                    true
+                }
+            };
+            if !accepted {
+                return self.output(t, EstimateFlags::INITIALISED | EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY);
+            }
             self.last_fix = Some((t, fix.position, R));
             return self.output(t, EstimateFlags::INITIALISED | carried(fix.flags));
         }

@@ -1,6 +1,7 @@
 //! Integration tests of `ukf-track`, in one binary (ripgrep/nalgebra style) so that the
 //! crate's `cargo test` links only once.
 
+mod authors;
 mod common;
 mod consistency;
 mod equivalence;

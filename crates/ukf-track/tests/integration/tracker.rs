@@ -19,21 +19,21 @@ use nalgebra::{Matrix2, Matrix4};
 
 /// What the scripted estimator returns at an instant (keyed by milliseconds).
 #[derive(Debug, Clone)]
-enum Out {
+pub(crate) enum Out {
     Fix(f64, f64),
     FixWith(f64, f64, Option<Matrix2<f64>>, EstimateFlags),
 }
 
 #[derive(Debug, thiserror::Error)]
 #[error("scripted failure")]
-struct Failure;
+pub(crate) struct Failure;
 
 /// An estimator that replays a script; any instant without an entry fails.
 #[derive(Debug, Clone, Default)]
-struct Scripted(BTreeMap<i64, Out>);
+pub(crate) struct Scripted(BTreeMap<i64, Out>);
 
 impl Scripted {
-    fn with(mut self, t: f64, o: Out) -> Self {
+    pub(crate) fn with(mut self, t: f64, o: Out) -> Self {
         self.0.insert((t * 1000.0).round() as i64, o);
         self
     }
@@ -60,7 +60,7 @@ impl PositionEstimator for Scripted {
 }
 
 /// An epoch at `t` hearing `n` RSUs.
-fn epoch(t: f64, n: u32) -> Epoch {
+pub(crate) fn epoch(t: f64, n: u32) -> Epoch {
     let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
     let observations = (0..n)
         .map(|i| Observation {
