@@ -7,11 +7,10 @@
 
 use std::collections::BTreeMap;
 
-use cv2x_rss_model::{
-    CoarseStatus, Deployment, Localization, MacAddress, SkipReason, Skipped, Snapshot, TrackPoint, Tracker,
-};
+use cv2x_rss_model::{Deployment, Localization, MacAddress, Snapshot, Tracker};
 
 use crate::error::{Error, Result};
+use crate::stream::{TrackRow, step_snapshot};
 
 /// Runs `tracker` over the time-ordered snapshots of one vehicle.
 ///
@@ -34,23 +33,9 @@ where
     snaps.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
     let mut out = Localization::default();
     for s in snaps {
-        let epoch = deployment.resolve(s)?;
-        match tracker.step(&epoch) {
-            Ok(estimate) => {
-                let coarse = tracker.last_coarse();
-                out.points.push(TrackPoint {
-                    mac: s.mac,
-                    coarse: coarse.map(|c| c.position),
-                    coarse_status: CoarseStatus::of(coarse),
-                    estimate,
-                    rsus: s.readings.iter().map(|r| r.rsu).collect(),
-                });
-            }
-            Err(e) => {
-                let e: Error = e.into();
-                let reason = if epoch.is_locatable() { e.skip_reason() } else { SkipReason::NotLocatable };
-                out.skipped.push(Skipped { mac: s.mac, time_s: s.time_s, reason, detail: e.to_string() });
-            }
+        match step_snapshot(tracker, deployment, s)? {
+            TrackRow::Point(p) => out.points.push(p),
+            TrackRow::Skipped(k) => out.skipped.push(k),
         }
     }
     Ok(out)

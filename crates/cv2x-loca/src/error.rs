@@ -28,6 +28,14 @@ pub enum Error {
     /// A comparison method (or the pipeline's weighted-centroid fallback).
     #[error(transparent)]
     Baseline(#[from] cv2x_baselines::Error),
+    /// A stream of snapshots was not in (vehicle, time) order.
+    #[error("snapshots out of (vehicle, time) order at {mac}, t = {time_s} s")]
+    Unsorted {
+        /// The vehicle of the snapshot out of order.
+        mac: cv2x_rss_model::MacAddress,
+        /// Its time (s).
+        time_s: f64,
+    },
     /// A coarse stage was asked to localize on its own.
     #[error("{0} is the coarse stage of a tracking method, not a method to run alone")]
     NotSelectable(MethodId),

@@ -15,7 +15,8 @@
 //!
 //! - [`Pipeline`] runs stages 2–4 with [`PipelineConfig`] settings;
 //! - [`Localizer`] builds any method by its [`MethodId`](model::MethodId);
-//! - [`localize_logs`] goes from log files to tracks in one call.
+//! - [`localize_logs`] goes from log files to tracks in one call, and
+//!   [`localize_logs_with`] streams the rows in bounded memory.
 //!
 //! The facade has no command-line dependency: the `cv2x-loca` tool is the package
 //! `cv2x-loca-cli`. The `parallel` feature localizes the vehicles of a log on rayon's
@@ -28,6 +29,7 @@ mod error;
 mod logs;
 mod methods;
 mod pipeline;
+mod stream;
 
 pub use cv2x_baselines as baselines;
 pub use cv2x_crsu_correct as correction;
@@ -40,9 +42,10 @@ pub use crate::coarse_stage::CoarseStage;
 pub use crate::config::{Fallback, PipelineConfig, Preset};
 pub use crate::drive::{localize_vehicle, localize_vehicles};
 pub use crate::error::{Error, Result};
-pub use crate::logs::{LogRun, NominalPathLoss, localize_logs};
+pub use crate::logs::{LogRun, LogSummary, NominalPathLoss, localize_logs, localize_logs_with};
 pub use crate::methods::{Localizer, MethodContext, MethodTracker, Prepared, localize};
 pub use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
+pub use crate::stream::{DEFAULT_BATCH, Streamer, TrackRow, step_snapshot};
 
 // The README's example is compiled and run as a doc test.
 #[cfg(doctest)]

@@ -5,11 +5,12 @@
 use std::sync::Arc;
 
 use cv2x_baselines::MethodInputs;
-use cv2x_data_match::{Inputs, MatchConfig, Report, RsuTable};
-use cv2x_rss_model::{Localization, LogDistance};
+use cv2x_data_match::{Inputs, LogKind, MatchConfig, Matcher, Report, RsuTable};
+use cv2x_rss_model::{Localization, LogDistance, Skipped};
 
 use crate::error::{Error, Result};
 use crate::methods::{Localizer, MethodContext, Prepared};
+use crate::stream::{DEFAULT_BATCH, Streamer, TrackRow};
 
 /// The nominal path-loss model of the RSUs whose row in the RSU table lacks `p0_dbm` or
 /// `gamma`; a row's own value wins.
@@ -65,23 +66,103 @@ impl NominalPathLoss {
     }
 }
 
-/// What [`localize_logs`] produces.
+/// What [`localize_logs_with`] reports besides the rows.
 #[derive(Debug, Clone)]
-pub struct LogRun {
+pub struct LogSummary {
     /// The RSU table read.
     pub rsus: RsuTable,
     /// Stage 1's account of every input record (used, merged, rejected with file, line
     /// and reason).
     pub report: Report,
-    /// The number of matched snapshots.
+    /// The number of matched snapshots (= rows).
     pub snapshots: usize,
+    /// How many rows have a position.
+    pub points: usize,
+    /// The first instant without a position, if any (for a message).
+    pub first_skipped: Option<Skipped>,
     /// The method as prepared for the deployment (its C-RSU calibration, if any).
     pub prepared: Prepared,
+}
+
+/// What [`localize_logs`] produces.
+#[derive(Debug, Clone)]
+pub struct LogRun {
+    /// The RSU table, the report, the prepared method.
+    pub summary: LogSummary,
     /// The tracks.
     pub localization: Localization,
 }
 
-/// Localizes every vehicle of the logs of `inputs` with `localizer`.
+/// Localizes every vehicle of the logs of `inputs` with `localizer`, streaming: each
+/// row goes to `sink` in (vehicle, time) order as soon as it is known, so memory is
+/// bounded by stage 1's sort buffer and one batch of snapshots whatever the length of
+/// the logs (see [`Streamer`]).
+///
+/// The beacon logs are read first (stage 3 needs them before any vehicle is tracked),
+/// then everything is matched and localized in one pass; the beacons' records are
+/// accounted for in the report of that pass.
+///
+/// # Errors
+/// Unreadable or malformed inputs ([`Error::Matching`], [`Error::Formats`], naming the
+/// file and line), an RSU without a nominal value ([`Error::MissingNominal`]), the
+/// method's errors, or `sink`'s.
+pub fn localize_logs_with(
+    inputs: &Inputs,
+    match_config: MatchConfig,
+    localizer: &Localizer,
+    nominal: &NominalPathLoss,
+    method_inputs: MethodInputs,
+    mut sink: impl FnMut(TrackRow) -> Result<()>,
+) -> Result<LogSummary> {
+    let rsus = RsuTable::from_path(&inputs.rsus)?;
+    let nominal = nominal.resolve(&rsus)?;
+    let beacons = read_beacons(&rsus, inputs, &match_config)?;
+    let context =
+        MethodContext { nominal: rsus.deployment(nominal)?, beacons: Arc::new(beacons), inputs: method_inputs };
+    let prepared = localizer.prepare(&context)?;
+
+    let mut streamer = Streamer::new(&prepared, DEFAULT_BATCH);
+    let (mut snapshots, mut points, mut first_skipped) = (0usize, 0usize, None);
+    let mut count = |row: TrackRow| -> Result<()> {
+        snapshots += 1;
+        match &row {
+            TrackRow::Point(_) => points += 1,
+            TrackRow::Skipped(s) if first_skipped.is_none() => first_skipped = Some(s.clone()),
+            TrackRow::Skipped(_) => {}
+        }
+        sink(row)
+    };
+    // The matcher's sink returns its own error type: a failure of ours is kept here and
+    // stops the localization (the remaining snapshots are only counted).
+    let mut failure: Option<Error> = None;
+    let (rsus, done) = cv2x_data_match::load_with(inputs, match_config, |m| {
+        if failure.is_none()
+            && let Err(e) = streamer.push(m.snapshot, &mut count)
+        {
+            failure = Some(e);
+        }
+        Ok(())
+    })?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    streamer.finish(&mut count)?;
+    Ok(LogSummary { rsus, report: done.report, snapshots, points, first_skipped, prepared })
+}
+
+/// The beacons of the beacon logs alone (a first, small pass for stage 3).
+fn read_beacons(rsus: &RsuTable, inputs: &Inputs, config: &MatchConfig) -> Result<Vec<cv2x_rss_model::Beacon>> {
+    if inputs.beacon_logs.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut m = Matcher::new(rsus, config.clone())?;
+    for p in &inputs.beacon_logs {
+        m.add_path(LogKind::Beacons, p)?;
+    }
+    Ok(m.finish(|_| Ok(()))?.beacons)
+}
+
+/// [`localize_logs_with`], collecting the rows into a [`Localization`].
 ///
 /// # Examples
 /// ```
@@ -103,16 +184,15 @@ pub struct LogRun {
 /// let nominal = NominalPathLoss { gamma: Some(2.7), ..NominalPathLoss::default() };
 /// let localizer = Localizer::new(MethodId::Cv2xLocaTuned)?;
 /// let run = localize_logs(&inputs, MatchConfig::default(), &localizer, &nominal, Default::default())?;
-/// assert!(run.report.is_clean());
-/// assert_eq!(run.localization.instants(), run.snapshots);
+/// assert!(run.summary.report.is_clean());
+/// assert_eq!(run.localization.instants(), run.summary.snapshots);
 /// assert!(run.localization.points.iter().all(|p| p.estimate.method == MethodId::Cv2xLocaTuned));
 /// # std::fs::remove_dir_all(&dir)?;
 /// # Ok(()) }
 /// ```
 ///
 /// # Errors
-/// Unreadable or malformed inputs ([`Error::Matching`], naming the file and line), an
-/// RSU without a nominal value ([`Error::MissingNominal`]), or the method's errors.
+/// As [`localize_logs_with`].
 pub fn localize_logs(
     inputs: &Inputs,
     match_config: MatchConfig,
@@ -120,15 +200,13 @@ pub fn localize_logs(
     nominal: &NominalPathLoss,
     method_inputs: MethodInputs,
 ) -> Result<LogRun> {
-    let matched = cv2x_data_match::load(inputs, match_config)?;
-    let nominal = nominal.resolve(&matched.rsus)?;
-    let context = MethodContext {
-        nominal: matched.rsus.deployment(nominal)?,
-        beacons: Arc::new(matched.beacons),
-        inputs: method_inputs,
-    };
-    let prepared = localizer.prepare(&context)?;
-    let snapshots: Vec<_> = matched.snapshots.into_iter().map(|s| s.snapshot).collect();
-    let localization = prepared.localize(&snapshots)?;
-    Ok(LogRun { rsus: matched.rsus, report: matched.report, snapshots: snapshots.len(), prepared, localization })
+    let mut localization = Localization::default();
+    let summary = localize_logs_with(inputs, match_config, localizer, nominal, method_inputs, |row| {
+        match row {
+            TrackRow::Point(p) => localization.points.push(p),
+            TrackRow::Skipped(s) => localization.skipped.push(s),
+        }
+        Ok(())
+    })?;
+    Ok(LogRun { summary, localization })
 }

@@ -11,7 +11,8 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use cv2x_data_match::MatchConfig;
-use cv2x_loca::{Fallback, Localizer, NominalPathLoss, PipelineConfig, Preset, localize_logs};
+use cv2x_formats::TrackWriter;
+use cv2x_loca::{Fallback, Localizer, NominalPathLoss, PipelineConfig, Preset, TrackRow, localize_logs_with};
 use cv2x_rss_model::MethodId;
 
 use crate::output::{Output, refuse_inputs_as_outputs};
@@ -211,28 +212,36 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let inputs = args.inputs.to_inputs();
     let config = MatchConfig { tolerance_s: tolerance_ms / 1000.0, ..MatchConfig::default() };
     let method_inputs = cv2x_baselines::MethodInputs { truth, calibration };
-    let run = localize_logs(&inputs, config, &localizer, &nominal, method_inputs)?;
+    // The coordinate kind decides the track's columns before the first row; the table
+    // is small, and read again by the run.
+    let kind = cv2x_formats::RsuTable::from_path(&inputs.rsus)?.coordinate_kind();
+    let mut out = Output::create(&args.out)?;
+    let mut writer = TrackWriter::new(&mut out, kind).with_context(|| format!("writing {}", args.out.display()))?;
+    let written =
+        |e: std::io::Error| cv2x_loca::Error::from(cv2x_formats::Error::io(args.out.display().to_string(), e));
+    let run = localize_logs_with(&inputs, config, &localizer, &nominal, method_inputs, |row| match row {
+        TrackRow::Point(p) => writer.write_point(&p).map_err(written),
+        TrackRow::Skipped(s) => writer.write_skipped(&s).map_err(written),
+    })?;
+    writer.into_inner().with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!("{}", run.report);
     if args.strict && !run.report.is_clean() {
+        // The output is not committed: a previous file of that name is untouched.
         anyhow::bail!("--strict: {} input record(s) rejected", run.report.rejected());
     }
-    let track = &run.localization;
-    let mut out = Output::create(&args.out)?;
-    cv2x_formats::write_track(&mut out, run.rsus.coordinate_kind(), track)
-        .with_context(|| format!("writing {}", args.out.display()))?;
     out.commit()?;
+    let skipped = run.snapshots - run.points;
     eprintln!(
-        "{}: {} positions for {} instants ({} without a position) written to {}",
+        "{}: {} positions for {} instants ({skipped} without a position) written to {}",
         localizer.method(),
-        track.points.len(),
+        run.points,
         run.snapshots,
-        track.skipped.len(),
         args.out.display()
     );
-    if let Some(first) = track.skipped.first() {
+    if let Some(first) = &run.first_skipped {
         eprintln!("  e.g. {} at {:.3} s: {} ({})", first.mac, first.time_s, first.detail, first.reason.name());
     }
-    if track.points.is_empty() && !args.allow_empty {
+    if run.points == 0 && !args.allow_empty {
         anyhow::bail!(
             "no position for any of the {} instants ({} input records, {} rejected); --allow-empty accepts such a run",
             run.snapshots,

@@ -1,0 +1,156 @@
+//! Localizing a log in bounded memory: snapshots arrive in (vehicle, time) order — as
+//! stage 1 forms them — and each becomes one output row as soon as its vehicle's
+//! tracker has stepped on it, so a log of any length and any number of vehicles is held
+//! only one batch at a time.
+//!
+//! A batch (a few thousand snapshots) is cut into runs of one vehicle each; the runs are
+//! independent and, with the `parallel` feature, step on rayon's pool. A vehicle whose
+//! snapshots continue into the next batch keeps its tracker across the cut, so the rows
+//! are exactly those of [`localize_vehicles`](crate::localize_vehicles) over the whole
+//! log, in the same order, whatever the batch size or the thread count.
+
+use cv2x_rss_model::{CoarseStatus, Deployment, MacAddress, SkipReason, Skipped, Snapshot, TrackPoint, Tracker};
+
+use crate::error::{Error, Result};
+use crate::methods::{MethodTracker, Prepared};
+
+/// One output row: an instant with a position, or one without and why.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrackRow {
+    /// An estimate.
+    Point(TrackPoint),
+    /// An instant without a position.
+    Skipped(Skipped),
+}
+
+impl TrackRow {
+    /// The vehicle.
+    pub fn mac(&self) -> MacAddress {
+        match self {
+            TrackRow::Point(p) => p.mac,
+            TrackRow::Skipped(s) => s.mac,
+        }
+    }
+}
+
+/// Steps `tracker` on one snapshot of its vehicle: the row of that instant. A
+/// tracker's error on the epoch is not an error of the run but a [`Skipped`] row with its
+/// reason.
+///
+/// # Errors
+/// The snapshot names an RSU the deployment lacks.
+pub fn step_snapshot<T>(tracker: &mut T, deployment: &Deployment, s: &Snapshot) -> Result<TrackRow>
+where
+    T: Tracker + ?Sized,
+    T::Error: Into<Error>,
+{
+    let epoch = deployment.resolve(s)?;
+    Ok(match tracker.step(&epoch) {
+        Ok(estimate) => {
+            let coarse = tracker.last_coarse();
+            TrackRow::Point(TrackPoint {
+                mac: s.mac,
+                coarse: coarse.map(|c| c.position),
+                coarse_status: CoarseStatus::of(coarse),
+                estimate,
+                rsus: s.readings.iter().map(|r| r.rsu).collect(),
+            })
+        }
+        Err(e) => {
+            let e: Error = e.into();
+            let reason = if epoch.is_locatable() { e.skip_reason() } else { SkipReason::NotLocatable };
+            TrackRow::Skipped(Skipped { mac: s.mac, time_s: s.time_s, reason, detail: e.to_string() })
+        }
+    })
+}
+
+/// Snapshots per batch by default: small against any memory budget (a snapshot of a
+/// few readings is about 100 bytes), large enough to keep two cores busy.
+pub const DEFAULT_BATCH: usize = 4096;
+
+/// Localizes a stream of snapshots in (vehicle, time) order (see the module docs).
+#[derive(Debug)]
+pub struct Streamer<'p> {
+    prepared: &'p Prepared,
+    batch: Vec<Snapshot>,
+    batch_size: usize,
+    /// The tracker of the last vehicle of the previous batch, which may continue.
+    carried: Option<(MacAddress, MethodTracker)>,
+    /// The (vehicle, time) of the last snapshot pushed, to check the order.
+    last: Option<(MacAddress, f64)>,
+}
+
+impl<'p> Streamer<'p> {
+    /// A streamer of `prepared`'s method, cutting batches of `batch_size` (≥ 1).
+    pub fn new(prepared: &'p Prepared, batch_size: usize) -> Self {
+        let batch_size = batch_size.max(1);
+        Streamer { prepared, batch: Vec::with_capacity(batch_size), batch_size, carried: None, last: None }
+    }
+
+    /// Adds the next snapshot; when a batch is full, its rows go to `sink` in order.
+    ///
+    /// # Errors
+    /// A snapshot out of (vehicle, time) order ([`Error::Unsorted`]), one naming an
+    /// unknown RSU, or `sink`'s error.
+    pub fn push(&mut self, s: Snapshot, sink: &mut impl FnMut(TrackRow) -> Result<()>) -> Result<()> {
+        if let Some((mac, time_s)) = self.last
+            && (s.mac < mac || (s.mac == mac && s.time_s < time_s))
+        {
+            return Err(Error::Unsorted { mac: s.mac, time_s: s.time_s });
+        }
+        self.last = Some((s.mac, s.time_s));
+        self.batch.push(s);
+        if self.batch.len() >= self.batch_size { self.flush(sink) } else { Ok(()) }
+    }
+
+    /// Localizes what is left and ends the stream.
+    ///
+    /// # Errors
+    /// As [`Streamer::push`].
+    pub fn finish(mut self, sink: &mut impl FnMut(TrackRow) -> Result<()>) -> Result<()> {
+        self.flush(sink)
+    }
+
+    fn flush(&mut self, sink: &mut impl FnMut(TrackRow) -> Result<()>) -> Result<()> {
+        let batch = std::mem::take(&mut self.batch);
+        // Contiguous runs of one vehicle, each with its tracker (the carried one for a
+        // vehicle that continues from the previous batch).
+        let mut runs: Vec<(MethodTracker, &[Snapshot])> = Vec::new();
+        let mut start = 0;
+        while start < batch.len() {
+            let mac = batch[start].mac;
+            let len = batch[start..].iter().take_while(|s| s.mac == mac).count();
+            let tracker = match self.carried.take() {
+                Some((m, t)) if m == mac => t,
+                _ => self.prepared.tracker()?,
+            };
+            runs.push((tracker, &batch[start..start + len]));
+            start += len;
+        }
+        let deployment = self.prepared.deployment();
+        let step_run = |(mut tracker, snaps): (MethodTracker, &[Snapshot])| -> Result<(MethodTracker, Vec<TrackRow>)> {
+            let rows = snaps.iter().map(|s| step_snapshot(&mut tracker, deployment, s)).collect::<Result<_>>()?;
+            Ok((tracker, rows))
+        };
+        #[cfg(feature = "parallel")]
+        let done: Vec<Result<(MethodTracker, Vec<TrackRow>)>> = {
+            use rayon::prelude::*;
+            runs.into_par_iter().map(step_run).collect()
+        };
+        #[cfg(not(feature = "parallel"))]
+        let done: Vec<Result<(MethodTracker, Vec<TrackRow>)>> = runs.into_iter().map(step_run).collect();
+        let mut last_tracker = None;
+        for run in done {
+            let (tracker, rows) = run?;
+            let mac = rows.first().map(TrackRow::mac);
+            for row in rows {
+                sink(row)?;
+            }
+            last_tracker = mac.map(|m| (m, tracker));
+        }
+        self.carried = last_tracker;
+        self.batch = batch;
+        self.batch.clear();
+        Ok(())
+    }
+}

@@ -1,0 +1,64 @@
+//! Streaming a log (bounded memory) gives exactly the rows of localizing it whole, in
+//! (vehicle, time) order, whatever the batch size, for a pipeline and for a baseline
+//! tracker, with several vehicles whose snapshots cross batch boundaries.
+
+use std::sync::Arc;
+
+use cv2x_loca::model::{Localization, MethodId, Snapshot};
+use cv2x_loca::{Error, Localizer, MethodContext, Streamer, TrackRow};
+use cv2x_scenario::{Scenario, simulate};
+
+fn streamed(prepared: &cv2x_loca::Prepared, snapshots: &[Snapshot], batch: usize) -> Localization {
+    let mut out = Localization::default();
+    let mut sink = |row: TrackRow| -> cv2x_loca::Result<()> {
+        match row {
+            TrackRow::Point(p) => out.points.push(p),
+            TrackRow::Skipped(s) => out.skipped.push(s),
+        }
+        Ok(())
+    };
+    let mut streamer = Streamer::new(prepared, batch);
+    for s in snapshots {
+        streamer.push(s.clone(), &mut sink).unwrap();
+    }
+    streamer.finish(&mut sink).unwrap();
+    out
+}
+
+#[test]
+fn streaming_equals_the_whole_log_for_any_batch_size() {
+    let scenario = Scenario::preset("tunnel").unwrap().with_road_length_m(200.0).unwrap().with_vehicles(3).unwrap();
+    let sim = simulate(&scenario, 3).unwrap();
+    // The matcher's order: by vehicle, then time.
+    let mut snapshots = sim.snapshots.clone();
+    snapshots.sort_by(|a, b| a.mac.cmp(&b.mac).then(a.time_s.total_cmp(&b.time_s)));
+    let context = MethodContext {
+        nominal: sim.nominal_deployment.clone(),
+        beacons: Arc::new(sim.beacons.clone()),
+        inputs: Default::default(),
+    };
+    for method in [MethodId::Cv2xLocaTuned, MethodId::LsEkf] {
+        let prepared = Localizer::new(method).unwrap().prepare(&context).unwrap();
+        let whole = prepared.localize(&snapshots).unwrap();
+        assert_eq!(whole.instants(), snapshots.len());
+        for batch in [1, 7, 100, 100_000] {
+            assert_eq!(streamed(&prepared, &snapshots, batch), whole, "{method}, batch {batch}");
+        }
+    }
+}
+
+#[test]
+fn a_stream_out_of_order_is_refused() {
+    let scenario = Scenario::preset("elevated").unwrap().with_road_length_m(300.0).unwrap();
+    let sim = simulate(&scenario, 1).unwrap();
+    let context = MethodContext {
+        nominal: sim.nominal_deployment.clone(),
+        beacons: Arc::new(Vec::new()),
+        inputs: Default::default(),
+    };
+    let prepared = Localizer::new(MethodId::Sdp).unwrap().prepare(&context).unwrap();
+    let mut streamer = Streamer::new(&prepared, 10);
+    let mut sink = |_: TrackRow| Ok(());
+    streamer.push(sim.snapshots[5].clone(), &mut sink).unwrap();
+    assert!(matches!(streamer.push(sim.snapshots[4].clone(), &mut sink), Err(Error::Unsorted { .. })));
+}
