@@ -90,17 +90,19 @@ impl Scale {
 
 /// The methods of the sweeps: Table III without GRNN-UKF and CF-LS-UKF, which the paper
 /// also leaves out of Fig. 4–8 after their failure in (iii) and (iv), plus
-/// CV2X-LOCA-tuned.
+/// CV2X-LOCA-tuned and CV2X-LOCA-authors.
 fn sweep_methods() -> Vec<Method> {
     let mut m: Vec<Method> =
         Method::TABLE_III.into_iter().filter(|m| !matches!(m, Method::GrnnUkf | Method::CfLsUkf)).collect();
     m.push(Method::Cv2xLocaTuned);
+    m.push(Method::Cv2xLocaAuthors);
     m
 }
 
-/// Table III's methods, CV2X-LOCA with the tuned settings, and the ablations.
+/// Table III's methods, CV2X-LOCA with the tuned and the authors' settings, and the
+/// ablations.
 fn table_methods() -> Vec<Method> {
-    Method::selectable().filter(|m| *m != Method::Cv2xLocaAuthors).collect()
+    Method::selectable().collect()
 }
 
 fn environment(name: &str, road_m: f64) -> Result<Scenario> {

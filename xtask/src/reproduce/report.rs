@@ -16,7 +16,7 @@ use super::runner::State;
 /// Methods the paper leaves out of its figures (after their failure in (iii)–(iv)).
 const NOT_IN_FIGURES: [&str; 2] = ["GRNN-UKF", "CF-LS-UKF"];
 /// The ablation rows: the first three are not Table III rows.
-const ABLATIONS: [&str; 5] = ["SDP", "SDP+C-RSU", "SDP+UKF", "CV2X-LOCA", "CV2X-LOCA-tuned"];
+const ABLATIONS: [&str; 6] = ["SDP", "SDP+C-RSU", "SDP+UKF", "CV2X-LOCA", "CV2X-LOCA-tuned", "CV2X-LOCA-authors"];
 
 fn f(v: f64) -> String {
     if v.is_finite() { format!("{v:.4}") } else { String::new() }
@@ -229,7 +229,9 @@ fn versus_paper_markdown(exp: &Experiment, state: &State) -> String {
                 "\n## {label}, {speed} km/h\n\n| Model | ALE | RMSE | MAE | MAPE |\n|---|---:|---:|---:|---:|"
             );
             for m in exp.methods.iter().map(|m| m.name()).filter(|m| !ABLATIONS[..3].contains(m)) {
-                let paper = super::paper::table3(speed, m, i);
+                // CV2X-LOCA-authors is set beside the paper's CV2X-LOCA row: the question
+                // is whether the authors' own filter settings reproduce it.
+                let paper = super::paper::table3(speed, if m == "CV2X-LOCA-authors" { "CV2X-LOCA" } else { m }, i);
                 let ours = summary(state, exp.name, &key, m).map(|x| x.paper);
                 let cell = |p: Option<f64>, o: Option<f64>| format!("{} / {}", mdo(p), mdo(o));
                 let _ = writeln!(
