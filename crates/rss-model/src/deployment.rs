@@ -89,16 +89,29 @@ pub struct Deployment {
 }
 
 impl Deployment {
+    /// The largest accepted |x| or |y| of an RSU (m): beyond any projected coordinate
+    /// (the Earth's circumference is 4·10⁷ m).
+    pub const MAX_COORDINATE_M: f64 = 1e8;
+
     /// A deployment in which every link uses the `nominal` model.
     ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite RSU coordinate; [`Error::InvalidParameter`]
-    /// (name `rsu.id`) for an id that appears twice.
+    /// for a coordinate beyond [`Deployment::MAX_COORDINATE_M`] (name `rsu.position`) or
+    /// an id that appears twice (name `rsu.id`).
     pub fn new(rsus: impl IntoIterator<Item = Rsu>, nominal: LogDistance) -> Result<Self> {
         let mut map = BTreeMap::new();
         for r in rsus {
             if !(r.position.x.is_finite() && r.position.y.is_finite()) {
                 return Err(Error::NonFinite { name: "rsu.position" });
+            }
+            let far = r.position.x.abs().max(r.position.y.abs());
+            if far > Self::MAX_COORDINATE_M {
+                return Err(Error::invalid(
+                    "rsu.position",
+                    far,
+                    format!("RSU {}: coordinates must lie within ±1e8 m (UTM northings reach 1e7 m)", r.id),
+                ));
             }
             if map.insert(r.id, r).is_some() {
                 return Err(Error::invalid_text("rsu.id", r.id.to_string(), "duplicate RSU id"));
@@ -179,6 +192,15 @@ mod tests {
     fn deployment() -> Deployment {
         let rsus = (0..3).map(|i| Rsu { id: RsuId(i), position: Position::new(60.0 * f64::from(i), 0.0) });
         Deployment::new(rsus, LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn coordinates_of_1e308_m_are_refused() {
+        let m = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
+        let far = Rsu { id: RsuId(1), position: Position::new(1e308, 0.0) };
+        assert!(matches!(Deployment::new([far], m), Err(Error::InvalidParameter { name: "rsu.position", .. })));
+        let utm = Rsu { id: RsuId(1), position: Position::new(500_000.0, 4_649_776.0) };
+        assert!(Deployment::new([utm], m).is_ok());
     }
 
     #[test]

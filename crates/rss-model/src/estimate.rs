@@ -35,6 +35,14 @@ bitflags::bitflags! {
         const ORACLE = 1 << 6;
         /// The first estimate of a track (the filter was initialised from it).
         const INITIALISED = 1 << 7;
+        /// The position fails the plausibility check of
+        /// [`Plausibility`](crate::Plausibility): farther from every heard RSU than the
+        /// model can hear, or far outside their hull. Trackers treat such a fix as
+        /// missing; evaluations report it apart.
+        const IMPLAUSIBLE = 1 << 8;
+        /// The track was restarted at this estimate (after a time gap longer than the
+        /// tracker's limit, or a covariance that stopped being positive definite).
+        const RESTARTED = 1 << 9;
     }
 }
 

@@ -13,6 +13,7 @@
 //!   implements, [`PositionEstimator`] and [`Tracker`], and the fallback combinator
 //!   [`OrElse`];
 //! - [`method`]: [`MethodId`], the one identity of every method, and its [`MethodInfo`];
+//! - [`plausibility`]: the one check every method's output passes ([`Plausibility`]);
 //! - [`param`] and [`error`]: the shared vocabulary of rejected parameters;
 //! - [`track`]: what a run produces, [`TrackPoint`]s and [`Skipped`] instants (the rows
 //!   of `track.csv`);
@@ -46,18 +47,20 @@ pub mod error;
 pub mod estimate;
 pub mod method;
 pub mod param;
+pub mod path_loss;
+pub mod plausibility;
 pub mod track;
 pub mod truth;
-pub mod path_loss;
 pub mod types;
 
 pub use deployment::{Deployment, Epoch, Observation};
 pub use error::{Error, Result};
 pub use estimate::{Estimate, EstimateFlags, OrElse, PerSnapshot, PositionEstimator, Tracker};
 pub use method::{Family, MethodId, MethodInfo, Needs};
+pub use path_loss::LogDistance;
+pub use plausibility::Plausibility;
 pub use track::{CoarseStatus, Localization, SkipReason, Skipped, TrackPoint};
 pub use truth::TruthPoint;
-pub use path_loss::LogDistance;
 pub use types::{Beacon, CalibrationPair, MacAddress, Position, Reading, Rsu, RsuId, Snapshot, Vector};
 
 // The README's example is compiled and run as a doc test.

@@ -17,7 +17,11 @@ pub fn finite(name: &'static str, value: f64) -> Result<f64> {
 /// # Errors
 /// [`Error::InvalidParameter`] naming `name`.
 pub fn positive(name: &'static str, value: f64) -> Result<f64> {
-    if value.is_finite() && value > 0.0 { Ok(value) } else { Err(Error::invalid(name, value, "must be a finite number > 0")) }
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::invalid(name, value, "must be a finite number > 0"))
+    }
 }
 
 /// `value` if it is finite and ≥ 0.
@@ -65,7 +69,11 @@ pub fn open_probability(name: &'static str, value: f64) -> Result<f64> {
 /// # Errors
 /// [`Error::InvalidParameter`] naming `name`.
 pub fn at_least(name: &'static str, value: usize, min: usize) -> Result<usize> {
-    if value >= min { Ok(value) } else { Err(Error::invalid_text(name, value.to_string(), format!("must be at least {min}"))) }
+    if value >= min {
+        Ok(value)
+    } else {
+        Err(Error::invalid_text(name, value.to_string(), format!("must be at least {min}")))
+    }
 }
 
 #[cfg(test)]

@@ -59,19 +59,33 @@ impl LogDistance {
     /// The paper's reference distance, d0 = 1 m (Table II).
     pub const D0_M: f64 = 1.0;
 
+    /// The accepted range of P0 (dBm): far wider than any radio (a C-V2X RSU transmits
+    /// at most about 33 dBm; receivers hear down to about −130 dBm), narrow enough to
+    /// refuse a typo like `1e308`.
+    pub const P0_RANGE_DBM: (f64, f64) = (-200.0, 100.0);
+    /// The accepted range of γ: positive, and at most 20 (measured exponents lie in
+    /// 1.5–6).
+    pub const EXPONENT_MAX: f64 = 20.0;
+    /// The accepted range of σ (dB): measured shadowing lies in 2–12 dB.
+    pub const SIGMA_MAX_DB: f64 = 60.0;
+
     /// A validated model.
     ///
     /// # Errors
     /// [`Error::NonFinite`] if any value is NaN or infinite; [`Error::InvalidParameter`]
-    /// if `exponent ≤ 0`, `d0_m ≤ 0` or `sigma_db < 0`.
+    /// with the accepted range if `p0_dbm` is outside [`LogDistance::P0_RANGE_DBM`],
+    /// `exponent` outside (0, [`LogDistance::EXPONENT_MAX`]], `d0_m ≤ 0` or `sigma_db`
+    /// outside [0, [`LogDistance::SIGMA_MAX_DB`]].
     pub fn new(p0_dbm: f64, exponent: f64, d0_m: f64, sigma_db: f64) -> Result<Self> {
         for (name, v) in [("p0_dbm", p0_dbm), ("exponent", exponent), ("d0_m", d0_m), ("sigma_db", sigma_db)] {
             if !v.is_finite() {
                 return Err(Error::NonFinite { name });
             }
         }
-        if exponent <= 0.0 {
-            return Err(Error::invalid("exponent", exponent, "the path-loss exponent must be positive"));
+        let (p0_low, p0_high) = Self::P0_RANGE_DBM;
+        crate::param::in_range("p0_dbm", p0_dbm, p0_low, p0_high)?;
+        if exponent <= 0.0 || exponent > Self::EXPONENT_MAX {
+            return Err(Error::invalid("exponent", exponent, "the path-loss exponent must lie in (0, 20]"));
         }
         if d0_m <= 0.0 {
             return Err(Error::invalid("d0_m", d0_m, "the reference distance must be positive"));
@@ -79,6 +93,7 @@ impl LogDistance {
         if sigma_db < 0.0 {
             return Err(Error::invalid("sigma_db", sigma_db, "a standard deviation cannot be negative"));
         }
+        crate::param::in_range("sigma_db", sigma_db, 0.0, Self::SIGMA_MAX_DB)?;
         Ok(LogDistance { p0_dbm, exponent, d0_m, sigma_db })
     }
 
@@ -183,6 +198,15 @@ mod tests {
 
     fn model() -> LogDistance {
         LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap()
+    }
+
+    #[test]
+    fn implausible_values_are_refused_with_the_accepted_range() {
+        let e = LogDistance::new(1e308, 3.0, 1.0, 2.0).unwrap_err();
+        assert_eq!(e.to_string(), "invalid parameter `p0_dbm` = 1e308: must be within [-200, 100]");
+        assert!(matches!(LogDistance::new(-40.0, 25.0, 1.0, 2.0), Err(Error::InvalidParameter { name: "exponent", .. })));
+        assert!(matches!(LogDistance::new(-40.0, 3.0, 1.0, 100.0), Err(Error::InvalidParameter { name: "sigma_db", .. })));
+        assert!(LogDistance::new(-200.0, 20.0, 1.0, 60.0).is_ok());
     }
 
     #[test]
