@@ -74,6 +74,33 @@ impl Default for Divergence {
     }
 }
 
+/// The Gaussian-sum start: the prior of the along-road velocity, N(0, σ_v²), split into
+/// `hypotheses` Gaussians N(μⱼ, σ_c²) on a grid of spacing 2σ_c, each run as its own
+/// iterated EKF and weighted by the likelihood of the readings (Alspach & Sorenson,
+/// IEEE TAC 17(4), 1972) until one holds 99.9 % of the weight.
+///
+/// Why: at a start the direction of travel is unknown, and outside the RSUs' hull (the
+/// first and last metres of a road, Fig. 6 (iii)) a single Gaussian locks onto the
+/// mirror solution — behind the first RSU, driving away — which fits the readings as
+/// well for the first seconds. Each hypothesis is nearly linear; the mixture is not.
+///
+/// # Units
+/// m/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StartBank {
+    /// The number of hypotheses. Default 5 (means 0, ±12, ±24 m/s with the defaults:
+    /// 25–100 km/h either way).
+    pub hypotheses: usize,
+    /// σ_c, the along-road velocity standard deviation of each (m/s). Default 6 m/s.
+    pub component_sigma_mps: f64,
+}
+
+impl Default for StartBank {
+    fn default() -> Self {
+        StartBank { hypotheses: 5, component_sigma_mps: 6.0 }
+    }
+}
+
 /// The settings of [`RssTracker`](crate::RssTracker). Every part of the method is a
 /// switch (`None`/`false`/`1`), so each can be measured alone (the ablation of
 /// `docs/tracker.md`).
@@ -91,6 +118,8 @@ pub struct RssTrackConfig {
     pub initial: InitialSigma,
     /// The joint power offset state, or `None` to trust every P0 exactly. Default on.
     pub power_offset: Option<PowerOffset>,
+    /// The Gaussian-sum start, or `None` for one Gaussian. Default on.
+    pub start_bank: Option<StartBank>,
     /// The maximum number of Gauss–Newton iterations of the update (1: the plain EKF,
     /// linearised at the prediction). Default 10; the iteration stops earlier once a
     /// step moves the position by less than 1 mm.
@@ -124,6 +153,7 @@ impl Default for RssTrackConfig {
             accel_sigma_mps2: [0.5, 1.0],
             initial: InitialSigma::default(),
             power_offset: Some(PowerOffset::default()),
+            start_bank: Some(StartBank::default()),
             iterations: 10,
             huber_k: Some(2.0),
             min_readings: 1,
@@ -151,6 +181,13 @@ impl RssTrackConfig {
         if let Some(b) = &self.power_offset {
             param::positive("power_offset.prior_sigma_db", b.prior_sigma_db)?;
             param::non_negative("power_offset.drift_db_per_sqrt_s", b.drift_db_per_sqrt_s)?;
+        }
+        if let Some(b) = &self.start_bank {
+            param::at_least("start_bank.hypotheses", b.hypotheses, 1)?;
+            if b.hypotheses > 15 {
+                return Err(Error::invalid_text("start_bank.hypotheses", b.hypotheses.to_string(), "must be at most 15"));
+            }
+            param::positive("start_bank.component_sigma_mps", b.component_sigma_mps)?;
         }
         param::at_least("iterations", self.iterations, 1)?;
         if self.iterations > 100 {

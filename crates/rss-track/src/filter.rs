@@ -72,6 +72,12 @@ pub struct Updated<const D: usize> {
     pub converged: bool,
     /// How many readings ended with a Huber weight below one.
     pub downweighted: usize,
+    /// The log marginal likelihood of the readings under the prior, up to a constant
+    /// that depends only on the number of readings: the Laplace approximation at the
+    /// final iterate x̂, $-\tfrac12[C(\hat{\mathbf x}) + \ln\det(\bar P A) + \sum_i \ln R_i]$
+    /// (exact for a linear model with Gaussian noise). Used to weigh the hypotheses of a
+    /// Gaussian-sum start.
+    pub log_likelihood: f64,
 }
 
 /// Position step (m) below which the iteration stops.
@@ -175,7 +181,8 @@ pub fn update<const D: usize>(prior: &Gaussian<D>, readings: &[Observation], s: 
             return Err(Error::NonFinite { name: "rsu_position" });
         }
     }
-    let prior_info = positive_definite(&prior.P).ok_or(Error::SingularInformation)?.inverse();
+    let prior_chol = positive_definite(&prior.P).ok_or(Error::SingularInformation)?;
+    let prior_info = prior_chol.inverse();
     let prior_info = symmetrize(&prior_info);
     let prior_cost = |x: &SVector<f64, D>| {
         let d = x - prior.x;
@@ -238,7 +245,14 @@ pub fn update<const D: usize>(prior: &Gaussian<D>, readings: &[Observation], s: 
     if x.iter().any(|v| !v.is_finite()) {
         return Err(Error::SingularInformation);
     }
-    Ok(Updated { posterior: Gaussian { x, P }, nis, iterations, converged, downweighted: p.downweighted })
+    let log_det = |l: &SMatrix<f64, D, D>| (0..D).map(|i| 2.0 * l[(i, i)].ln()).sum::<f64>();
+    let mut log_r = 0.0;
+    for o in readings {
+        log_r += linearise(&x, o, s.gamma_std_errors.get(&o.rsu).copied())?.variance_db2.ln();
+    }
+    let total = data_cost(&x, readings, s)? + prior_cost(&x);
+    let log_likelihood = -0.5 * (total + log_det(prior_chol.l_dirty()) + log_det(a.l_dirty()) + log_r);
+    Ok(Updated { posterior: Gaussian { x, P }, nis, iterations, converged, downweighted: p.downweighted, log_likelihood })
 }
 
 #[cfg(test)]

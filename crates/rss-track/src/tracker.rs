@@ -58,13 +58,28 @@ enum Start {
     Reset,
 }
 
+/// One hypothesis of the Gaussian-sum start: a log-weight and a Gaussian.
+#[derive(Debug, Clone, Copy)]
+struct Component<const D: usize> {
+    log_weight: f64,
+    g: Gaussian<D>,
+    nis: f64,
+}
+
+/// A hypothesis whose weight falls below this is dropped.
+const PRUNE_WEIGHT: f64 = 1e-4;
+/// The bank collapses to its best hypothesis once that one holds this much weight.
+const COLLAPSE_WEIGHT: f64 = 0.999;
+
 /// The tracker for a fixed state dimension `D` (4, or 5 with the power offset).
 #[derive(Debug, Clone)]
 struct Track<const D: usize> {
     config: RssTrackConfig,
     sdp: SdpEstimator,
     method: MethodId,
-    state: Option<Gaussian<D>>,
+    /// The hypotheses: empty without a track, one for a running track, several while
+    /// a Gaussian-sum start has not yet decided.
+    bank: Vec<Component<D>>,
     /// The last power-offset estimate and variance, kept across restarts.
     offset: Option<(f64, f64)>,
     last_time: Option<f64>,
@@ -91,7 +106,7 @@ impl<const D: usize> Track<D> {
             config,
             sdp: SdpEstimator::default(),
             method,
-            state: None,
+            bank: Vec::new(),
             offset: None,
             last_time: None,
             last_update_time: f64::NEG_INFINITY,
@@ -116,8 +131,8 @@ impl<const D: usize> Track<D> {
         self.config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s)
     }
 
-    /// The prior of a (re)started track at `fix`.
-    fn start_prior(&self, fix: Position) -> Gaussian<D> {
+    /// The hypotheses of a (re)started track at `fix` (see [`crate::StartBank`]).
+    fn start_bank(&self, fix: Position) -> Vec<Component<D>> {
         let s = &self.config.initial;
         let mut x = SVector::<f64, D>::zeros();
         x[0] = fix.x;
@@ -133,7 +148,25 @@ impl<const D: usize> Track<D> {
             x[OFFSET] = b;
             diag[OFFSET] = var;
         }
-        Gaussian { x, P: SMatrix::from_diagonal(&diag) }
+        let Some(bank) = self.config.start_bank.filter(|b| b.hypotheses > 1) else {
+            return vec![Component { log_weight: 0.0, g: Gaussian { x, P: SMatrix::from_diagonal(&diag) }, nis: 0.0 }];
+        };
+        // A Gaussian-sum split of N(0, σ_v²) over vₓ: means on a grid of spacing 2σ_c,
+        // each N(μ_j, σ_c²), weights ∝ N(μ_j; 0, σ_v² − σ_c²), so that the mixture keeps
+        // (about) the prior's mean and variance.
+        let m = bank.hypotheses;
+        let sigma_c = bank.component_sigma_mps.min(0.9 * s.vx_mps);
+        let spread = s.vx_mps * s.vx_mps - sigma_c * sigma_c;
+        (0..m)
+            .map(|j| {
+                let mu = 2.0 * sigma_c * (j as f64 - 0.5 * (m - 1) as f64);
+                let mut xj = x;
+                xj[1] = mu;
+                let mut dj = diag;
+                dj[1] = sigma_c * sigma_c;
+                Component { log_weight: -0.5 * mu * mu / spread, g: Gaussian { x: xj, P: SMatrix::from_diagonal(&dj) }, nis: 0.0 }
+            })
+            .collect()
     }
 
     /// The SDP fix of `epoch` with the readings corrected by the offset estimate (else
@@ -158,17 +191,57 @@ impl<const D: usize> Track<D> {
         }
     }
 
+    /// The index of the hypothesis with the largest weight.
+    fn best(&self) -> Option<usize> {
+        (0..self.bank.len()).max_by(|&a, &b| self.bank[a].log_weight.total_cmp(&self.bank[b].log_weight))
+    }
+
     fn forget_track(&mut self, why: Start) {
-        if let Some(s) = &self.state
+        if let Some(i) = self.best()
             && has_offset::<D>()
-            && s.P[(OFFSET, OFFSET)].is_finite()
-            && s.P[(OFFSET, OFFSET)] > 0.0
         {
-            self.offset = Some((s.x[OFFSET], s.P[(OFFSET, OFFSET)]));
+            let g = &self.bank[i].g;
+            let var = g.P[(OFFSET, OFFSET)];
+            if var.is_finite() && var > 0.0 && g.x[OFFSET].is_finite() {
+                self.offset = Some((g.x[OFFSET], var));
+            }
         }
-        self.state = None;
+        self.bank.clear();
         self.inconsistent_since = None;
         self.pending = Some(why);
+    }
+
+    /// Normalises the weights, drops negligible hypotheses and collapses a decided bank.
+    fn normalise(&mut self) {
+        let Some(top) = self.bank.iter().map(|c| c.log_weight).max_by(f64::total_cmp) else { return };
+        let total: f64 = self.bank.iter().map(|c| (c.log_weight - top).exp()).sum();
+        let ln_total = top + total.ln();
+        for c in &mut self.bank {
+            c.log_weight -= ln_total;
+        }
+        self.bank.retain(|c| c.log_weight.exp() >= PRUNE_WEIGHT);
+        if let Some(i) = self.best()
+            && self.bank[i].log_weight.exp() >= COLLAPSE_WEIGHT
+        {
+            let mut only = self.bank[i];
+            only.log_weight = 0.0;
+            self.bank = vec![only];
+        }
+    }
+
+    /// The estimate of the bank: the moments of the mixture (the MMSE estimate).
+    fn mixture(&self) -> Option<Gaussian<D>> {
+        let w: Vec<f64> = self.bank.iter().map(|c| c.log_weight.exp()).collect();
+        let sw: f64 = w.iter().sum();
+        if !(sw > 0.0) {
+            return None;
+        }
+        let mean = self.bank.iter().zip(&w).fold(SVector::<f64, D>::zeros(), |m, (c, w)| m + c.g.x * (w / sw));
+        let cov = self.bank.iter().zip(&w).fold(SMatrix::<f64, D, D>::zeros(), |p, (c, w)| {
+            let d = c.g.x - mean;
+            p + (c.g.P + d * d.transpose()) * (w / sw)
+        });
+        Some(Gaussian { x: mean, P: (cov + cov.transpose()) * 0.5 })
     }
 
     fn step(&mut self, epoch: &Epoch) -> Result<Estimate> {
@@ -181,113 +254,145 @@ impl<const D: usize> Track<D> {
         {
             return Err(Error::TimeReversed { previous_s: prev, time_s: t });
         }
+        // Reject bad input before touching the state, so a failed step changes nothing.
+        for o in &epoch.observations {
+            if !o.rssi_dbm.is_finite() {
+                return Err(Error::NonFinite { name: "rssi_dbm" });
+            }
+            if !(o.rsu_position.x.is_finite() && o.rsu_position.y.is_finite()) {
+                return Err(Error::NonFinite { name: "rsu_position" });
+            }
+            if o.path_loss.sigma_db() <= 0.0 {
+                return Err(Error::invalid("sigma_db", o.path_loss.sigma_db(), "a raw-RSS update needs σ > 0"));
+            }
+        }
         self.last_coarse = None;
         let mut flags = EstimateFlags::empty();
 
         // A silent track is restarted once the readings allow a fix.
-        if self.state.is_some() && t - self.last_update_time > self.config.restart_gap_s && epoch.is_locatable() {
+        if !self.bank.is_empty() && t - self.last_update_time > self.config.restart_gap_s && epoch.is_locatable() {
             self.stats.gap_restarts += 1;
             self.forget_track(Start::Gap);
         }
 
-        let mut predicted = None;
         let mut dt = 0.0;
-        if let (Some(s), Some(prev)) = (&self.state, self.last_time) {
+        if !self.bank.is_empty()
+            && let Some(prev) = self.last_time
+        {
             dt = t - prev;
-            match predict(s, dt, self.config.accel_sigma_mps2, self.drift()) {
-                Ok(p) => predicted = Some(p),
-                Err(_) => {
-                    self.stats.covariance_resets += 1;
-                    self.forget_track(Start::Reset);
+            let (accel, drift) = (self.config.accel_sigma_mps2, self.drift());
+            let mut predicted = Vec::with_capacity(self.bank.len());
+            for c in &self.bank {
+                if let Ok(g) = predict(&c.g, dt, accel, drift) {
+                    predicted.push(Component { g, ..*c });
                 }
+            }
+            if predicted.is_empty() {
+                // Not positive definite: reset, never propagate (STYLE rule 29).
+                self.stats.covariance_resets += 1;
+                self.forget_track(Start::Reset);
+            } else {
+                self.bank = predicted;
             }
         }
 
-        let prior = match predicted {
-            Some(p) => p,
-            None => {
-                if !epoch.is_locatable() {
-                    self.last_time = Some(t);
-                    return Err(Error::TooFewReadings {
-                        needed: cv2x_rss_model::Snapshot::MIN_READINGS_FOR_FIX,
-                        got: epoch.observations.len(),
-                    });
-                }
-                let (fix, centroid) = self.coarse_fix(epoch)?;
-                let why = self.pending.take().unwrap_or(Start::Reset);
-                self.stats.starts += 1;
-                if centroid {
-                    self.stats.centroid_starts += 1;
-                }
-                flags |= EstimateFlags::INITIALISED;
-                if centroid || why == Start::Reset || why == Start::Divergence {
-                    flags |= EstimateFlags::FALLBACK;
-                }
-                let prior = self.start_prior(fix.position);
-                self.last_coarse = Some(fix);
-                dt = 0.0;
-                prior
+        if self.bank.is_empty() {
+            if !epoch.is_locatable() {
+                self.last_time = Some(t);
+                return Err(Error::TooFewReadings {
+                    needed: cv2x_rss_model::Snapshot::MIN_READINGS_FOR_FIX,
+                    got: epoch.observations.len(),
+                });
             }
-        };
+            let (fix, centroid) = self.coarse_fix(epoch)?;
+            let why = self.pending.take().unwrap_or(Start::Reset);
+            self.stats.starts += 1;
+            if centroid {
+                self.stats.centroid_starts += 1;
+            }
+            flags |= EstimateFlags::INITIALISED;
+            if centroid || why == Start::Reset || why == Start::Divergence {
+                flags |= EstimateFlags::FALLBACK;
+            }
+            self.bank = self.start_bank(fix.position);
+            self.last_coarse = Some(fix);
+            dt = 0.0;
+        }
+        let predicted_best = self.best().map(|i| self.bank[i].g);
 
-        let posterior = if epoch.observations.len() >= self.config.min_readings {
-            match update(&prior, &epoch.observations, &self.settings()) {
-                Ok(u) => {
-                    self.stats.updates += 1;
-                    self.stats.downweighted_readings += u.downweighted as u64;
-                    self.last_update_time = t;
-                    if !u.converged {
-                        flags |= EstimateFlags::NOT_CONVERGED;
-                    }
-                    self.check_divergence(t, epoch, u.nis);
-                    u.posterior
+        if epoch.observations.len() >= self.config.min_readings {
+            let settings = self.settings();
+            let mut updated = Vec::with_capacity(self.bank.len());
+            let mut converged = true;
+            let mut downweighted = 0;
+            for c in &self.bank {
+                if let Ok(u) = update(&c.g, &epoch.observations, &settings) {
+                    converged &= u.converged;
+                    downweighted = u.downweighted;
+                    updated.push(Component { log_weight: c.log_weight + u.log_likelihood, g: u.posterior, nis: u.nis });
                 }
-                Err(e @ (Error::NonFinite { .. } | Error::InvalidParameter { .. })) => return Err(e),
-                Err(_) => {
-                    // A numerical failure (not positive definite): reset, never propagate.
-                    self.stats.covariance_resets += 1;
-                    self.forget_track(Start::Reset);
-                    self.last_time = Some(t);
-                    return self.step_after_reset(epoch);
-                }
+            }
+            if updated.is_empty() {
+                // A numerical failure of every hypothesis: reset, never propagate.
+                self.stats.covariance_resets += 1;
+                self.forget_track(Start::Reset);
+                self.last_time = Some(t);
+                return self.step_after_reset(epoch);
+            }
+            self.bank = updated;
+            self.normalise();
+            self.stats.updates += 1;
+            self.stats.downweighted_readings += downweighted as u64;
+            self.last_update_time = t;
+            if !converged {
+                flags |= EstimateFlags::NOT_CONVERGED;
+            }
+            if self.bank.len() == 1 {
+                let nis = self.bank[0].nis;
+                self.check_divergence(t, epoch, nis);
             }
         } else {
             self.stats.predict_only += 1;
             flags |= EstimateFlags::PREDICT_ONLY;
-            prior
-        };
-        if let Some(h) = &mut self.history {
-            h.push(Step { time_s: t, dt_s: dt, predicted: prior, filtered: posterior, restart: flags.contains(EstimateFlags::INITIALISED) });
         }
-        self.state = Some(posterior);
+        let Some(estimate) = self.mixture() else {
+            self.stats.covariance_resets += 1;
+            self.forget_track(Start::Reset);
+            self.last_time = Some(t);
+            return Err(Error::SingularInformation);
+        };
+        let best = self.best().map(|i| self.bank[i].g);
+        let restart = flags.contains(EstimateFlags::INITIALISED) || self.bank.len() > 1;
+        if let (Some(h), Some(predicted), Some(filtered)) = (&mut self.history, predicted_best, best) {
+            h.push(Step { time_s: t, dt_s: dt, predicted, filtered, restart });
+        }
         self.last_time = Some(t);
         if self.pending == Some(Start::Divergence) {
             // The divergence test fired on this epoch: restart at the next one.
             self.stats.divergence_restarts += 1;
             self.forget_track(Start::Divergence);
         }
-        Ok(self.estimate(t, &posterior, flags))
+        Ok(self.estimate(t, &estimate, flags))
     }
 
     /// After a numerical reset inside an update: restart from this epoch's fix if it
-    /// has one.
+    /// has one, reporting the start prior.
     fn step_after_reset(&mut self, epoch: &Epoch) -> Result<Estimate> {
         if !epoch.is_locatable() {
             return Err(Error::SingularInformation);
         }
         let (fix, _) = self.coarse_fix(epoch)?;
-        let prior = self.start_prior(fix.position);
-        let flags = EstimateFlags::INITIALISED | EstimateFlags::FALLBACK;
+        self.bank = self.start_bank(fix.position);
         self.pending = None;
         self.stats.starts += 1;
         self.last_coarse = Some(fix);
-        // The prior alone: an update just failed on these readings.
-        self.state = Some(prior);
         self.last_update_time = epoch.time_s;
+        let Some(prior) = self.mixture() else { return Err(Error::SingularInformation) };
         if let Some(h) = &mut self.history {
             h.push(Step { time_s: epoch.time_s, dt_s: 0.0, predicted: prior, filtered: prior, restart: true });
         }
-        Ok(self.estimate(epoch.time_s, &prior, flags | EstimateFlags::PREDICT_ONLY))
+        let flags = EstimateFlags::INITIALISED | EstimateFlags::FALLBACK | EstimateFlags::PREDICT_ONLY;
+        Ok(self.estimate(epoch.time_s, &prior, flags))
     }
 
     fn check_divergence(&mut self, t: f64, epoch: &Epoch, nis: f64) {
@@ -309,7 +414,7 @@ impl<const D: usize> Track<D> {
     }
 
     fn reset(&mut self) {
-        self.state = None;
+        self.bank.clear();
         self.offset = None;
         self.last_time = None;
         self.last_update_time = f64::NEG_INFINITY;
@@ -339,11 +444,12 @@ impl<const D: usize> Track<D> {
     }
 
     fn state(&self) -> Option<TrackState> {
-        self.state.as_ref().map(|g| TrackState {
+        self.mixture().map(|g| TrackState {
             position: Position::new(g.x[0], g.x[2]),
             velocity: nalgebra::Vector2::new(g.x[1], g.x[3]),
             position_covariance: Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]),
             offset_db: has_offset::<D>().then(|| (g.x[OFFSET], g.P[(OFFSET, OFFSET)].sqrt())),
+            hypotheses: self.bank.len(),
         })
     }
 }
@@ -388,6 +494,9 @@ pub struct TrackState {
     pub position_covariance: Matrix2<f64>,
     /// The power offset estimate and its standard deviation (dB), with the offset state.
     pub offset_db: Option<(f64, f64)>,
+    /// The number of live hypotheses (more than one while a Gaussian-sum start has not
+    /// decided).
+    pub hypotheses: usize,
 }
 
 /// One step of the fixed-interval smoothed track ([`RssTracker::smoothed`]).

@@ -1,0 +1,341 @@
+//! The measurement harness of CV2X-LOCA-RSS (issue 14): the paper's eight Table III
+//! cases (4 environments × 25/100 km/h, the presets' defaults: a 2000 m road, N = 3,
+//! Δt = 0.1 s), CV2X-LOCA-tuned and this crate's tracker on the same snapshots, and the
+//! posterior CRB that matches each tracker's information.
+//!
+//! ```sh
+//! cargo run --release -p cv2x-rss-track --example vs_pcrb -- --runs 20
+//! cargo run --release -p cv2x-rss-track --example vs_pcrb -- --runs 5 --cases elevated/25
+//! ```
+//!
+//! Per case it prints, pooled over every instant of every run (as the reproduction
+//! does): the RMSE of CV2X-LOCA-tuned and its ratio to the reproduction's PCRB (4
+//! states, locatable epochs only, prior ±3 m / ±15 m/s / ±1 m/s — the bound of
+//! `cargo xtask reproduce-tables`); the RMSE of CV2X-LOCA-RSS, the PCRB matching its
+//! information (`cv2x_rss_track::bound::matching_pcrb`: same DWNA model, same prior,
+//! every epoch with a reading, the power offset as a state; along the true trajectory,
+//! with the **true** per-RSU γᵢ and σ), their ratio, the 95th percentile of the error,
+//! the largest error after the first 2 s of any run, the share of steps whose
+//! run-averaged position NEES lies in the two-sided 95 % χ² band, and the time per
+//! step. Then the ablation: each switch of the tracker off, RMSE and ratio to that
+//! variant's own matching bound. Then the power-offset experiment: every reading of the
+//! vehicle shifted by `--obu-offset-db` (default 4 dB), with and without the offset
+//! state.
+//!
+//! The tracker gets the C-RSU γ̂ᵢ and their standard errors from the same stage-3 run
+//! as CV2X-LOCA-tuned (`Localizer::prepare`). Seeds: SplitMix64 of FNV-1a(case) + run.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use cv2x_loca::baselines::MethodInputs;
+use cv2x_loca::{Localizer, MethodContext};
+use cv2x_rss_model::bounds::track_posterior_crb;
+use cv2x_rss_model::{Epoch, EstimateFlags, MethodId, Position, RsuId, Tracker};
+use cv2x_rss_track::bound::matching_pcrb;
+use cv2x_rss_track::{RssTrackConfig, RssTracker};
+use cv2x_scenario::{Scenario, simulate};
+use nalgebra::{Matrix4, Vector4};
+
+type AnyError = Box<dyn std::error::Error>;
+
+/// One tracker variant of the ablation.
+struct Variant {
+    name: &'static str,
+    config: RssTrackConfig,
+    /// Use the C-RSU standard errors of γ̂ᵢ.
+    gamma_se: bool,
+}
+
+fn variants() -> Vec<Variant> {
+    let d = RssTrackConfig::default;
+    vec![
+        Variant { name: "CV2X-LOCA-RSS (all parts)", config: d(), gamma_se: true },
+        Variant { name: "EKF: 1 iteration", config: RssTrackConfig { iterations: 1, ..d() }, gamma_se: true },
+        Variant { name: "Gaussian likelihood (no Huber)", config: RssTrackConfig { huber_k: None, ..d() }, gamma_se: true },
+        Variant { name: "no power-offset state", config: RssTrackConfig { power_offset: None, ..d() }, gamma_se: true },
+        Variant { name: "no se(γ̂) propagation", config: d(), gamma_se: false },
+        Variant { name: "updates only with ≥ 3 readings", config: RssTrackConfig { min_readings: 3, ..d() }, gamma_se: true },
+        Variant { name: "no divergence restart", config: RssTrackConfig { divergence: None, ..d() }, gamma_se: true },
+    ]
+}
+
+/// Error statistics of one method over a case.
+#[derive(Default)]
+struct Acc {
+    sq: f64,
+    bound_mse: f64,
+    n: u64,
+    errors: Vec<f64>,
+    max_after_2s: f64,
+    /// Σ NEES and count per instant index.
+    nees: BTreeMap<i64, (f64, u32)>,
+    time: Duration,
+    steps: u64,
+    restarts: u64,
+}
+
+impl Acc {
+    fn push(&mut self, err: f64, bound_mse: f64, after_2s: bool) {
+        self.sq += err * err;
+        self.bound_mse += bound_mse;
+        self.n += 1;
+        self.errors.push(err);
+        if after_2s {
+            self.max_after_2s = self.max_after_2s.max(err);
+        }
+    }
+    fn rmse(&self) -> f64 {
+        (self.sq / self.n.max(1) as f64).sqrt()
+    }
+    fn bound_rmse(&self) -> f64 {
+        (self.bound_mse / self.n.max(1) as f64).sqrt()
+    }
+    fn p95(&mut self) -> f64 {
+        self.errors.sort_by(f64::total_cmp);
+        let i = ((self.errors.len() as f64) * 0.95).ceil() as usize;
+        self.errors.get(i.saturating_sub(1)).copied().unwrap_or(f64::NAN)
+    }
+    /// The share of instants (seen by every run) whose run-averaged NEES lies in the
+    /// two-sided 95 % band of χ²(2R)/R.
+    fn nees_in_band(&self, runs: u32) -> Result<f64, AnyError> {
+        let lo = cv2x_ukf_track::chi2::chi2_quantile(0.025, 2 * runs as usize)? / f64::from(runs);
+        let hi = cv2x_ukf_track::chi2::chi2_quantile(0.975, 2 * runs as usize)? / f64::from(runs);
+        let full: Vec<f64> = self.nees.values().filter(|(_, c)| *c == runs).map(|(s, c)| s / f64::from(*c)).collect();
+        Ok(full.iter().filter(|&&v| (lo..=hi).contains(&v)).count() as f64 / full.len().max(1) as f64)
+    }
+    fn mean_nees(&self) -> f64 {
+        let (s, c) = self.nees.values().fold((0.0, 0u64), |(s, c), (a, b)| (s + a, c + u64::from(*b)));
+        s / c.max(1) as f64
+    }
+}
+
+fn seed(case: &str, run: u32) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in format!("vs_pcrb/{case}").bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    let mut z = h.wrapping_add(u64::from(run).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+fn key(t: f64) -> i64 {
+    (t * 1000.0).round() as i64
+}
+
+/// Runs one variant over one vehicle's epochs: pushes errors, bound and NEES.
+#[allow(clippy::too_many_arguments)]
+fn run_variant(
+    config: &RssTrackConfig,
+    epochs: &[Epoch],
+    true_epochs: &[Epoch],
+    truth: &[Position],
+    t0: f64,
+    acc: &mut Acc,
+    nees: bool,
+) -> Result<(), AnyError> {
+    let bound = matching_pcrb(true_epochs, truth, config)?;
+    let mut tracker = RssTracker::new(config.clone())?;
+    let started = Instant::now();
+    let mut outs = Vec::with_capacity(epochs.len());
+    for e in epochs {
+        outs.push(tracker.step(e));
+    }
+    acc.time += started.elapsed();
+    acc.steps += epochs.len() as u64;
+    acc.restarts += tracker.stats().starts.saturating_sub(1);
+    for ((out, b), (p, e)) in outs.iter().zip(&bound).zip(truth.iter().zip(epochs)) {
+        let (Ok(est), Some(b)) = (out, b) else { continue };
+        let err_v = est.position - p;
+        acc.push(err_v.norm(), b.mse_m2(), e.time_s - t0 >= 2.0);
+        if nees
+            && let Some(c) = est.covariance
+            && let Some(ci) = c.try_inverse()
+            && !est.flags.contains(EstimateFlags::INITIALISED)
+        {
+            let v = (err_v.transpose() * ci * err_v)[(0, 0)];
+            let slot = acc.nees.entry(key(e.time_s - t0)).or_default();
+            slot.0 += v;
+            slot.1 += 1;
+        }
+    }
+    Ok(())
+}
+
+struct CaseResult {
+    case: String,
+    tuned: Acc,
+    variants: Vec<Acc>,
+    offset_on: Acc,
+    offset_off: Acc,
+}
+
+fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64) -> Result<CaseResult, AnyError> {
+    let case = format!("{env}/{speed}");
+    let scenario = Scenario::preset(env)?.with_speed_kmh(speed)?;
+    let vs = variants();
+    let mut tuned = Acc::default();
+    let mut accs: Vec<Acc> = vs.iter().map(|_| Acc::default()).collect();
+    let (mut offset_on, mut offset_off) = (Acc::default(), Acc::default());
+    let xtask_prior = Matrix4::from_diagonal(&Vector4::new(1.0 / 9.0, 1.0 / 225.0, 1.0 / 9.0, 1.0));
+    for r in 0..runs {
+        let sim = simulate(&scenario, seed(&case, r))?;
+        let truth_by_time: BTreeMap<i64, Position> = sim.truth.iter().map(|t| (key(t.time_s), t.position)).collect();
+        let t0 = sim.truth.first().map_or(0.0, |t| t.time_s);
+        let context = MethodContext {
+            nominal: sim.nominal_deployment.clone(),
+            beacons: Arc::new(sim.beacons.clone()),
+            inputs: MethodInputs::default(),
+        };
+        let prepared = Localizer::new(MethodId::Cv2xLocaTuned)?.prepare(&context)?;
+        let deployment = prepared.deployment().clone();
+        let se: BTreeMap<RsuId, f64> = prepared
+            .calibration()
+            .map(|c| c.rsus.iter().filter_map(|r| r.std_error.map(|s| (r.rsu, s))).collect())
+            .unwrap_or_default();
+
+        // The same snapshots, resolved three ways.
+        let mut epochs = Vec::new();
+        let mut true_epochs = Vec::new();
+        let mut truth = Vec::new();
+        for s in &sim.snapshots {
+            let Some(&p) = truth_by_time.get(&key(s.time_s)) else { continue };
+            epochs.push(deployment.resolve(s)?);
+            true_epochs.push(sim.true_deployment.resolve(s)?);
+            truth.push(p);
+        }
+
+        // CV2X-LOCA-tuned against the reproduction's bound.
+        let xtask_bound = track_posterior_crb(&true_epochs, &truth, &xtask_prior, [0.5, 1.0])?;
+        let bound_by_time: BTreeMap<i64, f64> =
+            true_epochs.iter().zip(&xtask_bound).map(|(e, b)| (key(e.time_s), b.position_mse_m2())).collect();
+        for p in &prepared.localize(&sim.snapshots)?.points {
+            let k = key(p.estimate.time_s);
+            if let (Some(t), Some(b)) = (truth_by_time.get(&k), bound_by_time.get(&k)) {
+                tuned.push((p.estimate.position - t).norm(), *b, p.estimate.time_s - t0 >= 2.0);
+            }
+        }
+
+        for (i, (v, acc)) in vs.iter().zip(accs.iter_mut()).enumerate() {
+            let mut config = v.config.clone();
+            if v.gamma_se {
+                config = config.with_gamma_std_errors(se.clone());
+            }
+            run_variant(&config, &epochs, &true_epochs, &truth, t0, acc, i == 0)?;
+        }
+
+        // The power-offset experiment: the vehicle's readings all `obu_offset_db` higher.
+        let shifted: Vec<Epoch> = epochs
+            .iter()
+            .map(|e| {
+                let mut e = e.clone();
+                for o in &mut e.observations {
+                    o.rssi_dbm += obu_offset_db;
+                }
+                e
+            })
+            .collect();
+        let on = RssTrackConfig::default().with_gamma_std_errors(se.clone());
+        let off = RssTrackConfig { power_offset: None, ..on.clone() };
+        run_variant(&on, &shifted, &true_epochs, &truth, t0, &mut offset_on, false)?;
+        run_variant(&off, &shifted, &true_epochs, &truth, t0, &mut offset_off, false)?;
+    }
+    Ok(CaseResult { case, tuned, variants: accs, offset_on, offset_off })
+}
+
+fn main() -> Result<(), AnyError> {
+    let mut runs = 20u32;
+    let mut only: Option<String> = None;
+    let mut obu_offset_db = 4.0;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--runs" => runs = args.next().ok_or("--runs needs a value")?.parse()?,
+            "--cases" => only = Some(args.next().ok_or("--cases needs a value")?),
+            "--obu-offset-db" => obu_offset_db = args.next().ok_or("--obu-offset-db needs a value")?.parse()?,
+            other => return Err(format!("unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X)").into()),
+        }
+    }
+    if runs == 0 {
+        return Err("--runs must be at least 1".into());
+    }
+    let envs = ["elevated", "urban_forest", "skyscrapers", "tunnel"];
+    let mut results = Vec::new();
+    for env in envs {
+        for speed in [25.0, 100.0] {
+            let name = format!("{env}/{speed}");
+            if only.as_ref().is_some_and(|o| !o.split(',').any(|c| c == name)) {
+                continue;
+            }
+            let started = Instant::now();
+            results.push(run_case(env, speed, runs, obu_offset_db)?);
+            eprintln!("{name}: {runs} runs in {:.1} s", started.elapsed().as_secs_f64());
+        }
+    }
+
+    println!("## CV2X-LOCA-RSS against the posterior CRB ({runs} runs per case)\n");
+    println!(
+        "| case | tuned RMSE | tuned / PCRB₀ | RSS RMSE | matching PCRB | RSS / PCRB | p95 | max err after 2 s | mean NEES | NEES in band | restarts/run | µs/step |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &mut results {
+        let band = r.variants[0].nees_in_band(runs)?;
+        let t = &mut r.tuned;
+        let (t_rmse, t_ratio) = (t.rmse(), t.rmse() / t.bound_rmse());
+        let v = &mut r.variants[0];
+        println!(
+            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} % | {:.2} | {:.1} |",
+            r.case,
+            t_rmse,
+            t_ratio,
+            v.rmse(),
+            v.bound_rmse(),
+            v.rmse() / v.bound_rmse(),
+            v.p95(),
+            v.max_after_2s,
+            v.mean_nees(),
+            100.0 * band,
+            v.restarts as f64 / f64::from(runs),
+            v.time.as_secs_f64() * 1e6 / v.steps.max(1) as f64,
+        );
+    }
+    println!("\nPCRB₀: the reproduction's bound (4 states, locatable epochs, prior ±3 m).");
+
+    println!("\n## Ablation: RMSE in m (ratio to the variant's own matching PCRB)\n");
+    print!("| variant |");
+    for r in &results {
+        print!(" {} |", r.case);
+    }
+    println!();
+    println!("|---|{}", "---|".repeat(results.len()));
+    for (i, v) in variants().iter().enumerate() {
+        print!("| {} |", v.name);
+        for r in &results {
+            let a = &r.variants[i];
+            print!(" {:.2} ({:.2}) |", a.rmse(), a.rmse() / a.bound_rmse());
+        }
+        println!();
+    }
+
+    println!("\n## Power offset: every reading {obu_offset_db:+} dB (an on-board unit off its nominal power)\n");
+    println!("| case | with the offset state: RMSE (ratio) | p95 | without: RMSE (ratio) | p95 |");
+    println!("|---|---|---|---|---|");
+    for r in &mut results {
+        let (on_rmse, on_ratio, on_p95) = (r.offset_on.rmse(), r.offset_on.rmse() / r.offset_on.bound_rmse(), r.offset_on.p95());
+        let off = &mut r.offset_off;
+        println!(
+            "| {} | {:.2} ({:.2}) | {:.2} | {:.2} ({:.2}) | {:.2} |",
+            r.case,
+            on_rmse,
+            on_ratio,
+            on_p95,
+            off.rmse(),
+            off.rmse() / off.bound_rmse(),
+            off.p95()
+        );
+    }
+    Ok(())
+}
