@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 
-use cv2x_rss_model::{Deployment, Localization, MacAddress, Snapshot, Tracker};
+use cv2x_rss_model::{Deployment, Localization, MacAddress, Plausibility, Snapshot, Tracker};
 
 use crate::error::{Error, Result};
 use crate::stream::{TrackRow, step_snapshot};
@@ -18,12 +18,15 @@ use crate::stream::{TrackRow, step_snapshot};
 /// instant is kept), so a tracker never sees time go backwards. A tracker's error on one
 /// epoch is not an error of the run: that instant is [`Skipped`] with its reason.
 ///
+/// Each estimate is checked by `plausibility` ([`step_snapshot`]).
+///
 /// # Errors
 /// A snapshot naming an RSU the deployment lacks.
 pub fn localize_vehicle<'a, T>(
     tracker: &mut T,
     deployment: &Deployment,
     snapshots: impl IntoIterator<Item = &'a Snapshot>,
+    plausibility: Option<&Plausibility>,
 ) -> Result<Localization>
 where
     T: Tracker + ?Sized,
@@ -33,7 +36,7 @@ where
     snaps.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
     let mut out = Localization::default();
     for s in snaps {
-        match step_snapshot(tracker, deployment, s)? {
+        match step_snapshot(tracker, deployment, s, plausibility)? {
             TrackRow::Point(p) => out.points.push(p),
             TrackRow::Skipped(k) => out.skipped.push(k),
         }
@@ -42,11 +45,17 @@ where
 }
 
 /// Runs one fresh tracker from `make` per vehicle over the snapshots of a log (in any
-/// order), in parallel with the `parallel` feature; the result is in MAC order.
+/// order), in parallel with the `parallel` feature; the result is in MAC order. Each
+/// estimate is checked by `plausibility` ([`step_snapshot`]).
 ///
 /// # Errors
 /// A snapshot naming an RSU the deployment lacks, or a failure of `make`.
-pub fn localize_vehicles<T, F>(deployment: &Deployment, snapshots: &[Snapshot], make: F) -> Result<Localization>
+pub fn localize_vehicles<T, F>(
+    deployment: &Deployment,
+    snapshots: &[Snapshot],
+    plausibility: Option<&Plausibility>,
+    make: F,
+) -> Result<Localization>
 where
     T: Tracker,
     T::Error: Into<Error>,
@@ -58,7 +67,7 @@ where
     }
     let one = |snaps: &Vec<&Snapshot>| -> Result<Localization> {
         let mut tracker = make()?;
-        localize_vehicle(&mut tracker, deployment, snaps.iter().copied())
+        localize_vehicle(&mut tracker, deployment, snaps.iter().copied(), plausibility)
     };
     let vehicles: Vec<&Vec<&Snapshot>> = by_vehicle.values().collect();
     #[cfg(feature = "parallel")]

@@ -8,7 +8,9 @@ use std::sync::Arc;
 
 use cv2x_baselines::{BoxedTracker, MethodInputs};
 use cv2x_crsu_correct::Calibration;
-use cv2x_rss_model::{Beacon, Deployment, Epoch, Estimate, Family, Localization, MethodId, Snapshot, Tracker};
+use cv2x_rss_model::{
+    Beacon, Deployment, Epoch, Estimate, Family, Localization, MethodId, Plausibility, Snapshot, Tracker,
+};
 
 use crate::config::PipelineConfig;
 use crate::drive::{localize_vehicle, localize_vehicles};
@@ -77,22 +79,36 @@ impl Localizer {
     /// A method that needs an input the context lacks (truth, calibration pairs), or a
     /// calibration inconsistent with the deployment.
     pub fn prepare(&self, context: &MethodContext) -> Result<Prepared> {
-        Ok(match self {
+        let kind = match self {
             Localizer::Pipeline(p) => {
                 let corrected = p.correct(&context.nominal, &context.beacons)?;
-                Prepared::Pipeline { pipeline: p.clone(), corrected }
+                PreparedKind::Pipeline { pipeline: p.clone(), corrected }
             }
             Localizer::Baseline(m) => {
                 cv2x_baselines::build(*m, &context.inputs)?;
-                Prepared::Baseline { method: *m, inputs: context.inputs.clone(), deployment: context.nominal.clone() }
+                PreparedKind::Baseline {
+                    method: *m,
+                    inputs: context.inputs.clone(),
+                    deployment: context.nominal.clone(),
+                }
             }
-        })
+        };
+        Ok(Prepared { kind, plausibility: Some(Plausibility::default()) })
     }
 }
 
-/// A method prepared for one deployment: hands out a fresh tracker per vehicle.
+/// A method prepared for one deployment: hands out a fresh tracker per vehicle, and
+/// checks every estimate with its [`Plausibility`] (the default unless changed with
+/// [`Prepared::with_plausibility`]).
 #[derive(Debug, Clone)]
-pub enum Prepared {
+pub struct Prepared {
+    kind: PreparedKind,
+    plausibility: Option<Plausibility>,
+}
+
+/// What a [`Prepared`] method is.
+#[derive(Debug, Clone)]
+pub enum PreparedKind {
     /// A pipeline with its stage-3 result.
     Pipeline {
         /// The pipeline.
@@ -112,20 +128,42 @@ pub enum Prepared {
 }
 
 impl Prepared {
+    /// What the method is (its stage-3 result for a pipeline).
+    pub fn kind(&self) -> &PreparedKind {
+        &self.kind
+    }
+
+    /// The same method with another plausibility check of its estimates, or none.
+    ///
+    /// # Errors
+    /// Invalid settings of the check.
+    pub fn with_plausibility(mut self, plausibility: Option<Plausibility>) -> Result<Self> {
+        if let Some(p) = &plausibility {
+            p.validate()?;
+        }
+        self.plausibility = plausibility;
+        Ok(self)
+    }
+
+    /// The plausibility check of the estimates, if any.
+    pub fn plausibility(&self) -> Option<&Plausibility> {
+        self.plausibility.as_ref()
+    }
+
     /// The deployment the snapshots are resolved with (C-RSU-corrected for a pipeline
     /// with stage 3).
     pub fn deployment(&self) -> &Deployment {
-        match self {
-            Prepared::Pipeline { corrected, .. } => &corrected.deployment,
-            Prepared::Baseline { deployment, .. } => deployment,
+        match &self.kind {
+            PreparedKind::Pipeline { corrected, .. } => &corrected.deployment,
+            PreparedKind::Baseline { deployment, .. } => deployment,
         }
     }
 
     /// The C-RSU calibration, if stage 3 ran.
     pub fn calibration(&self) -> Option<&Calibration> {
-        match self {
-            Prepared::Pipeline { corrected, .. } => corrected.calibration.as_ref(),
-            Prepared::Baseline { .. } => None,
+        match &self.kind {
+            PreparedKind::Pipeline { corrected, .. } => corrected.calibration.as_ref(),
+            PreparedKind::Baseline { .. } => None,
         }
     }
 
@@ -135,9 +173,9 @@ impl Prepared {
     /// The method's construction errors (checked once by [`Localizer::prepare`], so not
     /// expected).
     pub fn tracker(&self) -> Result<MethodTracker> {
-        Ok(match self {
-            Prepared::Pipeline { pipeline, corrected } => MethodTracker::Pipeline(pipeline.tracker(corrected)?),
-            Prepared::Baseline { method, inputs, .. } => {
+        Ok(match &self.kind {
+            PreparedKind::Pipeline { pipeline, corrected } => MethodTracker::Pipeline(pipeline.tracker(corrected)?),
+            PreparedKind::Baseline { method, inputs, .. } => {
                 MethodTracker::Baseline(cv2x_baselines::build(*method, inputs)?)
             }
         })
@@ -148,7 +186,7 @@ impl Prepared {
     /// # Errors
     /// A snapshot naming an RSU the deployment lacks.
     pub fn localize_vehicle<'a>(&self, snapshots: impl IntoIterator<Item = &'a Snapshot>) -> Result<Localization> {
-        localize_vehicle(&mut self.tracker()?, self.deployment(), snapshots)
+        localize_vehicle(&mut self.tracker()?, self.deployment(), snapshots, self.plausibility())
     }
 
     /// Localizes every vehicle of `snapshots`, one fresh tracker each.
@@ -156,7 +194,7 @@ impl Prepared {
     /// # Errors
     /// A snapshot naming an RSU the deployment lacks.
     pub fn localize(&self, snapshots: &[Snapshot]) -> Result<Localization> {
-        localize_vehicles(self.deployment(), snapshots, || self.tracker())
+        localize_vehicles(self.deployment(), snapshots, self.plausibility(), || self.tracker())
     }
 }
 

@@ -9,8 +9,8 @@ use std::collections::BTreeSet;
 
 use cv2x_crsu_correct::{Calibration, Calibrator};
 use cv2x_rss_model::{
-    Beacon, Deployment, Epoch, Estimate, EstimateFlags, Localization, MethodId, PositionEstimator, RsuId, Snapshot,
-    Tracker,
+    Beacon, Deployment, Epoch, Estimate, EstimateFlags, Localization, MethodId, Plausibility, PositionEstimator, RsuId,
+    Snapshot, Tracker,
 };
 use cv2x_sdp_coarse::SdpEstimator;
 use cv2x_ukf_track::Filtered;
@@ -188,12 +188,13 @@ impl Pipeline {
     }
 
     /// Stages 2 and 4 over the snapshots of every vehicle of a log (see
-    /// [`localize_vehicles`](crate::localize_vehicles)).
+    /// [`localize_vehicles`](crate::localize_vehicles)), each estimate checked by the
+    /// default [`Plausibility`].
     ///
     /// # Errors
     /// A snapshot naming an RSU the deployment lacks.
     pub fn localize(&self, corrected: &Corrected, snapshots: &[Snapshot]) -> Result<Localization> {
-        localize_vehicles(&corrected.deployment, snapshots, || self.tracker(corrected))
+        localize_vehicles(&corrected.deployment, snapshots, Some(&Plausibility::default()), || self.tracker(corrected))
     }
 }
 

@@ -9,7 +9,9 @@
 //! are exactly those of [`localize_vehicles`](crate::localize_vehicles) over the whole
 //! log, in the same order, whatever the batch size or the thread count.
 
-use cv2x_rss_model::{CoarseStatus, Deployment, MacAddress, SkipReason, Skipped, Snapshot, TrackPoint, Tracker};
+use cv2x_rss_model::{
+    CoarseStatus, Deployment, MacAddress, Plausibility, SkipReason, Skipped, Snapshot, TrackPoint, Tracker,
+};
 
 use crate::error::{Error, Result};
 use crate::methods::{MethodTracker, Prepared};
@@ -35,11 +37,18 @@ impl TrackRow {
 
 /// Steps `tracker` on one snapshot of its vehicle: the row of that instant. A
 /// tracker's error on the epoch is not an error of the run but a [`Skipped`] row with its
-/// reason.
+/// reason. With `plausibility`, an estimate that fails the check is flagged
+/// [`IMPLAUSIBLE`](cv2x_rss_model::EstimateFlags::IMPLAUSIBLE) (the one check every
+/// method's output passes).
 ///
 /// # Errors
 /// The snapshot names an RSU the deployment lacks.
-pub fn step_snapshot<T>(tracker: &mut T, deployment: &Deployment, s: &Snapshot) -> Result<TrackRow>
+pub fn step_snapshot<T>(
+    tracker: &mut T,
+    deployment: &Deployment,
+    s: &Snapshot,
+    plausibility: Option<&Plausibility>,
+) -> Result<TrackRow>
 where
     T: Tracker + ?Sized,
     T::Error: Into<Error>,
@@ -47,6 +56,10 @@ where
     let epoch = deployment.resolve(s)?;
     Ok(match tracker.step(&epoch) {
         Ok(estimate) => {
+            let estimate = match plausibility {
+                Some(check) => check.flag(&epoch, estimate),
+                None => estimate,
+            };
             let coarse = tracker.last_coarse();
             TrackRow::Point(TrackPoint {
                 mac: s.mac,
@@ -128,8 +141,12 @@ impl<'p> Streamer<'p> {
             start += len;
         }
         let deployment = self.prepared.deployment();
+        let plausibility = self.prepared.plausibility();
         let step_run = |(mut tracker, snaps): (MethodTracker, &[Snapshot])| -> Result<(MethodTracker, Vec<TrackRow>)> {
-            let rows = snaps.iter().map(|s| step_snapshot(&mut tracker, deployment, s)).collect::<Result<_>>()?;
+            let rows = snaps
+                .iter()
+                .map(|s| step_snapshot(&mut tracker, deployment, s, plausibility))
+                .collect::<Result<_>>()?;
             Ok((tracker, rows))
         };
         #[cfg(feature = "parallel")]

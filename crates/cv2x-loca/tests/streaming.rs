@@ -62,3 +62,32 @@ fn a_stream_out_of_order_is_refused() {
     streamer.push(sim.snapshots[5].clone(), &mut sink).unwrap();
     assert!(matches!(streamer.push(sim.snapshots[4].clone(), &mut sink), Err(Error::Unsorted { .. })));
 }
+
+#[test]
+fn every_estimate_passes_the_plausibility_check_and_fails_it_visibly() {
+    use cv2x_loca::model::{EstimateFlags, Plausibility};
+    let scenario = Scenario::preset("elevated").unwrap().with_road_length_m(300.0).unwrap();
+    let sim = simulate(&scenario, 2).unwrap();
+    let context = MethodContext {
+        nominal: sim.nominal_deployment.clone(),
+        beacons: Arc::new(sim.beacons.clone()),
+        inputs: Default::default(),
+    };
+    let implausible =
+        |l: &Localization| l.points.iter().filter(|p| p.estimate.flags.contains(EstimateFlags::IMPLAUSIBLE)).count();
+    for method in [MethodId::Lls, MethodId::Cv2xLoca] {
+        let prepared = Localizer::new(method).unwrap().prepare(&context).unwrap();
+        // The default check passes a normal drive.
+        let normal = prepared.localize(&sim.snapshots).unwrap();
+        assert_eq!(implausible(&normal), 0, "{method}");
+        // A check that no estimate passes in practice (within 1 µm of an RSU)
+        // flags every estimate; no check flags none.
+        let strict = Plausibility { max_range_m: 1e-6, hull_margin_m: 1.0 };
+        let flagged = prepared.clone().with_plausibility(Some(strict)).unwrap().localize(&sim.snapshots).unwrap();
+        assert_eq!(implausible(&flagged), flagged.points.len(), "{method}");
+        assert!(!flagged.points.is_empty());
+        let unchecked = prepared.clone().with_plausibility(None).unwrap().localize(&sim.snapshots).unwrap();
+        assert_eq!(implausible(&unchecked), 0);
+        assert!(prepared.with_plausibility(Some(Plausibility { max_range_m: -1.0, hull_margin_m: 1.0 })).is_err());
+    }
+}
