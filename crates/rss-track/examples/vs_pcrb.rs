@@ -34,7 +34,7 @@ use cv2x_loca::{Localizer, MethodContext};
 use cv2x_rss_model::bounds::track_posterior_crb;
 use cv2x_rss_model::{Epoch, EstimateFlags, MethodId, Position, RsuId, Tracker};
 use cv2x_rss_track::bound::matching_pcrb;
-use cv2x_rss_track::{RssTrackConfig, RssTracker};
+use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
 use cv2x_scenario::{Scenario, simulate};
 use nalgebra::{Matrix4, Vector4};
 
@@ -48,10 +48,12 @@ struct Variant {
     gamma_se: bool,
 }
 
-fn variants() -> Vec<Variant> {
-    let d = RssTrackConfig::default;
+fn variants(road: &Road) -> Vec<Variant> {
+    let d = || RssTrackConfig::default().with_road(road.clone());
     vec![
-        Variant { name: "CV2X-LOCA-RSS (all parts)", config: d(), gamma_se: true },
+        Variant { name: "CV2X-LOCA-RSS (all parts, road known)", config: d(), gamma_se: true },
+        Variant { name: "no road prior (the facade's default)", config: RssTrackConfig::default(), gamma_se: true },
+        Variant { name: "no Gaussian-sum start", config: RssTrackConfig { start_bank: None, ..d() }, gamma_se: true },
         Variant { name: "EKF: 1 iteration", config: RssTrackConfig { iterations: 1, ..d() }, gamma_se: true },
         Variant { name: "Gaussian likelihood (no Huber)", config: RssTrackConfig { huber_k: None, ..d() }, gamma_se: true },
         Variant { name: "no power-offset state", config: RssTrackConfig { power_offset: None, ..d() }, gamma_se: true },
@@ -176,7 +178,9 @@ struct CaseResult {
 fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64) -> Result<CaseResult, AnyError> {
     let case = format!("{env}/{speed}");
     let scenario = Scenario::preset(env)?.with_speed_kmh(speed)?;
-    let vs = variants();
+    let r = &scenario.road;
+    let road = Road::straight(0.0, r.length_m, 0.0, f64::from(r.lanes) * r.lane_width_m);
+    let vs = variants(&road);
     let mut tuned = Acc::default();
     let mut accs: Vec<Acc> = vs.iter().map(|_| Acc::default()).collect();
     let (mut offset_on, mut offset_off) = (Acc::default(), Acc::default());
@@ -238,7 +242,7 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64) -> Result<Case
                 e
             })
             .collect();
-        let on = RssTrackConfig::default().with_gamma_std_errors(se.clone());
+        let on = RssTrackConfig::default().with_road(road.clone()).with_gamma_std_errors(se.clone());
         let off = RssTrackConfig { power_offset: None, ..on.clone() };
         run_variant(&on, &shifted, &true_epochs, &truth, t0, &mut offset_on, false)?;
         run_variant(&off, &shifted, &true_epochs, &truth, t0, &mut offset_off, false)?;
@@ -311,7 +315,7 @@ fn main() -> Result<(), AnyError> {
     }
     println!();
     println!("|---|{}", "---|".repeat(results.len()));
-    for (i, v) in variants().iter().enumerate() {
+    for (i, v) in variants(&Road::straight(0.0, 1.0, 0.0, 1.0)).iter().enumerate() {
         print!("| {} |", v.name);
         for r in &results {
             let a = &r.variants[i];

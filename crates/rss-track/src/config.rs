@@ -101,6 +101,88 @@ impl Default for StartBank {
     }
 }
 
+/// The road as a prior on the lateral position: a centre-line polyline and a half
+/// width. Inside the corridor the prior is flat; outside it the MAP cost grows by
+/// $((|l| - w)/s)^2$ with $l$ the distance to the centre line (a soft inequality
+/// constraint, so a vehicle inside the road is not pulled towards the centre and the
+/// Cramér–Rao bound of an interior point is unchanged).
+///
+/// Why: the readings of one RSU are symmetric about every line through it; beside an
+/// RSU row (RSUs 1 m off the road edge) the mirror image of the true position across
+/// that row, off the road, can fit the readings nearly as well, and a Gaussian track
+/// can lock onto it. The road excludes it.
+///
+/// The first and last segments are extended beyond the polyline's ends, so a road that
+/// continues beyond the map is not cut off.
+///
+/// # Units
+/// m.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Road {
+    /// The centre line, at least two points (m).
+    pub centre: Vec<cv2x_rss_model::Position>,
+    /// Half the width of the drivable corridor (m): every lane of either direction.
+    pub half_width_m: f64,
+    /// The softness s of the edges (m). Default 0.5 m: a vehicle's GNSS-free map
+    /// position is not better known than half a metre.
+    pub softness_m: f64,
+}
+
+impl Road {
+    /// A straight road along the x axis of the RSUs' frame from `x0` to `x1`, between
+    /// `y_min` and `y_max` (the simulator's frame: y from the right edge).
+    pub fn straight(x0: f64, x1: f64, y_min: f64, y_max: f64) -> Self {
+        let yc = 0.5 * (y_min + y_max);
+        Road {
+            centre: vec![cv2x_rss_model::Position::new(x0, yc), cv2x_rss_model::Position::new(x1, yc)],
+            half_width_m: 0.5 * (y_max - y_min).abs(),
+            softness_m: 0.5,
+        }
+    }
+
+    /// The signed excess distance outside the corridor of `p` and the unit normal
+    /// pointing away from the centre line: `None` inside the corridor.
+    pub fn excess(&self, p: &cv2x_rss_model::Position) -> Option<(f64, nalgebra::Vector2<f64>)> {
+        let n = self.centre.len();
+        let mut best: Option<(f64, nalgebra::Vector2<f64>)> = None;
+        for i in 0..n.saturating_sub(1) {
+            let (a, b) = (self.centre[i], self.centre[i + 1]);
+            let ab = b - a;
+            let len2 = ab.norm_squared();
+            if len2 <= 0.0 {
+                continue;
+            }
+            let mut u = (p - a).dot(&ab) / len2;
+            // Extend the end segments; clamp the inner ones.
+            if i > 0 {
+                u = u.max(0.0);
+            }
+            if i + 2 < n {
+                u = u.min(1.0);
+            }
+            let d = p - (a + ab * u);
+            let dist = d.norm();
+            if best.is_none_or(|(bd, _)| dist < bd) {
+                best = Some((dist, d));
+            }
+        }
+        let (dist, d) = best?;
+        let excess = dist - self.half_width_m;
+        (excess > 0.0 && dist > 0.0).then(|| (excess, d / dist))
+    }
+
+    fn validate(&self) -> Result<()> {
+        param::at_least("road.centre", self.centre.len(), 2)?;
+        for p in &self.centre {
+            param::finite("road.centre", p.x)?;
+            param::finite("road.centre", p.y)?;
+        }
+        param::positive("road.half_width_m", self.half_width_m)?;
+        param::positive("road.softness_m", self.softness_m)?;
+        Ok(())
+    }
+}
+
 /// The settings of [`RssTracker`](crate::RssTracker). Every part of the method is a
 /// switch (`None`/`false`/`1`), so each can be measured alone (the ablation of
 /// `docs/tracker.md`).
@@ -120,6 +202,9 @@ pub struct RssTrackConfig {
     pub power_offset: Option<PowerOffset>,
     /// The Gaussian-sum start, or `None` for one Gaussian. Default on.
     pub start_bank: Option<StartBank>,
+    /// The road as a prior on the lateral position, or `None` (the default: the
+    /// facade has no map; give one with [`RssTrackConfig::with_road`]).
+    pub road: Option<Road>,
     /// The maximum number of Gauss–Newton iterations of the update (1: the plain EKF,
     /// linearised at the prediction). Default 10; the iteration stops earlier once a
     /// step moves the position by less than 1 mm.
@@ -154,6 +239,7 @@ impl Default for RssTrackConfig {
             initial: InitialSigma::default(),
             power_offset: Some(PowerOffset::default()),
             start_bank: Some(StartBank::default()),
+            road: None,
             iterations: 10,
             huber_k: Some(2.0),
             min_readings: 1,
@@ -189,6 +275,9 @@ impl RssTrackConfig {
             }
             param::positive("start_bank.component_sigma_mps", b.component_sigma_mps)?;
         }
+        if let Some(r) = &self.road {
+            r.validate()?;
+        }
         param::at_least("iterations", self.iterations, 1)?;
         if self.iterations > 100 {
             return Err(Error::invalid_text("iterations", self.iterations.to_string(), "must be at most 100"));
@@ -212,6 +301,12 @@ impl RssTrackConfig {
     /// [`RssTrackConfig::gamma_std_errors`]).
     pub fn with_gamma_std_errors(mut self, std_errors: impl IntoIterator<Item = (RsuId, f64)>) -> Self {
         self.gamma_std_errors = std_errors.into_iter().collect();
+        self
+    }
+
+    /// The same settings with the road prior `road`.
+    pub fn with_road(mut self, road: Road) -> Self {
+        self.road = Some(road);
         self
     }
 

@@ -37,6 +37,7 @@ use std::collections::BTreeMap;
 use cv2x_rss_model::{Error, Observation, Result, RsuId};
 use nalgebra::{Cholesky, SMatrix, SVector};
 
+use crate::config::Road;
 use crate::model::{huber_cost, huber_weight, linearise, process_noise, transition};
 
 /// A Gaussian state estimate.
@@ -57,6 +58,8 @@ pub struct UpdateSettings<'a> {
     pub huber_k: Option<f64>,
     /// Standard errors of γ̂ᵢ by RSU.
     pub gamma_std_errors: &'a BTreeMap<RsuId, f64>,
+    /// The road prior.
+    pub road: Option<&'a Road>,
 }
 
 /// What an update produced.
@@ -150,6 +153,18 @@ fn pass<const D: usize>(
         info += l.gradient * l.gradient.transpose() * a;
         grad += l.gradient * (a * r);
     }
+    // The road: a pseudo-reading 0 of the excess distance e(p), variance s², active
+    // outside the corridor (its Gauss–Newton terms; the cost is in `data_cost`).
+    if let Some(road) = s.road
+        && let Some((e, n)) = road.excess(&cv2x_rss_model::Position::new(x[0], x[2]))
+    {
+        let mut h = SVector::<f64, D>::zeros();
+        h[0] = n.x;
+        h[2] = n.y;
+        let a = 1.0 / (road.softness_m * road.softness_m);
+        info += h * h.transpose() * a;
+        grad -= h * (a * e);
+    }
     Ok(Pass { info, grad, downweighted })
 }
 
@@ -162,6 +177,11 @@ fn data_cost<const D: usize>(
     for o in readings {
         let l = linearise(x, o, s.gamma_std_errors.get(&o.rsu).copied())?;
         c += huber_cost((o.rssi_dbm - l.mean_dbm) / l.variance_db2.sqrt(), s.huber_k);
+    }
+    if let Some(road) = s.road
+        && let Some((e, _)) = road.excess(&cv2x_rss_model::Position::new(x[0], x[2]))
+    {
+        c += (e / road.softness_m).powi(2);
     }
     Ok(c)
 }
@@ -190,7 +210,8 @@ pub fn update<const D: usize>(prior: &Gaussian<D>, readings: &[Observation], s: 
     };
 
     // The innovation test at the prediction, Gaussian weights (module docs).
-    let at_prior = pass(&prior.x, readings, s, None)?;
+    let no_road = UpdateSettings { road: None, ..*s };
+    let at_prior = pass(&prior.x, readings, &no_road, None)?;
     let mut nu_r_nu = 0.0;
     for o in readings {
         let l = linearise(&prior.x, o, s.gamma_std_errors.get(&o.rsu).copied())?;
@@ -237,8 +258,11 @@ pub fn update<const D: usize>(prior: &Gaussian<D>, readings: &[Observation], s: 
             break;
         }
     }
-    // The posterior covariance: A⁻¹ linearised (and weighted) at the final iterate.
-    let p = pass(&x, readings, s, s.huber_k)?;
+    // The posterior covariance: A⁻¹ linearised (and weighted) at the final iterate,
+    // without the road's penalty: an inequality constraint is not a measurement, and
+    // counting its curvature as information would make the track certain of its
+    // lateral position whenever the iterate ends a hair outside the corridor.
+    let p = pass(&x, readings, &no_road, s.huber_k)?;
     let a = positive_definite(&(prior_info + p.info)).ok_or(Error::SingularInformation)?;
     let P = symmetrize(&a.inverse());
     positive_definite(&P).ok_or(Error::SingularInformation)?;
@@ -285,7 +309,7 @@ mod tests {
             P: SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(9.0, 4.0, 9.0, 1.0)),
         };
         let none = BTreeMap::new();
-        let s = UpdateSettings { iterations: 1, huber_k: None, gamma_std_errors: &none };
+        let s = UpdateSettings { iterations: 1, huber_k: None, gamma_std_errors: &none, road: None };
         let got = update(&prior, &obs, &s).unwrap();
         let mut H = nalgebra::DMatrix::<f64>::zeros(3, 4);
         let mut nu = nalgebra::DVector::<f64>::zeros(3);
@@ -322,7 +346,7 @@ mod tests {
             P: SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(1e4, 1.0, 1e4, 1.0)),
         };
         let none = BTreeMap::new();
-        let s = UpdateSettings { iterations: 30, huber_k: None, gamma_std_errors: &none };
+        let s = UpdateSettings { iterations: 30, huber_k: None, gamma_std_errors: &none, road: None };
         let got = update(&prior, &obs, &s).unwrap();
         assert!(got.converged);
         let err = (got.posterior.x[0] - truth.x).hypot(got.posterior.x[2] - truth.y);

@@ -70,7 +70,7 @@ pub mod model;
 pub mod smoother;
 pub mod tracker;
 
-pub use config::{Divergence, InitialSigma, PowerOffset, RssTrackConfig, StartBank};
+pub use config::{Divergence, InitialSigma, PowerOffset, Road, RssTrackConfig, StartBank};
 pub use tracker::{RssTracker, Smoothed, TrackState, TrackStats};
 
 // The README is checked as a doc test (it has no code, but keeps its links honest).

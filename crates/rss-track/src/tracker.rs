@@ -188,6 +188,7 @@ impl<const D: usize> Track<D> {
             iterations: self.config.iterations,
             huber_k: self.config.huber_k,
             gamma_std_errors: &self.config.gamma_std_errors,
+            road: self.config.road.as_ref(),
         }
     }
 
