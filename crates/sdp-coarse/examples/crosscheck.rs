@@ -9,7 +9,8 @@
 //! RSUs, the paper's road, a quarter in UTM-sized coordinates: `tests/common/crosscheck.rs`)
 //! it solves the relaxation with [`Formulation::Dedicated`] and
 //! [`Formulation::SecondOrderCone`] (Clarabel), both with the default tie-break, and
-//! reports the status pairs, the largest relative difference of f(μ̂), and the distances
+//! reports the status pairs, how many dedicated fixes came from the Clarabel fallback
+//! (the dedicated solver stopped without a fix), the largest relative difference of f(μ̂), and the distances
 //! between the two fixes (metres and relative to the RSU spread).
 
 #[path = "../tests/common/crosscheck.rs"]
@@ -42,6 +43,8 @@ fn main() {
     let mut distances: Vec<f64> = Vec::new();
     let mut worst_cases: Vec<(f64, u64, String)> = Vec::new();
     let mut iters = (0u64, 0u64);
+    // Fixes of the dedicated configuration that Clarabel produced (its fallback).
+    let mut fallbacks = 0u64;
     for k in 0..count {
         let c = family::case(seed, k);
         let (a, b) = (dedicated.solve(&c.epoch), clarabel.solve(&c.epoch));
@@ -50,6 +53,11 @@ fn main() {
             Err(e) => format!("error: {e}"),
         };
         *statuses.entry((key(&a), key(&b))).or_default() += 1;
+        if let Ok(a) = &a
+            && a.formulation == Formulation::SecondOrderCone
+        {
+            fallbacks += 1;
+        }
         if let (Ok(a), Ok(b)) = (&a, &b) {
             iters.0 += u64::from(a.iterations);
             iters.1 += u64::from(b.iterations);
@@ -69,6 +77,7 @@ fn main() {
     for ((a, b), n) in &statuses {
         println!("  {a:>14} {b:>14}  {n}");
     }
+    println!("dedicated fixes produced by the Clarabel fallback: {fallbacks}");
     println!("largest relative difference of f(μ̂): {worst_value:.2e}");
     distances.sort_by(f64::total_cmp);
     let q = |p: f64| distances.get(((distances.len() as f64 - 1.0) * p) as usize).copied().unwrap_or(f64::NAN);

@@ -188,7 +188,27 @@ fn run(work: &mut Work, inst: &Instance, penalty: Penalty, bound: Option<f64>, s
 }
 
 /// Solves the program of [`build`] with this thread's workspace (`reuse`) or a fresh one.
+///
+/// ℓ∞ snapshots of at most [`crate::linf::MAX_READINGS`] readings (every snapshot of the
+/// paper's scenarios) go to the fixed-shape solver of `linf`, which needs no workspace;
+/// the others (ℓ1, ℓ2, larger ℓ∞ snapshots) to the general `ipm`.
 pub(crate) fn solve(inst: &Instance, penalty: Penalty, bound: Option<f64>, settings: &Settings, reuse: bool) -> Point {
+    if penalty == Penalty::LInf
+        && let Some((theta, tau, outcome)) = crate::linf::solve_instance(inst, bound, settings)
+    {
+        return Point { theta, tau, outcome };
+    }
+    solve_general(inst, penalty, bound, settings, reuse)
+}
+
+/// [`solve`] on the general dense solver of `ipm`, whatever the penalty and size.
+pub(crate) fn solve_general(
+    inst: &Instance,
+    penalty: Penalty,
+    bound: Option<f64>,
+    settings: &Settings,
+    reuse: bool,
+) -> Point {
     if reuse {
         WORK.with(|cell| match cell.try_borrow_mut() {
             Ok(mut work) => run(&mut work, inst, penalty, bound, settings),

@@ -53,7 +53,10 @@ pub struct SdpFix {
     pub mu: Vec<f64>,
     /// The penalty that was minimized.
     pub penalty: Penalty,
-    /// The formulation that was solved.
+    /// The formulation that produced the fix: the configured one, except
+    /// [`Formulation::SecondOrderCone`] when the dedicated solver stopped without a fix
+    /// on one of the fix's programs and Clarabel solved that program instead (the
+    /// fallback, see `docs/sdp-coarse.md`).
     pub formulation: Formulation,
     /// [`EstimateFlags::ALMOST_SOLVED`] for an `AlmostSolved` status, else empty.
     pub flags: EstimateFlags,
@@ -194,6 +197,7 @@ impl SdpEstimator {
         let mut iterations = first.iterations;
         let lower_bound = c.penalty.apply(&inst.ratio_bounds(first.theta, first.gap()));
         let mut point = first;
+        let mut fell_back = first.fell_back;
         // A relaxation gap of (nearly) zero at the first solution means the optimal set
         // is (nearly) a single point: an interior-point method stops in the relative
         // interior of the optimal set, where the gap, concave, is positive as soon as
@@ -206,6 +210,7 @@ impl SdpEstimator {
                 Some(p) if accepted(p.status).is_ok() => {
                     iterations += p.iterations;
                     status = worse(status, p.status);
+                    fell_back |= p.fell_back;
                     point = p;
                 }
                 // The second program failed (not seen in the cross-check runs): keep the
@@ -230,20 +235,43 @@ impl SdpEstimator {
             relaxation_gap_m2: inst.scale * inst.scale * gap,
             mu,
             penalty: c.penalty,
-            formulation: c.formulation,
+            formulation: if fell_back { Formulation::SecondOrderCone } else { c.formulation },
             flags,
         })
     }
 
     /// One program solved by the configured solver: the relaxation (`bound` = None) or
     /// the tie-break program.
+    ///
+    /// **Fallback.** If the dedicated solver stops without a fix (a status other than
+    /// `Solved`/`AlmostSolved`, or non-finite values: 0.0 % to 0.02 % of the cross-check
+    /// family, nearly collinear RSUs), the same program is solved by Clarabel
+    /// ([`Formulation::SecondOrderCone`]) and its answer is used; the fix then reports
+    /// that formulation. No fix is lost to the dedicated solver, and the result is still
+    /// a pure function of the epoch.
     fn point(&self, inst: &Instance, bound: Option<f64>) -> Result<Point> {
+        let first = self.point_with(self.config.formulation, inst, bound)?;
+        if self.config.formulation == Formulation::Dedicated && accepted(first.status).is_err() {
+            let other = self.point_with(Formulation::SecondOrderCone, inst, bound)?;
+            return Ok(Point { iterations: first.iterations + other.iterations, fell_back: true, ..other });
+        }
+        Ok(first)
+    }
+
+    /// One program solved by `formulation`'s solver.
+    fn point_with(&self, formulation: Formulation, inst: &Instance, bound: Option<f64>) -> Result<Point> {
         let c = &self.config;
-        let raw = match (c.formulation, bound) {
+        let raw = match (formulation, bound) {
             (Formulation::Dedicated, _) => {
                 let settings = crate::ipm::Settings::new(c.tolerance, c.max_iterations);
                 let p = dedicated::solve(inst, c.penalty, bound, &settings, c.reuse_solver);
-                Point { theta: p.theta, tau: p.tau, status: p.outcome.status, iterations: p.outcome.iterations }
+                Point {
+                    theta: p.theta,
+                    tau: p.tau,
+                    status: p.outcome.status,
+                    iterations: p.outcome.iterations,
+                    fell_back: false,
+                }
             }
             (formulation, _) => {
                 // The PSD form's tie-break program is the SOC one (same optimal set).
@@ -263,7 +291,7 @@ impl SdpEstimator {
                     conic::solve_fresh(&problem, &key)?
                 };
                 let (theta, tau) = unpack(formulation, &raw.x);
-                Point { theta, tau, status: raw.status, iterations: raw.iterations }
+                Point { theta, tau, status: raw.status, iterations: raw.iterations, fell_back: false }
             }
         };
         if !(raw.theta.iter().all(|v| v.is_finite()) && raw.tau.is_finite()) {
@@ -299,6 +327,8 @@ struct Point {
     tau: f64,
     status: SolverStatus,
     iterations: u32,
+    /// Whether the dedicated solver failed and Clarabel solved the program instead.
+    fell_back: bool,
 }
 
 impl Point {

@@ -131,6 +131,7 @@ mod error;
 mod estimator;
 mod instance;
 mod ipm;
+mod linf;
 #[cfg(feature = "psd-cone")]
 mod psd;
 mod socp;
