@@ -16,6 +16,7 @@ use crate::config::PipelineConfig;
 use crate::drive::{localize_vehicle, localize_vehicles};
 use crate::error::{Error, Result};
 use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
+use cv2x_rss_track::{RssTrackConfig, RssTracker};
 
 /// Everything a method may need beyond the snapshots.
 #[derive(Debug, Clone)]
@@ -36,6 +37,9 @@ pub enum Localizer {
     Pipeline(Pipeline),
     /// A comparison method of Table III.
     Baseline(MethodId),
+    /// CV2X-LOCA-RSS: the tuned pipeline's C-RSU stage, then the raw-RSS tracker of
+    /// `cv2x-rss-track` (the pipeline's coarse and filter stages are not used).
+    RawRss(Pipeline),
 }
 
 impl Localizer {
@@ -52,6 +56,7 @@ impl Localizer {
                 None => Err(Error::NotSelectable(method)),
             },
             Family::CoarseStage => Err(Error::NotSelectable(method)),
+            Family::RawRss => Ok(Localizer::RawRss(Pipeline::new(PipelineConfig::tuned())?)),
         }
     }
 
@@ -68,6 +73,7 @@ impl Localizer {
         match self {
             Localizer::Pipeline(p) => p.method(),
             Localizer::Baseline(m) => *m,
+            Localizer::RawRss(_) => MethodId::Cv2xLocaRss,
         }
     }
 
@@ -91,6 +97,17 @@ impl Localizer {
                     inputs: context.inputs.clone(),
                     deployment: context.nominal.clone(),
                 }
+            }
+            Localizer::RawRss(p) => {
+                let corrected = p.correct(&context.nominal, &context.beacons)?;
+                let std_errors = corrected
+                    .calibration
+                    .iter()
+                    .flat_map(|c| c.rsus.iter().filter_map(|r| r.std_error.map(|se| (r.rsu, se))))
+                    .collect::<Vec<_>>();
+                let config = RssTrackConfig::default().with_gamma_std_errors(std_errors);
+                config.validate()?;
+                PreparedKind::RawRss { corrected, config }
             }
         };
         Ok(Prepared { kind, plausibility: Some(Plausibility::default()) })
@@ -125,6 +142,13 @@ pub enum PreparedKind {
         /// The nominal deployment it localizes with.
         deployment: Deployment,
     },
+    /// The raw-RSS tracker behind the C-RSU stage.
+    RawRss {
+        /// The stage-3 result.
+        corrected: Corrected,
+        /// The tracker's settings (with the γ̂ᵢ standard errors).
+        config: RssTrackConfig,
+    },
 }
 
 impl Prepared {
@@ -156,6 +180,7 @@ impl Prepared {
         match &self.kind {
             PreparedKind::Pipeline { corrected, .. } => &corrected.deployment,
             PreparedKind::Baseline { deployment, .. } => deployment,
+            PreparedKind::RawRss { corrected, .. } => &corrected.deployment,
         }
     }
 
@@ -164,6 +189,7 @@ impl Prepared {
         match &self.kind {
             PreparedKind::Pipeline { corrected, .. } => corrected.calibration.as_ref(),
             PreparedKind::Baseline { .. } => None,
+            PreparedKind::RawRss { corrected, .. } => corrected.calibration.as_ref(),
         }
     }
 
@@ -178,6 +204,7 @@ impl Prepared {
             PreparedKind::Baseline { method, inputs, .. } => {
                 MethodTracker::Baseline(cv2x_baselines::build(*method, inputs)?)
             }
+            PreparedKind::RawRss { config, .. } => MethodTracker::RawRss(RssTracker::new(config.clone())?),
         })
     }
 
@@ -204,6 +231,8 @@ pub enum MethodTracker {
     Pipeline(PipelineTracker),
     /// A comparison method's.
     Baseline(BoxedTracker),
+    /// CV2X-LOCA-RSS's.
+    RawRss(RssTracker),
 }
 
 impl std::fmt::Debug for MethodTracker {
@@ -212,6 +241,7 @@ impl std::fmt::Debug for MethodTracker {
             MethodTracker::Pipeline(t) => f.debug_tuple("Pipeline").field(t).finish(),
             // A boxed baseline is opaque: its method names it.
             MethodTracker::Baseline(t) => f.debug_tuple("Baseline").field(&t.method()).finish(),
+            MethodTracker::RawRss(t) => f.debug_tuple("RawRss").field(t).finish(),
         }
     }
 }
@@ -223,6 +253,7 @@ impl Tracker for MethodTracker {
         match self {
             MethodTracker::Pipeline(t) => t.method(),
             MethodTracker::Baseline(t) => t.method(),
+            MethodTracker::RawRss(t) => t.method(),
         }
     }
 
@@ -230,6 +261,7 @@ impl Tracker for MethodTracker {
         match self {
             MethodTracker::Pipeline(t) => t.step(epoch),
             MethodTracker::Baseline(t) => Ok(t.step(epoch)?),
+            MethodTracker::RawRss(t) => Ok(t.step(epoch)?),
         }
     }
 
@@ -237,6 +269,7 @@ impl Tracker for MethodTracker {
         match self {
             MethodTracker::Pipeline(t) => t.reset(),
             MethodTracker::Baseline(t) => t.reset(),
+            MethodTracker::RawRss(t) => t.reset(),
         }
     }
 
@@ -244,6 +277,7 @@ impl Tracker for MethodTracker {
         match self {
             MethodTracker::Pipeline(t) => t.last_coarse(),
             MethodTracker::Baseline(t) => t.last_coarse(),
+            MethodTracker::RawRss(t) => t.last_coarse(),
         }
     }
 }

@@ -82,6 +82,10 @@ pub enum Family {
     Pipeline,
     /// The coarse (per-snapshot) stage of a tracking baseline; not selectable alone.
     CoarseStage,
+    /// A tracker on the raw RSS (`cv2x-rss-track`), which the facade's `Localizer`
+    /// builds behind the C-RSU stage: not a `Pipeline` preset (it has no
+    /// `PipelineConfig`), not a baseline.
+    RawRss,
 }
 
 /// A method's entry in the one table of methods.
@@ -319,9 +323,7 @@ const INFO: [MethodInfo; 21] = [
         "this project (issue 14, docs/tracker.md)",
         true,
         Needs::Nothing,
-        // Not yet selectable: the facade's `Localizer` does not build it yet (until it
-        // does, listing it as a pipeline method would break the facade's tests).
-        CoarseStage,
+        Family::RawRss,
     ),
 ];
 
