@@ -41,7 +41,7 @@ fuzz_target!(|data: &[u8]| {
         .collect();
     let config = MatchConfig {
         sort_buffer_records: 1 + usize::from((options >> 1) & 7),
-        tolerance_s: f64::from(options >> 4) * 0.01,
+        tolerance_s: f64::from(options >> 4) * 0.01 + 0.001,
         max_listed_rejections: 5,
         ..MatchConfig::default()
     };

@@ -35,10 +35,53 @@ pub enum Error {
         /// What overflowed (`"line number"` or `"number of input files"`).
         what: &'static str,
     },
+    /// A numeric timestamp that cannot be in the configured unit: read in it, it lies
+    /// beyond [`MAX_PLAUSIBLE_SECONDS`](cv2x_formats::time::MAX_PLAUSIBLE_SECONDS)
+    /// (the year 5138), as Unix milliseconds or nanoseconds read as seconds do.
+    #[error(
+        "{path}, line {line}: timestamp {value} cannot be {unit_words} (it would be after the year 5138){}",
+        hint(*guess),
+        unit_words = unit_words(*unit)
+    )]
+    TimeUnit {
+        /// The file.
+        path: String,
+        /// Its 1-based physical line.
+        line: u64,
+        /// The timestamp as read (readably: `1.68e12`).
+        value: String,
+        /// The unit it was read in.
+        unit: cv2x_formats::time::TimeUnit,
+        /// The unit it most likely has, if one fits.
+        guess: Option<cv2x_formats::time::TimeUnit>,
+    },
     /// An invalid [`MatchConfig`](crate::MatchConfig) value, or an error of the shared
     /// model types.
     #[error(transparent)]
     Model(#[from] cv2x_rss_model::Error),
+}
+
+fn unit_words(u: cv2x_formats::time::TimeUnit) -> &'static str {
+    use cv2x_formats::time::TimeUnit;
+    match u {
+        TimeUnit::Milliseconds => "milliseconds",
+        TimeUnit::Microseconds => "microseconds",
+        TimeUnit::Nanoseconds => "nanoseconds",
+        _ => "seconds",
+    }
+}
+
+fn hint(guess: Option<cv2x_formats::time::TimeUnit>) -> String {
+    guess.map_or_else(
+        || ": give the timestamps' unit with `--time-unit s|ms|us|ns` (MatchConfig::time_unit)".to_owned(),
+        |g| {
+            format!(
+                "; it looks like Unix {}: read the logs with `--time-unit {}` (MatchConfig::time_unit)",
+                unit_words(g),
+                g.name()
+            )
+        },
+    )
 }
 
 impl Error {

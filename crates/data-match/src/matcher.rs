@@ -66,6 +66,7 @@ use std::collections::{BTreeMap, VecDeque};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
+use cv2x_formats::time::{MAX_PLAUSIBLE_SECONDS, TimeUnit};
 use cv2x_formats::{FieldError, FieldErrorKind, LogFields, LogKind, LogReader, LogRow, RsuTable};
 use cv2x_rss_model::{Beacon, MacAddress, Reading, RsuId, Snapshot, param};
 
@@ -103,6 +104,11 @@ pub struct MatchConfig {
     /// Estimate each RSU's clock offset from readings both logs hold and correct its
     /// RSU-log times before matching (see the module documentation). Default true.
     pub correct_rsu_clocks: bool,
+    /// The unit of the logs' numeric timestamps (ISO-8601 times are absolute). Default
+    /// seconds; a numeric timestamp read as seconds beyond
+    /// [`MAX_PLAUSIBLE_SECONDS`](cv2x_formats::time::MAX_PLAUSIBLE_SECONDS) (Unix
+    /// milliseconds or nanoseconds) stops the run with [`Error::TimeUnit`].
+    pub time_unit: TimeUnit,
 }
 
 impl Default for MatchConfig {
@@ -114,6 +120,7 @@ impl Default for MatchConfig {
             temp_dir: None,
             max_listed_rejections: 1000,
             correct_rsu_clocks: true,
+            time_unit: TimeUnit::Seconds,
         }
     }
 }
@@ -122,10 +129,11 @@ impl MatchConfig {
     /// Checks the options.
     ///
     /// # Errors
-    /// [`Error::Model`] ([`cv2x_rss_model::Error::InvalidParameter`]) for a negative or
-    /// non-finite tolerance, a non-finite or empty RSSI range, or a zero sort buffer.
+    /// [`Error::Model`] ([`cv2x_rss_model::Error::InvalidParameter`]) for a tolerance
+    /// that is not a finite number > 0 (a zero tolerance would never merge the two
+    /// logs' readings of one instant), a non-finite or empty RSSI range, or a zero sort buffer.
     pub fn validate(&self) -> Result<()> {
-        param::non_negative("tolerance_s", self.tolerance_s)?;
+        param::positive("tolerance_s", self.tolerance_s)?;
         let (lo, hi) = self.rssi_range_dbm;
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
             let value = format!("({lo}, {hi})");
@@ -251,7 +259,10 @@ impl Matcher {
         while let Some(row) = log.next_row()? {
             let Some((line, rec)) = counted(row, &mut self.files[file], path)? else { continue };
             match rec.map_err(rejection).and_then(|f| self.beacon(&f)) {
-                Ok(b) => self.beacons.push((b, origin(file, line))),
+                Ok(b) => {
+                    self.check_seconds(b.time_s, path, line)?;
+                    self.beacons.push((b, origin(file, line)));
+                }
                 Err((reason, detail)) => self.log.reject(&mut self.files[file], line, reason, detail)?,
             }
         }
@@ -260,7 +271,7 @@ impl Matcher {
 
     /// Parses and checks a beacon record, in the order of [`RejectReason`].
     fn beacon(&self, f: &LogFields<'_>) -> std::result::Result<Beacon, (RejectReason, String)> {
-        let time_s = f.timestamp().map_err(rejection)?;
+        let time_s = f.timestamp_in(self.config.time_unit).map_err(rejection)?;
         let receiver = self.known(f.receiver(), "receiver")?;
         let sender = self.known(f.sender(), "sender")?;
         if receiver == sender {
@@ -305,7 +316,10 @@ impl Matcher {
         while let Some(row) = log.next_row()? {
             let Some((line, rec)) = counted(row, &mut self.files[file], path)? else { continue };
             match rec.map_err(rejection).and_then(|f| self.reading(&f, code, origin(file, line))) {
-                Ok(r) => self.sorter.push(r)?,
+                Ok(r) => {
+                    self.check_seconds(r.time_s(), path, line)?;
+                    self.sorter.push(r)?;
+                }
                 Err((reason, detail)) => self.log.reject(&mut self.files[file], line, reason, detail)?,
             }
         }
@@ -315,10 +329,31 @@ impl Matcher {
     /// Parses and checks a vehicle- or RSU-log record, in the order of [`RejectReason`].
     fn reading(&self, f: &LogFields<'_>, code: u64, origin: u64) -> std::result::Result<Rec, (RejectReason, String)> {
         let mac = f.mac().map_err(rejection)?;
-        let time = f.timestamp().map_err(rejection)?;
+        let time = f.timestamp_in(self.config.time_unit).map_err(rejection)?;
         let rsu = self.known(f.rsu(), "rsu")?;
         let rssi = self.rssi(f.rssi())?;
         Ok(Rec::new(code, mac.0, time, rsu, rssi, origin))
+    }
+
+    /// Stops the run at a time that cannot be seconds (Unix milliseconds or nanoseconds
+    /// read as seconds): matched as they are, such readings would be 1000 times too far
+    /// apart to merge, and every instant would become its own snapshot.
+    fn check_seconds(&self, time_s: f64, path: &str, line: u64) -> Result<()> {
+        if time_s.abs() < MAX_PLAUSIBLE_SECONDS {
+            return Ok(());
+        }
+        let raw = time_s * self.config.time_unit.per_second();
+        Err(Error::TimeUnit {
+            path: path.to_owned(),
+            line,
+            value: cv2x_rss_model::error::readable(raw),
+            unit: self.config.time_unit,
+            guess: TimeUnit::guess(time_s).map(|g| {
+                // The unit relative to the one given: ms read as s, ns read as ms, …
+                let factor = g.per_second() * self.config.time_unit.per_second();
+                TimeUnit::ALL.into_iter().find(|u| (u.per_second() - factor).abs() < 0.5).unwrap_or(g)
+            }),
+        })
     }
 
     /// An RSU id field that parsed, if the RSU is in the table.

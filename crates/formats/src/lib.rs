@@ -69,7 +69,7 @@ pub use logs::{
 };
 pub use rsu_table::{CoordinateKind, OutputPosition, RsuEntry, RsuTable, write_rsus};
 pub use snapshots::{MatchedSnapshot, SNAPSHOT_HEADER, SnapshotWriter, Sources, read_snapshots};
-pub use time::{TimestampError, parse_timestamp};
+pub use time::{TimeUnit, TimestampError, parse_timestamp, parse_timestamp_in};
 pub use track::{
     TrackPositions, TrackWriter, read_positions, read_positions_path, read_track, read_track_path, write_track,
 };

@@ -24,7 +24,6 @@ use cv2x_rss_model::{Beacon, MacAddress, RsuId};
 use crate::error::{Error, Result};
 use crate::fields::{Columns, NumberError, parse_mac, parse_number, parse_rsu_id, show};
 use crate::lines::{CsvFile, Fields, Row};
-use crate::time::parse_timestamp;
 
 /// Which kind of log a file is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
@@ -155,17 +154,26 @@ impl LogFields<'_> {
         parse_mac(f).ok_or_else(|| FieldError::new(FieldErrorKind::Mac, format!("mac = `{}`", show(f))))
     }
 
-    /// The `timestamp` field, in seconds ([`parse_timestamp`]).
+    /// The `timestamp` field, in seconds ([`parse_timestamp`](crate::time::parse_timestamp)).
     ///
     /// # Errors
     /// [`FieldErrorKind::Timestamp`].
     pub fn timestamp(&self) -> std::result::Result<f64, FieldError> {
+        self.timestamp_in(crate::time::TimeUnit::Seconds)
+    }
+
+    /// The `timestamp` field, numeric values in `unit`, in seconds
+    /// ([`parse_timestamp_in`](crate::time::parse_timestamp_in)).
+    ///
+    /// # Errors
+    /// [`FieldErrorKind::Timestamp`].
+    pub fn timestamp_in(&self, unit: crate::time::TimeUnit) -> std::result::Result<f64, FieldError> {
         let f = self.field(if self.kind == LogKind::Beacons { 2 } else { 1 });
         let bad = |why: &dyn std::fmt::Display| {
             FieldError::new(FieldErrorKind::Timestamp, format!("timestamp = `{}`: {why}", show(f)))
         };
         let s = std::str::from_utf8(f).map_err(|_| bad(&"not UTF-8"))?;
-        parse_timestamp(s).map_err(|e| bad(&e))
+        crate::time::parse_timestamp_in(s, unit).map_err(|e| bad(&e))
     }
 
     /// The `rsu` field (vehicle and RSU logs).

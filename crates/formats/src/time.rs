@@ -92,6 +92,94 @@ pub fn parse_timestamp(s: &str) -> Result<f64, TimestampError> {
     if v.is_finite() { Ok(v + 0.0) } else { Err(TimestampError::NonFinite) }
 }
 
+/// The unit of a log's numeric timestamps (ISO-8601 date-times are absolute and never
+/// scaled). Logs exported from other systems often count Unix milliseconds or
+/// nanoseconds; read as seconds they would be 1000 or 10⁹ times too far apart.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum TimeUnit {
+    /// Seconds (the default).
+    #[default]
+    Seconds,
+    /// Milliseconds.
+    Milliseconds,
+    /// Microseconds.
+    Microseconds,
+    /// Nanoseconds.
+    Nanoseconds,
+}
+
+impl TimeUnit {
+    /// Every unit, coarsest first.
+    pub const ALL: [TimeUnit; 4] =
+        [TimeUnit::Seconds, TimeUnit::Milliseconds, TimeUnit::Microseconds, TimeUnit::Nanoseconds];
+
+    /// How many of this unit make a second.
+    pub fn per_second(self) -> f64 {
+        match self {
+            TimeUnit::Seconds => 1.0,
+            TimeUnit::Milliseconds => 1e3,
+            TimeUnit::Microseconds => 1e6,
+            TimeUnit::Nanoseconds => 1e9,
+        }
+    }
+
+    /// The short name (`s`, `ms`, `us`, `ns`), as `cv2x-loca --time-unit` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            TimeUnit::Seconds => "s",
+            TimeUnit::Milliseconds => "ms",
+            TimeUnit::Microseconds => "us",
+            TimeUnit::Nanoseconds => "ns",
+        }
+    }
+
+    /// The unit a numeric timestamp read as seconds most likely has, when it cannot be
+    /// seconds (see [`MAX_PLAUSIBLE_SECONDS`]): the one that puts it in the years
+    /// 1973–5138 of Unix time. `None` if the value is plausible seconds or no unit
+    /// fits.
+    pub fn guess(seconds: f64) -> Option<TimeUnit> {
+        if seconds.abs() < MAX_PLAUSIBLE_SECONDS {
+            return None;
+        }
+        TimeUnit::ALL[1..].iter().copied().find(|u| {
+            let s = seconds.abs() / u.per_second();
+            (1e8..MAX_PLAUSIBLE_SECONDS).contains(&s)
+        })
+    }
+}
+
+impl fmt::Display for TimeUnit {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The largest magnitude a timestamp in seconds may have: 10¹¹ s after the Unix epoch
+/// is the year 5138. Unix *milliseconds* of today (1.7·10¹²) are beyond it, so a log
+/// in milliseconds or nanoseconds read as seconds is refused instead of giving
+/// instants 1000 times too far apart.
+pub const MAX_PLAUSIBLE_SECONDS: f64 = 1e11;
+
+/// [`parse_timestamp`] with numeric values in `unit` (ISO-8601 date-times are not
+/// scaled). The result is seconds.
+///
+/// # Errors
+/// As [`parse_timestamp`].
+///
+/// # Examples
+/// ```
+/// use cv2x_formats::time::{TimeUnit, parse_timestamp, parse_timestamp_in};
+/// assert_eq!(parse_timestamp_in("1680000000125", TimeUnit::Milliseconds), parse_timestamp("1680000000.125"));
+/// assert_eq!(parse_timestamp_in("2023-03-28T10:40:00Z", TimeUnit::Nanoseconds), Ok(1_680_000_000.0));
+/// ```
+pub fn parse_timestamp_in(s: &str, unit: TimeUnit) -> Result<f64, TimestampError> {
+    let v = parse_timestamp(s)?;
+    let t = s.trim_ascii().as_bytes();
+    let iso = t.len() >= 5 && t[..4].iter().all(u8::is_ascii_digit) && t[4] == b'-';
+    if iso || unit == TimeUnit::Seconds { Ok(v) } else { Ok(v / unit.per_second() + 0.0) }
+}
+
 /// Days from 1970-01-01 to the proleptic-Gregorian date `y-m-d` (negative before it).
 ///
 /// Howard Hinnant's `days_from_civil` (public-domain "chrono-Compatible Low-Level Date
