@@ -200,3 +200,65 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     ]);
     fails_with(&out, &["--p0", "rsus_nop0.csv:2"]);
 }
+
+/// Every key of the `--config` file changes the track it names (or, for `fallback`,
+/// which only acts on a failed coarse fix, is covered by the facade's unit tests):
+/// each case runs the same logs with a configuration that differs from a reference one
+/// in that key alone, and the track must differ.
+#[test]
+fn every_config_key_changes_the_output() {
+    let dir = simulated("keys");
+    // An RSU table without p0_dbm, so that the nominal P0 of the file is used.
+    let table = std::fs::read_to_string(dir.join("rsus.csv")).unwrap();
+    let stripped: String =
+        table.lines().map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_owned() + "\n").collect();
+    assert!(stripped.starts_with("rsu,x,y\n"), "{stripped}");
+    std::fs::write(dir.join("rsus_nop0.csv"), stripped).unwrap();
+    let track = |name: &str, config: &str| -> String {
+        let cfg = dir.join(format!("{name}.toml"));
+        std::fs::write(&cfg, config).unwrap();
+        let out_path = dir.join(format!("{name}.csv"));
+        let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+        let out = run(&[
+            "localize",
+            "--rsus",
+            &p("rsus_nop0.csv"),
+            "--log",
+            &p("vehicle_log.csv"),
+            "--rsu-log",
+            &p("rsu_log.csv"),
+            "--beacons",
+            &p("beacons.csv"),
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out_path.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        std::fs::read_to_string(&out_path).unwrap()
+    };
+    let base = "p0_dbm = -25.0\ngamma = 2.7\n";
+    let reference = track("reference", base);
+    let ekf = format!("{base}method = \"LS-EKF\"\n");
+    // CV2X-LOCA replaces the nominal γ of every RSU by its C-RSU estimate: the nominal
+    // γ matters to the methods without stage 3.
+    let lls = format!("{base}method = \"LLS\"\n");
+    for (key, config, against) in [
+        ("method", format!("{base}method = \"LLS\"\n"), None),
+        ("p0_dbm", "p0_dbm = -30.0\ngamma = 2.7\n".to_owned(), None),
+        ("gamma", "p0_dbm = -25.0\ngamma = 3.2\nmethod = \"LLS\"\n".to_owned(), Some(lls.clone())),
+        ("sigma_db", format!("{ekf}sigma_db = 6.0\n"), Some(ekf.clone())),
+        ("tolerance_ms", format!("{base}tolerance_ms = 0.5\n"), None),
+        ("preset", format!("{base}[pipeline]\npreset = \"tuned\"\n"), None),
+        ("correction", format!("{base}[pipeline]\ncorrection = false\n"), None),
+        ("correction_method", format!("{base}[pipeline]\ncorrection_method = \"least_squares\"\n"), None),
+        ("penalty", format!("{base}[pipeline]\npenalty = \"l2\"\n"), None),
+        ("tracking", format!("{base}[pipeline]\ntracking = false\n"), None),
+        ("tracker", format!("{base}[pipeline]\ntracker = \"cvlc\"\n"), None),
+        ("gate_probability", format!("{base}[pipeline]\ngate_probability = 0.9\n"), None),
+    ] {
+        let against = against.map_or_else(|| reference.clone(), |c| track(&format!("{key}-ref"), &c));
+        // (Compared as a bool: the tracks are too long for an assertion message.)
+        assert!(track(key, &config) != against, "`{key}` did not change the track");
+    }
+}
