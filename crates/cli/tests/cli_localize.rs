@@ -94,8 +94,8 @@ fn every_listed_method_runs_from_the_cli() {
         .lines()
         .filter_map(|l| l.split_whitespace().next().map(str::to_owned))
         .collect();
-    // Table III's twelve, CV2X-LOCA-tuned and -authors, and the three ablations.
-    assert_eq!(names.len(), 17);
+    // Table III's twelve, CV2X-LOCA-tuned, -authors and -RSS, and the three ablations.
+    assert_eq!(names.len(), 18);
     // Calibration pairs for GRNN-UKF and CF-LS-UKF: the reference curve, noise-free.
     let calibration = dir.join("pairs.csv");
     let mut pairs = String::from("rssi,distance\n");
