@@ -18,7 +18,7 @@ mod family;
 
 use std::collections::BTreeMap;
 
-use cv2x_sdp_coarse::{Formulation, Penalty, SdpConfig, SdpEstimator, TieBreak};
+use cv2x_sdp_coarse::{Formulation, Penalty, SdpConfig, SdpEstimator, SolverStatus, TieBreak};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -40,6 +40,10 @@ fn main() {
         .expect("valid configuration");
     let mut statuses: BTreeMap<(String, String), u64> = BTreeMap::new();
     let mut worst_value: f64 = 0.0;
+    let mut worst_value_at = (0u64, String::new());
+    // The same over the pairs where both solvers reached the full tolerance.
+    let mut worst_solved: f64 = 0.0;
+    let mut above_target = 0u64;
     let mut distances: Vec<f64> = Vec::new();
     let mut worst_cases: Vec<(f64, u64, String)> = Vec::new();
     let mut iters = (0u64, 0u64);
@@ -62,7 +66,16 @@ fn main() {
             iters.0 += u64::from(a.iterations);
             iters.1 += u64::from(b.iterations);
             let rel = (a.lower_bound - b.lower_bound).abs() / a.lower_bound.abs().max(b.lower_bound.abs());
-            worst_value = worst_value.max(rel);
+            if rel > worst_value {
+                worst_value = rel;
+                worst_value_at = (k, format!("{:?}/{:?}", a.status, b.status));
+            }
+            if a.status == SolverStatus::Solved && b.status == SolverStatus::Solved {
+                worst_solved = worst_solved.max(rel);
+            }
+            if rel > 1e-7 {
+                above_target += 1;
+            }
             let d = nalgebra::distance(&a.position, &b.position);
             distances.push(d);
             worst_cases.push((d, k, format!("{:?} N={} σ={:.1} utm={}", c.kind, c.n, c.sigma_db, c.utm)));
@@ -78,7 +91,10 @@ fn main() {
         println!("  {a:>14} {b:>14}  {n}");
     }
     println!("dedicated fixes produced by the Clarabel fallback: {fallbacks}");
-    println!("largest relative difference of f(μ̂): {worst_value:.2e}");
+    println!(
+        "largest relative difference of f(μ̂): {worst_value:.2e} (instance {}, {}); both Solved: {worst_solved:.2e}; above 1e-7: {above_target}",
+        worst_value_at.0, worst_value_at.1
+    );
     distances.sort_by(f64::total_cmp);
     let q = |p: f64| distances.get(((distances.len() as f64 - 1.0) * p) as usize).copied().unwrap_or(f64::NAN);
     println!(

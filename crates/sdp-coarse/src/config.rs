@@ -55,8 +55,9 @@ pub enum Formulation {
     /// The exact second-order-cone form solved by this crate's dedicated dense
     /// interior-point method (the default; pure Rust, no allocation in the solver):
     /// the program of [`Formulation::SecondOrderCone`], row for row, with the Newton
-    /// system reduced to a dense 5 × 5 matrix for ℓ∞. About 20× faster than Clarabel on
-    /// the same program (`docs/performance.md`).
+    /// system reduced to a dense 5 × 5 matrix for ℓ∞ (fixed-size stack arrays up to 16
+    /// readings). Faster than Clarabel on the same program (measured ratios in
+    /// `docs/performance.md`); falls back to Clarabel for a program it cannot solve.
     #[default]
     Dedicated,
     /// The exact second-order-cone form solved by Clarabel. Each 2×2 LMI of Eq. 15 is

@@ -45,8 +45,11 @@
 //! `socp` module), so the ℓ∞ program has 5 variables and three cone blocks whatever N.
 //! - [`Formulation::Dedicated`] (default): that program solved by this crate's small
 //!   dense primal–dual interior-point method (Nesterov–Todd scaling, Mehrotra
-//!   predictor–corrector, normal equations of size 5 for ℓ∞), with a per-thread
-//!   workspace: no allocation in the solver.
+//!   predictor–corrector, normal equations of size 5 for ℓ∞). ℓ∞ snapshots of up to 16
+//!   readings use a fixed-shape version on stack arrays (no allocation, no workspace);
+//!   ℓ1/ℓ2 a per-thread workspace (no allocation after the first fix of a shape). If it
+//!   stops without a fix, that program is solved by Clarabel instead (the fallback;
+//!   [`SdpFix::formulation`] then says `SecondOrderCone`).
 //! - [`Formulation::SecondOrderCone`]: the same program, entry for entry, solved by
 //!   Clarabel (the cross-check reference; `tests/crosscheck.rs`).
 //! - [`Formulation::PsdCone`]: the literal SDP with Clarabel's PSD cone, behind the
