@@ -35,6 +35,25 @@ pub enum Error {
         /// The underlying I/O error.
         error: std::io::Error,
     },
+    /// The run would not fit in the memory budget (checked before anything is
+    /// allocated; see [`Footprint`](crate::footprint::Footprint)).
+    #[error(
+        "the run would need {} of memory ({} instants × {} vehicle(s) × {} RSUs heard, {} RSUs, {} beacons), \
+         over the budget of {}: shorten the road or the duration, use fewer vehicles, a higher speed or a longer Δt",
+        crate::footprint::readable_bytes(footprint.bytes),
+        crate::footprint::approx(footprint.instants),
+        crate::footprint::approx(footprint.vehicles),
+        crate::footprint::approx(footprint.heard),
+        crate::footprint::approx(footprint.rsus),
+        crate::footprint::approx(footprint.beacons),
+        crate::footprint::readable_budget(*budget_bytes)
+    )]
+    TooLarge {
+        /// The size of the run.
+        footprint: crate::footprint::Footprint,
+        /// The budget (bytes).
+        budget_bytes: u64,
+    },
     /// A scenario parameter outside its admissible range (negative speed, N < 3, …; the
     /// name is the parameter's key as written in the scenario TOML, e.g.
     /// `road.rsu_spacing_m`), or another error of the shared model types.

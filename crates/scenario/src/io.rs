@@ -27,28 +27,40 @@ impl Simulation {
     /// [`Error::Io`] naming the file; [`Error::Serialize`] for the scenario.
     pub fn write_dir(&self, dir: &Path) -> Result<Vec<PathBuf>> {
         std::fs::create_dir_all(dir).map_err(|error| Error::Io { path: dir.to_owned(), error })?;
-        let p0 = self.scenario.environment.p0_dbm;
-        let toml = self.scenario.to_toml_string()?;
         let mut paths = Vec::with_capacity(OUTPUT_FILES.len());
         for name in OUTPUT_FILES {
             let path = dir.join(name);
             let io = |error| Error::Io { path: path.clone(), error };
             let mut w = BufWriter::new(File::create(&path).map_err(io)?);
-            match name {
-                "rsus.csv" => write_rsus(&mut w, &self.rsus, p0),
-                "vehicle_log.csv" => write_vehicle_log(&mut w, &self.vehicle_log),
-                "rsu_log.csv" => write_rsu_log(&mut w, &self.rsu_log),
-                "beacons.csv" => write_beacons(&mut w, &self.beacons),
-                "truth.csv" => write_truth(&mut w, &self.truth),
-                "rsu_truth.csv" => write_rsu_truth(&mut w, &self.rsu_truth),
-                _ => writeln!(w, "# Resolved scenario of a cv2x-loca simulate run (seed {}).", self.seed)
-                    .and_then(|()| w.write_all(toml.as_bytes())),
-            }
-            .and_then(|()| w.flush())
-            .map_err(io)?;
+            self.write_output(name, &mut w).and_then(|()| w.flush()).map_err(io)?;
             paths.push(path);
         }
         Ok(paths)
+    }
+
+    /// Writes the output file `name` (one of [`OUTPUT_FILES`]) to `w`: what
+    /// [`Simulation::write_dir`] puts in `dir/name`, for a caller that writes its files
+    /// its own way (atomically, say).
+    ///
+    /// # Errors
+    /// What `w` returns; [`std::io::ErrorKind::InvalidInput`] for a name not in
+    /// [`OUTPUT_FILES`].
+    pub fn write_output(&self, name: &str, w: &mut impl Write) -> std::io::Result<()> {
+        let p0 = self.scenario.environment.p0_dbm;
+        match name {
+            "rsus.csv" => write_rsus(&mut *w, &self.rsus, p0),
+            "vehicle_log.csv" => write_vehicle_log(&mut *w, &self.vehicle_log),
+            "rsu_log.csv" => write_rsu_log(&mut *w, &self.rsu_log),
+            "beacons.csv" => write_beacons(&mut *w, &self.beacons),
+            "truth.csv" => write_truth(&mut *w, &self.truth),
+            "rsu_truth.csv" => write_rsu_truth(&mut *w, &self.rsu_truth),
+            "scenario.toml" => {
+                let toml = self.scenario.to_toml_string().map_err(std::io::Error::other)?;
+                writeln!(w, "# Resolved scenario of a cv2x-loca simulate run (seed {}).", self.seed)
+                    .and_then(|()| w.write_all(toml.as_bytes()))
+            }
+            _ => Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("no output file {name}"))),
+        }
     }
 }
 

@@ -42,6 +42,7 @@
 pub mod calibration;
 pub mod environment;
 pub mod error;
+pub mod footprint;
 pub mod io;
 pub mod road;
 pub mod scenario;
@@ -55,8 +56,9 @@ pub use crate::scenario::{
 pub use calibration::{CalibrationPair, calibration_pairs};
 pub use environment::Environment;
 pub use error::{Error, Result};
+pub use footprint::{DEFAULT_MEMORY_BUDGET_BYTES, Footprint};
 pub use road::{HearingConfig, RoadConfig, RsuIndex, RsuLayout, RsuSpec};
-pub use simulate::{RsuRecord, RsuTruth, Simulation, TruthPoint, VehicleRecord, simulate};
+pub use simulate::{RsuRecord, RsuTruth, Simulation, TruthPoint, VehicleRecord, simulate, simulate_with_budget};
 pub use trajectory::{GeometryLocation, Plan, Trajectory};
 
 #[cfg(doctest)]

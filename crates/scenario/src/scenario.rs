@@ -211,6 +211,14 @@ impl Scenario {
     /// # Errors
     /// [`Error::Io`] if it cannot be read; as [`Scenario::from_toml_str`] otherwise.
     pub fn from_file(path: &Path) -> Result<Self> {
+        if path.is_dir() {
+            return Err(Error::Io {
+                path: path.to_owned(),
+                error: std::io::Error::other(
+                    "is a directory, not a scenario file (give a preset name or a .toml file)",
+                ),
+            });
+        }
         let text = std::fs::read_to_string(path).map_err(|error| Error::Io { path: path.to_owned(), error })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
@@ -227,7 +235,7 @@ impl Scenario {
         }
         let path = Path::new(spec);
         let looks_like_path = spec.contains('/') || spec.contains('\\') || spec.ends_with(".toml");
-        if looks_like_path || path.is_file() {
+        if looks_like_path || path.exists() {
             Self::from_file(path)
         } else {
             Err(Error::UnknownPreset { name: spec.to_owned(), valid: preset_names().join(", ") })

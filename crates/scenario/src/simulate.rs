@@ -132,7 +132,8 @@ struct Link {
 /// # Errors
 /// [`Error::Model`] with an invalid parameter for an invalid scenario, a road too short
 /// for three RSUs, or more anchors than other RSUs, or should the path-loss parameters
-/// be rejected by `rss-model`.
+/// be rejected by `rss-model`; [`Error::TooLarge`] for a run beyond
+/// [`DEFAULT_MEMORY_BUDGET_BYTES`](crate::DEFAULT_MEMORY_BUDGET_BYTES) (4 GiB).
 ///
 /// # Example
 /// ```
@@ -142,6 +143,16 @@ struct Link {
 /// # Ok::<(), cv2x_scenario::Error>(())
 /// ```
 pub fn simulate(scenario: &Scenario, seed: u64) -> Result<Simulation> {
+    simulate_with_budget(scenario, seed, crate::footprint::DEFAULT_MEMORY_BUDGET_BYTES)
+}
+
+/// [`simulate`] with another memory budget (bytes): a run whose
+/// [`Footprint`](crate::Footprint) exceeds it is refused before anything is allocated.
+///
+/// # Errors
+/// As [`simulate`]; [`Error::TooLarge`] beyond the budget.
+pub fn simulate_with_budget(scenario: &Scenario, seed: u64, budget_bytes: u64) -> Result<Simulation> {
+    crate::footprint::Footprint::of(scenario)?.check(budget_bytes)?;
     let rsus = checked_rsus(scenario)?;
     let nominal = scenario.environment.nominal_model()?;
     let rsu_truth = draw_rsu_truth(scenario, seed, &rsus);

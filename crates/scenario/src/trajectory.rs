@@ -130,10 +130,10 @@ impl Trajectory {
     /// The same trajectory at another speed.
     ///
     /// # Errors
-    /// [`Error::Model`] (an invalid parameter) (`trajectory.speed_kmh`) for a non-positive speed or a
+    /// [`Error::Model`] (an invalid parameter) (`trajectory.speed_kmh`) for a speed outside (0, 500] km/h or a
     /// static trajectory.
     pub fn with_speed_kmh(self, v: f64) -> Result<Self> {
-        positive("trajectory.speed_kmh", v)?;
+        speed(v)?;
         match self {
             Trajectory::Straight { lane, .. } => Ok(Trajectory::Straight { lane, speed_kmh: v }),
             Trajectory::LaneChange { from_lane, to_lane, start_x_m, end_x_m, .. } => {
@@ -160,12 +160,12 @@ impl Trajectory {
         match *self {
             Trajectory::Straight { lane, speed_kmh } => {
                 lane_ok("trajectory.lane", lane)?;
-                positive("trajectory.speed_kmh", speed_kmh)
+                speed(speed_kmh)
             }
             Trajectory::LaneChange { from_lane, to_lane, start_x_m, end_x_m, speed_kmh } => {
                 lane_ok("trajectory.from_lane", from_lane)?;
                 lane_ok("trajectory.to_lane", to_lane)?;
-                positive("trajectory.speed_kmh", speed_kmh)?;
+                speed(speed_kmh)?;
                 crate::road::non_negative("trajectory.start_x_m", start_x_m)?;
                 crate::road::finite("trajectory.end_x_m", end_x_m)?;
                 if end_x_m <= start_x_m {
@@ -221,6 +221,19 @@ impl Trajectory {
             }
         })
     }
+}
+
+/// The highest accepted speed (km/h): faster than any road vehicle.
+pub const MAX_SPEED_KMH: f64 = 500.0;
+
+/// A speed in (0, [`MAX_SPEED_KMH`]] km/h. (A tiny speed is accepted here; the run's
+/// [`Footprint`](crate::Footprint) refuses one that would need too many instants.)
+fn speed(v: f64) -> Result<()> {
+    positive("trajectory.speed_kmh", v)?;
+    if v > MAX_SPEED_KMH {
+        return Err(Error::invalid("trajectory.speed_kmh", v, "must be within (0, 500] km/h"));
+    }
+    Ok(())
 }
 
 /// A trajectory resolved on a road: the position as a function of time.

@@ -1,9 +1,14 @@
 //! `cv2x-loca simulate`: run a scenario (a built-in preset or a TOML file) and write the
 //! RSU table, the vehicle and RSU logs, the beacons, the truth and the resolved scenario.
 
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
-use cv2x_scenario::{DtPreset, Scenario};
+use anyhow::Context;
+
+use crate::output::{Output, refuse_inputs_as_outputs};
+
+use cv2x_scenario::{DtPreset, Footprint, Scenario};
 
 /// The named sampling intervals.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -35,6 +40,10 @@ pub struct SimulateArgs {
     /// Override the number of vehicles.
     #[arg(long, value_name = "COUNT")]
     pub vehicles: Option<u32>,
+    /// Refuse a run that would hold more than this much memory (MiB), before
+    /// allocating anything.
+    #[arg(long, value_name = "MIB", default_value_t = 4096)]
+    pub memory_budget_mib: u64,
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -63,9 +72,34 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if let Some(n) = args.vehicles {
         s = s.with_vehicles(n)?;
     }
-    let sim = cv2x_scenario::simulate(&s, args.seed)?;
-    let paths = sim.write_dir(&args.out)?;
-    println!(
+    let budget = args.memory_budget_mib.checked_mul(1 << 20).filter(|&b| b > 0).ok_or_else(|| {
+        anyhow::anyhow!("--memory-budget-mib must be within [1, {}], got {}", u64::MAX >> 20, args.memory_budget_mib)
+    })?;
+    // The scenario file may not be one of the files the run writes.
+    let outputs: Vec<(String, PathBuf)> = cv2x_scenario::io::OUTPUT_FILES
+        .iter()
+        .map(|n| (format!("--out {}", args.out.display()), args.out.join(n)))
+        .collect();
+    let outputs: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (f.as_str(), p.as_path())).collect();
+    refuse_inputs_as_outputs(&outputs, &[("--scenario", Path::new(&args.scenario))])?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("--out {}: cannot create the directory", args.out.display()))?;
+    let footprint = Footprint::of(&s)?;
+    footprint.check(budget).map_err(|e| anyhow::anyhow!("{e} (--memory-budget-mib {})", args.memory_budget_mib))?;
+    let sim = cv2x_scenario::simulate_with_budget(&s, args.seed, budget)?;
+    // Each file is written atomically: an interrupted or failed run leaves the earlier
+    // file of that name, never a truncated one.
+    let mut paths = Vec::new();
+    for name in cv2x_scenario::io::OUTPUT_FILES {
+        let path = args.out.join(name);
+        let mut file = Output::create(&path)?;
+        sim.write_output(name, &mut file).with_context(|| format!("writing {}", path.display()))?;
+        file.commit()?;
+        paths.push(path);
+    }
+    let mut out = crate::output::stdout();
+    writeln!(
+        out,
         "simulated `{}` (seed {}): {} RSUs, {} vehicle(s), {} instants, {} snapshots, {} vehicle-log / {} RSU-log rows, {} beacons",
         s.name,
         args.seed,
@@ -76,9 +110,9 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         sim.vehicle_log.len(),
         sim.rsu_log.len(),
         sim.beacons.len()
-    );
+    )?;
     for p in paths {
-        println!("  wrote {}", p.display());
+        writeln!(out, "  wrote {}", p.display())?;
     }
     Ok(())
 }
