@@ -88,7 +88,7 @@ impl Localizer {
         let kind = match self {
             Localizer::Pipeline(p) => {
                 let corrected = p.correct(&context.nominal, &context.beacons)?;
-                PreparedKind::Pipeline { pipeline: p.clone(), corrected }
+                PreparedKind::Pipeline { pipeline: Box::new(p.clone()), corrected }
             }
             Localizer::Baseline(m) => {
                 cv2x_baselines::build(*m, &context.inputs)?;
@@ -128,8 +128,8 @@ pub struct Prepared {
 pub enum PreparedKind {
     /// A pipeline with its stage-3 result.
     Pipeline {
-        /// The pipeline.
-        pipeline: Pipeline,
+        /// The pipeline (boxed: its settings are large beside the other variants).
+        pipeline: Box<Pipeline>,
         /// Its corrected deployment.
         corrected: Corrected,
     },
