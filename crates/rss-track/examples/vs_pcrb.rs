@@ -55,10 +55,18 @@ fn variants(road: &Road) -> Vec<Variant> {
         Variant { name: "no road prior (the facade's default)", config: RssTrackConfig::default(), gamma_se: true },
         Variant { name: "no Gaussian-sum start", config: RssTrackConfig { start_bank: None, ..d() }, gamma_se: true },
         Variant { name: "EKF: 1 iteration", config: RssTrackConfig { iterations: 1, ..d() }, gamma_se: true },
-        Variant { name: "Gaussian likelihood (no Huber)", config: RssTrackConfig { huber_k: None, ..d() }, gamma_se: true },
+        Variant {
+            name: "Gaussian likelihood (no Huber)",
+            config: RssTrackConfig { huber_k: None, ..d() },
+            gamma_se: true,
+        },
         Variant { name: "no power-offset state", config: RssTrackConfig { power_offset: None, ..d() }, gamma_se: true },
         Variant { name: "no se(γ̂) propagation", config: d(), gamma_se: false },
-        Variant { name: "updates only with ≥ 3 readings", config: RssTrackConfig { min_readings: 3, ..d() }, gamma_se: true },
+        Variant {
+            name: "updates only with ≥ 3 readings",
+            config: RssTrackConfig { min_readings: 3, ..d() },
+            gamma_se: true,
+        },
         Variant { name: "no divergence restart", config: RssTrackConfig { divergence: None, ..d() }, gamma_se: true },
     ]
 }
@@ -260,7 +268,11 @@ fn main() -> Result<(), AnyError> {
             "--runs" => runs = args.next().ok_or("--runs needs a value")?.parse()?,
             "--cases" => only = Some(args.next().ok_or("--cases needs a value")?),
             "--obu-offset-db" => obu_offset_db = args.next().ok_or("--obu-offset-db needs a value")?.parse()?,
-            other => return Err(format!("unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X)").into()),
+            other => {
+                return Err(
+                    format!("unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X)").into()
+                );
+            }
         }
     }
     if runs == 0 {
@@ -328,7 +340,8 @@ fn main() -> Result<(), AnyError> {
     println!("| case | with the offset state: RMSE (ratio) | p95 | without: RMSE (ratio) | p95 |");
     println!("|---|---|---|---|---|");
     for r in &mut results {
-        let (on_rmse, on_ratio, on_p95) = (r.offset_on.rmse(), r.offset_on.rmse() / r.offset_on.bound_rmse(), r.offset_on.p95());
+        let (on_rmse, on_ratio, on_p95) =
+            (r.offset_on.rmse(), r.offset_on.rmse() / r.offset_on.bound_rmse(), r.offset_on.p95());
         let off = &mut r.offset_off;
         println!(
             "| {} | {:.2} ({:.2}) | {:.2} | {:.2} ({:.2}) | {:.2} |",

@@ -64,7 +64,11 @@ pub fn matching_pcrb(epochs: &[Epoch], truth: &[Position], config: &RssTrackConf
     if config.power_offset.is_some() { run::<5>(epochs, truth, config) } else { run::<4>(epochs, truth, config) }
 }
 
-fn run<const D: usize>(epochs: &[Epoch], truth: &[Position], config: &RssTrackConfig) -> Result<Vec<Option<BoundStep>>> {
+fn run<const D: usize>(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+) -> Result<Vec<Option<BoundStep>>> {
     let drift = config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s);
     let mut bound: Option<SMatrix<f64, D, D>> = None;
     let mut previous: Option<f64> = None;

@@ -271,7 +271,11 @@ impl RssTrackConfig {
         if let Some(b) = &self.start_bank {
             param::at_least("start_bank.hypotheses", b.hypotheses, 1)?;
             if b.hypotheses > 15 {
-                return Err(Error::invalid_text("start_bank.hypotheses", b.hypotheses.to_string(), "must be at most 15"));
+                return Err(Error::invalid_text(
+                    "start_bank.hypotheses",
+                    b.hypotheses.to_string(),
+                    "must be at most 15",
+                ));
             }
             param::positive("start_bank.component_sigma_mps", b.component_sigma_mps)?;
         }
@@ -332,17 +336,11 @@ mod tests {
         bad(RssTrackConfig { min_readings: 0, ..Default::default() }, "min_readings");
         bad(RssTrackConfig { accel_sigma_mps2: [-1.0, 1.0], ..Default::default() }, "accel_sigma_x_mps2");
         bad(
-            RssTrackConfig {
-                initial: InitialSigma { position_m: 0.0, ..Default::default() },
-                ..Default::default()
-            },
+            RssTrackConfig { initial: InitialSigma { position_m: 0.0, ..Default::default() }, ..Default::default() },
             "initial.position_m",
         );
         bad(
-            RssTrackConfig {
-                divergence: Some(Divergence { probability: 1.0, duration_s: 1.0 }),
-                ..Default::default()
-            },
+            RssTrackConfig { divergence: Some(Divergence { probability: 1.0, duration_s: 1.0 }), ..Default::default() },
             "divergence.probability",
         );
         bad(RssTrackConfig::default().with_gamma_std_errors([(RsuId(1), -0.1)]), "gamma_std_error");

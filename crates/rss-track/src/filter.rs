@@ -168,11 +168,7 @@ fn pass<const D: usize>(
     Ok(Pass { info, grad, downweighted })
 }
 
-fn data_cost<const D: usize>(
-    x: &SVector<f64, D>,
-    readings: &[Observation],
-    s: &UpdateSettings<'_>,
-) -> Result<f64> {
+fn data_cost<const D: usize>(x: &SVector<f64, D>, readings: &[Observation], s: &UpdateSettings<'_>) -> Result<f64> {
     let mut c = 0.0;
     for o in readings {
         let l = linearise(x, o, s.gamma_std_errors.get(&o.rsu).copied())?;
@@ -192,7 +188,11 @@ fn data_cost<const D: usize>(
 /// [`Error::NonFinite`] for a non-finite RSSI or RSU coordinate;
 /// [`Error::InvalidParameter`] (`sigma_db`) for σ = 0; [`Error::SingularInformation`]
 /// if the prior or the posterior is not positive definite (the caller resets).
-pub fn update<const D: usize>(prior: &Gaussian<D>, readings: &[Observation], s: &UpdateSettings<'_>) -> Result<Updated<D>> {
+pub fn update<const D: usize>(
+    prior: &Gaussian<D>,
+    readings: &[Observation],
+    s: &UpdateSettings<'_>,
+) -> Result<Updated<D>> {
     for o in readings {
         if !o.rssi_dbm.is_finite() {
             return Err(Error::NonFinite { name: "rssi_dbm" });
@@ -276,7 +276,14 @@ pub fn update<const D: usize>(prior: &Gaussian<D>, readings: &[Observation], s: 
     }
     let total = data_cost(&x, readings, s)? + prior_cost(&x);
     let log_likelihood = -0.5 * (total + log_det(prior_chol.l_dirty()) + log_det(a.l_dirty()) + log_r);
-    Ok(Updated { posterior: Gaussian { x, P }, nis, iterations, converged, downweighted: p.downweighted, log_likelihood })
+    Ok(Updated {
+        posterior: Gaussian { x, P },
+        nis,
+        iterations,
+        converged,
+        downweighted: p.downweighted,
+        log_likelihood,
+    })
 }
 
 #[cfg(test)]

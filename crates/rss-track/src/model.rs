@@ -155,7 +155,8 @@ mod tests {
             xp[i] += h;
             let mut xm = x;
             xm[i] -= h;
-            let fd = (linearise(&xp, &obs(m), None).unwrap().mean_dbm - linearise(&xm, &obs(m), None).unwrap().mean_dbm)
+            let fd = (linearise(&xp, &obs(m), None).unwrap().mean_dbm
+                - linearise(&xm, &obs(m), None).unwrap().mean_dbm)
                 / (2.0 * h);
             assert_relative_eq!(l.gradient[i], fd, epsilon = 1e-7);
         }
@@ -184,7 +185,10 @@ mod tests {
         let q5 = process_noise::<5>(2.0, [0.5, 1.0], 0.1);
         assert_relative_eq!(q5[(OFFSET, OFFSET)], 0.02, epsilon = 1e-15);
         let f = transition::<5>(2.0);
-        assert_relative_eq!(f * SVector::<f64, 5>::new(1.0, 2.0, 3.0, -1.0, 4.0), SVector::<f64, 5>::new(5.0, 2.0, 1.0, -1.0, 4.0));
+        assert_relative_eq!(
+            f * SVector::<f64, 5>::new(1.0, 2.0, 3.0, -1.0, 4.0),
+            SVector::<f64, 5>::new(5.0, 2.0, 1.0, -1.0, 4.0)
+        );
     }
 
     #[test]

@@ -70,6 +70,9 @@ struct Component<const D: usize> {
 const PRUNE_WEIGHT: f64 = 1e-4;
 /// The bank collapses to its best hypothesis once that one holds this much weight.
 const COLLAPSE_WEIGHT: f64 = 0.999;
+/// Hypotheses whose means all lie within this squared Mahalanobis distance of the best
+/// one (in its covariance) are merged into one Gaussian.
+const MERGE_MAHALANOBIS2: f64 = 1.0;
 
 /// The tracker for a fixed state dimension `D` (4, or 5 with the power offset).
 #[derive(Debug, Clone)]
@@ -164,7 +167,11 @@ impl<const D: usize> Track<D> {
                 xj[1] = mu;
                 let mut dj = diag;
                 dj[1] = sigma_c * sigma_c;
-                Component { log_weight: -0.5 * mu * mu / spread, g: Gaussian { x: xj, P: SMatrix::from_diagonal(&dj) }, nis: 0.0 }
+                Component {
+                    log_weight: -0.5 * mu * mu / spread,
+                    g: Gaussian { x: xj, P: SMatrix::from_diagonal(&dj) },
+                    nis: 0.0,
+                }
             })
             .collect()
     }
@@ -221,12 +228,27 @@ impl<const D: usize> Track<D> {
             c.log_weight -= ln_total;
         }
         self.bank.retain(|c| c.log_weight.exp() >= PRUNE_WEIGHT);
-        if let Some(i) = self.best()
-            && self.bank[i].log_weight.exp() >= COLLAPSE_WEIGHT
-        {
+        let Some(i) = self.best() else { return };
+        if self.bank[i].log_weight.exp() >= COLLAPSE_WEIGHT {
             let mut only = self.bank[i];
             only.log_weight = 0.0;
             self.bank = vec![only];
+            return;
+        }
+        // Hypotheses that have converged onto the same track (every mean within one
+        // standard deviation of the best, in its metric) are one: merge them by moments.
+        if self.bank.len() > 1
+            && let Some(chol) = crate::filter::positive_definite(&self.bank[i].g.P)
+        {
+            let best = self.bank[i].g.x;
+            let agree = self.bank.iter().all(|c| {
+                let d = c.g.x - best;
+                d.dot(&chol.solve(&d)) < MERGE_MAHALANOBIS2
+            });
+            if agree && let Some(g) = self.mixture() {
+                let nis = self.bank[i].nis;
+                self.bank = vec![Component { log_weight: 0.0, g, nis }];
+            }
         }
     }
 
@@ -234,7 +256,7 @@ impl<const D: usize> Track<D> {
     fn mixture(&self) -> Option<Gaussian<D>> {
         let w: Vec<f64> = self.bank.iter().map(|c| c.log_weight.exp()).collect();
         let sw: f64 = w.iter().sum();
-        if !(sw > 0.0) {
+        if sw.is_nan() || sw <= 0.0 {
             return None;
         }
         let mean = self.bank.iter().zip(&w).fold(SVector::<f64, D>::zeros(), |m, (c, w)| m + c.g.x * (w / sw));
@@ -411,7 +433,13 @@ impl<const D: usize> Track<D> {
 
     fn estimate(&self, t: f64, g: &Gaussian<D>, flags: EstimateFlags) -> Estimate {
         let cov = Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]);
-        Estimate { time_s: t, position: Position::new(g.x[0], g.x[2]), covariance: Some(cov), method: self.method, flags }
+        Estimate {
+            time_s: t,
+            position: Position::new(g.x[0], g.x[2]),
+            covariance: Some(cov),
+            method: self.method,
+            flags,
+        }
     }
 
     fn reset(&mut self) {
@@ -430,7 +458,7 @@ impl<const D: usize> Track<D> {
     fn smoothed(&self) -> Option<Vec<Smoothed>> {
         let h = self.history.as_ref()?;
         Some(
-            smooth(h, |dt| transition::<D>(dt))
+            smooth(h, transition::<D>)
                 .into_iter()
                 .zip(h)
                 .map(|(g, s)| Smoothed {

@@ -1,0 +1,255 @@
+//! Behaviour of [`RssTracker`] on small simulated drives: noise-free convergence, the
+//! Monte-Carlo consistency (NEES) and efficiency against the posterior CRB, one wild
+//! reading, a gap, the power offset, the smoother, and positive-definite covariances
+//! on garbage input. Reference values are the truth, the χ² mean of the NEES and the
+//! bound — never the tracker's own output.
+
+use cv2x_rss_model::{Epoch, Error, EstimateFlags, LogDistance, MacAddress, Observation, Position, RsuId, Tracker};
+use cv2x_rss_track::bound::matching_pcrb;
+use cv2x_rss_track::{RssTrackConfig, RssTracker};
+use nalgebra::{Cholesky, Matrix2, Vector2};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+fn model() -> LogDistance {
+    LogDistance::new(-25.0, 2.7, 1.0, 2.0).unwrap()
+}
+
+/// RSUs every 30 m, alternating sides of a 14 m road (the paper's staggered layout).
+fn rsus() -> Vec<Position> {
+    (0..40).map(|i| Position::new(30.0 * f64::from(i), if i % 2 == 0 { -1.0 } else { 15.0 })).collect()
+}
+
+/// The epoch at `t` of a vehicle at `p`: the three nearest RSUs, each at its mean power
+/// plus `noise()` plus `offset_db`.
+fn epoch(t: f64, p: Position, offset_db: f64, mut noise: impl FnMut() -> f64) -> Epoch {
+    let all = rsus();
+    let mut near: Vec<(usize, Position)> = all.iter().copied().enumerate().collect();
+    near.sort_by(|a, b| nalgebra::distance(&a.1, &p).total_cmp(&nalgebra::distance(&b.1, &p)));
+    let observations = near[..3]
+        .iter()
+        .map(|&(i, q)| Observation {
+            rsu: RsuId(i as u32),
+            rsu_position: q,
+            rssi_dbm: model().mean_rssi_dbm(nalgebra::distance(&p, &q)) + offset_db + noise(),
+            path_loss: model(),
+        })
+        .collect();
+    Epoch { mac: MacAddress::simulated(1), time_s: t, observations }
+}
+
+fn straight(k: usize) -> (f64, Position) {
+    let t = 0.1 * k as f64;
+    (t, Position::new(100.0 + 10.0 * t, 1.75))
+}
+
+fn is_pd(m: &Matrix2<f64>) -> bool {
+    m.iter().all(|v| v.is_finite()) && Cholesky::new(*m).is_some()
+}
+
+#[test]
+fn a_noise_free_drive_converges_to_the_truth() {
+    let mut tracker = RssTracker::new(RssTrackConfig::default()).unwrap();
+    let mut last = None;
+    for k in 0..150 {
+        let (t, p) = straight(k);
+        let e = tracker.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
+        assert!(is_pd(&e.covariance.unwrap()));
+        last = Some((e, p));
+    }
+    let (e, p) = last.unwrap();
+    let err = nalgebra::distance(&e.position, &p);
+    assert!(err < 0.05, "error {err} m after 15 s of exact readings");
+    let state = tracker.state().unwrap();
+    assert!((state.velocity - Vector2::new(10.0, 0.0)).norm() < 0.05, "velocity {}", state.velocity);
+    let (b, _) = state.offset_db.unwrap();
+    assert!(b.abs() < 0.05, "offset {b} dB with none");
+}
+
+#[test]
+fn a_constant_power_offset_is_estimated_with_the_position() {
+    let mut tracker = RssTracker::new(RssTrackConfig::default()).unwrap();
+    let mut err = f64::NAN;
+    for k in 0..200 {
+        let (t, p) = straight(k);
+        err = nalgebra::distance(&tracker.step(&epoch(t, p, 5.0, || 0.0)).unwrap().position, &p);
+    }
+    let (b, sd) = tracker.state().unwrap().offset_db.unwrap();
+    assert!((b - 5.0).abs() < 0.05 && sd < 1.0, "offset {b} ± {sd} dB, truth 5 dB");
+    assert!(err < 0.05, "error {err} m");
+}
+
+/// A DWNA drive: the truth follows the tracker's own motion model.
+fn dwna_truth(rng: &mut ChaCha8Rng, steps: usize, accel: [f64; 2]) -> Vec<(f64, Position)> {
+    let (ax, ay) = (Normal::new(0.0, accel[0]).unwrap(), Normal::new(0.0, accel[1]).unwrap());
+    let dt = 0.1;
+    let (mut x, mut vx, mut y, mut vy) = (100.0, 10.0, 5.25, 0.0);
+    (0..steps)
+        .map(|k| {
+            let out = (dt * k as f64, Position::new(x, y));
+            let (a, b) = (ax.sample(rng), ay.sample(rng));
+            x += vx * dt + 0.5 * a * dt * dt;
+            vx += a * dt;
+            y += vy * dt + 0.5 * b * dt * dt;
+            vy += b * dt;
+            out
+        })
+        .collect()
+}
+
+#[test]
+fn monte_carlo_nees_is_chi_square_and_the_rmse_is_at_the_bound() {
+    // 30 runs of 12 s with σ = 2 dB readings on a truth drawn from the motion model:
+    // after the first 3 s the 2-D position NEES must average 2 (its χ² mean) and the
+    // RMSE must sit at the matching posterior CRB (which, for a truth drawn from the
+    // model, is a true lower bound of the MSE).
+    let accel = [0.3, 0.1];
+    let config = RssTrackConfig { accel_sigma_mps2: accel, ..Default::default() };
+    let mut rng = ChaCha8Rng::seed_from_u64(14);
+    let noise = Normal::new(0.0, 2.0).unwrap();
+    let (mut nees, mut sq, mut bound, mut n) = (0.0, 0.0, 0.0, 0usize);
+    for _ in 0..30 {
+        let truth = dwna_truth(&mut rng, 120, accel);
+        let epochs: Vec<Epoch> = truth.iter().map(|&(t, p)| epoch(t, p, 0.0, || noise.sample(&mut rng))).collect();
+        let positions: Vec<Position> = truth.iter().map(|x| x.1).collect();
+        let b = matching_pcrb(&epochs, &positions, &config).unwrap();
+        let mut tracker = RssTracker::new(config.clone()).unwrap();
+        for (k, (e, p)) in epochs.iter().zip(&positions).enumerate() {
+            let est = tracker.step(e).unwrap();
+            if k >= 30 {
+                let d = est.position - p;
+                let c = est.covariance.unwrap();
+                nees += (d.transpose() * c.try_inverse().unwrap() * d)[(0, 0)];
+                sq += d.norm_squared();
+                bound += b[k].unwrap().mse_m2();
+                n += 1;
+            }
+        }
+    }
+    let (nees, ratio) = (nees / n as f64, (sq / bound).sqrt());
+    assert!((1.6..2.6).contains(&nees), "mean NEES {nees}, χ² mean 2");
+    assert!((0.85..1.2).contains(&ratio), "RMSE / PCRB = {ratio}");
+}
+
+#[test]
+fn one_wild_reading_does_not_drag_the_track() {
+    // A steady track on exact readings; at 10 s one RSU is obstructed (−25 dB). The
+    // Huber likelihood limits that reading's pull; the Gaussian one follows it.
+    let run = |huber_k: Option<f64>| {
+        let mut tracker = RssTracker::new(RssTrackConfig { huber_k, ..Default::default() }).unwrap();
+        let mut jump = 0.0;
+        for k in 0..101 {
+            let (t, p) = straight(k);
+            let mut e = epoch(t, p, 0.0, || 0.0);
+            if k == 100 {
+                e.observations[0].rssi_dbm -= 25.0;
+            }
+            jump = nalgebra::distance(&tracker.step(&e).unwrap().position, &p);
+        }
+        jump
+    };
+    let (robust, gaussian) = (run(Some(2.0)), run(None));
+    assert!(robust < 0.5, "Huber: {robust} m off after one wild reading");
+    assert!(gaussian > 2.0 * robust, "Gaussian {gaussian} m against Huber {robust} m");
+}
+
+#[test]
+fn a_gap_restarts_the_track_from_the_sdp_fix() {
+    let mut tracker = RssTracker::new(RssTrackConfig::default()).unwrap();
+    for k in 0..50 {
+        let (t, p) = straight(k);
+        tracker.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
+    }
+    // 10 s without readings (longer than the 5 s restart time): the vehicle has moved
+    // 100 m; the first epoch after the gap restarts the track at its (exact) SDP fix.
+    let (t, p) = straight(150);
+    let e = tracker.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
+    assert!(e.flags.contains(EstimateFlags::INITIALISED), "flags {}", e.flags.names());
+    assert!(nalgebra::distance(&e.position, &p) < 0.5);
+    assert_eq!(tracker.stats().gap_restarts, 1);
+    let coarse = tracker.last_coarse().unwrap();
+    assert!(nalgebra::distance(&coarse.position, &p) < 0.05, "the noise-free SDP fix is exact");
+}
+
+#[test]
+fn input_errors_are_typed_and_leave_the_track_alone() {
+    let mut tracker = RssTracker::new(RssTrackConfig::default()).unwrap();
+    let (t, p) = straight(0);
+    let mut two = epoch(t, p, 0.0, || 0.0);
+    two.observations.truncate(2);
+    assert!(matches!(tracker.step(&two), Err(Error::TooFewReadings { needed: 3, got: 2 })));
+    tracker.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
+    let before = tracker.state();
+    let mut bad = epoch(0.1, p, 0.0, || 0.0);
+    bad.observations[1].rssi_dbm = f64::NAN;
+    assert_eq!(tracker.step(&bad), Err(Error::NonFinite { name: "rssi_dbm" }));
+    assert_eq!(tracker.state(), before);
+    assert!(matches!(tracker.step(&epoch(-1.0, p, 0.0, || 0.0)), Err(Error::TimeReversed { .. })));
+    // Two readings once tracking: an update, not a failure.
+    let mut two = epoch(0.1, straight(1).1, 0.0, || 0.0);
+    two.observations.truncate(2);
+    let e = tracker.step(&two).unwrap();
+    assert!(!e.flags.contains(EstimateFlags::PREDICT_ONLY));
+}
+
+#[test]
+fn the_covariance_stays_positive_definite_on_garbage() {
+    // Random RSSI in [−130, 0] dBm, random RSU positions (some at the vehicle), random
+    // steps and reading counts: every estimate's covariance must be positive definite.
+    let mut rng = ChaCha8Rng::seed_from_u64(29);
+    let mut tracker = RssTracker::new(RssTrackConfig::default()).unwrap();
+    let mut t = 0.0;
+    let mut estimates = 0;
+    for _ in 0..400 {
+        t += if rng.random::<f64>() < 0.05 { 8.0 } else { 0.1 * rng.random::<f64>() };
+        let n = 1 + (rng.random::<u32>() % 5) as usize;
+        let observations = (0..n)
+            .map(|i| Observation {
+                rsu: RsuId(i as u32),
+                rsu_position: Position::new(200.0 * rng.random::<f64>() - 100.0, 40.0 * rng.random::<f64>() - 20.0),
+                rssi_dbm: -130.0 * rng.random::<f64>(),
+                path_loss: model(),
+            })
+            .collect();
+        if let Ok(e) = tracker.step(&Epoch { mac: MacAddress::simulated(1), time_s: t, observations }) {
+            estimates += 1;
+            assert!(is_pd(&e.covariance.unwrap()), "not PD at t = {t}: {:?}", e.covariance);
+            assert!(e.position.x.is_finite() && e.position.y.is_finite());
+            // (No state right after a divergence restart was decided.)
+            if let Some(s) = tracker.state() {
+                assert!(is_pd(&s.position_covariance));
+            }
+        }
+    }
+    assert!(estimates > 300, "only {estimates} estimates");
+}
+
+#[test]
+fn the_smoother_beats_the_filter_on_an_offline_log() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let noise = Normal::new(0.0, 2.0).unwrap();
+    let mut tracker = RssTracker::with_history(RssTrackConfig::default()).unwrap();
+    let (mut filtered, mut truth) = (Vec::new(), Vec::new());
+    for k in 0..300 {
+        let (t, p) = straight(k);
+        filtered.push(tracker.step(&epoch(t, p, 0.0, || noise.sample(&mut rng))).unwrap().position);
+        truth.push(p);
+    }
+    let smoothed = tracker.smoothed().unwrap();
+    assert_eq!(smoothed.len(), truth.len());
+    let mse = |est: &mut dyn Iterator<Item = Position>| {
+        est.zip(&truth).skip(30).map(|(e, p)| (e - p).norm_squared()).sum::<f64>() / (truth.len() - 30) as f64
+    };
+    let f = mse(&mut filtered.iter().copied());
+    let s = mse(&mut smoothed.iter().map(|s| s.position));
+    assert!(s < 0.8 * f, "smoothed MSE {s} against filtered {f}");
+    assert!(smoothed.iter().all(|s| is_pd(&s.covariance)));
+}
+
+#[test]
+fn trackers_are_send_and_sync() {
+    fn check<T: Send + Sync + Clone>() {}
+    check::<RssTracker>();
+    check::<RssTrackConfig>();
+}
