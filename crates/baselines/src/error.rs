@@ -120,6 +120,15 @@ pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<()> {
     Ok(())
 }
 
+/// Checks that a limit is > 0: a finite number or `+∞` (a limit that never applies).
+pub(crate) fn positive_or_infinite(name: &'static str, value: f64) -> Result<()> {
+    if value > 0.0 {
+        Ok(())
+    } else {
+        Err(cv2x_rss_model::Error::invalid(name, value, "must be a number > 0 (∞: no limit)").into())
+    }
+}
+
 /// Checks that an iteration cap or a count is at least one
 /// ([`cv2x_rss_model::param::at_least`]).
 pub(crate) fn at_least_one(name: &'static str, value: usize) -> Result<()> {

@@ -4,10 +4,10 @@
 
 use cv2x_rss_model::MethodId;
 
-use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, PositionEstimator, Snapshot, Tracker};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, Plausibility, PositionEstimator, Snapshot, Tracker};
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix4, Vector4};
 
-use crate::error::{Error, Result, at_least_one, non_negative, positive};
+use crate::error::{Error, Result, at_least_one, non_negative, positive, positive_or_infinite};
 use crate::ls_ts::{LsTs, LsTsConfig};
 
 /// Configuration of [`LsEkf`].
@@ -37,6 +37,24 @@ pub struct LsEkfConfig {
     /// [`InnovationGate::default`]); `None` gives the plain EKF, which applies every
     /// update and never restarts.
     pub gate: Option<InnovationGate>,
+    /// The longest time (s) without an applied update (or the start) across which the
+    /// track is predicted; the first epoch after a longer gap restarts the track from its
+    /// LS fix, flagged `INITIALISED | RESTARTED` (default
+    /// [`cv2x_ukf_track::tracker::DEFAULT_MAX_GAP_S`] = 3 s, the same limit and reasons
+    /// as the UKF trackers; `f64::INFINITY`: never).
+    pub max_gap_s: f64,
+    /// The longest time (s) after the last applied update for which a predict-only or
+    /// gated step reports the prediction; later ones fail with
+    /// [`cv2x_ukf_track::Error::PredictionHorizon`] (wrapped in [`Error::Track`]; the
+    /// state still predicts). Default
+    /// [`cv2x_ukf_track::tracker::DEFAULT_PREDICT_HORIZON_S`] = 2 s; `f64::INFINITY`:
+    /// every prediction is reported.
+    pub predict_horizon_s: f64,
+    /// The plausibility check of the LS fix that starts or restarts the track: a fix
+    /// that fails it does not start one (the step fails with
+    /// [`cv2x_ukf_track::Error::NoFixYet`]). Default `Some(Plausibility::default())`;
+    /// `None` starts from any LS fix.
+    pub plausibility: Option<Plausibility>,
 }
 
 /// The innovation gate of [`LsEkf`] and its recovery rule.
@@ -84,8 +102,16 @@ impl Default for LsEkfConfig {
             min_update_readings: Snapshot::MIN_READINGS_FOR_FIX,
             init: LsTsConfig::default(),
             gate: Some(InnovationGate::default()),
+            max_gap_s: cv2x_ukf_track::tracker::DEFAULT_MAX_GAP_S,
+            predict_horizon_s: cv2x_ukf_track::tracker::DEFAULT_PREDICT_HORIZON_S,
+            plausibility: Some(Plausibility::default()),
         }
     }
+}
+
+/// Whether `s` is finite with a positive-definite covariance.
+fn positive_definite(s: &State) -> bool {
+    s.x.iter().chain(s.P.iter()).all(|v| v.is_finite()) && s.P.cholesky().is_some()
 }
 
 /// The filter's state: `[x, vₓ, y, v_y]` (the order of Eq. 22) and its covariance.
@@ -170,6 +196,10 @@ pub struct LsEkf {
     gated: usize,
     /// The NIS of the last update (applied or gated) and its degrees of freedom.
     last_nis: Option<(f64, usize)>,
+    /// The instant of the last applied update or (re)start.
+    last_update_s: Option<f64>,
+    /// The track was dropped (gap, covariance): the next start is a restart.
+    restart_pending: bool,
 }
 
 /// Degrees of freedom whose gate thresholds are computed up front.
@@ -200,7 +230,21 @@ impl LsEkf {
                 thresholds.push(cv2x_ukf_track::chi2::chi2_quantile(g.probability, dof)?);
             }
         }
-        Ok(LsEkf { config, init: LsTs::new(config.init)?, state: None, thresholds, gated: 0, last_nis: None })
+        positive_or_infinite("max_gap_s", config.max_gap_s)?;
+        positive_or_infinite("predict_horizon_s", config.predict_horizon_s)?;
+        if let Some(check) = &config.plausibility {
+            check.validate()?;
+        }
+        Ok(LsEkf {
+            config,
+            init: LsTs::new(config.init)?,
+            state: None,
+            thresholds,
+            gated: 0,
+            last_nis: None,
+            last_update_s: None,
+            restart_pending: false,
+        })
     }
 
     /// The normalised innovation squared νᵀS⁻¹ν of the last measurement update (applied
@@ -232,6 +276,11 @@ impl LsEkf {
 
     fn initialise(&mut self, epoch: &Epoch) -> Result<Estimate> {
         let fix = self.init.estimate(epoch)?;
+        if let Some(check) = &self.config.plausibility
+            && !check.is_plausible(epoch, &fix.position)
+        {
+            return Err(cv2x_ukf_track::Error::NoFixYet { time_s: epoch.time_s }.into());
+        }
         let (sp, sv) = (self.config.initial_position_sigma_m, self.config.initial_speed_sigma_mps);
         let s = State {
             time_s: epoch.time_s,
@@ -241,7 +290,36 @@ impl LsEkf {
         self.state = Some(s);
         self.gated = 0;
         self.last_nis = None;
-        Ok(self.estimate_of(&s, EstimateFlags::INITIALISED | (fix.flags & EstimateFlags::NOT_CONVERGED)))
+        self.last_update_s = Some(epoch.time_s);
+        let restarted =
+            if std::mem::take(&mut self.restart_pending) { EstimateFlags::RESTARTED } else { EstimateFlags::empty() };
+        Ok(self.estimate_of(&s, EstimateFlags::INITIALISED | restarted | (fix.flags & EstimateFlags::NOT_CONVERGED)))
+    }
+
+    /// Drops the track (a gap, a covariance that is not positive definite) and tries to
+    /// restart it from `epoch`'s LS fix.
+    fn restart(&mut self, epoch: &Epoch) -> Result<Estimate> {
+        self.state = None;
+        self.gated = 0;
+        self.last_nis = None;
+        self.last_update_s = None;
+        self.restart_pending = true;
+        self.initialise(epoch)
+    }
+
+    /// The predicted estimate `s` with `flags`, or the prediction-horizon error.
+    fn prediction(&self, s: &State, flags: EstimateFlags) -> Result<Estimate> {
+        if let Some(t1) = self.last_update_s
+            && s.time_s - t1 > self.config.predict_horizon_s
+        {
+            return Err(cv2x_ukf_track::Error::PredictionHorizon {
+                time_s: s.time_s,
+                since_fix_s: s.time_s - t1,
+                horizon_s: self.config.predict_horizon_s,
+            }
+            .into());
+        }
+        Ok(self.estimate_of(s, flags))
     }
 
     fn predict(&self, s: &State, time_s: f64) -> State {
@@ -313,10 +391,17 @@ impl Tracker for LsEkf {
         if epoch.time_s < prev.time_s {
             return Err(cv2x_rss_model::Error::TimeReversed { previous_s: prev.time_s, time_s: epoch.time_s }.into());
         }
+        // A gap longer than the limit: restart instead of predicting across it.
+        if self.last_update_s.is_some_and(|t1| epoch.time_s - t1 > self.config.max_gap_s) {
+            return self.restart(epoch);
+        }
         let predicted = self.predict(&prev, epoch.time_s);
+        if !positive_definite(&predicted) {
+            return self.restart(epoch);
+        }
         if epoch.observations.len() < self.config.min_update_readings {
             self.state = Some(predicted);
-            return Ok(self.estimate_of(&predicted, EstimateFlags::PREDICT_ONLY));
+            return self.prediction(&predicted, EstimateFlags::PREDICT_ONLY);
         }
         epoch.require(self.config.min_update_readings)?;
         match self.update(&predicted, epoch) {
@@ -335,18 +420,20 @@ impl Tracker for LsEkf {
                         }
                     }
                     self.state = Some(predicted);
-                    return Ok(self.estimate_of(&predicted, EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY));
+                    return self.prediction(&predicted, EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY);
+                }
+                if !positive_definite(&s) {
+                    return self.restart(epoch);
                 }
                 self.gated = 0;
                 self.state = Some(s);
+                self.last_update_s = Some(epoch.time_s);
                 Ok(self.estimate_of(&s, EstimateFlags::empty()))
             }
-            Err(e) => {
-                if matches!(e, Error::Numerical { reason: "the state stopped being finite", .. }) {
-                    self.state = None;
-                }
-                Err(e)
-            }
+            // An innovation covariance that cannot be factored, a state that stopped
+            // being finite: the track is reset, never propagated.
+            Err(Error::Numerical { .. }) => self.restart(epoch),
+            Err(e) => Err(e),
         }
     }
 
@@ -354,6 +441,8 @@ impl Tracker for LsEkf {
         self.state = None;
         self.gated = 0;
         self.last_nis = None;
+        self.last_update_s = None;
+        self.restart_pending = false;
     }
 }
 
@@ -494,6 +583,94 @@ mod tests {
             .sum::<f64>()
             / tail.len() as f64;
         assert!(rmse < crlb_mse.sqrt(), "EKF {rmse} vs single-epoch √CRLB {}", crlb_mse.sqrt());
+    }
+
+    /// A noise-free epoch at `t` of a vehicle at `truth`, hearing its three nearest RSUs
+    /// (or only two).
+    fn epoch_at_time(t: f64, truth: Position, readings: usize) -> Epoch {
+        let mut e = noise_free_epoch(&nearest3(&truth), truth, 3.0);
+        e.observations.truncate(readings);
+        e.time_s = t;
+        e
+    }
+
+    #[test]
+    fn a_one_day_gap_restarts_the_track_from_the_next_ls_fix() {
+        const DAY: f64 = 86_400.0;
+        let before = |t: f64| Position::new(10.0 + 7.0 * t, 5.25);
+        for gap in [DAY, 1e12] {
+            let mut ekf = LsEkf::new(LsEkfConfig::default()).unwrap();
+            for k in 0..50 {
+                let t = 0.1 * f64::from(k);
+                ekf.step(&epoch_at_time(t, before(t), 3)).unwrap();
+            }
+            for k in 0..30 {
+                let t = gap + 0.1 * f64::from(k);
+                let truth = Position::new(140.0 - 7.0 * (t - gap), 5.25);
+                let e = ekf.step(&epoch_at_time(t, truth, 3)).unwrap();
+                assert_eq!(k == 0, e.flags.contains(EstimateFlags::RESTARTED | EstimateFlags::INITIALISED), "{k}");
+                let err = nalgebra::distance(&e.position, &truth);
+                assert!(err < 5.0, "gap {gap} step {k}: {} is {err} m off", e.position);
+                let c = e.covariance.unwrap();
+                assert!(c[(0, 0)] > 0.0 && c[(0, 0)] * c[(1, 1)] > c[(0, 1)] * c[(1, 0)] && c[(0, 0)] < 100.0);
+            }
+        }
+    }
+
+    #[test]
+    fn predict_only_output_ends_at_the_horizon() {
+        let truth = |t: f64| Position::new(10.0 + 7.0 * t, 5.25);
+        let config = LsEkfConfig::default();
+        let mut ekf = LsEkf::new(config).unwrap();
+        for k in 0..30 {
+            let t = 0.1 * f64::from(k);
+            ekf.step(&epoch_at_time(t, truth(t), 3)).unwrap();
+        }
+        let last = 2.9;
+        for k in 30..150 {
+            let t = 0.1 * f64::from(k);
+            match ekf.step(&epoch_at_time(t, truth(t), 2)) {
+                Ok(e) => {
+                    assert!(t - last <= config.predict_horizon_s + 1e-9, "a prediction at {t}");
+                    assert!(e.flags.contains(EstimateFlags::PREDICT_ONLY));
+                }
+                Err(Error::Track(cv2x_ukf_track::Error::PredictionHorizon { since_fix_s, .. })) => {
+                    assert!(since_fix_s > config.predict_horizon_s && since_fix_s <= config.max_gap_s + 1e-9);
+                }
+                // After the gap limit the track is dropped; two readings cannot restart it.
+                Err(Error::Model(cv2x_rss_model::Error::TooFewReadings { .. })) => {
+                    assert!(t - last > config.max_gap_s, "dropped at {t}");
+                }
+                Err(e) => panic!("at {t}: {e}"),
+            }
+        }
+        let e = ekf.step(&epoch_at_time(15.0, truth(15.0), 3)).unwrap();
+        assert!(e.flags.contains(EstimateFlags::RESTARTED | EstimateFlags::INITIALISED), "{:?}", e.flags);
+        assert!(nalgebra::distance(&e.position, &truth(15.0)) < 1.0);
+    }
+
+    #[test]
+    fn an_implausible_ls_fix_does_not_start_the_track() {
+        // A check so strict that no LS fix passes (1 m from an RSU): no track starts.
+        let strict = Plausibility { max_range_m: 1.0, hull_margin_m: 1.0 };
+        let mut ekf = LsEkf::new(LsEkfConfig { plausibility: Some(strict), ..LsEkfConfig::default() }).unwrap();
+        let truth = Position::new(40.0, 5.25);
+        assert!(matches!(
+            ekf.step(&epoch_at_time(0.0, truth, 3)),
+            Err(Error::Track(cv2x_ukf_track::Error::NoFixYet { .. }))
+        ));
+        // The default check lets the fix on the road start it.
+        let mut ekf = LsEkf::new(LsEkfConfig::default()).unwrap();
+        assert!(ekf.step(&epoch_at_time(0.0, truth, 3)).unwrap().flags.contains(EstimateFlags::INITIALISED));
+        for (name, config) in [
+            ("max_gap_s", LsEkfConfig { max_gap_s: 0.0, ..LsEkfConfig::default() }),
+            ("predict_horizon_s", LsEkfConfig { predict_horizon_s: f64::NAN, ..LsEkfConfig::default() }),
+        ] {
+            assert!(matches!(
+                LsEkf::new(config),
+                Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name: n, .. })) if n == name
+            ));
+        }
     }
 
     #[test]

@@ -30,10 +30,27 @@ pub enum Error {
     /// A tracker has no position to report yet: no epoch so far produced a coarse fix to
     /// initialise the filter from (the reason is in
     /// [`Filtered::coarse_outcome`](crate::Filtered::coarse_outcome)).
+    ///
+    /// Also after the track was dropped — a gap longer than
+    /// [`TrackerConfig::max_gap_s`](crate::TrackerConfig::max_gap_s), or a covariance
+    /// that stopped being positive definite — until a fix restarts it.
     #[error("no fix yet to initialise the track at {time_s} s")]
     NoFixYet {
         /// The epoch's instant (s).
         time_s: f64,
+    },
+    /// A predict-only step later than the prediction horizon after the last accepted fix
+    /// ([`TrackerConfig::predict_horizon_s`](crate::TrackerConfig::predict_horizon_s)):
+    /// the prediction is too old to report. The track is kept; the next accepted fix
+    /// within the gap limit updates it.
+    #[error("no fix for {since_fix_s} s at {time_s} s, beyond the prediction horizon of {horizon_s} s")]
+    PredictionHorizon {
+        /// The epoch's instant (s).
+        time_s: f64,
+        /// Time since the last accepted fix (s).
+        since_fix_s: f64,
+        /// The horizon (s).
+        horizon_s: f64,
     },
 }
 
@@ -70,4 +87,9 @@ pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64> {
 pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64> {
     finite(name, value)?;
     Ok(cv2x_rss_model::param::non_negative(name, value)?)
+}
+
+/// Checks that `value` is > 0: a finite number or `+∞` (a limit that never applies).
+pub(crate) fn positive_or_infinite(name: &'static str, value: f64) -> Result<f64> {
+    if value > 0.0 { Ok(value) } else { Err(invalid(name, value, "must be a number > 0 (∞: no limit)")) }
 }

@@ -24,6 +24,13 @@
 //!
 //! Δt always comes from the time stamps: variable steps and gaps are predicted exactly
 //! with `F(Δt)` and `Q(Δt)`; time going backwards is [`TimeReversed`](cv2x_rss_model::Error::TimeReversed).
+//! [`Filtered`] does not predict across a gap longer than [`TrackerConfig::max_gap_s`]
+//! (3 s; the track restarts from the next fix, flagged `RESTARTED`), reports predictions
+//! only up to [`TrackerConfig::predict_horizon_s`] (2 s) after the last accepted fix
+//! ([`Error::PredictionHorizon`] later), never reports a covariance that is not positive
+//! definite (the track restarts), and treats a fix failing
+//! [`TrackerConfig::plausibility`] as missing (`docs/reliability.md`, "Trackers and
+//! gaps").
 //!
 //! # Example
 //! Filter noisy fixes of a vehicle driving along the road at 25 km/h:
@@ -73,8 +80,9 @@ pub use models::{
 pub use sigma::{MerweScaled, SigmaPoints};
 pub use state::{State, StateAndCovariance, StateCovariance};
 pub use tracker::{
-    AUTHORS_Q_DIAGONAL, AUTHORS_STEP_S, AuthorsProcessNoise, Coarse, FilterKind, Filtered, InitialCovariance,
-    InitialVelocity, Initialisation, MeasurementNoise, ObservationConfig, TrackerConfig, UpdateSummary,
+    AUTHORS_Q_DIAGONAL, AUTHORS_STEP_S, AuthorsProcessNoise, Coarse, DEFAULT_MAX_GAP_S, DEFAULT_PREDICT_HORIZON_S,
+    FilterKind, Filtered, InitialCovariance, InitialVelocity, Initialisation, MeasurementNoise, ObservationConfig,
+    TrackerConfig, UpdateSummary,
 };
 pub use ukf::Ukf;
 

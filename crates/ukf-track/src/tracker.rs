@@ -8,15 +8,25 @@
 //! # One step
 //! For each epoch (time must not decrease):
 //! 1. if the epoch is locatable (≥ 3 observations) the estimator runs; its outcome is
-//!    kept as [`Filtered::last_coarse`];
-//! 2. before the first usable fix there is nothing to report: [`Error::NoFixYet`];
-//! 3. the first usable fix initialises the filter ([`Initialisation`]), flagged
-//!    [`INITIALISED`](EstimateFlags::INITIALISED);
-//! 4. afterwards the filter predicts to the epoch's instant and, given a fix, updates with
-//!    it; without one (not locatable, estimator error, non-finite fix) the step is
-//!    predict-only, flagged [`PREDICT_ONLY`](EstimateFlags::PREDICT_ONLY); a fix
-//!    rejected by the gate is flagged `GATED | PREDICT_ONLY` (the position is then the
-//!    prediction).
+//!    kept as [`Filtered::last_coarse`]; a fix that is not finite, or fails
+//!    [`TrackerConfig::plausibility`] (flagged [`IMPLAUSIBLE`](EstimateFlags::IMPLAUSIBLE)),
+//!    is not usable: it is treated as missing;
+//! 2. if the last accepted fix is older than [`TrackerConfig::max_gap_s`], the track is
+//!    dropped instead of predicted across the gap;
+//! 3. without a track there is nothing to report: [`Error::NoFixYet`];
+//! 4. the first usable fix initialises the filter ([`Initialisation`]), flagged
+//!    [`INITIALISED`](EstimateFlags::INITIALISED), plus
+//!    [`RESTARTED`](EstimateFlags::RESTARTED) when an earlier track was dropped;
+//! 5. afterwards the filter predicts to the epoch's instant and, given a fix, updates with
+//!    it; without one the step is predict-only, flagged
+//!    [`PREDICT_ONLY`](EstimateFlags::PREDICT_ONLY); a fix rejected by the gate is
+//!    flagged `GATED | PREDICT_ONLY` (the position is then the prediction). A
+//!    predict-only step later than [`TrackerConfig::predict_horizon_s`] after the last
+//!    accepted fix fails with [`Error::PredictionHorizon`] (the track is kept);
+//! 6. a step whose filter fails numerically, or leaves a covariance that is not finite
+//!    and positive definite (up to the jitter of [`crate::linalg::robust_cholesky`]),
+//!    drops the track — it is never reported nor propagated — and restarts it from this
+//!    epoch's fix if there is one (else [`Error::NoFixYet`]).
 //!
 //! The estimate's position is the filter's, its covariance the position block of `P`,
 //! its flags the step's flags plus those of the fix used (`ALMOST_SOLVED`,
@@ -24,13 +34,13 @@
 
 #![allow(non_snake_case)]
 
-use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, MethodId, Position, PositionEstimator, Tracker};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, MethodId, Plausibility, Position, PositionEstimator, Tracker};
 use nalgebra::{Matrix2, Matrix4, Vector4};
 
-use crate::error::{Error, Result, finite, positive, time_reversed};
+use crate::error::{Error, Result, finite, positive, positive_or_infinite, time_reversed};
 use crate::filter::{CvFilter, Filter, Gate, Innovation};
 use crate::kf::KalmanFilter;
-use crate::linalg::validate_covariance;
+use crate::linalg::{robust_cholesky, validate_covariance};
 use crate::models::{Cvlc, PositionObservation, ProcessNoise, StateObservation, differenced_measurement};
 use crate::sigma::MerweScaled;
 use crate::state::{State, StateAndCovariance, StateCovariance, VX, VY, X, Y};
@@ -156,6 +166,15 @@ pub const AUTHORS_STEP_S: f64 = 1.0;
 /// - [`TrackerConfig::authors`]: the tuning of the authors' released MATLAB code.
 ///
 /// None of the values is tuned against a test's error.
+///
+/// # Gaps, horizon and plausibility (every preset)
+/// - [`max_gap_s`](Self::max_gap_s) (default [`DEFAULT_MAX_GAP_S`] = 3 s): longer
+///   without an accepted fix, the track is dropped and restarts from the next fix;
+/// - [`predict_horizon_s`](Self::predict_horizon_s) (default
+///   [`DEFAULT_PREDICT_HORIZON_S`] = 2 s): predict-only steps later than this after the
+///   last accepted fix give no position ([`Error::PredictionHorizon`]);
+/// - [`plausibility`](Self::plausibility) (default `Some(Plausibility::default())`):
+///   a coarse fix that fails the check is treated as missing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerConfig {
     /// UKF or linear Kalman filter.
@@ -166,9 +185,49 @@ pub struct TrackerConfig {
     pub observation: ObservationConfig,
     /// How a track starts.
     pub initialisation: Initialisation,
-    /// The χ² gate probability, or `None` for no gate (the default).
+    /// The χ² gate probability, or `None` for no gate (the default). With the
+    /// [`ObservationConfig::DifferencedState`] observation the gate tests the position
+    /// part of the innovation only (χ² with 2 degrees of freedom): the differenced
+    /// velocities are functions of the same fixes, with a noise of about
+    /// `√2·σ_fix/Δt` that no fixed `R` describes, so a 4-dof test of them rejects most
+    /// good fixes.
     pub gate_probability: Option<f64>,
+    /// The longest time (s) without an accepted fix (an initialisation or an applied
+    /// update) across which the track is predicted. A fix that comes later restarts the
+    /// track ([`Initialisation`] from that fix, flagged
+    /// `INITIALISED | RESTARTED`); epochs without a fix in between fail with
+    /// [`Error::NoFixYet`]. Gated fixes do not count as accepted, so a track whose fixes
+    /// are all gated also restarts after this time. `f64::INFINITY` never restarts.
+    /// Default [`DEFAULT_MAX_GAP_S`].
+    pub max_gap_s: f64,
+    /// The longest time (s) after the last accepted fix for which a predict-only step
+    /// (no fix, an unusable or implausible fix, a gated fix) reports the prediction;
+    /// later ones fail with [`Error::PredictionHorizon`] (the filter still predicts, so
+    /// a fix within [`max_gap_s`](Self::max_gap_s) updates the track as before).
+    /// `f64::INFINITY` reports every prediction. Default [`DEFAULT_PREDICT_HORIZON_S`].
+    pub predict_horizon_s: f64,
+    /// The plausibility check of the coarse fixes: a fix that fails it
+    /// ([`Plausibility::is_plausible`] for the epoch's RSUs) is not used to initialise or
+    /// update the track — the step is predict-only, or there is no fix yet — and is
+    /// reported as [`Coarse::Unusable`], flagged
+    /// [`IMPLAUSIBLE`](EstimateFlags::IMPLAUSIBLE). `None` uses every finite fix.
+    /// Default `Some(Plausibility::default())` (1 km range, 200 m hull margin).
+    pub plausibility: Option<Plausibility>,
 }
+
+/// The default [`TrackerConfig::max_gap_s`] (s): 3 s. At the fastest speed of the
+/// paper's Table III (100 km/h) a vehicle covers 83 m in 3 s, more than an RSU spacing,
+/// and the position spread the CVLC model's lateral acceleration noise alone adds over
+/// 3 s (`σₐ t²/2` = 4.5 m at σₐ = 1 m/s²) exceeds a lane width and the 3 m of one fix:
+/// after such a gap the prediction knows less about the vehicle than the next fix, and
+/// its velocity is stale, so starting afresh loses nothing. At the paper's 10 Hz this
+/// is 30 missed instants in a row, which normal drives do not produce.
+pub const DEFAULT_MAX_GAP_S: f64 = 3.0;
+
+/// The default [`TrackerConfig::predict_horizon_s`] (s): 2 s, within which the CVLC
+/// prediction's added lateral spread (`σₐ t²/2` = 2 m at σₐ = 1 m/s²) stays within a
+/// lane, and a 1 % speed error at 100 km/h moves the position by less than a metre.
+pub const DEFAULT_PREDICT_HORIZON_S: f64 = 2.0;
 
 impl TrackerConfig {
     /// The paper's filter, reading Eq. 28 as follows (SPEC §6):
@@ -197,6 +256,9 @@ impl TrackerConfig {
                 covariance: InitialCovariance::Fixed(Matrix4::from_diagonal(&Vector4::new(0.25, 0.4, 0.2, 0.01))),
             },
             gate_probability: None,
+            max_gap_s: DEFAULT_MAX_GAP_S,
+            predict_horizon_s: DEFAULT_PREDICT_HORIZON_S,
+            plausibility: Some(Plausibility::default()),
         }
     }
 
@@ -229,6 +291,9 @@ impl TrackerConfig {
                 covariance: InitialCovariance::FromFix { sigma_vx: 15.0, sigma_vy: 1.0 },
             },
             gate_probability: None,
+            max_gap_s: DEFAULT_MAX_GAP_S,
+            predict_horizon_s: DEFAULT_PREDICT_HORIZON_S,
+            plausibility: Some(Plausibility::default()),
         }
     }
 
@@ -268,6 +333,9 @@ impl TrackerConfig {
                 covariance: InitialCovariance::Fixed(Matrix4::identity() * 10.0),
             },
             gate_probability: None,
+            max_gap_s: DEFAULT_MAX_GAP_S,
+            predict_horizon_s: DEFAULT_PREDICT_HORIZON_S,
+            plausibility: Some(Plausibility::default()),
         }
     }
 
@@ -279,6 +347,19 @@ impl TrackerConfig {
     /// The same configuration with a χ² gate of the given probability.
     pub fn with_gate(mut self, probability: f64) -> Self {
         self.gate_probability = Some(probability);
+        self
+    }
+
+    /// The same configuration with the given gap limit and prediction horizon (s).
+    pub fn with_gaps(mut self, max_gap_s: f64, predict_horizon_s: f64) -> Self {
+        self.max_gap_s = max_gap_s;
+        self.predict_horizon_s = predict_horizon_s;
+        self
+    }
+
+    /// The same configuration with the given plausibility check (`None`: off).
+    pub fn with_plausibility(mut self, plausibility: Option<Plausibility>) -> Self {
+        self.plausibility = plausibility;
         self
     }
 
@@ -318,6 +399,11 @@ impl TrackerConfig {
         if let Some(p) = self.gate_probability {
             Gate::new(p)?;
         }
+        positive_or_infinite("max_gap_s", self.max_gap_s)?;
+        positive_or_infinite("predict_horizon_s", self.predict_horizon_s)?;
+        if let Some(check) = &self.plausibility {
+            check.validate()?;
+        }
         Ok(())
     }
 }
@@ -337,8 +423,9 @@ pub enum Coarse<Err> {
     NotLocatable,
     /// The estimator returned an error.
     Failed(Err),
-    /// The estimator returned a position or covariance that is not finite; the tracker
-    /// predicted through it.
+    /// The estimator returned a position or covariance that is not finite, or a position
+    /// that fails [`TrackerConfig::plausibility`] (then flagged
+    /// [`IMPLAUSIBLE`](EstimateFlags::IMPLAUSIBLE)); the tracker treated it as missing.
     Unusable(Estimate),
     /// The estimator's fix (used for the update unless gated).
     Fix(Estimate),
@@ -357,9 +444,11 @@ impl<Err> Coarse<Err> {
 /// Summary of the last measurement update of a [`Filtered`] tracker.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateSummary {
-    /// The measurement dimension (2 for a position, 4 for the differenced state).
+    /// The degrees of freedom of `nis` (2 for a position, 4 for the differenced state; 2
+    /// when a gate tested the differenced state's position part).
     pub dof: usize,
-    /// The normalised innovation squared.
+    /// The normalised innovation squared (of the position part when a gate tested the
+    /// differenced state).
     pub nis: f64,
     /// The log-likelihood of the innovation.
     pub log_likelihood: f64,
@@ -378,8 +467,10 @@ impl<const M: usize> From<&Innovation<M>> for UpdateSummary {
 ///
 /// # Errors
 /// [`Tracker::step`] fails with [`TimeReversed`](cv2x_rss_model::Error::TimeReversed), [`NonFinite`](cv2x_rss_model::Error::NonFinite) (the
-/// epoch's time), [`Error::NoFixYet`] before the first usable fix, or a numerical error
-/// of the filter (which is then unchanged). Estimator failures are not errors.
+/// epoch's time), [`Error::NoFixYet`] before the first usable fix and after a dropped
+/// track until the next one, [`Error::PredictionHorizon`] for a prediction older than
+/// the horizon, or an initialisation error. Estimator failures are not errors; a
+/// numerical failure of the filter drops the track (see the module docs).
 ///
 /// # Units
 /// Metres, m/s, seconds.
@@ -427,6 +518,8 @@ pub struct Filtered<E: PositionEstimator> {
     last_fix: Option<(f64, Position, Matrix2<f64>)>,
     /// Two-point initialisation: the track still waits for its second fix.
     awaiting_second_fix: bool,
+    /// The track was dropped (gap, covariance): the next initialisation is a restart.
+    restart_pending: bool,
     coarse: Coarse<E::Error>,
     last_update: Option<UpdateSummary>,
 }
@@ -456,6 +549,7 @@ impl<E: PositionEstimator> Filtered<E> {
             last_time_s: None,
             last_fix: None,
             awaiting_second_fix: false,
+            restart_pending: false,
             coarse: Coarse::None,
             last_update: None,
         })
@@ -595,7 +689,26 @@ impl<E: PositionEstimator> Filtered<E> {
             (ObservationConfig::DifferencedState { R: R4 }, Some((t0, p0, _))) => {
                 let z = differenced_measurement((t0, p0), (time_s, fix.position))?;
                 // R4 was validated with the configuration.
-                UpdateSummary::from(&filter.update(&StateObservation::from_validated(R4), &z)?)
+                let model = StateObservation::from_validated(R4);
+                match self.gate {
+                    None => UpdateSummary::from(&filter.update(&model, &z)?),
+                    Some(gate) => {
+                        // The gate tests the position part of the innovation only (see
+                        // `TrackerConfig::gate_probability`): update a copy without the
+                        // gate, keep it if the position NIS passes χ²(2).
+                        let mut candidate = filter.clone();
+                        candidate.set_gate(None);
+                        let innovation = candidate.update(&model, &z)?;
+                        let nis = position_nis(&innovation)?;
+                        let accepted = nis <= gate.threshold(2)?;
+                        if accepted {
+                            candidate.set_gate(Some(gate));
+                            *filter = candidate;
+                        }
+                        let ll = innovation.log_likelihood;
+                        UpdateSummary { dof: 2, nis, log_likelihood: ll, accepted }
+                    }
+                }
             }
             _ => {
                 let z = PositionObservation::measurement(&fix.position);
@@ -618,9 +731,87 @@ impl<E: PositionEstimator> Filtered<E> {
             Ok(fix) => {
                 let finite_position = fix.position.x.is_finite() && fix.position.y.is_finite();
                 let finite_cov = fix.covariance.is_none_or(|c| c.iter().all(|v| v.is_finite()));
-                if finite_position && finite_cov { Coarse::Fix(fix) } else { Coarse::Unusable(fix) }
+                if !(finite_position && finite_cov) {
+                    return Coarse::Unusable(fix);
+                }
+                match &self.config.plausibility {
+                    Some(check) if !check.is_plausible(epoch, &fix.position) => {
+                        Coarse::Unusable(check.flag(epoch, fix))
+                    }
+                    _ => Coarse::Fix(fix),
+                }
             }
         }
+    }
+
+    /// One step of an initialised track: predict to `t`, then update with `fix` if there
+    /// is one (or re-initialise, for the two-fix initialisations).
+    fn advance(&mut self, t: f64, fix: Option<&Estimate>) -> Result<Estimate> {
+        let Some(filter) = self.filter.as_mut() else {
+            return Err(Error::NoFixYet { time_s: t });
+        };
+        filter.predict_to(t)?;
+        let Some(fix) = fix else {
+            return self.prediction(t, EstimateFlags::PREDICT_ONLY);
+        };
+        let R = self.fix_noise(fix);
+        let first = self.last_fix.filter(|(t1, ..)| self.awaiting_second_fix && *t1 < t);
+        if let Some(first) = first {
+            let accepted = match self.config.initialisation.velocity {
+                InitialVelocity::FirstDifference => self.initialise_first_difference(first, fix, R, t)?,
+                InitialVelocity::TwoPoint | InitialVelocity::Zero => {
+                    self.initialise_two_point(first, fix, R, t)?;
+                    true
+                }
+            };
+            if !accepted {
+                return self
+                    .prediction(t, EstimateFlags::INITIALISED | EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY);
+            }
+            self.last_fix = Some((t, fix.position, R));
+            return self.output(t, EstimateFlags::INITIALISED | carried(fix.flags));
+        }
+        if self.update_with(fix, R, t)? {
+            self.last_fix = Some((t, fix.position, R));
+            self.output(t, carried(fix.flags))
+        } else {
+            self.prediction(t, EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY)
+        }
+    }
+
+    /// A predict-only estimate, or [`Error::PredictionHorizon`] when the last accepted fix
+    /// is older than the horizon.
+    fn prediction(&self, t: f64, flags: EstimateFlags) -> Result<Estimate> {
+        if let Some((t1, ..)) = self.last_fix
+            && t - t1 > self.config.predict_horizon_s
+        {
+            return Err(Error::PredictionHorizon {
+                time_s: t,
+                since_fix_s: t - t1,
+                horizon_s: self.config.predict_horizon_s,
+            });
+        }
+        self.output(t, flags)
+    }
+
+    /// Drops the track (kept: the clock and the coarse outcome); the next fix restarts
+    /// it, flagged `RESTARTED`.
+    fn drop_track(&mut self) {
+        self.filter = None;
+        self.last_fix = None;
+        self.awaiting_second_fix = false;
+        self.last_update = None;
+        self.restart_pending = true;
+    }
+
+    /// Whether the filter's covariance may be reported: finite and positive definite
+    /// (up to the documented jitter of [`crate::linalg::robust_cholesky`]), with
+    /// positive position variances.
+    fn covariance_is_usable(&self) -> bool {
+        self.filter.as_ref().is_some_and(|f| {
+            let P = f.estimate().covariance();
+            P[(X, X)] > 0.0 && P[(Y, Y)] > 0.0 && robust_cholesky("P", P).is_ok()
+        })
     }
 
     /// The tracker's estimate at the filter's current state.
@@ -635,6 +826,15 @@ impl<E: PositionEstimator> Filtered<E> {
             flags,
         })
     }
+}
+
+/// The normalised innovation squared of the position part `(x, y)` of a 4-D innovation in
+/// the `[x, vₓ, y, v_y]` order: `yₚᵀ Sₚₚ⁻¹ yₚ` with the position block of `S`.
+fn position_nis(innovation: &Innovation<4>) -> Result<f64> {
+    let y = nalgebra::Vector2::new(innovation.residual[X], innovation.residual[Y]);
+    let (chol, _) = robust_cholesky("S", &position_block(&innovation.covariance))?;
+    let nis = y.dot(&chol.solve(&y));
+    if nis.is_finite() { Ok(nis) } else { Err(crate::error::non_finite("innovation")) }
 }
 
 /// The position block `(x, y)` of a 4×4 matrix in the `[x, vₓ, y, v_y]` order.
@@ -678,40 +878,30 @@ impl<E: PositionEstimator> Tracker for Filtered<E> {
         self.coarse = self.coarse_fix(epoch);
         let fix = self.coarse.fix().cloned();
 
-        let Some(filter) = self.filter.as_mut() else {
-            // Not initialised yet: the first usable fix starts the track.
-            let fix = fix.ok_or(Error::NoFixYet { time_s: t })?;
-            let R = self.fix_noise(&fix);
-            self.initialise(&fix, R, t)?;
-            self.last_fix = Some((t, fix.position, R));
-            return self.output(t, EstimateFlags::INITIALISED | carried(fix.flags));
-        };
-        filter.predict_to(t)?;
-        let Some(fix) = fix else {
-            return self.output(t, EstimateFlags::PREDICT_ONLY);
-        };
-        let R = self.fix_noise(&fix);
-        let first = self.last_fix.filter(|(t1, ..)| self.awaiting_second_fix && *t1 < t);
-        if let Some(first) = first {
-            let accepted = match self.config.initialisation.velocity {
-                InitialVelocity::FirstDifference => self.initialise_first_difference(first, &fix, R, t)?,
-                InitialVelocity::TwoPoint | InitialVelocity::Zero => {
-                    self.initialise_two_point(first, &fix, R, t)?;
-                    true
-                }
-            };
-            if !accepted {
-                return self.output(t, EstimateFlags::INITIALISED | EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY);
+        // A gap longer than the limit: drop the track rather than predict across it.
+        if self.filter.is_some() && self.last_fix.is_some_and(|(t1, ..)| t - t1 > self.config.max_gap_s) {
+            self.drop_track();
+        }
+        if self.filter.is_some() {
+            match self.advance(t, fix.as_ref()) {
+                Ok(estimate) if self.covariance_is_usable() => return Ok(estimate),
+                // The prediction horizon: the track is kept, the instant has no position.
+                Err(e @ Error::PredictionHorizon { .. }) => return Err(e),
+                // A covariance that stopped being positive definite (after the jitter
+                // fallback), a state or covariance that stopped being finite: the track
+                // is reset, never propagated nor reported, and restarts from this
+                // epoch's fix if it has one.
+                Ok(_) | Err(_) => self.drop_track(),
             }
-            self.last_fix = Some((t, fix.position, R));
-            return self.output(t, EstimateFlags::INITIALISED | carried(fix.flags));
         }
-        if self.update_with(&fix, R, t)? {
-            self.last_fix = Some((t, fix.position, R));
-            self.output(t, carried(fix.flags))
-        } else {
-            self.output(t, EstimateFlags::GATED | EstimateFlags::PREDICT_ONLY)
-        }
+        // No track: the first usable fix starts it.
+        let fix = fix.ok_or(Error::NoFixYet { time_s: t })?;
+        let R = self.fix_noise(&fix);
+        self.initialise(&fix, R, t)?;
+        self.last_fix = Some((t, fix.position, R));
+        let restarted =
+            if std::mem::take(&mut self.restart_pending) { EstimateFlags::RESTARTED } else { EstimateFlags::empty() };
+        self.output(t, EstimateFlags::INITIALISED | restarted | carried(fix.flags))
     }
 
     fn reset(&mut self) {
@@ -719,6 +909,7 @@ impl<E: PositionEstimator> Tracker for Filtered<E> {
         self.last_time_s = None;
         self.last_fix = None;
         self.awaiting_second_fix = false;
+        self.restart_pending = false;
         self.coarse = Coarse::None;
         self.last_update = None;
     }

@@ -5,6 +5,7 @@ mod authors;
 mod common;
 mod consistency;
 mod equivalence;
+mod gaps;
 mod gate;
 mod predict;
 mod robustness;

@@ -261,7 +261,9 @@ fn an_outlier_fix_is_gated_and_flagged() {
     let script = Scripted::default()
         .with(0.0, Out::Fix(10.0, 2.0))
         .with(0.1, Out::Fix(10.5, 2.0))
-        .with(0.2, Out::Fix(400.0, 2.0));
+        // 240 m off, yet within the plausibility margin of the RSUs (x = 0 to 120 m):
+        // the gate, not the plausibility check, rejects it.
+        .with(0.2, Out::Fix(250.0, 2.0));
     let mut tr = Filtered::new(script.clone(), TrackerConfig::cvlc().with_gate(0.999), MethodId::SdpUkf).unwrap();
     tr.step(&epoch(0.0, 3)).unwrap();
     assert!(tr.step(&epoch(0.1, 3)).unwrap().flags.is_empty());
@@ -272,7 +274,7 @@ fn an_outlier_fix_is_gated_and_flagged() {
     // The position is the prediction x + vₓΔt.
     assert_relative_eq!(e.position.x, before.state()[0] + 0.1 * before.state()[1], max_relative = 1e-12);
     // The raw fix is still reported.
-    assert_eq!(tr.coarse_outcome().fix().unwrap().position, Position::new(400.0, 2.0));
+    assert_eq!(tr.coarse_outcome().fix().unwrap().position, Position::new(250.0, 2.0));
     // Without a gate (the default) the outlier is applied.
     let mut open = Filtered::new(script, TrackerConfig::cvlc(), MethodId::SdpUkf).unwrap();
     for t in [0.0, 0.1] {
