@@ -23,7 +23,12 @@
 //! state.
 //!
 //! The tracker gets the C-RSU γ̂ᵢ and their standard errors from the same stage-3 run
-//! as CV2X-LOCA-tuned (`Localizer::prepare`). Seeds: SplitMix64 of FNV-1a(case) + run.
+//! as CV2X-LOCA-tuned (`Localizer::prepare`), and — except in the ablation row that says
+//! so, which is what the facade runs — the simulated road as its road prior (the whole
+//! 14 m of both directions' lanes). Seeds: SplitMix64 of FNV-1a(case) + run.
+//!
+//! The NEES band is that of the mean of R runs' 2-degree-of-freedom NEES,
+//! [χ²₂R(0.025)/R, χ²₂R(0.975)/R]; a value below it means a conservative filter.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;

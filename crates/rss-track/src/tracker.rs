@@ -6,15 +6,15 @@
 //!    solver fails) gives the position, with zero velocity and the prior
 //!    [`InitialSigma`](crate::InitialSigma); the power offset starts at 0 ± its prior σ,
 //!    or keeps its estimate on a restart (it belongs to the vehicle, not to the track).
-//!    The same epoch's readings then update this prior. Flag `initialised`.
+//!    The same epoch's readings then update this prior. Flag `initialised` (and
+//!    `restarted` for every start but the first; `fallback` when the centroid was used).
 //! 2. **Predict** with the constant-velocity DWNA model (Eq. 22–24) over the time since
 //!    the last epoch.
 //! 3. **Update** on the epoch's raw readings (at least
 //!    [`RssTrackConfig::min_readings`]) with the robust iterated EKF of
 //!    [`filter`](crate::filter); epochs with fewer are predict-only (flag `predict_only`).
 //! 4. **Guard**: a covariance that is not positive definite after a prediction or an
-//!    update resets the track, which restarts from the SDP fix (STYLE rule 29, flag
-//!    `fallback`); so does a track without an update for
+//!    update resets the track, which restarts from the SDP fix (STYLE rule 29); so does a track without an update for
 //!    [`RssTrackConfig::restart_gap_s`], or one whose innovations fail the χ² test for
 //!    [`Divergence::duration_s`](crate::Divergence::duration_s).
 #![allow(non_snake_case)]
@@ -334,7 +334,10 @@ impl<const D: usize> Track<D> {
                 self.stats.centroid_starts += 1;
             }
             flags |= EstimateFlags::INITIALISED;
-            if centroid || why == Start::Reset || why == Start::Divergence {
+            if why != Start::First {
+                flags |= EstimateFlags::RESTARTED;
+            }
+            if centroid {
                 flags |= EstimateFlags::FALLBACK;
             }
             self.bank = self.start_bank(fix.position);
@@ -414,7 +417,7 @@ impl<const D: usize> Track<D> {
         if let Some(h) = &mut self.history {
             h.push(Step { time_s: epoch.time_s, dt_s: 0.0, predicted: prior, filtered: prior, restart: true });
         }
-        let flags = EstimateFlags::INITIALISED | EstimateFlags::FALLBACK | EstimateFlags::PREDICT_ONLY;
+        let flags = EstimateFlags::INITIALISED | EstimateFlags::RESTARTED | EstimateFlags::PREDICT_ONLY;
         Ok(self.estimate(epoch.time_s, &prior, flags))
     }
 

@@ -165,7 +165,7 @@ fn a_gap_restarts_the_track_from_the_sdp_fix() {
     // 100 m; the first epoch after the gap restarts the track at its (exact) SDP fix.
     let (t, p) = straight(150);
     let e = tracker.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
-    assert!(e.flags.contains(EstimateFlags::INITIALISED), "flags {}", e.flags.names());
+    assert!(e.flags.contains(EstimateFlags::INITIALISED | EstimateFlags::RESTARTED), "flags {}", e.flags.names());
     assert!(nalgebra::distance(&e.position, &p) < 0.5);
     assert_eq!(tracker.stats().gap_restarts, 1);
     let coarse = tracker.last_coarse().unwrap();
