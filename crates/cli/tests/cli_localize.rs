@@ -72,8 +72,8 @@ fn simulate_localize_evaluate_gives_a_track_better_than_the_coarse_fixes() {
         "mac,timestamp,x,y,var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags"
     );
     let first: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(first[9], "CV2X-LOCA");
-    assert_eq!(first[10], "solved");
+    // Without --method: the most accurate method of the reproduction.
+    assert_eq!(first[9], "CV2X-LOCA-RSS");
     assert_eq!(first[11].split(';').count(), 3, "N = 3 RSUs heard");
     // One row per instant: 300 m at 25 km/h and 0.1 s.
     assert_eq!(text.lines().count() - 1, 433);

@@ -23,7 +23,8 @@ pub struct LocalizeArgs {
     /// The RSU table and the logs.
     #[command(flatten)]
     pub inputs: super::inputs::LogInputs,
-    /// The method (`cv2x-loca methods` lists them). Default CV2X-LOCA.
+    /// The method (`cv2x-loca methods` lists them). Default CV2X-LOCA-RSS, the most
+    /// accurate of the reproduction; `CV2X-LOCA` is the paper's method.
     #[arg(long, value_name = "NAME")]
     pub method: Option<String>,
     /// Nominal P0 at d0 = 1 m (dBm), for RSUs whose row has no `p0_dbm`.
@@ -154,12 +155,21 @@ fn pipeline_config(s: &PipelineSection, base: PipelineConfig) -> PipelineConfig 
     c
 }
 
-/// The method to run: `--method`, else the file's `method`, else CV2X-LOCA; with a
-/// `[pipeline]` section, a pipeline method's settings modified by it.
+/// The method `localize` runs without `--method` or a `method` key: the most accurate
+/// non-oracle method of the reproduction (docs/tracker.md: CV2X-LOCA-RSS has the lowest
+/// RMSE of every method in all eight Table III cases, 1.6–2.7 × below CV2X-LOCA-tuned).
+/// The paper's method keeps its name, `CV2X-LOCA`, and its preset.
+pub const DEFAULT_METHOD: MethodId = MethodId::Cv2xLocaRss;
+
+/// The method to run: `--method`, else the file's `method`, else [`DEFAULT_METHOD`]; with a
+/// `[pipeline]` section, a pipeline method's settings modified by it (without a method
+/// named anywhere, the section configures CV2X-LOCA: it asks for the pipeline).
 fn localizer(args: &LocalizeArgs, file: &ConfigFile) -> anyhow::Result<Localizer> {
-    let method = match &args.method {
-        Some(name) => MethodId::from_name(name)?,
-        None => file.method.unwrap_or(MethodId::Cv2xLoca),
+    let method = match (&args.method, file.method, &file.pipeline) {
+        (Some(name), _, _) => MethodId::from_name(name)?,
+        (None, Some(m), _) => m,
+        (None, None, Some(_)) => MethodId::Cv2xLoca,
+        (None, None, None) => DEFAULT_METHOD,
     };
     match (&file.pipeline, PipelineConfig::of(method)) {
         (Some(section), Some(base)) => Ok(Localizer::pipeline(pipeline_config(section, base))?),
