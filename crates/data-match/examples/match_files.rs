@@ -42,7 +42,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let done = match &out {
         Some(path) => {
             let name = path.display().to_string();
-            let io = |source| Error::Io { path: name.clone(), source };
+            let io = |error| Error::Io { path: name.clone(), error };
             let mut w =
                 SnapshotWriter::new(BufWriter::with_capacity(1 << 16, std::fs::File::create(path)?)).map_err(io)?;
             let done = m.finish(|s| w.write(&s).map_err(io))?;

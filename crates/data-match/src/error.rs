@@ -13,13 +13,14 @@
 #[non_exhaustive]
 pub enum Error {
     /// Writing or reading a temporary sort run, or writing an output, failed.
-    #[error("{path}: {source}")]
+    // The I/O error is part of the message, not a `source`, so that printing the error
+    // chain does not say it twice.
+    #[error("{path}: {error}")]
     Io {
         /// The file (as the caller named it) or `"<temporary sort run>"`.
         path: String,
         /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// An input file cannot be used: no header, a missing or repeated column, an
     /// unreadable file, a bad RSU table (which is configuration, not data: one bad row
@@ -87,7 +88,7 @@ fn hint(guess: Option<cv2x_formats::time::TimeUnit>) -> String {
 impl Error {
     /// An [`Error::Io`] for `path`.
     pub(crate) fn io(path: impl Into<String>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io { path: path.into(), error: source }
     }
 }
 

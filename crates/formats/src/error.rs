@@ -13,13 +13,14 @@
 #[non_exhaustive]
 pub enum Error {
     /// Reading or writing the file failed.
-    #[error("{path}: {source}")]
+    // The I/O error is part of the message, not a `source`: printing the error chain
+    // would say it twice ("No such file or directory (os error 2): No such file …").
+    #[error("{path}: {error}")]
     Io {
         /// The file, as the caller named it.
         path: String,
         /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The file has no header row (it is empty, or holds only blank lines).
     #[error("{path}: no header row (the file is empty)")]
@@ -88,7 +89,7 @@ pub enum Error {
 impl Error {
     /// An [`Error::Io`] for `path`.
     pub fn io(path: impl Into<String>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io { path: path.into(), error: source }
     }
 
     /// An [`Error::Row`] for line `line` of `path`.

@@ -14,6 +14,7 @@ use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::Path;
 
+use cv2x_rss_model::error::readable;
 use cv2x_rss_model::{Deployment, LogDistance, Position, Rsu, RsuId};
 
 use std::io::{self, Write};
@@ -319,12 +320,32 @@ impl RawRow {
         if geodetic && !(-180.0..=180.0).contains(&b) {
             return Err(row.err(format!("`lon` = {b} is outside [-180, 180] degrees")));
         }
+        let max = cv2x_rss_model::Deployment::MAX_COORDINATE_M;
+        if !geodetic && (a.abs() > max || b.abs() > max) {
+            let (name, v) = if a.abs() > max { ("x", a) } else { ("y", b) };
+            return Err(row.err(format!("`{name}` = {} m is beyond ±{} m (the accepted range)", readable(v), readable(max))));
+        }
         let p0_dbm = row.optional_number(P0)?;
         let gamma = row.optional_number(GAMMA)?;
-        if let Some(g) = gamma
-            && g <= 0.0
+        let (lo, hi) = LogDistance::P0_RANGE_DBM;
+        if let Some(p) = p0_dbm
+            && !(lo..=hi).contains(&p)
         {
-            return Err(row.err(format!("`gamma` = {g} must be positive")));
+            return Err(row.err(format!(
+                "`p0_dbm` = {} dBm is outside the accepted range [{}, {}] dBm",
+                readable(p),
+                readable(lo),
+                readable(hi)
+            )));
+        }
+        if let Some(g) = gamma
+            && !(g > 0.0 && g <= LogDistance::EXPONENT_MAX)
+        {
+            return Err(row.err(format!(
+                "`gamma` = {} is outside the accepted range (0, {}]",
+                readable(g),
+                readable(LogDistance::EXPONENT_MAX)
+            )));
         }
         Ok(RawRow { id, a, b, p0_dbm, gamma, line: row.line })
     }

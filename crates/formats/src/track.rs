@@ -233,10 +233,16 @@ pub struct TrackPositions {
     /// The number of rows whose `x` and `y` are both empty (no position at that
     /// instant).
     pub without_position: usize,
+    /// Rows with a position whose `flags` name `implausible`
+    /// ([`EstimateFlags::IMPLAUSIBLE`]): kept apart from `points`, so that an
+    /// evaluation reports them instead of mixing them into its metrics.
+    pub implausible: Vec<(MacAddress, f64, Position)>,
 }
 
 /// Reads the positions of a track file: only `mac`, `timestamp`, `x`, `y` are needed,
-/// other columns are ignored, so tracks of other tools can be evaluated.
+/// so tracks of other tools can be evaluated. If the file has a `flags` column, rows
+/// flagged `implausible` go to [`TrackPositions::implausible`] instead of `points`
+/// (unknown flag names are an error, as in [`read_track`]); other columns are ignored.
 ///
 /// # Errors
 /// [`Error::Io`], [`Error::MissingHeader`], [`Error::MissingColumn`], or [`Error::Row`]
@@ -249,7 +255,14 @@ pub fn read_positions(reader: impl Read, path: &str) -> Result<TrackPositions> {
         if without_position(&row) {
             out.without_position += 1;
         } else {
-            out.points.push((mac, time_s, Position::new(row.number(X)?, row.number(Y)?)));
+            let point = (mac, time_s, Position::new(row.number(X)?, row.number(Y)?));
+            let flags =
+                parse_flags(row.text(FLAGS)?).map_err(|f| row.err(format!("`flags`: unknown flag `{f}`")))?;
+            if flags.contains(EstimateFlags::IMPLAUSIBLE) {
+                out.implausible.push(point);
+            } else {
+                out.points.push(point);
+            }
         }
     }
     Ok(out)

@@ -8,6 +8,7 @@
 //! out-of-range RSSI, self-addressed beacons) are summarised on stderr with their file
 //! and line; the table's own beacon line accounts for what reached the calibration.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -31,28 +32,29 @@ pub struct CalibrateArgs {
     /// Nominal path-loss exponent for RSUs whose row has no `gamma`: the value an RSU
     /// without a usable anchor keeps (flagged `nominal_gamma`). It does not enter any
     /// estimate.
-    #[arg(long, value_name = "NOMINAL", default_value_t = 3.0)]
+    #[arg(long, value_name = "NOMINAL", default_value_t = 3.0, allow_hyphen_values = true)]
     pub gamma: f64,
     /// Shadowing σ (dB) used for the standard error of a fit without residual degrees
     /// of freedom (flagged `nominal_sigma_se`).
-    #[arg(long, value_name = "DB", default_value_t = 2.0)]
+    #[arg(long, value_name = "DB", default_value_t = 2.0, allow_hyphen_values = true)]
     pub sigma: f64,
     /// Fit P0 jointly with γ for each RSU whose anchor distances spread over at least
     /// `--min-log-spread` decades (others use the given P0, flagged `p0_fit_fallback`).
     #[arg(long)]
     pub fit_p0: bool,
     /// The joint fit's spread condition: standard deviation of log10(d/d0) (decades).
-    #[arg(long, value_name = "DECADES", default_value_t = 0.1)]
+    #[arg(long, value_name = "DECADES", default_value_t = 0.1, allow_hyphen_values = true)]
     pub min_log_spread: f64,
     /// Use the paper's Eq. 21 (mean over anchors of the per-anchor ratios) instead of
     /// least squares.
     #[arg(long, conflicts_with = "fit_p0")]
     pub paper_average: bool,
     /// Anchors closer than this are skipped (m).
-    #[arg(long, value_name = "M", default_value_t = 5.0)]
+    #[arg(long, value_name = "M", default_value_t = 5.0, allow_hyphen_values = true)]
     pub min_distance: f64,
-    /// Trim beacons whose residual is more than K robust σ (1.4826·MAD) from the median.
-    #[arg(long, value_name = "K", default_value_t = 3.5)]
+    /// Trim beacons whose residual is more than K robust σ (1.4826·MAD) from the median
+    /// (finite, > 0; `--no-trim` disables trimming).
+    #[arg(long, value_name = "K", default_value_t = 3.5, allow_hyphen_values = true)]
     pub trim_k: f64,
     /// Do not trim outliers.
     #[arg(long, conflicts_with = "trim_k")]
@@ -68,7 +70,9 @@ pub struct CalibrateArgs {
 /// Unreadable or malformed input files, an RSU without any P0 (no `p0_dbm` and no
 /// `--p0`), or invalid settings.
 pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
-    let table = RsuTable::from_path(&args.rsus).with_context(|| format!("reading {}", args.rsus.display()))?;
+    check_flags(&args)?;
+    // The reader's errors name the file (and the line of a bad row).
+    let table = RsuTable::from_path(&args.rsus)?;
     let p0 = match args.p0 {
         Some(p0) => p0,
         None => match table.entries().find(|e| e.p0_dbm.is_none()) {
@@ -82,8 +86,9 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
             None => table.entries().find_map(|e| e.p0_dbm).unwrap_or(0.0),
         },
     };
-    let nominal = LogDistance::new(p0, args.gamma, LogDistance::D0_M, args.sigma).context("nominal path-loss model")?;
-    let deployment = table.deployment(nominal)?;
+    let nominal = LogDistance::new(p0, args.gamma, LogDistance::D0_M, args.sigma)
+        .context("the nominal path-loss model (--p0, --gamma, --sigma)")?;
+    let deployment = table.deployment(nominal).with_context(|| format!("{}", args.rsus.display()))?;
 
     let mut matcher = Matcher::new(&table, MatchConfig::default())?;
     for path in &args.beacons {
@@ -101,15 +106,62 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     };
     let calibration = Calibrator::new(config)?.calibrate(&deployment, &done.beacons);
 
+    let mut out = crate::output::stdout();
     if args.json {
         let report: serde_json::Value = serde_json::from_str(&done.report.to_json())?;
-        let out = serde_json::json!({ "calibration": calibration, "input_report": report });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        let json = serde_json::json!({ "calibration": calibration, "input_report": report });
+        writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
     } else {
-        println!("{calibration}");
+        writeln!(out, "{calibration}")?;
         if !done.report.is_clean() {
             eprintln!("{}", done.report);
         }
+    }
+    Ok(())
+}
+
+/// Every numeric flag, checked with its name and accepted range before any file is read
+/// (the library's messages name its own parameters, e.g. `trim_k … use None`).
+fn check_flags(args: &CalibrateArgs) -> anyhow::Result<()> {
+    let readable = cv2x_rss_model::error::readable;
+    let (lo, hi) = LogDistance::P0_RANGE_DBM;
+    if let Some(p0) = args.p0 {
+        anyhow::ensure!(
+            p0.is_finite() && (lo..=hi).contains(&p0),
+            "--p0 {} is outside the accepted range [{}, {}] dBm",
+            readable(p0),
+            readable(lo),
+            readable(hi)
+        );
+    }
+    anyhow::ensure!(
+        args.gamma.is_finite() && args.gamma > 0.0 && args.gamma <= LogDistance::EXPONENT_MAX,
+        "--gamma {} is outside the accepted range (0, {}]",
+        readable(args.gamma),
+        readable(LogDistance::EXPONENT_MAX)
+    );
+    anyhow::ensure!(
+        args.sigma.is_finite() && (0.0..=LogDistance::SIGMA_MAX_DB).contains(&args.sigma),
+        "--sigma {} is outside the accepted range [0, {}] dB",
+        readable(args.sigma),
+        readable(LogDistance::SIGMA_MAX_DB)
+    );
+    anyhow::ensure!(
+        args.min_distance.is_finite() && args.min_distance >= 0.0,
+        "--min-distance must be a finite number ≥ 0 (m), got {}",
+        readable(args.min_distance)
+    );
+    anyhow::ensure!(
+        args.min_log_spread.is_finite() && args.min_log_spread >= 0.0,
+        "--min-log-spread must be a finite number ≥ 0 (decades), got {}",
+        readable(args.min_log_spread)
+    );
+    if !args.no_trim {
+        anyhow::ensure!(
+            args.trim_k.is_finite() && args.trim_k > 0.0,
+            "--trim-k must be a finite number > 0, got {} (--no-trim disables trimming)",
+            readable(args.trim_k)
+        );
     }
     Ok(())
 }

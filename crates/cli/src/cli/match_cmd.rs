@@ -261,7 +261,7 @@ fn print_report(args: &MatchArgs, report: &cv2x_data_match::Report) -> anyhow::R
 /// Matches and streams the snapshots into `out`.
 fn write_snapshots(matcher: Matcher, out: &mut Output) -> anyhow::Result<cv2x_data_match::Finished> {
     let name = out.path().display().to_string();
-    let io_err = |source| cv2x_data_match::Error::Io { path: name.clone(), source };
+    let io_err = |error| cv2x_data_match::Error::Io { path: name.clone(), error };
     let mut writer = SnapshotWriter::new(out).map_err(io_err)?;
     let done = matcher.finish(|s| writer.write(&s).map_err(io_err))?;
     writer.into_inner().map_err(io_err)?.flush().with_context(|| format!("writing {name}"))?;
