@@ -21,11 +21,25 @@ pub struct GrnnConfig {
     /// `[0.25, 0.5, 0.75, 1, 1.5, 2, 3, 4, 6, 8]` dB: from a quarter of a dB (finer than
     /// any RSSI quantisation worth modelling) to four times the σ = 2 dB of Table II.
     pub bandwidths_db: Vec<f64>,
+    /// Up to this many calibration pairs the fit is exact (pairs of equal RSSI, which
+    /// carry identical kernel weights, are merged); with more, the pairs are binned by
+    /// RSSI for each bandwidth h, in bins [`BIN_FRACTION`]·h wide, each bin standing for
+    /// its pairs at their mean RSSI with their count and mean distance (the binned
+    /// kernel estimator of Fan & Marron 1994), so the fit costs O(n log n) plus
+    /// O(bins · 9h/(h/20)) per bandwidth instead of O(n²). Default 4096 (the simulator's
+    /// calibrations have 500 pairs; 4096 exact pairs fit in well under a second).
+    pub max_exact_pairs: usize,
 }
+
+/// The width of a bin of a binned fit, as a fraction of the bandwidth (1/20): a pair
+/// moves by at most h/20 within its bin (h/40 from the bin mean on average), which
+/// changes its kernel exponent `(P − Pₖ)²/2h²` by at most `|P − Pₖ|/(20h)` — 5 % of the
+/// weight of a pair one bandwidth away.
+pub const BIN_FRACTION: f64 = 1.0 / 20.0;
 
 impl Default for GrnnConfig {
     fn default() -> Self {
-        GrnnConfig { bandwidths_db: vec![0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0] }
+        GrnnConfig { bandwidths_db: vec![0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0], max_exact_pairs: 4096 }
     }
 }
 
@@ -61,10 +75,14 @@ impl Default for GrnnConfig {
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grnn {
-    /// Calibration RSSI, ascending.
+    /// The RSSI of each bin (its pairs' mean), ascending.
     rssi: Vec<f64>,
-    /// The matching distances.
+    /// The mean distance of each bin's pairs.
     distance: Vec<f64>,
+    /// The number of pairs of each bin.
+    count: Vec<f64>,
+    /// The sum of the squared distances of each bin's pairs (for the leave-one-out error).
+    distance_sq: Vec<f64>,
     bandwidth_db: f64,
     cv_rmse_m: f64,
 }
@@ -88,23 +106,55 @@ impl Grnn {
         }
         let mut pairs: Vec<(f64, f64)> = calibration.pairs().iter().map(|p| (p.rssi_dbm, p.distance_m)).collect();
         pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-        let mut g = Grnn {
-            rssi: pairs.iter().map(|p| p.0).collect(),
-            distance: pairs.iter().map(|p| p.1).collect(),
-            bandwidth_db: config.bandwidths_db[0],
-            cv_rmse_m: f64::INFINITY,
-        };
-        let mut best = (f64::INFINITY, config.bandwidths_db[0]);
+        let binned = pairs.len() > config.max_exact_pairs;
+        let bins_for =
+            |h: f64| if binned { Grnn::bins(&pairs, Some(h * BIN_FRACTION), h) } else { Grnn::bins(&pairs, None, h) };
+        let mut best: Option<Grnn> = None;
         for &h in &config.bandwidths_db {
-            g.bandwidth_db = h;
-            let rmse = g.loo_rmse();
-            if rmse < best.0 {
-                best = (rmse, h);
+            let mut g = bins_for(h);
+            g.cv_rmse_m = g.loo_rmse();
+            if best
+                .as_ref()
+                .is_none_or(|b| g.cv_rmse_m < b.cv_rmse_m || (b.cv_rmse_m.is_nan() && !g.cv_rmse_m.is_nan()))
+            {
+                best = Some(g);
             }
         }
-        g.bandwidth_db = best.1;
-        g.cv_rmse_m = best.0;
-        Ok(g)
+        // The grid is not empty, so `best` is set; an all-NaN score keeps the first.
+        Ok(best.unwrap_or_else(|| bins_for(config.bandwidths_db[0])))
+    }
+
+    /// The sorted `pairs` grouped into bins: of equal RSSI (`width` `None`, exact), or
+    /// of RSSI within `width` dB windows from the smallest RSSI.
+    fn bins(pairs: &[(f64, f64)], width: Option<f64>, bandwidth_db: f64) -> Grnn {
+        let mut g = Grnn {
+            rssi: Vec::new(),
+            distance: Vec::new(),
+            count: Vec::new(),
+            distance_sq: Vec::new(),
+            bandwidth_db,
+            cv_rmse_m: f64::INFINITY,
+        };
+        let lo = pairs.first().map_or(0.0, |p| p.0);
+        let key = |p: f64| width.map_or(p, |w| ((p - lo) / w).floor());
+        let mut i = 0;
+        while i < pairs.len() {
+            let k = key(pairs[i].0);
+            let (mut n, mut sp, mut sd, mut sd2) = (0.0, 0.0, 0.0, 0.0);
+            while i < pairs.len() && key(pairs[i].0).total_cmp(&k).is_eq() {
+                let (p, d) = pairs[i];
+                n += 1.0;
+                sp += p;
+                sd += d;
+                sd2 += d * d;
+                i += 1;
+            }
+            g.rssi.push(sp / n);
+            g.distance.push(sd / n);
+            g.count.push(n);
+            g.distance_sq.push(sd2);
+        }
+        g
     }
 
     /// The chosen bandwidth h (dB).
@@ -123,19 +173,42 @@ impl Grnn {
         self.kernel_mean(rssi_dbm, None)
     }
 
+    /// The leave-one-out RMSE over every pair: a pair of a bin with others is predicted
+    /// at the bin's RSSI from the kernel sums minus its own unit weight, a lone pair
+    /// from the other bins.
     fn loo_rmse(&self) -> f64 {
-        let n = self.rssi.len();
-        let se: f64 = (0..n)
-            .map(|k| {
-                let e = self.kernel_mean(self.rssi[k], Some(k)) - self.distance[k];
-                e * e
-            })
-            .sum();
-        (se / n as f64).sqrt()
+        let (mut se, mut n) = (0.0, 0.0);
+        for b in 0..self.rssi.len() {
+            let c = self.count[b];
+            if c > 1.0 {
+                // Each pair k of the bin: (N − d_k)/(D − 1) with N, D the sums at the
+                // bin's RSSI (its own weight is 1); the squared errors summed over the
+                // bin from Σd and Σd².
+                let (num, den) = self.kernel_sums(self.rssi[b], None);
+                let (a, e) = (num / (den - 1.0), 1.0 / (den - 1.0));
+                let sd = self.distance[b] * c;
+                let f = 1.0 + e;
+                se += c * a * a - 2.0 * a * f * sd + f * f * self.distance_sq[b];
+            } else {
+                let e = self.kernel_mean(self.rssi[b], Some(b)) - self.distance[b];
+                se += e * e;
+            }
+            n += c;
+        }
+        (se.max(0.0) / n).sqrt()
     }
 
-    /// The Nadaraya–Watson mean at `q`, leaving out index `skip`.
+    /// The Nadaraya–Watson mean at `q`, leaving out bin `skip`.
     fn kernel_mean(&self, q: f64, skip: Option<usize>) -> f64 {
+        let (num, den) = self.kernel_sums(q, skip);
+        // den ≥ 1 (the nearest bin has weight ≥ 1) whenever another pair exists, which
+        // the calibration's minimum of 2 pairs guarantees.
+        if den > 0.0 { num / den } else { f64::NAN }
+    }
+
+    /// The kernel sums Σ cᵢ dᵢ wᵢ and Σ cᵢ wᵢ at `q` (weights relative to the nearest
+    /// bin), leaving out bin `skip`.
+    fn kernel_sums(&self, q: f64, skip: Option<usize>) -> (f64, f64) {
         let n = self.rssi.len();
         let inv2h2 = 0.5 / (self.bandwidth_db * self.bandwidth_db);
         let start = self.rssi.partition_point(|p| *p < q);
@@ -166,13 +239,13 @@ impl Grnn {
             if nearest_u2.is_none() && u2.is_infinite() {
                 // So far from every pair that the squared distance overflows: the limit
                 // of the kernel mean is the nearest pair's distance.
-                return self.distance[i];
+                return (self.distance[i], 1.0);
             }
             let base = *nearest_u2.get_or_insert(u2);
             if u2 - base > CUTOFF {
                 break;
             }
-            let w = (base - u2).exp();
+            let w = (base - u2).exp() * self.count[i];
             num += w * self.distance[i];
             den += w;
             if Some(i) == left {
@@ -181,9 +254,7 @@ impl Grnn {
                 right = Some(i + 1).filter(|j| *j < n);
             }
         }
-        // den ≥ 1 (the nearest pair has weight 1) whenever another pair exists, which the
-        // calibration's minimum of 2 pairs guarantees.
-        if den > 0.0 { num / den } else { f64::NAN }
+        (num, den)
     }
 }
 
@@ -352,7 +423,7 @@ mod tests {
             CalibrationPair { rssi_dbm: -70.0, distance_m: 20.0 },
         ])
         .unwrap();
-        let g = Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![5.0] }).unwrap();
+        let g = Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![5.0], ..GrnnConfig::default() }).unwrap();
         let (a, b) = ((-0.08f64).exp(), (-1.28f64).exp());
         assert!((g.predict(-62.0) - (10.0 * a + 20.0 * b) / (a + b)).abs() < 1e-12);
         // Far outside the calibrated range it saturates at the nearest pair's distance,
@@ -448,7 +519,7 @@ mod tests {
             assert_eq!(t.filtered().estimator().grnn(), &fresh);
         }
         // Another configuration is fitted for itself, not served the cached fit.
-        let one = GrnnConfig { bandwidths_db: vec![8.0] };
+        let one = GrnnConfig { bandwidths_db: vec![8.0], ..GrnnConfig::default() };
         let t = GrnnUkf::new(&cal, GrnnUkfConfig { grnn: one.clone(), ..GrnnUkfConfig::default() }).unwrap();
         assert_eq!(t.filtered().estimator().grnn(), &Grnn::fit(&cal, &one).unwrap());
         assert!((t.filtered().estimator().grnn().bandwidth_db() - 8.0).abs() < 1e-12);
@@ -460,14 +531,45 @@ mod tests {
     }
 
     #[test]
+    fn a_large_calibration_is_fitted_in_sub_quadratic_time_close_to_the_exact_fit() {
+        let m = model(3.0);
+        let noise = Normal::new(0.0, 2.0).unwrap();
+        let mut r = rng(21);
+        let mut pair = |k: u32, n: u32| {
+            let d = 1.0 + 99.0 * f64::from(k) / f64::from(n);
+            CalibrationPair {
+                rssi_dbm: (100.0 * (m.mean_rssi_dbm(d) + noise.sample(&mut r))).round() / 100.0,
+                distance_m: d,
+            }
+        };
+        // 8,000 pairs: the binned fit (above max_exact_pairs) against the exact one.
+        let cal = RangeCalibration::new((0..8000).map(|k| pair(k, 8000)).collect()).unwrap();
+        let exact = Grnn::fit(&cal, &GrnnConfig { max_exact_pairs: usize::MAX, ..GrnnConfig::default() }).unwrap();
+        let binned = Grnn::fit(&cal, &GrnnConfig::default()).unwrap();
+        assert!(binned.rssi.len() < exact.rssi.len(), "{} bins", binned.rssi.len());
+        assert!((binned.cv_rmse_m() - exact.cv_rmse_m()).abs() < 0.02 * exact.cv_rmse_m());
+        for q in [-50.0, -60.0, -70.0, -80.0, -90.0] {
+            let (a, b) = (binned.predict(q), exact.predict(q));
+            assert!((a - b).abs() < 0.02 * b + 0.05, "{q} dBm: {a} vs {b}");
+        }
+        // 200,000 pairs (which ran past 120 s quadratically): seconds even unoptimised.
+        let cal = RangeCalibration::new((0..200_000).map(|k| pair(k, 200_000)).collect()).unwrap();
+        let start = std::time::Instant::now();
+        let big = Grnn::fit(&cal, &GrnnConfig::default()).unwrap();
+        let elapsed = start.elapsed().as_secs_f64();
+        assert!(elapsed < 30.0, "{elapsed} s");
+        assert!(big.rssi.len() < 20_000 && (big.predict(-70.0) - 10.0).abs() < 3.0, "{}", big.predict(-70.0));
+    }
+
+    #[test]
     fn an_empty_or_invalid_grid_is_rejected() {
         let cal = exact_calibration(3.0);
         assert!(matches!(
-            Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![] }),
+            Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![], ..GrnnConfig::default() }),
             Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { .. }))
         ));
         assert!(matches!(
-            Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![1.0, -1.0] }),
+            Grnn::fit(&cal, &GrnnConfig { bandwidths_db: vec![1.0, -1.0], ..GrnnConfig::default() }),
             Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { .. }))
         ));
     }

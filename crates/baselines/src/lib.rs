@@ -132,7 +132,7 @@ pub use calibration::{CalibrationPair, RangeCalibration};
 pub use cf_ls_ukf::{CfLs, CfLsUkf, CfLsUkfConfig, CurveFit};
 pub use error::{Error, Result};
 pub use geometry::{COLLINEARITY_TOL, ReferenceRsu};
-pub use grnn_ukf::{Grnn, GrnnConfig, GrnnLls, GrnnUkf, GrnnUkfConfig};
+pub use grnn_ukf::{BIN_FRACTION, Grnn, GrnnConfig, GrnnLls, GrnnUkf, GrnnUkfConfig};
 pub use lls::{Lls, LlsConfig};
 pub use ls_ekf::{InnovationGate, LsEkf, LsEkfConfig};
 pub use ls_ts::{LsTs, LsTsConfig, TaylorStart};

@@ -132,7 +132,10 @@ fn predict_only_output_ends_at_the_horizon_and_the_track_restarts_after_the_gap_
                     assert!(e.flags.contains(EstimateFlags::PREDICT_ONLY));
                 }
                 Err(Error::PredictionHorizon { since_fix_s, horizon_s, .. }) => {
-                    assert!(since_fix_s > horizon && since_fix_s <= gap + 1e-9 && (horizon_s - horizon).abs() < 1e-12, "{name} {t}");
+                    assert!(
+                        since_fix_s > horizon && since_fix_s <= gap + 1e-9 && (horizon_s - horizon).abs() < 1e-12,
+                        "{name} {t}"
+                    );
                 }
                 Err(Error::NoFixYet { .. }) => assert!(t - last_fix > gap, "{name}: dropped at {t}"),
                 Err(e) => panic!("{name}: {e}"),
