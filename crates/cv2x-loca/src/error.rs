@@ -58,11 +58,33 @@ pub enum Error {
 impl Error {
     /// Why an epoch that failed with this error has no position.
     pub fn skip_reason(&self) -> SkipReason {
+        use cv2x_ukf_track::Error as Track;
         match self {
-            Error::Tracking(cv2x_ukf_track::Error::NoFixYet { .. }) => SkipReason::NoFixYet,
+            Error::Tracking(Track::NoFixYet { .. })
+            | Error::Baseline(cv2x_baselines::Error::Track(Track::NoFixYet { .. })) => SkipReason::NoFixYet,
+            Error::Tracking(Track::PredictionHorizon { .. })
+            | Error::Baseline(cv2x_baselines::Error::Track(Track::PredictionHorizon { .. })) => {
+                SkipReason::BeyondHorizon
+            }
             Error::Model(cv2x_rss_model::Error::TooFewReadings { .. }) => SkipReason::NotLocatable,
             _ => SkipReason::MethodFailed,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tracker_errors_map_to_their_skip_reasons_through_the_baselines_wrapper() {
+        use cv2x_ukf_track::Error as Track;
+        let horizon = || Track::PredictionHorizon { time_s: 5.0, since_fix_s: 3.0, horizon_s: 2.0 };
+        assert_eq!(Error::Tracking(horizon()).skip_reason(), SkipReason::BeyondHorizon);
+        assert_eq!(Error::Baseline(cv2x_baselines::Error::Track(horizon())).skip_reason(), SkipReason::BeyondHorizon);
+        let no_fix = Error::Tracking(Track::NoFixYet { time_s: 0.0 });
+        assert_eq!(no_fix.skip_reason(), SkipReason::NoFixYet);
+        assert_eq!(Error::NotSelectable(MethodId::SdpMl).skip_reason(), SkipReason::MethodFailed);
     }
 }
 

@@ -73,8 +73,11 @@ pub struct TrackPoint {
 pub enum SkipReason {
     /// Fewer readings than a fix needs, and no track to predict from.
     NotLocatable,
-    /// A tracker has no fix yet to start its track from.
+    /// A tracker has no fix yet to start its track from (or restarts after a gap).
     NoFixYet,
+    /// A tracker predicted for longer than its horizon since its last fix: it gives no
+    /// position rather than an ever less certain one.
+    BeyondHorizon,
     /// The method failed on this epoch (the detail says how).
     MethodFailed,
     /// The instant was read from a file that records only that it has no position.
@@ -87,6 +90,7 @@ impl SkipReason {
         match self {
             SkipReason::NotLocatable => "not_locatable",
             SkipReason::NoFixYet => "no_fix_yet",
+            SkipReason::BeyondHorizon => "beyond_horizon",
             SkipReason::MethodFailed => "method_failed",
             SkipReason::NotRecorded => "not_recorded",
         }
