@@ -4,12 +4,15 @@
 //! - `reproduce-tables [--quick] [--runs N] [--only NAME]… [--shard K/N] [--out DIR] [--check] [--bless]`
 //!   reproduces the paper's tables and figures (SPEC §8);
 //! - `merge DIR… [--out DIR]` combines `--shard` outputs into the tables of a single run;
+//! - `replay-real [--check] [--bless] [--out DIR]` replays the real datasets of `data/real/`
+//!   (writes `docs/real-data.md`);
 //! - `tidy` checks repository hygiene.
 
 use std::path::{Path, PathBuf};
 
 use clap::{Parser, Subcommand};
 
+mod replay;
 mod reproduce;
 mod tidy;
 
@@ -64,6 +67,18 @@ enum Task {
         #[arg(long)]
         only: Vec<String>,
     },
+    /// Replay the real datasets of `data/real/` (BLE flat, POWDER driving) with every method.
+    ReplayReal {
+        /// Output folder (converted sets and the CSV tables).
+        #[arg(long, default_value = "target/replay-real")]
+        out: PathBuf,
+        /// Compare the CSV tables with `xtask/expected/real/`.
+        #[arg(long)]
+        check: bool,
+        /// Overwrite `xtask/expected/real/` with this run's tables.
+        #[arg(long)]
+        bless: bool,
+    },
     /// Repository hygiene: module docs on every file, no ignored tests.
     Tidy,
 }
@@ -85,6 +100,9 @@ fn main() -> anyhow::Result<()> {
         Task::Merge { dirs, out, quick, runs, only } => {
             let dirs: Vec<PathBuf> = dirs.into_iter().map(from_root).collect();
             reproduce::merge(&dirs, &from_root(out), quick, runs, &only)
+        }
+        Task::ReplayReal { out, check, bless } => {
+            replay::replay(&root, &replay::Options { out: from_root(out), check, bless })
         }
         Task::Tidy => {
             let violations = tidy::check(&root)?;
