@@ -13,13 +13,14 @@
 #[non_exhaustive]
 pub enum Error {
     /// Writing or reading a temporary sort run, or writing an output, failed.
-    // The I/O error is part of the message, not a `source`, so that printing the error
-    // chain does not say it twice.
-    #[error("{path}: {error}")]
+    // The I/O error is the `source`, not part of the message, so that printing the
+    // error chain does not say it twice.
+    #[error("{path}")]
     Io {
         /// The file (as the caller named it) or `"<temporary sort run>"`.
         path: String,
-        /// The underlying error.
+        /// The underlying error (the reason, printed after the path in an error chain).
+        #[source]
         error: std::io::Error,
     },
     /// An input file cannot be used: no header, a missing or repeated column, an

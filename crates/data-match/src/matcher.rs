@@ -83,6 +83,26 @@ use crate::sort::{
 };
 use crate::window::{Window, Windower};
 
+/// The times of one file against [`MAX_PLAUSIBLE_SECONDS`].
+#[derive(Debug, Default)]
+struct UnitCheck {
+    plausible: u64,
+    first_implausible: Option<(u64, f64)>,
+}
+
+impl UnitCheck {
+    /// Whether `time_s` (of line `line`) cannot be seconds; counts it either way.
+    fn implausible(&mut self, time_s: f64, line: u64) -> bool {
+        if time_s.abs() < MAX_PLAUSIBLE_SECONDS {
+            self.plausible += 1;
+            false
+        } else {
+            self.first_implausible.get_or_insert((line, time_s));
+            true
+        }
+    }
+}
+
 /// Options of a matching run. `MatchConfig::default()` gives the documented defaults.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MatchConfig {
@@ -106,8 +126,9 @@ pub struct MatchConfig {
     pub correct_rsu_clocks: bool,
     /// The unit of the logs' numeric timestamps (ISO-8601 times are absolute). Default
     /// seconds; a numeric timestamp read as seconds beyond
-    /// [`MAX_PLAUSIBLE_SECONDS`](cv2x_formats::time::MAX_PLAUSIBLE_SECONDS) (Unix
-    /// milliseconds or nanoseconds) stops the run with [`Error::TimeUnit`].
+    /// [`MAX_PLAUSIBLE_SECONDS`] (Unix
+    /// milliseconds or nanoseconds) is rejected, and a file whose times all look like
+    /// another unit stops the run with [`Error::TimeUnit`].
     pub time_unit: TimeUnit,
 }
 
@@ -256,17 +277,19 @@ impl Matcher {
     /// As [`Matcher::add_vehicle_log`].
     pub fn add_beacon_log(&mut self, reader: impl Read, path: &str) -> Result<()> {
         let (mut log, file) = self.open(LogKind::Beacons, reader, path)?;
+        let mut units = UnitCheck::default();
         while let Some(row) = log.next_row()? {
             let Some((line, rec)) = counted(row, &mut self.files[file], path)? else { continue };
             match rec.map_err(rejection).and_then(|f| self.beacon(&f)) {
-                Ok(b) => {
-                    self.check_seconds(b.time_s, path, line)?;
-                    self.beacons.push((b, origin(file, line)));
+                Ok(b) if units.implausible(b.time_s, line) => {
+                    let detail = self.implausible_detail(b.time_s);
+                    self.log.reject(&mut self.files[file], line, RejectReason::UnparsableTimestamp, detail)?;
                 }
+                Ok(b) => self.beacons.push((b, origin(file, line))),
                 Err((reason, detail)) => self.log.reject(&mut self.files[file], line, reason, detail)?,
             }
         }
-        Ok(())
+        self.check_units(&units, path)
     }
 
     /// Parses and checks a beacon record, in the order of [`RejectReason`].
@@ -313,17 +336,19 @@ impl Matcher {
     fn add_readings(&mut self, kind: LogKind, reader: impl Read, path: &str) -> Result<()> {
         let (mut log, file) = self.open(kind, reader, path)?;
         let code = if kind == LogKind::RsuLog { KIND_RSU } else { KIND_VEHICLE };
+        let mut units = UnitCheck::default();
         while let Some(row) = log.next_row()? {
             let Some((line, rec)) = counted(row, &mut self.files[file], path)? else { continue };
             match rec.map_err(rejection).and_then(|f| self.reading(&f, code, origin(file, line))) {
-                Ok(r) => {
-                    self.check_seconds(r.time_s(), path, line)?;
-                    self.sorter.push(r)?;
+                Ok(r) if units.implausible(r.time_s(), line) => {
+                    let detail = self.implausible_detail(r.time_s());
+                    self.log.reject(&mut self.files[file], line, RejectReason::UnparsableTimestamp, detail)?;
                 }
+                Ok(r) => self.sorter.push(r)?,
                 Err((reason, detail)) => self.log.reject(&mut self.files[file], line, reason, detail)?,
             }
         }
-        Ok(())
+        self.check_units(&units, path)
     }
 
     /// Parses and checks a vehicle- or RSU-log record, in the order of [`RejectReason`].
@@ -335,24 +360,42 @@ impl Matcher {
         Ok(Rec::new(code, mac.0, time, rsu, rssi, origin))
     }
 
-    /// Stops the run at a time that cannot be seconds (Unix milliseconds or nanoseconds
-    /// read as seconds): matched as they are, such readings would be 1000 times too far
-    /// apart to merge, and every instant would become its own snapshot.
-    fn check_seconds(&self, time_s: f64, path: &str, line: u64) -> Result<()> {
-        if time_s.abs() < MAX_PLAUSIBLE_SECONDS {
+    /// Why a time that cannot be seconds is rejected, with the likely unit.
+    fn implausible_detail(&self, time_s: f64) -> String {
+        let raw = cv2x_rss_model::error::readable(time_s * self.config.time_unit.per_second());
+        match self.guess(time_s) {
+            Some(g) => {
+                format!("timestamp = {raw} cannot be {} (after the year 5138): Unix {g}?", self.config.time_unit)
+            }
+            None => format!("timestamp = {raw} cannot be {} (after the year 5138)", self.config.time_unit),
+        }
+    }
+
+    /// The unit a time that cannot be in the configured one most likely has.
+    fn guess(&self, time_s: f64) -> Option<TimeUnit> {
+        TimeUnit::guess(time_s).map(|g| {
+            // Relative to the unit given: ms read as s, ns read as ms, …
+            let factor = g.per_second() * self.config.time_unit.per_second();
+            TimeUnit::ALL.into_iter().find(|u| (u.per_second() - factor).abs() < 0.5).unwrap_or(g)
+        })
+    }
+
+    /// Stops the run when a file's times are all beyond the plausible range and look
+    /// like another unit (Unix milliseconds or nanoseconds read as seconds): matched as
+    /// they are, its readings would be 1000 times too far apart to merge. A few such
+    /// times among plausible ones are only rejected (`unparsable timestamp`).
+    fn check_units(&self, units: &UnitCheck, path: &str) -> Result<()> {
+        let Some((line, time_s)) = units.first_implausible else { return Ok(()) };
+        let guess = self.guess(time_s);
+        if units.plausible > 0 || guess.is_none() {
             return Ok(());
         }
-        let raw = time_s * self.config.time_unit.per_second();
         Err(Error::TimeUnit {
             path: path.to_owned(),
             line,
-            value: cv2x_rss_model::error::readable(raw),
+            value: cv2x_rss_model::error::readable(time_s * self.config.time_unit.per_second()),
             unit: self.config.time_unit,
-            guess: TimeUnit::guess(time_s).map(|g| {
-                // The unit relative to the one given: ms read as s, ns read as ms, …
-                let factor = g.per_second() * self.config.time_unit.per_second();
-                TimeUnit::ALL.into_iter().find(|u| (u.per_second() - factor).abs() < 0.5).unwrap_or(g)
-            }),
+            guess,
         })
     }
 

@@ -13,13 +13,15 @@
 #[non_exhaustive]
 pub enum Error {
     /// Reading or writing the file failed.
-    // The I/O error is part of the message, not a `source`: printing the error chain
-    // would say it twice ("No such file or directory (os error 2): No such file …").
-    #[error("{path}: {error}")]
+    // The I/O error is the `source`, not part of the message: printing the error chain
+    // (`{:#}`) would say it twice ("No such file or directory (os error 2): No such file
+    // …"). It stays a source so that a closed pipe is still recognised as one.
+    #[error("{path}")]
     Io {
         /// The file, as the caller named it.
         path: String,
-        /// The underlying error.
+        /// The underlying error (the reason, printed after the path in an error chain).
+        #[source]
         error: std::io::Error,
     },
     /// The file has no header row (it is empty, or holds only blank lines).

@@ -10,7 +10,7 @@ use crate::scenario::Scenario;
 use crate::simulate::{RsuRecord, VehicleRecord};
 use crate::trajectory::{KMH_TO_MS, Trajectory};
 
-/// The memory budget of [`simulate`](crate::simulate): 4 GiB.
+/// The memory budget of [`simulate()`](crate::simulate()): 4 GiB.
 pub const DEFAULT_MEMORY_BUDGET_BYTES: u64 = 4 << 30;
 
 /// The size of a run, from the scenario alone (counts as `f64`: they may be far beyond
@@ -114,7 +114,7 @@ pub(crate) fn approx(v: f64) -> String {
 
 /// A budget in binary units: `4 GiB`, `512 MiB`.
 pub(crate) fn readable_budget(bytes: u64) -> String {
-    if bytes >= 1 << 30 && bytes % (1 << 20) == 0 {
+    if bytes >= 1 << 30 && bytes.is_multiple_of(1 << 20) {
         #[allow(clippy::cast_precision_loss)]
         let g = bytes as f64 / f64::from(1u32 << 30);
         format!("{} GiB", cv2x_rss_model::error::readable(g))

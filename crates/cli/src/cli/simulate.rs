@@ -56,6 +56,13 @@ pub struct SimulateArgs {
 /// override, or a failure to write the output.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     // Load errors already name the preset (with the valid names), the file, or the line.
+    // The scenario file may not be one of the files the run writes.
+    let outputs: Vec<(String, PathBuf)> = cv2x_scenario::io::OUTPUT_FILES
+        .iter()
+        .map(|n| (format!("--out {}", args.out.display()), args.out.join(n)))
+        .collect();
+    let outputs: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (f.as_str(), p.as_path())).collect();
+    refuse_inputs_as_outputs(&outputs, &[("--scenario", Path::new(&args.scenario))])?;
     let mut s = Scenario::load(&args.scenario)?;
     if let Some(v) = args.speed_kmh {
         s = s.with_speed_kmh(v)?;
@@ -75,13 +82,6 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let budget = args.memory_budget_mib.checked_mul(1 << 20).filter(|&b| b > 0).ok_or_else(|| {
         anyhow::anyhow!("--memory-budget-mib must be within [1, {}], got {}", u64::MAX >> 20, args.memory_budget_mib)
     })?;
-    // The scenario file may not be one of the files the run writes.
-    let outputs: Vec<(String, PathBuf)> = cv2x_scenario::io::OUTPUT_FILES
-        .iter()
-        .map(|n| (format!("--out {}", args.out.display()), args.out.join(n)))
-        .collect();
-    let outputs: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (f.as_str(), p.as_path())).collect();
-    refuse_inputs_as_outputs(&outputs, &[("--scenario", Path::new(&args.scenario))])?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("--out {}: cannot create the directory", args.out.display()))?;
     let footprint = Footprint::of(&s)?;
