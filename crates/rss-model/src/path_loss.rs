@@ -204,8 +204,14 @@ mod tests {
     fn implausible_values_are_refused_with_the_accepted_range() {
         let e = LogDistance::new(1e308, 3.0, 1.0, 2.0).unwrap_err();
         assert_eq!(e.to_string(), "invalid parameter `p0_dbm` = 1e308: must be within [-200, 100]");
-        assert!(matches!(LogDistance::new(-40.0, 25.0, 1.0, 2.0), Err(Error::InvalidParameter { name: "exponent", .. })));
-        assert!(matches!(LogDistance::new(-40.0, 3.0, 1.0, 100.0), Err(Error::InvalidParameter { name: "sigma_db", .. })));
+        assert!(matches!(
+            LogDistance::new(-40.0, 25.0, 1.0, 2.0),
+            Err(Error::InvalidParameter { name: "exponent", .. })
+        ));
+        assert!(matches!(
+            LogDistance::new(-40.0, 3.0, 1.0, 100.0),
+            Err(Error::InvalidParameter { name: "sigma_db", .. })
+        ));
         assert!(LogDistance::new(-200.0, 20.0, 1.0, 60.0).is_ok());
     }
 
