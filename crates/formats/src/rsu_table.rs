@@ -323,7 +323,11 @@ impl RawRow {
         let max = cv2x_rss_model::Deployment::MAX_COORDINATE_M;
         if !geodetic && (a.abs() > max || b.abs() > max) {
             let (name, v) = if a.abs() > max { ("x", a) } else { ("y", b) };
-            return Err(row.err(format!("`{name}` = {} m is beyond ±{} m (the accepted range)", readable(v), readable(max))));
+            return Err(row.err(format!(
+                "`{name}` = {} m is beyond ±{} m (the accepted range)",
+                readable(v),
+                readable(max)
+            )));
         }
         let p0_dbm = row.optional_number(P0)?;
         let gamma = row.optional_number(GAMMA)?;

@@ -256,8 +256,7 @@ pub fn read_positions(reader: impl Read, path: &str) -> Result<TrackPositions> {
             out.without_position += 1;
         } else {
             let point = (mac, time_s, Position::new(row.number(X)?, row.number(Y)?));
-            let flags =
-                parse_flags(row.text(FLAGS)?).map_err(|f| row.err(format!("`flags`: unknown flag `{f}`")))?;
+            let flags = parse_flags(row.text(FLAGS)?).map_err(|f| row.err(format!("`flags`: unknown flag `{f}`")))?;
             if flags.contains(EstimateFlags::IMPLAUSIBLE) {
                 out.implausible.push(point);
             } else {
