@@ -20,6 +20,10 @@ pub struct LogInputs {
     /// correction (without it every RSU keeps the nominal γ, flagged `nominal_gamma`).
     #[arg(long, value_name = "CSV")]
     pub beacons: Vec<PathBuf>,
+    /// The unit of the logs' numeric timestamps (ISO-8601 times are absolute). A log
+    /// in Unix milliseconds read as seconds is refused with a hint.
+    #[arg(long, value_name = "UNIT", value_enum, default_value_t = TimeUnitArg::S)]
+    pub time_unit: TimeUnitArg,
 }
 
 impl LogInputs {
@@ -39,6 +43,30 @@ impl LogInputs {
             vehicle_logs: self.log.clone(),
             rsu_logs: self.rsu_log.clone(),
             beacon_logs: self.beacons.clone(),
+        }
+    }
+}
+
+/// The `--time-unit` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TimeUnitArg {
+    /// Seconds.
+    S,
+    /// Milliseconds.
+    Ms,
+    /// Microseconds.
+    Us,
+    /// Nanoseconds.
+    Ns,
+}
+
+impl From<TimeUnitArg> for cv2x_formats::TimeUnit {
+    fn from(u: TimeUnitArg) -> Self {
+        match u {
+            TimeUnitArg::S => cv2x_formats::TimeUnit::Seconds,
+            TimeUnitArg::Ms => cv2x_formats::TimeUnit::Milliseconds,
+            TimeUnitArg::Us => cv2x_formats::TimeUnit::Microseconds,
+            TimeUnitArg::Ns => cv2x_formats::TimeUnit::Nanoseconds,
         }
     }
 }

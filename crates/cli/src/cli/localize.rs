@@ -190,11 +190,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     refuse_inputs_as_outputs(&[("--out", &args.out)], &input_files(&args))?;
     let file = args.config.as_deref().map(read_config).transpose()?.unwrap_or_default();
     let localizer = localizer(&args, &file)?;
-    let tolerance_ms = args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0);
-    anyhow::ensure!(
-        tolerance_ms.is_finite() && tolerance_ms > 0.0,
-        "--tolerance-ms must be positive, got {tolerance_ms}"
-    );
+    let tolerance_s = super::match_cmd::tolerance_s(args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0))?;
     let nominal = NominalPathLoss {
         p0_dbm: args.p0.or(file.p0_dbm),
         gamma: args.gamma.or(file.gamma),
@@ -220,7 +216,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         })
         .transpose()?;
     let inputs = args.inputs.to_inputs();
-    let config = MatchConfig { tolerance_s: tolerance_ms / 1000.0, ..MatchConfig::default() };
+    let config = MatchConfig { tolerance_s, time_unit: args.inputs.time_unit.into(), ..MatchConfig::default() };
     let method_inputs = cv2x_baselines::MethodInputs { truth, calibration };
     // The coordinate kind decides the track's columns before the first row; the table
     // is small, and read again by the run.

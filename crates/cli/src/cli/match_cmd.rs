@@ -49,10 +49,6 @@ pub struct MatchArgs {
     /// lists at most `--max-listed` of them.
     #[arg(long, value_name = "CSV")]
     pub rejections: Option<PathBuf>,
-    /// The unit of the logs' numeric timestamps (ISO-8601 times are absolute). A log
-    /// in Unix milliseconds read as seconds is refused with a hint.
-    #[arg(long, value_name = "UNIT", value_enum, default_value_t = TimeUnitArg::S)]
-    pub time_unit: TimeUnitArg,
     /// How many rejections the report lists one by one (all are counted).
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub max_listed: usize,
@@ -72,30 +68,6 @@ pub struct MatchArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
-}
-
-/// The `--time-unit` values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum TimeUnitArg {
-    /// Seconds.
-    S,
-    /// Milliseconds.
-    Ms,
-    /// Microseconds.
-    Us,
-    /// Nanoseconds.
-    Ns,
-}
-
-impl From<TimeUnitArg> for cv2x_formats::TimeUnit {
-    fn from(u: TimeUnitArg) -> Self {
-        match u {
-            TimeUnitArg::S => cv2x_formats::TimeUnit::Seconds,
-            TimeUnitArg::Ms => cv2x_formats::TimeUnit::Milliseconds,
-            TimeUnitArg::Us => cv2x_formats::TimeUnit::Microseconds,
-            TimeUnitArg::Ns => cv2x_formats::TimeUnit::Nanoseconds,
-        }
-    }
 }
 
 /// The matching tolerance from `--tolerance-ms`, in seconds: the one rule of every
@@ -161,7 +133,7 @@ pub fn run(args: MatchArgs) -> anyhow::Result<()> {
         temp_dir: Some(scratch.path().to_owned()),
         max_listed_rejections: args.max_listed,
         correct_rsu_clocks: !args.no_clock_correction,
-        time_unit: args.time_unit.into(),
+        time_unit: args.inputs.time_unit.into(),
     };
     let rsus = RsuTable::from_path(&args.inputs.rsus)?;
     let mut matcher = Matcher::new(&rsus, config)?;
