@@ -180,6 +180,11 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     fails_with(&localize(&dir, &["--method", "NOPE", "--out", o]), &["unknown method `NOPE`", "CV2X-LOCA"]);
     fails_with(&localize(&dir, &["--method", "ML-True", "--out", o]), &["truth"]);
     fails_with(&localize(&dir, &["--method", "GRNN-UKF", "--out", o]), &["calibration"]);
+    // A missing input of the method is found before any log is read.
+    let before_logs =
+        run(&["localize", "--rsus", "/nonexistent/rsus.csv", "--log", "x.csv", "--method", "ML-True", "--out", o]);
+    fails_with(&before_logs, &["--truth"]);
+    assert!(!String::from_utf8_lossy(&before_logs.stderr).contains("nonexistent"));
     fails_with(&localize(&dir, &["--tolerance-ms", "-5", "--out", o]), &["tolerance"]);
     let missing = run(&["localize", "--rsus", "/nonexistent/rsus.csv", "--log", "x.csv", "--gamma", "3", "--out", o]);
     fails_with(&missing, &["/nonexistent/rsus.csv"]);

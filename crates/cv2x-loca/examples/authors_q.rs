@@ -17,7 +17,8 @@ use cv2x_scenario::{Scenario, simulate};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let runs: u64 = std::env::args().nth(1).map_or(Ok(20), |a| a.parse())?;
-    let carries = [("held per step", AuthorsProcessNoise::HeldPerStep), ("scaled with Δt", AuthorsProcessNoise::ScaledWithDt)];
+    let carries =
+        [("held per step", AuthorsProcessNoise::HeldPerStep), ("scaled with Δt", AuthorsProcessNoise::ScaledWithDt)];
     println!("CV2X-LOCA-authors, {runs} runs per case, paper convention (ALE / RMSE, m)\n");
     println!("| case | Q held per step | Q scaled with Δt |\n|---|---|---|");
     for speed in [25.0, 100.0] {

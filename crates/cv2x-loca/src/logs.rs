@@ -114,6 +114,7 @@ pub fn localize_logs_with(
     method_inputs: MethodInputs,
     mut sink: impl FnMut(TrackRow) -> Result<()>,
 ) -> Result<LogSummary> {
+    localizer.check_inputs(&method_inputs)?;
     let rsus = RsuTable::from_path(&inputs.rsus)?;
     let nominal = nominal.resolve(&rsus)?;
     let beacons = read_beacons(&rsus, inputs, &match_config)?;

@@ -77,6 +77,18 @@ impl Localizer {
         }
     }
 
+    /// Checks that `inputs` holds what the method needs (the truth for ML-True,
+    /// calibration pairs for GRNN-UKF and CF-LS-UKF) before any log is read.
+    ///
+    /// # Errors
+    /// The baseline's `MissingInput` error, naming the flag that supplies the input.
+    pub fn check_inputs(&self, inputs: &MethodInputs) -> Result<()> {
+        match self {
+            Localizer::Baseline(m) => cv2x_baselines::build(*m, inputs).map(drop).map_err(Error::from),
+            Localizer::Pipeline(_) | Localizer::RawRss(_) => Ok(()),
+        }
+    }
+
     /// Prepares the method for `context`'s deployment: runs the C-RSU correction of a
     /// pipeline that has it, and checks that a baseline has the inputs it needs, so that
     /// a missing input is an error of the run, not of every vehicle.

@@ -218,6 +218,8 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let inputs = args.inputs.to_inputs();
     let config = MatchConfig { tolerance_s, time_unit: args.inputs.time_unit.into(), ..MatchConfig::default() };
     let method_inputs = cv2x_baselines::MethodInputs { truth, calibration };
+    // What the method needs is checked before any log is read.
+    localizer.check_inputs(&method_inputs)?;
     // The coordinate kind decides the track's columns before the first row; the table
     // is small, and read again by the run.
     let kind = cv2x_formats::RsuTable::from_path(&inputs.rsus)?.coordinate_kind();
