@@ -109,8 +109,11 @@ fn environment(name: &str, road_m: f64) -> Result<Scenario> {
     Ok(Scenario::preset(name)?.with_road_length_m(road_m)?)
 }
 
+/// Builds one experiment at a scale.
+type Builder = fn(Scale) -> Result<Experiment>;
+
 /// The builder of each experiment, in the order of [`NAMES`].
-const BUILDERS: [(&str, fn(Scale) -> Result<Experiment>); 8] = [
+const BUILDERS: [(&str, Builder); 8] = [
     ("table3", table3),
     ("fig5", fig5),
     ("fig6", fig6),

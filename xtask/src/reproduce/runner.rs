@@ -128,7 +128,7 @@ pub fn run(experiments: &[Experiment], shard: Shard) -> Result<State> {
                 let s = run_unit(exp, case, *r).with_context(|| format!("{} / {} / run {r}", exp.name, case.key));
                 bar.inc(1);
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                if !terminal && (n == units.len() || n % 50 == 0) {
+                if !terminal && (n == units.len() || n.is_multiple_of(50)) {
                     eprintln!("{}: {n}/{} runs", exp.name, units.len());
                 }
                 s
