@@ -553,6 +553,7 @@ impl Matcher {
         let mut i = 0;
         while i < items.len() {
             let rsu = items[i].0.rsu();
+            let group_start = i;
             let mut means = [None::<f64>; 2];
             while i < items.len() && items[i].0.rsu() == rsu {
                 let kind = items[i].0.kind();
@@ -579,6 +580,11 @@ impl Matcher {
                 // A group exists only if it has at least one item.
                 [None, None] => continue,
             };
+            if src == Sources::Both {
+                for (r, _) in &items[group_start..i] {
+                    self.files[origin_file(r.origin)].paired += 1;
+                }
+            }
             readings.push(Reading { rsu: RsuId(rsu), rssi_dbm: value });
             sources.push(src);
         }

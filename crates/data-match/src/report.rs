@@ -123,6 +123,12 @@ pub struct FileReport {
     pub used: u64,
     /// Records averaged into a reading of the same link and instant.
     pub merged: u64,
+    /// Records whose reading the other kind of log heard too (a vehicle-log and an
+    /// RSU-log record of one link and instant): none at all in an RSU log while the
+    /// vehicle log has records means the two clocks never met — see
+    /// [`Report::warnings`].
+    #[serde(default)]
+    pub paired: u64,
     /// Records rejected.
     pub rejected: u64,
     /// Rejections of this file by reason.
@@ -140,6 +146,7 @@ impl FileReport {
             blank_lines: 0,
             used: 0,
             merged: 0,
+            paired: 0,
             rejected: 0,
             rejected_by_reason: BTreeMap::new(),
             ignored_columns: Vec::new(),
@@ -174,6 +181,34 @@ pub struct Report {
 }
 
 impl Report {
+    /// Used records an RSU log needs before [`Report::warnings`] judges it.
+    pub const MIN_RECORDS_FOR_CLOCK_WARNING: u64 = 20;
+
+    /// Warnings about the inputs that are not rejections: an RSU log none of whose
+    /// readings met a vehicle-log reading of the same link within the tolerance, while
+    /// vehicle logs were given — its clock is likely offset by far more than the
+    /// tolerance (an hour, a time zone), which turns its readings into a second, phantom
+    /// track of every vehicle.
+    pub fn warnings(&self) -> Vec<String> {
+        let vehicle_records: u64 = self.files.iter().filter(|f| f.kind == LogKind::VehicleLog).map(|f| f.used).sum();
+        if vehicle_records == 0 {
+            return Vec::new();
+        }
+        self.files
+            .iter()
+            .filter(|f| f.kind == LogKind::RsuLog && f.used >= Self::MIN_RECORDS_FOR_CLOCK_WARNING && f.paired == 0)
+            .map(|f| {
+                format!(
+                    "{}: none of its {} readings met a vehicle-log reading of the same link within {} ms: \
+                     its clock may be offset (an hour? a time zone?); its readings form instants of their own",
+                    f.path,
+                    f.used,
+                    (self.tolerance_s * 1e9).round() / 1e6
+                )
+            })
+            .collect()
+    }
+
     /// Records read from all files.
     pub fn records(&self) -> u64 {
         self.files.iter().map(|f| f.records).sum()
@@ -237,6 +272,9 @@ impl fmt::Display for Report {
             if !file.ignored_columns.is_empty() {
                 writeln!(f, "    ignored columns: {}", file.ignored_columns.join(", "))?;
             }
+        }
+        for w in self.warnings() {
+            writeln!(f, "  warning: {w}")?;
         }
         writeln!(
             f,
