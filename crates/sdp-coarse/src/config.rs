@@ -107,7 +107,11 @@ pub enum TieBreak {
     /// where the optimum of Eq. 14 is unique, that optimum. On a segment across an RSU
     /// line it is the segment's centre, the foot of the perpendicular on the line
     /// (measured to give lower errors than the solvers' own points: `docs/sdp-coarse.md`).
-    /// Both solvers solve the same second program, so they return the same point.
+    /// Both solvers solve the same second program, so they return the same point. It is
+    /// skipped when the first solution shows the optimal set to be a single point: a
+    /// relaxation gap ≤ δ, or (ℓ∞) a certificate from the constraints active at the
+    /// first solution that every point feasible for the second program lies within
+    /// 10⁻⁶ of it in the normalized frame (≈ 50–100 µm on the paper's road).
     #[default]
     MaxGap,
     /// No second program: the point the solver stops at (one solve; which point of a

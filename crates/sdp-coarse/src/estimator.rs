@@ -24,7 +24,8 @@ pub struct SdpFix {
     /// Clarabel's status: `Solved` or `AlmostSolved` (anything else is
     /// [`Error::NotSolved`]).
     pub status: SolverStatus,
-    /// Interior-point iterations.
+    /// Interior-point iterations, over both programs when the tie-break program runs
+    /// (0 for three readings solved in closed form by the dedicated solver).
     pub iterations: u32,
     /// f(μ̂), the optimal value of the relaxation (Eq. 14). Since the relaxation
     /// minimizes over a larger set, this is a lower bound of the optimal value of
@@ -198,13 +199,21 @@ impl SdpEstimator {
         let lower_bound = c.penalty.apply(&inst.ratio_bounds(first.theta, first.gap()));
         let mut point = first;
         let mut fell_back = first.fell_back;
-        // A relaxation gap of (nearly) zero at the first solution means the optimal set
-        // is (nearly) a single point: an interior-point method stops in the relative
-        // interior of the optimal set, where the gap, concave, is positive as soon as
-        // it is positive anywhere on the set. Then the second program is skipped.
-        if c.tie_break == TieBreak::MaxGap && first.gap() > TIE_BREAK_SLACK * c.tolerance {
-            // The tie-break program over {f(μ) ≤ f(μ̂)(1 + δ)} (see `TieBreak::MaxGap`).
-            let bound = lower_bound * (1.0 + TIE_BREAK_SLACK * c.tolerance);
+        // The tie-break program over {f(μ) ≤ f(μ̂)(1 + δ)} (see `TieBreak::MaxGap`) is
+        // skipped in two cases. (1) A relaxation gap of (nearly) zero at the first
+        // solution means the optimal set is (nearly) a single point: an interior-point
+        // method stops in the relative interior of the optimal set, where the gap,
+        // concave, is positive as soon as it is positive anywhere on the set. (2) ℓ∞:
+        // the first solution certifies that every point feasible for the tie-break
+        // program lies within `TIE_BREAK_RADIUS` of it (`unique`: the optimal set is a
+        // single point with a positive gap).
+        let bound = lower_bound * (1.0 + TIE_BREAK_SLACK * c.tolerance);
+        let certified = || {
+            c.penalty == Penalty::LInf
+                && crate::unique::tie_break_radius(inst, first.theta, first.gap(), lower_bound, bound)
+                    <= TIE_BREAK_RADIUS
+        };
+        if c.tie_break == TieBreak::MaxGap && first.gap() > TIE_BREAK_SLACK * c.tolerance && !certified() {
             let second = if bound.is_finite() { self.point(inst, Some(bound)).ok() } else { None };
             match second {
                 Some(p) if accepted(p.status).is_ok() => {
@@ -319,6 +328,9 @@ impl SdpEstimator {
 
 /// δ of [`TieBreak::MaxGap`] in units of the tolerance.
 const TIE_BREAK_SLACK: f64 = 10.0;
+/// The radius (normalized units: 10⁻⁶·L, ≈ 50–100 µm on the paper's road) within which
+/// a certified single-point optimum stands for the tie-break program's point (`unique`).
+const TIE_BREAK_RADIUS: f64 = 1e-6;
 
 /// A solution of one program in the normalized frame.
 #[derive(Debug, Clone, Copy)]

@@ -46,8 +46,9 @@
 //! - [`Formulation::Dedicated`] (default): that program solved by this crate's small
 //!   dense primal–dual interior-point method (Nesterov–Todd scaling, Mehrotra
 //!   predictor–corrector, normal equations of size 5 for ℓ∞). ℓ∞ snapshots of up to 16
-//!   readings use a fixed-shape version on stack arrays (no allocation, no workspace);
-//!   ℓ1/ℓ2 a per-thread workspace (no allocation after the first fix of a shape). If it
+//!   readings use a fixed-shape version on stack arrays (no allocation, no workspace),
+//!   and three readings whose ranges a non-negative gap reconciles (optimal value 1)
+//!   are solved in closed form, the intersection of three planes; ℓ1/ℓ2 a per-thread workspace (no allocation after the first fix of a shape). If it
 //!   stops without a fix, that program is solved by Clarabel instead (the fallback;
 //!   [`SdpFix::formulation`] then says `SecondOrderCone`).
 //! - [`Formulation::SecondOrderCone`]: the same program, entry for entry, solved by
@@ -62,7 +63,9 @@
 //! is a segment across the line, metres long, and each solver stops at its own point of
 //! it. [`TieBreak::MaxGap`] (default) reports the point of the optimal set with the
 //! largest relaxation gap tr X − ‖θ‖², a unique point (the gap is strictly concave in
-//! θ) found by a second small program that both solvers solve.
+//! θ) found by a second small program that both solvers solve. The second program is
+//! skipped when the first solution shows the optimal set to be a single point (a gap of
+//! zero, or for ℓ∞ a certificate from the constraints active at it: `unique` module).
 //!
 //! # Numerics
 //! - **Normalization.** Coordinates are centred on the RSUs' centroid c and divided by
@@ -138,6 +141,7 @@ mod linf;
 #[cfg(feature = "psd-cone")]
 mod psd;
 mod socp;
+mod unique;
 
 pub use clarabel::solver::SolverStatus;
 pub use config::{Formulation, Penalty, SdpConfig, TieBreak};

@@ -809,8 +809,51 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
     }
 }
 
+/// The exact solution of the ℓ∞ program for three readings whose ranges a
+/// non-negative relaxation gap reconciles exactly: (θ', τ') with uᵢ = 1 for i = 1, 2, 3.
+///
+/// Every feasible point has t ≥ 1 (uᵢ ≤ t and uᵢ ≥ 1/t), so a point with τ' ≥ ‖θ'‖² and
+/// u₁ = u₂ = u₃ = 1 is optimal with value 1. The three planes uᵢ = 1 meet in one point
+/// when the RSUs are not collinear: subtracting the first equation from the others
+/// eliminates τ', 2(φᵢ' − φ₁')ᵀθ' = kᵢ − k₁ − βᵢ'² + β₁'² (i = 2, 3), and the gap is
+/// g = β₁'² − ‖θ' − φ₁'‖². A gap within rounding of zero (exact ranges) is clipped to
+/// zero. The point is returned only if its value, recomputed from (θ', g) as the
+/// estimator does, is within `0.01·tolerance` of 1 — else None and the interior-point
+/// method solves the program (the case t̂ > 1, gap 0, or a system too ill-conditioned
+/// for the check).
+fn three_planes(inst: &Instance, tolerance: f64) -> Option<([f64; 2], f64)> {
+    if inst.len() != 3 {
+        return None;
+    }
+    let (p, b) = (&inst.phi, &inst.beta2);
+    let k = |i: usize| p[i][0] * p[i][0] + p[i][1] * p[i][1];
+    let row = |i: usize| ([2.0 * (p[i][0] - p[0][0]), 2.0 * (p[i][1] - p[0][1])], k(i) - k(0) - b[i] + b[0]);
+    let ((a1, r1), (a2, r2)) = (row(1), row(2));
+    let det = a1[0] * a2[1] - a1[1] * a2[0];
+    // Collinear (or nearly) RSUs: no unique intersection worth trusting here.
+    let scale = (a1[0].abs() + a1[1].abs()) * (a2[0].abs() + a2[1].abs());
+    if det.is_nan() || det.abs() <= 1e-8 * scale {
+        return None;
+    }
+    let theta = [(r1 * a2[1] - r2 * a1[1]) / det, (a1[0] * r2 - a2[0] * r1) / det];
+    let gap = b[0] - (theta[0] - p[0][0]).powi(2) - (theta[1] - p[0][1]).powi(2);
+    let gap_tol = 1e-12 * b.iter().copied().fold(0.0, f64::max);
+    if gap.is_nan() || gap < -gap_tol {
+        return None;
+    }
+    let gap = gap.max(0.0);
+    let value = inst.ratio_bounds(theta, gap).into_iter().fold(1.0, f64::max);
+    if value.is_nan() || value - 1.0 > 0.01 * tolerance {
+        return None;
+    }
+    Some((theta, gap + theta[0] * theta[0] + theta[1] * theta[1]))
+}
+
 /// The normalized θ', τ' and the outcome of the ℓ∞ program (`bound` = None) or its
 /// tie-break program on `inst`; None if the snapshot is too large for the fixed arrays.
+///
+/// Three readings whose planes uᵢ = 1 meet above the paraboloid are solved exactly, with
+/// no iteration ([`three_planes`]); every other program by the interior-point method.
 pub(crate) fn solve_instance(
     inst: &Instance,
     bound: Option<f64>,
@@ -819,6 +862,9 @@ pub(crate) fn solve_instance(
     let unpack = |x: &[f64]| ([x[THETA1], x[THETA2]], x[TAU]);
     match bound {
         None => {
+            if let Some((theta, tau)) = three_planes(inst, settings.tol_gap_rel) {
+                return Some((theta, tau, Outcome { status: SolverStatus::Solved, iterations: 0 }));
+            }
             let p = build::<5>(inst, None)?;
             let (out, x) = solve(&p, settings);
             let (theta, tau) = unpack(&x);
@@ -924,6 +970,41 @@ mod tests {
             let d = ((t2[0] - ws.x[0]).powi(2) + (t2[1] - ws.x[1]).powi(2)).sqrt();
             assert!(d <= 1e-4, "instance {k}: tie-break points {d} apart");
         }
+    }
+
+    #[test]
+    fn three_readings_reconciled_by_a_gap_match_clarabel() {
+        // The independent reference: Clarabel on the same program, and on its tie-break
+        // program (the closed form's point is the unique optimum).
+        let tol: f64 = 1e-10;
+        let key = |tie_break| crate::conic::ShapeKey {
+            formulation: crate::Formulation::SecondOrderCone,
+            penalty: Penalty::LInf,
+            readings: 3,
+            tie_break,
+            tolerance_bits: tol.to_bits(),
+            max_iterations: 200,
+        };
+        let (mut fired, mut declined) = (0, 0);
+        for k in 0..400 {
+            let mut inst = instance(8 * k); // three readings
+            inst.beta2.iter_mut().for_each(|b| *b *= 1.0 + 0.3 * (k % 3) as f64);
+            let Some((theta, tau)) = three_planes(&inst, tol) else {
+                declined += 1;
+                continue;
+            };
+            fired += 1;
+            let c = crate::conic::solve_fresh(&crate::socp::build(&inst, Penalty::LInf, None), &key(false)).unwrap();
+            assert!((c.x[T] - 1.0).abs() <= 1e-8, "instance {k}: Clarabel's value {}", c.x[T]);
+            let bound = 1.0 + 1e-9;
+            let c2 =
+                crate::conic::solve_fresh(&crate::socp::build(&inst, Penalty::LInf, Some(bound)), &key(true)).unwrap();
+            let d = ((c2.x[0] - theta[0]).powi(2) + (c2.x[1] - theta[1]).powi(2)).sqrt();
+            assert!(d <= 1e-5, "instance {k}: {d} from Clarabel's tie-break point");
+            let (g, g2) = (tau - theta[0].powi(2) - theta[1].powi(2), c2.x[2] - c2.x[0].powi(2) - c2.x[1].powi(2));
+            assert!(g >= 0.0 && (g - g2).abs() <= 1e-5, "instance {k}: gap {g} vs {g2}");
+        }
+        assert!(fired >= 50 && declined >= 50, "closed form on {fired}, declined on {declined}");
     }
 
     #[test]
