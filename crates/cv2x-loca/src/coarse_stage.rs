@@ -86,8 +86,13 @@ mod tests {
 
     #[test]
     fn a_failed_sdp_fix_falls_back_to_the_weighted_centroid_and_says_so() {
-        // One interior-point iteration cannot reach `Solved`: the SDP fails for sure.
-        let one_step = SdpConfig { max_iterations: 1, ..SdpConfig::default() };
+        // One interior-point iteration of Clarabel cannot reach `Solved`: the SDP fails
+        // for sure (the dedicated solver would fall back to Clarabel, so use it directly).
+        let one_step = SdpConfig {
+            max_iterations: 1,
+            formulation: cv2x_sdp_coarse::Formulation::SecondOrderCone,
+            ..SdpConfig::default()
+        };
         let coarse = CoarseStage::new(one_step, Fallback::WeightedCentroid, BTreeSet::new()).unwrap();
         let e = coarse.estimate(&epoch(3)).unwrap();
         assert!(e.flags.contains(EstimateFlags::FALLBACK));

@@ -329,7 +329,8 @@ mod tests {
         let all = experiments(Scale::quick(), &[]).unwrap();
         assert_eq!(all.iter().map(|e| e.name).collect::<Vec<_>>(), NAMES);
         assert_eq!(all[0].cases.len(), 8);
-        assert_eq!(all[0].methods.len(), 16);
+        // Table III's twelve, CV2X-LOCA-tuned, -authors, -RSS and the three ablations.
+        assert_eq!(all[0].methods.len(), 18);
         assert!(experiments(Scale::quick(), &["fig9".to_owned()]).is_err());
     }
 }
