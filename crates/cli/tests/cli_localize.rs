@@ -267,3 +267,31 @@ fn every_config_key_changes_the_output() {
         assert!(track(key, &config) != against, "`{key}` did not change the track");
     }
 }
+
+/// `--rssi-min` and `--max-rsus` drop readings, say how many, and change the track.
+#[test]
+fn reading_selection_drops_and_counts() {
+    let dir = simulated("selection");
+    let out_path = dir.join("t.csv");
+    let o = out_path.to_str().unwrap();
+    let plain = localize(&dir, &["--method", "LLS", "--out", o]);
+    assert!(plain.status.success());
+    let before = std::fs::read_to_string(&out_path).unwrap();
+    // Two of the three readings per instant: LLS needs three, so every instant is
+    // skipped — and the run fails unless asked otherwise.
+    let two = localize(&dir, &["--method", "LLS", "--max-rsus", "2", "--out", o]);
+    fails_with(&two, &["no position", "--allow-empty"]);
+    let dropped = |out: &Output, what: &str| -> u64 {
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        let line = err.lines().find(|l| l.contains("readings dropped")).unwrap_or_else(|| panic!("{err}")).to_owned();
+        let n: Vec<u64> = line.split_whitespace().filter_map(|w| w.parse().ok()).collect();
+        if what == "floor" { n[0] } else { n[1] }
+    };
+    assert_eq!(dropped(&two, "max"), 433, "one reading of each of the 433 instants");
+    // The default keeps the 4 strongest for LLS: with 3 heard, nothing is dropped.
+    assert_eq!((dropped(&plain, "floor"), dropped(&plain, "max")), (0, 0));
+    let floor = localize(&dir, &["--method", "LLS", "--rssi-min", "-75", "--allow-empty", "--out", o]);
+    assert!(floor.status.success(), "{}", String::from_utf8_lossy(&floor.stderr));
+    assert!(dropped(&floor, "floor") > 0);
+    assert_ne!(std::fs::read_to_string(&out_path).unwrap(), before);
+}

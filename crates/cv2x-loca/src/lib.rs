@@ -29,6 +29,7 @@ mod error;
 mod logs;
 mod methods;
 mod pipeline;
+mod selection;
 mod stream;
 
 pub use cv2x_baselines as baselines;
@@ -45,6 +46,7 @@ pub use crate::error::{Error, Result};
 pub use crate::logs::{LogRun, LogSummary, NominalPathLoss, localize_logs, localize_logs_with};
 pub use crate::methods::{Localizer, MethodContext, MethodTracker, Prepared, PreparedKind, localize};
 pub use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
+pub use crate::selection::ReadingSelection;
 pub use crate::stream::{DEFAULT_BATCH, Streamer, TrackRow, step_snapshot};
 
 // The README's example is compiled and run as a doc test.

@@ -10,6 +10,7 @@ use cv2x_rss_model::{Localization, LogDistance, Skipped};
 
 use crate::error::{Error, Result};
 use crate::methods::{Localizer, MethodContext, Prepared};
+use crate::selection::ReadingSelection;
 use crate::stream::{DEFAULT_BATCH, Streamer, TrackRow};
 
 /// The nominal path-loss model of the RSUs whose row in the RSU table lacks `p0_dbm` or
@@ -80,6 +81,9 @@ pub struct LogSummary {
     pub points: usize,
     /// The first instant without a position, if any (for a message).
     pub first_skipped: Option<Skipped>,
+    /// Readings dropped by the [`ReadingSelection`]: at or below the noise floor, and
+    /// beyond the N strongest of their snapshot.
+    pub dropped_readings: (u64, u64),
     /// The method as prepared for the deployment (its C-RSU calibration, if any).
     pub prepared: Prepared,
 }
@@ -96,7 +100,8 @@ pub struct LogRun {
 /// Localizes every vehicle of the logs of `inputs` with `localizer`, streaming: each
 /// row goes to `sink` in (vehicle, time) order as soon as it is known, so memory is
 /// bounded by stage 1's sort buffer and one batch of snapshots whatever the length of
-/// the logs (see [`Streamer`]).
+/// the logs (see [`Streamer`]). Each snapshot's readings pass `selection` first (the
+/// readings it drops are counted in the summary).
 ///
 /// The beacon logs are read first (stage 3 needs them before any vehicle is tracked),
 /// then everything is matched and localized in one pass; the beacons' records are
@@ -112,8 +117,10 @@ pub fn localize_logs_with(
     localizer: &Localizer,
     nominal: &NominalPathLoss,
     method_inputs: MethodInputs,
+    selection: ReadingSelection,
     mut sink: impl FnMut(TrackRow) -> Result<()>,
 ) -> Result<LogSummary> {
+    selection.validate()?;
     localizer.check_inputs(&method_inputs)?;
     let rsus = RsuTable::from_path(&inputs.rsus)?;
     let nominal = nominal.resolve(&rsus)?;
@@ -136,7 +143,11 @@ pub fn localize_logs_with(
     // The matcher's sink returns its own error type: a failure of ours is kept here and
     // stops the localization (the remaining snapshots are only counted).
     let mut failure: Option<Error> = None;
-    let (rsus, done) = cv2x_data_match::load_with(inputs, match_config, |m| {
+    let mut dropped_readings = (0u64, 0u64);
+    let (rsus, done) = cv2x_data_match::load_with(inputs, match_config, |mut m| {
+        let (below, beyond) = selection.apply(&mut m.snapshot);
+        dropped_readings.0 += below as u64;
+        dropped_readings.1 += beyond as u64;
         if failure.is_none()
             && let Err(e) = streamer.push(m.snapshot, &mut count)
         {
@@ -148,7 +159,7 @@ pub fn localize_logs_with(
         return Err(e);
     }
     streamer.finish(&mut count)?;
-    Ok(LogSummary { rsus, report: done.report, snapshots, points, first_skipped, prepared })
+    Ok(LogSummary { rsus, report: done.report, snapshots, points, first_skipped, dropped_readings, prepared })
 }
 
 /// The beacons of the beacon logs alone (a first, small pass for stage 3).
@@ -163,7 +174,8 @@ fn read_beacons(rsus: &RsuTable, inputs: &Inputs, config: &MatchConfig) -> Resul
     Ok(m.finish(|_| Ok(()))?.beacons)
 }
 
-/// [`localize_logs_with`], collecting the rows into a [`Localization`].
+/// [`localize_logs_with`] with every reading kept, collecting the rows into a
+/// [`Localization`].
 ///
 /// # Examples
 /// ```
@@ -202,12 +214,20 @@ pub fn localize_logs(
     method_inputs: MethodInputs,
 ) -> Result<LogRun> {
     let mut localization = Localization::default();
-    let summary = localize_logs_with(inputs, match_config, localizer, nominal, method_inputs, |row| {
-        match row {
-            TrackRow::Point(p) => localization.points.push(p),
-            TrackRow::Skipped(s) => localization.skipped.push(s),
-        }
-        Ok(())
-    })?;
+    let summary = localize_logs_with(
+        inputs,
+        match_config,
+        localizer,
+        nominal,
+        method_inputs,
+        ReadingSelection::default(),
+        |row| {
+            match row {
+                TrackRow::Point(p) => localization.points.push(p),
+                TrackRow::Skipped(s) => localization.skipped.push(s),
+            }
+            Ok(())
+        },
+    )?;
     Ok(LogRun { summary, localization })
 }

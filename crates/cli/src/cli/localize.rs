@@ -12,7 +12,9 @@ use std::sync::Arc;
 use anyhow::Context;
 use cv2x_data_match::MatchConfig;
 use cv2x_formats::TrackWriter;
-use cv2x_loca::{Fallback, Localizer, NominalPathLoss, PipelineConfig, Preset, TrackRow, localize_logs_with};
+use cv2x_loca::{
+    Fallback, Localizer, NominalPathLoss, PipelineConfig, Preset, ReadingSelection, TrackRow, localize_logs_with,
+};
 use cv2x_rss_model::MethodId;
 
 use crate::output::{Output, refuse_inputs_as_outputs};
@@ -53,6 +55,16 @@ pub struct LocalizeArgs {
     /// Fail (non-zero exit) if any input record was rejected.
     #[arg(long)]
     pub strict: bool,
+    /// Keep at most this many readings per instant, the strongest; 0 keeps all.
+    /// Default: all for the methods that weight each reading by its information
+    /// (CV2X-LOCA-RSS, ML-True), the 4 strongest for the others (far RSUs carry little
+    /// information and drag fix-based methods away; docs/pipeline.md).
+    #[arg(long, value_name = "N")]
+    pub max_rsus: Option<usize>,
+    /// Drop readings at or below this RSSI (dBm), the receivers' noise floor; counted
+    /// in the report.
+    #[arg(long, value_name = "DBM", allow_hyphen_values = true)]
+    pub rssi_min: Option<f64>,
     /// Succeed even if no instant got a position (by default such a run fails).
     #[arg(long)]
     pub allow_empty: bool,
@@ -161,6 +173,18 @@ fn pipeline_config(s: &PipelineSection, base: PipelineConfig) -> PipelineConfig 
 /// The paper's method keeps its name, `CV2X-LOCA`, and its preset.
 pub const DEFAULT_METHOD: MethodId = MethodId::Cv2xLocaRss;
 
+/// The readings per instant a method gets without `--max-rsus`: all for the methods that
+/// weight each reading by its Fisher information (the raw-RSS tracker, the ML oracle),
+/// which only gain from more; the 4 strongest for every fix-based method, whose
+/// far-RSU readings (range error ∝ range, Eq. 19) cost more than they bring. Measured
+/// with every RSU within 300 m heard (docs/pipeline.md, "Reading selection").
+pub fn default_max_rsus(method: MethodId) -> Option<usize> {
+    match method {
+        MethodId::Cv2xLocaRss | MethodId::MlTrue => None,
+        _ => Some(4),
+    }
+}
+
 /// The method to run: `--method`, else the file's `method`, else [`DEFAULT_METHOD`]; with a
 /// `[pipeline]` section, a pipeline method's settings modified by it (without a method
 /// named anywhere, the section configures CV2X-LOCA: it asks for the pipeline).
@@ -227,12 +251,24 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let mut writer = TrackWriter::new(&mut out, kind).with_context(|| format!("writing {}", args.out.display()))?;
     let written =
         |e: std::io::Error| cv2x_loca::Error::from(cv2x_formats::Error::io(args.out.display().to_string(), e));
-    let run = localize_logs_with(&inputs, config, &localizer, &nominal, method_inputs, |row| match row {
+    let max_rsus = match args.max_rsus {
+        Some(0) => None,
+        Some(n) => Some(n),
+        None => default_max_rsus(localizer.method()),
+    };
+    let selection = ReadingSelection { max_rsus, rssi_floor_dbm: args.rssi_min };
+    let run = localize_logs_with(&inputs, config, &localizer, &nominal, method_inputs, selection, |row| match row {
         TrackRow::Point(p) => writer.write_point(&p).map_err(written),
         TrackRow::Skipped(s) => writer.write_skipped(&s).map_err(written),
     })?;
     writer.into_inner().with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!("{}", run.report);
+    if !selection.keeps_all() {
+        eprintln!(
+            "  readings dropped: {} at or below --rssi-min, {} beyond the --max-rsus strongest",
+            run.dropped_readings.0, run.dropped_readings.1
+        );
+    }
     if args.strict && !run.report.is_clean() {
         // The output is not committed: a previous file of that name is untouched.
         anyhow::bail!("--strict: {} input record(s) rejected", run.report.rejected());
