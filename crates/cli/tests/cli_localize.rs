@@ -295,3 +295,29 @@ fn reading_selection_drops_and_counts() {
     assert!(dropped(&floor, "floor") > 0);
     assert_ne!(std::fs::read_to_string(&out_path).unwrap(), before);
 }
+
+/// Either side's log alone is enough: the RSU log without the vehicle log.
+#[test]
+fn the_rsu_log_alone_localizes() {
+    let dir = simulated("rsu-only");
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let out = run(&[
+        "localize",
+        "--rsus",
+        &p("rsus.csv"),
+        "--rsu-log",
+        &p("rsu_log.csv"),
+        "--gamma",
+        "2.7",
+        "--method",
+        "CV2X-LOCA-tuned",
+        "--out",
+        &p("t.csv"),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read_to_string(dir.join("t.csv")).unwrap().lines().count() - 1, 433);
+    // Neither log: a usage error naming the flag.
+    let none = run(&["localize", "--rsus", &p("rsus.csv"), "--gamma", "2.7", "--out", &p("u.csv")]);
+    assert_eq!(none.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&none.stderr).contains("--log"));
+}

@@ -96,7 +96,11 @@ fn print_standard(out: &mut impl Write, m: &Metrics) -> std::io::Result<()> {
     writeln!(out, "  ALE   {:>10.4} m   mean Euclidean error", s.ale_m)?;
     writeln!(out, "  RMSE  {:>10.4} m   sqrt of the mean squared Euclidean error", s.rmse_m)?;
     writeln!(out, "  MAE   {:>10.4} m   mean |error| over both coordinates", s.mae_m)?;
-    writeln!(out, "  MAPE  {:>12}   mean |error|/|truth| over both coordinates", opt(s.mape_percent, " %"))?;
+    writeln!(
+        out,
+        "  MAPE  {:>12}   mean |error|/|truth| over both coordinates (depends on where the frame's origin is)",
+        opt(s.mape_percent, " %")
+    )?;
     writeln!(out, "  P90   {:>10.4} m   90th percentile of the Euclidean error", s.p90_m)?;
     for (name, a) in [("longitudinal (x)", &s.longitudinal), ("lateral (y)", &s.lateral)] {
         writeln!(
@@ -121,6 +125,10 @@ fn print_paper(out: &mut impl Write, m: &Metrics) -> std::io::Result<()> {
     writeln!(out, "  ALE   {:>10.4} m   mean of half the Euclidean error", p.ale_m)?;
     writeln!(out, "  RMSE  {:>10.4} m   mean of the x and y RMSEs", p.rmse_m)?;
     writeln!(out, "  MAE   {:>10.4} m   mean of the x and y MAEs", p.mae_m)?;
-    writeln!(out, "  MAPE  {:>12}   mean of the x and y mean |error|/|truth| (a fraction)", opt(p.mape, ""))?;
+    writeln!(
+        out,
+        "  MAPE  {:>12}   mean of the x and y mean |error|/|truth| (a fraction; depends on the frame's origin)",
+        opt(p.mape, "")
+    )?;
     Ok(())
 }

@@ -10,7 +10,8 @@ pub struct LogInputs {
     #[arg(long, value_name = "CSV")]
     pub rsus: PathBuf,
     /// A vehicle log G_j (`mac`, `timestamp`, `rsu`, `rssi`); repeat for several files.
-    #[arg(long, value_name = "CSV", required = true)]
+    /// Optional when `--rsu-log` is given: either side alone, or both.
+    #[arg(long, value_name = "CSV", required_unless_present = "rsu_log")]
     pub log: Vec<PathBuf>,
     /// An RSU log G_i (`rsu`, `mac`, `timestamp`, `rssi`); repeat for several files.
     #[arg(long, value_name = "CSV")]
