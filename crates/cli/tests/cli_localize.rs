@@ -179,7 +179,26 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     let o = out_path.to_str().unwrap();
     fails_with(&localize(&dir, &["--method", "NOPE", "--out", o]), &["unknown method `NOPE`", "CV2X-LOCA"]);
     fails_with(&localize(&dir, &["--method", "ML-True", "--out", o]), &["truth"]);
-    fails_with(&localize(&dir, &["--method", "GRNN-UKF", "--out", o]), &["calibration"]);
+    // GRNN-UKF without --calibration: the beacons calibrate it, and it says so …
+    let from_beacons = localize(&dir, &["--method", "GRNN-UKF", "--out", o]);
+    assert!(from_beacons.status.success(), "{}", String::from_utf8_lossy(&from_beacons.stderr));
+    assert!(String::from_utf8_lossy(&from_beacons.stderr).contains("beacon pairs"));
+    // … and without beacons either, it names the flag.
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let no_beacons = run(&[
+        "localize",
+        "--rsus",
+        &p("rsus.csv"),
+        "--log",
+        &p("vehicle_log.csv"),
+        "--gamma",
+        "2.7",
+        "--method",
+        "GRNN-UKF",
+        "--out",
+        o,
+    ]);
+    fails_with(&no_beacons, &["--calibration"]);
     // A missing input of the method is found before any log is read.
     let before_logs =
         run(&["localize", "--rsus", "/nonexistent/rsus.csv", "--log", "x.csv", "--method", "ML-True", "--out", o]);

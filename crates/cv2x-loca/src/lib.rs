@@ -43,7 +43,9 @@ pub use crate::coarse_stage::CoarseStage;
 pub use crate::config::{Fallback, PipelineConfig, Preset};
 pub use crate::drive::{localize_vehicle, localize_vehicles};
 pub use crate::error::{Error, Result};
-pub use crate::logs::{LogRun, LogSummary, NominalPathLoss, localize_logs, localize_logs_with};
+pub use crate::logs::{
+    LogRun, LogSummary, NominalPathLoss, beacon_pairs, calibrates_from_beacons, localize_logs, localize_logs_with,
+};
 pub use crate::methods::{Localizer, MethodContext, MethodTracker, Prepared, PreparedKind, localize};
 pub use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
 pub use crate::selection::ReadingSelection;

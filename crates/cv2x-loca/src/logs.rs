@@ -4,9 +4,9 @@
 
 use std::sync::Arc;
 
-use cv2x_baselines::MethodInputs;
+use cv2x_baselines::{MethodInputs, RangeCalibration};
 use cv2x_data_match::{Inputs, LogKind, MatchConfig, Matcher, Report, RsuTable};
-use cv2x_rss_model::{Localization, LogDistance, Skipped};
+use cv2x_rss_model::{Beacon, CalibrationPair, Deployment, Localization, LogDistance, Needs, Skipped};
 
 use crate::error::{Error, Result};
 use crate::methods::{Localizer, MethodContext, Prepared};
@@ -84,6 +84,9 @@ pub struct LogSummary {
     /// Readings dropped by the [`ReadingSelection`]: at or below the noise floor, and
     /// beyond the N strongest of their snapshot.
     pub dropped_readings: (u64, u64),
+    /// When a method that needs calibration pairs got none, the number of pairs built
+    /// from the beacons instead ([`beacon_pairs`]).
+    pub calibration_pairs_from_beacons: Option<usize>,
     /// The method as prepared for the deployment (its C-RSU calibration, if any).
     pub prepared: Prepared,
 }
@@ -121,12 +124,22 @@ pub fn localize_logs_with(
     mut sink: impl FnMut(TrackRow) -> Result<()>,
 ) -> Result<LogSummary> {
     selection.validate()?;
-    localizer.check_inputs(&method_inputs)?;
+    let from_beacons = calibrates_from_beacons(localizer, &method_inputs, inputs);
+    if !from_beacons {
+        localizer.check_inputs(&method_inputs)?;
+    }
     let rsus = RsuTable::from_path(&inputs.rsus)?;
     let nominal = nominal.resolve(&rsus)?;
     let beacons = read_beacons(&rsus, inputs, &match_config)?;
-    let context =
-        MethodContext { nominal: rsus.deployment(nominal)?, beacons: Arc::new(beacons), inputs: method_inputs };
+    let deployment = rsus.deployment(nominal)?;
+    let mut method_inputs = method_inputs;
+    let mut calibration_pairs_from_beacons = None;
+    if from_beacons {
+        let pairs = beacon_pairs(&deployment, &beacons);
+        calibration_pairs_from_beacons = Some(pairs.len());
+        method_inputs.calibration = Some(Arc::new(RangeCalibration::new(pairs)?));
+    }
+    let context = MethodContext { nominal: deployment, beacons: Arc::new(beacons), inputs: method_inputs };
     let prepared = localizer.prepare(&context)?;
 
     let mut streamer = Streamer::new(&prepared, DEFAULT_BATCH);
@@ -159,11 +172,43 @@ pub fn localize_logs_with(
         return Err(e);
     }
     streamer.finish(&mut count)?;
-    Ok(LogSummary { rsus, report: done.report, snapshots, points, first_skipped, dropped_readings, prepared })
+    Ok(LogSummary {
+        rsus,
+        report: done.report,
+        snapshots,
+        points,
+        first_skipped,
+        dropped_readings,
+        calibration_pairs_from_beacons,
+        prepared,
+    })
+}
+
+/// Whether the method needs calibration pairs, none were given, and beacon logs were:
+/// then the beacons are its calibration (each an RSSI at a known RSU-to-RSU distance).
+pub fn calibrates_from_beacons(localizer: &Localizer, method_inputs: &MethodInputs, inputs: &Inputs) -> bool {
+    localizer.method().info().needs == Needs::Calibration
+        && method_inputs.calibration.is_none()
+        && !inputs.beacon_logs.is_empty()
+}
+
+/// Calibration pairs from RSU-to-RSU beacons: the received RSSI at the distance between
+/// the two RSUs' surveyed positions (the environment's own RSS-distance relation, as
+/// the C-RSU stage uses it). Beacons naming an RSU the deployment lacks, or between
+/// coincident RSUs, give no pair.
+pub fn beacon_pairs(deployment: &Deployment, beacons: &[Beacon]) -> Vec<CalibrationPair> {
+    beacons
+        .iter()
+        .filter_map(|b| {
+            let (s, r) = (deployment.rsu(b.sender)?, deployment.rsu(b.receiver)?);
+            let distance_m = (s.position - r.position).norm();
+            (distance_m > 0.0).then_some(CalibrationPair { rssi_dbm: b.rssi_dbm, distance_m })
+        })
+        .collect()
 }
 
 /// The beacons of the beacon logs alone (a first, small pass for stage 3).
-fn read_beacons(rsus: &RsuTable, inputs: &Inputs, config: &MatchConfig) -> Result<Vec<cv2x_rss_model::Beacon>> {
+fn read_beacons(rsus: &RsuTable, inputs: &Inputs, config: &MatchConfig) -> Result<Vec<Beacon>> {
     if inputs.beacon_logs.is_empty() {
         return Ok(Vec::new());
     }
@@ -230,4 +275,27 @@ pub fn localize_logs(
         },
     )?;
     Ok(LogRun { summary, localization })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cv2x_rss_model::{Position, Rsu, RsuId};
+
+    #[test]
+    fn beacon_pairs_are_the_rssi_at_the_rsu_to_rsu_distance() {
+        let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
+        let rsus = [(0, 0.0, 0.0), (1, 30.0, 40.0), (2, 30.0, 40.0)]
+            .map(|(i, x, y)| Rsu { id: RsuId(i), position: Position::new(x, y) });
+        let d = Deployment::new(rsus, model).unwrap();
+        let beacon = |receiver: u32, sender: u32, rssi_dbm: f64| Beacon {
+            receiver: RsuId(receiver),
+            sender: RsuId(sender),
+            time_s: 0.0,
+            rssi_dbm,
+        };
+        // 0 ↔ 1 are 50 m apart (3-4-5); 1 ↔ 2 coincide; RSU 9 is unknown.
+        let pairs = beacon_pairs(&d, &[beacon(0, 1, -91.0), beacon(1, 2, -20.0), beacon(9, 0, -70.0)]);
+        assert_eq!(pairs, [CalibrationPair { rssi_dbm: -91.0, distance_m: 50.0 }]);
+    }
 }

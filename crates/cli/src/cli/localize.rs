@@ -239,11 +239,14 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             Ok(Arc::new(cv2x_baselines::RangeCalibration::new(pairs).with_context(|| format!("{}", p.display()))?))
         })
         .transpose()?;
-    let inputs = args.inputs.to_inputs();
     let config = MatchConfig { tolerance_s, time_unit: args.inputs.time_unit.into(), ..MatchConfig::default() };
     let method_inputs = cv2x_baselines::MethodInputs { truth, calibration };
-    // What the method needs is checked before any log is read.
-    localizer.check_inputs(&method_inputs)?;
+    // What the method needs is checked before any log is read (calibration pairs may
+    // come from the beacons instead).
+    let inputs = args.inputs.to_inputs();
+    if !cv2x_loca::calibrates_from_beacons(&localizer, &method_inputs, &inputs) {
+        localizer.check_inputs(&method_inputs)?;
+    }
     // The coordinate kind decides the track's columns before the first row; the table
     // is small, and read again by the run.
     let kind = cv2x_formats::RsuTable::from_path(&inputs.rsus)?.coordinate_kind();
@@ -263,6 +266,12 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     })?;
     writer.into_inner().with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!("{}", run.report);
+    if let Some(n) = run.calibration_pairs_from_beacons {
+        eprintln!(
+            "  {}: no --calibration given: calibrated on {n} beacon pairs (RSSI at the RSU-to-RSU distance)",
+            localizer.method()
+        );
+    }
     if !selection.keeps_all() {
         eprintln!(
             "  readings dropped: {} at or below --rssi-min, {} beyond the --max-rsus strongest",
