@@ -28,12 +28,17 @@ pub struct Corrected {
     pub deployment: Deployment,
     /// The per-RSU calibration, `None` when stage 3 is off.
     pub calibration: Option<Calibration>,
+    /// The RSUs that use the nominal γ although stage 3 ran: those without a usable
+    /// C-RSU anchor whose model still has the deployment's nominal exponent (an RSU whose
+    /// row of the RSU table gives its own γ is not "nominal", whatever the beacons say).
+    /// Their fixes are flagged `nominal_gamma`.
+    pub nominal_rsus: BTreeSet<RsuId>,
 }
 
 impl Corrected {
-    /// The RSUs that kept the nominal γ although stage 3 ran.
+    /// The RSUs that use the nominal γ although stage 3 ran (see the field).
     pub fn nominal_rsus(&self) -> BTreeSet<RsuId> {
-        self.calibration.as_ref().map(|c| c.fallback_rsus().collect()).unwrap_or_default()
+        self.nominal_rsus.clone()
     }
 }
 
@@ -164,11 +169,16 @@ impl Pipeline {
     /// Applying the calibration fails only for an inconsistent deployment.
     pub fn correct(&self, nominal: &Deployment, beacons: &[Beacon]) -> Result<Corrected> {
         match &self.calibrator {
-            None => Ok(Corrected { deployment: nominal.clone(), calibration: None }),
+            None => Ok(Corrected { deployment: nominal.clone(), calibration: None, nominal_rsus: BTreeSet::new() }),
             Some(c) => {
                 let calibration = c.calibrate(nominal, beacons);
                 let deployment = calibration.applied_to(nominal)?;
-                Ok(Corrected { deployment, calibration: Some(calibration) })
+                let nominal_exponent = nominal.nominal().exponent().to_bits();
+                let nominal_rsus = calibration
+                    .fallback_rsus()
+                    .filter(|id| nominal.path_loss(*id).exponent().to_bits() == nominal_exponent)
+                    .collect();
+                Ok(Corrected { deployment, calibration: Some(calibration), nominal_rsus })
             }
         }
     }
@@ -218,9 +228,28 @@ mod tests {
             (PipelineConfig::tuned().with_stages(true, false), MethodId::SdpCrsu),
         ] {
             let p = Pipeline::new(config).unwrap();
-            let corrected = Corrected { deployment: deployment(), calibration: None };
+            let corrected = Corrected { deployment: deployment(), calibration: None, nominal_rsus: BTreeSet::new() };
             assert_eq!(p.tracker(&corrected).unwrap().method(), method);
         }
+    }
+
+    #[test]
+    fn only_rsus_left_with_the_nominal_exponent_are_nominal() {
+        let model = cv2x_rss_model::LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
+        let rsus = (0..3).map(|i| cv2x_rss_model::Rsu {
+            id: RsuId(i),
+            position: cv2x_rss_model::Position::new(60.0 * f64::from(i), 0.0),
+        });
+        let mut d = Deployment::new(rsus, model).unwrap();
+        // RSU 0's row of the RSU table gives its own γ; RSU 1 only its own P0.
+        d.set_path_loss(RsuId(0), model.with_exponent(3.5).unwrap()).unwrap();
+        d.set_path_loss(RsuId(1), model.with_p0_dbm(-42.0).unwrap()).unwrap();
+        // No beacons: no RSU has an anchor, every one falls back.
+        let corrected = Pipeline::new(PipelineConfig::tuned()).unwrap().correct(&d, &[]).unwrap();
+        assert_eq!(corrected.nominal_rsus(), [RsuId(1), RsuId(2)].into_iter().collect());
+        // Without stage 3 nothing was corrected, so nothing is flagged.
+        let off = Pipeline::new(PipelineConfig::tuned().with_stages(false, true)).unwrap().correct(&d, &[]).unwrap();
+        assert!(off.nominal_rsus().is_empty());
     }
 
     fn deployment() -> Deployment {

@@ -52,6 +52,12 @@ pub struct CalibrateArgs {
     /// Anchors closer than this are skipped (m).
     #[arg(long, value_name = "M", default_value_t = 5.0, allow_hyphen_values = true)]
     pub min_distance: f64,
+    /// Smallest accepted γ̂: smaller fits are clamped to it and flagged `clamped`.
+    #[arg(long, value_name = "G", default_value_t = 1.5, allow_hyphen_values = true)]
+    pub gamma_min: f64,
+    /// Largest accepted γ̂: larger fits are clamped to it and flagged `clamped`.
+    #[arg(long, value_name = "G", default_value_t = 8.0, allow_hyphen_values = true)]
+    pub gamma_max: f64,
     /// Trim beacons whose residual is more than K robust σ (1.4826·MAD) from the median
     /// (finite, > 0; `--no-trim` disables trimming).
     #[arg(long, value_name = "K", default_value_t = 3.5, allow_hyphen_values = true)]
@@ -102,9 +108,12 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         min_distance_m: args.min_distance,
         min_log_spread: args.min_log_spread,
         trim_k: (!args.no_trim).then_some(args.trim_k),
+        gamma_min: args.gamma_min,
+        gamma_max: args.gamma_max,
         ..CalibrationConfig::default()
     };
     let calibration = Calibrator::new(config)?.calibrate(&deployment, &done.beacons);
+    report_clamped(&calibration);
 
     let mut out = crate::output::stdout();
     if args.json {
@@ -164,4 +173,18 @@ fn check_flags(args: &CalibrateArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Names every RSU whose γ̂ was clamped to `[--gamma-min, --gamma-max]` on stderr (they
+/// are flagged `clamped` in the table and the JSON too), so a bound that bites is never
+/// silent.
+pub fn report_clamped(calibration: &cv2x_crsu_correct::Calibration) {
+    for e in calibration.rsus.iter().filter(|e| e.flags.contains(cv2x_crsu_correct::CalibrationFlags::CLAMPED)) {
+        eprintln!(
+            "warning: RSU {}: fitted γ = {} clamped to {} (see --gamma-min/--gamma-max)",
+            e.rsu,
+            e.unclamped_gamma.map_or_else(|| "?".to_owned(), |g| format!("{g:.3}")),
+            e.gamma
+        );
+    }
 }

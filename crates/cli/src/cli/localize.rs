@@ -96,6 +96,10 @@ struct PipelineSection {
     correction: Option<bool>,
     /// `least_squares` or `paper_average` (Eq. 21).
     correction_method: Option<cv2x_crsu_correct::FitMethod>,
+    /// The C-RSU fit's bounds on γ̂ (clamped outside, reported).
+    gamma_min: Option<f64>,
+    /// See `gamma_min`.
+    gamma_max: Option<f64>,
     /// `linf` (default), `l2` or `l1`.
     penalty: Option<PenaltyName>,
     /// Stage 4 on or off.
@@ -139,6 +143,12 @@ fn pipeline_config(s: &PipelineSection, base: PipelineConfig) -> PipelineConfig 
     let mut c = s.preset.map_or(base, Preset::config);
     if let Some(m) = s.correction_method {
         c.correction = Some(cv2x_crsu_correct::CalibrationConfig { method: m, ..c.correction.unwrap_or_default() });
+    }
+    if s.gamma_min.is_some() || s.gamma_max.is_some() {
+        let mut corr = c.correction.unwrap_or_default();
+        corr.gamma_min = s.gamma_min.unwrap_or(corr.gamma_min);
+        corr.gamma_max = s.gamma_max.unwrap_or(corr.gamma_max);
+        c.correction = Some(corr);
     }
     if let Some(p) = s.penalty {
         c.coarse.penalty = match p {
@@ -266,6 +276,9 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     })?;
     writer.into_inner().with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!("{}", run.report);
+    if let Some(calibration) = run.prepared.calibration() {
+        super::calibrate::report_clamped(calibration);
+    }
     if let Some(n) = run.calibration_pairs_from_beacons {
         eprintln!(
             "  {}: no --calibration given: calibrated on {n} beacon pairs (RSSI at the RSU-to-RSU distance)",
