@@ -280,6 +280,9 @@ fn every_config_key_changes_the_output() {
         ("tracking", format!("{base}[pipeline]\ntracking = false\n"), None),
         ("tracker", format!("{base}[pipeline]\ntracker = \"cvlc\"\n"), None),
         ("gate_probability", format!("{base}[pipeline]\ngate_probability = 0.9\n"), None),
+        // Bounds every fitted γ̂ (about 2.7 here) crosses: clamped, so the track moves.
+        ("gamma_min", format!("{base}[pipeline]\ngamma_min = 4.0\n"), None),
+        ("gamma_max", format!("{base}[pipeline]\ngamma_max = 2.0\n"), None),
     ] {
         let against = against.map_or_else(|| reference.clone(), |c| track(&format!("{key}-ref"), &c));
         // (Compared as a bool: the tracks are too long for an assertion message.)
