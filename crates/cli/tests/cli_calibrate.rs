@@ -82,3 +82,42 @@ fn calibrate_without_any_p0_names_the_rsu_and_the_option() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--out-rsus` writes the RSU table with the fitted γ̂ in the calibrated RSU's row
+/// (RSU 0: 3.4 from the noise-free beacons) and leaves the others' rows as they were;
+/// it refuses to overwrite an input.
+#[test]
+fn calibrate_writes_the_rsu_table_with_the_fitted_gamma() {
+    let dir = temp_dir("calibrate", "out-rsus");
+    let (rsus, beacons) = write_inputs(&dir, true);
+    let fitted = dir.join("fitted.csv");
+    let out = cv2x_loca()
+        .args(["calibrate", "--rsus"])
+        .arg(&rsus)
+        .arg("--beacons")
+        .arg(&beacons)
+        .arg("--out-rsus")
+        .arg(&fitted)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&fitted).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("rsu,x,y,p0_dbm,gamma"));
+    let row0: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(row0[0], "0");
+    let gamma: f64 = row0[4].parse().unwrap();
+    assert!((gamma - 3.4).abs() < 1e-6, "{text}");
+    // RSUs 1 and 2 heard nothing: their γ column stays empty.
+    assert!(lines.all(|l| l.ends_with(',')), "{text}");
+    let clobber = cv2x_loca()
+        .args(["calibrate", "--rsus"])
+        .arg(&rsus)
+        .arg("--beacons")
+        .arg(&beacons)
+        .arg("--out-rsus")
+        .arg(&rsus)
+        .output()
+        .unwrap();
+    fails_with(&clobber, &["--out-rsus", "--rsus"]);
+}

@@ -243,6 +243,20 @@ impl RsuTable {
         Ok(d)
     }
 
+    /// Sets RSU `id`'s `p0_dbm` and `gamma` columns (e.g. to the values `calibrate`
+    /// fitted), so that [`RsuTable::write`] writes a table `localize` reads with those
+    /// models. Returns `false` if the table has no RSU `id`.
+    pub fn set_model(&mut self, id: RsuId, p0_dbm: Option<f64>, gamma: Option<f64>) -> bool {
+        match self.entries.get_mut(&id) {
+            Some(e) => {
+                e.p0_dbm = p0_dbm;
+                e.gamma = gamma;
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Writes the table in its own kind of coordinates — `rsu,x,y` (metres) or
     /// `rsu,lat,lon` (degrees, converted back from the local frame) — then `p0_dbm` and
     /// `gamma` columns if any row has them (empty where a row has none), one row per RSU

@@ -68,6 +68,11 @@ pub struct CalibrateArgs {
     /// Print JSON (the calibration and the reader's report) instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Also write the RSU table with each calibrated RSU's fitted `gamma` (and the P0
+    /// it used) in its row, ready for `localize --rsus` (RSUs without a usable anchor
+    /// keep their row). Never one of the inputs; written atomically.
+    #[arg(long, value_name = "CSV")]
+    pub out_rsus: Option<std::path::PathBuf>,
 }
 
 /// Runs `cv2x-loca calibrate`.
@@ -78,6 +83,11 @@ pub struct CalibrateArgs {
 pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     check_flags(&args)?;
     // The reader's errors name the file (and the line of a bad row).
+    if let Some(out) = &args.out_rsus {
+        let mut inputs: Vec<(&str, &std::path::Path)> = vec![("--rsus", args.rsus.as_path())];
+        inputs.extend(args.beacons.iter().map(|b| ("--beacons", b.as_path())));
+        crate::output::refuse_inputs_as_outputs(&[("--out-rsus", out.as_path())], &inputs)?;
+    }
     let table = RsuTable::from_path(&args.rsus)?;
     let p0 = match args.p0 {
         Some(p0) => p0,
@@ -114,6 +124,15 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     };
     let calibration = Calibrator::new(config)?.calibrate(&deployment, &done.beacons);
     report_clamped(&calibration);
+    if let Some(path) = &args.out_rsus {
+        let mut fitted = table.clone();
+        for e in calibration.rsus.iter().filter(|e| !e.is_fallback()) {
+            fitted.set_model(e.rsu, Some(e.p0_dbm), Some(e.gamma));
+        }
+        let mut out = crate::output::Output::create(path)?;
+        fitted.write(&mut out).with_context(|| format!("writing {}", path.display()))?;
+        out.commit()?;
+    }
 
     let mut out = crate::output::stdout();
     if args.json {
