@@ -121,3 +121,15 @@ fn calibrate_writes_the_rsu_table_with_the_fitted_gamma() {
         .unwrap();
     fails_with(&clobber, &["--out-rsus", "--rsus"]);
 }
+
+/// An extra column of the RSU table is reported as ignored, as the logs' are.
+#[test]
+fn an_extra_rsu_table_column_is_reported_as_ignored() {
+    let dir = temp_dir("calibrate", "extra-column");
+    let (_, beacons) = write_inputs(&dir, true);
+    let rsus = dir.join("named.csv");
+    std::fs::write(&rsus, "rsu,name,x,y,p0_dbm\n0,pole-a,0,0,-40\n1,pole-b,0,16,-40\n2,pole-c,60,0,-40\n").unwrap();
+    let out = cv2x_loca().args(["calibrate", "--rsus"]).arg(&rsus).arg("--beacons").arg(&beacons).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("named.csv: ignored columns: name"));
+}

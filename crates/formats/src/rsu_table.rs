@@ -87,6 +87,8 @@ pub struct RsuTable {
     entries: BTreeMap<RsuId, RsuEntry>,
     kind: CoordinateKind,
     path: String,
+    /// Header columns the reader does not use, in header order (reported, as for logs).
+    ignored: Vec<String>,
 }
 
 const ID: usize = 0;
@@ -121,11 +123,14 @@ impl RsuTable {
     pub fn from_reader(reader: impl Read, path: &str) -> Result<Self> {
         let mut csv = StrictCsv::open(reader, path, &COLUMNS, &[ID], true)?;
         let geodetic = is_geodetic(csv.columns(), path)?;
+        let ignored = csv.columns().ignored.clone();
         let mut rows: Vec<RawRow> = Vec::new();
         while let Some(row) = csv.next_row()? {
             rows.push(RawRow::read(&row, geodetic)?);
         }
-        Self::from_raw_rows(rows, geodetic, path)
+        let mut table = Self::from_raw_rows(rows, geodetic, path)?;
+        table.ignored = ignored;
+        Ok(table)
     }
 
     /// The table of rows read: converts geodetic coordinates in the frame centred on
@@ -154,7 +159,7 @@ impl RsuTable {
                 return Err(Error::row(path, line, format!("RSU {id} is already listed on line {}", first.line)));
             }
         }
-        Ok(RsuTable { entries, kind, path: path.to_owned() })
+        Ok(RsuTable { entries, kind, path: path.to_owned(), ignored: Vec::new() })
     }
 
     /// A table of RSUs given in metres (no per-RSU parameters), e.g. from a simulator.
@@ -177,7 +182,7 @@ impl RsuTable {
         if entries.is_empty() {
             return Err(Error::EmptyRsuTable { path: path.to_owned() });
         }
-        Ok(RsuTable { entries, kind: CoordinateKind::Metric, path: path.to_owned() })
+        Ok(RsuTable { entries, kind: CoordinateKind::Metric, path: path.to_owned(), ignored: Vec::new() })
     }
 
     /// The RSUs, sorted by id, positions in metres.
@@ -241,6 +246,12 @@ impl RsuTable {
             }
         }
         Ok(d)
+    }
+
+    /// Header columns the reader does not use (`name`, `height`, …), in header order:
+    /// reported by the tools, never silently dropped.
+    pub fn ignored_columns(&self) -> &[String] {
+        &self.ignored
     }
 
     /// Sets RSU `id`'s `p0_dbm` and `gamma` columns (e.g. to the values `calibrate`
@@ -411,6 +422,15 @@ mod tests {
 
     fn read(s: &str) -> Result<RsuTable> {
         RsuTable::from_reader(s.as_bytes(), "rsus.csv")
+    }
+
+    #[test]
+    fn extra_columns_are_reported_as_ignored() {
+        let t = RsuTable::from_reader("rsu,name,x,y,height\n1,pole-a,0,0,6\n2,pole-b,60,0,6\n".as_bytes(), "t.csv")
+            .unwrap();
+        assert_eq!(t.ignored_columns(), ["name", "height"]);
+        let plain = RsuTable::from_reader("rsu,x,y\n1,0,0\n".as_bytes(), "t.csv").unwrap();
+        assert!(plain.ignored_columns().is_empty());
     }
 
     #[test]

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use cv2x_crsu_correct::{CalibrationConfig, Calibrator, FitMethod, P0Mode};
-use cv2x_data_match::{LogKind, MatchConfig, Matcher, RsuTable};
+use cv2x_data_match::{LogKind, MatchConfig, Matcher};
 use cv2x_rss_model::LogDistance;
 
 /// Arguments of `cv2x-loca calibrate`.
@@ -88,7 +88,7 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         inputs.extend(args.beacons.iter().map(|b| ("--beacons", b.as_path())));
         crate::output::refuse_inputs_as_outputs(&[("--out-rsus", out.as_path())], &inputs)?;
     }
-    let table = RsuTable::from_path(&args.rsus)?;
+    let table = super::inputs::read_rsu_table(&args.rsus)?;
     let p0 = match args.p0 {
         Some(p0) => p0,
         None => match table.entries().find(|e| e.p0_dbm.is_none()) {

@@ -71,3 +71,16 @@ impl From<TimeUnitArg> for cv2x_formats::TimeUnit {
         }
     }
 }
+
+/// Reads the RSU table and says on stderr which of its columns are ignored (as the
+/// matching report does for the logs), so an extra column is never silently dropped.
+///
+/// # Errors
+/// As `RsuTable::from_path` (the file and line named).
+pub fn read_rsu_table(path: &Path) -> anyhow::Result<cv2x_formats::RsuTable> {
+    let table = cv2x_formats::RsuTable::from_path(path)?;
+    if !table.ignored_columns().is_empty() {
+        eprintln!("{}: ignored columns: {}", path.display(), table.ignored_columns().join(", "));
+    }
+    Ok(table)
+}

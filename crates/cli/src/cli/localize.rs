@@ -259,7 +259,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     }
     // The coordinate kind decides the track's columns before the first row; the table
     // is small, and read again by the run.
-    let kind = cv2x_formats::RsuTable::from_path(&inputs.rsus)?.coordinate_kind();
+    let kind = super::inputs::read_rsu_table(&inputs.rsus)?.coordinate_kind();
     let mut out = Output::create(&args.out)?;
     let mut writer = TrackWriter::new(&mut out, kind).with_context(|| format!("writing {}", args.out.display()))?;
     let written =

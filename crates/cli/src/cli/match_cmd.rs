@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use anyhow::Context;
-use cv2x_data_match::{LogKind, MatchConfig, Matcher, RsuTable, SnapshotWriter};
+use cv2x_data_match::{LogKind, MatchConfig, Matcher, SnapshotWriter};
 
 use crate::output::{Output, ScratchDir, refuse_inputs_as_outputs};
 
@@ -135,7 +135,7 @@ pub fn run(args: MatchArgs) -> anyhow::Result<()> {
         correct_rsu_clocks: !args.no_clock_correction,
         time_unit: args.inputs.time_unit.into(),
     };
-    let rsus = RsuTable::from_path(&args.inputs.rsus)?;
+    let rsus = super::inputs::read_rsu_table(&args.inputs.rsus)?;
     let mut matcher = Matcher::new(&rsus, config)?;
     let rejections = match &args.rejections {
         Some(path) => {
