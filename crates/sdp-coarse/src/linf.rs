@@ -745,6 +745,17 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
             return done(SolverStatus::Solved, iterations, st.x);
         }
         let almost = meets(REDUCED_GAP, REDUCED_GAP, REDUCED_FEAS);
+        // The first program (NV = 5): once near the optimum, try the exact vertex of the
+        // four rows with the smallest slacks (`vertex`), which certifies itself.
+        if NV == 5
+            && iterations >= 2
+            && let Some(v) = vertex(p, &st.s)
+        {
+            let mut x = [0.0; NV];
+            x[..4].copy_from_slice(&v);
+            x[M] = 1.0 / v[T];
+            return done(SolverStatus::Solved, iterations, x);
+        }
         let stop = |status| if almost { SolverStatus::AlmostSolved } else { status };
         if iterations >= settings.max_iter {
             return done(stop(SolverStatus::MaxIterations), iterations, st.x);
@@ -807,6 +818,145 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
         }
         iterations += 1;
     }
+}
+
+/// The exact optimum of the first ℓ∞ program at a vertex of four of its 2N rows, chosen
+/// by the smallest slacks `s` of an interior-point iterate: (θ', τ', t), or None.
+///
+/// Without τ ≥ ‖θ‖² the program min t s.t. 1/t ≤ uᵢ(x) ≤ t, x = (θ', τ'), is convex
+/// (1/t is convex for t > 0). Four active rows, ρⱼᵀx = −κⱼ + t (upper) or −κⱼ + 1/t
+/// (lower), with the null vector λ of [ρ₁ … ρ₄] (Σλⱼρⱼ = 0, its signed 3 × 3 minors) give
+/// the scalar equation Σλⱼ(−κⱼ + αⱼt + βⱼ/t) = 0, a quadratic in t; x follows from three
+/// of the rows. Its KKT conditions hold exactly when the outward normals sⱼρⱼ (s = +1
+/// upper, −1 lower) positively span ℝ³, i.e. all sⱼλⱼ have one sign; with every row
+/// feasible the vertex is then optimal for the program without τ ≥ ‖θ‖², and if its gap
+/// τ' − ‖θ'‖² is non-negative it is feasible, hence optimal, for the full program.
+/// Every check is made on the computed point; anything short of all of them is None.
+fn vertex<const NV: usize>(p: &Program<NV>, s: &[f64]) -> Option<[f64; 4]> {
+    let n = p.n;
+    // The four rows (index < n: upper row of reading i; ≥ n: lower row of i − n).
+    let mut four = [(usize::MAX, f64::INFINITY); 4];
+    for (r, &sr) in s[..2 * n].iter().enumerate() {
+        if sr < four[3].1 {
+            four[3] = (r, sr);
+            four.sort_by(|a, b| a.1.total_cmp(&b.1));
+        }
+    }
+    if four[3].0 == usize::MAX {
+        return None;
+    }
+    let reading = |r: usize| if r < n { r } else { r - n };
+    let rows = four.map(|(r, _)| r);
+    let rho = rows.map(|r| p.rho[reading(r)]);
+    let det3 = |a: &[f64; 3], b: &[f64; 3], c: &[f64; 3]| {
+        a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])
+    };
+    let lam = [
+        det3(&rho[1], &rho[2], &rho[3]),
+        -det3(&rho[0], &rho[2], &rho[3]),
+        det3(&rho[0], &rho[1], &rho[3]),
+        -det3(&rho[0], &rho[1], &rho[2]),
+    ];
+    let sign = |r: usize| if r < n { 1.0 } else { -1.0 };
+    // KKT: sⱼλⱼ of one sign, robustly (no row with a negligible multiplier).
+    let sl: [f64; 4] = std::array::from_fn(|j| sign(rows[j]) * lam[j]);
+    let scale = sl.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if !(scale > 0.0 && scale.is_finite()) {
+        return None;
+    }
+    let pos = sl.iter().all(|&v| v > 1e-9 * scale);
+    let neg = sl.iter().all(|&v| v < -1e-9 * scale);
+    if !(pos || neg) {
+        return None;
+    }
+    // A t² − K t + B = 0.
+    let (mut qa, mut qb, mut qk) = (0.0, 0.0, 0.0);
+    for j in 0..4 {
+        let r = rows[j];
+        if r < n {
+            qa += lam[j];
+        } else {
+            qb += lam[j];
+        }
+        qk += lam[j] * p.kappa[reading(r)];
+    }
+    let t = if qa.abs() <= 1e-14 * scale {
+        // Only lower rows (or upper ones cancelling): K t = B.
+        if qk == 0.0 {
+            return None;
+        }
+        qb / qk
+    } else {
+        let disc = qk * qk - 4.0 * qa * qb;
+        if disc.is_nan() || disc < 0.0 {
+            return None;
+        }
+        // Both roots, the smaller first: at most one passes every check (the optimum).
+        let q = 0.5 * (qk + qk.signum() * disc.sqrt());
+        let (r1, r2) = (q / qa, if q != 0.0 { qb / q } else { f64::NAN });
+        let (lo, hi) = if r1 <= r2 { (r1, r2) } else { (r2, r1) };
+        return [lo, hi].into_iter().find_map(|t| vertex_at(p, &rows, &rho, &lam, t));
+    };
+    vertex_at(p, &rows, &rho, &lam, t)
+}
+
+/// The point of [`vertex`] for one root t, if it passes every check.
+fn vertex_at<const NV: usize>(
+    p: &Program<NV>,
+    rows: &[usize; 4],
+    rho: &[[f64; 3]; 4],
+    lam: &[f64; 4],
+    t: f64,
+) -> Option<[f64; 4]> {
+    let n = p.n;
+    if !(t.is_finite() && t >= 1.0) {
+        return None;
+    }
+    // Solve with the three rows of the largest minor (drop the largest |λ|).
+    let drop = (0..4).max_by(|&i, &j| lam[i].abs().total_cmp(&lam[j].abs()))?;
+    let keep: [usize; 3] = {
+        let mut k = [0; 3];
+        let mut c = 0;
+        for j in 0..4 {
+            if j != drop {
+                k[c] = j;
+                c += 1;
+            }
+        }
+        k
+    };
+    let m = keep.map(|j| rho[j]);
+    let rhs = keep.map(|j| {
+        let (r, i) = (rows[j], if rows[j] < n { rows[j] } else { rows[j] - n });
+        (if r < n { t } else { 1.0 / t }) - p.kappa[i]
+    });
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    if det.is_nan() || det == 0.0 {
+        return None;
+    }
+    let cross =
+        |a: &[f64; 3], b: &[f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let cols = [cross(&m[1], &m[2]), cross(&m[2], &m[0]), cross(&m[0], &m[1])];
+    let mut x = [0.0; 3];
+    for (col, &r) in cols.iter().zip(&rhs) {
+        for c in 0..3 {
+            x[c] += col[c] * r / det;
+        }
+    }
+    // Every row feasible (to rounding) and a non-negative gap.
+    let slack = 1e-12 * t;
+    for i in 0..n {
+        let u = p.rho[i][0] * x[0] + p.rho[i][1] * x[1] + p.rho[i][2] * x[2] + p.kappa[i];
+        if u.is_nan() || u > t + slack || u < 1.0 / t - slack {
+            return None;
+        }
+    }
+    let gap = x[2] - x[0] * x[0] - x[1] * x[1];
+    if gap.is_nan() || gap < 0.0 {
+        return None;
+    }
+    Some([x[0], x[1], x[2], t])
 }
 
 /// The exact solution of the ℓ∞ program for three readings whose ranges a
@@ -1005,6 +1155,49 @@ mod tests {
             assert!(g >= 0.0 && (g - g2).abs() <= 1e-5, "instance {k}: gap {g} vs {g2}");
         }
         assert!(fired >= 50 && declined >= 50, "closed form on {fired}, declined on {declined}");
+    }
+
+    #[test]
+    fn a_certified_vertex_is_clarabels_optimum() {
+        // The vertex from the slacks of the general solver's solution, against Clarabel's
+        // value and against the general solver's point (independent code paths).
+        let settings = Settings::new(1e-10, 200);
+        let mut ws = Workspace::default();
+        let mut g = Problem::default();
+        let mut fired = 0;
+        for k in 0..400 {
+            let inst = instance(k);
+            if inst.len() < 4 {
+                continue;
+            }
+            crate::dedicated::build(&mut g, &inst, Penalty::LInf, None);
+            crate::ipm::solve(&g, &mut ws, &settings);
+            let p = build::<5>(&inst, None).unwrap();
+            let Some(v) = vertex(&p, &ws.s) else { continue };
+            fired += 1;
+            let key = crate::conic::ShapeKey {
+                formulation: crate::Formulation::SecondOrderCone,
+                penalty: Penalty::LInf,
+                readings: inst.len(),
+                tie_break: false,
+                tolerance_bits: 1e-10f64.to_bits(),
+                max_iterations: 200,
+            };
+            let c = crate::conic::solve_fresh(&crate::socp::build(&inst, Penalty::LInf, None), &key).unwrap();
+            assert!(
+                (v[T] - c.x[T]).abs() <= 1e-8 * c.x[T],
+                "instance {k}: vertex value {} vs Clarabel {}",
+                v[T],
+                c.x[T]
+            );
+            // The vertex is feasible with the value it claims.
+            let gap = v[TAU] - v[0] * v[0] - v[1] * v[1];
+            let f = inst.ratio_bounds([v[0], v[1]], gap).into_iter().fold(1.0, f64::max);
+            assert!(gap >= 0.0 && (f - v[T]).abs() <= 1e-12 * v[T], "instance {k}: gap {gap}, value {f} vs {}", v[T]);
+            let d = ((v[0] - ws.x[0]).powi(2) + (v[1] - ws.x[1]).powi(2)).sqrt();
+            assert!(d <= 1e-5, "instance {k}: vertex {d} from the interior-point solution");
+        }
+        assert!(fired >= 20, "the vertex was found on {fired} instances only");
     }
 
     #[test]
