@@ -745,9 +745,12 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
             return done(SolverStatus::Solved, iterations, st.x);
         }
         let almost = meets(REDUCED_GAP, REDUCED_GAP, REDUCED_FEAS);
-        // The first program (NV = 5): once near the optimum, try the exact vertex of the
-        // four rows with the smallest slacks (`vertex`), which certifies itself.
+        // The first program (NV = 5): from the second iteration, try the exact vertex of
+        // the four rows with the smallest slacks (`vertex`), which certifies itself. Not
+        // for three readings: their planes always meet (t = 1 is feasible for the slabs),
+        // so a positive-gap optimum is `three_planes` and the others have a zero gap.
         if NV == 5
+            && p.n >= 4
             && iterations >= 2
             && let Some(v) = vertex(p, &st.s)
         {
