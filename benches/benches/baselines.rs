@@ -15,9 +15,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use cv2x_baselines::{
-    CalibrationPair, CurveFit, Grnn, GrnnConfig, GroundTruth, MethodInputs, RangeCalibration,
-};
+use cv2x_baselines::{CalibrationPair, CurveFit, Grnn, GrnnConfig, GroundTruth, MethodInputs, RangeCalibration};
 use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -8,8 +8,8 @@
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use cv2x_rss_model::{MethodId, 
-    Epoch, Estimate, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId, Tracker,
+use cv2x_rss_model::{
+    Epoch, Estimate, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker,
 };
 use cv2x_ukf_track::{
     Cvlc, Filter, Filtered, KalmanFilter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance,
