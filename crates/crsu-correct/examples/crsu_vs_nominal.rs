@@ -21,8 +21,8 @@
 use std::collections::BTreeMap;
 
 use cv2x_crsu_correct::{CalibrationConfig, Calibrator, FitMethod};
-use cv2x_rss_model::{Deployment, MacAddress, Position, Snapshot};
 use cv2x_metrics::metrics_of_positions;
+use cv2x_rss_model::{Deployment, MacAddress, Position, Snapshot};
 use cv2x_scenario::{Scenario, Simulation, preset_names, simulate};
 use cv2x_sdp_coarse::{SdpConfig, SdpEstimator};
 
