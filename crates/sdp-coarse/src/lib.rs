@@ -48,7 +48,9 @@
 //!   predictor–corrector, normal equations of size 5 for ℓ∞). ℓ∞ snapshots of up to 16
 //!   readings use a fixed-shape version on stack arrays (no allocation, no workspace),
 //!   and three readings whose ranges a non-negative gap reconciles (optimal value 1)
-//!   are solved in closed form, the intersection of three planes; ℓ1/ℓ2 a per-thread workspace (no allocation after the first fix of a shape). If it
+//!   are solved in closed form, the intersection of three planes, and for more
+//!   readings the solve stops at an exact vertex of four constraints as soon as one
+//!   certifies itself optimal; ℓ1/ℓ2 a per-thread workspace (no allocation after the first fix of a shape). If it
 //!   stops without a fix, that program is solved by Clarabel instead (the fallback;
 //!   [`SdpFix::formulation`] then says `SecondOrderCone`).
 //! - [`Formulation::SecondOrderCone`]: the same program, entry for entry, solved by

@@ -22,6 +22,12 @@
 //! predictor's none (its direction only sets the centring σ and the second-order term of
 //! the corrector, so its accuracy does not reach the iterate).
 //!
+//! # Exact answers
+//! Two shortcuts return the exact optimum instead of an interior-point iterate, each only
+//! after checking the optimality conditions on the computed point: [`three_planes`]
+//! (three readings, value 1, before any iteration) and [`vertex`] (four active rows,
+//! tried from the second iteration of the first program).
+//!
 //! # Memory
 //! A [`Program`] holds at most [`MAX_READINGS`] readings in fixed arrays (≈ 4 KB on the
 //! stack); a solve allocates nothing. Larger snapshots go to the general `ipm` solver
@@ -61,7 +67,7 @@ const STEP_FRACTION: f64 = 0.99;
 /// structure rather than as a dense A: rows `0..n` are t − uᵢ ≥ 0, rows `n..2n` are
 /// uᵢ − m ≥ 0 with uᵢ = ρᵢᵀ(θ₁, θ₂, τ) + κᵢ, row `2n` (tie-break program only) is
 /// f̄ − t ≥ 0; then the SOC(3) and SOC(4) blocks as dense rows `b_r − a_rᵀx`; objective
-/// cᵀx. [`Program::dense`] writes the dense A and b (the tests compare them with the
+/// cᵀx. `Program::dense` (tests only) writes the dense A and b (the tests compare them with the
 /// general builder's).
 #[derive(Debug, Clone)]
 pub(crate) struct Program<const NV: usize> {
