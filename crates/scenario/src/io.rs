@@ -19,6 +19,10 @@ use crate::simulate::Simulation;
 pub const OUTPUT_FILES: [&str; 7] =
     ["rsus.csv", "vehicle_log.csv", "rsu_log.csv", "beacons.csv", "truth.csv", "rsu_truth.csv", "scenario.toml"];
 
+/// The truth of the injected faults ([`crate::faults::write_fault_truth`]), written
+/// only by a run with faults (so fault-free runs write exactly [`OUTPUT_FILES`]).
+pub const FAULT_TRUTH_FILE: &str = "faults.csv";
+
 impl Simulation {
     /// Writes every output file ([`OUTPUT_FILES`]) into `dir`, creating it if needed, and
     /// returns their paths.
@@ -27,8 +31,8 @@ impl Simulation {
     /// [`Error::Io`] naming the file; [`Error::Serialize`] for the scenario.
     pub fn write_dir(&self, dir: &Path) -> Result<Vec<PathBuf>> {
         std::fs::create_dir_all(dir).map_err(|error| Error::Io { path: dir.to_owned(), error })?;
-        let mut paths = Vec::with_capacity(OUTPUT_FILES.len());
-        for name in OUTPUT_FILES {
+        let mut paths = Vec::with_capacity(OUTPUT_FILES.len() + 1);
+        for name in self.output_files() {
             let path = dir.join(name);
             let io = |error| Error::Io { path: path.clone(), error };
             let mut w = BufWriter::new(File::create(&path).map_err(io)?);
@@ -38,7 +42,17 @@ impl Simulation {
         Ok(paths)
     }
 
-    /// Writes the output file `name` (one of [`OUTPUT_FILES`]) to `w`: what
+    /// The files [`Simulation::write_dir`] writes: [`OUTPUT_FILES`], and
+    /// [`FAULT_TRUTH_FILE`] after them when the scenario injects faults.
+    pub fn output_files(&self) -> Vec<&'static str> {
+        let mut names = OUTPUT_FILES.to_vec();
+        if !self.faults.is_empty() {
+            names.push(FAULT_TRUTH_FILE);
+        }
+        names
+    }
+
+    /// Writes the output file `name` (one of [`Simulation::output_files`]) to `w`: what
     /// [`Simulation::write_dir`] puts in `dir/name`, for a caller that writes its files
     /// its own way (atomically, say).
     ///
@@ -54,6 +68,7 @@ impl Simulation {
             "beacons.csv" => write_beacons(&mut *w, &self.beacons),
             "truth.csv" => write_truth(&mut *w, &self.truth),
             "rsu_truth.csv" => write_rsu_truth(&mut *w, &self.rsu_truth),
+            FAULT_TRUTH_FILE => crate::faults::write_fault_truth(&mut *w, &self.faults),
             "scenario.toml" => {
                 let toml = self.scenario.to_toml_string().map_err(std::io::Error::other)?;
                 writeln!(w, "# Resolved scenario of a cv2x-loca simulate run (seed {}).", self.seed)

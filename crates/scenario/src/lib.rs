@@ -42,6 +42,7 @@
 pub mod calibration;
 pub mod environment;
 pub mod error;
+pub mod faults;
 pub mod footprint;
 pub mod io;
 pub mod road;
@@ -56,6 +57,7 @@ pub use crate::scenario::{
 pub use calibration::{CalibrationPair, calibration_pairs};
 pub use environment::Environment;
 pub use error::{Error, Result};
+pub use faults::{BiasedRsu, DisplacedRsu, FaultConfig, FaultTruth, ForgedBeacons, Spoofer};
 pub use footprint::{DEFAULT_MEMORY_BUDGET_BYTES, Footprint};
 pub use road::{HearingConfig, RoadConfig, RsuIndex, RsuLayout, RsuSpec};
 pub use simulate::{RsuRecord, RsuTruth, Simulation, TruthPoint, VehicleRecord, simulate, simulate_with_budget};

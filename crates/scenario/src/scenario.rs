@@ -12,6 +12,7 @@ use std::str::FromStr;
 
 use crate::environment::Environment;
 use crate::error::{Error, Result};
+use crate::faults::FaultConfig;
 use crate::road::{HearingConfig, RoadConfig, non_negative, positive};
 use crate::trajectory::Trajectory;
 
@@ -179,6 +180,10 @@ pub struct Scenario {
     /// How the vehicles move (kept last: TOML writes it as a table).
     #[serde(default)]
     pub trajectory: Trajectory,
+    /// Injected faults and attacks ([`crate::faults`]); none by default, and an empty
+    /// table is not written, so fault-free scenarios serialize as before.
+    #[serde(default, skip_serializing_if = "FaultConfig::is_empty")]
+    pub faults: FaultConfig,
 }
 
 impl Scenario {
@@ -268,6 +273,7 @@ impl Scenario {
             return Err(Error::invalid("vehicles.count", 0.0, "simulate at least one vehicle"));
         }
         non_negative("vehicles.headway_s", self.vehicles.headway_s)?;
+        self.faults.validate()?;
         if self.calibration.pairs == 0 {
             return Err(Error::invalid("calibration.pairs", 0.0, "need at least one calibration pair"));
         }

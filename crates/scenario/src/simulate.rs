@@ -45,6 +45,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 use crate::environment::GAMMA_RANGE;
 use crate::error::{Error, Result};
+use crate::faults::FaultTruth;
 use crate::road::RsuIndex;
 use crate::scenario::Scenario;
 use crate::trajectory::Plan;
@@ -80,6 +81,8 @@ pub struct Simulation {
     pub truth: Vec<TruthPoint>,
     /// The snapshots the logs represent, sorted by (MAC, time).
     pub snapshots: Vec<Snapshot>,
+    /// The injected faults ([`crate::faults`]); empty for a fault-free scenario.
+    pub faults: Vec<FaultTruth>,
 }
 
 impl Simulation {
@@ -108,6 +111,8 @@ const BEACON_STREAM: u64 = 3;
 const PAIR_SHADOW_STREAM: u64 = 4;
 pub(crate) const CALIBRATION_STREAM: u64 = 5;
 const VEHICLE_STREAM: u64 = 1 << 32;
+/// Coin flips of forged beacons only, so a fault-free run draws exactly what it drew before.
+const FAULT_STREAM: u64 = 6;
 
 pub(crate) fn stream(seed: u64, k: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -154,6 +159,7 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<Simulation> {
 pub fn simulate_with_budget(scenario: &Scenario, seed: u64, budget_bytes: u64) -> Result<Simulation> {
     crate::footprint::Footprint::of(scenario)?.check(budget_bytes)?;
     let rsus = checked_rsus(scenario)?;
+    let faults = scenario.faults.truth(&rsus)?;
     let nominal = scenario.environment.nominal_model()?;
     let rsu_truth = draw_rsu_truth(scenario, seed, &rsus);
     let nominal_deployment = Deployment::new(rsus.iter().copied(), nominal)?;
@@ -200,6 +206,7 @@ pub fn simulate_with_budget(scenario: &Scenario, seed: u64, budget_bytes: u64) -
         beacons,
         truth: logs.truth,
         snapshots: logs.snapshots,
+        faults,
     })
 }
 
@@ -345,8 +352,16 @@ impl Drive<'_> {
                 link.shadow_db
             }
         };
-        let g_j = round_cdb(mean + shadow + env.receiver_noise_db * z_j);
-        let g_i = round_cdb(mean + shadow + env.receiver_noise_db * z_i);
+        // Faults change only the means (never the draws), and only when there are any.
+        let (mean_j, mean_i) = if self.scenario.faults.is_empty() {
+            (mean, mean)
+        } else {
+            let ten_gamma = self.ten_gamma[i];
+            let model = |d: f64| nominal.p0_dbm() - ten_gamma * (d.max(nominal.d0_m()) / nominal.d0_m()).log10();
+            self.scenario.faults.link_means(rsu.id, rsu.position, p, t, model)
+        };
+        let g_j = round_cdb(mean_j + shadow + env.receiver_noise_db * z_j);
+        let g_i = round_cdb(mean_i + shadow + env.receiver_noise_db * z_i);
         let (keep_j, keep_i) = (u_j >= env.packet_loss, u_i >= env.packet_loss);
         if keep_j {
             logs.vehicle_log.push(VehicleRecord { mac, time_s: t, rsu: rsu.id, rssi_dbm: g_j });
@@ -441,6 +456,8 @@ fn beacons(
     // below the interval, so the output is already sorted up to reorderings within one
     // beat and the final sort is nearly free.
     let mut rng = stream(seed, BEACON_STREAM);
+    let mut fault_rng = stream(seed, FAULT_STREAM);
+    let forging = !scenario.faults.forged_beacons.is_empty();
     let mut out = Vec::with_capacity(rsus.len() * l * n_msgs);
     for (i, anchors) in links.iter().enumerate() {
         for m in 0..n_msgs {
@@ -453,11 +470,18 @@ fn beacons(
                 let shadow = fixed.unwrap_or(env.sigma_db * z_sh);
                 // Sender j transmits on its own clock's beat; receiver i stamps with its clock.
                 let t = start + m as f64 * interval - truth[j].clock_offset_s + truth[i].clock_offset_s;
+                let mut rssi = mean + shadow + env.receiver_noise_db * z_rx;
+                if forging && let Some((fraction, shift_db)) = scenario.faults.forging(rsus[j].id, round_ms(t)) {
+                    let u: f64 = fault_rng.random();
+                    if u < fraction {
+                        rssi += shift_db;
+                    }
+                }
                 out.push(Beacon {
                     receiver: rsus[i].id,
                     sender: rsus[j].id,
                     time_s: round_ms(t),
-                    rssi_dbm: round_cdb(mean + shadow + env.receiver_noise_db * z_rx),
+                    rssi_dbm: round_cdb(rssi),
                 });
             }
         }

@@ -1,0 +1,58 @@
+//! The crate's one error type.
+
+use cv2x_rss_model::RsuId;
+
+/// Everything that can go wrong in this crate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A configuration value out of its range.
+    #[error("invalid {name} = {value}: {reason}")]
+    InvalidParameter {
+        /// The parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// Fewer readings than the operation needs (3 for a fix and its residual test).
+    #[error("{found} readings, {needed} needed")]
+    TooFewReadings {
+        /// Readings given.
+        found: usize,
+        /// Readings needed.
+        needed: usize,
+    },
+    /// A non-finite number in the input (an RSSI, a position, a residual or a time).
+    #[error("non-finite {what}")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+    },
+    /// The fix's information matrix is singular (collinear or coincident RSUs): no
+    /// covariance, so no test and no protection level.
+    #[error("singular geometry: the readings do not determine the position")]
+    SingularGeometry,
+    /// A monitor sample older than the last one of the same RSU.
+    #[error("sample of RSU {rsu:?} at {time_s} s is older than the last one at {last_s} s")]
+    TimeOrder {
+        /// The RSU.
+        rsu: RsuId,
+        /// The sample's time (s).
+        time_s: f64,
+        /// The last time seen for this RSU (s).
+        last_s: f64,
+    },
+}
+
+/// `Result` with this crate's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+pub(crate) fn probability(name: &'static str, p: f64) -> Result<()> {
+    if p.is_finite() && p > 0.0 && p < 1.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter { name, value: p, reason: "must lie in (0, 1)" })
+    }
+}

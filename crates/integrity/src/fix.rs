@@ -1,0 +1,237 @@
+//! The ML fix of Eq. 2 and its residuals: a few damped Gauss–Newton steps from a start
+//! (the SDP fix, a tracker's prediction), the fix covariance from the Fisher information,
+//! and the normalised residuals.
+//!
+//! # Model
+//! Reading i of RSU i at $\varphi_i$ has mean
+//! $\mu_i(\theta) = P_{0,i} - 10\gamma_i \log_{10}(\max(\lVert\theta-\varphi_i\rVert, d_0)/d_0)$
+//! and variance $\sigma_i^2$ = the model's σ² plus `extra_noise_db`² (the receivers'
+//! noise the snapshot averages, for instance). The residual is $r_i = P_i - \mu_i(\hat\theta)$.
+//! With $H$ the Jacobian of μ at the fix and $W = \mathrm{diag}(1/\sigma_i^2)$, the fix
+//! covariance is $(H^\top W H)^{-1}$ and, whitened, the residual vector has covariance
+//! $S = I - W^{1/2} H (H^\top W H)^{-1} H^\top W^{1/2}$ (rank N − 2), so the normalised
+//! residual $z_i = (r_i/\sigma_i)/\sqrt{S_{ii}}$ is N(0, 1) without a fault, to first order.
+//!
+//! # Reference
+//! Eq. 1–2 of the paper (path loss, ML estimator); the residual covariance is the
+//! least-squares one (Brown, "A baseline GPS RAIM scheme", 1992).
+
+use cv2x_rss_model::{Observation, Position, RsuId};
+use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
+
+use crate::error::{Error, Result};
+
+/// The ML fix of one set of readings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MlFix {
+    /// θ̂ (m).
+    pub position: Position,
+    /// The fix covariance (H^T W H)^{-1} (m²).
+    pub covariance: Matrix2<f64>,
+    /// The RSUs of the readings, in input order.
+    pub rsus: Vec<RsuId>,
+    /// Residuals r_i (dB).
+    pub residuals: Vec<f64>,
+    /// σ_i (dB).
+    pub sigmas: Vec<f64>,
+    /// Normalised residuals z_i (N(0, 1) fault-free).
+    pub normalized: Vec<f64>,
+    /// Σ (r_i/σ_i)², the residual test statistic (χ²(N − 2) fault-free).
+    pub chi2: f64,
+    /// Gauss–Newton iterations run.
+    pub iterations: u32,
+}
+
+impl MlFix {
+    /// Degrees of freedom of the residual test, N − 2.
+    pub fn dof(&self) -> usize {
+        self.rsus.len().saturating_sub(2)
+    }
+}
+
+const LN10: f64 = std::f64::consts::LN_10;
+
+fn sigma(o: &Observation, extra_noise_db: f64) -> f64 {
+    (o.path_loss.sigma_db().powi(2) + extra_noise_db * extra_noise_db).sqrt()
+}
+
+fn mean_and_gradient(o: &Observation, theta: Position) -> (f64, Vector2<f64>) {
+    let m = &o.path_loss;
+    let diff = theta - o.rsu_position;
+    let d = diff.norm();
+    let ten_g = 10.0 * m.exponent();
+    if d <= m.d0_m() {
+        // Inside d0 the model is flat (the clamp of the simulator and of Eq. 1).
+        (m.p0_dbm(), Vector2::zeros())
+    } else {
+        (m.p0_dbm() - ten_g * (d / m.d0_m()).log10(), -ten_g / LN10 * diff / (d * d))
+    }
+}
+
+fn cost(obs: &[&Observation], sig: &[f64], theta: Position) -> f64 {
+    obs.iter().zip(sig).map(|(o, s)| ((o.rssi_dbm - mean_and_gradient(o, theta).0) / s).powi(2)).sum()
+}
+
+/// Refines `start` to the ML fix of `observations` (Levenberg–Marquardt on Eq. 2, at
+/// most `max_iterations` steps) and returns it with its covariance and residuals.
+///
+/// # Errors
+/// [`Error::TooFewReadings`] below 3 readings; [`Error::NonFinite`] for a non-finite
+/// RSSI, RSU position or start; [`Error::SingularGeometry`] when the information at the
+/// fix is singular.
+///
+/// # Units
+/// dBm, metres.
+pub fn ml_fix(
+    observations: &[&Observation],
+    start: Position,
+    extra_noise_db: f64,
+    max_iterations: u32,
+) -> Result<MlFix> {
+    let n = observations.len();
+    if n < 3 {
+        return Err(Error::TooFewReadings { found: n, needed: 3 });
+    }
+    if !(start.x.is_finite() && start.y.is_finite()) {
+        return Err(Error::NonFinite { what: "start position" });
+    }
+    for o in observations {
+        if !o.rssi_dbm.is_finite() {
+            return Err(Error::NonFinite { what: "RSSI" });
+        }
+        if !(o.rsu_position.x.is_finite() && o.rsu_position.y.is_finite()) {
+            return Err(Error::NonFinite { what: "RSU position" });
+        }
+    }
+    let sig: Vec<f64> = observations.iter().map(|o| sigma(o, extra_noise_db)).collect();
+    let mut theta = start;
+    let mut lambda = 1e-3;
+    let mut c = cost(observations, &sig, theta);
+    let mut iterations = 0;
+    for _ in 0..max_iterations {
+        iterations += 1;
+        let (mut a, mut g) = (Matrix2::zeros(), Vector2::zeros());
+        for (o, s) in observations.iter().zip(&sig) {
+            let (mu, h) = mean_and_gradient(o, theta);
+            let w = 1.0 / (s * s);
+            a += w * h * h.transpose();
+            g += w * h * (o.rssi_dbm - mu);
+        }
+        let mut stepped = false;
+        for _ in 0..30 {
+            let damped = a + lambda * Matrix2::from_diagonal(&a.diagonal().map(|v| v.max(1e-12)));
+            let Some(inv) = damped.try_inverse() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let delta = inv * g;
+            let cand = theta + delta;
+            let cc = cost(observations, &sig, cand);
+            if cc <= c {
+                theta = cand;
+                c = cc;
+                lambda = (lambda * 0.3).max(1e-9);
+                stepped = delta.norm() > 1e-6;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !stepped {
+            break;
+        }
+    }
+    finish(observations, &sig, theta, iterations)
+}
+
+fn finish(observations: &[&Observation], sig: &[f64], theta: Position, iterations: u32) -> Result<MlFix> {
+    let n = observations.len();
+    let mut h = DMatrix::<f64>::zeros(n, 2);
+    let mut r = DVector::<f64>::zeros(n);
+    for (i, (o, s)) in observations.iter().zip(sig).enumerate() {
+        let (mu, grad) = mean_and_gradient(o, theta);
+        h[(i, 0)] = grad.x / s;
+        h[(i, 1)] = grad.y / s;
+        r[i] = (o.rssi_dbm - mu) / s;
+    }
+    let info: Matrix2<f64> = {
+        let m = h.transpose() * &h;
+        Matrix2::new(m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)])
+    };
+    // A relative conditioning floor: a near-singular information has no usable inverse.
+    let tr = info.trace();
+    if !(tr.is_finite() && tr > 0.0 && info.determinant() > 1e-12 * tr * tr) {
+        return Err(Error::SingularGeometry);
+    }
+    let covariance = info.try_inverse().ok_or(Error::SingularGeometry)?;
+    let cov_d = DMatrix::from_row_slice(2, 2, covariance.as_slice());
+    // Column-major slice of a symmetric matrix: the transpose is itself.
+    let s = DMatrix::<f64>::identity(n, n) - &h * cov_d * h.transpose();
+    let normalized = (0..n).map(|i| r[i] / s[(i, i)].max(1e-12).sqrt()).collect();
+    Ok(MlFix {
+        position: theta,
+        covariance,
+        rsus: observations.iter().map(|o| o.rsu).collect(),
+        residuals: (0..n).map(|i| r[i] * sig[i]).collect(),
+        sigmas: sig.to_vec(),
+        normalized,
+        chi2: r.norm_squared(),
+        iterations,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cv2x_rss_model::LogDistance;
+
+    fn obs(id: u32, x: f64, y: f64, rssi: f64) -> Observation {
+        Observation {
+            rsu: RsuId(id),
+            rsu_position: Position::new(x, y),
+            rssi_dbm: rssi,
+            path_loss: LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap(),
+        }
+    }
+
+    #[test]
+    fn noise_free_readings_give_the_true_position_and_zero_residuals() {
+        let truth = Position::new(20.0, 5.0);
+        let pts = [(0.0, 0.0), (60.0, 0.0), (30.0, 15.0), (10.0, 15.0)];
+        let o: Vec<Observation> = pts
+            .iter()
+            .enumerate()
+            .map(|(i, &(x, y))| {
+                let d: f64 = nalgebra::distance(&truth, &Position::new(x, y));
+                obs(i as u32, x, y, -40.0 - 30.0 * d.log10())
+            })
+            .collect();
+        let refs: Vec<&Observation> = o.iter().collect();
+        let f = ml_fix(&refs, Position::new(25.0, 8.0), 0.0, 50).unwrap();
+        assert!(nalgebra::distance(&f.position, &truth) < 1e-6);
+        assert!(f.chi2 < 1e-12);
+        assert_eq!(f.dof(), 2);
+    }
+
+    /// A hand-computed residual: at θ = (10, 0) an RSU at the origin, P0 = −40 dBm, γ = 3,
+    /// predicts −40 − 30 log10(10) = −70 dBm; a reading of −66 dBm leaves r = +4 dB.
+    #[test]
+    fn the_residual_at_a_given_fix_is_the_hand_computed_one() {
+        let o = [obs(0, 0.0, 0.0, -66.0), obs(1, 20.0, 0.0, -70.0), obs(2, 10.0, 10.0, -70.0)];
+        let refs: Vec<&Observation> = o.iter().collect();
+        let sig = [2.0, 2.0, 2.0];
+        let f = finish(&refs, &sig, Position::new(10.0, 0.0), 0).unwrap();
+        assert!((f.residuals[0] - 4.0).abs() < 1e-12);
+        assert!(f.residuals[1].abs() < 1e-12 && f.residuals[2].abs() < 1e-12);
+        assert!((f.chi2 - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn two_readings_are_refused_and_nan_is_refused() {
+        let o = [obs(0, 0.0, 0.0, -66.0), obs(1, 20.0, 0.0, -70.0)];
+        let refs: Vec<&Observation> = o.iter().collect();
+        assert!(matches!(ml_fix(&refs, Position::origin(), 0.0, 10), Err(Error::TooFewReadings { .. })));
+        let o = [obs(0, 0.0, 0.0, f64::NAN), obs(1, 20.0, 0.0, -70.0), obs(2, 10.0, 10.0, -70.0)];
+        let refs: Vec<&Observation> = o.iter().collect();
+        assert!(matches!(ml_fix(&refs, Position::origin(), 0.0, 10), Err(Error::NonFinite { .. })));
+    }
+}

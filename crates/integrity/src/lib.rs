@@ -1,0 +1,72 @@
+//! Integrity of RSS localization (issue 15): is a fix to be trusted, which RSU is
+//! faulty, and how far can the fix be off?
+//!
+//! # Brief overview
+//! - [`ml_fix`] → [`MlFix`]: the ML fix of Eq. 2 refined from a start (the SDP fix),
+//!   with its covariance, residuals and normalised residuals.
+//! - [`Integrity::check`] → [`FixIntegrity`]: the χ² residual test at a set false-alarm
+//!   probability, solution separation and exclusion of one RSU for N ≥ 4 (detection
+//!   only at N = 3), and the protection level (fault-free and single-fault).
+//! - [`RsuMonitor`]: a two-sided CUSUM per RSU over the stream of (time, RSU,
+//!   normalised residual) of every vehicle → [`RsuHealth`]: which RSU is suspected,
+//!   since when, with what evidence.
+//! - [`chi2_quantile`], [`k_factor`]: thresholds without a statistics dependency.
+//!
+//! Everything is deterministic, without global state; errors are [`Error`]. The fault
+//! model, the thresholds, the measured table and what remains undetectable are in
+//! `docs/integrity.md`.
+//!
+//! # Example
+//! ```
+//! use cv2x_integrity::{CusumConfig, Integrity, IntegrityConfig, RsuMonitor};
+//! use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+//!
+//! let model = LogDistance::new(-40.0, 2.7, 1.0, 2.0)?;
+//! let rsus = [(0.0, -3.0), (60.0, -3.0), (30.0, 13.0)];
+//! let integrity = Integrity::new(IntegrityConfig::default())?;
+//! let mut monitor = RsuMonitor::new(CusumConfig { drift: 0.5, threshold: 5.0 })?;
+//! for k in 0..40 {
+//!     // A vehicle moving along the road; RSU 2 reads 8 dB too strong (a power fault).
+//!     let truth = Position::new(10.0 + k as f64, 5.0);
+//!     let observations = rsus.iter().enumerate().map(|(i, &(x, y))| {
+//!         let p = Position::new(x, y);
+//!         let bias = if i == 2 { 8.0 } else { 0.0 };
+//!         Observation { rsu: RsuId(i as u32), rsu_position: p, path_loss: model,
+//!             rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)) + bias }
+//!     }).collect();
+//!     let epoch = Epoch { mac: MacAddress::simulated(1), time_s: k as f64, observations };
+//!     let check = integrity.check(&epoch, truth)?;
+//!     assert!(check.protection_level_m > 0.0);
+//!     for (rsu, z) in check.full.rsus.iter().zip(&check.full.normalized) {
+//!         monitor.observe(epoch.time_s, *rsu, *z)?;
+//!     }
+//! }
+//! assert!(monitor.report().iter().any(|h| h.suspected()));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod chi2;
+pub mod error;
+pub mod fix;
+pub mod monitor;
+pub mod raim;
+
+pub use chi2::{chi2_quantile, chi2_sf, k_factor};
+pub use error::{Error, Result};
+pub use fix::{MlFix, ml_fix};
+pub use monitor::{CusumConfig, RsuHealth, RsuMonitor, siegmund_arl};
+pub use raim::{FixIntegrity, FixStatus, Integrity, IntegrityConfig, Separation};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn public_types_are_send_and_sync() {
+        fn check<T: Send + Sync>() {}
+        check::<Integrity>();
+        check::<RsuMonitor>();
+        check::<FixIntegrity>();
+        check::<Error>();
+    }
+}
