@@ -765,6 +765,17 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
             x[M] = 1.0 / v[T];
             return done(SolverStatus::Solved, iterations, x);
         }
+        // The tie-break program (NV = 6): the same from the second iteration, with the
+        // exact maximizer of the gap on the active set of the smallest slacks.
+        if NV == 6
+            && iterations >= 2
+            && let Some(v) = gap_maximizer(p, &st.s)
+        {
+            let mut x = [0.0; NV];
+            x[..3].copy_from_slice(&v[..3]);
+            (x[T], x[M], x[NV - 1]) = (p.bound, 1.0 / p.bound, v[3]);
+            return done(SolverStatus::Solved, iterations, x);
+        }
         let stop = |status| if almost { SolverStatus::AlmostSolved } else { status };
         if iterations >= settings.max_iter {
             return done(stop(SolverStatus::MaxIterations), iterations, st.x);
@@ -966,6 +977,99 @@ fn vertex_at<const NV: usize>(
         return None;
     }
     Some([x[0], x[1], x[2], t])
+}
+
+/// The exact maximizer of the tie-break program, (θ', τ', g), from the active set of the
+/// rows with the smallest slacks `s` of an interior-point iterate, or None.
+///
+/// At its optimum t = f̄ and m = 1/f̄ (both only loosen the rows), so the program is the
+/// concave QP max τ' − ‖θ'‖² s.t. 1/f̄ ≤ uᵢ(x) ≤ f̄. With k active rows aⱼᵀx = bⱼ
+/// (outward normals aⱼ = ±ρᵢ) its KKT conditions (−2θ', 1) = Σνⱼaⱼ, ν ≥ 0, are linear in
+/// (x, ν): a (3 + k) × (3 + k) system, solved for k = 3, 2, 1 (the k smallest slacks).
+/// The first candidate with ν ≥ 0, every row feasible (to 10⁻¹²) and a non-negative gap
+/// is the maximizer (KKT are sufficient for a concave program).
+fn gap_maximizer<const NV: usize>(p: &Program<NV>, s: &[f64]) -> Option<[f64; 4]> {
+    let n = p.n;
+    let f = p.bound;
+    if !(f.is_finite() && f >= 1.0) {
+        return None;
+    }
+    let mut order = [(usize::MAX, f64::INFINITY); 3];
+    for (r, &sr) in s[..2 * n].iter().enumerate() {
+        if sr < order[2].1 {
+            order[2] = (r, sr);
+            order.sort_by(|a, b| a.1.total_cmp(&b.1));
+        }
+    }
+    for k in (1..=3).rev() {
+        if order[k - 1].0 == usize::MAX {
+            continue;
+        }
+        // Unknowns (θ₁, θ₂, τ, ν₁ … ν_k); rows: stationarity (3), active rows (k).
+        let size = 3 + k;
+        let mut a = [[0.0; 7]; 6];
+        for j in 0..k {
+            let r = order[j].0;
+            let (i, sign) = if r < n { (r, 1.0) } else { (r - n, -1.0) };
+            let rho = p.rho[i];
+            // Stationarity: (−2θ₁, −2θ₂, 1) − Σ νⱼ sⱼρⱼ = 0.
+            for c in 0..3 {
+                a[c][3 + j] = -sign * rho[c];
+            }
+            // Active row: ρᵢᵀx = (f̄ or 1/f̄) − κᵢ.
+            a[3 + j][..3].copy_from_slice(&rho);
+            a[3 + j][6] = if r < n { f } else { 1.0 / f } - p.kappa[i];
+        }
+        a[0][0] = -2.0;
+        a[1][1] = -2.0;
+        a[2][6] = -1.0;
+        let Some(sol) = gauss(&mut a, size) else { continue };
+        let scale = sol[3..size].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if sol[3..size].iter().any(|&v| v.is_nan() || v < -1e-12 * scale) {
+            continue;
+        }
+        let x = [sol[0], sol[1], sol[2]];
+        let slack = 1e-12 * f;
+        let feasible = (0..n).all(|i| {
+            let u = p.rho[i][0] * x[0] + p.rho[i][1] * x[1] + p.rho[i][2] * x[2] + p.kappa[i];
+            !u.is_nan() && u <= f + slack && u >= 1.0 / f - slack
+        });
+        let gap = x[2] - x[0] * x[0] - x[1] * x[1];
+        if feasible && gap >= 0.0 {
+            return Some([x[0], x[1], x[2], gap]);
+        }
+    }
+    None
+}
+
+/// Solves A y = r, A the first `size` columns of the first `size` rows of `a` and r its
+/// column 6, by Gaussian elimination with partial pivoting; None if singular.
+fn gauss(a: &mut [[f64; 7]; 6], size: usize) -> Option<[f64; 6]> {
+    for c in 0..size {
+        let piv = (c..size).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
+        if a[piv][c].abs() <= 1e-300 || a[piv][c].is_nan() {
+            return None;
+        }
+        a.swap(c, piv);
+        for r in c + 1..size {
+            let f = a[r][c] / a[c][c];
+            if f != 0.0 {
+                for k in c..size {
+                    a[r][k] -= f * a[c][k];
+                }
+                a[r][6] -= f * a[c][6];
+            }
+        }
+    }
+    let mut y = [0.0; 6];
+    for c in (0..size).rev() {
+        let mut v = a[c][6];
+        for k in c + 1..size {
+            v -= a[c][k] * y[k];
+        }
+        y[c] = v / a[c][c];
+    }
+    Some(y)
 }
 
 /// The exact solution of the ℓ∞ program for three readings whose ranges a
@@ -1207,6 +1311,44 @@ mod tests {
             assert!(d <= 1e-5, "instance {k}: vertex {d} from the interior-point solution");
         }
         assert!(fired >= 20, "the vertex was found on {fired} instances only");
+    }
+
+    #[test]
+    fn a_certified_gap_maximizer_is_clarabels_tie_break_point() {
+        // From the slacks of the general solver's tie-break solution; the reference is
+        // Clarabel on the tie-break program.
+        let settings = Settings::new(1e-10, 200);
+        let mut ws = Workspace::default();
+        let mut g = Problem::default();
+        let mut fired = 0;
+        for k in 0..300 {
+            let inst = instance(k);
+            crate::dedicated::build(&mut g, &inst, Penalty::LInf, None);
+            crate::ipm::solve(&g, &mut ws, &settings);
+            let f = inst
+                .ratio_bounds([ws.x[0], ws.x[1]], ws.x[2] - ws.x[0] * ws.x[0] - ws.x[1] * ws.x[1])
+                .into_iter()
+                .fold(1.0, f64::max);
+            let bound = f * (1.0 + 1e-9);
+            crate::dedicated::build(&mut g, &inst, Penalty::LInf, Some(bound));
+            crate::ipm::solve(&g, &mut ws, &settings);
+            let p = build::<6>(&inst, Some(bound)).unwrap();
+            let Some(v) = gap_maximizer(&p, &ws.s) else { continue };
+            fired += 1;
+            let key = crate::conic::ShapeKey {
+                formulation: crate::Formulation::SecondOrderCone,
+                penalty: Penalty::LInf,
+                readings: inst.len(),
+                tie_break: true,
+                tolerance_bits: 1e-10f64.to_bits(),
+                max_iterations: 200,
+            };
+            let c = crate::conic::solve_fresh(&crate::socp::build(&inst, Penalty::LInf, Some(bound)), &key).unwrap();
+            let d = ((v[0] - c.x[0]).powi(2) + (v[1] - c.x[1]).powi(2)).sqrt();
+            assert!(d <= 1e-5, "instance {k}: maximizer {d} from Clarabel's tie-break point");
+            assert!((v[3] - c.x[G]).abs() <= 1e-7, "instance {k}: gap {} vs Clarabel {}", v[3], c.x[G]);
+        }
+        assert!(fired >= 50, "the maximizer was found on {fired} instances only");
     }
 
     #[test]
