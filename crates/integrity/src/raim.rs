@@ -32,7 +32,10 @@
 //! the fault-free subset's error is bounded like $PL_0$, so
 //! $PL_i = \sqrt{\lambda_{\max}(P_{\Delta,i}) T_\Delta} + \sqrt{\lambda_{\max}(P_{-i})\chi^2_2(\alpha)}$;
 //! the fix's level is $\max(PL_0, \max_i PL_i)$. After an exclusion, the level is the
-//! subset's $PL_0$. At N = 3 only $PL_0$ exists: the single-fault hypothesis is covered
+//! subset's $PL_0$. A range-only fit can have a second minimum (the mirror image of the
+//! fix across the line of two RSUs): when a reflected start converges to another
+//! minimum that passes the residual test, $PL_0$ is widened to reach it plus its own
+//! $PL_0$. At N = 3 only $PL_0$ exists: the single-fault hypothesis is covered
 //! only by the alarm, not by a radius ([`FixIntegrity::single_fault_pl_m`] is `None`).
 
 use cv2x_rss_model::{Epoch, Observation, Position, RsuId};
@@ -109,7 +112,8 @@ pub struct FixIntegrity {
     pub position: Position,
     /// Its covariance (m²).
     pub covariance: Matrix2<f64>,
-    /// PL₀ of the full fix (m).
+    /// PL₀ of the full fix (m), widened to reach a second minimum of the fit that passes
+    /// the residual test (the mirror-image ambiguity of range-only fixes).
     pub fault_free_pl_m: f64,
     /// max_i PL_i (m); `None` below N = 4.
     pub single_fault_pl_m: Option<f64>,
@@ -211,6 +215,40 @@ impl Integrity {
         ml_fix(observations, start, self.config.extra_noise_db, self.config.max_iterations)
     }
 
+    /// The ambiguity term of the protection level: a range-only fix can have a second
+    /// minimum (the mirror image of the fix across the line of two RSUs) that fits the
+    /// readings as well. Each reflection of the fix across the line through two RSUs
+    /// (at most 10 pairs) is refined; every distinct minimum (over 1 m away) that passes
+    /// the residual test is a possible truth, so the level must reach it:
+    /// max ‖θ̂ − θ̂_c‖ + PL₀(θ̂_c). 0 without a second minimum.
+    fn ambiguity(&self, all: &[&Observation], full: &MlFix, threshold: f64) -> f64 {
+        let mut worst: f64 = 0.0;
+        let mut pairs = 0;
+        'outer: for a in 0..all.len() {
+            for b in a + 1..all.len() {
+                if pairs == 10 {
+                    break 'outer;
+                }
+                pairs += 1;
+                let (p, q) = (all[a].rsu_position, all[b].rsu_position);
+                let dir = q - p;
+                let len2 = dir.norm_squared();
+                if len2 <= 0.0 {
+                    continue;
+                }
+                let v = full.position - p;
+                let foot = p + dir * (v.dot(&dir) / len2);
+                let mirror = foot + (foot - full.position);
+                let Ok(alt) = self.fix(all, mirror) else { continue };
+                let d = nalgebra::distance(&alt.position, &full.position);
+                if d > 1.0 && alt.chi2 <= threshold {
+                    worst = worst.max(d + (lambda_max(&alt.covariance) * self.k2_ir).sqrt());
+                }
+            }
+        }
+        worst
+    }
+
     /// Checks one epoch at a fix `start` (the SDP fix, a tracker's prediction): refines
     /// it to the ML fix, runs the residual test and, for N ≥ 4, the solution separation
     /// with exclusion of one RSU, and computes the protection level.
@@ -272,6 +310,8 @@ impl Integrity {
         let threshold = self.residual_threshold(full.dof())?;
         let residual_alarm = full.chi2 > threshold;
         let fault_free_pl_m = (lambda_max(&full.covariance) * self.k2_ir).sqrt();
+        let ambiguity = self.ambiguity(&all, &full, threshold);
+        let fault_free_pl_m = fault_free_pl_m.max(ambiguity);
         let mut separations = Vec::new();
         if n >= 4 {
             let t_sep = self.separation_threshold(n)?;
