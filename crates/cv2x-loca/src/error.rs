@@ -72,6 +72,9 @@ impl Error {
     }
 }
 
+/// `Result` with the facade's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -87,6 +90,3 @@ mod tests {
         assert_eq!(Error::NotSelectable(MethodId::SdpMl).skip_reason(), SkipReason::MethodFailed);
     }
 }
-
-/// `Result` with the facade's [`Error`].
-pub type Result<T> = std::result::Result<T, Error>;

@@ -119,7 +119,7 @@ impl Localizer {
                     .collect::<Vec<_>>();
                 let config = RssTrackConfig::default().with_gamma_std_errors(std_errors);
                 config.validate()?;
-                PreparedKind::RawRss { corrected, config }
+                PreparedKind::RawRss { corrected, config: Box::new(config) }
             }
         };
         Ok(Prepared { kind, plausibility: Some(Plausibility::default()) })
@@ -158,8 +158,8 @@ pub enum PreparedKind {
     RawRss {
         /// The stage-3 result.
         corrected: Corrected,
-        /// The tracker's settings (with the γ̂ᵢ standard errors).
-        config: RssTrackConfig,
+        /// The tracker's settings (with the γ̂ᵢ standard errors; boxed, they are large).
+        config: Box<RssTrackConfig>,
     },
 }
 
@@ -216,7 +216,7 @@ impl Prepared {
             PreparedKind::Baseline { method, inputs, .. } => {
                 MethodTracker::Baseline(cv2x_baselines::build(*method, inputs)?)
             }
-            PreparedKind::RawRss { config, .. } => MethodTracker::RawRss(RssTracker::new(config.clone())?),
+            PreparedKind::RawRss { config, .. } => MethodTracker::RawRss(RssTracker::new((**config).clone())?),
         })
     }
 
