@@ -55,6 +55,7 @@ struct Tally {
     detected_30s: usize,
     delay_sum: f64,
     wrong_alarms: usize,
+    first_right: usize,
     rsu_hours: f64,
 }
 
@@ -76,6 +77,7 @@ impl Tally {
         self.detected_30s += o.detected_30s;
         self.delay_sum += o.delay_sum;
         self.wrong_alarms += o.wrong_alarms;
+        self.first_right += o.first_right;
         self.rsu_hours += o.rsu_hours;
     }
 }
@@ -225,7 +227,17 @@ fn run(
             t.delay_sum += a - f;
         }
     }
-    let suspected: Vec<(RsuId, f64)> = report.iter().filter_map(|h| h.alarm_s.map(|a| (h.rsu, a))).collect();
+    // Monitor exclusion leaves out the first RSU to alarm only: a fault pulls the fixes
+    // and so the residuals of its neighbours, which alarm later.
+    let suspected: Vec<(RsuId, f64)> = report
+        .iter()
+        .filter_map(|h| h.alarm_s.map(|a| (h.rsu, a)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .into_iter()
+        .collect();
+    if is_faulty_case && suspected.first().is_some_and(|s| s.0 == faulty) {
+        t.first_right += 1;
+    }
     for f in &fixes {
         let involves = is_faulty_case && f.rsus.contains(&faulty);
         let err = nalgebra::distance(&f.fde, &f.truth);
@@ -327,7 +339,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ("—".to_owned(), format!("{} ({:.2})", t.wrong_alarms, 100.0 * t.wrong_alarms as f64 / t.rsu_hours))
             } else {
                 (
-                    format!("{}/{}", t.detected_30s, t.runs),
+                    format!("{}/{} (first alarm: {}/{})", t.detected_30s, t.runs, t.first_right, t.runs),
                     format!("{} ({:.2})", t.wrong_alarms, 100.0 * t.wrong_alarms as f64 / t.rsu_hours),
                 )
             };
