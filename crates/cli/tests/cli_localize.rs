@@ -343,3 +343,39 @@ fn the_rsu_log_alone_localizes() {
     assert_eq!(none.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&none.stderr).contains("--log"));
 }
+
+/// Without `--gamma`, the nominal exponent is fitted on the beacons and the report says
+/// so; GRNN-UKF, which learns RSS → distance from pairs, needs neither `--gamma` nor
+/// `--p0`.
+#[test]
+fn the_nominal_gamma_comes_from_the_beacons_when_not_given() {
+    let dir = simulated("fit-gamma");
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let base = ["--rsus", &p("rsus.csv"), "--log", &p("vehicle_log.csv"), "--beacons", &p("beacons.csv")];
+    let out = run(&[&["localize", "--method", "SDP", "--out", &p("t.csv")][..], &base[..]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    let line = err.lines().find(|l| l.contains("fitted on")).unwrap_or_else(|| panic!("{err}")).to_owned();
+    // The elevated preset's γ is about 2.7 (its RSUs' exponents spread around it).
+    let gamma: f64 =
+        line.split("γ = ").nth(1).and_then(|r| r.split_whitespace().next()).and_then(|g| g.parse().ok()).unwrap();
+    assert!((2.0..3.5).contains(&gamma), "{line}");
+    let rsus_nop0 = dir.join("nop0.csv");
+    let table = std::fs::read_to_string(dir.join("rsus.csv")).unwrap();
+    let stripped: String = table.lines().map(|l| l.rsplit_once(',').map_or(l, |(h, _)| h).to_owned() + "\n").collect();
+    std::fs::write(&rsus_nop0, stripped).unwrap();
+    let grnn = run(&[
+        "localize",
+        "--method",
+        "GRNN-UKF",
+        "--rsus",
+        rsus_nop0.to_str().unwrap(),
+        "--log",
+        &p("vehicle_log.csv"),
+        "--beacons",
+        &p("beacons.csv"),
+        "--out",
+        &p("g.csv"),
+    ]);
+    assert!(grnn.status.success(), "{}", String::from_utf8_lossy(&grnn.stderr));
+}

@@ -44,7 +44,8 @@ pub use crate::config::{Fallback, PipelineConfig, Preset};
 pub use crate::drive::{localize_vehicle, localize_vehicles};
 pub use crate::error::{Error, Result};
 pub use crate::logs::{
-    LogRun, LogSummary, NominalPathLoss, beacon_pairs, calibrates_from_beacons, localize_logs, localize_logs_with,
+    LogRun, LogSummary, NominalFit, NominalPathLoss, beacon_pairs, calibrates_from_beacons, localize_logs,
+    localize_logs_with, uses_nominal_model,
 };
 pub use crate::methods::{Localizer, MethodContext, MethodTracker, Prepared, PreparedKind, localize};
 pub use crate::pipeline::{Corrected, Pipeline, PipelineTracker};

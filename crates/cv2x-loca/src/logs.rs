@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use cv2x_baselines::{MethodInputs, RangeCalibration};
 use cv2x_data_match::{Inputs, LogKind, MatchConfig, Matcher, Report, RsuTable};
-use cv2x_rss_model::{Beacon, CalibrationPair, Deployment, Localization, LogDistance, Needs, Skipped};
+use cv2x_rss_model::{Beacon, CalibrationPair, Deployment, Localization, LogDistance, MethodId, Needs, Skipped};
 
 use crate::error::{Error, Result};
 use crate::methods::{Localizer, MethodContext, Prepared};
@@ -65,6 +65,82 @@ impl NominalPathLoss {
         };
         Ok(LogDistance::new(p0, gamma, LogDistance::D0_M, self.sigma_db)?)
     }
+
+    /// [`NominalPathLoss::resolve`], filling what neither the flags nor the table give
+    /// from the data: the nominal γ — and P0 too, if also missing and the beacon
+    /// distances spread over at least 0.1 decade — fitted by least squares on the
+    /// beacons' (log10 d, RSSI) pairs (Eq. 1 with the sender's P0), so a user need not
+    /// guess it. Without beacons the values stay required. Returns the model and what was
+    /// fitted.
+    ///
+    /// # Errors
+    /// As [`NominalPathLoss::resolve`]; a fit on fewer than two usable pairs or with too
+    /// little distance spread leaves the value missing (so the same error names it).
+    pub fn resolve_from_data(&self, table: &RsuTable, beacons: &[Beacon]) -> Result<(LogDistance, Option<NominalFit>)> {
+        let lacks_gamma = self.gamma.is_none() && table.entries().any(|e| e.gamma.is_none());
+        let lacks_p0 = self.p0_dbm.is_none() && table.entries().any(|e| e.p0_dbm.is_none());
+        if !lacks_gamma || beacons.is_empty() {
+            return Ok((self.resolve(table)?, None));
+        }
+        let fit = NominalFit::from_beacons(table, beacons, if lacks_p0 { None } else { self.p0_dbm });
+        let filled = match fit {
+            Some(f) => NominalPathLoss { gamma: Some(f.gamma), p0_dbm: f.p0_dbm.or(self.p0_dbm), ..*self },
+            None => *self,
+        };
+        Ok((filled.resolve(table)?, fit))
+    }
+}
+
+/// A nominal path-loss model fitted on the beacons ([`NominalPathLoss::resolve_from_data`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NominalFit {
+    /// The fitted exponent γ.
+    pub gamma: f64,
+    /// The fitted P0 (dBm), when it was missing too and could be fitted.
+    pub p0_dbm: Option<f64>,
+    /// The beacon pairs used.
+    pub pairs: usize,
+}
+
+impl NominalFit {
+    /// The least-squares fit of `RSSI = P0 − 10 γ log10(d / 1 m)` (Eq. 1) on the beacons
+    /// between RSUs of `table` at a positive distance. With `p0_dbm` given (or every
+    /// sender's row giving its own), only γ is fitted; otherwise both, if the log-distances
+    /// spread over at least 0.1 decade (standard deviation). `None` if the fit is not
+    /// determined or gives γ ≤ 0.
+    pub fn from_beacons(table: &RsuTable, beacons: &[Beacon], p0_dbm: Option<f64>) -> Option<NominalFit> {
+        // (log10 d, RSSI, the sender's P0 if known)
+        let pts: Vec<(f64, f64, Option<f64>)> = beacons
+            .iter()
+            .filter_map(|b| {
+                let (s, r) = (table.get(b.sender)?, table.get(b.receiver)?);
+                let d = (s.rsu.position - r.rsu.position).norm();
+                (d > LogDistance::D0_M && b.rssi_dbm.is_finite())
+                    .then(|| ((d / LogDistance::D0_M).log10(), b.rssi_dbm, s.p0_dbm.or(p0_dbm)))
+            })
+            .collect();
+        let n = pts.len();
+        if n < 2 {
+            return None;
+        }
+        let (gamma, p0) = if pts.iter().all(|p| p.2.is_some()) {
+            // γ alone: minimise Σ (P0ₛ − RSSI − 10 γ L)², γ = Σ L (P0ₛ − RSSI) / (10 Σ L²).
+            let num: f64 = pts.iter().map(|&(l, rssi, p0)| l * (p0.unwrap_or(0.0) - rssi)).sum();
+            let den: f64 = pts.iter().map(|&(l, ..)| 10.0 * l * l).sum();
+            (num / den, None)
+        } else {
+            let mean_l = pts.iter().map(|p| p.0).sum::<f64>() / n as f64;
+            let mean_r = pts.iter().map(|p| p.1).sum::<f64>() / n as f64;
+            let sxx: f64 = pts.iter().map(|p| (p.0 - mean_l).powi(2)).sum();
+            if (sxx / n as f64).sqrt() < 0.1 {
+                return None;
+            }
+            let sxy: f64 = pts.iter().map(|p| (p.0 - mean_l) * (p.1 - mean_r)).sum();
+            let slope = sxy / sxx; // = −10 γ
+            (-slope / 10.0, Some(mean_r - slope * mean_l))
+        };
+        (gamma.is_finite() && gamma > 0.0).then_some(NominalFit { gamma, p0_dbm: p0, pairs: n })
+    }
 }
 
 /// What [`localize_logs_with`] reports besides the rows.
@@ -87,6 +163,9 @@ pub struct LogSummary {
     /// When a method that needs calibration pairs got none, the number of pairs built
     /// from the beacons instead ([`beacon_pairs`]).
     pub calibration_pairs_from_beacons: Option<usize>,
+    /// The nominal γ (and P0) fitted on the beacons, when neither the flags nor the RSU
+    /// table gave them ([`NominalPathLoss::resolve_from_data`]).
+    pub nominal_fit: Option<NominalFit>,
     /// The method as prepared for the deployment (its C-RSU calibration, if any).
     pub prepared: Prepared,
 }
@@ -129,8 +208,15 @@ pub fn localize_logs_with(
         localizer.check_inputs(&method_inputs)?;
     }
     let rsus = RsuTable::from_path(&inputs.rsus)?;
-    let nominal = nominal.resolve(&rsus)?;
     let beacons = read_beacons(&rsus, inputs, &match_config)?;
+    let nominal = if uses_nominal_model(localizer.method()) {
+        *nominal
+    } else {
+        // GRNN-UKF and CF-LS-UKF learn RSS → distance from calibration pairs: the
+        // nominal model enters nothing, so no value is asked for.
+        NominalPathLoss { p0_dbm: nominal.p0_dbm.or(Some(0.0)), gamma: nominal.gamma.or(Some(3.0)), ..*nominal }
+    };
+    let (nominal, nominal_fit) = nominal.resolve_from_data(&rsus, &beacons)?;
     let deployment = rsus.deployment(nominal)?;
     let mut method_inputs = method_inputs;
     let mut calibration_pairs_from_beacons = None;
@@ -180,8 +266,15 @@ pub fn localize_logs_with(
         first_skipped,
         dropped_readings,
         calibration_pairs_from_beacons,
+        nominal_fit,
         prepared,
     })
+}
+
+/// Whether the method's estimates depend on the nominal path-loss model (all but the
+/// methods that learn RSS → distance from calibration pairs).
+pub fn uses_nominal_model(method: MethodId) -> bool {
+    method.info().needs != Needs::Calibration
 }
 
 /// Whether the method needs calibration pairs, none were given, and beacon logs were:
@@ -281,6 +374,47 @@ pub fn localize_logs(
 mod tests {
     use super::*;
     use cv2x_rss_model::{Position, Rsu, RsuId};
+
+    fn table(with_p0: bool) -> RsuTable {
+        let mut text = String::from(if with_p0 { "rsu,x,y,p0_dbm\n" } else { "rsu,x,y\n" });
+        for (i, (x, y)) in [(0.0, 0.0), (30.0, 15.0), (60.0, 0.0), (150.0, 15.0), (400.0, 0.0)].iter().enumerate() {
+            text.push_str(&if with_p0 { format!("{i},{x},{y},-40\n") } else { format!("{i},{x},{y}\n") });
+        }
+        RsuTable::from_reader(text.as_bytes(), "t.csv").unwrap()
+    }
+
+    fn noise_free_beacons(t: &RsuTable, gamma: f64) -> Vec<Beacon> {
+        let mut out = Vec::new();
+        for s in t.entries() {
+            for r in t.entries().filter(|r| r.rsu.id != s.rsu.id) {
+                let d = (s.rsu.position - r.rsu.position).norm();
+                let rssi_dbm = -40.0 - 10.0 * gamma * d.log10();
+                out.push(Beacon { receiver: r.rsu.id, sender: s.rsu.id, time_s: 0.0, rssi_dbm });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_nominal_gamma_and_p0_are_fitted_on_the_beacons_when_not_given() {
+        // P0 in the table: γ alone is fitted, exactly on noise-free beacons.
+        let t = table(true);
+        let b = noise_free_beacons(&t, 3.2);
+        let (model, fit) = NominalPathLoss::default().resolve_from_data(&t, &b).unwrap();
+        assert!((model.exponent() - 3.2).abs() < 1e-9 && fit.is_some_and(|f| f.p0_dbm.is_none() && f.pairs == 20));
+        // Neither: both fitted (the distances spread over about 1.4 decades).
+        let bare = table(false);
+        let (model, fit) =
+            NominalPathLoss::default().resolve_from_data(&bare, &noise_free_beacons(&bare, 2.6)).unwrap();
+        assert!((model.exponent() - 2.6).abs() < 1e-9 && (model.p0_dbm() + 40.0).abs() < 1e-9, "{model:?} {fit:?}");
+        // A flag wins over the data; without beacons the value stays required.
+        let given = NominalPathLoss { gamma: Some(2.0), ..NominalPathLoss::default() };
+        assert!((given.resolve_from_data(&t, &b).unwrap().0.exponent() - 2.0).abs() < 1e-12);
+        assert!(matches!(
+            NominalPathLoss::default().resolve_from_data(&t, &[]),
+            Err(Error::MissingNominal { column: "gamma", .. })
+        ));
+    }
 
     #[test]
     fn beacon_pairs_are_the_rssi_at_the_rsu_to_rsu_distance() {

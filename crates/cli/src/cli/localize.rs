@@ -279,6 +279,10 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     if let Some(calibration) = run.prepared.calibration() {
         super::calibrate::report_clamped(calibration);
     }
+    if let Some(f) = &run.nominal_fit {
+        let p0 = f.p0_dbm.map_or_else(String::new, |p| format!(" and P0 = {p:.2} dBm"));
+        eprintln!("  nominal γ = {:.3}{p0} fitted on {} beacon pairs (no --gamma given)", f.gamma, f.pairs);
+    }
     if let Some(n) = run.calibration_pairs_from_beacons {
         eprintln!(
             "  {}: no --calibration given: calibrated on {n} beacon pairs (RSSI at the RSU-to-RSU distance)",
