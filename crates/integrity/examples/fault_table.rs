@@ -4,6 +4,7 @@
 //!
 //! ```sh
 //! cargo run --release -p cv2x-integrity --example fault_table -- --runs 100
+//! cargo run --release -p cv2x-integrity --example fault_table -- --runs 1500 --clean-only
 //! ```
 //!
 //! Setup (stated in the doc): environment (i) `elevated`, a 600 m road, 15 vehicles one
@@ -285,6 +286,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(i) => args.get(i + 1).ok_or("--drift needs a number")?.parse()?,
         None => 1.0,
     };
+    // `--clean-only`: the fault-free case alone (a long false-alarm run).
+    let clean_only = args.iter().any(|a| a == "--clean-only");
     // Fixes whose fault-free PL exceeds this (m) do not feed the monitor.
     let gate_m: f64 = match args.iter().position(|a| a == "--gate-m") {
         Some(i) => args.get(i + 1).ok_or("--gate-m needs a number")?.parse()?,
@@ -304,7 +307,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (_, rate) = run(Case::Clean, n, 0, &integrity, CusumConfig::default(), gate_m)?;
         let cusum = CusumConfig::for_false_alarm_rate(drift, rate, 1e-3)?;
         let mut clean_rmse = 0.0;
-        for case in [Case::Clean, Case::Displaced, Case::Biased, Case::Spoofed] {
+        let cases: &[Case] =
+            if clean_only { &[Case::Clean] } else { &[Case::Clean, Case::Displaced, Case::Biased, Case::Spoofed] };
+        for &case in cases {
             let seeds: Vec<u64> = (1..=runs).collect();
             let tallies: Vec<Tally> = std::thread::scope(|scope| {
                 let handles: Vec<_> = seeds
