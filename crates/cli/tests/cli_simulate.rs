@@ -133,3 +133,23 @@ fn bad_input_gets_a_clear_message_and_a_non_zero_exit() {
     let elsewhere = write("elsewhere.csv", "mac,timestamp,x,y\n02:00:00:00:00:09,0.0,1.0,2.0\n");
     fails_with(&run(&["evaluate", "--track", &elsewhere, "--truth", &truth]), &["nothing to evaluate"]);
 }
+
+/// A scenario with a fault writes its truth, `faults.csv`, beside the other files; a
+/// fault-free one does not.
+#[test]
+fn the_fault_truth_is_written_only_for_a_faulty_scenario() {
+    let dir = temp_dir("simulate", "faults");
+    let clean = dir.join("clean");
+    let out = run(&["simulate", "--scenario", "elevated", "--road-length-m", "300", "--out", clean.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!clean.join("faults.csv").exists());
+    let toml = std::fs::read_to_string(clean.join("scenario.toml")).unwrap()
+        + "\n[[faults.biased]]\nrsu = 3\nbias_db = 6.0\nonset_s = 10.0\n";
+    let scenario = dir.join("faulty.toml");
+    std::fs::write(&scenario, toml).unwrap();
+    let faulty = dir.join("faulty");
+    let out = run(&["simulate", "--scenario", scenario.to_str().unwrap(), "--out", faulty.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let truth = std::fs::read_to_string(faulty.join("faults.csv")).unwrap();
+    assert!(truth.lines().nth(1).is_some_and(|l| l.starts_with("biased,3,10.000,6.000")), "{truth}");
+}

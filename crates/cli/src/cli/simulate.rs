@@ -59,6 +59,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     // The scenario file may not be one of the files the run writes.
     let outputs: Vec<(String, PathBuf)> = cv2x_scenario::io::OUTPUT_FILES
         .iter()
+        .chain([&cv2x_scenario::io::FAULT_TRUTH_FILE])
         .map(|n| (format!("--out {}", args.out.display()), args.out.join(n)))
         .collect();
     let outputs: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (f.as_str(), p.as_path())).collect();
@@ -90,7 +91,8 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     // Each file is written atomically: an interrupted or failed run leaves the earlier
     // file of that name, never a truncated one.
     let mut paths = Vec::new();
-    for name in cv2x_scenario::io::OUTPUT_FILES {
+    // Every file of the run, the fault truth included when the scenario injects faults.
+    for name in sim.output_files() {
         let path = args.out.join(name);
         let mut file = Output::create(&path)?;
         sim.write_output(name, &mut file).with_context(|| format!("writing {}", path.display()))?;
