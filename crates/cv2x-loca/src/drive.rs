@@ -16,7 +16,7 @@ use crate::stream::{TrackRow, step_snapshot};
 ///
 /// The snapshots are sorted by time here (a stable sort: the matcher's order within an
 /// instant is kept), so a tracker never sees time go backwards. A tracker's error on one
-/// epoch is not an error of the run: that instant is [`Skipped`] with its reason.
+/// epoch is not an error of the run: that instant is [`Skipped`](cv2x_rss_model::Skipped) with its reason.
 ///
 /// Each estimate is checked by `plausibility` ([`step_snapshot`]).
 ///
