@@ -1,93 +1,13 @@
-//! χ² quantiles without a statistics dependency (`statrs` is not in the tree).
-//!
-//! The upper-tail quantile $x$ with $Q(k/2, x/2) = \alpha$ is found by bisection on the
-//! regularized upper incomplete gamma function $Q$, evaluated by its power series
-//! below $a + 1$ and by its continued fraction (modified Lentz) above (Numerical
-//! Recipes, 3rd ed., §6.2), with $\ln\Gamma$ from the Lanczos approximation (g = 7,
-//! 9 terms; relative error below 1e-13). Bisection to a relative width of 1e-12 makes
-//! the quantile accurate to about 1e-10 relative, far below what a test threshold needs;
-//! the tests compare against printed tables.
+//! χ² thresholds of the integrity tests, in this crate's argument order and error type:
+//! thin wrappers of the workspace's one χ² implementation, [`cv2x_rss_model::chi2`]
+//! (regularized incomplete gamma, accurate in the far upper tail), plus the K-factor of
+//! an integrity risk. The tests compare against printed tables.
 
 use crate::error::{Error, Result, probability};
 
-/// ln Γ(x) for x > 0 (Lanczos, g = 7, n = 9).
-pub fn ln_gamma(x: f64) -> f64 {
-    const G: f64 = 7.0;
-    const C: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        // Reflection: Γ(x) Γ(1 − x) = π / sin(πx).
-        let pi = std::f64::consts::PI;
-        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let mut a = C[0];
-    let t = x + G + 0.5;
-    for (i, c) in C.iter().enumerate().skip(1) {
-        a += c / (x + i as f64);
-    }
-    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
-}
-
-/// The regularized upper incomplete gamma function Q(a, x) = Γ(a, x)/Γ(a), a > 0, x ≥ 0.
-pub fn gamma_q(a: f64, x: f64) -> f64 {
-    if x <= 0.0 {
-        return 1.0;
-    }
-    let ln_front = a * x.ln() - x - ln_gamma(a);
-    if x < a + 1.0 {
-        // Series of P(a, x) = e^{-x} x^a / Γ(a+1) Σ x^n / ((a+1)…(a+n)).
-        let (mut ap, mut sum, mut del) = (a, 1.0 / a, 1.0 / a);
-        for _ in 0..10_000 {
-            ap += 1.0;
-            del *= x / ap;
-            sum += del;
-            if del.abs() < sum.abs() * 1e-16 {
-                break;
-            }
-        }
-        1.0 - sum * ln_front.exp()
-    } else {
-        // Continued fraction of Q(a, x), modified Lentz.
-        let tiny = 1e-300;
-        let mut b = x + 1.0 - a;
-        let mut c = 1.0 / tiny;
-        let mut d = 1.0 / b;
-        let mut h = d;
-        for i in 1..10_000 {
-            let an = -(i as f64) * (i as f64 - a);
-            b += 2.0;
-            d = an * d + b;
-            if d.abs() < tiny {
-                d = tiny;
-            }
-            c = b + an / c;
-            if c.abs() < tiny {
-                c = tiny;
-            }
-            d = 1.0 / d;
-            let del = d * c;
-            h *= del;
-            if (del - 1.0).abs() < 1e-16 {
-                break;
-            }
-        }
-        ln_front.exp() * h
-    }
-}
-
-/// P(X > x) for X ~ χ²(dof).
+/// P(X > x) for X ~ χ²(dof) (0 for `dof` = 0 or a NaN `x`: nothing to test).
 pub fn chi2_sf(dof: usize, x: f64) -> f64 {
-    gamma_q(0.5 * dof as f64, 0.5 * x)
+    cv2x_rss_model::chi2::chi2_sf(x, dof).unwrap_or(0.0)
 }
 
 /// The upper-tail quantile of χ²(dof): the x with P(X > x) = `alpha`.
@@ -111,23 +31,12 @@ pub fn chi2_quantile(dof: usize, alpha: f64) -> Result<f64> {
             reason: "needs at least one degree of freedom",
         });
     }
-    let (mut lo, mut hi) = (0.0_f64, (dof as f64).max(1.0));
-    while chi2_sf(dof, hi) > alpha {
-        lo = hi;
-        hi *= 2.0;
-    }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if chi2_sf(dof, mid) > alpha {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-        if hi - lo <= 1e-12 * hi {
-            break;
-        }
-    }
-    Ok(0.5 * (lo + hi))
+    // Both arguments were checked above, so the shared implementation cannot refuse them.
+    cv2x_rss_model::chi2::chi2_upper_quantile(alpha, dof).map_err(|_| Error::InvalidParameter {
+        name: "alpha",
+        value: alpha,
+        reason: "must lie in (0, 1)",
+    })
 }
 
 /// The two-sided standard normal quantile K with P(|Z| > K) = `alpha` (the K-factor of
@@ -178,12 +87,6 @@ mod tests {
     fn the_k_factor_of_1e_3_is_3_29() {
         assert!((k_factor(1e-3).unwrap() - 3.2905).abs() < 1e-4);
         assert!((k_factor(0.05).unwrap() - 1.95996).abs() < 1e-4);
-    }
-
-    #[test]
-    fn ln_gamma_matches_factorials() {
-        assert!((ln_gamma(5.0) - 24.0_f64.ln()).abs() < 1e-12);
-        assert!((ln_gamma(0.5) - std::f64::consts::PI.sqrt().ln()).abs() < 1e-12);
     }
 
     #[test]

@@ -13,6 +13,7 @@
 //!   implements, [`PositionEstimator`] and [`Tracker`], and the fallback combinator
 //!   [`OrElse`];
 //! - [`method`]: [`MethodId`], the one identity of every method, and its [`MethodInfo`];
+//! - [`chi2`]: the χ² distribution (gates, consistency and integrity tests);
 //! - [`plausibility`]: the one check every method's output passes ([`Plausibility`]);
 //! - [`param`] and [`error`]: the shared vocabulary of rejected parameters;
 //! - [`track`]: what a run produces, [`TrackPoint`]s and [`Skipped`] instants (the rows
@@ -42,6 +43,7 @@
 //! ```
 
 pub mod bounds;
+pub mod chi2;
 pub mod deployment;
 pub mod error;
 pub mod estimate;

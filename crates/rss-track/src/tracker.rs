@@ -100,9 +100,9 @@ impl<const D: usize> Track<D> {
     fn new(config: RssTrackConfig, method: MethodId, keep_history: bool) -> Result<Self> {
         config.validate()?;
         let gates = match &config.divergence {
-            Some(d) => (1..=8)
-                .map(|n| cv2x_ukf_track::chi2::chi2_quantile(d.probability, n).map_err(into_model_error))
-                .collect::<Result<Vec<f64>>>()?,
+            Some(d) => {
+                (1..=8).map(|n| cv2x_rss_model::chi2::chi2_quantile(d.probability, n)).collect::<Result<Vec<f64>>>()?
+            }
             None => Vec::new(),
         };
         Ok(Track {
@@ -126,7 +126,7 @@ impl<const D: usize> Track<D> {
         let d = self.config.divergence.as_ref()?;
         match self.gates.get(n.checked_sub(1)?) {
             Some(&g) => Some(g),
-            None => cv2x_ukf_track::chi2::chi2_quantile(d.probability, n).ok(),
+            None => cv2x_rss_model::chi2::chi2_quantile(d.probability, n).ok(),
         }
     }
 
@@ -483,15 +483,6 @@ impl<const D: usize> Track<D> {
             offset_db: has_offset::<D>().then(|| (g.x[OFFSET], g.P[(OFFSET, OFFSET)].sqrt())),
             hypotheses: self.bank.len(),
         })
-    }
-}
-
-/// The chi² helper reports through `cv2x-ukf-track`'s error; its parameter errors are
-/// the shared model's.
-fn into_model_error(e: cv2x_ukf_track::Error) -> Error {
-    match e {
-        cv2x_ukf_track::Error::Model(m) => m,
-        other => Error::invalid_text("divergence.probability", other.to_string(), "rejected by the χ² quantile"),
     }
 }
 

@@ -106,7 +106,7 @@ impl Gate {
     pub fn threshold(&self, dof: usize) -> Result<f64> {
         match dof {
             1..=4 => Ok(self.thresholds[dof - 1]),
-            _ => chi2_quantile(self.probability, dof),
+            _ => Ok(chi2_quantile(self.probability, dof)?),
         }
     }
 }
