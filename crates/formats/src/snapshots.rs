@@ -163,9 +163,9 @@ mod tests {
 
     use super::*;
 
-    #[test]
-    fn writes_one_row_per_reading_with_sources_and_locatability() {
-        let s = MatchedSnapshot {
+    /// One snapshot of two readings, one from both logs and one from the RSU log.
+    fn two_readings() -> MatchedSnapshot {
+        MatchedSnapshot {
             snapshot: Snapshot {
                 mac: MacAddress::simulated(1),
                 time_s: 0.1,
@@ -175,7 +175,12 @@ mod tests {
                 ],
             },
             sources: vec![Sources::Both, Sources::Rsu],
-        };
+        }
+    }
+
+    #[test]
+    fn writes_one_row_per_reading_with_sources_and_locatability() {
+        let s = two_readings();
         let mut w = SnapshotWriter::new(Vec::new()).unwrap();
         w.write(&s).unwrap();
         let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
@@ -189,17 +194,7 @@ mod tests {
 
     #[test]
     fn written_snapshots_read_back_to_the_same_bits() {
-        let s = MatchedSnapshot {
-            snapshot: Snapshot {
-                mac: MacAddress::simulated(1),
-                time_s: 0.1,
-                readings: vec![
-                    Reading { rsu: RsuId(3), rssi_dbm: -60.015 },
-                    Reading { rsu: RsuId(4), rssi_dbm: -70.0 },
-                ],
-            },
-            sources: vec![Sources::Both, Sources::Rsu],
-        };
+        let s = two_readings();
         let mut w = SnapshotWriter::new(Vec::new()).unwrap();
         w.write(&s).unwrap();
         let text = w.into_inner().unwrap();
