@@ -21,6 +21,13 @@ pub type Vector = nalgebra::Vector2<f64>;
 #[serde(transparent)]
 pub struct RsuId(pub u32);
 
+impl From<u32> for RsuId {
+    /// A numeric id (`7` is the RSU written `7` in the RSU table).
+    fn from(index: u32) -> Self {
+        RsuId(index)
+    }
+}
+
 impl fmt::Display for RsuId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}", self.0)
