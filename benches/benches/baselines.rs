@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use cv2x_baselines::{CalibrationPair, CurveFit, Grnn, GrnnConfig, GroundTruth, MethodInputs, RangeCalibration};
-use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -27,7 +27,7 @@ fn drive(n: usize, model: &LogDistance, seed: u64) -> (Vec<Epoch>, GroundTruth) 
     let rsus: Vec<Position> = (0..14)
         .flat_map(|k| [Position::new(60.0 * f64::from(k), -1.0), Position::new(60.0 * f64::from(k), 15.0)])
         .collect();
-    let mac = MacAddress::simulated(1);
+    let vehicle = VehicleId::simulated(1);
     let noise = Normal::new(0.0, model.sigma_db()).expect("σ is valid");
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut truth = GroundTruth::new(1e-3).expect("tolerance is valid");
@@ -35,7 +35,7 @@ fn drive(n: usize, model: &LogDistance, seed: u64) -> (Vec<Epoch>, GroundTruth) 
         .map(|k| {
             let t = 0.1 * k as f64;
             let p = Position::new(20.0 + 25.0 / 3.6 * t, 5.25);
-            truth.insert(mac, t, p).expect("finite truth");
+            truth.insert(vehicle, t, p).expect("finite truth");
             let mut ids: Vec<usize> = (0..rsus.len()).collect();
             ids.sort_by(|a, b| nalgebra::distance(&p, &rsus[*a]).total_cmp(&nalgebra::distance(&p, &rsus[*b])));
             ids.truncate(n);
@@ -43,13 +43,13 @@ fn drive(n: usize, model: &LogDistance, seed: u64) -> (Vec<Epoch>, GroundTruth) 
             let observations = ids
                 .iter()
                 .map(|&i| Observation {
-                    rsu: RsuId(i as u32),
+                    rsu: RsuId::from(i as u32),
                     rsu_position: rsus[i],
                     rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&p, &rsus[i])) + noise.sample(&mut rng),
                     path_loss: *model,
                 })
                 .collect();
-            Epoch { mac, time_s: t, observations }
+            Epoch { vehicle, time_s: t, observations }
         })
         .collect();
     (epochs, truth)

@@ -29,10 +29,10 @@ fn logs(shuffle: bool) -> (String, String, String) {
             for i in lo..lo + 3 {
                 let d = (x - f64::from(i) * 30.0).hypot(5.0);
                 let p = -40.0 - 30.0 * d.log10() + rng.random_range(-3.0..3.0);
-                let mac = format!("02:00:00:00:00:{veh:02X}");
-                v.push(format!("{mac},{t:.3},{i},{p:.2}\n"));
+                let vehicle = format!("02:00:00:00:00:{veh:02X}");
+                v.push(format!("{vehicle},{t:.3},{i},{p:.2}\n"));
                 let tr = t + offsets[i as usize];
-                r.push(format!("{i},{mac},{tr:.3},{:.2}\n", p + rng.random_range(-0.5..0.5)));
+                r.push(format!("{i},{vehicle},{tr:.3},{:.2}\n", p + rng.random_range(-0.5..0.5)));
             }
         }
         k += 1;
@@ -44,8 +44,8 @@ fn logs(shuffle: bool) -> (String, String, String) {
             }
         }
     }
-    let v = std::iter::once("mac,timestamp,rsu,rssi\n".to_owned()).chain(v).collect();
-    let r = std::iter::once("rsu,mac,timestamp,rssi\n".to_owned()).chain(r).collect();
+    let v = std::iter::once("vehicle,timestamp,rsu,rssi\n".to_owned()).chain(v).collect();
+    let r = std::iter::once("rsu,vehicle,timestamp,rssi\n".to_owned()).chain(r).collect();
     (rsus, v, r)
 }
 

@@ -13,7 +13,7 @@
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
 use cv2x_sdp_coarse::{Formulation, Penalty, SdpConfig, SdpEstimator};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -37,13 +37,13 @@ fn snapshots(n: usize) -> Vec<Epoch> {
             let observations = near[..n]
                 .iter()
                 .map(|&(i, d)| Observation {
-                    rsu: RsuId(i as u32),
+                    rsu: RsuId::from(i as u32),
                     rsu_position: rsus[i],
                     rssi_dbm: model.mean_rssi_dbm(d) + shadowing.sample(&mut rng),
                     path_loss: model,
                 })
                 .collect();
-            Epoch { mac: MacAddress::simulated(1), time_s: 0.1 * f64::from(k), observations }
+            Epoch { vehicle: VehicleId::simulated(1), time_s: 0.1 * f64::from(k), observations }
         })
         .collect()
 }

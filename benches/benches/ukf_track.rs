@@ -9,7 +9,7 @@ use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use cv2x_rss_model::{
-    Epoch, Estimate, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker,
+    Epoch, Estimate, LogDistance, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker, VehicleId,
 };
 use cv2x_ukf_track::{
     Cvlc, Filter, Filtered, KalmanFilter, MerweScaled, PositionObservation, ProcessNoise, StateAndCovariance,
@@ -94,7 +94,7 @@ fn tracker_step(c: &mut Criterion) {
     let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
     let observations: Vec<Observation> = (0..3)
         .map(|i| Observation {
-            rsu: RsuId(i),
+            rsu: RsuId::from(i),
             rsu_position: Position::new(60.0 * f64::from(i), 0.0),
             rssi_dbm: -70.0,
             path_loss: model,
@@ -107,7 +107,7 @@ fn tracker_step(c: &mut Criterion) {
     {
         group.bench_function(BenchmarkId::new("filtered", name), |b| {
             let mut tr = Filtered::new(Replay(fixes.clone()), config.clone(), MethodId::SdpUkf).unwrap();
-            let mut epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations: observations.clone() };
+            let mut epoch = Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations: observations.clone() };
             let mut k = 0usize;
             b.iter(|| {
                 k += 1;

@@ -50,7 +50,7 @@ fuzz_target!(|data: &[u8]| {
     assert_eq!(report.snapshots, snaps.len() as u64);
     for w in snaps.windows(2) {
         let (a, b) = (&w[0].snapshot, &w[1].snapshot);
-        assert!(a.mac < b.mac || (a.mac == b.mac && a.time_s < b.time_s));
+        assert!(a.vehicle < b.vehicle || (a.vehicle == b.vehicle && a.time_s < b.time_s));
     }
     for s in &snaps {
         assert!(s.snapshot.readings.windows(2).all(|w| w[0].rsu < w[1].rsu));
@@ -69,7 +69,7 @@ fuzz_target!(|data: &[u8]| {
         v.iter()
             .map(|s| {
                 let r: Vec<_> = s.snapshot.readings.iter().map(|r| (r.rsu, r.rssi_dbm.to_bits())).collect();
-                (s.snapshot.mac, s.snapshot.time_s.to_bits(), r)
+                (s.snapshot.vehicle, s.snapshot.time_s.to_bits(), r)
             })
             .collect()
     };

@@ -59,7 +59,7 @@ fn track_bytes(track: &Localization) -> String {
         let _ = writeln!(
             s,
             "{},{:?},{:?},{:?},{}",
-            p.mac,
+            p.vehicle,
             p.estimate.time_s,
             p.estimate.position.x,
             p.estimate.position.y,
@@ -67,7 +67,7 @@ fn track_bytes(track: &Localization) -> String {
         );
     }
     for k in &track.skipped {
-        let _ = writeln!(s, "{},{:?},skipped,{},{}", k.mac, k.time_s, k.reason.name(), k.detail);
+        let _ = writeln!(s, "{},{:?},skipped,{},{}", k.vehicle, k.time_s, k.reason.name(), k.detail);
     }
     s
 }

@@ -16,7 +16,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let sim = simulate(&scenario, 1)?;
     let inputs = MethodInputs {
         truth: Some(Arc::new(GroundTruth::from_samples(
-            sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)),
+            sim.truth.iter().map(|t| (t.vehicle, t.time_s, t.position)),
             GroundTruth::DEFAULT_TOLERANCE_S,
         )?)),
         calibration: Some(Arc::new(RangeCalibration::new(scenario.calibration_pairs(1)?)?)),

@@ -3,7 +3,7 @@
 
 use cv2x_rss_model::MethodId;
 
-use cv2x_rss_model::{MacAddress, RsuId};
+use cv2x_rss_model::{RsuId, VehicleId};
 
 /// Everything that can go wrong when configuring or running a baseline method.
 #[derive(Debug, thiserror::Error)]
@@ -59,10 +59,10 @@ pub enum Error {
     },
     /// ML-True (the oracle) has no true position for this vehicle within its time
     /// tolerance of the epoch.
-    #[error("ML-True: no true position of vehicle {mac} within the tolerance of t = {time_s} s")]
+    #[error("ML-True: no true position of vehicle {vehicle} within the tolerance of t = {time_s} s")]
     MissingTruth {
         /// The vehicle.
-        mac: MacAddress,
+        vehicle: VehicleId,
         /// The epoch's instant (s).
         time_s: f64,
     },

@@ -47,20 +47,20 @@
 //! ```
 //! use std::sync::Arc;
 //! use cv2x_baselines::{CalibrationPair, GroundTruth, MethodInputs, RangeCalibration, baselines, build};
-//! use cv2x_rss_model::{Epoch, LogDistance, MacAddress, MethodId, Observation, Position, RsuId};
+//! use cv2x_rss_model::{Epoch, LogDistance, VehicleId, MethodId, Observation, Position, RsuId};
 //!
 //! let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
-//! let (mac, truth) = (MacAddress::simulated(1), Position::new(30.0, 5.0));
+//! let (vehicle, truth) = (VehicleId::simulated(1), Position::new(30.0, 5.0));
 //! let observations = [(0.0, -1.0), (60.0, -1.0), (30.0, 15.0)]
 //!     .iter()
 //!     .enumerate()
 //!     .map(|(i, &(x, y))| {
 //!         let rsu_position = Position::new(x, y);
 //!         let rssi_dbm = model.mean_rssi_dbm(nalgebra::distance(&truth, &rsu_position));
-//!         Observation { rsu: RsuId(i as u32), rsu_position, rssi_dbm, path_loss: model }
+//!         Observation { rsu: RsuId::from(i as u32), rsu_position, rssi_dbm, path_loss: model }
 //!     })
 //!     .collect();
-//! let epoch = Epoch { mac, time_s: 0.0, observations };
+//! let epoch = Epoch { vehicle, time_s: 0.0, observations };
 //!
 //! // ML-True needs the truth; GRNN-UKF and CF-LS-UKF need calibration pairs.
 //! let pairs = (1..=200).map(|k| {
@@ -68,7 +68,7 @@
 //!     CalibrationPair { rssi_dbm: model.mean_rssi_dbm(d), distance_m: d }
 //! });
 //! let inputs = MethodInputs {
-//!     truth: Some(Arc::new(GroundTruth::from_samples([(mac, 0.0, truth)], 1e-3)?)),
+//!     truth: Some(Arc::new(GroundTruth::from_samples([(vehicle, 0.0, truth)], 1e-3)?)),
 //!     calibration: Some(Arc::new(RangeCalibration::new(pairs.collect())?)),
 //! };
 //! for method in baselines() {

@@ -45,7 +45,7 @@ pub struct LlsConfig {
 /// # Examples
 /// ```
 /// use cv2x_baselines::Lls;
-/// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId};
+/// use cv2x_rss_model::{Epoch, LogDistance, VehicleId, Observation, Position, PositionEstimator, RsuId};
 ///
 /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
 /// let truth = Position::new(20.0, 5.0);
@@ -55,10 +55,10 @@ pub struct LlsConfig {
 ///     .map(|(i, &(x, y))| {
 ///         let rsu_position = Position::new(x, y);
 ///         let rssi_dbm = model.mean_rssi_dbm(nalgebra::distance(&truth, &rsu_position));
-///         Observation { rsu: RsuId(i as u32), rsu_position, rssi_dbm, path_loss: model }
+///         Observation { rsu: RsuId::from(i as u32), rsu_position, rssi_dbm, path_loss: model }
 ///     })
 ///     .collect();
-/// let epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations };
+/// let epoch = Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations };
 /// let fix = Lls::default().estimate(&epoch)?;
 /// assert!(nalgebra::distance(&fix.position, &truth) < 1e-9);
 /// # Ok::<(), Box<dyn std::error::Error>>(())

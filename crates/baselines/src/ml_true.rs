@@ -6,7 +6,7 @@ use cv2x_rss_model::MethodId;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, MacAddress, Position, PositionEstimator, Snapshot};
+use cv2x_rss_model::{Epoch, Estimate, EstimateFlags, Position, PositionEstimator, Snapshot, VehicleId};
 use nalgebra::{Matrix2, Vector2};
 
 use crate::error::{Error, Result, at_least_one, positive};
@@ -21,16 +21,16 @@ use crate::geometry::Frame;
 /// # Examples
 /// ```
 /// use cv2x_baselines::GroundTruth;
-/// use cv2x_rss_model::{MacAddress, Position};
-/// let mac = MacAddress::simulated(1);
-/// let truth = GroundTruth::from_samples([(mac, 0.0, Position::new(1.0, 2.0)), (mac, 0.1, Position::new(2.0, 2.0))], 1e-3)?;
-/// assert_eq!(truth.position_at(mac, 0.1004), Some(Position::new(2.0, 2.0)));
-/// assert_eq!(truth.position_at(mac, 0.05), None);
+/// use cv2x_rss_model::{VehicleId, Position};
+/// let vehicle = VehicleId::simulated(1);
+/// let truth = GroundTruth::from_samples([(vehicle, 0.0, Position::new(1.0, 2.0)), (vehicle, 0.1, Position::new(2.0, 2.0))], 1e-3)?;
+/// assert_eq!(truth.position_at(vehicle, 0.1004), Some(Position::new(2.0, 2.0)));
+/// assert_eq!(truth.position_at(vehicle, 0.05), None);
 /// # Ok::<(), cv2x_baselines::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct GroundTruth {
-    tracks: BTreeMap<MacAddress, Vec<(f64, Position)>>,
+    tracks: BTreeMap<VehicleId, Vec<(f64, Position)>>,
     tolerance_s: f64,
 }
 
@@ -53,13 +53,13 @@ impl GroundTruth {
     /// # Errors
     /// As [`GroundTruth::new`] and [`GroundTruth::insert`].
     pub fn from_samples(
-        samples: impl IntoIterator<Item = (MacAddress, f64, Position)>,
+        samples: impl IntoIterator<Item = (VehicleId, f64, Position)>,
         tolerance_s: f64,
     ) -> Result<Self> {
         let mut t = Self::new(tolerance_s)?;
-        for (mac, time_s, p) in samples {
+        for (vehicle, time_s, p) in samples {
             t.check(time_s, &p)?;
-            t.tracks.entry(mac).or_default().push((time_s, p));
+            t.tracks.entry(vehicle).or_default().push((time_s, p));
         }
         for v in t.tracks.values_mut() {
             v.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -81,9 +81,9 @@ impl GroundTruth {
     ///
     /// # Errors
     /// [`Error::InvalidTruth`] for a non-finite time or coordinate.
-    pub fn insert(&mut self, mac: MacAddress, time_s: f64, position: Position) -> Result<()> {
+    pub fn insert(&mut self, vehicle: VehicleId, time_s: f64, position: Position) -> Result<()> {
         self.check(time_s, &position)?;
-        let v = self.tracks.entry(mac).or_default();
+        let v = self.tracks.entry(vehicle).or_default();
         let at = v.partition_point(|(t, _)| *t <= time_s);
         v.insert(at, (time_s, position));
         Ok(())
@@ -104,10 +104,10 @@ impl GroundTruth {
         self.len() == 0
     }
 
-    /// The true position of `mac` nearest in time to `time_s`, if one lies within the
+    /// The true position of `vehicle` nearest in time to `time_s`, if one lies within the
     /// tolerance.
-    pub fn position_at(&self, mac: MacAddress, time_s: f64) -> Option<Position> {
-        let v = self.tracks.get(&mac)?;
+    pub fn position_at(&self, vehicle: VehicleId, time_s: f64) -> Option<Position> {
+        let v = self.tracks.get(&vehicle)?;
         let i = v.partition_point(|(t, _)| *t < time_s);
         let candidates = [i.checked_sub(1), Some(i)];
         candidates
@@ -177,23 +177,23 @@ impl Default for MlTrueConfig {
 /// ```
 /// use std::sync::Arc;
 /// use cv2x_baselines::{GroundTruth, MlTrue, MlTrueConfig};
-/// use cv2x_rss_model::{EstimateFlags, Epoch, LogDistance, MacAddress, Observation, Position, PositionEstimator, RsuId};
+/// use cv2x_rss_model::{EstimateFlags, Epoch, LogDistance, VehicleId, Observation, Position, PositionEstimator, RsuId};
 ///
-/// let mac = MacAddress::simulated(7);
+/// let vehicle = VehicleId::simulated(7);
 /// let truth = Position::new(12.0, 3.0);
-/// let oracle = MlTrue::new(Arc::new(GroundTruth::from_samples([(mac, 5.0, truth)], 1e-3)?), MlTrueConfig::default())?;
+/// let oracle = MlTrue::new(Arc::new(GroundTruth::from_samples([(vehicle, 5.0, truth)], 1e-3)?), MlTrueConfig::default())?;
 /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
 /// let observations = [(0.0, 0.0), (60.0, 0.0), (30.0, 16.0)]
 ///     .iter()
 ///     .enumerate()
 ///     .map(|(i, &(x, y))| Observation {
-///         rsu: RsuId(i as u32),
+///         rsu: RsuId::from(i as u32),
 ///         rsu_position: Position::new(x, y),
 ///         rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &Position::new(x, y))) + 1.0,
 ///         path_loss: model,
 ///     })
 ///     .collect();
-/// let fix = oracle.estimate(&Epoch { mac, time_s: 5.0, observations })?;
+/// let fix = oracle.estimate(&Epoch { vehicle, time_s: 5.0, observations })?;
 /// assert!(fix.flags.contains(EstimateFlags::ORACLE));
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
@@ -263,8 +263,8 @@ impl PositionEstimator for MlTrue {
         epoch.require(Snapshot::MIN_READINGS_FOR_FIX)?;
         let start = self
             .truth
-            .position_at(epoch.mac, epoch.time_s)
-            .ok_or(Error::MissingTruth { mac: epoch.mac, time_s: epoch.time_s })?;
+            .position_at(epoch.vehicle, epoch.time_s)
+            .ok_or(Error::MissingTruth { vehicle: epoch.vehicle, time_s: epoch.time_s })?;
         // Centred, unscaled: the cost has no squares of coordinates, but centring keeps
         // θ − φᵢ exact for UTM-sized coordinates.
         let frame = Frame { origin: Frame::fit(&epoch.rsu_positions().collect::<Vec<_>>()).origin, scale: 1.0 };
@@ -326,7 +326,7 @@ mod tests {
     use cv2x_rss_model::LogDistance;
 
     fn oracle_for(epoch: &Epoch, truth: Position, config: MlTrueConfig) -> MlTrue {
-        let t = GroundTruth::from_samples([(epoch.mac, epoch.time_s, truth)], 1e-3).unwrap();
+        let t = GroundTruth::from_samples([(epoch.vehicle, epoch.time_s, truth)], 1e-3).unwrap();
         MlTrue::new(Arc::new(t), config).unwrap()
     }
 
@@ -381,27 +381,27 @@ mod tests {
     fn a_missing_truth_sample_is_a_typed_error() {
         let truth = Position::new(33.0, 7.0);
         let epoch = noise_free_epoch(&[(0.0, -1.0), (60.0, -1.0), (30.0, 15.0)], truth, 3.0);
-        let t = GroundTruth::from_samples([(epoch.mac, epoch.time_s + 0.01, truth)], 1e-3).unwrap();
+        let t = GroundTruth::from_samples([(epoch.vehicle, epoch.time_s + 0.01, truth)], 1e-3).unwrap();
         let oracle = MlTrue::new(Arc::new(t), MlTrueConfig::default()).unwrap();
         assert!(matches!(oracle.estimate(&epoch), Err(Error::MissingTruth { .. })));
-        let other = GroundTruth::from_samples([(MacAddress::simulated(99), epoch.time_s, truth)], 1e-3).unwrap();
+        let other = GroundTruth::from_samples([(VehicleId::simulated(99), epoch.time_s, truth)], 1e-3).unwrap();
         let oracle = MlTrue::new(Arc::new(other), MlTrueConfig::default()).unwrap();
         assert!(matches!(oracle.estimate(&epoch), Err(Error::MissingTruth { .. })));
     }
 
     #[test]
     fn truth_lookup_picks_the_nearest_sample_within_tolerance() {
-        let mac = MacAddress::simulated(1);
+        let vehicle = VehicleId::simulated(1);
         let mut t = GroundTruth::new(0.02).unwrap();
         for (i, x) in [(2, 20.0), (0, 0.0), (1, 10.0)] {
-            t.insert(mac, 0.1 * f64::from(i), Position::new(x, 0.0)).unwrap();
+            t.insert(vehicle, 0.1 * f64::from(i), Position::new(x, 0.0)).unwrap();
         }
         assert_eq!(t.len(), 3);
-        assert_eq!(t.position_at(mac, 0.11), Some(Position::new(10.0, 0.0)));
-        assert_eq!(t.position_at(mac, 0.19), Some(Position::new(20.0, 0.0)));
-        assert_eq!(t.position_at(mac, 0.15), None);
-        assert_eq!(t.position_at(mac, -0.01), Some(Position::new(0.0, 0.0)));
-        assert!(t.insert(mac, f64::NAN, Position::origin()).is_err());
+        assert_eq!(t.position_at(vehicle, 0.11), Some(Position::new(10.0, 0.0)));
+        assert_eq!(t.position_at(vehicle, 0.19), Some(Position::new(20.0, 0.0)));
+        assert_eq!(t.position_at(vehicle, 0.15), None);
+        assert_eq!(t.position_at(vehicle, -0.01), Some(Position::new(0.0, 0.0)));
+        assert!(t.insert(vehicle, f64::NAN, Position::origin()).is_err());
         assert!(GroundTruth::new(0.0).is_err());
     }
 

@@ -1,7 +1,7 @@
 //! Helpers for the unit tests: epochs built from RSU positions and a truth or from
 //! explicit ranges, with ChaCha8-seeded shadowing.
 
-use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -29,13 +29,13 @@ pub fn epoch_at(rsus_and_ranges: &[((f64, f64), f64)]) -> Epoch {
         .iter()
         .enumerate()
         .map(|(i, &((x, y), d))| Observation {
-            rsu: RsuId(i as u32),
+            rsu: RsuId::from(i as u32),
             rsu_position: Position::new(x, y),
             rssi_dbm: m.mean_rssi_dbm(d),
             path_loss: m,
         })
         .collect();
-    Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations }
+    Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations }
 }
 
 /// An epoch at `truth` with log-normal shadowing of `model.sigma_db`.
@@ -50,8 +50,8 @@ fn epoch_with(rsus: &[(f64, f64)], mut rssi: impl FnMut(&Position) -> f64, m: Lo
         .enumerate()
         .map(|(i, &(x, y))| {
             let p = Position::new(x, y);
-            Observation { rsu: RsuId(i as u32), rsu_position: p, rssi_dbm: rssi(&p), path_loss: m }
+            Observation { rsu: RsuId::from(i as u32), rsu_position: p, rssi_dbm: rssi(&p), path_loss: m }
         })
         .collect();
-    Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations }
+    Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations }
 }

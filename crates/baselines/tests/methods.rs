@@ -11,7 +11,7 @@ use cv2x_baselines::{
     MethodInputs, MlTrue, MlTrueConfig, RangeCalibration, SdpLsre, Wcl, WclTs, Wlls, baselines, build,
 };
 use cv2x_rss_model::{
-    Epoch, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker,
+    Epoch, LogDistance, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker, VehicleId,
 };
 use nalgebra::{DMatrix, DVector, Vector2};
 use proptest::prelude::*;
@@ -19,7 +19,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-const MAC: MacAddress = MacAddress([2, 0, 0, 0, 0, 1]);
+const MAC: VehicleId = VehicleId::from_mac(cv2x_rss_model::MacAddress([2, 0, 0, 0, 0, 1]));
 
 fn model(sigma_db: f64) -> LogDistance {
     LogDistance::new(-40.0, 3.0, 1.0, sigma_db).unwrap()
@@ -46,14 +46,14 @@ fn epoch(truth: &Position, rsus: &[(u32, Position)], m: &LogDistance, time_s: f6
         .map(|(id, p)| {
             let z = if m.sigma_db() > 0.0 { noise.sample(rng) } else { 0.0 };
             Observation {
-                rsu: RsuId(*id),
+                rsu: RsuId::from(*id),
                 rsu_position: *p,
                 rssi_dbm: m.mean_rssi_dbm(nalgebra::distance(truth, p)) + z,
                 path_loss: *m,
             }
         })
         .collect();
-    Epoch { mac: MAC, time_s, observations }
+    Epoch { vehicle: MAC, time_s, observations }
 }
 
 /// Exact (noise-free) calibration pairs of `m`, `n` of them every `step` m from 1 m.
@@ -142,9 +142,9 @@ fn case_epoch(case: &Case, time_s: f64) -> Epoch {
         .observations
         .iter()
         .enumerate()
-        .map(|(i, (p, r))| Observation { rsu: RsuId(i as u32), rsu_position: *p, rssi_dbm: *r, path_loss: m })
+        .map(|(i, (p, r))| Observation { rsu: RsuId::from(i as u32), rsu_position: *p, rssi_dbm: *r, path_loss: m })
         .collect();
-    Epoch { mac: MAC, time_s, observations }
+    Epoch { vehicle: MAC, time_s, observations }
 }
 
 fn inputs_for(truth: Position) -> MethodInputs {
@@ -207,14 +207,14 @@ fn collinear_and_coincident_rsus_are_typed_errors_for_the_linear_methods() {
             .map(|(i, &(x, y))| {
                 let p = Position::new(x, y);
                 Observation {
-                    rsu: RsuId(i as u32),
+                    rsu: RsuId::from(i as u32),
                     rsu_position: p,
                     rssi_dbm: m.mean_rssi_dbm(nalgebra::distance(&truth, &p)),
                     path_loss: m,
                 }
             })
             .collect();
-        Epoch { mac: MAC, time_s: 0.0, observations }
+        Epoch { vehicle: MAC, time_s: 0.0, observations }
     };
     for e in [mk(&[(0.0, 0.0), (30.0, 0.0), (60.0, 0.0)]), mk(&[(0.0, 0.0), (0.0, 0.0), (60.0, 14.0)])] {
         for r in [
@@ -533,7 +533,8 @@ fn every_method_runs_on_every_simulated_environment() {
         let sim = cv2x_scenario::simulate(&sc, 7).unwrap();
         // The simulator's pairs are the baselines' pairs (one `rss_model` type).
         let calibration = RangeCalibration::new(sc.calibration_pairs(7).unwrap()).unwrap();
-        let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).unwrap();
+        let truth =
+            GroundTruth::from_samples(sim.truth.iter().map(|t| (t.vehicle, t.time_s, t.position)), 1e-3).unwrap();
         let inputs = MethodInputs { truth: Some(Arc::new(truth)), calibration: Some(Arc::new(calibration)) };
         let mac = sim.vehicles[0];
         let epochs: Vec<Epoch> =
@@ -595,7 +596,7 @@ fn ls_ekf_stays_on_the_road_where_it_used_to_diverge_in_environment_i() {
         .unwrap();
     let sim = cv2x_scenario::simulate(&sc, 14_465_403_790_967_806_705).unwrap();
     let mac = sim.vehicles[0];
-    let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).unwrap();
+    let truth = GroundTruth::from_samples(sim.truth.iter().map(|t| (t.vehicle, t.time_s, t.position)), 1e-3).unwrap();
     let mut ekf = build(MethodId::LsEkf, &MethodInputs::default()).unwrap();
     let (mut se_ekf, mut se_ls, mut n_ls, mut worst) = (0.0, 0.0, 0, 0.0f64);
     let mut n = 0;

@@ -18,7 +18,7 @@ use std::io::BufWriter;
 use std::path::PathBuf;
 
 use cv2x_formats::{VehicleRecord, write_rsus, write_vehicle_log};
-use cv2x_rss_model::{MacAddress, Position};
+use cv2x_rss_model::{Position, VehicleId};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -43,18 +43,18 @@ fn main() -> anyhow::Result<()> {
     let speed = 25.0 / 3.6;
     let mut rows = Vec::with_capacity((instants * u64::from(vehicles) * 3).try_into()?);
     for v in 0..vehicles {
-        let mac = MacAddress::simulated(v + 1);
+        let vehicle = VehicleId::simulated(v + 1);
         for k in 0..instants {
             let t = 0.1 * k as f64 + 2.0 * f64::from(v);
             // Back and forth along the road, in the right lane.
             let s = (speed * t) % (2.0 * length);
-            let vehicle = Position::new(if s < length { s } else { 2.0 * length - s }, 1.75);
+            let position = Position::new(if s < length { s } else { 2.0 * length - s }, 1.75);
             let mut near: Vec<(f64, &cv2x_rss_model::Rsu)> =
-                rsus.iter().map(|r| ((r.position - vehicle).norm(), r)).collect();
+                rsus.iter().map(|r| ((r.position - position).norm(), r)).collect();
             near.sort_by(|a, b| a.0.total_cmp(&b.0));
             for (d, r) in near.into_iter().take(3) {
                 let rssi_dbm = model.mean_rssi_dbm(d) + shadowing.sample(&mut rng);
-                rows.push(VehicleRecord { mac, time_s: 1_680_000_000.0 + t, rsu: r.id, rssi_dbm });
+                rows.push(VehicleRecord { vehicle, time_s: 1_680_000_000.0 + t, rsu: r.id, rssi_dbm });
             }
         }
     }

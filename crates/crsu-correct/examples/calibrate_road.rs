@@ -17,10 +17,13 @@ use rand_distr::{Distribution, Normal};
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let nominal = LogDistance::new(-40.0, 3.0, LogDistance::D0_M, 2.0)?;
     let rsus: Vec<Rsu> = (0..10u32)
-        .map(|i| Rsu { id: RsuId(i), position: Position::new(60.0 * f64::from(i % 5), if i < 5 { -8.0 } else { 8.0 }) })
+        .map(|i| Rsu {
+            id: RsuId::from(i),
+            position: Position::new(60.0 * f64::from(i % 5), if i < 5 { -8.0 } else { 8.0 }),
+        })
         .collect();
     let mut deployment = Deployment::new(rsus.clone(), nominal)?;
-    let true_gamma = |id: RsuId| 2.2 + 0.2 * f64::from(id.0);
+    let true_gamma = |id: RsuId| 2.2 + 0.2 * f64::from(id.as_number().unwrap_or(0));
 
     // Each RSU but the last hears its 4 nearest neighbours 10 times (seeded).
     let mut rng = ChaCha8Rng::seed_from_u64(2023);
@@ -52,7 +55,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             |e: &cv2x_crsu_correct::RsuCalibration| e.std_error.map_or("nominal".to_owned(), |s| format!("{s:.3}"));
         println!(
             "{:>4} {:>6.2} {:>7.3} ± {:<5} {:>7.3} ± {:<5}",
-            ls.rsu.0,
+            ls.rsu,
             true_gamma(ls.rsu),
             ls.gamma,
             se(ls),
@@ -62,6 +65,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
 
     let set = calibration.apply(&mut deployment)?;
-    println!("\napplied to {set} RSUs; RSU 9 keeps γ = {}", deployment.path_loss(RsuId(9)).exponent());
+    println!("\napplied to {set} RSUs; RSU 9 keeps γ = {}", deployment.path_loss(RsuId::from(9)).exponent());
     Ok(())
 }

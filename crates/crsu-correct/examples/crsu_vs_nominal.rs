@@ -22,7 +22,7 @@ use std::collections::BTreeMap;
 
 use cv2x_crsu_correct::{CalibrationConfig, Calibrator, FitMethod};
 use cv2x_metrics::metrics_of_positions;
-use cv2x_rss_model::{Deployment, MacAddress, Position, Snapshot};
+use cv2x_rss_model::{Deployment, Position, Snapshot, VehicleId};
 use cv2x_scenario::{Scenario, Simulation, preset_names, simulate};
 use cv2x_sdp_coarse::{SdpConfig, SdpEstimator};
 
@@ -81,10 +81,10 @@ fn row(
             corrected_g.push(calibrated.path_loss(t.rsu).exponent());
             eq21_g.push(paper.gamma(t.rsu).unwrap_or(f64::NAN));
         }
-        let truth: BTreeMap<(MacAddress, u64), Position> =
-            sim.truth.iter().map(|t| ((t.mac, t.time_s.to_bits()), t.position)).collect();
+        let truth: BTreeMap<(VehicleId, u64), Position> =
+            sim.truth.iter().map(|t| ((t.vehicle, t.time_s.to_bits()), t.position)).collect();
         for s in sim.snapshots.iter().filter(|s| s.is_locatable()) {
-            let Some(&p) = truth.get(&(s.mac, s.time_s.to_bits())) else { continue };
+            let Some(&p) = truth.get(&(s.vehicle, s.time_s.to_bits())) else { continue };
             nominal.add(sdp, &sim.nominal_deployment, s, p);
             corrected.add(sdp, &calibrated, s, p);
             oracle.add(sdp, &sim.true_deployment, s, p);

@@ -239,7 +239,7 @@ impl fmt::Display for Calibration {
             writeln!(
                 f,
                 "{:>6} {:>7.3} {:>7} {:>8} {:>9.2} {:>7} {:>7} {:>5} {:>7}  {}",
-                e.rsu.0,
+                e.rsu,
                 e.gamma,
                 opt(e.std_error, 3),
                 opt(e.link_std_error, 3),
@@ -276,16 +276,16 @@ impl fmt::Display for Calibration {
 /// // Three RSUs; the true exponent around RSU 0 is 3.2, the nominal one 2.5.
 /// let nominal = LogDistance::new(-40.0, 2.5, 1.0, 2.0)?;
 /// let rsus = [(0, 0.0, 0.0), (1, 60.0, 0.0), (2, 0.0, 150.0)]
-///     .map(|(id, x, y)| Rsu { id: RsuId(id), position: Position::new(x, y) });
+///     .map(|(id, x, y)| Rsu { id: RsuId::from(id), position: Position::new(x, y) });
 /// let deployment = Deployment::new(rsus, nominal)?;
 /// let truth = nominal.with_exponent(3.2)?;
 /// let beacons: Vec<Beacon> = [(1, 60.0), (2, 150.0)]
-///     .map(|(l, d)| Beacon { receiver: RsuId(0), sender: RsuId(l), time_s: 0.0, rssi_dbm: truth.mean_rssi_dbm(d) })
+///     .map(|(l, d)| Beacon { receiver: RsuId::from(0), sender: RsuId::from(l), time_s: 0.0, rssi_dbm: truth.mean_rssi_dbm(d) })
 ///     .to_vec();
 ///
 /// let calibration = Calibrator::new(CalibrationConfig::default())?.calibrate(&deployment, &beacons);
-/// assert!((calibration.gamma(RsuId(0)).unwrap() - 3.2).abs() < 1e-9);
-/// assert!(calibration.get(RsuId(1)).unwrap().is_fallback()); // RSU 1 heard nothing
+/// assert!((calibration.gamma(RsuId::from(0)).unwrap() - 3.2).abs() < 1e-9);
+/// assert!(calibration.get(RsuId::from(1)).unwrap().is_fallback()); // RSU 1 heard nothing
 ///
 /// // Jointly fitted P0 (the two distances differ by a factor 2.5, 0.2 decades of spread).
 /// let joint = Calibrator::new(CalibrationConfig { p0: P0Mode::FitJointly, ..Default::default() })?;

@@ -330,7 +330,7 @@ mod tests {
     use approx::assert_relative_eq;
 
     fn sample(sender: u32, d: f64, rssi: f64) -> Sample {
-        Sample { sender: RsuId(sender), x: 10.0 * d.log10(), rssi, p0: -40.0 }
+        Sample { sender: RsuId::from(sender), x: 10.0 * d.log10(), rssi, p0: -40.0 }
     }
 
     /// Samples sorted by (sender, rssi), as the caller guarantees.

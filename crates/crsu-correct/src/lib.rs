@@ -23,7 +23,7 @@
 //! // Four RSUs on the corners of a 60 m × 16 m block; nominal γ = 2.5.
 //! let nominal = LogDistance::new(-40.0, 2.5, LogDistance::D0_M, 2.0)?;
 //! let rsus = [(0, 0.0, 0.0), (1, 60.0, 0.0), (2, 0.0, 16.0), (3, 60.0, 16.0)]
-//!     .map(|(id, x, y)| Rsu { id: RsuId(id), position: Position::new(x, y) });
+//!     .map(|(id, x, y)| Rsu { id: RsuId::from(id), position: Position::new(x, y) });
 //! let mut deployment = Deployment::new(rsus, nominal)?;
 //!
 //! // RSU 0 sits in a more obstructed spot (γ = 3.4) and hears the three others;
@@ -31,24 +31,24 @@
 //! let truth = nominal.with_exponent(3.4)?;
 //! let beacons: Vec<Beacon> = (1..4)
 //!     .map(|l| {
-//!         let d = nalgebra::distance(&deployment.rsu(RsuId(0)).unwrap().position,
-//!                                    &deployment.rsu(RsuId(l)).unwrap().position);
-//!         Beacon { receiver: RsuId(0), sender: RsuId(l), time_s: 0.0, rssi_dbm: truth.mean_rssi_dbm(d) }
+//!         let d = nalgebra::distance(&deployment.rsu(RsuId::from(0)).unwrap().position,
+//!                                    &deployment.rsu(RsuId::from(l)).unwrap().position);
+//!         Beacon { receiver: RsuId::from(0), sender: RsuId::from(l), time_s: 0.0, rssi_dbm: truth.mean_rssi_dbm(d) }
 //!     })
 //!     .collect();
 //!
 //! let calibration = calibrate(&deployment, &beacons);
-//! let rsu0 = calibration.get(RsuId(0)).unwrap();
+//! let rsu0 = calibration.get(RsuId::from(0)).unwrap();
 //! assert!((rsu0.gamma - 3.4).abs() < 1e-9);
 //! assert_eq!(rsu0.anchors_used(), 3);
 //!
 //! // RSUs 1–3 heard nothing: they keep the nominal γ and are flagged.
-//! assert!(calibration.get(RsuId(1)).unwrap().flags.contains(CalibrationFlags::NOMINAL_GAMMA));
-//! assert_eq!(calibration.estimate_flags([RsuId(0), RsuId(1)]), EstimateFlags::NOMINAL_GAMMA);
+//! assert!(calibration.get(RsuId::from(1)).unwrap().flags.contains(CalibrationFlags::NOMINAL_GAMMA));
+//! assert_eq!(calibration.estimate_flags([RsuId::from(0), RsuId::from(1)]), EstimateFlags::NOMINAL_GAMMA);
 //!
 //! assert_eq!(calibration.apply(&mut deployment)?, 1);
-//! assert!((deployment.path_loss(RsuId(0)).exponent() - 3.4).abs() < 1e-9);
-//! assert_eq!(deployment.path_loss(RsuId(1)), &nominal);
+//! assert!((deployment.path_loss(RsuId::from(0)).exponent() - 3.4).abs() < 1e-9);
+//! assert_eq!(deployment.path_loss(RsuId::from(1)), &nominal);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!

@@ -69,7 +69,7 @@ impl PositionEstimator for CoarseStage {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cv2x_rss_model::{LogDistance, MacAddress, Observation, Position};
+    use cv2x_rss_model::{LogDistance, Observation, Position, VehicleId};
 
     pub(crate) fn epoch(n: u32) -> Epoch {
         let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
@@ -78,10 +78,10 @@ mod tests {
             .map(|i| {
                 let rsu_position = Position::new(30.0 * f64::from(i), if i % 2 == 0 { 0.0 } else { 16.0 });
                 let rssi_dbm = model.mean_rssi_dbm(nalgebra::distance(&truth, &rsu_position));
-                Observation { rsu: RsuId(i), rsu_position, rssi_dbm, path_loss: model }
+                Observation { rsu: RsuId::from(i), rsu_position, rssi_dbm, path_loss: model }
             })
             .collect();
-        Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations }
+        Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations }
     }
 
     #[test]
@@ -118,9 +118,9 @@ mod tests {
 
     #[test]
     fn fixes_using_an_uncorrected_rsu_are_flagged() {
-        let flagged = CoarseStage::new(SdpConfig::default(), Fallback::PredictOnly, [RsuId(2)].into()).unwrap();
+        let flagged = CoarseStage::new(SdpConfig::default(), Fallback::PredictOnly, [RsuId::from(2)].into()).unwrap();
         assert!(flagged.estimate(&epoch(3)).unwrap().flags.contains(EstimateFlags::NOMINAL_GAMMA));
-        let clean = CoarseStage::new(SdpConfig::default(), Fallback::PredictOnly, [RsuId(7)].into()).unwrap();
+        let clean = CoarseStage::new(SdpConfig::default(), Fallback::PredictOnly, [RsuId::from(7)].into()).unwrap();
         assert!(!clean.estimate(&epoch(3)).unwrap().flags.contains(EstimateFlags::NOMINAL_GAMMA));
     }
 }

@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 
-use cv2x_rss_model::{Deployment, Localization, MacAddress, Plausibility, Snapshot, Tracker};
+use cv2x_rss_model::{Deployment, Localization, Plausibility, Snapshot, Tracker, VehicleId};
 
 use crate::error::{Error, Result};
 use crate::stream::{TrackRow, step_snapshot};
@@ -61,9 +61,9 @@ where
     T::Error: Into<Error>,
     F: Fn() -> Result<T> + Sync,
 {
-    let mut by_vehicle: BTreeMap<MacAddress, Vec<&Snapshot>> = BTreeMap::new();
+    let mut by_vehicle: BTreeMap<VehicleId, Vec<&Snapshot>> = BTreeMap::new();
     for s in snapshots {
-        by_vehicle.entry(s.mac).or_default().push(s);
+        by_vehicle.entry(s.vehicle).or_default().push(s);
     }
     let one = |snaps: &Vec<&Snapshot>| -> Result<Localization> {
         let mut tracker = make()?;

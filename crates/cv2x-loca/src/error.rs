@@ -29,10 +29,10 @@ pub enum Error {
     #[error(transparent)]
     Baseline(#[from] cv2x_baselines::Error),
     /// A stream of snapshots was not in (vehicle, time) order.
-    #[error("snapshots out of (vehicle, time) order at {mac}, t = {time_s} s")]
+    #[error("snapshots out of (vehicle, time) order at {vehicle}, t = {time_s} s")]
     Unsorted {
         /// The vehicle of the snapshot out of order.
-        mac: cv2x_rss_model::MacAddress,
+        vehicle: cv2x_rss_model::VehicleId,
         /// Its time (s).
         time_s: f64,
     },

@@ -420,11 +420,11 @@ mod tests {
     fn beacon_pairs_are_the_rssi_at_the_rsu_to_rsu_distance() {
         let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
         let rsus = [(0, 0.0, 0.0), (1, 30.0, 40.0), (2, 30.0, 40.0)]
-            .map(|(i, x, y)| Rsu { id: RsuId(i), position: Position::new(x, y) });
+            .map(|(i, x, y)| Rsu { id: RsuId::from(i), position: Position::new(x, y) });
         let d = Deployment::new(rsus, model).unwrap();
         let beacon = |receiver: u32, sender: u32, rssi_dbm: f64| Beacon {
-            receiver: RsuId(receiver),
-            sender: RsuId(sender),
+            receiver: RsuId::from(receiver),
+            sender: RsuId::from(sender),
             time_s: 0.0,
             rssi_dbm,
         };

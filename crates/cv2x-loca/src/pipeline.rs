@@ -102,11 +102,11 @@ impl Tracker for PipelineTracker {
 /// # Examples
 /// ```
 /// use cv2x_loca::{Pipeline, PipelineConfig};
-/// use cv2x_loca::model::{Deployment, LogDistance, MacAddress, MethodId, Position, Reading, Rsu, RsuId, Snapshot};
+/// use cv2x_loca::model::{Deployment, LogDistance, VehicleId, MethodId, Position, Reading, Rsu, RsuId, Snapshot};
 ///
 /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
 /// let rsus: Vec<Rsu> = (0..6)
-///     .map(|i| Rsu { id: RsuId(i), position: Position::new(60.0 * f64::from(i / 2), if i % 2 == 0 { -1.0 } else { 15.0 }) })
+///     .map(|i| Rsu { id: RsuId::from(i), position: Position::new(60.0 * f64::from(i / 2), if i % 2 == 0 { -1.0 } else { 15.0 }) })
 ///     .collect();
 /// let deployment = Deployment::new(rsus.clone(), model)?;
 ///
@@ -119,7 +119,7 @@ impl Tracker for PipelineTracker {
 ///             .iter()
 ///             .map(|r| Reading { rsu: r.id, rssi_dbm: model.mean_rssi_dbm((truth - r.position).norm()) })
 ///             .collect();
-///         Snapshot { mac: MacAddress::simulated(1), time_s: t, readings }
+///         Snapshot { vehicle: VehicleId::simulated(1), time_s: t, readings }
 ///     })
 ///     .collect();
 ///
@@ -237,16 +237,16 @@ mod tests {
     fn only_rsus_left_with_the_nominal_exponent_are_nominal() {
         let model = cv2x_rss_model::LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
         let rsus = (0..3).map(|i| cv2x_rss_model::Rsu {
-            id: RsuId(i),
+            id: RsuId::from(i),
             position: cv2x_rss_model::Position::new(60.0 * f64::from(i), 0.0),
         });
         let mut d = Deployment::new(rsus, model).unwrap();
         // RSU 0's row of the RSU table gives its own γ; RSU 1 only its own P0.
-        d.set_path_loss(RsuId(0), model.with_exponent(3.5).unwrap()).unwrap();
-        d.set_path_loss(RsuId(1), model.with_p0_dbm(-42.0).unwrap()).unwrap();
+        d.set_path_loss(RsuId::from(0), model.with_exponent(3.5).unwrap()).unwrap();
+        d.set_path_loss(RsuId::from(1), model.with_p0_dbm(-42.0).unwrap()).unwrap();
         // No beacons: no RSU has an anchor, every one falls back.
         let corrected = Pipeline::new(PipelineConfig::tuned()).unwrap().correct(&d, &[]).unwrap();
-        assert_eq!(corrected.nominal_rsus(), [RsuId(1), RsuId(2)].into_iter().collect());
+        assert_eq!(corrected.nominal_rsus(), [RsuId::from(1), RsuId::from(2)].into_iter().collect());
         // Without stage 3 nothing was corrected, so nothing is flagged.
         let off = Pipeline::new(PipelineConfig::tuned().with_stages(false, true)).unwrap().correct(&d, &[]).unwrap();
         assert!(off.nominal_rsus().is_empty());
@@ -255,7 +255,7 @@ mod tests {
     fn deployment() -> Deployment {
         let model = cv2x_rss_model::LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
         Deployment::new(
-            [cv2x_rss_model::Rsu { id: RsuId(0), position: cv2x_rss_model::Position::new(0.0, 0.0) }],
+            [cv2x_rss_model::Rsu { id: RsuId::from(0), position: cv2x_rss_model::Position::new(0.0, 0.0) }],
             model,
         )
         .unwrap()

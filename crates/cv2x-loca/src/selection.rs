@@ -75,11 +75,12 @@ impl ReadingSelection {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cv2x_rss_model::{MacAddress, Reading, RsuId};
+    use cv2x_rss_model::{Reading, RsuId, VehicleId};
 
     fn snapshot(rssi: &[f64]) -> Snapshot {
-        let readings = rssi.iter().enumerate().map(|(i, &r)| Reading { rsu: RsuId(i as u32), rssi_dbm: r }).collect();
-        Snapshot { mac: MacAddress::simulated(1), time_s: 0.0, readings }
+        let readings =
+            rssi.iter().enumerate().map(|(i, &r)| Reading { rsu: RsuId::from(i as u32), rssi_dbm: r }).collect();
+        Snapshot { vehicle: VehicleId::simulated(1), time_s: 0.0, readings }
     }
 
     #[test]
@@ -88,7 +89,7 @@ mod tests {
         let mut s = snapshot(&[-70.0, -100.0, -60.0, -80.0, -60.0]);
         assert_eq!(sel.apply(&mut s), (1, 2));
         // -60 (RSU 2) and -60 (RSU 4) are the strongest; RSU order kept.
-        assert_eq!(s.readings.iter().map(|r| r.rsu.0).collect::<Vec<_>>(), [2, 4]);
+        assert_eq!(s.readings.iter().map(|r| r.rsu.as_number().unwrap()).collect::<Vec<_>>(), [2, 4]);
         let mut few = snapshot(&[-70.0, -60.0]);
         assert_eq!(sel.apply(&mut few), (0, 0));
         assert_eq!(few.readings.len(), 2);

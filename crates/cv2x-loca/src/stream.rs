@@ -10,7 +10,7 @@
 //! log, in the same order, whatever the batch size or the thread count.
 
 use cv2x_rss_model::{
-    CoarseStatus, Deployment, MacAddress, Plausibility, SkipReason, Skipped, Snapshot, TrackPoint, Tracker,
+    CoarseStatus, Deployment, Plausibility, SkipReason, Skipped, Snapshot, TrackPoint, Tracker, VehicleId,
 };
 
 use crate::error::{Error, Result};
@@ -27,10 +27,10 @@ pub enum TrackRow {
 
 impl TrackRow {
     /// The vehicle.
-    pub fn mac(&self) -> MacAddress {
+    pub fn vehicle(&self) -> VehicleId {
         match self {
-            TrackRow::Point(p) => p.mac,
-            TrackRow::Skipped(s) => s.mac,
+            TrackRow::Point(p) => p.vehicle,
+            TrackRow::Skipped(s) => s.vehicle,
         }
     }
 }
@@ -62,7 +62,7 @@ where
             };
             let coarse = tracker.last_coarse();
             TrackRow::Point(TrackPoint {
-                mac: s.mac,
+                vehicle: s.vehicle,
                 coarse: coarse.map(|c| c.position),
                 coarse_status: CoarseStatus::of(coarse),
                 estimate,
@@ -72,7 +72,7 @@ where
         Err(e) => {
             let e: Error = e.into();
             let reason = if epoch.is_locatable() { e.skip_reason() } else { SkipReason::NotLocatable };
-            TrackRow::Skipped(Skipped { mac: s.mac, time_s: s.time_s, reason, detail: e.to_string() })
+            TrackRow::Skipped(Skipped { vehicle: s.vehicle, time_s: s.time_s, reason, detail: e.to_string() })
         }
     })
 }
@@ -88,9 +88,9 @@ pub struct Streamer<'p> {
     batch: Vec<Snapshot>,
     batch_size: usize,
     /// The tracker of the last vehicle of the previous batch, which may continue.
-    carried: Option<(MacAddress, MethodTracker)>,
+    carried: Option<(VehicleId, MethodTracker)>,
     /// The (vehicle, time) of the last snapshot pushed, to check the order.
-    last: Option<(MacAddress, f64)>,
+    last: Option<(VehicleId, f64)>,
 }
 
 impl<'p> Streamer<'p> {
@@ -106,12 +106,12 @@ impl<'p> Streamer<'p> {
     /// A snapshot out of (vehicle, time) order ([`Error::Unsorted`]), one naming an
     /// unknown RSU, or `sink`'s error.
     pub fn push(&mut self, s: Snapshot, sink: &mut impl FnMut(TrackRow) -> Result<()>) -> Result<()> {
-        if let Some((mac, time_s)) = self.last
-            && (s.mac < mac || (s.mac == mac && s.time_s < time_s))
+        if let Some((vehicle, time_s)) = self.last
+            && (s.vehicle < vehicle || (s.vehicle == vehicle && s.time_s < time_s))
         {
-            return Err(Error::Unsorted { mac: s.mac, time_s: s.time_s });
+            return Err(Error::Unsorted { vehicle: s.vehicle, time_s: s.time_s });
         }
-        self.last = Some((s.mac, s.time_s));
+        self.last = Some((s.vehicle, s.time_s));
         self.batch.push(s);
         if self.batch.len() >= self.batch_size { self.flush(sink) } else { Ok(()) }
     }
@@ -131,10 +131,10 @@ impl<'p> Streamer<'p> {
         let mut runs: Vec<(MethodTracker, &[Snapshot])> = Vec::new();
         let mut start = 0;
         while start < batch.len() {
-            let mac = batch[start].mac;
-            let len = batch[start..].iter().take_while(|s| s.mac == mac).count();
+            let vehicle = batch[start].vehicle;
+            let len = batch[start..].iter().take_while(|s| s.vehicle == vehicle).count();
             let tracker = match self.carried.take() {
-                Some((m, t)) if m == mac => t,
+                Some((m, t)) if m == vehicle => t,
                 _ => self.prepared.tracker()?,
             };
             runs.push((tracker, &batch[start..start + len]));
@@ -159,11 +159,11 @@ impl<'p> Streamer<'p> {
         let mut last_tracker = None;
         for run in done {
             let (tracker, rows) = run?;
-            let mac = rows.first().map(TrackRow::mac);
+            let vehicle = rows.first().map(TrackRow::vehicle);
             for row in rows {
                 sink(row)?;
             }
-            last_tracker = mac.map(|m| (m, tracker));
+            last_tracker = vehicle.map(|m| (m, tracker));
         }
         self.carried = last_tracker;
         self.batch = batch;

@@ -31,7 +31,7 @@ fn streaming_equals_the_whole_log_for_any_batch_size() {
     let sim = simulate(&scenario, 3).unwrap();
     // The matcher's order: by vehicle, then time.
     let mut snapshots = sim.snapshots.clone();
-    snapshots.sort_by(|a, b| a.mac.cmp(&b.mac).then(a.time_s.total_cmp(&b.time_s)));
+    snapshots.sort_by(|a, b| a.vehicle.cmp(&b.vehicle).then(a.time_s.total_cmp(&b.time_s)));
     let context = MethodContext {
         nominal: sim.nominal_deployment.clone(),
         beacons: Arc::new(sim.beacons.clone()),

@@ -45,7 +45,7 @@ pub(crate) fn corrected_time(r: &Rec, shift: &BTreeMap<u32, f64>) -> f64 {
 /// the mean of the samples (summed in stream order, which does not depend on the input
 /// order), rounded to the microsecond; RSUs without a sample, or with an estimate of
 /// zero, are not corrected and not listed.
-pub(crate) fn estimate_clock_offsets(sorted: &Sorted, tolerance_s: f64) -> Result<Vec<ClockOffset>> {
+pub(crate) fn estimate_clock_offsets(sorted: &Sorted, ids: &[RsuId], tolerance_s: f64) -> Result<Vec<ClockOffset>> {
     let mut merged = sorted.merge()?;
     let mut acc: BTreeMap<u32, (f64, u64)> = BTreeMap::new();
     let mut windows = Windower::new(tolerance_s);
@@ -83,7 +83,11 @@ pub(crate) fn estimate_clock_offsets(sorted: &Sorted, tolerance_s: f64) -> Resul
     #[allow(clippy::cast_precision_loss)]
     Ok(acc
         .into_iter()
-        .map(|(rsu, (sum, n))| ClockOffset { rsu: RsuId(rsu), offset_s: round_us(sum / n as f64), pairs: n })
+        .map(|(rsu, (sum, n))| ClockOffset {
+            rsu: ids.get(rsu as usize).copied().unwrap_or_else(|| RsuId::from(rsu)),
+            offset_s: round_us(sum / n as f64),
+            pairs: n,
+        })
         .filter(|o| o.offset_s.to_bits() != 0.0f64.to_bits())
         .collect())
 }

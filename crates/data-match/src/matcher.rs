@@ -68,7 +68,7 @@ use std::path::{Path, PathBuf};
 
 use cv2x_formats::time::{MAX_PLAUSIBLE_SECONDS, TimeUnit};
 use cv2x_formats::{FieldError, FieldErrorKind, LogFields, LogKind, LogReader, LogRow, RsuTable};
-use cv2x_rss_model::{Beacon, MacAddress, Reading, RsuId, Snapshot, param};
+use cv2x_rss_model::{Beacon, Reading, RsuId, Snapshot, param};
 
 pub use cv2x_formats::{MatchedSnapshot, Sources};
 
@@ -199,7 +199,7 @@ pub struct Finished {
 /// ```
 pub struct Matcher {
     config: MatchConfig,
-    ids: Vec<u32>,
+    ids: Vec<RsuId>,
     sorter: Sorter,
     files: Vec<FileReport>,
     log: RejectionLog,
@@ -295,13 +295,13 @@ impl Matcher {
     /// Parses and checks a beacon record, in the order of [`RejectReason`].
     fn beacon(&self, f: &LogFields<'_>) -> std::result::Result<Beacon, (RejectReason, String)> {
         let time_s = f.timestamp_in(self.config.time_unit).map_err(rejection)?;
-        let receiver = self.known(f.receiver(), "receiver")?;
-        let sender = self.known(f.sender(), "sender")?;
+        let (_, receiver) = self.known(f.receiver(), "receiver")?;
+        let (_, sender) = self.known(f.sender(), "sender")?;
         if receiver == sender {
             return Err((RejectReason::SelfBeacon, format!("receiver = sender = {receiver}")));
         }
         let rssi_dbm = self.rssi(f.rssi())?;
-        Ok(Beacon { receiver: RsuId(receiver), sender: RsuId(sender), time_s, rssi_dbm })
+        Ok(Beacon { receiver, sender, time_s, rssi_dbm })
     }
 
     /// Adds a log file of the given kind, opened from `path`.
@@ -339,7 +339,15 @@ impl Matcher {
         let mut units = UnitCheck::default();
         while let Some(row) = log.next_row()? {
             let Some((line, rec)) = counted(row, &mut self.files[file], path)? else { continue };
-            match rec.map_err(rejection).and_then(|f| self.reading(&f, code, origin(file, line))) {
+            let parsed = rec.map_err(rejection).and_then(|f| self.reading(&f, code, origin(file, line)));
+            let parsed = match parsed {
+                Ok(None) => {
+                    return Err(Error::TooLarge { path: path.to_owned(), what: "number of distinct vehicle tokens" });
+                }
+                Ok(Some(r)) => Ok(r),
+                Err(e) => Err(e),
+            };
+            match parsed {
                 Ok(r) if units.implausible(r.time_s(), line) => {
                     let detail = self.implausible_detail(r.time_s());
                     self.log.reject(&mut self.files[file], line, RejectReason::UnparsableTimestamp, detail)?;
@@ -351,13 +359,19 @@ impl Matcher {
         self.check_units(&units, path)
     }
 
-    /// Parses and checks a vehicle- or RSU-log record, in the order of [`RejectReason`].
-    fn reading(&self, f: &LogFields<'_>, code: u64, origin: u64) -> std::result::Result<Rec, (RejectReason, String)> {
-        let mac = f.mac().map_err(rejection)?;
+    /// Parses and checks a vehicle- or RSU-log record, in the order of [`RejectReason`];
+    /// `Ok(None)` past 2³² distinct vehicle tokens.
+    fn reading(
+        &mut self,
+        f: &LogFields<'_>,
+        code: u64,
+        origin: u64,
+    ) -> std::result::Result<Option<Rec>, (RejectReason, String)> {
+        let vehicle = f.vehicle().map_err(rejection)?;
         let time = f.timestamp_in(self.config.time_unit).map_err(rejection)?;
-        let rsu = self.known(f.rsu(), "rsu")?;
+        let (rsu, _) = self.known(f.rsu(), "rsu")?;
         let rssi = self.rssi(f.rssi())?;
-        Ok(Rec::new(code, mac.0, time, rsu, rssi, origin))
+        Ok(self.sorter.vehicle_code(vehicle).map(|v| Rec::new(code, v, time, rsu, rssi, origin)))
     }
 
     /// Why a time that cannot be seconds is rejected, with the likely unit.
@@ -399,17 +413,25 @@ impl Matcher {
         })
     }
 
-    /// An RSU id field that parsed, if the RSU is in the table.
+    /// An RSU id field that parsed, if the RSU is in the table: its index in the table's
+    /// sorted ids (the record's compact, order-preserving code) and the id.
     fn known(
         &self,
-        id: std::result::Result<u32, FieldError>,
+        id: std::result::Result<RsuId, FieldError>,
         name: &str,
-    ) -> std::result::Result<u32, (RejectReason, String)> {
+    ) -> std::result::Result<(u32, RsuId), (RejectReason, String)> {
         let id = id.map_err(rejection)?;
-        if self.ids.binary_search(&id).is_err() {
-            return Err((RejectReason::UnknownRsu, format!("{name} = {id} is not in the RSU table")));
+        match self.ids.binary_search(&id) {
+            // The table has at most as many RSUs as `u32` (its ids were numbers before).
+            Ok(index) => Ok((u32::try_from(index).unwrap_or(u32::MAX), id)),
+            Err(_) => Err((RejectReason::UnknownRsu, format!("{name} = {id} is not in the RSU table"))),
         }
-        Ok(id)
+    }
+
+    /// The id of the RSU at `index` of the table's sorted ids.
+    fn rsu_at(&self, index: u32) -> RsuId {
+        // Indices come from `known`; the fallback is unreachable.
+        self.ids.get(index as usize).copied().unwrap_or_else(|| RsuId::from(index))
     }
 
     /// An RSSI field that parsed, if it is within the accepted range.
@@ -432,7 +454,7 @@ impl Matcher {
         let mut stats = Stats::default();
         let sorted = std::mem::replace(&mut self.sorter, Sorter::new(1, PathBuf::new())).finish();
         let offsets = if self.config.correct_rsu_clocks {
-            estimate_clock_offsets(&sorted, self.config.tolerance_s)?
+            estimate_clock_offsets(&sorted, &self.ids, self.config.tolerance_s)?
         } else {
             Vec::new()
         };
@@ -486,7 +508,12 @@ impl Matcher {
         stats: &mut Stats,
     ) -> Result<()> {
         let mut merged = sorted.merge()?;
-        let shift: BTreeMap<u32, f64> = offsets.iter().map(|o| (o.rsu.0, o.offset_s)).collect();
+        let shift: BTreeMap<u32, f64> = offsets
+            .iter()
+            .filter_map(|o| {
+                self.ids.binary_search(&o.rsu).ok().map(|i| (u32::try_from(i).unwrap_or(u32::MAX), o.offset_s))
+            })
+            .collect();
         // Corrected times move by at most this much, so a record can be released from
         // the reorder heap once the raw stream is this far past it (plus 1 ms of slack
         // for the microsecond rounding).
@@ -507,14 +534,14 @@ impl Matcher {
                 self.log.reject(&mut self.files[file], origin_line(r.origin), RejectReason::ExactDuplicate, detail)?;
                 continue;
             }
-            if prev.is_some_and(|p| p.mac != r.mac) {
+            if prev.is_some_and(|p| p.vehicle != r.vehicle) {
                 while let Some((k, q)) = pending.pop_front() {
-                    windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
+                    windows.push(q, key_f64(k), &mut |w| self.emit(w, sorted, sink, stats))?;
                 }
             }
             prev = Some(r);
             if shift.is_empty() {
-                windows.push(r, r.time_s(), &mut |w| self.emit(w, sink, stats))?;
+                windows.push(r, r.time_s(), &mut |w| self.emit(w, sorted, sink, stats))?;
                 continue;
             }
             // Insert in order, searching from the back (the input is nearly sorted).
@@ -527,20 +554,21 @@ impl Matcher {
             let release = r.time_s() - horizon;
             while pending.front().is_some_and(|(k, _)| key_f64(*k) < release) {
                 if let Some((k, q)) = pending.pop_front() {
-                    windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
+                    windows.push(q, key_f64(k), &mut |w| self.emit(w, sorted, sink, stats))?;
                 }
             }
         }
         while let Some((k, q)) = pending.pop_front() {
-            windows.push(q, key_f64(k), &mut |w| self.emit(w, sink, stats))?;
+            windows.push(q, key_f64(k), &mut |w| self.emit(w, sorted, sink, stats))?;
         }
-        windows.finish(&mut |w| self.emit(w, sink, stats))
+        windows.finish(&mut |w| self.emit(w, sorted, sink, stats))
     }
 
     /// Merges a closed window into a snapshot and passes it on.
     fn emit(
         &mut self,
         w: &mut Window,
+        sorted: &Sorted,
         sink: &mut impl FnMut(MatchedSnapshot) -> Result<()>,
         stats: &mut Stats,
     ) -> Result<()> {
@@ -585,11 +613,11 @@ impl Matcher {
                     self.files[origin_file(r.origin)].paired += 1;
                 }
             }
-            readings.push(Reading { rsu: RsuId(rsu), rssi_dbm: value });
+            readings.push(Reading { rsu: self.rsu_at(rsu), rssi_dbm: value });
             sources.push(src);
         }
         let snapshot = Snapshot {
-            mac: MacAddress(items.first().map(|(r, _)| r.mac_bytes()).unwrap_or_default()),
+            vehicle: sorted.vehicle(items.first().map_or(0, |(r, _)| r.vehicle)),
             time_s: w.instant.unwrap_or(w.start),
             readings,
         };
@@ -679,7 +707,7 @@ fn check_line(line: u64, path: &str) -> Result<()> {
 fn rejection(e: FieldError) -> (RejectReason, String) {
     let reason = match e.kind {
         FieldErrorKind::MalformedLine => RejectReason::MalformedLine,
-        FieldErrorKind::Mac => RejectReason::UnparsableMac,
+        FieldErrorKind::VehicleId => RejectReason::UnparsableVehicleId,
         FieldErrorKind::Timestamp => RejectReason::UnparsableTimestamp,
         FieldErrorKind::RsuId => RejectReason::UnparsableRsuId,
         FieldErrorKind::NonFiniteRssi => RejectReason::NonFiniteRssi,

@@ -31,7 +31,7 @@ pub enum RejectReason {
     /// The line does not have as many fields as the header.
     MalformedLine,
     /// The `mac` field is not six hex octets separated by `:` or `-`.
-    UnparsableMac,
+    UnparsableVehicleId,
     /// The `timestamp` field is neither finite seconds nor ISO-8601 with a time zone.
     UnparsableTimestamp,
     /// An RSU id field (`rsu`, `receiver`, `sender`) is not an unsigned 32-bit integer.
@@ -55,7 +55,7 @@ impl RejectReason {
     /// Every reason, in check order.
     pub const ALL: [RejectReason; 10] = [
         RejectReason::MalformedLine,
-        RejectReason::UnparsableMac,
+        RejectReason::UnparsableVehicleId,
         RejectReason::UnparsableTimestamp,
         RejectReason::UnparsableRsuId,
         RejectReason::UnknownRsu,
@@ -70,7 +70,7 @@ impl RejectReason {
     pub fn label(self) -> &'static str {
         match self {
             RejectReason::MalformedLine => "malformed line",
-            RejectReason::UnparsableMac => "unparsable MAC",
+            RejectReason::UnparsableVehicleId => "unparsable vehicle id",
             RejectReason::UnparsableTimestamp => "unparsable timestamp",
             RejectReason::UnparsableRsuId => "unparsable RSU id",
             RejectReason::UnknownRsu => "unknown RSU",

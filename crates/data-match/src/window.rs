@@ -7,7 +7,8 @@ use crate::sort::{KIND_VEHICLE, Rec};
 /// A window being filled (see the module documentation).
 #[derive(Default)]
 pub(crate) struct Window {
-    pub(crate) mac: u64,
+    /// The vehicle code ([`Rec::vehicle`]).
+    pub(crate) vehicle: u64,
     pub(crate) start: f64,
     pub(crate) end: f64,
     /// The earliest vehicle-log time in the window.
@@ -16,7 +17,7 @@ pub(crate) struct Window {
     pub(crate) items: Vec<(Rec, f64)>,
 }
 
-/// Forms windows from records fed in (MAC, time) order.
+/// Forms windows from records fed in (vehicle, time) order.
 pub(crate) struct Windower {
     tolerance_s: f64,
     open: bool,
@@ -31,7 +32,7 @@ impl Windower {
     /// Adds record `r`, matched at time `t`; `close` gets each window as it closes.
     pub(crate) fn push(&mut self, r: Rec, t: f64, close: &mut impl FnMut(&mut Window) -> Result<()>) -> Result<()> {
         let w = &mut self.w;
-        if self.open && w.mac == r.mac && t <= w.end {
+        if self.open && w.vehicle == r.vehicle && t <= w.end {
             if r.kind() == KIND_VEHICLE && w.instant.is_none() {
                 w.instant = Some(t);
                 w.end = t + self.tolerance_s;
@@ -43,7 +44,7 @@ impl Windower {
             close(w)?;
         }
         self.open = true;
-        w.mac = r.mac;
+        w.vehicle = r.vehicle;
         w.start = t;
         w.end = t + self.tolerance_s;
         w.instant = (r.kind() == KIND_VEHICLE).then_some(t);

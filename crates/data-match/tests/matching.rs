@@ -8,7 +8,7 @@ use cv2x_data_match::{
     Error, LogKind, MatchConfig, MatchedSnapshot, Matcher, RejectReason, Report, RsuTable, SnapshotWriter, Sources,
 };
 use cv2x_formats::Error as F;
-use cv2x_rss_model::{MacAddress, RsuId};
+use cv2x_rss_model::{RsuId, VehicleId};
 
 const V1: &str = "02:00:00:00:00:01";
 const V2: &str = "02:00:00:00:00:02";
@@ -52,7 +52,9 @@ fn rsu_log(rows: &[(u32, &str, &str, &str)]) -> String {
 fn summary(snaps: &[MatchedSnapshot]) -> Vec<(f64, Vec<(u32, f64)>)> {
     snaps
         .iter()
-        .map(|s| (s.snapshot.time_s, s.snapshot.readings.iter().map(|r| (r.rsu.0, r.rssi_dbm)).collect()))
+        .map(|s| {
+            (s.snapshot.time_s, s.snapshot.readings.iter().map(|r| (r.rsu.as_number().unwrap(), r.rssi_dbm)).collect())
+        })
         .collect()
 }
 
@@ -138,7 +140,7 @@ fn rsu_clock_offsets_are_estimated_and_give_rsu_only_instants_the_vehicle_time()
     let times: Vec<f64> = snaps.iter().map(|s| s.snapshot.time_s).collect();
     assert_eq!(times, vec![0.0, 0.1, 0.2, 0.3]);
     assert_eq!(report.rsu_clock_offsets.len(), 1);
-    assert_eq!(report.rsu_clock_offsets[0].rsu, RsuId(1));
+    assert_eq!(report.rsu_clock_offsets[0].rsu, RsuId::from(1));
     assert_eq!(report.rsu_clock_offsets[0].pairs, 3);
     assert!((report.rsu_clock_offsets[0].offset_s - 0.004).abs() < 1e-12);
     let (snaps, report) = run(no_clock_correction(), &logs);
@@ -151,9 +153,9 @@ fn vehicles_are_matched_separately_and_come_out_sorted() {
     let v =
         vehicle(&[(V2, "0.000", 1, "-50"), (V1, "0.100", 2, "-51"), (V2, "0.010", 2, "-52"), (V1, "0.000", 3, "-53")]);
     let (snaps, _) = run(MatchConfig::default(), &[(LogKind::VehicleLog, "v", &v)]);
-    let got: Vec<(MacAddress, f64, usize)> =
-        snaps.iter().map(|s| (s.snapshot.mac, s.snapshot.time_s, s.snapshot.readings.len())).collect();
-    let (m1, m2): (MacAddress, MacAddress) = (V1.parse().unwrap(), V2.parse().unwrap());
+    let got: Vec<(VehicleId, f64, usize)> =
+        snaps.iter().map(|s| (s.snapshot.vehicle, s.snapshot.time_s, s.snapshot.readings.len())).collect();
+    let (m1, m2): (VehicleId, VehicleId) = (V1.parse().unwrap(), V2.parse().unwrap());
     assert_eq!(got, vec![(m1, 0.0, 1), (m1, 0.1, 1), (m2, 0.0, 2)]);
 }
 
@@ -163,9 +165,9 @@ fn every_reason_is_reported_with_its_line() {
 mac,timestamp,rsu,rssi
 02:00:00:00:00:01,0.0,1,-60
 02:00:00:00:00:01,0.0,1
-nonsense,0.0,1,-60
+00:00:zz:00:00:01,0.0,1,-60
 02:00:00:00:00:01,yesterday,1,-60
-02:00:00:00:00:01,0.0,one,-60
+02:00:00:00:00:01,0.0,r 1,-60
 02:00:00:00:00:01,0.0,9,-60
 
 02:00:00:00:00:01,0.0,2,
@@ -182,7 +184,7 @@ nonsense,0.0,1,-60
         got,
         vec![
             (3, RejectReason::MalformedLine),
-            (4, RejectReason::UnparsableMac),
+            (4, RejectReason::UnparsableVehicleId),
             (5, RejectReason::UnparsableTimestamp),
             (6, RejectReason::UnparsableRsuId),
             (7, RejectReason::UnknownRsu),
@@ -255,7 +257,11 @@ sender,receiver,rssi,timestamp,extra
     let mut m = Matcher::new(&rsus(), MatchConfig::default()).unwrap();
     m.add_beacon_log(b.as_bytes(), "b.csv").unwrap();
     let done = m.finish(|_| Ok(())).unwrap();
-    let got: Vec<(u32, u32, f64)> = done.beacons.iter().map(|b| (b.receiver.0, b.sender.0, b.time_s)).collect();
+    let got: Vec<(u32, u32, f64)> = done
+        .beacons
+        .iter()
+        .map(|b| (b.receiver.as_number().unwrap(), b.sender.as_number().unwrap(), b.time_s))
+        .collect();
     assert_eq!(got, vec![(1, 2, 5.0), (2, 1, 3.0), (2, 1, 4.0)]);
     assert_eq!(done.report.beacons, 3);
 }
@@ -338,7 +344,7 @@ fn the_rejection_log_holds_every_rejection_beyond_the_listing_limit() {
     assert_eq!(lines.len(), 27);
     assert_eq!(lines[0], "file,line,reason,detail");
     assert_eq!(lines[1], "v.csv,2,unknown RSU,rsu = 99 is not in the RSU table");
-    assert_eq!(lines[26], r#"v.csv,27,unparsable MAC,"mac = `quoted, with comma`""#);
+    assert_eq!(lines[26], r#"v.csv,27,unparsable vehicle id,"mac = `quoted, with comma`""#);
 }
 
 #[test]

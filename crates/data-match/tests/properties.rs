@@ -11,17 +11,24 @@ const VEHICLE_HEADER: &str = "mac,timestamp,rsu,rssi";
 const RSU_HEADER: &str = "rsu,mac,timestamp,rssi";
 
 fn rsus() -> RsuTable {
-    RsuTable::from_reader("rsu,x,y\n1,0,0\n2,60,0\n3,30,16\n4,90,16\n".as_bytes(), "rsus.csv").unwrap()
+    RsuTable::from_reader("rsu,x,y\n1,0,0\n2,60,0\n3,30,16\n4,90,16\nR-a,45,30\n".as_bytes(), "rsus.csv").unwrap()
 }
 
-/// A MAC of one of three vehicles in one of its spellings, or garbage.
+/// A vehicle: a MAC of one of three vehicles in one of its spellings, one of three
+/// tokens (a name, a station id, a layer-2 id), or garbage.
 fn mac() -> impl Strategy<Value = String> {
     prop_oneof![
-        8 => (1..4u8, any::<bool>(), any::<bool>()).prop_map(|(k, lower, dash)| {
+        6 => (1..4u8, any::<bool>(), 0..4u8).prop_map(|(k, lower, spelling)| {
             let s = format!("0A:00:00:00:00:{k:02X}");
             let s = if lower { s.to_lowercase() } else { s };
-            if dash { s.replace(':', "-") } else { s }
+            match spelling {
+                0 => s,
+                1 => s.replace(':', "-"),
+                2 => s.replace(':', ""),
+                _ => format!("0a00.0000.00{k:02x}"),
+            }
         }),
+        3 => prop_oneof![Just("obu-7".to_owned()), Just("4294967295".to_owned()), Just("1a2b3c".to_owned())],
         1 => "[0-9a-fA-F:+-]{0,18}",
     ]
 }
@@ -36,9 +43,13 @@ fn time() -> impl Strategy<Value = String> {
     ]
 }
 
-/// An RSU id: known (1..=4), unknown (0, 5), or garbage.
+/// An RSU id: known (1..=4 and `R-a`), unknown (0, 5, `R-b`), or garbage.
 fn rsu() -> impl Strategy<Value = String> {
-    prop_oneof![8 => (0..6u32).prop_map(|k| k.to_string()), 1 => "[0-9a-z+-]{0,4}"]
+    prop_oneof![
+        8 => (0..6u32).prop_map(|k| k.to_string()),
+        2 => prop_oneof![Just("R-a".to_owned()), Just("R-b".to_owned())],
+        1 => "[0-9a-z +-]{0,4}",
+    ]
 }
 
 /// An RSSI: a 2-decimal dBm value (a small set, so that duplicates happen), or a bad one.
@@ -98,13 +109,13 @@ fn run(config: MatchConfig, vehicle: &[String], rsu: &[String]) -> (Vec<MatchedS
     (s, done.report)
 }
 
-type Canon = Vec<(String, u64, Vec<(u32, u64, Sources)>)>;
+type Canon = Vec<(String, u64, Vec<(String, u64, Sources)>)>;
 
 /// A snapshot without provenance: (MAC, time bits, [(RSU, RSSI bits)]).
-type Plain = Vec<(String, u64, Vec<(u32, u64)>)>;
+type Plain = Vec<(String, u64, Vec<(String, u64)>)>;
 
 /// Report totals: records, used, merged, rejected, by reason, clock offsets.
-type Totals = (u64, u64, u64, u64, BTreeMap<RejectReason, u64>, Vec<(u32, u64, u64)>);
+type Totals = (u64, u64, u64, u64, BTreeMap<RejectReason, u64>, Vec<(String, u64, u64)>);
 
 /// Snapshots with every float as bits, so that comparisons are exact.
 fn canon(snaps: &[MatchedSnapshot]) -> Canon {
@@ -116,16 +127,16 @@ fn canon(snaps: &[MatchedSnapshot]) -> Canon {
                 .readings
                 .iter()
                 .zip(&s.sources)
-                .map(|(r, src)| (r.rsu.0, r.rssi_dbm.to_bits(), *src))
+                .map(|(r, src)| (r.rsu.to_string(), r.rssi_dbm.to_bits(), *src))
                 .collect();
-            (s.snapshot.mac.to_string(), s.snapshot.time_s.to_bits(), r)
+            (s.snapshot.vehicle.to_string(), s.snapshot.time_s.to_bits(), r)
         })
         .collect()
 }
 
 /// The part of a report that must not depend on order or splitting.
 fn totals(r: &Report) -> Totals {
-    let offsets = r.rsu_clock_offsets.iter().map(|o| (o.rsu.0, o.offset_s.to_bits(), o.pairs)).collect();
+    let offsets = r.rsu_clock_offsets.iter().map(|o| (o.rsu.to_string(), o.offset_s.to_bits(), o.pairs)).collect();
     (r.records(), r.used(), r.merged(), r.rejected(), r.rejected_by_reason.clone(), offsets)
 }
 
@@ -176,11 +187,12 @@ proptest! {
         prop_assert_eq!(report.files[0].records, non_blank(&v));
         prop_assert_eq!(report.files[1].records, non_blank(&r));
         prop_assert_eq!(report.snapshots, snaps.len() as u64);
-        let keys: Vec<(String, f64)> = snaps.iter().map(|s| (s.snapshot.mac.to_string(), s.snapshot.time_s)).collect();
+        // Sorted in the ids' order (MACs, then tokens in natural order), then by time.
+        let keys: Vec<(cv2x_rss_model::VehicleId, f64)> = snaps.iter().map(|s| (s.snapshot.vehicle, s.snapshot.time_s)).collect();
         prop_assert!(keys.windows(2).all(|w| w[0].0 < w[1].0 || (w[0].0 == w[1].0 && w[0].1 < w[1].1)), "{keys:?}");
         for s in &snaps {
             prop_assert!(s.snapshot.readings.windows(2).all(|w| w[0].rsu < w[1].rsu));
-            prop_assert!(s.snapshot.readings.iter().all(|x| (1..=4).contains(&x.rsu.0)));
+            prop_assert!(s.snapshot.readings.iter().all(|x| x.rsu.as_str() == "R-a" || (1..=4).contains(&x.rsu.as_number().unwrap())));
             prop_assert_eq!(s.snapshot.readings.len(), s.sources.len());
         }
         let readings: u64 = snaps.iter().map(|s| s.snapshot.readings.len() as u64).sum();

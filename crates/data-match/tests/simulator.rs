@@ -24,9 +24,9 @@ fn garbage(rng: &mut ChaCha8Rng, rsu_log: bool, k: usize) -> (String, RejectReas
     let mac = "02:00:00:00:00:01";
     match rng.random_range(0..10) {
         0 => (format!("garbage line {k}"), RejectReason::MalformedLine),
-        1 => (row("ZZ:00:00:00:00:01", "1.000", "0", "-60.00"), RejectReason::UnparsableMac),
+        1 => (row("ZZ:00:00:00:00:01", "1.000", "0", "-60.00"), RejectReason::UnparsableVehicleId),
         2 => (row(mac, "12:61:00", "0", "-60.00"), RejectReason::UnparsableTimestamp),
-        3 => (row(mac, "1.000", "-3", "-60.00"), RejectReason::UnparsableRsuId),
+        3 => (row(mac, "1.000", "r 3", "-60.00"), RejectReason::UnparsableRsuId),
         4 => (row(mac, "1.000", "999999", "-60.00"), RejectReason::UnknownRsu),
         5 => (row(mac, "1.000", "0", "NaN"), RejectReason::NonFiniteRssi),
         6 => (row(mac, "1.000", "0", "127.00"), RejectReason::RssiOutOfRange),
@@ -124,8 +124,8 @@ type Bits = Vec<(String, u64, Vec<(u32, u64)>)>;
 fn bits(s: &[Snapshot]) -> Bits {
     s.iter()
         .map(|s| {
-            let r = s.readings.iter().map(|r| (r.rsu.0, r.rssi_dbm.to_bits())).collect();
-            (s.mac.to_string(), s.time_s.to_bits(), r)
+            let r = s.readings.iter().map(|r| (r.rsu.as_number().unwrap(), r.rssi_dbm.to_bits())).collect();
+            (s.vehicle.to_string(), s.time_s.to_bits(), r)
         })
         .collect()
 }
@@ -151,7 +151,7 @@ fn check(scenario: &cv2x_scenario::Scenario, seed: u64, name: &str) {
 
     // Exactly the simulator's snapshots, in (MAC, time) order.
     let mut want = sim.snapshots.clone();
-    want.sort_by(|a, b| (a.mac, a.time_s).partial_cmp(&(b.mac, b.time_s)).unwrap());
+    want.sort_by(|a, b| (a.vehicle, a.time_s).partial_cmp(&(b.vehicle, b.time_s)).unwrap());
     let got: Vec<Snapshot> = m.snapshots().cloned().collect();
     assert_eq!(got.len(), want.len(), "{name}: snapshot count");
     assert_eq!(bits(&got), bits(&want), "{name}: snapshots differ");

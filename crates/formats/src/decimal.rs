@@ -15,6 +15,8 @@
 //! Parsing is the other half: [`crate::fields::parse_number`] and the one timestamp
 //! parser, [`crate::time::parse_timestamp`].
 
+use cv2x_rss_model::VehicleId;
+
 /// Rounds to `1/scale` and turns −0 into +0 (so files never say `-0.000`).
 pub fn round_to(x: f64, scale: f64) -> f64 {
     let r = round_half_away(x * scale) / scale;
@@ -123,8 +125,16 @@ pub fn push_uint(out: &mut Vec<u8>, mut v: u64) {
     out.extend_from_slice(&digits[i..]);
 }
 
-/// Appends a MAC as upper-case hex octets separated by `:` (as `MacAddress`'s
-/// `Display`).
+/// Appends a vehicle id in its canonical form (as [`VehicleId`]'s `Display`): a MAC as
+/// upper-case hex octets separated by `:`, a token as read.
+pub fn push_vehicle(out: &mut Vec<u8>, vehicle: &VehicleId) {
+    match vehicle.mac() {
+        Some(mac) => push_mac(out, &mac.0),
+        None => out.extend_from_slice(vehicle.to_string().as_bytes()),
+    }
+}
+
+/// Appends a MAC as `00:16:EA:AE:3C:30`, the [`Display`](std::fmt::Display) form.
 pub fn push_mac(out: &mut Vec<u8>, mac: &[u8; 6]) {
     const HEX: &[u8; 16] = b"0123456789ABCDEF";
     for (i, b) in mac.iter().enumerate() {

@@ -76,6 +76,15 @@ pub enum Error {
         /// What the header holds instead.
         found: &'static str,
     },
+    /// Positions in degrees (a truth file in `lat`,`lon`) must be compared in metres, but
+    /// no local frame is known: the RSU table is in metres, or none was given.
+    #[error(
+        "{path}: the positions are in `lat`,`lon`, but there is no geodetic frame to put them in metres: give an RSU table in `lat`,`lon` (or a truth in `x`,`y`)"
+    )]
+    FrameNeeded {
+        /// The file with the degrees.
+        path: String,
+    },
     /// The RSU table holds no RSU.
     #[error("{path}: the RSU table lists no RSU")]
     EmptyRsuTable {

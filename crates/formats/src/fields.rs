@@ -1,34 +1,36 @@
-//! Parsing of single CSV fields (MAC, RSU id, decimal numbers) from raw bytes, and the
+//! Parsing of single CSV fields (vehicle id, RSU id, decimal numbers) from raw bytes, and the
 //! header's column lookup.
 //!
 //! The readers work on bytes, so a line with invalid UTF-8 is still read:
 //! only a field the reader needs has to be valid, and a bad one rejects just its line.
 //! Every parser ignores leading and trailing ASCII whitespace.
 
-use cv2x_rss_model::MacAddress;
+use cv2x_rss_model::{MacAddress, RsuId, VehicleId};
 
 use crate::error::{Error, Result};
 use crate::lines::Fields;
 
-/// Parses a MAC address: six two-digit hex octets, either case, all separated by `:` or
-/// all by `-` (`00:16:ea:AE:3C:30`, `00-16-EA-AE-3C-30`).
-///
-/// This is the syntax of [`MacAddress`]'s `FromStr`, implemented on bytes for speed
-/// (the readers parse millions of them) and strict about digits: a sign, as in
-/// `+F:…`, is not a hex digit.
-pub fn parse_mac(field: &[u8]) -> Option<MacAddress> {
+/// Parses a vehicle id: a MAC in any of its spellings or an opaque token, by the rules of
+/// [`cv2x_rss_model::ids`]. The canonical spelling `00:16:EA:AE:3C:30` (either case) takes a
+/// fast path on bytes, since the readers parse millions of them.
+pub fn parse_vehicle(field: &[u8]) -> Option<VehicleId> {
     let b = field.trim_ascii();
-    if b.len() != 17 {
-        return None;
+    if let Some(mac) = canonical_mac(b) {
+        return Some(VehicleId::from(mac));
     }
-    let sep = b[2];
-    if sep != b':' && sep != b'-' {
+    std::str::from_utf8(b).ok().and_then(|s| VehicleId::new(s).ok())
+}
+
+/// Six two-digit hex octets separated by `:`; `None` for any other spelling. Strict about
+/// digits: a sign, as in `+F:…`, is not a hex digit.
+fn canonical_mac(b: &[u8]) -> Option<MacAddress> {
+    if b.len() != 17 {
         return None;
     }
     let mut out = [0u8; 6];
     for (k, byte) in out.iter_mut().enumerate() {
         let i = 3 * k;
-        if k < 5 && b[i + 2] != sep {
+        if k < 5 && b[i + 2] != b':' {
             return None;
         }
         *byte = (hex(b[i])? << 4) | hex(b[i + 1])?;
@@ -45,20 +47,10 @@ fn hex(c: u8) -> Option<u8> {
     }
 }
 
-/// Parses an RSU id: an unsigned decimal integer that fits in `u32` (digits only).
-pub fn parse_rsu_id(field: &[u8]) -> Option<u32> {
-    let b = field.trim_ascii();
-    if b.is_empty() || b.len() > 10 {
-        return None;
-    }
-    let mut v: u64 = 0;
-    for &c in b {
-        if !c.is_ascii_digit() {
-            return None;
-        }
-        v = v * 10 + u64::from(c - b'0');
-    }
-    u32::try_from(v).ok()
+/// Parses an RSU id: an opaque short string by the rules of [`cv2x_rss_model::ids`]
+/// (`17`, `R0`, `cbrssdr1-bes-comp`), surrounding whitespace ignored.
+pub fn parse_rsu_id(field: &[u8]) -> Option<RsuId> {
+    std::str::from_utf8(field.trim_ascii()).ok().and_then(|s| RsuId::new(s).ok())
 }
 
 /// Why a decimal number could not be read.
@@ -146,43 +138,53 @@ mod tests {
     use super::*;
 
     #[test]
-    fn mac_accepts_case_and_both_separators() {
-        let want = MacAddress([0x00, 0x16, 0xEA, 0xAE, 0x3C, 0x30]);
-        for s in ["00:16:EA:AE:3C:30", "00:16:ea:ae:3c:30", "00-16-Ea-aE-3c-30", "  00:16:EA:AE:3C:30\t"] {
-            assert_eq!(parse_mac(s.as_bytes()), Some(want), "{s}");
-        }
-    }
-
-    #[test]
-    fn mac_rejects_what_rss_model_rejects_and_signs() {
+    fn vehicle_ids_accept_every_mac_spelling_and_tokens() {
+        let want = VehicleId::from(MacAddress([0x00, 0x16, 0xEA, 0xAE, 0x3C, 0x30]));
         for s in [
-            "",
-            "00:16:EA:AE:3C",
-            "00:16:EA:AE:3C:30:11",
-            "0:16:EA:AE:3C:30",
-            "00:16:EA:AE:3C:3G",
-            "00:16-EA:AE:3C:30",
-            "00.16.EA.AE.3C.30",
-            "+0:16:EA:AE:3C:30",
-            "001:6E:AA:E3:C3:0",
+            "00:16:EA:AE:3C:30",
+            "00:16:ea:ae:3c:30",
+            "00-16-Ea-aE-3c-30",
+            "  00:16:EA:AE:3C:30\t",
+            "0016.eaae.3c30",
+            "0016eaae3c30",
         ] {
-            assert_eq!(parse_mac(s.as_bytes()), None, "{s}");
+            assert_eq!(parse_vehicle(s.as_bytes()), Some(want), "{s}");
+        }
+        assert_eq!(parse_vehicle(b"obu-17").and_then(|v| v.token().map(str::to_owned)).as_deref(), Some("obu-17"));
+    }
+
+    #[test]
+    fn vehicle_ids_reject_what_rss_model_rejects_and_signs() {
+        for s in [
+            &b""[..],
+            b"00:16:EA:AE:3C",
+            b"00:16:EA:AE:3C:30:11",
+            b"0:16:EA:AE:3C:30",
+            b"00:16-EA:AE:3C:30",
+            b"+0:16:EA:AE:3C:30",
+            b"001:6E:AA:E3:C3:0",
+            b"a b",
+            b"\xFF\xFE",
+        ] {
+            assert_eq!(parse_vehicle(s), None, "{}", show(s));
+        }
+    }
+
+    proptest::proptest! {
+        /// The byte fast path and the model's parser agree on every input.
+        #[test]
+        fn vehicle_parser_agrees_with_rss_model(s in "[0-9a-fA-F:.x -]{0,20}") {
+            proptest::prop_assert_eq!(parse_vehicle(s.as_bytes()), s.trim().parse::<VehicleId>().ok());
         }
     }
 
     #[test]
-    fn mac_agrees_with_rss_model_on_valid_input() {
-        for s in ["02:00:00:00:00:01", "ff-ff-ff-ff-ff-ff", "0a:1B:2c:3D:4e:5F"] {
-            assert_eq!(parse_mac(s.as_bytes()), s.parse::<MacAddress>().ok());
-        }
-    }
-
-    #[test]
-    fn rsu_ids_are_unsigned_u32() {
-        assert_eq!(parse_rsu_id(b"17"), Some(17));
-        assert_eq!(parse_rsu_id(b" 0 "), Some(0));
-        assert_eq!(parse_rsu_id(b"4294967295"), Some(u32::MAX));
-        for bad in [&b"4294967296"[..], b"-1", b"+1", b"1.0", b"", b"x", b"99999999999"] {
+    fn rsu_ids_are_opaque_strings() {
+        assert_eq!(parse_rsu_id(b"17"), Some(RsuId::from(17)));
+        assert_eq!(parse_rsu_id(b" 0 "), Some(RsuId::from(0)));
+        assert_eq!(parse_rsu_id(b"cbrssdr1-bes-comp").map(|r| r.to_string()).as_deref(), Some("cbrssdr1-bes-comp"));
+        assert_eq!(parse_rsu_id(b"007").map(|r| r.to_string()).as_deref(), Some("007"));
+        for bad in [&b""[..], b"a b", b"a,b", b"\xFF", &[b'r'; 32][..]] {
             assert_eq!(parse_rsu_id(bad), None, "{}", show(bad));
         }
     }

@@ -29,13 +29,13 @@
 //! # Example
 //! ```
 //! use cv2x_formats::{MatchedSnapshot, SnapshotWriter, Sources, read_snapshots};
-//! use cv2x_rss_model::{MacAddress, Reading, RsuId, Snapshot};
+//! use cv2x_rss_model::{VehicleId, Reading, RsuId, Snapshot};
 //!
 //! let s = MatchedSnapshot {
 //!     snapshot: Snapshot {
-//!         mac: MacAddress::simulated(1),
+//!         vehicle: VehicleId::simulated(1),
 //!         time_s: 0.1,
-//!         readings: vec![Reading { rsu: RsuId(3), rssi_dbm: (-60.01 + -60.02) / 2.0 }],
+//!         readings: vec![Reading { rsu: RsuId::from(3), rssi_dbm: (-60.01 + -60.02) / 2.0 }],
 //!     },
 //!     sources: vec![Sources::Both],
 //! };
@@ -57,6 +57,8 @@ pub mod logs;
 pub mod rsu_table;
 pub mod snapshots;
 mod strict;
+#[cfg(test)]
+mod test_ids;
 pub mod time;
 pub mod track;
 pub mod truth;
@@ -71,9 +73,13 @@ pub use rsu_table::{CoordinateKind, OutputPosition, RsuEntry, RsuTable, write_rs
 pub use snapshots::{MatchedSnapshot, SNAPSHOT_HEADER, SnapshotWriter, Sources, read_snapshots};
 pub use time::{TimeUnit, TimestampError, parse_timestamp, parse_timestamp_in};
 pub use track::{
-    TrackPositions, TrackWriter, read_positions, read_positions_path, read_track, read_track_path, write_track,
+    PositionColumns, TrackPositions, TrackWriter, read_positions, read_positions_from, read_positions_path, read_track,
+    read_track_path, write_track,
 };
-pub use truth::{RsuTruth, read_rsu_truth, read_truth, read_truth_path, write_rsu_truth, write_truth};
+pub use truth::{
+    GeodeticPoint, RsuTruth, TruthRows, read_rsu_truth, read_truth, read_truth_path, read_truth_rows,
+    read_truth_rows_path, write_rsu_truth, write_truth,
+};
 
 /// The README's examples, compiled and run as doc tests.
 #[doc = include_str!("../README.md")]

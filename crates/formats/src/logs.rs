@@ -19,10 +19,10 @@
 
 use std::io::{self, Read, Write};
 
-use cv2x_rss_model::{Beacon, MacAddress, RsuId};
+use cv2x_rss_model::{Beacon, RsuId, VehicleId};
 
 use crate::error::{Error, Result};
-use crate::fields::{Columns, NumberError, parse_mac, parse_number, parse_rsu_id, show};
+use crate::fields::{Columns, NumberError, parse_number, parse_rsu_id, parse_vehicle, show};
 use crate::lines::{CsvFile, Fields, Row};
 
 /// Which kind of log a file is.
@@ -65,7 +65,7 @@ const BEACON_COLUMNS: [&str; 4] = ["receiver", "sender", "timestamp", "rssi"];
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VehicleRecord {
     /// The receiving vehicle.
-    pub mac: MacAddress,
+    pub vehicle: VehicleId,
     /// Reception time (s), vehicle clock.
     pub time_s: f64,
     /// The sending RSU.
@@ -80,7 +80,7 @@ pub struct RsuRecord {
     /// The receiving RSU.
     pub rsu: RsuId,
     /// The sending vehicle.
-    pub mac: MacAddress,
+    pub vehicle: VehicleId,
     /// Reception time (s), the RSU's clock.
     pub time_s: f64,
     /// RSSI (dBm).
@@ -94,11 +94,13 @@ pub enum FieldErrorKind {
     /// The line cannot be split into fields, or has another number of fields than the
     /// header.
     MalformedLine,
-    /// The `mac` field is not six hex octets separated by `:` or `-`.
-    Mac,
+    /// The `mac` field is not a vehicle id ([`cv2x_rss_model::ids`]): a malformed MAC or a
+    /// text outside the id alphabet.
+    VehicleId,
     /// The `timestamp` field is neither finite seconds nor ISO-8601 with a time zone.
     Timestamp,
-    /// An RSU id field (`rsu`, `receiver`, `sender`) is not an unsigned 32-bit integer.
+    /// An RSU id field (`rsu`, `receiver`, `sender`) is not an RSU id
+    /// ([`cv2x_rss_model::ids`]).
     RsuId,
     /// The `rssi` field is empty or not a number.
     Rssi,
@@ -148,10 +150,10 @@ impl LogFields<'_> {
     /// The `mac` field (vehicle and RSU logs; beacon logs have none).
     ///
     /// # Errors
-    /// [`FieldErrorKind::Mac`].
-    pub fn mac(&self) -> std::result::Result<MacAddress, FieldError> {
+    /// [`FieldErrorKind::VehicleId`].
+    pub fn vehicle(&self) -> std::result::Result<VehicleId, FieldError> {
         let f = if self.kind == LogKind::Beacons { &[][..] } else { self.field(0) };
-        parse_mac(f).ok_or_else(|| FieldError::new(FieldErrorKind::Mac, format!("mac = `{}`", show(f))))
+        parse_vehicle(f).ok_or_else(|| FieldError::new(FieldErrorKind::VehicleId, format!("mac = `{}`", show(f))))
     }
 
     /// The `timestamp` field, in seconds ([`parse_timestamp`](crate::time::parse_timestamp)).
@@ -180,7 +182,7 @@ impl LogFields<'_> {
     ///
     /// # Errors
     /// [`FieldErrorKind::RsuId`].
-    pub fn rsu(&self) -> std::result::Result<u32, FieldError> {
+    pub fn rsu(&self) -> std::result::Result<RsuId, FieldError> {
         let f = if self.kind == LogKind::Beacons { &[][..] } else { self.field(2) };
         rsu_id(f, "rsu")
     }
@@ -189,7 +191,7 @@ impl LogFields<'_> {
     ///
     /// # Errors
     /// [`FieldErrorKind::RsuId`].
-    pub fn receiver(&self) -> std::result::Result<u32, FieldError> {
+    pub fn receiver(&self) -> std::result::Result<RsuId, FieldError> {
         let f = if self.kind == LogKind::Beacons { self.field(0) } else { &[][..] };
         rsu_id(f, "receiver")
     }
@@ -198,7 +200,7 @@ impl LogFields<'_> {
     ///
     /// # Errors
     /// [`FieldErrorKind::RsuId`].
-    pub fn sender(&self) -> std::result::Result<u32, FieldError> {
+    pub fn sender(&self) -> std::result::Result<RsuId, FieldError> {
         let f = if self.kind == LogKind::Beacons { self.field(1) } else { &[][..] };
         rsu_id(f, "sender")
     }
@@ -217,7 +219,7 @@ impl LogFields<'_> {
     }
 }
 
-fn rsu_id(f: &[u8], name: &str) -> std::result::Result<u32, FieldError> {
+fn rsu_id(f: &[u8], name: &str) -> std::result::Result<RsuId, FieldError> {
     parse_rsu_id(f).ok_or_else(|| FieldError::new(FieldErrorKind::RsuId, format!("{name} = `{}`", show(f))))
 }
 
@@ -308,7 +310,7 @@ fn read_all<T>(
 /// As [`LogReader::open`]; [`Error::Row`] for the first record that does not parse.
 pub fn read_vehicle_log(reader: impl Read, path: &str) -> Result<Vec<VehicleRecord>> {
     read_all(LogKind::VehicleLog, reader, path, |f| {
-        Ok(VehicleRecord { mac: f.mac()?, time_s: f.timestamp()?, rsu: RsuId(f.rsu()?), rssi_dbm: f.rssi()? })
+        Ok(VehicleRecord { vehicle: f.vehicle()?, time_s: f.timestamp()?, rsu: f.rsu()?, rssi_dbm: f.rssi()? })
     })
 }
 
@@ -318,7 +320,7 @@ pub fn read_vehicle_log(reader: impl Read, path: &str) -> Result<Vec<VehicleReco
 /// As [`read_vehicle_log`].
 pub fn read_rsu_log(reader: impl Read, path: &str) -> Result<Vec<RsuRecord>> {
     read_all(LogKind::RsuLog, reader, path, |f| {
-        Ok(RsuRecord { rsu: RsuId(f.rsu()?), mac: f.mac()?, time_s: f.timestamp()?, rssi_dbm: f.rssi()? })
+        Ok(RsuRecord { rsu: f.rsu()?, vehicle: f.vehicle()?, time_s: f.timestamp()?, rssi_dbm: f.rssi()? })
     })
 }
 
@@ -328,12 +330,7 @@ pub fn read_rsu_log(reader: impl Read, path: &str) -> Result<Vec<RsuRecord>> {
 /// As [`read_vehicle_log`].
 pub fn read_beacons(reader: impl Read, path: &str) -> Result<Vec<Beacon>> {
     read_all(LogKind::Beacons, reader, path, |f| {
-        Ok(Beacon {
-            receiver: RsuId(f.receiver()?),
-            sender: RsuId(f.sender()?),
-            time_s: f.timestamp()?,
-            rssi_dbm: f.rssi()?,
-        })
+        Ok(Beacon { receiver: f.receiver()?, sender: f.sender()?, time_s: f.timestamp()?, rssi_dbm: f.rssi()? })
     })
 }
 
@@ -345,7 +342,7 @@ pub fn read_beacons(reader: impl Read, path: &str) -> Result<Vec<Beacon>> {
 pub fn write_vehicle_log<W: Write>(mut w: W, rows: &[VehicleRecord]) -> io::Result<()> {
     writeln!(w, "mac,timestamp,rsu,rssi")?;
     for r in rows {
-        writeln!(w, "{},{:.3},{},{:.2}", r.mac, r.time_s, r.rsu, r.rssi_dbm)?;
+        writeln!(w, "{},{:.3},{},{:.2}", r.vehicle, r.time_s, r.rsu, r.rssi_dbm)?;
     }
     Ok(())
 }
@@ -357,7 +354,7 @@ pub fn write_vehicle_log<W: Write>(mut w: W, rows: &[VehicleRecord]) -> io::Resu
 pub fn write_rsu_log<W: Write>(mut w: W, rows: &[RsuRecord]) -> io::Result<()> {
     writeln!(w, "rsu,mac,timestamp,rssi")?;
     for r in rows {
-        writeln!(w, "{},{},{:.3},{:.2}", r.rsu, r.mac, r.time_s, r.rssi_dbm)?;
+        writeln!(w, "{},{},{:.3},{:.2}", r.rsu, r.vehicle, r.time_s, r.rssi_dbm)?;
     }
     Ok(())
 }
@@ -381,18 +378,16 @@ mod tests {
     use super::*;
     use crate::decimal::{round_cdb, round_ms};
 
-    fn mac() -> impl Strategy<Value = MacAddress> {
-        any::<[u8; 6]>().prop_map(MacAddress)
-    }
+    use crate::test_ids::{rsu, vehicle};
 
     proptest! {
         #[test]
         fn vehicle_logs_round_trip(rows in proptest::collection::vec(
-            (mac(), -1e9f64..2e9, any::<u32>(), -150.0f64..0.0), 0..30)
+            (vehicle(), -1e9f64..2e9, rsu(), -150.0f64..0.0), 0..30)
         ) {
             let rows: Vec<VehicleRecord> = rows
                 .into_iter()
-                .map(|(mac, t, rsu, p)| VehicleRecord { mac, time_s: round_ms(t), rsu: RsuId(rsu), rssi_dbm: round_cdb(p) })
+                .map(|(vehicle, t, rsu, p)| VehicleRecord { vehicle, time_s: round_ms(t), rsu, rssi_dbm: round_cdb(p) })
                 .collect();
             let mut out = Vec::new();
             write_vehicle_log(&mut out, &rows).unwrap();
@@ -401,18 +396,18 @@ mod tests {
 
         #[test]
         fn rsu_logs_and_beacons_round_trip(rows in proptest::collection::vec(
-            (mac(), -1e4f64..1e4, any::<u32>(), any::<u32>(), -150.0f64..0.0), 0..30)
+            (vehicle(), -1e4f64..1e4, rsu(), rsu(), -150.0f64..0.0), 0..30)
         ) {
             let g: Vec<RsuRecord> = rows
                 .iter()
-                .map(|&(mac, t, rsu, _, p)| RsuRecord { rsu: RsuId(rsu), mac, time_s: round_ms(t), rssi_dbm: round_cdb(p) })
+                .map(|&(vehicle, t, rsu, _, p)| RsuRecord { rsu, vehicle, time_s: round_ms(t), rssi_dbm: round_cdb(p) })
                 .collect();
             let mut out = Vec::new();
             write_rsu_log(&mut out, &g).unwrap();
             prop_assert_eq!(read_rsu_log(out.as_slice(), "r.csv").unwrap(), g);
             let b: Vec<Beacon> = rows
                 .iter()
-                .map(|&(_, t, rx, tx, p)| Beacon { receiver: RsuId(rx), sender: RsuId(tx), time_s: round_ms(t), rssi_dbm: round_cdb(p) })
+                .map(|&(_, t, rx, tx, p)| Beacon { receiver: rx, sender: tx, time_s: round_ms(t), rssi_dbm: round_cdb(p) })
                 .collect();
             let mut out = Vec::new();
             write_beacons(&mut out, &b).unwrap();
@@ -424,9 +419,9 @@ mod tests {
     fn columns_are_found_by_name_and_iso_times_accepted() {
         let text = "rssi,rsu,timestamp,mac\n-60.5,3,2023-03-28T18:40:00.125+0800,02-00-00-00-00-0a\n";
         let rows = read_vehicle_log(text.as_bytes(), "v.csv").unwrap();
-        assert_eq!(rows[0].mac, MacAddress::simulated(10));
+        assert_eq!(rows[0].vehicle, VehicleId::simulated(10));
         assert_eq!(rows[0].time_s.to_bits(), 1_680_000_000.125f64.to_bits());
-        assert_eq!((rows[0].rsu, rows[0].rssi_dbm.to_bits()), (RsuId(3), (-60.5f64).to_bits()));
+        assert_eq!((rows[0].rsu, rows[0].rssi_dbm.to_bits()), (RsuId::from(3), (-60.5f64).to_bits()));
     }
 
     #[test]
@@ -450,13 +445,13 @@ mod tests {
 
     #[test]
     fn lenient_reading_reports_each_field_error() {
-        let text = "mac,timestamp,rsu,rssi\nzz,0.1,1,-60\n02:00:00:00:00:01,x,1,-60\n02:00:00:00:00:01,0.1,-1,-60\n02:00:00:00:00:01,0.1,1,inf\n02:00:00:00:00:01,0.1,1\n";
+        let text = "mac,timestamp,rsu,rssi\nzz:00,0.1,1,-60\n02:00:00:00:00:01,x,1,-60\n02:00:00:00:00:01,0.1,r 1,-60\n02:00:00:00:00:01,0.1,1,inf\n02:00:00:00:00:01,0.1,1\n";
         let mut r = LogReader::open(LogKind::VehicleLog, text.as_bytes(), "v.csv").unwrap();
         let mut kinds = Vec::new();
         while let Some(row) = r.next_row().unwrap() {
             let LogRow::Record(_, rec) = row else { continue };
             let k = rec.and_then(|f| {
-                f.mac()?;
+                f.vehicle()?;
                 f.timestamp()?;
                 f.rsu()?;
                 f.rssi()
@@ -464,6 +459,6 @@ mod tests {
             kinds.push(k.unwrap_err().kind);
         }
         use FieldErrorKind as K;
-        assert_eq!(kinds, vec![K::Mac, K::Timestamp, K::RsuId, K::NonFiniteRssi, K::MalformedLine]);
+        assert_eq!(kinds, vec![K::VehicleId, K::Timestamp, K::RsuId, K::NonFiniteRssi, K::MalformedLine]);
     }
 }

@@ -315,8 +315,8 @@ impl RsuTable {
     }
 
     /// The ids, sorted (the matcher's fast membership test).
-    pub fn sorted_ids(&self) -> Vec<u32> {
-        self.entries.keys().map(|id| id.0).collect()
+    pub fn sorted_ids(&self) -> Vec<RsuId> {
+        self.entries.keys().copied().collect()
     }
 }
 
@@ -437,9 +437,9 @@ mod tests {
     fn reads_metric_tables_in_any_column_order() {
         let t = read("y,rsu,x,note\n1.5,7,60,a\n-1.5,3,0,b\n").unwrap();
         assert_eq!(t.len(), 2);
-        let ids: Vec<u32> = t.rsus().map(|r| r.id.0).collect();
-        assert_eq!(ids, vec![3, 7], "sorted by id");
-        assert_eq!(t.get(RsuId(7)).unwrap().rsu.position, Position::new(60.0, 1.5));
+        let ids: Vec<RsuId> = t.rsus().map(|r| r.id).collect();
+        assert_eq!(ids, vec![RsuId::from(3), RsuId::from(7)], "sorted by id");
+        assert_eq!(t.get(RsuId::from(7)).unwrap().rsu.position, Position::new(60.0, 1.5));
         assert_eq!(t.coordinate_kind(), CoordinateKind::Metric);
         assert_eq!(t.to_output(&Position::new(1.0, 2.0)), Some(OutputPosition::Metric { x: 1.0, y: 2.0 }));
     }
@@ -447,14 +447,14 @@ mod tests {
     #[test]
     fn optional_parameters_may_be_blank_and_build_the_deployment() {
         let t = read("rsu,x,y,p0_dbm,gamma\n1,0,0,-38,\n2,60,0,,3.5\n3,30,16,,\n").unwrap();
-        assert_eq!(t.get(RsuId(1)).unwrap().p0_dbm, Some(-38.0));
-        assert_eq!(t.get(RsuId(1)).unwrap().gamma, None);
+        assert_eq!(t.get(RsuId::from(1)).unwrap().p0_dbm, Some(-38.0));
+        assert_eq!(t.get(RsuId::from(1)).unwrap().gamma, None);
         let nominal = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
         let d = t.deployment(nominal).unwrap();
-        assert_abs_diff_eq!(d.path_loss(RsuId(1)).p0_dbm(), -38.0);
-        assert_abs_diff_eq!(d.path_loss(RsuId(1)).exponent(), 3.0);
-        assert_abs_diff_eq!(d.path_loss(RsuId(2)).exponent(), 3.5);
-        assert_abs_diff_eq!(d.path_loss(RsuId(3)).p0_dbm(), -40.0);
+        assert_abs_diff_eq!(d.path_loss(RsuId::from(1)).p0_dbm(), -38.0);
+        assert_abs_diff_eq!(d.path_loss(RsuId::from(1)).exponent(), 3.0);
+        assert_abs_diff_eq!(d.path_loss(RsuId::from(2)).exponent(), 3.5);
+        assert_abs_diff_eq!(d.path_loss(RsuId::from(3)).p0_dbm(), -40.0);
     }
 
     #[test]
@@ -465,8 +465,8 @@ mod tests {
         assert_abs_diff_eq!(frame.origin_lat_deg, 31.200_333_333_333_33, epsilon = 1e-9);
         assert_abs_diff_eq!(frame.origin_lon_deg, 121.5, epsilon = 1e-9);
         // RSUs 1 and 2 are 0.002° of longitude apart: N cos φ Δλ ≈ 190.6 m.
-        let p1 = t.get(RsuId(1)).unwrap().rsu.position;
-        let p2 = t.get(RsuId(2)).unwrap().rsu.position;
+        let p1 = t.get(RsuId::from(1)).unwrap().rsu.position;
+        let p2 = t.get(RsuId::from(2)).unwrap().rsu.position;
         let s = 31.2f64.to_radians().sin();
         let n = crate::geo::WGS84_A / (1.0 - crate::geo::WGS84_E2 * s * s).sqrt();
         assert_abs_diff_eq!((p1 - p2).norm(), n * 31.2f64.to_radians().cos() * 0.002f64.to_radians(), epsilon = 0.01);
@@ -482,7 +482,7 @@ mod tests {
             other => panic!("expected an RSU-table error, got {other:?}"),
         };
         assert_eq!(line("rsu,x,y\n1,0,0\n1,5,5\n"), 3, "repeated id");
-        assert_eq!(line("rsu,x,y\n1,0,0\n\nx,5,5\n"), 4, "bad id (blank line skipped but counted)");
+        assert_eq!(line("rsu,x,y\n1,0,0\n\nr 1,5,5\n"), 4, "bad id (blank line skipped but counted)");
         assert_eq!(line("rsu,x,y\n1,0,NaN\n"), 2);
         assert_eq!(line("rsu,x,y\n1,0\n"), 2, "missing field");
         assert_eq!(line("rsu,lat,lon\n1,91,0\n"), 2);
@@ -500,8 +500,8 @@ mod tests {
     #[test]
     fn the_simulator_table_has_three_and_two_decimals() {
         let rsus = [
-            Rsu { id: RsuId(1), position: Position::new(0.0, 1.5) },
-            Rsu { id: RsuId(20), position: Position::new(60.125, -2.0) },
+            Rsu { id: RsuId::from(1), position: Position::new(0.0, 1.5) },
+            Rsu { id: RsuId::from(20), position: Position::new(60.125, -2.0) },
         ];
         let mut out = Vec::new();
         write_rsus(&mut out, &rsus, -40.0).unwrap();
@@ -509,7 +509,7 @@ mod tests {
         assert_eq!(text, "rsu,x,y,p0_dbm\n1,0.000,1.500,-40.00\n20,60.125,-2.000,-40.00\n");
         let t = read(&text).unwrap();
         assert_eq!(t.rsus().collect::<Vec<_>>(), rsus.to_vec());
-        assert_eq!(t.get(RsuId(20)).unwrap().p0_dbm, Some(-40.0));
+        assert_eq!(t.get(RsuId::from(20)).unwrap().p0_dbm, Some(-40.0));
     }
 
     #[test]

@@ -19,7 +19,7 @@ use std::io::{self, Read, Write};
 
 use cv2x_rss_model::{Reading, Snapshot};
 
-use crate::decimal::{push_decimal, push_mac, push_uint};
+use crate::decimal::{push_decimal, push_vehicle};
 use crate::error::Result;
 use crate::strict::StrictCsv;
 
@@ -91,7 +91,7 @@ impl<W: Write> SnapshotWriter<W> {
         let locatable: &[u8] = if snap.is_locatable() { b"true\n" } else { b"false\n" };
         // The row prefix `mac,timestamp,` is the same for every reading.
         let mut prefix = Vec::with_capacity(40);
-        push_mac(&mut prefix, &snap.mac.0);
+        push_vehicle(&mut prefix, &snap.vehicle);
         prefix.push(b',');
         push_decimal(&mut prefix, snap.time_s, 3);
         prefix.push(b',');
@@ -99,7 +99,7 @@ impl<W: Write> SnapshotWriter<W> {
         for (k, r) in snap.readings.iter().enumerate() {
             let src = s.sources.get(k).map_or("vehicle", |x| x.as_str());
             self.row.extend_from_slice(&prefix);
-            push_uint(&mut self.row, u64::from(r.rsu.0));
+            self.row.extend_from_slice(r.rsu.as_str().as_bytes());
             self.row.push(b',');
             push_decimal(&mut self.row, r.rssi_dbm, 2);
             self.row.push(b',');
@@ -133,7 +133,7 @@ pub fn read_snapshots(reader: impl Read, path: &str) -> Result<Vec<MatchedSnapsh
     let mut csv = StrictCsv::open(reader, path, &COLUMNS, &[0, 1, 2, 3], false)?;
     let mut out: Vec<MatchedSnapshot> = Vec::new();
     while let Some(row) = csv.next_row()? {
-        let (mac, time_s) = (row.mac(0)?, row.time(1)?);
+        let (vehicle, time_s) = (row.vehicle(0)?, row.time(1)?);
         let reading = Reading { rsu: row.rsu(2)?, rssi_dbm: row.number(3)? };
         let source = if row.is_empty(4) {
             Sources::Vehicle
@@ -143,12 +143,12 @@ pub fn read_snapshots(reader: impl Read, path: &str) -> Result<Vec<MatchedSnapsh
                 .ok_or_else(|| row.err(format!("`sources` = `{word}`: expected vehicle, rsu or both")))?
         };
         match out.last_mut() {
-            Some(s) if s.snapshot.mac == mac && s.snapshot.time_s.to_bits() == time_s.to_bits() => {
+            Some(s) if s.snapshot.vehicle == vehicle && s.snapshot.time_s.to_bits() == time_s.to_bits() => {
                 s.snapshot.readings.push(reading);
                 s.sources.push(source);
             }
             _ => out.push(MatchedSnapshot {
-                snapshot: Snapshot { mac, time_s, readings: vec![reading] },
+                snapshot: Snapshot { vehicle, time_s, readings: vec![reading] },
                 sources: vec![source],
             }),
         }
@@ -158,7 +158,7 @@ pub fn read_snapshots(reader: impl Read, path: &str) -> Result<Vec<MatchedSnapsh
 
 #[cfg(test)]
 mod tests {
-    use cv2x_rss_model::{MacAddress, RsuId};
+    use cv2x_rss_model::{RsuId, VehicleId};
     use proptest::prelude::*;
 
     use super::*;
@@ -167,11 +167,11 @@ mod tests {
     fn two_readings() -> MatchedSnapshot {
         MatchedSnapshot {
             snapshot: Snapshot {
-                mac: MacAddress::simulated(1),
+                vehicle: VehicleId::simulated(1),
                 time_s: 0.1,
                 readings: vec![
-                    Reading { rsu: RsuId(3), rssi_dbm: -60.015 },
-                    Reading { rsu: RsuId(4), rssi_dbm: -70.0 },
+                    Reading { rsu: RsuId::from(3), rssi_dbm: -60.015 },
+                    Reading { rsu: RsuId::from(4), rssi_dbm: -70.0 },
                 ],
             },
             sources: vec![Sources::Both, Sources::Rsu],
@@ -204,26 +204,29 @@ mod tests {
     }
 
     fn snapshot() -> impl Strategy<Value = MatchedSnapshot> {
-        let reading = (any::<u32>(), -150.0f64..0.0, 0..3usize);
-        (any::<[u8; 6]>(), -1e9f64..2e9, proptest::collection::btree_map(any::<u32>(), reading, 1..6)).prop_map(
-            |(mac, t, readings)| {
+        let reading = (-150.0f64..0.0, 0..3usize);
+        (
+            crate::test_ids::vehicle(),
+            -1e9f64..2e9,
+            proptest::collection::btree_map(crate::test_ids::rsu(), reading, 1..6),
+        )
+            .prop_map(|(vehicle, t, readings)| {
                 let (readings, sources) = readings
-                    .into_values()
-                    .map(|(rsu, p, s)| {
-                        (Reading { rsu: RsuId(rsu), rssi_dbm: p }, [Sources::Vehicle, Sources::Rsu, Sources::Both][s])
+                    .into_iter()
+                    .map(|(rsu, (p, s))| {
+                        (Reading { rsu, rssi_dbm: p }, [Sources::Vehicle, Sources::Rsu, Sources::Both][s])
                     })
                     .unzip();
-                MatchedSnapshot { snapshot: Snapshot { mac: MacAddress(mac), time_s: t, readings }, sources }
-            },
-        )
+                MatchedSnapshot { snapshot: Snapshot { vehicle, time_s: t, readings }, sources }
+            })
     }
 
     proptest! {
         #[test]
         fn snapshots_round_trip_whatever_the_digits(mut snaps in proptest::collection::vec(snapshot(), 0..10)) {
             // One snapshot per (mac, time), as the matcher writes them.
-            snaps.sort_by(|a, b| a.snapshot.mac.cmp(&b.snapshot.mac).then(a.snapshot.time_s.total_cmp(&b.snapshot.time_s)));
-            snaps.dedup_by(|a, b| a.snapshot.mac == b.snapshot.mac && a.snapshot.time_s.to_bits() == b.snapshot.time_s.to_bits());
+            snaps.sort_by(|a, b| a.snapshot.vehicle.cmp(&b.snapshot.vehicle).then(a.snapshot.time_s.total_cmp(&b.snapshot.time_s)));
+            snaps.dedup_by(|a, b| a.snapshot.vehicle == b.snapshot.vehicle && a.snapshot.time_s.to_bits() == b.snapshot.time_s.to_bits());
             let mut w = SnapshotWriter::new(Vec::new()).unwrap();
             for s in &snaps {
                 w.write(s).unwrap();

@@ -8,10 +8,10 @@
 
 use std::io::Read;
 
-use cv2x_rss_model::{MacAddress, RsuId};
+use cv2x_rss_model::{RsuId, VehicleId};
 
 use crate::error::{Error, Result};
-use crate::fields::{Columns, NumberError, parse_mac, parse_number, parse_rsu_id, show};
+use crate::fields::{Columns, NumberError, parse_number, parse_rsu_id, parse_vehicle, show};
 use crate::lines::{CsvFile, Fields};
 use crate::time::parse_timestamp;
 
@@ -103,18 +103,28 @@ impl StrictRow<'_> {
             .map_err(|_| self.err(format!("`{}` = `{}` is not UTF-8", self.wanted[k], show(self.raw(k)))))
     }
 
-    /// Column `k` as a MAC address.
-    pub(crate) fn mac(&self, k: usize) -> Result<MacAddress> {
+    /// Column `k` as a vehicle id (a MAC in any spelling, or a token).
+    pub(crate) fn vehicle(&self, k: usize) -> Result<VehicleId> {
         let f = self.raw(k);
-        parse_mac(f).ok_or_else(|| self.err(format!("`{}` = `{}` is not a MAC address", self.wanted[k], show(f))))
+        parse_vehicle(f).ok_or_else(|| {
+            self.err(format!(
+                "`{}` = `{}` is not a vehicle id (a MAC or a token, docs/formats.md)",
+                self.wanted[k],
+                show(f)
+            ))
+        })
     }
 
     /// Column `k` as an RSU id.
     pub(crate) fn rsu(&self, k: usize) -> Result<RsuId> {
         let f = self.raw(k);
-        parse_rsu_id(f)
-            .map(RsuId)
-            .ok_or_else(|| self.err(format!("`{}` = `{}` is not an unsigned integer", self.wanted[k], show(f))))
+        parse_rsu_id(f).ok_or_else(|| {
+            self.err(format!(
+                "`{}` = `{}` is not an RSU id (1 to 31 printable characters, docs/formats.md)",
+                self.wanted[k],
+                show(f)
+            ))
+        })
     }
 
     /// Column `k` as a timestamp (seconds or ISO-8601, [`parse_timestamp`]).

@@ -16,12 +16,13 @@ use std::io::{self, Read, Write};
 use std::path::Path;
 
 use cv2x_rss_model::{
-    CoarseStatus, Estimate, EstimateFlags, Localization, MacAddress, MethodId, Position, RsuId, SkipReason, Skipped,
-    TrackPoint,
+    CoarseStatus, Estimate, EstimateFlags, Localization, MethodId, Position, RsuId, SkipReason, Skipped, TrackPoint,
+    VehicleId,
 };
 use nalgebra::Matrix2;
 
 use crate::error::{Error, Result};
+use crate::geo::LocalFrame;
 use crate::rsu_table::{CoordinateKind, OutputPosition};
 use crate::strict::{StrictCsv, StrictRow};
 
@@ -63,7 +64,7 @@ impl<W: Write> TrackWriter<W> {
         writeln!(
             self.out,
             "{},{:.3},{:.3},{:.3}{geo},{},{},{},{},{},{},{},{},{}",
-            p.mac,
+            p.vehicle,
             e.time_s,
             e.position.x,
             e.position.y,
@@ -85,7 +86,7 @@ impl<W: Write> TrackWriter<W> {
     /// Any I/O error of the underlying writer.
     pub fn write_skipped(&mut self, s: &Skipped) -> io::Result<()> {
         let geo = if is_geodetic(self.kind) { ",," } else { "" };
-        writeln!(self.out, "{},{:.3},,{geo},,,,,,,none,,no_position", s.mac, s.time_s)
+        writeln!(self.out, "{},{:.3},,{geo},,,,,,,none,,no_position", s.vehicle, s.time_s)
     }
 
     /// Flushes and returns the underlying writer.
@@ -112,9 +113,9 @@ pub fn write_track<W: Write>(out: W, kind: CoordinateKind, track: &Localization)
         Point(&'a TrackPoint),
         Skipped(&'a Skipped),
     }
-    let mut rows: Vec<(MacAddress, f64, Row<'_>)> = Vec::with_capacity(track.instants());
-    rows.extend(track.points.iter().map(|p| (p.mac, p.estimate.time_s, Row::Point(p))));
-    rows.extend(track.skipped.iter().map(|s| (s.mac, s.time_s, Row::Skipped(s))));
+    let mut rows: Vec<(VehicleId, f64, Row<'_>)> = Vec::with_capacity(track.instants());
+    rows.extend(track.points.iter().map(|p| (p.vehicle, p.estimate.time_s, Row::Point(p))));
+    rows.extend(track.skipped.iter().map(|s| (s.vehicle, s.time_s, Row::Skipped(s))));
     // A stable sort: equal keys keep points first, as they were appended.
     rows.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
     let mut w = TrackWriter::new(out, kind)?;
@@ -174,18 +175,18 @@ pub fn read_track(reader: impl Read, path: &str) -> Result<Localization> {
     let mut csv = StrictCsv::open(reader, path, &COLUMNS, &all, false)?;
     let mut out = Localization::default();
     while let Some(row) = csv.next_row()? {
-        let (mac, time_s) = (row.mac(MAC)?, row.time(TIME)?);
+        let (vehicle, time_s) = (row.vehicle(MAC)?, row.time(TIME)?);
         if without_position(&row) {
-            out.skipped.push(Skipped { mac, time_s, reason: SkipReason::NotRecorded, detail: String::new() });
+            out.skipped.push(Skipped { vehicle, time_s, reason: SkipReason::NotRecorded, detail: String::new() });
         } else {
-            out.points.push(read_point(&row, mac, time_s)?);
+            out.points.push(read_point(&row, vehicle, time_s)?);
         }
     }
     Ok(out)
 }
 
 /// One row with a position.
-fn read_point(row: &StrictRow<'_>, mac: MacAddress, time_s: f64) -> Result<TrackPoint> {
+fn read_point(row: &StrictRow<'_>, vehicle: VehicleId, time_s: f64) -> Result<TrackPoint> {
     let position = Position::new(row.number(X)?, row.number(Y)?);
     let method_name = row.text(METHOD)?;
     let method = MethodId::from_name(method_name).map_err(|e| row.err(format!("`method`: {e}")))?;
@@ -207,13 +208,13 @@ fn read_point(row: &StrictRow<'_>, mac: MacAddress, time_s: f64) -> Result<Track
         Vec::new()
     } else {
         rsus.split(';')
-            .map(|r| r.trim().parse::<u32>().map(RsuId))
+            .map(|r| r.parse::<RsuId>())
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(|_| row.err(format!("`rsus` = `{rsus}`: expected `;`-separated RSU ids")))?
     };
     let flags = parse_flags(row.text(FLAGS)?).map_err(|f| row.err(format!("`flags`: unknown flag `{f}`")))?;
     let estimate = Estimate { time_s, position, covariance, method, flags };
-    Ok(TrackPoint { mac, estimate, coarse, coarse_status, rsus })
+    Ok(TrackPoint { vehicle, estimate, coarse, coarse_status, rsus })
 }
 
 /// The flags written by [`EstimateFlags::names`], or the first unknown name.
@@ -229,14 +230,14 @@ fn parse_flags(text: &str) -> std::result::Result<EstimateFlags, String> {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TrackPositions {
     /// (vehicle, instant (s), position (m)) of every row with a position, in file order.
-    pub points: Vec<(MacAddress, f64, Position)>,
+    pub points: Vec<(VehicleId, f64, Position)>,
     /// The number of rows whose `x` and `y` are both empty (no position at that
     /// instant).
     pub without_position: usize,
     /// Rows with a position whose `flags` name `implausible`
     /// ([`EstimateFlags::IMPLAUSIBLE`]): kept apart from `points`, so that an
     /// evaluation reports them instead of mixing them into its metrics.
-    pub implausible: Vec<(MacAddress, f64, Position)>,
+    pub implausible: Vec<(VehicleId, f64, Position)>,
 }
 
 /// Reads the positions of a track file: only `mac`, `timestamp`, `x`, `y` are needed,
@@ -248,20 +249,49 @@ pub struct TrackPositions {
 /// [`Error::Io`], [`Error::MissingHeader`], [`Error::MissingColumn`], or [`Error::Row`]
 /// for a row that does not parse.
 pub fn read_positions(reader: impl Read, path: &str) -> Result<TrackPositions> {
-    let mut csv = StrictCsv::open(reader, path, &COLUMNS, &[MAC, TIME, X, Y], false)?;
+    read_positions_from(reader, path, PositionColumns::Metres)
+}
+
+/// Which columns of a track hold the positions [`read_positions_from`] reads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PositionColumns {
+    /// `x`,`y` in metres.
+    Metres,
+    /// `lat`,`lon` in degrees (as `localize` writes them beside `x`,`y` for a geodetic
+    /// RSU table), projected into this frame: a track and a truth in degrees are
+    /// compared in one frame, whatever frames they were made in.
+    Degrees(LocalFrame),
+}
+
+/// [`read_positions`], with the positions taken from `columns`.
+///
+/// # Errors
+/// As [`read_positions`]; with [`PositionColumns::Degrees`], [`Error::MissingColumn`]
+/// names `lat` or `lon`, and a latitude outside ±90° or longitude outside ±180° is an
+/// [`Error::Row`].
+pub fn read_positions_from(reader: impl Read, path: &str, columns: PositionColumns) -> Result<TrackPositions> {
+    const WANTED: [&str; 7] = ["mac", "timestamp", "x", "y", "lat", "lon", "flags"];
+    let (a, b) = if columns == PositionColumns::Metres { (2, 3) } else { (4, 5) };
+    let mut csv = StrictCsv::open(reader, path, &WANTED, &[0, 1, a, b], false)?;
     let mut out = TrackPositions::default();
     while let Some(row) = csv.next_row()? {
-        let (mac, time_s) = (row.mac(MAC)?, row.time(TIME)?);
-        if without_position(&row) {
+        let (vehicle, time_s) = (row.vehicle(0)?, row.time(1)?);
+        if row.is_empty(a) && row.is_empty(b) {
             out.without_position += 1;
-        } else {
-            let point = (mac, time_s, Position::new(row.number(X)?, row.number(Y)?));
-            let flags = parse_flags(row.text(FLAGS)?).map_err(|f| row.err(format!("`flags`: unknown flag `{f}`")))?;
-            if flags.contains(EstimateFlags::IMPLAUSIBLE) {
-                out.implausible.push(point);
-            } else {
-                out.points.push(point);
+            continue;
+        }
+        let position = match columns {
+            PositionColumns::Metres => Position::new(row.number(a)?, row.number(b)?),
+            PositionColumns::Degrees(frame) => {
+                let (lat, lon) = crate::truth::degrees(&row, a, b)?;
+                frame.to_local(lat, lon)
             }
+        };
+        let flags = parse_flags(row.text(6)?).map_err(|f| row.err(format!("`flags`: unknown flag `{f}`")))?;
+        if flags.contains(EstimateFlags::IMPLAUSIBLE) {
+            out.implausible.push((vehicle, time_s, position));
+        } else {
+            out.points.push((vehicle, time_s, position));
         }
     }
     Ok(out)
@@ -293,23 +323,22 @@ mod tests {
 
     use super::*;
     use crate::decimal::{round_mm, round_ms, round_to};
-    use crate::geo::LocalFrame;
 
     fn point(mac: u32, t: f64, x: f64, y: f64) -> TrackPoint {
         let mut e = Estimate::fix(t, Position::new(x, y), MethodId::Cv2xLoca);
         e.covariance = Some(Matrix2::new(0.25, -0.0125, -0.0125, 1.5));
         e.flags = EstimateFlags::PREDICT_ONLY | EstimateFlags::GATED;
         TrackPoint {
-            mac: MacAddress::simulated(mac),
+            vehicle: VehicleId::simulated(mac),
             estimate: e,
             coarse: Some(Position::new(x + 1.0, y)),
             coarse_status: CoarseStatus::AlmostSolved,
-            rsus: vec![RsuId(3), RsuId(17)],
+            rsus: vec![RsuId::from(3), RsuId::from(17)],
         }
     }
 
     fn skipped(mac: u32, t: f64) -> Skipped {
-        Skipped { mac: MacAddress::simulated(mac), time_s: t, reason: SkipReason::NotLocatable, detail: "x".into() }
+        Skipped { vehicle: VehicleId::simulated(mac), time_s: t, reason: SkipReason::NotLocatable, detail: "x".into() }
     }
 
     #[test]
@@ -359,7 +388,7 @@ mod tests {
             "02:00:00:00:00:01,0.1,1,2,1,,,,,LLS,none,,",
             "02:00:00:00:00:01,0.1,1,2,,,,1,,LLS,none,,",
             "02:00:00:00:00:01,0.1,1,2,,,,,,LLS,maybe,,",
-            "02:00:00:00:00:01,0.1,1,2,,,,,,LLS,none,1;x,",
+            "02:00:00:00:00:01,0.1,1,2,,,,,,LLS,none,1;r 2,",
             "02:00:00:00:00:01,0.1,1,2,,,,,,LLS,none,,shiny",
         ] {
             let text = format!("{header}\n{bad}\n");
@@ -381,7 +410,7 @@ mod tests {
             .prop_map(|((mac, t, x, y, method, bits), (cov, coarse), (coarse_status, rsus))| {
                 let r4 = |v: f64| round_to(v, 1e4);
                 TrackPoint {
-                    mac: MacAddress::simulated(mac),
+                    vehicle: VehicleId::simulated(mac),
                     estimate: Estimate {
                         time_s: round_ms(t),
                         position: Position::new(round_mm(x), round_mm(y)),
@@ -391,7 +420,7 @@ mod tests {
                     },
                     coarse: coarse.map(|(x, y)| Position::new(round_mm(x), round_mm(y))),
                     coarse_status,
-                    rsus: rsus.into_iter().map(RsuId).collect(),
+                    rsus: rsus.into_iter().map(RsuId::from).collect(),
                 }
             })
     }
@@ -404,13 +433,13 @@ mod tests {
         ) {
             let mut track = Localization {
                 points,
-                skipped: skips.into_iter().map(|(m, t)| Skipped { mac: MacAddress::simulated(m), time_s: round_ms(t), reason: SkipReason::NotRecorded, detail: String::new() }).collect(),
+                skipped: skips.into_iter().map(|(m, t)| Skipped { vehicle: VehicleId::simulated(m), time_s: round_ms(t), reason: SkipReason::NotRecorded, detail: String::new() }).collect(),
             };
             let bytes = write_track(Vec::new(), CoordinateKind::Metric, &track).unwrap();
             let back = read_track(bytes.as_slice(), "t.csv").unwrap();
             // The file is in (vehicle, time) order.
-            track.points.sort_by(|a, b| a.mac.cmp(&b.mac).then(a.estimate.time_s.total_cmp(&b.estimate.time_s)));
-            track.skipped.sort_by(|a, b| a.mac.cmp(&b.mac).then(a.time_s.total_cmp(&b.time_s)));
+            track.points.sort_by(|a, b| a.vehicle.cmp(&b.vehicle).then(a.estimate.time_s.total_cmp(&b.estimate.time_s)));
+            track.skipped.sort_by(|a, b| a.vehicle.cmp(&b.vehicle).then(a.time_s.total_cmp(&b.time_s)));
             prop_assert_eq!(back, track);
         }
     }

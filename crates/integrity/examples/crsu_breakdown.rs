@@ -16,14 +16,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None => 10,
     };
     let base = Scenario::preset("elevated")?.with_road_length_m(600.0)?.with_vehicles(15)?.with_dt_s(0.5)?;
-    let forger = RsuId(5);
+    let forger = RsuId::from(5);
     println!("| forged fraction | shift (dB) | mean abs γ̂ error at its hearers | worst | fault-free mean abs error |");
     println!("|---|---|---|---|---|");
     for fraction in [0.0, 0.1, 0.2, 0.3, 0.5, 1.0] {
         let (mut sum, mut worst, mut clean_sum, mut n) = (0.0, 0.0_f64, 0.0, 0usize);
         for seed in 1..=runs {
             let mut s = base.clone();
-            s.faults.forged_beacons.push(ForgedBeacons { rsu: forger.0, fraction, shift_db: 10.0, onset_s: 0.0 });
+            s.faults.forged_beacons.push(ForgedBeacons { rsu: forger, fraction, shift_db: 10.0, onset_s: 0.0 });
             let clean = simulate(&base, seed)?;
             let sim = simulate(&s, seed)?;
             let hearers: Vec<RsuId> = sim

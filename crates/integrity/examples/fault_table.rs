@@ -83,7 +83,7 @@ impl Tally {
     }
 }
 
-fn scenario(n: u32, case: Case, faulty: u32, faulty_at: Position) -> Result<Scenario, Box<dyn std::error::Error>> {
+fn scenario(n: u32, case: Case, faulty: RsuId, faulty_at: Position) -> Result<Scenario, Box<dyn std::error::Error>> {
     let mut s = Scenario::preset("elevated")?
         .with_road_length_m(600.0)?
         .with_vehicles(15)?
@@ -126,7 +126,7 @@ struct Fix {
 }
 
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
-    let rows = sim.truth_of(epoch.mac);
+    let rows = sim.truth_of(epoch.vehicle);
     let k = rows.partition_point(|r| r.time_s < epoch.time_s - 1e-6);
     rows.get(k).filter(|r| (r.time_s - epoch.time_s).abs() < 1e-6).map(|r| r.position)
 }
@@ -150,11 +150,11 @@ fn run(
             da.total_cmp(&db)
         })
         .ok_or("no RSU")?;
-    let s = scenario(n, case, target.id.0, target.position)?;
+    let s = scenario(n, case, target.id, target.position)?;
     let sim = simulate(&s, seed)?;
     let sdp = SdpEstimator::default();
     let mut fixes: Vec<Fix> = Vec::new();
-    let mut last: Option<(cv2x_rss_model::MacAddress, Position)> = None;
+    let mut last: Option<(cv2x_rss_model::VehicleId, Position)> = None;
     for snap in &sim.snapshots {
         let epoch = sim.true_deployment.resolve(snap)?;
         if epoch.observations.len() < 3 {
@@ -163,7 +163,7 @@ fn run(
         let Some(truth) = truth_at(&sim, &epoch) else { continue };
         let mut starts = Vec::with_capacity(2);
         if let Some((mac, p)) = last
-            && mac == epoch.mac
+            && mac == epoch.vehicle
         {
             starts.push(p);
         }
@@ -177,7 +177,7 @@ fn run(
                 continue;
             }
         };
-        last = Some((epoch.mac, check.full.position));
+        last = Some((epoch.vehicle, check.full.position));
         fixes.push(Fix {
             time_s: epoch.time_s,
             truth,

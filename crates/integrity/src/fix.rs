@@ -186,7 +186,7 @@ mod tests {
 
     fn obs(id: u32, x: f64, y: f64, rssi: f64) -> Observation {
         Observation {
-            rsu: RsuId(id),
+            rsu: RsuId::from(id),
             rsu_position: Position::new(x, y),
             rssi_dbm: rssi,
             path_loss: LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap(),

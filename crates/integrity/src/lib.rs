@@ -19,7 +19,7 @@
 //! # Example
 //! ```
 //! use cv2x_integrity::{CusumConfig, Integrity, IntegrityConfig, RsuMonitor};
-//! use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+//! use cv2x_rss_model::{Epoch, LogDistance, VehicleId, Observation, Position, RsuId};
 //!
 //! let model = LogDistance::new(-40.0, 2.7, 1.0, 2.0)?;
 //! let rsus = [(0.0, -3.0), (60.0, -3.0), (30.0, 13.0)];
@@ -31,10 +31,10 @@
 //!     let observations = rsus.iter().enumerate().map(|(i, &(x, y))| {
 //!         let p = Position::new(x, y);
 //!         let bias = if i == 2 { 8.0 } else { 0.0 };
-//!         Observation { rsu: RsuId(i as u32), rsu_position: p, path_loss: model,
+//!         Observation { rsu: RsuId::from(i as u32), rsu_position: p, path_loss: model,
 //!             rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)) + bias }
 //!     }).collect();
-//!     let epoch = Epoch { mac: MacAddress::simulated(1), time_s: k as f64, observations };
+//!     let epoch = Epoch { vehicle: VehicleId::simulated(1), time_s: k as f64, observations };
 //!     let check = integrity.check(&epoch, truth)?;
 //!     assert!(check.protection_level_m > 0.0);
 //!     for (rsu, z) in check.full.rsus.iter().zip(&check.full.normalized) {

@@ -242,7 +242,7 @@ mod tests {
         let mut alarms = 0;
         for k in 0..2_000_000_u64 {
             let z: f64 = StandardNormal.sample(&mut rng);
-            alarms += usize::from(m.observe(k as f64 * 1e-3, RsuId((k % 10) as u32), z).unwrap().is_some());
+            alarms += usize::from(m.observe(k as f64 * 1e-3, RsuId::from((k % 10) as u32), z).unwrap().is_some());
         }
         assert!(alarms <= 3, "{alarms} alarms");
     }
@@ -256,7 +256,7 @@ mod tests {
             let t = f64::from(k);
             let shift = if k >= 1000 { -1.0 } else { 0.0 };
             let z: f64 = StandardNormal.sample(&mut rng);
-            if let Some(h) = m.observe(t, RsuId(4), z + shift).unwrap() {
+            if let Some(h) = m.observe(t, RsuId::from(4), z + shift).unwrap() {
                 alarm = Some(h);
                 break;
             }
@@ -271,10 +271,10 @@ mod tests {
     #[test]
     fn samples_out_of_order_and_nan_are_refused() {
         let mut m = RsuMonitor::new(CusumConfig::default()).unwrap();
-        m.observe(5.0, RsuId(1), 0.1).unwrap();
-        assert!(matches!(m.observe(4.0, RsuId(1), 0.1), Err(Error::TimeOrder { .. })));
-        assert!(m.observe(6.0, RsuId(1), f64::NAN).is_err());
-        assert!(m.observe(4.0, RsuId(2), 0.1).is_ok());
+        m.observe(5.0, RsuId::from(1), 0.1).unwrap();
+        assert!(matches!(m.observe(4.0, RsuId::from(1), 0.1), Err(Error::TimeOrder { .. })));
+        assert!(m.observe(6.0, RsuId::from(1), f64::NAN).is_err());
+        assert!(m.observe(4.0, RsuId::from(2), 0.1).is_ok());
     }
 
     #[test]

@@ -263,7 +263,7 @@ impl Integrity {
     /// # Example
     /// ```
     /// use cv2x_integrity::{FixStatus, Integrity, IntegrityConfig};
-    /// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+    /// use cv2x_rss_model::{Epoch, LogDistance, VehicleId, Observation, Position, RsuId};
     ///
     /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
     /// let truth = Position::new(20.0, 4.0);
@@ -274,13 +274,13 @@ impl Integrity {
     ///     .map(|(i, &(x, y))| {
     ///         let p = Position::new(x, y);
     ///         let bias = if i == 1 { 15.0 } else { 0.0 }; // RSU 1 is 15 dB off
-    ///         Observation { rsu: RsuId(i as u32), rsu_position: p, rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)) + bias, path_loss: model }
+    ///         Observation { rsu: RsuId::from(i as u32), rsu_position: p, rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)) + bias, path_loss: model }
     ///     })
     ///     .collect();
-    /// let epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations };
+    /// let epoch = Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations };
     /// let check = Integrity::new(IntegrityConfig::default())?.check(&epoch, Position::new(25.0, 5.0))?;
     /// assert!(check.alarm());
-    /// assert_eq!(check.status, FixStatus::Excluded(RsuId(1)));
+    /// assert_eq!(check.status, FixStatus::Excluded(RsuId::from(1)));
     /// assert!(nalgebra::distance(&check.position, &truth) < 1e-3);
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
@@ -395,7 +395,7 @@ impl Integrity {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cv2x_rss_model::{LogDistance, MacAddress};
+    use cv2x_rss_model::{LogDistance, VehicleId};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, StandardNormal};
@@ -412,14 +412,14 @@ mod tests {
                 let z: f64 = StandardNormal.sample(rng);
                 let b = if i == bias.0 { bias.1 } else { 0.0 };
                 Observation {
-                    rsu: RsuId(i as u32),
+                    rsu: RsuId::from(i as u32),
                     rsu_position: p,
                     rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)) + 2.0 * z + b,
                     path_loss: model,
                 }
             })
             .collect();
-        Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations }
+        Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations }
     }
 
     /// 4000 clean fixes at p_fa = 1 %: about 40 alarms; a binomial 5σ band is [10, 72].
@@ -449,7 +449,7 @@ mod tests {
         let mut detected = 0;
         for _ in 0..200 {
             let r = check.check(&epoch(truth, 3, &mut rng, (1, 12.0)), truth).unwrap();
-            assert!(r.status != FixStatus::Excluded(RsuId(1)) && r.single_fault_pl_m.is_none());
+            assert!(r.status != FixStatus::Excluded(RsuId::from(1)) && r.single_fault_pl_m.is_none());
             detected += usize::from(r.alarm());
         }
         assert!(detected > 100, "{detected} of 200");
@@ -463,7 +463,7 @@ mod tests {
         let mut excluded = 0;
         for _ in 0..200 {
             let r = check.check(&epoch(truth, 5, &mut rng, (1, 15.0)), truth).unwrap();
-            excluded += usize::from(r.status == FixStatus::Excluded(RsuId(1)));
+            excluded += usize::from(r.status == FixStatus::Excluded(RsuId::from(1)));
         }
         assert!(excluded > 150, "{excluded} of 200");
     }

@@ -26,7 +26,7 @@
 //! # Percentiles
 //! Nearest rank: the p-quantile of n sorted values is the ⌈p·n⌉-th smallest.
 
-use cv2x_rss_model::{MacAddress, Position, TrackPoint, TruthPoint, Vector};
+use cv2x_rss_model::{Position, TrackPoint, TruthPoint, Vector, VehicleId};
 
 /// What a metric cannot be computed from.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -58,7 +58,7 @@ pub const MAPE_ZERO_M: f64 = 5e-4;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairedError {
     /// The vehicle.
-    pub mac: MacAddress,
+    pub vehicle: VehicleId,
     /// The truth's instant (s).
     pub time_s: f64,
     /// The true position (m).
@@ -95,15 +95,15 @@ pub struct Pairing {
 /// Pairs the points of a track with truth rows by MAC and timestamp (nearest within
 /// [`PAIRING_TOLERANCE_S`]).
 pub fn pair(track: &[TrackPoint], truth: &[TruthPoint]) -> Pairing {
-    pair_positions(track.iter().map(|p| (p.mac, p.estimate.time_s, p.estimate.position)), truth)
+    pair_positions(track.iter().map(|p| (p.vehicle, p.estimate.time_s, p.estimate.position)), truth)
 }
 
 /// [`pair`] for plain (vehicle, instant (s), position (m)) rows, e.g. a track file of
 /// another tool read by `cv2x_formats::read_positions`.
-pub fn pair_positions(track: impl IntoIterator<Item = (MacAddress, f64, Position)>, truth: &[TruthPoint]) -> Pairing {
+pub fn pair_positions(track: impl IntoIterator<Item = (VehicleId, f64, Position)>, truth: &[TruthPoint]) -> Pairing {
     let track = track.into_iter();
-    let mut sorted: Vec<(MacAddress, f64, usize)> =
-        truth.iter().enumerate().map(|(i, t)| (t.mac, t.time_s, i)).collect();
+    let mut sorted: Vec<(VehicleId, f64, usize)> =
+        truth.iter().enumerate().map(|(i, t)| (t.vehicle, t.time_s, i)).collect();
     sorted.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
     let mut used = vec![false; truth.len()];
     let mut out = Pairing {
@@ -114,11 +114,11 @@ pub fn pair_positions(track: impl IntoIterator<Item = (MacAddress, f64, Position
     };
     // A hair of slack so that 1 ms apart, as printed, still pairs after float parsing.
     let tol = PAIRING_TOLERANCE_S + 1e-9;
-    for (mac, time_s, position) in track {
-        let start = sorted.partition_point(|e| e.0 < mac || (e.0 == mac && e.1 < time_s - tol));
+    for (vehicle, time_s, position) in track {
+        let start = sorted.partition_point(|e| e.0 < vehicle || (e.0 == vehicle && e.1 < time_s - tol));
         let best = sorted[start..]
             .iter()
-            .take_while(|e| e.0 == mac && e.1 <= time_s + tol)
+            .take_while(|e| e.0 == vehicle && e.1 <= time_s + tol)
             .min_by(|a, b| (a.1 - time_s).abs().total_cmp(&(b.1 - time_s).abs()));
         match best {
             None => out.unmatched_track += 1,
@@ -126,7 +126,12 @@ pub fn pair_positions(track: impl IntoIterator<Item = (MacAddress, f64, Position
             Some(&(_, _, i)) => {
                 used[i] = true;
                 let t = &truth[i];
-                out.pairs.push(PairedError { mac: t.mac, time_s: t.time_s, truth: t.position, estimate: position });
+                out.pairs.push(PairedError {
+                    vehicle: t.vehicle,
+                    time_s: t.time_s,
+                    truth: t.position,
+                    estimate: position,
+                });
             }
         }
     }
@@ -313,12 +318,12 @@ pub fn metrics_of_positions(estimates: &[Position], truth: &[Position]) -> Resul
     if estimates.len() != truth.len() {
         return Err(Error::LengthMismatch { estimates: estimates.len(), truth: truth.len() });
     }
-    let mac = MacAddress::simulated(1);
+    let vehicle = VehicleId::simulated(1);
     let pairs: Vec<PairedError> = estimates
         .iter()
         .zip(truth)
         .enumerate()
-        .map(|(i, (&estimate, &truth))| PairedError { mac, time_s: i as f64, truth, estimate })
+        .map(|(i, (&estimate, &truth))| PairedError { vehicle, time_s: i as f64, truth, estimate })
         .collect();
     metrics(&pairs)
 }
@@ -338,12 +343,12 @@ mod tests {
     /// truth (20, 4) est (20, 4): e = 0;
     /// truth (40, 5) est (34, 13): e = (−6, 8), ‖e‖ = 10.
     fn sample() -> Vec<PairedError> {
-        let mac = MacAddress::simulated(1);
+        let vehicle = VehicleId::simulated(1);
         [((10.0, 2.0), (13.0, 6.0)), ((20.0, 4.0), (20.0, 4.0)), ((40.0, 5.0), (34.0, 13.0))]
             .iter()
             .enumerate()
             .map(|(i, &((tx, ty), (ex, ey)))| PairedError {
-                mac,
+                vehicle,
                 time_s: i as f64,
                 truth: Position::new(tx, ty),
                 estimate: Position::new(ex, ey),
@@ -417,13 +422,13 @@ mod tests {
 
     #[test]
     fn pairing_uses_mac_and_a_one_millisecond_tolerance() {
-        let (a, b) = (MacAddress::simulated(1), MacAddress::simulated(2));
+        let (a, b) = (VehicleId::simulated(1), VehicleId::simulated(2));
         let truth: Vec<TruthPoint> = [(a, 0.0), (a, 0.1), (b, 0.1), (a, 0.2)]
             .iter()
-            .map(|&(mac, t)| TruthPoint { mac, time_s: t, position: Position::new(t, 0.0) })
+            .map(|&(vehicle, t)| TruthPoint { vehicle, time_s: t, position: Position::new(t, 0.0) })
             .collect();
-        let pt = |mac, t| TrackPoint {
-            mac,
+        let pt = |vehicle, t| TrackPoint {
+            vehicle,
             estimate: cv2x_rss_model::Estimate::fix(t, Position::new(1.0, 1.0), cv2x_rss_model::MethodId::Lls),
             coarse: None,
             coarse_status: cv2x_rss_model::CoarseStatus::None,
@@ -431,11 +436,11 @@ mod tests {
         };
         let track = [pt(a, 0.1009), pt(b, 0.0995), pt(a, 0.1), pt(a, 0.3), pt(b, 0.2)];
         let p = pair(&track, &truth);
-        let plain = pair_positions(track.iter().map(|p| (p.mac, p.estimate.time_s, p.estimate.position)), &truth);
+        let plain = pair_positions(track.iter().map(|p| (p.vehicle, p.estimate.time_s, p.estimate.position)), &truth);
         assert_eq!(p, plain);
         assert_eq!(p.pairs.len(), 2);
-        assert_eq!((p.pairs[0].mac, p.pairs[0].time_s), (a, 0.1));
-        assert_eq!((p.pairs[1].mac, p.pairs[1].time_s), (b, 0.1));
+        assert_eq!((p.pairs[0].vehicle, p.pairs[0].time_s), (a, 0.1));
+        assert_eq!((p.pairs[1].vehicle, p.pairs[1].time_s), (b, 0.1));
         assert_eq!(p.duplicate_track, 1); // (a, 0.1) again
         assert_eq!(p.unmatched_track, 2); // (a, 0.3) and (b, 0.2)
         assert_eq!(p.unmatched_truth, 2); // (a, 0.0) and (a, 0.2)

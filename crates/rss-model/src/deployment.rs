@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 
 use crate::error::{Error, Result};
 use crate::path_loss::LogDistance;
-use crate::types::{MacAddress, Position, Rsu, RsuId, Snapshot};
+use crate::types::{Position, Rsu, RsuId, Snapshot, VehicleId};
 
 /// One RSSI reading with everything an estimator needs to use it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,7 +40,7 @@ impl Observation {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Epoch {
     /// The vehicle.
-    pub mac: MacAddress,
+    pub vehicle: VehicleId,
     /// The instant (s).
     pub time_s: f64,
     /// One observation per RSU heard, sorted by RSU id. May hold fewer than three
@@ -180,7 +180,7 @@ impl Deployment {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
-        Ok(Epoch { mac: snapshot.mac, time_s: snapshot.time_s, observations })
+        Ok(Epoch { vehicle: snapshot.vehicle, time_s: snapshot.time_s, observations })
     }
 }
 
@@ -190,16 +190,16 @@ mod tests {
     use crate::types::Reading;
 
     fn deployment() -> Deployment {
-        let rsus = (0..3).map(|i| Rsu { id: RsuId(i), position: Position::new(60.0 * f64::from(i), 0.0) });
+        let rsus = (0..3).map(|i| Rsu { id: RsuId::from(i), position: Position::new(60.0 * f64::from(i), 0.0) });
         Deployment::new(rsus, LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap()).unwrap()
     }
 
     #[test]
     fn coordinates_of_1e308_m_are_refused() {
         let m = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
-        let far = Rsu { id: RsuId(1), position: Position::new(1e308, 0.0) };
+        let far = Rsu { id: RsuId::from(1), position: Position::new(1e308, 0.0) };
         assert!(matches!(Deployment::new([far], m), Err(Error::InvalidParameter { name: "rsu.position", .. })));
-        let utm = Rsu { id: RsuId(1), position: Position::new(500_000.0, 4_649_776.0) };
+        let utm = Rsu { id: RsuId::from(1), position: Position::new(500_000.0, 4_649_776.0) };
         assert!(Deployment::new([utm], m).is_ok());
     }
 
@@ -207,11 +207,14 @@ mod tests {
     fn resolve_attaches_positions_and_per_rsu_models() {
         let mut d = deployment();
         let own = d.nominal().with_exponent(4.0).unwrap();
-        d.set_path_loss(RsuId(1), own).unwrap();
+        d.set_path_loss(RsuId::from(1), own).unwrap();
         let snap = Snapshot {
-            mac: MacAddress::simulated(1),
+            vehicle: VehicleId::simulated(1),
             time_s: 1.5,
-            readings: vec![Reading { rsu: RsuId(0), rssi_dbm: -70.0 }, Reading { rsu: RsuId(1), rssi_dbm: -80.0 }],
+            readings: vec![
+                Reading { rsu: RsuId::from(0), rssi_dbm: -70.0 },
+                Reading { rsu: RsuId::from(1), rssi_dbm: -80.0 },
+            ],
         };
         let e = d.resolve(&snap).unwrap();
         assert_eq!(e.observations[1].rsu_position, Position::new(60.0, 0.0));
@@ -224,16 +227,16 @@ mod tests {
     #[test]
     fn unknown_and_duplicate_rsus_are_errors() {
         let mut d = deployment();
-        assert_eq!(d.set_path_loss(RsuId(9), *d.nominal()), Err(Error::UnknownRsu(RsuId(9))));
+        assert_eq!(d.set_path_loss(RsuId::from(9), *d.nominal()), Err(Error::UnknownRsu(RsuId::from(9))));
         let snap = Snapshot {
-            mac: MacAddress::simulated(1),
+            vehicle: VehicleId::simulated(1),
             time_s: 0.0,
-            readings: vec![Reading { rsu: RsuId(9), rssi_dbm: -70.0 }],
+            readings: vec![Reading { rsu: RsuId::from(9), rssi_dbm: -70.0 }],
         };
-        assert_eq!(d.resolve(&snap), Err(Error::UnknownRsu(RsuId(9))));
+        assert_eq!(d.resolve(&snap), Err(Error::UnknownRsu(RsuId::from(9))));
         let twice = [
-            Rsu { id: RsuId(0), position: Position::origin() },
-            Rsu { id: RsuId(0), position: Position::new(1.0, 0.0) },
+            Rsu { id: RsuId::from(0), position: Position::origin() },
+            Rsu { id: RsuId::from(0), position: Position::new(1.0, 0.0) },
         ];
         assert!(Deployment::new(twice, *d.nominal()).is_err());
     }
@@ -242,10 +245,10 @@ mod tests {
     fn require_rejects_non_finite_rssi() {
         let d = deployment();
         let snap = Snapshot {
-            mac: MacAddress::simulated(1),
+            vehicle: VehicleId::simulated(1),
             time_s: 0.0,
             readings: (0..3)
-                .map(|i| Reading { rsu: RsuId(i), rssi_dbm: if i == 2 { f64::NAN } else { -60.0 } })
+                .map(|i| Reading { rsu: RsuId::from(i), rssi_dbm: if i == 2 { f64::NAN } else { -60.0 } })
                 .collect(),
         };
         let e = d.resolve(&snap).unwrap();

@@ -34,8 +34,20 @@ pub enum Error {
     #[error("unknown RSU {0}")]
     UnknownRsu(RsuId),
     /// A MAC address could not be parsed.
-    #[error("invalid MAC address `{0}`: expected six hex octets separated by ':' or '-'")]
+    #[error(
+        "invalid MAC address `{0}`: expected six hex octets separated by ':', '-' or '.', three groups of four hex digits separated by '.', or twelve hex digits"
+    )]
     InvalidMac(String),
+    /// An RSU or vehicle id breaks the id rules ([`crate::ids`]).
+    #[error(
+        "invalid {what} id `{text}`: expected 1 to 31 printable ASCII characters other than space, ',', '\"' and ';'"
+    )]
+    InvalidId {
+        /// `RSU` or `vehicle`.
+        what: &'static str,
+        /// The text given.
+        text: String,
+    },
     /// A method name is not one of [`MethodId::ALL`](crate::MethodId::ALL).
     #[error("unknown method `{name}`; known: {known}")]
     UnknownMethod {

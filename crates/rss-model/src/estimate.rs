@@ -229,13 +229,13 @@ mod tests {
         let path_loss = crate::LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
         let observations = (0..n)
             .map(|i| crate::Observation {
-                rsu: crate::RsuId(i),
+                rsu: crate::RsuId::from(i),
                 rsu_position: Position::new(f64::from(i), 0.0),
                 rssi_dbm,
                 path_loss,
             })
             .collect();
-        Epoch { mac: crate::MacAddress::simulated(1), time_s: 2.0, observations }
+        Epoch { vehicle: crate::VehicleId::simulated(1), time_s: 2.0, observations }
     }
 
     #[test]

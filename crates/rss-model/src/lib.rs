@@ -3,7 +3,7 @@
 //! Every other crate of the workspace depends on this one, as linfa's algorithms depend
 //! on `linfa`:
 //!
-//! - [`types`]: [`Position`], [`RsuId`], [`Rsu`], [`MacAddress`], [`Reading`], [`Snapshot`], [`Beacon`],
+//! - [`types`]: [`Position`], [`RsuId`], [`Rsu`], [`VehicleId`], [`Reading`], [`Snapshot`], [`Beacon`],
 //!   [`CalibrationPair`];
 //! - [`path_loss`]: the log-distance model [`LogDistance`] (Eq. 1) and its range
 //!   inversions (Eq. 8, 16, 19), with one documented sign convention;
@@ -23,11 +23,11 @@
 //!
 //! # Example
 //! ```
-//! use cv2x_rss_model::{Deployment, LogDistance, MacAddress, Position, Reading, Rsu, RsuId, Snapshot};
+//! use cv2x_rss_model::{Deployment, LogDistance, VehicleId, Position, Reading, Rsu, RsuId, Snapshot};
 //!
 //! let model = LogDistance::new(-40.0, 3.0, LogDistance::D0_M, 2.0)?;
 //! let rsus = [(0, 0.0, 0.0), (1, 60.0, 0.0), (2, 30.0, 16.0)]
-//!     .map(|(id, x, y)| Rsu { id: RsuId(id), position: Position::new(x, y) });
+//!     .map(|(id, x, y)| Rsu { id: RsuId::from(id), position: Position::new(x, y) });
 //! let deployment = Deployment::new(rsus, model)?;
 //!
 //! // A vehicle at (30, 8) hears each RSU at its mean power.
@@ -36,7 +36,7 @@
 //!     .rsus()
 //!     .map(|r| Reading { rsu: r.id, rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&vehicle, &r.position)) })
 //!     .collect();
-//! let snapshot = Snapshot { mac: "00:16:EA:AE:3C:30".parse()?, time_s: 0.0, readings };
+//! let snapshot = Snapshot { vehicle: "00:16:EA:AE:3C:30".parse()?, time_s: 0.0, readings };
 //! let epoch = deployment.resolve(&snapshot)?;
 //! assert!((epoch.observations[0].range_m() - 8.0f64.hypot(30.0)).abs() < 1e-9);
 //! # Ok::<(), cv2x_rss_model::Error>(())
@@ -47,6 +47,7 @@ pub mod chi2;
 pub mod deployment;
 pub mod error;
 pub mod estimate;
+pub mod ids;
 pub mod method;
 pub mod param;
 pub mod path_loss;
@@ -63,7 +64,7 @@ pub use path_loss::LogDistance;
 pub use plausibility::Plausibility;
 pub use track::{CoarseStatus, Localization, SkipReason, Skipped, TrackPoint};
 pub use truth::TruthPoint;
-pub use types::{Beacon, CalibrationPair, MacAddress, Position, Reading, Rsu, RsuId, Snapshot, Vector};
+pub use types::{Beacon, CalibrationPair, MacAddress, Position, Reading, Rsu, RsuId, Snapshot, Vector, VehicleId};
 
 // The README's example is compiled and run as a doc test.
 #[cfg(doctest)]

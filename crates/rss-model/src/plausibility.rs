@@ -85,7 +85,7 @@ impl Plausibility {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{LogDistance, MacAddress, MethodId, Observation, RsuId};
+    use crate::{LogDistance, MethodId, Observation, RsuId, VehicleId};
 
     fn epoch() -> Epoch {
         let path_loss = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
@@ -93,13 +93,13 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(i, &(x, y))| Observation {
-                rsu: RsuId(i as u32),
+                rsu: RsuId::from(i as u32),
                 rsu_position: Position::new(x, y),
                 rssi_dbm: -70.0,
                 path_loss,
             })
             .collect();
-        Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations }
+        Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations }
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! `track.csv` (`docs/formats.md`), written and read by `cv2x-formats`.
 
 use crate::estimate::{Estimate, EstimateFlags};
-use crate::types::{MacAddress, Position, RsuId};
+use crate::types::{Position, RsuId, VehicleId};
 
 /// The outcome of the coarse (per-snapshot) fix behind a track point, as written in the
 /// track's `status` column.
@@ -56,7 +56,7 @@ impl CoarseStatus {
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackPoint {
     /// The vehicle.
-    pub mac: MacAddress,
+    pub vehicle: VehicleId,
     /// The final estimate (its `method` names a fallback if one produced it).
     pub estimate: Estimate,
     /// The coarse fix behind this instant's estimate, if the method has a coarse stage
@@ -101,7 +101,7 @@ impl SkipReason {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Skipped {
     /// The vehicle.
-    pub mac: MacAddress,
+    pub vehicle: VehicleId,
     /// The instant (s).
     pub time_s: f64,
     /// Why there is no position.

@@ -136,7 +136,7 @@ mod tests {
     use super::*;
     use crate::config::InitialSigma;
     use approx::assert_relative_eq;
-    use cv2x_rss_model::{LogDistance, MacAddress, Observation, RsuId, bounds};
+    use cv2x_rss_model::{LogDistance, Observation, RsuId, VehicleId, bounds};
 
     fn drive(heard: impl Fn(usize) -> usize) -> (Vec<Epoch>, Vec<Position>) {
         let model = LogDistance::new(-25.0, 2.7, 1.0, 2.0).unwrap();
@@ -151,9 +151,9 @@ mod tests {
             near.sort_by(|a, b| nalgebra::distance(a, &p).total_cmp(&nalgebra::distance(b, &p)));
             let observations = near[..heard(k)]
                 .iter()
-                .map(|&q| Observation { rsu: RsuId(0), rsu_position: q, rssi_dbm: -70.0, path_loss: model })
+                .map(|&q| Observation { rsu: RsuId::from(0), rsu_position: q, rssi_dbm: -70.0, path_loss: model })
                 .collect();
-            epochs.push(Epoch { mac: MacAddress::simulated(1), time_s: t, observations });
+            epochs.push(Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations });
             truth.push(p);
         }
         (epochs, truth)

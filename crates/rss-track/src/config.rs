@@ -343,7 +343,7 @@ mod tests {
             RssTrackConfig { divergence: Some(Divergence { probability: 1.0, duration_s: 1.0 }), ..Default::default() },
             "divergence.probability",
         );
-        bad(RssTrackConfig::default().with_gamma_std_errors([(RsuId(1), -0.1)]), "gamma_std_error");
+        bad(RssTrackConfig::default().with_gamma_std_errors([(RsuId::from(1), -0.1)]), "gamma_std_error");
         assert_eq!(RssTrackConfig::default().state_dim(), 5);
         assert_eq!(RssTrackConfig { power_offset: None, ..Default::default() }.state_dim(), 4);
     }

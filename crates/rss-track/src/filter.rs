@@ -296,7 +296,7 @@ mod tests {
         rsus.iter()
             .enumerate()
             .map(|(i, &p)| Observation {
-                rsu: RsuId(i as u32),
+                rsu: RsuId::from(i as u32),
                 rsu_position: p,
                 rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)),
                 path_loss: model,

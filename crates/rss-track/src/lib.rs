@@ -21,7 +21,7 @@
 //! # Example
 //! A vehicle at 10 m/s along a road with RSUs on both sides, heard with 2 dB shadowing.
 //! ```
-//! use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId, Tracker};
+//! use cv2x_rss_model::{Epoch, LogDistance, VehicleId, Observation, Position, RsuId, Tracker};
 //! use cv2x_rss_track::{RssTrackConfig, RssTracker, bound::matching_pcrb};
 //! use rand::SeedableRng;
 //! use rand_distr::{Distribution, Normal};
@@ -41,13 +41,13 @@
 //!         .iter()
 //!         .enumerate()
 //!         .map(|(i, &q)| Observation {
-//!             rsu: RsuId(i as u32),
+//!             rsu: RsuId::from(i as u32),
 //!             rsu_position: q,
 //!             rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&p, &q)) + noise.sample(&mut rng),
 //!             path_loss: model,
 //!         })
 //!         .collect();
-//!     epochs.push(Epoch { mac: MacAddress::simulated(1), time_s: t, observations });
+//!     epochs.push(Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations });
 //!     truth.push(p);
 //! }
 //! let config = RssTrackConfig::default();

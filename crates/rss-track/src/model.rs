@@ -139,7 +139,7 @@ mod tests {
     use cv2x_rss_model::{LogDistance, Position, RsuId};
 
     fn obs(model: LogDistance) -> Observation {
-        Observation { rsu: RsuId(0), rsu_position: Position::new(3.0, -4.0), rssi_dbm: -70.0, path_loss: model }
+        Observation { rsu: RsuId::from(0), rsu_position: Position::new(3.0, -4.0), rssi_dbm: -70.0, path_loss: model }
     }
 
     #[test]

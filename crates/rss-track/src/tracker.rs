@@ -552,7 +552,7 @@ enum Inner {
 ///
 /// # Examples
 /// ```
-/// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId, Tracker};
+/// use cv2x_rss_model::{Epoch, LogDistance, VehicleId, Observation, Position, RsuId, Tracker};
 /// use cv2x_rss_track::{RssTrackConfig, RssTracker};
 ///
 /// let model = LogDistance::new(-25.0, 2.7, 1.0, 2.0)?;
@@ -569,13 +569,13 @@ enum Inner {
 ///     let observations = near[..3]
 ///         .iter()
 ///         .map(|&&p| Observation {
-///             rsu: RsuId(0),
+///             rsu: RsuId::from(0),
 ///             rsu_position: p,
 ///             rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&p, &truth)),
 ///             path_loss: model,
 ///         })
 ///         .collect();
-///     last = Some((tracker.step(&Epoch { mac: MacAddress::simulated(1), time_s: t, observations })?, truth));
+///     last = Some((tracker.step(&Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations })?, truth));
 /// }
 /// let (estimate, truth) = last.unwrap();
 /// assert!(nalgebra::distance(&estimate.position, &truth) < 0.1);

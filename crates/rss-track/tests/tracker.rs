@@ -4,7 +4,7 @@
 //! on garbage input. Reference values are the truth, the χ² mean of the NEES and the
 //! bound — never the tracker's own output.
 
-use cv2x_rss_model::{Epoch, Error, EstimateFlags, LogDistance, MacAddress, Observation, Position, RsuId, Tracker};
+use cv2x_rss_model::{Epoch, Error, EstimateFlags, LogDistance, Observation, Position, RsuId, Tracker, VehicleId};
 use cv2x_rss_track::bound::matching_pcrb;
 use cv2x_rss_track::{RssTrackConfig, RssTracker};
 use nalgebra::{Cholesky, Matrix2, Vector2};
@@ -30,13 +30,13 @@ fn epoch(t: f64, p: Position, offset_db: f64, mut noise: impl FnMut() -> f64) ->
     let observations = near[..3]
         .iter()
         .map(|&(i, q)| Observation {
-            rsu: RsuId(i as u32),
+            rsu: RsuId::from(i as u32),
             rsu_position: q,
             rssi_dbm: model().mean_rssi_dbm(nalgebra::distance(&p, &q)) + offset_db + noise(),
             path_loss: model(),
         })
         .collect();
-    Epoch { mac: MacAddress::simulated(1), time_s: t, observations }
+    Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations }
 }
 
 fn straight(k: usize) -> (f64, Position) {
@@ -206,13 +206,13 @@ fn the_covariance_stays_positive_definite_on_garbage() {
         let n = 1 + (rng.random::<u32>() % 5) as usize;
         let observations = (0..n)
             .map(|i| Observation {
-                rsu: RsuId(i as u32),
+                rsu: RsuId::from(i as u32),
                 rsu_position: Position::new(200.0 * rng.random::<f64>() - 100.0, 40.0 * rng.random::<f64>() - 20.0),
                 rssi_dbm: -130.0 * rng.random::<f64>(),
                 path_loss: model(),
             })
             .collect();
-        if let Ok(e) = tracker.step(&Epoch { mac: MacAddress::simulated(1), time_s: t, observations }) {
+        if let Ok(e) = tracker.step(&Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations }) {
             estimates += 1;
             assert!(is_pd(&e.covariance.unwrap()), "not PD at t = {t}: {:?}", e.covariance);
             assert!(e.position.x.is_finite() && e.position.y.is_finite());

@@ -29,7 +29,7 @@ use crate::road::{finite, non_negative};
 #[serde(deny_unknown_fields)]
 pub struct DisplacedRsu {
     /// The RSU's id.
-    pub rsu: u32,
+    pub rsu: RsuId,
     /// True minus surveyed position, along the road (m).
     pub dx_m: f64,
     /// True minus surveyed position, across the road (m).
@@ -45,7 +45,7 @@ pub struct DisplacedRsu {
 #[serde(deny_unknown_fields)]
 pub struct BiasedRsu {
     /// The RSU's id.
-    pub rsu: u32,
+    pub rsu: RsuId,
     /// Bias added to every RSS of its links (dB).
     pub bias_db: f64,
     /// Onset (s, vehicle clock).
@@ -58,7 +58,7 @@ pub struct BiasedRsu {
 #[serde(deny_unknown_fields)]
 pub struct Spoofer {
     /// The id it claims.
-    pub rsu: u32,
+    pub rsu: RsuId,
     /// Its position, along the road (m).
     pub x_m: f64,
     /// Its position, across the road (m).
@@ -76,7 +76,7 @@ pub struct Spoofer {
 #[serde(deny_unknown_fields)]
 pub struct ForgedBeacons {
     /// The sender id the forged beacons carry.
-    pub rsu: u32,
+    pub rsu: RsuId,
     /// Probability that one of its beacons is forged, in [0, 1].
     pub fraction: f64,
     /// RSSI shift of a forged beacon (dB).
@@ -164,11 +164,15 @@ impl FaultConfig {
     /// # Errors
     /// [`Error::Model`] (`faults.*.rsu`) for an id the road does not hold.
     pub fn truth(&self, rsus: &[Rsu]) -> Result<Vec<FaultTruth>> {
-        let check = |name: &'static str, id: u32| -> Result<RsuId> {
-            if rsus.iter().any(|r| r.id == RsuId(id)) {
-                Ok(RsuId(id))
+        let check = |name: &'static str, id: RsuId| -> Result<RsuId> {
+            if rsus.iter().any(|r| r.id == id) {
+                Ok(id)
             } else {
-                Err(Error::invalid(name, f64::from(id), "no RSU of the road has this id"))
+                Err(Error::Model(cv2x_rss_model::Error::invalid_text(
+                    name,
+                    id.as_str(),
+                    "no RSU of the road has this id",
+                )))
             }
         };
         let mut out = Vec::new();
@@ -210,14 +214,14 @@ impl FaultConfig {
     ) -> (f64, f64) {
         let mut at = surveyed;
         let mut bias = 0.0;
-        for f in self.displaced.iter().filter(|f| RsuId(f.rsu) == rsu && t >= f.onset_s) {
+        for f in self.displaced.iter().filter(|f| f.rsu == rsu && t >= f.onset_s) {
             at = Position::new(at.x + f.dx_m, at.y + f.dy_m);
         }
-        for f in self.biased.iter().filter(|f| RsuId(f.rsu) == rsu && t >= f.onset_s) {
+        for f in self.biased.iter().filter(|f| f.rsu == rsu && t >= f.onset_s) {
             bias += f.bias_db;
         }
         let real = mean_db(nalgebra::distance(&p, &at)) + bias;
-        let downlink = match self.spoofers.iter().find(|f| RsuId(f.rsu) == rsu && t >= f.onset_s) {
+        let downlink = match self.spoofers.iter().find(|f| f.rsu == rsu && t >= f.onset_s) {
             Some(s) => mean_db(nalgebra::distance(&p, &Position::new(s.x_m, s.y_m))) + s.power_offset_db,
             None => real,
         };
@@ -226,7 +230,7 @@ impl FaultConfig {
 
     /// The forging of beacons sent as `sender` at `t`: `Some((fraction, shift_db))`.
     pub(crate) fn forging(&self, sender: RsuId, t: f64) -> Option<(f64, f64)> {
-        self.forged_beacons.iter().find(|f| RsuId(f.rsu) == sender && t >= f.onset_s).map(|f| (f.fraction, f.shift_db))
+        self.forged_beacons.iter().find(|f| f.rsu == sender && t >= f.onset_s).map(|f| (f.fraction, f.shift_db))
     }
 }
 
@@ -237,7 +241,7 @@ impl FaultConfig {
 pub fn write_fault_truth(w: &mut impl std::io::Write, faults: &[FaultTruth]) -> std::io::Result<()> {
     writeln!(w, "kind,rsu,onset_s,p1,p2")?;
     for f in faults {
-        writeln!(w, "{},{},{:.3},{:.3},{:.3}", f.kind, f.rsu.0, f.onset_s, f.parameters.0, f.parameters.1)?;
+        writeln!(w, "{},{},{:.3},{:.3},{:.3}", f.kind, f.rsu, f.onset_s, f.parameters.0, f.parameters.1)?;
     }
     Ok(())
 }
@@ -250,17 +254,17 @@ mod tests {
     fn an_empty_table_is_no_fault_and_keeps_the_mean() {
         let f = FaultConfig::default();
         assert!(f.is_empty());
-        let (a, b) = f.link_means(RsuId(3), Position::new(0.0, 0.0), Position::new(30.0, 0.0), 5.0, |d| -d);
+        let (a, b) = f.link_means(RsuId::from(3), Position::new(0.0, 0.0), Position::new(30.0, 0.0), 5.0, |d| -d);
         assert!((a + 30.0).abs() < 1e-12 && (b + 30.0).abs() < 1e-12);
     }
 
     #[test]
     fn a_displaced_rsu_changes_the_distance_after_its_onset_only() {
         let f = FaultConfig {
-            displaced: vec![DisplacedRsu { rsu: 3, dx_m: 20.0, dy_m: 0.0, onset_s: 10.0 }],
+            displaced: vec![DisplacedRsu { rsu: RsuId::from(3), dx_m: 20.0, dy_m: 0.0, onset_s: 10.0 }],
             ..Default::default()
         };
-        let m = |t| f.link_means(RsuId(3), Position::new(0.0, 0.0), Position::new(30.0, 0.0), t, |d| -d);
+        let m = |t| f.link_means(RsuId::from(3), Position::new(0.0, 0.0), Position::new(30.0, 0.0), t, |d| -d);
         assert!((m(9.9).0 + 30.0).abs() < 1e-12);
         assert!((m(10.0).0 + 10.0).abs() < 1e-12 && (m(10.0).1 + 10.0).abs() < 1e-12);
     }
@@ -268,17 +272,17 @@ mod tests {
     #[test]
     fn a_spoofer_reaches_the_vehicle_log_only() {
         let f = FaultConfig {
-            spoofers: vec![Spoofer { rsu: 1, x_m: 100.0, y_m: 0.0, power_offset_db: 3.0, onset_s: 0.0 }],
+            spoofers: vec![Spoofer { rsu: RsuId::from(1), x_m: 100.0, y_m: 0.0, power_offset_db: 3.0, onset_s: 0.0 }],
             ..Default::default()
         };
-        let (j, i) = f.link_means(RsuId(1), Position::new(0.0, 0.0), Position::new(30.0, 0.0), 1.0, |d| -d);
+        let (j, i) = f.link_means(RsuId::from(1), Position::new(0.0, 0.0), Position::new(30.0, 0.0), 1.0, |d| -d);
         assert!((j - (-70.0 + 3.0)).abs() < 1e-12 && (i + 30.0).abs() < 1e-12);
     }
 
     #[test]
     fn a_fraction_outside_the_unit_interval_is_refused() {
         let f = FaultConfig {
-            forged_beacons: vec![ForgedBeacons { rsu: 1, fraction: 1.5, shift_db: 6.0, onset_s: 0.0 }],
+            forged_beacons: vec![ForgedBeacons { rsu: RsuId::from(1), fraction: 1.5, shift_db: 6.0, onset_s: 0.0 }],
             ..Default::default()
         };
         assert!(f.validate().is_err());
@@ -310,7 +314,7 @@ mod tests {
         assert_eq!(clean.vehicle_log.len(), faulty.vehicle_log.len());
         for (a, b) in clean.vehicle_log.iter().zip(&faulty.vehicle_log) {
             let shift = b.rssi_dbm - a.rssi_dbm;
-            if a.rsu == RsuId(3) && a.time_s >= 5.0 {
+            if a.rsu == RsuId::from(3) && a.time_s >= 5.0 {
                 assert!((shift - 6.0).abs() < 0.011, "{shift}");
             } else {
                 assert!(shift.abs() < 1e-9);
@@ -325,12 +329,17 @@ mod tests {
     #[test]
     fn forged_beacons_shift_about_the_stated_fraction_of_one_senders_beacons() {
         let mut s = short();
-        s.faults.forged_beacons.push(ForgedBeacons { rsu: 2, fraction: 0.3, shift_db: 10.0, onset_s: 0.0 });
+        s.faults.forged_beacons.push(ForgedBeacons {
+            rsu: RsuId::from(2),
+            fraction: 0.3,
+            shift_db: 10.0,
+            onset_s: 0.0,
+        });
         let (clean, forged) = (crate::simulate(&short(), 4).unwrap(), crate::simulate(&s, 4).unwrap());
         let (mut n, mut shifted) = (0, 0);
         for (a, b) in clean.beacons.iter().zip(&forged.beacons) {
             let d = b.rssi_dbm - a.rssi_dbm;
-            if a.sender == RsuId(2) {
+            if a.sender == RsuId::from(2) {
                 n += 1;
                 shifted += usize::from((d - 10.0).abs() < 0.011);
             } else {
@@ -344,7 +353,7 @@ mod tests {
     #[test]
     fn an_unknown_rsu_id_is_refused_by_simulate() {
         let mut s = short();
-        s.faults.biased.push(BiasedRsu { rsu: 9999, bias_db: 1.0, onset_s: 0.0 });
+        s.faults.biased.push(BiasedRsu { rsu: RsuId::from(9999), bias_db: 1.0, onset_s: 0.0 });
         assert!(crate::simulate(&s, 1).is_err());
     }
 }

@@ -144,7 +144,7 @@ impl RoadConfig {
         let mut out: Vec<Rsu> = if self.rsus.is_empty() {
             self.grid()
         } else {
-            self.rsus.iter().map(|r| Rsu { id: RsuId(r.id), position: Position::new(r.x, r.y) }).collect()
+            self.rsus.iter().map(|r| Rsu { id: RsuId::from(r.id), position: Position::new(r.x, r.y) }).collect()
         };
         out.sort_by_key(|r| r.id);
         out
@@ -174,7 +174,7 @@ impl RoadConfig {
         points
             .into_iter()
             .enumerate()
-            .map(|(i, (x, _, y))| Rsu { id: RsuId(i as u32), position: Position::new(x, y) })
+            .map(|(i, (x, _, y))| Rsu { id: RsuId::from(i as u32), position: Position::new(x, y) })
             .collect()
     }
 }
@@ -371,7 +371,7 @@ mod tests {
         let index = RsuIndex::new(&rsus);
         let mut out = Vec::new();
         index.heard(Position::new(90.0, 1.75), Some(3), None, &mut out);
-        let ids: Vec<u32> = out.iter().map(|&(_, i)| rsus[i].id.0).collect();
+        let ids: Vec<u32> = out.iter().map(|&(_, i)| rsus[i].id.as_number().unwrap()).collect();
         // (90, 15) is the far-side RSU opposite; (60, -1) and (120, -1) are tied: both kept.
         assert_eq!(ids, vec![3, 2, 4]);
     }

@@ -112,7 +112,7 @@ impl Default for SamplingConfig {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleConfig {
-    /// Number of vehicles M. Vehicle k (0-based) has MAC `MacAddress::simulated(k + 1)`.
+    /// Number of vehicles M. Vehicle k (0-based) has MAC `VehicleId::simulated(k + 1)`.
     pub count: u32,
     /// Vehicle k starts `k × headway_s` after the first (s).
     pub headway_s: f64,

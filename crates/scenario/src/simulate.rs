@@ -38,7 +38,7 @@
 
 use std::collections::BTreeMap;
 
-use cv2x_rss_model::{Beacon, Deployment, LogDistance, MacAddress, Position, Reading, Rsu, Snapshot};
+use cv2x_rss_model::{Beacon, Deployment, LogDistance, Position, Reading, Rsu, Snapshot, VehicleId};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -70,7 +70,7 @@ pub struct Simulation {
     /// not correct γ are given.
     pub nominal_deployment: Deployment,
     /// The vehicles' MACs, in order.
-    pub vehicles: Vec<MacAddress>,
+    pub vehicles: Vec<VehicleId>,
     /// G_j, sorted by (MAC, time, RSU).
     pub vehicle_log: Vec<VehicleRecord>,
     /// G_i, sorted by (RSU, time, MAC).
@@ -87,16 +87,16 @@ pub struct Simulation {
 
 impl Simulation {
     /// The snapshots of one vehicle, time-ordered.
-    pub fn snapshots_of(&self, mac: MacAddress) -> &[Snapshot] {
-        let lo = self.snapshots.partition_point(|s| s.mac < mac);
-        let hi = self.snapshots.partition_point(|s| s.mac <= mac);
+    pub fn snapshots_of(&self, vehicle: VehicleId) -> &[Snapshot] {
+        let lo = self.snapshots.partition_point(|s| s.vehicle < vehicle);
+        let hi = self.snapshots.partition_point(|s| s.vehicle <= vehicle);
         &self.snapshots[lo..hi]
     }
 
     /// The truth rows of one vehicle, time-ordered.
-    pub fn truth_of(&self, mac: MacAddress) -> &[TruthPoint] {
-        let lo = self.truth.partition_point(|s| s.mac < mac);
-        let hi = self.truth.partition_point(|s| s.mac <= mac);
+    pub fn truth_of(&self, vehicle: VehicleId) -> &[TruthPoint] {
+        let lo = self.truth.partition_point(|s| s.vehicle < vehicle);
+        let hi = self.truth.partition_point(|s| s.vehicle <= vehicle);
         &self.truth[lo..hi]
     }
 }
@@ -181,13 +181,13 @@ pub fn simulate_with_budget(scenario: &Scenario, seed: u64, budget_bytes: u64) -
         ten_gamma: rsu_truth.iter().map(|t| 10.0 * t.gamma).collect(),
         n_instants,
     };
-    let vehicles: Vec<MacAddress> = (0..scenario.vehicles.count).map(|v| MacAddress::simulated(v + 1)).collect();
+    let vehicles: Vec<VehicleId> = (0..scenario.vehicles.count).map(|v| VehicleId::simulated(v + 1)).collect();
     let mut logs = Logs::with_capacity(vehicles.len() * n_instants);
     let mut last_time = scenario.sampling.start_time_s;
-    for (v, &mac) in vehicles.iter().enumerate() {
-        last_time = last_time.max(drive.vehicle(seed, v, mac, &mut logs));
+    for (v, &vehicle) in vehicles.iter().enumerate() {
+        last_time = last_time.max(drive.vehicle(seed, v, vehicle, &mut logs));
     }
-    logs.rsu_log.sort_by_key(|r| (r.rsu, ms_key(r.time_s), r.mac));
+    logs.rsu_log.sort_by_key(|r| (r.rsu, ms_key(r.time_s), r.vehicle));
     let beacons = if scenario.beacons.anchors > 0 {
         beacons(scenario, seed, &rsus, &index, &rsu_truth, &nominal, last_time)
     } else {
@@ -278,7 +278,7 @@ struct Drive<'a> {
 impl Drive<'_> {
     /// Drives vehicle `v` (0-based) along the plan: its truth, its log rows and the RSU
     /// log's rows of it, its snapshots. Returns its last instant.
-    fn vehicle(&self, seed: u64, v: usize, mac: MacAddress, logs: &mut Logs) -> f64 {
+    fn vehicle(&self, seed: u64, v: usize, vehicle: VehicleId, logs: &mut Logs) -> f64 {
         let s = self.scenario;
         let mut rng = stream(seed, VEHICLE_STREAM + v as u64);
         let mut links = vec![Link { seen: false, shadow_db: 0.0, last: Position::origin() }; self.rsus.len()];
@@ -291,7 +291,7 @@ impl Drive<'_> {
             last_time = last_time.max(t);
             let p = self.plan.position(t - t0);
             let p = Position::new(round_mm(p.x), round_mm(p.y));
-            logs.truth.push(TruthPoint { mac, time_s: t, position: p });
+            logs.truth.push(TruthPoint { vehicle, time_s: t, position: p });
 
             ids.clear();
             match self.plan.fixed_rsus {
@@ -304,12 +304,12 @@ impl Drive<'_> {
             ids.sort_unstable(); // index order = id order: readings sorted by RSU id
             let mut readings = Vec::with_capacity(ids.len());
             for &i in &ids {
-                if let Some(rssi_dbm) = self.link(&mut rng, &mut links[i], i, mac, t, p, logs) {
+                if let Some(rssi_dbm) = self.link(&mut rng, &mut links[i], i, vehicle, t, p, logs) {
                     readings.push(Reading { rsu: self.rsus[i].id, rssi_dbm });
                 }
             }
             if !readings.is_empty() {
-                logs.snapshots.push(Snapshot { mac, time_s: t, readings });
+                logs.snapshots.push(Snapshot { vehicle, time_s: t, readings });
             }
         }
         last_time
@@ -324,7 +324,7 @@ impl Drive<'_> {
         rng: &mut ChaCha8Rng,
         link: &mut Link,
         i: usize,
-        mac: MacAddress,
+        vehicle: VehicleId,
         t: f64,
         p: Position,
         logs: &mut Logs,
@@ -364,11 +364,11 @@ impl Drive<'_> {
         let g_i = round_cdb(mean_i + shadow + env.receiver_noise_db * z_i);
         let (keep_j, keep_i) = (u_j >= env.packet_loss, u_i >= env.packet_loss);
         if keep_j {
-            logs.vehicle_log.push(VehicleRecord { mac, time_s: t, rsu: rsu.id, rssi_dbm: g_j });
+            logs.vehicle_log.push(VehicleRecord { vehicle, time_s: t, rsu: rsu.id, rssi_dbm: g_j });
         }
         if keep_i {
             let ts = round_ms(t + self.rsu_truth[i].clock_offset_s);
-            logs.rsu_log.push(RsuRecord { rsu: rsu.id, mac, time_s: ts, rssi_dbm: g_i });
+            logs.rsu_log.push(RsuRecord { rsu: rsu.id, vehicle, time_s: ts, rssi_dbm: g_i });
         }
         match (keep_j, keep_i) {
             (true, true) => Some((g_j + g_i) / 2.0),

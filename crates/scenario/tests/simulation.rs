@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use cv2x_rss_model::{MacAddress, Position, Reading, RsuId, Snapshot};
+use cv2x_rss_model::{Position, Reading, RsuId, Snapshot, VehicleId};
 use cv2x_scenario::{GeometryLocation, Scenario, Simulation, Trajectory, simulate};
 
 fn short(name: &str) -> Scenario {
@@ -64,14 +64,14 @@ fn runs_do_not_depend_on_threads() {
 /// An independent re-implementation of the documented matching rules, reading only the
 /// CSV files: the snapshots it builds must equal the simulator's in-memory ones exactly.
 fn snapshots_from_files(dir: &Path, max_offset_s: f64) -> Vec<Snapshot> {
-    let mac = |s: &str| s.parse::<MacAddress>().unwrap();
+    let mac = |s: &str| s.parse::<VehicleId>().unwrap();
     let ms = |s: &str| (s.parse::<f64>().unwrap() * 1000.0).round() as i64;
     // Instants per vehicle, from the truth.
-    let mut instants: BTreeMap<MacAddress, Vec<i64>> = BTreeMap::new();
+    let mut instants: BTreeMap<VehicleId, Vec<i64>> = BTreeMap::new();
     for r in lines(&dir.join("truth.csv")) {
         instants.entry(mac(&r[0])).or_default().push(ms(&r[1]));
     }
-    type Key = (MacAddress, i64, u32);
+    type Key = (VehicleId, i64, u32);
     let mut vehicle: BTreeMap<Key, f64> = BTreeMap::new();
     for r in lines(&dir.join("vehicle_log.csv")) {
         vehicle.insert((mac(&r[0]), ms(&r[1]), r[2].parse().unwrap()), r[3].parse().unwrap());
@@ -85,7 +85,7 @@ fn snapshots_from_files(dir: &Path, max_offset_s: f64) -> Vec<Snapshot> {
         assert_eq!(near.len(), 1, "an RSU timestamp must map to exactly one instant");
         rsu.insert((m, near[0], r[0].parse().unwrap()), r[3].parse().unwrap());
     }
-    let mut merged: BTreeMap<(MacAddress, i64), Vec<Reading>> = BTreeMap::new();
+    let mut merged: BTreeMap<(VehicleId, i64), Vec<Reading>> = BTreeMap::new();
     let keys: std::collections::BTreeSet<Key> = vehicle.keys().chain(rsu.keys()).copied().collect();
     for k in keys {
         let v = match (vehicle.get(&k), rsu.get(&k)) {
@@ -93,9 +93,12 @@ fn snapshots_from_files(dir: &Path, max_offset_s: f64) -> Vec<Snapshot> {
             (Some(g), None) | (None, Some(g)) => *g,
             (None, None) => unreachable!(),
         };
-        merged.entry((k.0, k.1)).or_default().push(Reading { rsu: RsuId(k.2), rssi_dbm: v });
+        merged.entry((k.0, k.1)).or_default().push(Reading { rsu: RsuId::from(k.2), rssi_dbm: v });
     }
-    merged.into_iter().map(|((mac, t), readings)| Snapshot { mac, time_s: t as f64 / 1000.0, readings }).collect()
+    merged
+        .into_iter()
+        .map(|((vehicle, t), readings)| Snapshot { vehicle, time_s: t as f64 / 1000.0, readings })
+        .collect()
 }
 
 #[test]
@@ -145,15 +148,15 @@ fn readings_follow_eq1_with_shared_shadowing_and_receiver_noise() {
     assert!(m.abs() < 0.1, "mean residual {m}");
     assert!((sd - 4.25f64.sqrt()).abs() < 0.08, "sd {sd}");
     // The two logs share the shadowing: their difference is receiver noise only, sd √2·0.5.
-    let rsu_by_key: BTreeMap<(u32, i64), f64> =
-        sim.rsu_log.iter().map(|r| ((r.rsu.0, (r.time_s * 1e3).round() as i64), r.rssi_dbm)).collect();
-    let offsets: BTreeMap<u32, f64> = sim.rsu_truth.iter().map(|t| (t.rsu.0, t.clock_offset_s)).collect();
+    let rsu_by_key: BTreeMap<(RsuId, i64), f64> =
+        sim.rsu_log.iter().map(|r| ((r.rsu, (r.time_s * 1e3).round() as i64), r.rssi_dbm)).collect();
+    let offsets: BTreeMap<RsuId, f64> = sim.rsu_truth.iter().map(|t| (t.rsu, t.clock_offset_s)).collect();
     let diffs: Vec<f64> = sim
         .vehicle_log
         .iter()
         .map(|r| {
-            let ts = ((r.time_s + offsets[&r.rsu.0]) * 1e3).round() as i64;
-            r.rssi_dbm - rsu_by_key[&(r.rsu.0, ts)]
+            let ts = ((r.time_s + offsets[&r.rsu]) * 1e3).round() as i64;
+            r.rssi_dbm - rsu_by_key[&(r.rsu, ts)]
         })
         .collect();
     let (dm, dsd) = mean_std(&diffs);
@@ -314,16 +317,16 @@ fn correlated_shadowing_follows_gudmundson() {
 fn several_vehicles_share_the_trajectory_shifted_by_the_headway() {
     let s = short("elevated").with_vehicles(3).unwrap();
     let sim = simulate(&s, 10).unwrap();
-    assert_eq!(sim.vehicles, (1..=3).map(MacAddress::simulated).collect::<Vec<_>>());
-    let first = sim.truth_of(MacAddress::simulated(1));
-    let third = sim.truth_of(MacAddress::simulated(3));
+    assert_eq!(sim.vehicles, (1..=3).map(VehicleId::simulated).collect::<Vec<_>>());
+    let first = sim.truth_of(VehicleId::simulated(1));
+    let third = sim.truth_of(VehicleId::simulated(3));
     assert_eq!(first.len(), third.len());
     for (a, c) in first.iter().zip(third) {
         assert!((c.time_s - a.time_s - 4.0).abs() < 1e-9);
         assert_eq!(a.position, c.position);
     }
-    let s1 = sim.snapshots_of(MacAddress::simulated(1));
-    let s3 = sim.snapshots_of(MacAddress::simulated(3));
+    let s1 = sim.snapshots_of(VehicleId::simulated(1));
+    let s3 = sim.snapshots_of(VehicleId::simulated(3));
     assert!(s1.windows(2).all(|w| w[0].time_s < w[1].time_s));
     assert_ne!(s1[0].readings, s3[0].readings, "vehicles draw independent noise");
 }

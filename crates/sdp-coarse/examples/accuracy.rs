@@ -10,7 +10,7 @@
 
 use std::collections::BTreeMap;
 
-use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
 use cv2x_sdp_coarse::{Error, Penalty, SdpConfig, SdpEstimator};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -29,13 +29,13 @@ fn epoch(rsus: &[Position], v: Position, model: LogDistance, noise: &mut dyn FnM
         .iter()
         .enumerate()
         .map(|(i, p)| Observation {
-            rsu: RsuId(i as u32),
+            rsu: RsuId::from(i as u32),
             rsu_position: *p,
             rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(p, &v)) + noise(),
             path_loss: model,
         })
         .collect();
-    Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations }
+    Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations }
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {

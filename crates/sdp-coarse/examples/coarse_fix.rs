@@ -5,7 +5,7 @@
 //! with σ = 2 dB log-normal shadowing. Each snapshot is solved with the three penalties;
 //! the table shows the error, the relaxation gap and the bounds of Remark 4.
 
-use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
 use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -34,13 +34,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let observations = near[..3]
             .iter()
             .map(|&(i, d)| Observation {
-                rsu: RsuId(i as u32),
+                rsu: RsuId::from(i as u32),
                 rsu_position: rsus[i],
                 rssi_dbm: model.mean_rssi_dbm(d) + shadowing.sample(&mut rng),
                 path_loss: model,
             })
             .collect();
-        let epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.1 * f64::from(step), observations };
+        let epoch = Epoch { vehicle: VehicleId::simulated(1), time_s: 0.1 * f64::from(step), observations };
         for (penalty, est) in &estimators {
             let fix = est.solve(&epoch)?;
             println!(

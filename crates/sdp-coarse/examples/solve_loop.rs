@@ -6,7 +6,7 @@
 //! The snapshot: the vehicle at (25, 5) on the paper's road between RSUs alternating
 //! sides every 30 m, fixed shadowing offsets, so every run solves the same problem.
 
-use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
 use cv2x_sdp_coarse::{Penalty, SdpConfig, SdpEstimator};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -27,14 +27,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|i| {
             let p = Position::new(30.0 * i as f64, if i % 2 == 0 { -1.0 } else { 15.0 });
             Observation {
-                rsu: RsuId(i as u32),
+                rsu: RsuId::from(i as u32),
                 rsu_position: p,
                 rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&p, &v)) + offsets[i % offsets.len()],
                 path_loss: model,
             }
         })
         .collect();
-    let epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations };
+    let epoch = Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations };
     let est = SdpEstimator::new(SdpConfig { penalty, reuse_solver, ..SdpConfig::default() })?;
     let start = std::time::Instant::now();
     let mut iterations = 0;

@@ -96,7 +96,7 @@ impl SdpFix {
 ///
 /// # Examples
 /// ```
-/// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+/// use cv2x_rss_model::{Epoch, LogDistance, VehicleId, Observation, Position, RsuId};
 /// use cv2x_sdp_coarse::{SdpConfig, SdpEstimator};
 ///
 /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
@@ -107,10 +107,10 @@ impl SdpFix {
 ///     .map(|(i, &(x, y))| {
 ///         let rsu_position = Position::new(x, y);
 ///         let d = nalgebra::distance(&vehicle, &rsu_position);
-///         Observation { rsu: RsuId(i as u32), rsu_position, rssi_dbm: model.mean_rssi_dbm(d), path_loss: model }
+///         Observation { rsu: RsuId::from(i as u32), rsu_position, rssi_dbm: model.mean_rssi_dbm(d), path_loss: model }
 ///     })
 ///     .collect();
-/// let epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations };
+/// let epoch = Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations };
 ///
 /// let fix = SdpEstimator::new(SdpConfig::default())?.solve(&epoch)?;
 /// assert!(nalgebra::distance(&fix.position, &vehicle) < 1e-6);

@@ -141,7 +141,7 @@ impl Instance {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
-    use cv2x_rss_model::{LogDistance, MacAddress, Observation, RsuId};
+    use cv2x_rss_model::{LogDistance, Observation, RsuId, VehicleId};
 
     fn epoch(rsus: &[(f64, f64)], rssi: f64) -> Epoch {
         let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
@@ -149,13 +149,13 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(i, &(x, y))| Observation {
-                rsu: RsuId(i as u32),
+                rsu: RsuId::from(i as u32),
                 rsu_position: Position::new(x, y),
                 rssi_dbm: rssi,
                 path_loss: model,
             })
             .collect();
-        Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations }
+        Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations }
     }
 
     #[test]

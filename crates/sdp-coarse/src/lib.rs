@@ -108,14 +108,14 @@
 //! // Three RSUs beside a road; the vehicle at (20, 5) hears them at their mean power.
 //! let model = LogDistance::new(-40.0, 3.0, LogDistance::D0_M, 2.0)?;
 //! let rsus = [(0, 0.0, -1.0), (1, 60.0, -1.0), (2, 30.0, 15.0)]
-//!     .map(|(id, x, y)| Rsu { id: RsuId(id), position: Position::new(x, y) });
+//!     .map(|(id, x, y)| Rsu { id: RsuId::from(id), position: Position::new(x, y) });
 //! let deployment = Deployment::new(rsus, model)?;
 //! let vehicle = Position::new(20.0, 5.0);
 //! let readings = deployment
 //!     .rsus()
 //!     .map(|r| Reading { rsu: r.id, rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&vehicle, &r.position)) })
 //!     .collect();
-//! let snapshot = Snapshot { mac: "00:16:EA:AE:3C:30".parse()?, time_s: 0.0, readings };
+//! let snapshot = Snapshot { vehicle: "00:16:EA:AE:3C:30".parse()?, time_s: 0.0, readings };
 //! let epoch = deployment.resolve(&snapshot)?;
 //!
 //! let sdp = SdpEstimator::new(SdpConfig::default())?;
@@ -149,7 +149,7 @@ pub use clarabel::solver::SolverStatus;
 pub use config::{Formulation, Penalty, SdpConfig, TieBreak};
 /// The input types a fix takes, re-exported so that a crate depending on this one alone
 /// can compute a fix.
-pub use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+pub use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
 pub use error::{Error, Result};
 pub use estimator::{SdpEstimator, SdpFix};
 

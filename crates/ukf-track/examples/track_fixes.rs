@@ -10,7 +10,7 @@
 //! example depends on this crate only; the real pipeline uses the SDP fix of `sdp-coarse`.
 
 use cv2x_rss_model::{
-    Epoch, Estimate, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker,
+    Epoch, Estimate, LogDistance, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker, VehicleId,
 };
 use cv2x_ukf_track::{Filtered, TrackerConfig};
 use nalgebra::{Matrix2, Vector2};
@@ -56,7 +56,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let rsus: Vec<(RsuId, Position)> = (0..20)
         .flat_map(|k| {
             let x = 60.0 * f64::from(k);
-            [(RsuId(2 * k), Position::new(x, -1.0)), (RsuId(2 * k + 1), Position::new(x + 30.0, 15.0))]
+            [(RsuId::from(2 * k), Position::new(x, -1.0)), (RsuId::from(2 * k + 1), Position::new(x + 30.0, 15.0))]
         })
         .collect();
     let speed = 25.0 / 3.6;
@@ -86,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 path_loss: model,
             })
             .collect();
-        epochs.push(Epoch { mac: MacAddress::simulated(1), time_s: t, observations });
+        epochs.push(Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations });
     }
 
     for (name, config) in [("cvlc (tuned)", TrackerConfig::cvlc()), ("paper (Eq. 28)", TrackerConfig::paper())] {

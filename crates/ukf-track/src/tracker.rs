@@ -480,7 +480,7 @@ impl<const M: usize> From<&Innovation<M>> for UpdateSummary {
 ///
 /// # Examples
 /// ```
-/// use cv2x_rss_model::{Epoch, Estimate, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker};
+/// use cv2x_rss_model::{Epoch, Estimate, LogDistance, VehicleId, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker};
 /// use cv2x_ukf_track::{Filtered, TrackerConfig};
 ///
 /// /// A stand-in estimator that always reports (10, 2).
@@ -494,8 +494,8 @@ impl<const M: usize> From<&Innovation<M>> for UpdateSummary {
 /// }
 ///
 /// let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0)?;
-/// let obs = |i: u32| Observation { rsu: RsuId(i), rsu_position: Position::new(60.0 * f64::from(i), 0.0), rssi_dbm: -70.0, path_loss: model };
-/// let epoch = |t: f64, n: u32| Epoch { mac: MacAddress::simulated(1), time_s: t, observations: (0..n).map(obs).collect() };
+/// let obs = |i: u32| Observation { rsu: RsuId::from(i), rsu_position: Position::new(60.0 * f64::from(i), 0.0), rssi_dbm: -70.0, path_loss: model };
+/// let epoch = |t: f64, n: u32| Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations: (0..n).map(obs).collect() };
 ///
 /// let mut tracker = Filtered::new(Constant, TrackerConfig::cvlc(), MethodId::SdpUkf)?;
 /// let first = tracker.step(&epoch(0.0, 3))?;

@@ -18,13 +18,13 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use cv2x_formats::{RsuTable, VehicleRecord};
 use cv2x_loca::NominalPathLoss;
-use cv2x_rss_model::{CalibrationPair, MacAddress, Position, Rsu, RsuId, TruthPoint};
+use cv2x_rss_model::{CalibrationPair, MacAddress, Position, Rsu, RsuId, TruthPoint, VehicleId};
 
 use super::convert::{Converted, SimpleCsv, keep_strongest, optional_number, thin, write_dir};
 use super::fit::{ModelFit, Sample, fit_common, fit_per_group};
 
 /// The robot's MAC in the converted log.
-pub const ROBOT_MAC: MacAddress = MacAddress([0x02, 0x00, 0x00, 0x00, 0x0B, 0x01]);
+pub const ROBOT_MAC: VehicleId = VehicleId::from_mac(MacAddress([0x02, 0x00, 0x00, 0x00, 0x0B, 0x01]));
 /// Readings kept per instant: all six anchors (the flat is small; every anchor is
 /// relevant).
 pub const STRONGEST_N: usize = 6;
@@ -191,12 +191,12 @@ pub fn convert(data: &Path, out: &Path) -> Result<Ble> {
     for r in &test {
         let Some(position) = r.position else { continue };
         let time_s = cv2x_formats::decimal::round_ms(r.time_s);
-        truth.push(TruthPoint { mac: ROBOT_MAC, time_s, position });
+        truth.push(TruthPoint { vehicle: ROBOT_MAC, time_s, position });
         for &(id, rssi) in &r.rssi {
             log.push(VehicleRecord {
-                mac: ROBOT_MAC,
+                vehicle: ROBOT_MAC,
                 time_s,
-                rsu: RsuId(id),
+                rsu: RsuId::from(id),
                 rssi_dbm: cv2x_formats::decimal::round_cdb(rssi),
             });
         }

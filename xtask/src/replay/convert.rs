@@ -85,11 +85,11 @@ pub fn ids_text(ids: &BTreeMap<String, u32>, mac_note: &str) -> String {
 /// Keeps, at every instant of `log` (rows of one vehicle sharing a timestamp), the `n`
 /// strongest readings (ties: the lower RSU id first). The result is sorted by (time, RSU).
 pub fn keep_strongest(log: Vec<VehicleRecord>, n: usize) -> Vec<VehicleRecord> {
-    let mut by_time: BTreeMap<(i64, [u8; 6]), Vec<VehicleRecord>> = BTreeMap::new();
+    let mut by_time: BTreeMap<(i64, cv2x_rss_model::VehicleId), Vec<VehicleRecord>> = BTreeMap::new();
     for r in log {
         // Instants are compared on the millisecond grid the log is written on.
         #[allow(clippy::cast_possible_truncation)]
-        let key = ((r.time_s * 1000.0).round() as i64, r.mac.0);
+        let key = ((r.time_s * 1000.0).round() as i64, r.vehicle);
         by_time.entry(key).or_default().push(r);
     }
     let mut out = Vec::new();
@@ -166,20 +166,20 @@ pub fn optional_number(field: &str, path: &str, line: usize) -> Result<Option<f6
 
 #[cfg(test)]
 mod tests {
-    use cv2x_rss_model::{MacAddress, RsuId};
+    use cv2x_rss_model::{RsuId, VehicleId};
 
     use super::*;
 
     fn rec(t: f64, rsu: u32, rssi: f64) -> VehicleRecord {
-        VehicleRecord { mac: MacAddress::simulated(1), time_s: t, rsu: RsuId(rsu), rssi_dbm: rssi }
+        VehicleRecord { vehicle: VehicleId::simulated(1), time_s: t, rsu: RsuId::from(rsu), rssi_dbm: rssi }
     }
 
     #[test]
     fn keeps_the_n_strongest_readings_of_each_instant() {
         let log = vec![rec(1.0, 1, -80.0), rec(1.0, 2, -60.0), rec(1.0, 3, -70.0), rec(2.0, 4, -90.0)];
         let kept = keep_strongest(log, 2);
-        let ids: Vec<(u32, u32)> = kept.iter().map(|r| ((r.time_s * 10.0) as u32, r.rsu.0)).collect();
-        assert_eq!(ids, vec![(10, 2), (10, 3), (20, 4)]);
+        let ids: Vec<(u32, Option<u32>)> = kept.iter().map(|r| ((r.time_s * 10.0) as u32, r.rsu.as_number())).collect();
+        assert_eq!(ids, vec![(10, Some(2)), (10, Some(3)), (20, Some(4))]);
     }
 
     #[test]

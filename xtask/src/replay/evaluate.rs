@@ -21,7 +21,7 @@ use cv2x_baselines::{GroundTruth, MethodInputs, RangeCalibration};
 use cv2x_loca::matching::{Inputs, MatchConfig};
 use cv2x_loca::{Localizer, localize_logs};
 use cv2x_metrics::{PairedError, metrics, pair_positions};
-use cv2x_rss_model::{Deployment, Family, MacAddress, MethodId, Position, Snapshot};
+use cv2x_rss_model::{Deployment, Family, MethodId, Position, Snapshot, VehicleId};
 use rayon::prelude::*;
 
 use super::convert::Converted;
@@ -144,7 +144,7 @@ fn inputs(set: &Converted) -> Inputs {
 /// A method that cannot be built or prepared, unreadable converted files.
 pub fn run_methods(set: &Converted, reference: &ReferenceErrors) -> Result<Vec<Row>> {
     let truth = GroundTruth::from_samples(
-        set.truth.iter().map(|t| (t.mac, t.time_s, t.position)),
+        set.truth.iter().map(|t| (t.vehicle, t.time_s, t.position)),
         GroundTruth::DEFAULT_TOLERANCE_S,
     )?;
     let truth = Arc::new(truth);
@@ -282,13 +282,13 @@ pub fn grid_ml(d: &Deployment, s: &Snapshot, grid: &Grid) -> Option<Position> {
 /// Unreadable converted files.
 pub fn run_references(set: &Converted) -> Result<(Vec<Row>, ReferenceErrors)> {
     let (d, snaps) = snapshots(set)?;
-    let strongest: Vec<(MacAddress, f64, Position)> =
-        snaps.iter().filter_map(|s| centroid_of_strongest(&d, s, 1).map(|p| (s.mac, s.time_s, p))).collect();
+    let strongest: Vec<(VehicleId, f64, Position)> =
+        snaps.iter().filter_map(|s| centroid_of_strongest(&d, s, 1).map(|p| (s.vehicle, s.time_s, p))).collect();
     let reference: ReferenceErrors =
         pair_positions(strongest, &set.truth).pairs.iter().map(|p| (key(p.time_s), p.distance_m())).collect();
     let scored = |name: &str, f: &(dyn Fn(&Snapshot) -> Option<Position> + Sync)| -> Result<Row> {
-        let track: Vec<(MacAddress, f64, Position)> =
-            snaps.par_iter().filter_map(|s| f(s).map(|p| (s.mac, s.time_s, p))).collect();
+        let track: Vec<(VehicleId, f64, Position)> =
+            snaps.par_iter().filter_map(|s| f(s).map(|p| (s.vehicle, s.time_s, p))).collect();
         row(set, Kind::Reference, name, &pair_positions(track, &set.truth).pairs, 0, &reference)
     };
     let grid = Grid::around(d.rsus().map(|r| r.position).chain(set.truth.iter().map(|t| t.position)));
@@ -298,7 +298,7 @@ pub fn run_references(set: &Converted) -> Result<(Vec<Row>, ReferenceErrors)> {
         set.truth.iter().map(|t| t.position.x).sum::<f64>() / n,
         set.truth.iter().map(|t| t.position.y).sum::<f64>() / n,
     );
-    let constant = pair_positions(set.truth.iter().map(|t| (t.mac, t.time_s, mean)), &set.truth);
+    let constant = pair_positions(set.truth.iter().map(|t| (t.vehicle, t.time_s, mean)), &set.truth);
     let rows = vec![
         scored("strongest RSU", &|s| centroid_of_strongest(&d, s, 1))?,
         scored("centroid of 3 strongest", &|s| centroid_of_strongest(&d, s, 3))?,
@@ -317,7 +317,7 @@ mod tests {
 
     fn deployment() -> Deployment {
         let rsus = [(1, 0.0, 0.0), (2, 10.0, 0.0), (3, 0.0, 10.0), (4, 10.0, 10.0)]
-            .map(|(i, x, y)| Rsu { id: RsuId(i), position: Position::new(x, y) });
+            .map(|(i, x, y)| Rsu { id: RsuId::from(i), position: Position::new(x, y) });
         Deployment::new(rsus, LogDistance::new(-40.0, 2.0, 1.0, 2.0).unwrap()).unwrap()
     }
 
@@ -326,7 +326,7 @@ mod tests {
             .rsus()
             .map(|r| Reading { rsu: r.id, rssi_dbm: -40.0 - 20.0 * (at - r.position).norm().log10() })
             .collect();
-        Snapshot { mac: MacAddress::simulated(1), time_s: 0.0, readings }
+        Snapshot { vehicle: VehicleId::simulated(1), time_s: 0.0, readings }
     }
 
     #[test]

@@ -30,14 +30,14 @@ use std::path::Path;
 use anyhow::{Context, Result, bail, ensure};
 use cv2x_formats::{CoordinateKind, RsuTable, VehicleRecord};
 use cv2x_loca::NominalPathLoss;
-use cv2x_rss_model::{CalibrationPair, MacAddress, Position, RsuId, TruthPoint};
+use cv2x_rss_model::{CalibrationPair, MacAddress, Position, RsuId, TruthPoint, VehicleId};
 use serde_json::Value;
 
 use super::convert::{Converted, keep_strongest, thin, write_dir};
 use super::fit::{OffsetFit, Sample, fit_offsets_common_gamma};
 
 /// The transmitter's MAC in the converted log.
-pub const TX_MAC: MacAddress = MacAddress([0x02, 0x00, 0x00, 0x00, 0x0F, 0x01]);
+pub const TX_MAC: VehicleId = VehicleId::from_mac(MacAddress([0x02, 0x00, 0x00, 0x00, 0x0F, 0x01]));
 /// The zone the keys are read in.
 pub const UTC_OFFSET: &str = "-06:00";
 /// Readings kept per test sample.
@@ -354,12 +354,12 @@ pub fn convert(data: &Path, out: &Path) -> Result<Powder> {
     let mut heard = 0;
     for s in &test {
         let time_s = cv2x_formats::decimal::round_ms(s.time_s);
-        truth.push(TruthPoint { mac: TX_MAC, time_s, position: local(s.tx[0]) });
+        truth.push(TruthPoint { vehicle: TX_MAC, time_s, position: local(s.tx[0]) });
         let r = readings(s);
         heard += usize::from(!r.is_empty());
         for (g, rss) in r {
             let rssi_dbm = cv2x_formats::decimal::round_cdb(corrected(g, rss));
-            log.push(VehicleRecord { mac: TX_MAC, time_s, rsu: RsuId(receivers[g].id), rssi_dbm });
+            log.push(VehicleRecord { vehicle: TX_MAC, time_s, rsu: RsuId::from(receivers[g].id), rssi_dbm });
         }
     }
     let log = keep_strongest(log, STRONGEST_N);
@@ -468,9 +468,9 @@ mod tests {
         let t = RsuTable::from_reader(text.as_bytes(), "rsus.csv").unwrap();
         assert!(matches!(t.coordinate_kind(), CoordinateKind::Geodetic(_)));
         // 0.01° of latitude is about 1.11 km; the frame is centred between the two.
-        let p = t.get(RsuId(3)).unwrap().rsu.position;
+        let p = t.get(RsuId::from(3)).unwrap().rsu.position;
         assert_abs_diff_eq!(p.y, 555.0, epsilon = 2.0);
         assert_abs_diff_eq!(p.x, 0.0, epsilon = 1e-6);
-        assert_eq!(t.get(RsuId(0)).unwrap().gamma, Some(3.0));
+        assert_eq!(t.get(RsuId::from(0)).unwrap().gamma, Some(3.0));
     }
 }

@@ -151,7 +151,7 @@ fn calibration(sim: &Simulation, seed: u64) -> Result<RangeCalibration> {
 
 /// The truth position of a vehicle at `time_s` (within the pairing tolerance).
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
-    let rows = sim.truth_of(epoch.mac);
+    let rows = sim.truth_of(epoch.vehicle);
     let i = rows.partition_point(|t| t.time_s < epoch.time_s - cv2x_metrics::PAIRING_TOLERANCE_S);
     rows.get(i).filter(|t| (t.time_s - epoch.time_s).abs() <= cv2x_metrics::PAIRING_TOLERANCE_S).map(|t| t.position)
 }
@@ -166,7 +166,9 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
 
     let needs = |n: Needs| exp.methods.iter().any(|m| m.info().needs == n);
     let truth = needs(Needs::Truth)
-        .then(|| GroundTruth::from_samples(sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)), 1e-3).map(Arc::new))
+        .then(|| {
+            GroundTruth::from_samples(sim.truth.iter().map(|t| (t.vehicle, t.time_s, t.position)), 1e-3).map(Arc::new)
+        })
         .transpose()?;
     let calibration = needs(Needs::Calibration).then(|| calibration(&sim, seed).map(Arc::new)).transpose()?;
     let context = MethodContext {

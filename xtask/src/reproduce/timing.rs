@@ -31,7 +31,7 @@ pub fn measure(road_m: f64) -> Result<(String, String)> {
             beacons: Arc::new(sim.beacons.clone()),
             inputs: MethodInputs {
                 truth: Some(Arc::new(GroundTruth::from_samples(
-                    sim.truth.iter().map(|t| (t.mac, t.time_s, t.position)),
+                    sim.truth.iter().map(|t| (t.vehicle, t.time_s, t.position)),
                     1e-3,
                 )?)),
                 calibration: Some(Arc::new(RangeCalibration::new(pairs)?)),

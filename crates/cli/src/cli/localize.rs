@@ -230,13 +230,21 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         gamma: args.gamma.or(file.gamma),
         sigma_db: args.sigma.or(file.sigma_db).unwrap_or(2.0),
     };
+    let inputs = args.inputs.to_inputs();
+    // The coordinate kind decides the track's columns before the first row, and puts a
+    // truth in lat/lon in metres; the table is small, and read again by the run.
+    let kind = super::inputs::read_rsu_table(&inputs.rsus)?.coordinate_kind();
+    let frame = match kind {
+        cv2x_formats::CoordinateKind::Geodetic(f) => Some(f),
+        cv2x_formats::CoordinateKind::Metric => None,
+    };
     let truth = args
         .truth
         .as_deref()
         .map(|p| -> anyhow::Result<_> {
-            let rows = cv2x_formats::read_truth_path(p)?;
+            let rows = cv2x_formats::read_truth_rows_path(p)?.into_local(frame.as_ref(), &p.display().to_string())?;
             Ok(Arc::new(cv2x_baselines::GroundTruth::from_samples(
-                rows.iter().map(|t| (t.mac, t.time_s, t.position)),
+                rows.iter().map(|t| (t.vehicle, t.time_s, t.position)),
                 1e-3,
             )?))
         })
@@ -253,13 +261,9 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let method_inputs = cv2x_baselines::MethodInputs { truth, calibration };
     // What the method needs is checked before any log is read (calibration pairs may
     // come from the beacons instead).
-    let inputs = args.inputs.to_inputs();
     if !cv2x_loca::calibrates_from_beacons(&localizer, &method_inputs, &inputs) {
         localizer.check_inputs(&method_inputs)?;
     }
-    // The coordinate kind decides the track's columns before the first row; the table
-    // is small, and read again by the run.
-    let kind = super::inputs::read_rsu_table(&inputs.rsus)?.coordinate_kind();
     let mut out = Output::create(&args.out)?;
     let mut writer = TrackWriter::new(&mut out, kind).with_context(|| format!("writing {}", args.out.display()))?;
     let written =
@@ -308,8 +312,15 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         run.snapshots,
         args.out.display()
     );
+    if let Some(f) = frame {
+        eprintln!(
+            "  x, y are metres east and north of lat {:.8}, lon {:.8} (the centroid of the RSU table's RSUs); \
+             lat, lon are written beside them",
+            f.origin_lat_deg, f.origin_lon_deg
+        );
+    }
     if let Some(first) = &run.first_skipped {
-        eprintln!("  e.g. {} at {:.3} s: {} ({})", first.mac, first.time_s, first.detail, first.reason.name());
+        eprintln!("  e.g. {} at {:.3} s: {} ({})", first.vehicle, first.time_s, first.detail, first.reason.name());
     }
     if run.points == 0 && !args.allow_empty {
         anyhow::bail!(

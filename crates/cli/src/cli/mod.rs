@@ -6,4 +6,5 @@ pub mod inputs;
 pub mod localize;
 pub mod match_cmd;
 pub mod methods;
+pub mod plot;
 pub mod simulate;

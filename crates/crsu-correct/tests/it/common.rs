@@ -66,10 +66,13 @@ impl World {
 /// (ties by id). True exponents 2.0, 2.4, …, 4.8: a heterogeneous environment.
 pub fn road_world() -> World {
     let rsus: Vec<Rsu> = (0..8u32)
-        .map(|i| Rsu { id: RsuId(i), position: Position::new(60.0 * f64::from(i % 4), if i < 4 { -8.0 } else { 8.0 }) })
+        .map(|i| Rsu {
+            id: RsuId::from(i),
+            position: Position::new(60.0 * f64::from(i % 4), if i < 4 { -8.0 } else { 8.0 }),
+        })
         .collect();
     let deployment = Deployment::new(rsus.clone(), nominal()).unwrap();
-    let gamma = rsus.iter().map(|r| (r.id, 2.0 + 0.4 * f64::from(r.id.0))).collect();
+    let gamma = rsus.iter().map(|r| (r.id, 2.0 + 0.4 * f64::from(r.id.as_number().unwrap()))).collect();
     let anchors = rsus
         .iter()
         .map(|r| {
@@ -88,14 +91,14 @@ pub fn road_world() -> World {
 /// One receiver (id 0, at the origin) with anchors 1… at the given distances, spread
 /// over directions; its true exponent is `gamma`.
 pub fn star_world(distances: &[f64], gamma: f64) -> World {
-    let mut rsus = vec![Rsu { id: RsuId(0), position: Position::origin() }];
+    let mut rsus = vec![Rsu { id: RsuId::from(0), position: Position::origin() }];
     for (k, &d) in distances.iter().enumerate() {
         let angle = 0.7 * k as f64;
-        rsus.push(Rsu { id: RsuId(k as u32 + 1), position: Position::new(d * angle.cos(), d * angle.sin()) });
+        rsus.push(Rsu { id: RsuId::from(k as u32 + 1), position: Position::new(d * angle.cos(), d * angle.sin()) });
     }
     let deployment = Deployment::new(rsus, nominal()).unwrap();
-    let anchors = BTreeMap::from([(RsuId(0), (1..=distances.len() as u32).map(RsuId).collect())]);
-    World { deployment, p0: -40.0, gamma: BTreeMap::from([(RsuId(0), gamma)]), anchors }
+    let anchors = BTreeMap::from([(RsuId::from(0), (1..=distances.len() as u32).map(RsuId::from).collect())]);
+    World { deployment, p0: -40.0, gamma: BTreeMap::from([(RsuId::from(0), gamma)]), anchors }
 }
 
 /// The generator of Monte-Carlo repetition `rep` of a test seeded `seed`.

@@ -9,13 +9,21 @@ use cv2x_rss_model::{Beacon, Deployment, EstimateFlags, LogDistance, Position, R
 use crate::common::nominal;
 
 fn deployment(points: &[(u32, f64, f64)]) -> Deployment {
-    Deployment::new(points.iter().map(|&(id, x, y)| Rsu { id: RsuId(id), position: Position::new(x, y) }), nominal())
-        .unwrap()
+    Deployment::new(
+        points.iter().map(|&(id, x, y)| Rsu { id: RsuId::from(id), position: Position::new(x, y) }),
+        nominal(),
+    )
+    .unwrap()
 }
 
 /// A noise-free beacon from `tx` to `rx` at distance `d` for exponent γ and P0 −40.
 fn beacon(rx: u32, tx: u32, d: f64, gamma: f64) -> Beacon {
-    Beacon { receiver: RsuId(rx), sender: RsuId(tx), time_s: 0.0, rssi_dbm: -40.0 - 10.0 * gamma * d.log10() }
+    Beacon {
+        receiver: RsuId::from(rx),
+        sender: RsuId::from(tx),
+        time_s: 0.0,
+        rssi_dbm: -40.0 - 10.0 * gamma * d.log10(),
+    }
 }
 
 #[test]
@@ -31,7 +39,7 @@ fn no_beacons_gives_flagged_nominal_fallbacks_and_apply_changes_nothing() {
         assert_eq!(e.estimate_flags(), EstimateFlags::NOMINAL_GAMMA);
     }
     assert_eq!(cal.beacons.total, 0);
-    assert_eq!(cal.fallback_rsus().collect::<Vec<_>>(), vec![RsuId(0), RsuId(1)]);
+    assert_eq!(cal.fallback_rsus().collect::<Vec<_>>(), vec![RsuId::from(0), RsuId::from(1)]);
     assert_eq!(cal.apply(&mut d), Ok(0));
     assert_eq!(d, before);
 }
@@ -40,7 +48,7 @@ fn no_beacons_gives_flagged_nominal_fallbacks_and_apply_changes_nothing() {
 fn one_anchor_and_one_beacon_give_the_exact_gamma_with_a_nominal_sigma_standard_error() {
     let d = deployment(&[(0, 0.0, 0.0), (1, 100.0, 0.0)]);
     let cal = calibrate(&d, &[beacon(0, 1, 100.0, 3.5)]);
-    let e = cal.get(RsuId(0)).unwrap();
+    let e = cal.get(RsuId::from(0)).unwrap();
     assert_relative_eq!(e.gamma, 3.5, epsilon = 1e-12);
     assert_eq!(e.flags, CalibrationFlags::NOMINAL_SIGMA_SE);
     // No residual dof: SE = σ_nominal / x = 2 / (10·log10 100) = 0.1.
@@ -76,11 +84,11 @@ fn coincident_and_self_addressed_beacons_are_skipped_not_divided_by() {
         beacon(1, 0, 1.0, 3.0), // RSU 1's only anchor is coincident
     ];
     let cal = calibrate(&d, &beacons);
-    let e0 = cal.get(RsuId(0)).unwrap();
+    let e0 = cal.get(RsuId::from(0)).unwrap();
     assert_relative_eq!(e0.gamma, 3.0, epsilon = 1e-12);
     assert_eq!((e0.beacons_used, e0.beacons_too_close), (1, 1));
-    assert_eq!(e0.anchors.iter().map(|a| a.rsu).collect::<Vec<_>>(), vec![RsuId(2)]);
-    let e1 = cal.get(RsuId(1)).unwrap();
+    assert_eq!(e0.anchors.iter().map(|a| a.rsu).collect::<Vec<_>>(), vec![RsuId::from(2)]);
+    let e1 = cal.get(RsuId::from(1)).unwrap();
     assert!(e1.is_fallback());
     assert_eq!(e1.beacons_too_close, 1);
     assert_eq!((cal.beacons.too_close, cal.beacons.self_addressed, cal.beacons.used), (2, 1, 1));
@@ -121,7 +129,7 @@ fn beacons_naming_unknown_rsus_are_counted_and_listed() {
     let d = deployment(&[(0, 0.0, 0.0), (1, 60.0, 0.0)]);
     let cal = calibrate(&d, &[beacon(0, 7, 60.0, 3.0), beacon(9, 1, 60.0, 3.0), beacon(0, 1, 60.0, 3.3)]);
     assert_eq!(cal.beacons.unknown_rsu, 2);
-    assert_eq!(cal.unknown_rsus.iter().copied().collect::<Vec<_>>(), vec![RsuId(7), RsuId(9)]);
+    assert_eq!(cal.unknown_rsus.iter().copied().collect::<Vec<_>>(), vec![RsuId::from(7), RsuId::from(9)]);
     assert_relative_eq!(cal.rsus[0].gamma, 3.3, epsilon = 1e-12);
     assert!(cal.to_string().contains("unknown RSU ids: 7, 9"));
 }
@@ -169,12 +177,12 @@ fn the_joint_spread_threshold_decides_between_fit_and_fallback() {
 #[test]
 fn a_known_per_sender_p0_is_used_for_that_senders_beacons() {
     let mut d = deployment(&[(0, 0.0, 0.0), (1, 60.0, 0.0), (2, 0.0, 200.0)]);
-    d.set_path_loss(RsuId(1), LogDistance::new(-30.0, 3.0, 1.0, 2.0).unwrap()).unwrap();
-    d.set_path_loss(RsuId(2), LogDistance::new(-46.0, 3.0, 1.0, 2.0).unwrap()).unwrap();
+    d.set_path_loss(RsuId::from(1), LogDistance::new(-30.0, 3.0, 1.0, 2.0).unwrap()).unwrap();
+    d.set_path_loss(RsuId::from(2), LogDistance::new(-46.0, 3.0, 1.0, 2.0).unwrap()).unwrap();
     let gamma = 3.7;
     let b = |tx, p0: f64, dist: f64| Beacon {
-        receiver: RsuId(0),
-        sender: RsuId(tx),
+        receiver: RsuId::from(0),
+        sender: RsuId::from(tx),
         time_s: 0.0,
         rssi_dbm: p0 - 10.0 * gamma * dist.log10(),
     };
@@ -198,8 +206,8 @@ fn apply_sets_gamma_and_a_fitted_p0_and_refuses_a_deployment_missing_an_rsu() {
     let d = deployment(&[(0, 0.0, 0.0), (1, 10.0, 0.0), (2, 0.0, 300.0)]);
     // True P0 −33: the joint fit finds it from the 10 m and 300 m anchors.
     let b = |tx, dist: f64| Beacon {
-        receiver: RsuId(0),
-        sender: RsuId(tx),
+        receiver: RsuId::from(0),
+        sender: RsuId::from(tx),
         time_s: 0.0,
         rssi_dbm: -33.0 - 10.0 * 2.7 * dist.log10(),
     };
@@ -207,15 +215,15 @@ fn apply_sets_gamma_and_a_fitted_p0_and_refuses_a_deployment_missing_an_rsu() {
     let cal = joint.calibrate(&d, &[b(1, 10.0), b(2, 300.0)]);
     let mut applied = d.clone();
     assert_eq!(cal.apply(&mut applied), Ok(1));
-    let m = applied.path_loss(RsuId(0));
+    let m = applied.path_loss(RsuId::from(0));
     assert_relative_eq!(m.exponent(), 2.7, epsilon = 1e-12);
     assert_relative_eq!(m.p0_dbm(), -33.0, epsilon = 1e-9);
     assert_relative_eq!(m.sigma_db(), 2.0);
-    assert!(!applied.has_own_path_loss(RsuId(1)));
+    assert!(!applied.has_own_path_loss(RsuId::from(1)));
 
     let mut smaller = deployment(&[(1, 10.0, 0.0), (2, 0.0, 300.0)]);
     let before = smaller.clone();
-    assert_eq!(cal.apply(&mut smaller), Err(Error::UnknownRsu(RsuId(0))));
+    assert_eq!(cal.apply(&mut smaller), Err(Error::UnknownRsu(RsuId::from(0))));
     assert_eq!(smaller, before);
 }
 
@@ -223,9 +231,9 @@ fn apply_sets_gamma_and_a_fitted_p0_and_refuses_a_deployment_missing_an_rsu() {
 fn estimate_flags_mark_fixes_that_use_a_fallback_or_an_uncalibrated_rsu() {
     let d = deployment(&[(0, 0.0, 0.0), (1, 60.0, 0.0)]);
     let cal = calibrate(&d, &[beacon(0, 1, 60.0, 3.0)]);
-    assert_eq!(cal.estimate_flags([RsuId(0)]), EstimateFlags::empty());
-    assert_eq!(cal.estimate_flags([RsuId(0), RsuId(1)]), EstimateFlags::NOMINAL_GAMMA);
-    assert_eq!(cal.estimate_flags([RsuId(0), RsuId(42)]), EstimateFlags::NOMINAL_GAMMA);
+    assert_eq!(cal.estimate_flags([RsuId::from(0)]), EstimateFlags::empty());
+    assert_eq!(cal.estimate_flags([RsuId::from(0), RsuId::from(1)]), EstimateFlags::NOMINAL_GAMMA);
+    assert_eq!(cal.estimate_flags([RsuId::from(0), RsuId::from(42)]), EstimateFlags::NOMINAL_GAMMA);
 }
 
 #[test]

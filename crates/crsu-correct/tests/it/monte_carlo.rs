@@ -39,8 +39,8 @@ fn least_squares_gamma_matches_its_theoretical_standard_error_for_1_4_and_25_bea
             trimmed += cal.beacons.trimmed;
             for e in &cal.rsus {
                 assert!(e.flags.is_empty(), "rsu {}: unexpected flags {}", e.rsu, e.flags.names());
-                gammas[e.rsu.0 as usize].push(e.gamma);
-                variances[e.rsu.0 as usize].push(e.std_error.unwrap().powi(2));
+                gammas[e.rsu.as_number().unwrap() as usize].push(e.gamma);
+                variances[e.rsu.as_number().unwrap() as usize].push(e.std_error.unwrap().powi(2));
             }
         }
         eprintln!(
@@ -50,7 +50,7 @@ fn least_squares_gamma_matches_its_theoretical_standard_error_for_1_4_and_25_bea
         // Residual dof of one RSU's fit: 4 anchors × n beacons − 1 parameter.
         let dof = (4 * n - 1) as f64;
         for (i, (g, v)) in gammas.iter().zip(&variances).enumerate() {
-            let id = RsuId(i as u32);
+            let id = RsuId::from(i as u32);
             let se = world.ls_std_error(id, n, SIGMA);
             let (mean, sd) = mean_sd(g);
             let mean_var = v.iter().sum::<f64>() / v.len() as f64;
@@ -166,11 +166,11 @@ fn the_link_standard_error_stays_honest_when_each_link_has_static_shadowing() {
         let mut beacons = Vec::new();
         for l in 1..=distances.len() as u32 {
             let offset = static_noise.sample(&mut r);
-            let mean = crate::common::nominal().mean_rssi_dbm(world.distance(RsuId(0), RsuId(l)));
+            let mean = crate::common::nominal().mean_rssi_dbm(world.distance(RsuId::from(0), RsuId::from(l)));
             for k in 0..n {
                 beacons.push(Beacon {
-                    receiver: RsuId(0),
-                    sender: RsuId(l),
+                    receiver: RsuId::from(0),
+                    sender: RsuId::from(l),
                     time_s: k as f64,
                     rssi_dbm: mean + offset + fast.sample(&mut r),
                 });

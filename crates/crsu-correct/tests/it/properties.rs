@@ -18,7 +18,7 @@ fn world() -> impl Strategy<Value = (Vec<(f64, f64, f64)>, f64)> {
 fn deployment(rsus: &[(f64, f64, f64)]) -> Deployment {
     let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
     Deployment::new(
-        rsus.iter().enumerate().map(|(i, &(x, y, _))| Rsu { id: RsuId(i as u32), position: Position::new(x, y) }),
+        rsus.iter().enumerate().map(|(i, &(x, y, _))| Rsu { id: RsuId::from(i as u32), position: Position::new(x, y) }),
         model,
     )
     .unwrap()
@@ -33,8 +33,8 @@ fn exact_beacons(rsus: &[(f64, f64, f64)], p0: f64, copies: usize) -> Vec<Beacon
             if i != l {
                 for _ in 0..copies {
                     out.push(Beacon {
-                        receiver: RsuId(i as u32),
-                        sender: RsuId(l as u32),
+                        receiver: RsuId::from(i as u32),
+                        sender: RsuId::from(l as u32),
                         time_s: 0.0,
                         rssi_dbm: p0 - 10.0 * a.2 * d.max(1.0).log10(),
                     });
@@ -58,7 +58,7 @@ proptest! {
         for method in [FitMethod::LeastSquares, FitMethod::PaperAverage] {
             let cal = Calibrator::new(CalibrationConfig { method, ..Default::default() }).unwrap().calibrate(&d, &beacons);
             for e in &cal.rsus {
-                let truth = rsus[e.rsu.0 as usize].2;
+                let truth = rsus[e.rsu.as_number().unwrap() as usize].2;
                 if e.is_fallback() {
                     // Only when every other RSU is within the 5 m minimum distance.
                     prop_assert!(e.beacons_too_close == copies * (rsus.len() - 1));
@@ -79,7 +79,7 @@ proptest! {
         let c = CalibrationConfig { p0: P0Mode::FitJointly, ..Default::default() };
         let cal = Calibrator::new(c).unwrap().calibrate(&d, &beacons);
         for e in cal.rsus.iter().filter(|e| e.flags.contains(CalibrationFlags::P0_FITTED)) {
-            let truth = rsus[e.rsu.0 as usize].2;
+            let truth = rsus[e.rsu.as_number().unwrap() as usize].2;
             // The spread condition (≥ 0.1 decade) bounds the conditioning of the fit.
             prop_assert!((e.gamma - truth).abs() <= 1e-8 * truth, "{} vs {truth}", e.gamma);
             prop_assert!((e.p0_dbm - p0).abs() <= 1e-7, "{} vs {p0}", e.p0_dbm);
@@ -124,7 +124,7 @@ proptest! {
         let d = deployment(&rsus);
         let beacons: Vec<Beacon> = raw
             .iter()
-            .map(|&(r, s, p)| Beacon { receiver: RsuId(r), sender: RsuId(s), time_s: 0.0, rssi_dbm: p })
+            .map(|&(r, s, p)| Beacon { receiver: RsuId::from(r), sender: RsuId::from(s), time_s: 0.0, rssi_dbm: p })
             .collect();
         for method in [FitMethod::LeastSquares, FitMethod::PaperAverage] {
             let cal = Calibrator::new(CalibrationConfig { method, ..Default::default() }).unwrap().calibrate(&d, &beacons);

@@ -333,7 +333,7 @@ mod tests {
     use super::*;
     use crate::bounds::test_support::{model, ring};
     use crate::deployment::Observation;
-    use crate::types::{MacAddress, RsuId};
+    use crate::types::{RsuId, VehicleId};
     use approx::assert_relative_eq;
     use nalgebra::SymmetricEigen;
     use proptest::prelude::*;
@@ -498,12 +498,17 @@ mod tests {
         let m = model(3.0, 2.0);
         let rsus = [Position::new(0.0, 0.0), Position::new(60.0, 0.0), Position::new(30.0, 16.0)];
         let epoch = Epoch {
-            mac: MacAddress::simulated(1),
+            vehicle: VehicleId::simulated(1),
             time_s: 0.0,
             observations: rsus
                 .iter()
                 .enumerate()
-                .map(|(i, &p)| Observation { rsu: RsuId(i as u32), rsu_position: p, rssi_dbm: -70.0, path_loss: m })
+                .map(|(i, &p)| Observation {
+                    rsu: RsuId::from(i as u32),
+                    rsu_position: p,
+                    rssi_dbm: -70.0,
+                    path_loss: m,
+                })
                 .collect(),
         };
         let v = Position::new(30.0, 8.0);

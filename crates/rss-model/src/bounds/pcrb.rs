@@ -423,7 +423,7 @@ mod tests {
     use crate::bounds::fisher::crlb;
     use crate::bounds::test_support::model;
     use crate::deployment::Observation;
-    use crate::types::{MacAddress, RsuId};
+    use crate::types::{RsuId, VehicleId};
     use approx::assert_relative_eq;
 
     /// The Kalman filter covariance recursion (Joseph form) for a position measurement
@@ -538,13 +538,13 @@ mod tests {
             let observations = near[..heard]
                 .iter()
                 .map(|&(_, i)| Observation {
-                    rsu: RsuId(i as u32),
+                    rsu: RsuId::from(i as u32),
                     rsu_position: rsus[i],
                     rssi_dbm: -80.0,
                     path_loss: m,
                 })
                 .collect();
-            epochs.push(Epoch { mac: MacAddress::simulated(1), time_s: t, observations });
+            epochs.push(Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations });
             truth.push(pos);
         }
         let prior = Matrix4::from_diagonal(&nalgebra::Vector4::new(1e-4, 1e-2, 1e-4, 1e-2));
@@ -597,7 +597,7 @@ mod tests {
         ));
         // A failed step leaves the state untouched.
         assert_eq!(pcrb.information(), &good);
-        let epochs = [Epoch { mac: MacAddress::simulated(1), time_s: 0.0, observations: vec![] }];
+        let epochs = [Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0, observations: vec![] }];
         assert!(matches!(
             track_posterior_crb(&epochs, &[], &good, [1.0, 1.0]),
             Err(Error::InvalidParameter { name: "truth", .. })

@@ -10,7 +10,7 @@
 
 #![allow(dead_code)]
 
-use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -70,14 +70,14 @@ pub fn case(seed: u64, k: u64) -> Case {
             let model = LogDistance::new(-40.0, gamma, 1.0, sigma_db.max(0.1)).unwrap();
             let e = if sigma_db > 0.0 { noise.sample(&mut rng) } else { 0.0 };
             Observation {
-                rsu: RsuId(i as u32),
+                rsu: RsuId::from(i as u32),
                 rsu_position: Position::new(p.x + shift.0, p.y + shift.1),
                 rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(p, &truth)) + e,
                 path_loss: model,
             }
         })
         .collect();
-    let epoch = Epoch { mac: MacAddress::simulated(1), time_s: k as f64, observations };
+    let epoch = Epoch { vehicle: VehicleId::simulated(1), time_s: k as f64, observations };
     Case { epoch, truth: Position::new(truth.x + shift.0, truth.y + shift.1), kind, utm, n, sigma_db }
 }
 

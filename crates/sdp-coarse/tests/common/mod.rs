@@ -9,7 +9,7 @@
 
 pub mod crosscheck;
 
-use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -28,13 +28,13 @@ pub fn epoch_with(rsus: &[Position], vehicle: Position, models: &[LogDistance], 
         .zip(noise_db)
         .enumerate()
         .map(|(i, ((p, m), e))| Observation {
-            rsu: RsuId(i as u32),
+            rsu: RsuId::from(i as u32),
             rsu_position: *p,
             rssi_dbm: m.mean_rssi_dbm(nalgebra::distance(p, &vehicle)) + e,
             path_loss: *m,
         })
         .collect();
-    Epoch { mac: MacAddress::simulated(1), time_s: 12.5, observations }
+    Epoch { vehicle: VehicleId::simulated(1), time_s: 12.5, observations }
 }
 
 /// A noise-free epoch with the common model.

@@ -8,8 +8,8 @@ use std::collections::BTreeMap;
 
 use approx::assert_relative_eq;
 use cv2x_rss_model::{
-    Epoch, Estimate, EstimateFlags, LogDistance, MacAddress, MethodId, Observation, Position, PositionEstimator, RsuId,
-    Tracker,
+    Epoch, Estimate, EstimateFlags, LogDistance, MethodId, Observation, Position, PositionEstimator, RsuId, Tracker,
+    VehicleId,
 };
 use cv2x_ukf_track::{
     Coarse, Error, FilterKind, Filtered, InitialCovariance, InitialVelocity, MeasurementNoise, ObservationConfig,
@@ -64,13 +64,13 @@ pub(crate) fn epoch(t: f64, n: u32) -> Epoch {
     let model = LogDistance::new(-40.0, 3.0, 1.0, 2.0).unwrap();
     let observations = (0..n)
         .map(|i| Observation {
-            rsu: RsuId(i),
+            rsu: RsuId::from(i),
             rsu_position: Position::new(60.0 * f64::from(i), 0.0),
             rssi_dbm: -70.0,
             path_loss: model,
         })
         .collect();
-    Epoch { mac: MacAddress::simulated(1), time_s: t, observations }
+    Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations }
 }
 
 /// The DWNA 2×2 block σ²[[Δt⁴/4, Δt³/2], [Δt³/2, Δt²]].
