@@ -202,7 +202,8 @@ pub fn convert(data: &Path, out: &Path) -> Result<Ble> {
         }
     }
     let log = keep_strongest(log, STRONGEST_N);
-    let ids: BTreeMap<String, u32> = anchors.iter().map(|a| (format!("anchor {}", a.id), a.id)).collect();
+    let ids: BTreeMap<String, RsuId> =
+        anchors.iter().map(|a| (format!("anchor {}", a.id), RsuId::from(a.id))).collect();
     let mac_note = format!("vehicle: the robot's tag = {ROBOT_MAC}");
 
     let mut sets = Vec::new();

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use cv2x_formats::{RsuTable, VehicleRecord, write_calibration, write_truth, write_vehicle_log};
 use cv2x_loca::NominalPathLoss;
-use cv2x_rss_model::{CalibrationPair, TruthPoint};
+use cv2x_rss_model::{CalibrationPair, RsuId, TruthPoint};
 
 /// One converted test set, as files in the project's formats plus what the replay needs
 /// to evaluate it.
@@ -53,7 +53,7 @@ pub fn write_dir(
     log: &[VehicleRecord],
     truth: &[TruthPoint],
     calibration: &[CalibrationPair],
-    ids: &BTreeMap<String, u32>,
+    ids: &BTreeMap<String, RsuId>,
     mac_note: &str,
 ) -> Result<RsuTable> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -71,8 +71,8 @@ pub fn write_dir(
 
 /// `ids.csv`: one `name,rsu` row per receiver in id order, then the vehicle's MAC as a
 /// comment line.
-pub fn ids_text(ids: &BTreeMap<String, u32>, mac_note: &str) -> String {
-    let mut by_id: Vec<(&u32, &String)> = ids.iter().map(|(n, i)| (i, n)).collect();
+pub fn ids_text(ids: &BTreeMap<String, RsuId>, mac_note: &str) -> String {
+    let mut by_id: Vec<(&RsuId, &String)> = ids.iter().map(|(n, i)| (i, n)).collect();
     by_id.sort();
     let mut s = String::from("name,rsu\n");
     for (id, name) in by_id {
@@ -204,7 +204,7 @@ mod tests {
 
     #[test]
     fn the_id_table_lists_names_in_id_order_with_the_mac() {
-        let ids = BTreeMap::from([("b".to_owned(), 1), ("a".to_owned(), 2)]);
+        let ids = BTreeMap::from([("b".to_owned(), RsuId::from(1)), ("a".to_owned(), RsuId::from(2))]);
         assert_eq!(ids_text(&ids, "vehicle 02:00"), "name,rsu\nb,1\na,2\n# vehicle 02:00\n");
     }
 }

@@ -1,7 +1,7 @@
 //! The POWDER outdoor 462.7 MHz set (University of Utah, MIT) in the project's formats.
 //!
-//! - Receivers become RSUs with the dataset's own index (`location_indexes.json`, name →
-//!   integer) as id; positions are the receivers' `lat`/`lon`, so the RSU table is
+//! - Receivers become RSUs with the dataset's receiver name as id (`cbrssdr1-bes-comp`:
+//!   RSU ids are opaque strings); positions are the receivers' `lat`/`lon`, so the RSU table is
 //!   geodetic and `cv2x-formats` puts it in a local east-north frame centred on the
 //!   receivers. The moving receivers on shuttle buses (`bus-*`) are left out: an RSU has
 //!   one position.
@@ -224,7 +224,7 @@ pub fn receiver_ids(text: &str, path: &str) -> Result<BTreeMap<String, u32>> {
 }
 
 /// The geodetic RSU table text `rsu,lat,lon,p0_dbm,gamma` (rows in the given order).
-pub fn geodetic_table_text(rows: &[(u32, f64, f64, f64, f64)]) -> String {
+pub fn geodetic_table_text(rows: &[(RsuId, f64, f64, f64, f64)]) -> String {
     let mut s = String::from("rsu,lat,lon,p0_dbm,gamma\n");
     for (id, lat, lon, p0, g) in rows {
         s.push_str(&format!("{id},{lat},{lon},{p0},{g}\n"));
@@ -237,8 +237,10 @@ pub fn geodetic_table_text(rows: &[(u32, f64, f64, f64, f64)]) -> String {
 pub struct Receiver {
     /// The dataset's name.
     pub name: String,
-    /// The RSU id (the dataset's index).
-    pub id: u32,
+    /// The dataset's index of the receiver (`location_indexes.json`), listed in the report.
+    pub index: u32,
+    /// The RSU id: the name.
+    pub id: RsuId,
     /// Latitude, longitude (degrees).
     pub lat_lon: (f64, f64),
     /// Kept train readings.
@@ -305,19 +307,28 @@ pub fn convert(data: &Path, out: &Path) -> Result<Powder> {
     let mut receivers = Vec::new();
     let mut left_out = Vec::new();
     for (name, &lat_lon) in &positions {
-        let id = *index.get(name).with_context(|| format!("receiver {name} is not in location_indexes.json"))?;
+        let dataset_index =
+            *index.get(name).with_context(|| format!("receiver {name} is not in location_indexes.json"))?;
+        let id = RsuId::new(name).with_context(|| format!("receiver {name} as an RSU id"))?;
         let (train_readings, test_readings) = (count(&train, name), count(&test, name));
         if train_readings >= MIN_TRAIN_READINGS {
-            receivers.push(Receiver { name: name.clone(), id, lat_lon, train_readings, test_readings });
+            receivers.push(Receiver {
+                name: name.clone(),
+                index: dataset_index,
+                id,
+                lat_lon,
+                train_readings,
+                test_readings,
+            });
         } else if test_readings > 0 {
             left_out.push(name.clone());
         }
     }
-    receivers.sort_by_key(|r| r.id);
+    receivers.sort_by_key(|r| r.index);
     let group: BTreeMap<&str, usize> = receivers.iter().enumerate().map(|(i, r)| (r.name.as_str(), i)).collect();
 
     // The frame: the table as `cv2x-formats` reads it (centred on the receivers).
-    let provisional: Vec<(u32, f64, f64, f64, f64)> =
+    let provisional: Vec<(RsuId, f64, f64, f64, f64)> =
         receivers.iter().map(|r| (r.id, r.lat_lon.0, r.lat_lon.1, 0.0, 1.0)).collect();
     let frame_table = RsuTable::from_reader(geodetic_table_text(&provisional).as_bytes(), "rsus.csv")?;
     let CoordinateKind::Geodetic(frame) = frame_table.coordinate_kind() else {
@@ -359,15 +370,15 @@ pub fn convert(data: &Path, out: &Path) -> Result<Powder> {
         heard += usize::from(!r.is_empty());
         for (g, rss) in r {
             let rssi_dbm = cv2x_formats::decimal::round_cdb(corrected(g, rss));
-            log.push(VehicleRecord { vehicle: TX_MAC, time_s, rsu: RsuId::from(receivers[g].id), rssi_dbm });
+            log.push(VehicleRecord { vehicle: TX_MAC, time_s, rsu: receivers[g].id, rssi_dbm });
         }
     }
     let log = keep_strongest(log, STRONGEST_N);
 
-    let rows: Vec<(u32, f64, f64, f64, f64)> =
+    let rows: Vec<(RsuId, f64, f64, f64, f64)> =
         receivers.iter().map(|r| (r.id, r.lat_lon.0, r.lat_lon.1, p0_dbm, fit.gamma.value)).collect();
     let table = RsuTable::from_reader(geodetic_table_text(&rows).as_bytes(), "rsus.csv")?;
-    let ids: BTreeMap<String, u32> = receivers.iter().map(|r| (r.name.clone(), r.id)).collect();
+    let ids: BTreeMap<String, RsuId> = receivers.iter().map(|r| (r.name.clone(), r.id)).collect();
     let name = "powder-driving".to_owned();
     let dir = out.join(&name);
     let mac_note = format!("vehicle: the transmitter = {TX_MAC}");
@@ -464,7 +475,10 @@ mod tests {
         let ids = receiver_ids(r#"{"a-rx": 3, "b-rx": 0}"#, "i.json").unwrap();
         assert_eq!(ids["a-rx"], 3);
         assert!(receiver_ids(r#"{"a-rx": -1}"#, "i.json").is_err());
-        let text = geodetic_table_text(&[(3, 40.77, -111.84, -40.0, 3.0), (0, 40.76, -111.84, -40.0, 3.0)]);
+        let text = geodetic_table_text(&[
+            (RsuId::from(3), 40.77, -111.84, -40.0, 3.0),
+            (RsuId::from(0), 40.76, -111.84, -40.0, 3.0),
+        ]);
         let t = RsuTable::from_reader(text.as_bytes(), "rsus.csv").unwrap();
         assert!(matches!(t.coordinate_kind(), CoordinateKind::Geodetic(_)));
         // 0.01° of latitude is about 1.11 km; the frame is centred between the two.

@@ -54,7 +54,7 @@ pub fn fits_csv(b: &Ble, p: &Powder) -> String {
     line("powder", "sigma_db".into(), p.fit.sigma_db, f64::NAN, p.fit.n);
     line("powder", "mean intercept p0_dbm".into(), p.p0_dbm, f64::NAN, p.fit.n);
     for (r, e) in p.receivers.iter().zip(&p.fit.intercepts) {
-        line("powder", format!("{} ({}) intercept", r.name, r.id), e.value, e.std_error, r.train_readings);
+        line("powder", format!("{} ({}) intercept", r.name, r.index), e.value, e.std_error, r.train_readings);
     }
     s
 }
@@ -185,14 +185,14 @@ pub fn markdown(b: &Ble, p: &Powder, ble_rows: &[Row], powder_rows: &[Row]) -> S
     );
     let _ = writeln!(
         s,
-        "| receiver | RSU id | intercept a_i (dB) | offset a_i − P̄ (dB) | noise floor (dB) | train readings | test readings |\n|---|---:|---:|---:|---:|---:|---:|"
+        "| receiver (RSU id) | index in location_indexes.json | intercept a_i (dB) | offset a_i − P̄ (dB) | noise floor (dB) | train readings | test readings |\n|---|---:|---:|---:|---:|---:|---:|"
     );
     for (r, e) in p.receivers.iter().zip(&p.fit.intercepts) {
         let _ = writeln!(
             s,
             "| {} | {} | {:.2} ± {:.2} | {:+.2} | {} | {} | {} |",
             r.name,
-            r.id,
+            r.index,
             e.value,
             e.std_error,
             e.value - p.p0_dbm,
@@ -267,7 +267,7 @@ sample every ~4 s with the transmitter's GPS position. {all} driving samples on 
 
 | | BLE flat | POWDER driving |
 |---|---|---|
-| RSU | anchor k → RSU id k (`ids.csv`) | receiver name → the dataset's own index (`location_indexes.json`), listed in the receiver table below and in `ids.csv`; the moving receivers on shuttle buses (`bus-*`) are left out (an RSU has one position) |
+| RSU | anchor k → RSU id k (`ids.csv`) | the receiver's name is its RSU id (`cbrssdr1-bes-comp`; RSU ids are opaque strings), its index in `location_indexes.json` is listed in the receiver table below; the moving receivers on shuttle buses (`bus-*`) are left out (an RSU has one position) |
 | RSU table | `rsu,x,y,p0_dbm,gamma` in metres, the dataset's frame | `rsu,lat,lon,p0_dbm,gamma`: `cv2x-formats` puts it in a local east-north frame centred on the receivers; the truth is converted into the same frame |
 | vehicle | the robot's tag, MAC `{robot_mac}` | the transmitter, MAC `{tx_mac}` |
 | time | `ts` in ns since the Unix epoch → s (written with 1 ms) | keys are local times without a zone: read as MDT, UTC{utc} (Salt Lake City is on daylight time on both days); only time differences enter the methods |
