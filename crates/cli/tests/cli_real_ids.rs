@@ -267,3 +267,73 @@ fn the_plot_draws_rsus_truth_track_and_errors_and_never_replaces_an_input() {
     fails_with(&out, &["--plot"]);
     assert_eq!(std::fs::read(&truth).unwrap(), before);
 }
+
+/// The y column (m) of every row of a track with a position.
+fn lateral(dir: &Path, track: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(dir.join(track)).unwrap();
+    text.lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').nth(3).filter(|y| !y.is_empty()).map(|y| y.parse().unwrap()))
+        .collect()
+}
+
+#[test]
+fn a_road_file_keeps_the_raw_rss_track_on_the_road() {
+    let dir = simulated("road");
+    localize(&dir, "rsus.csv", "vehicle_log.csv", "rsu_log.csv", "beacons.csv", "free.csv", &[]);
+    // The simulated road: y from 0 (right edge) to 14 m, along x.
+    std::fs::write(dir.join("road.csv"), "x,y\n0,7\n300,7\n").unwrap();
+    let road = dir.join("road.csv");
+    let with_road = ["--road", road.to_str().unwrap(), "--road-width-m", "14"];
+    localize(&dir, "rsus.csv", "vehicle_log.csv", "rsu_log.csv", "beacons.csv", "road.csv.track", &with_road);
+    let (free, kept) = (lateral(&dir, "free.csv"), lateral(&dir, "road.csv.track"));
+    assert_eq!(free.len(), kept.len());
+    assert_ne!(free, kept, "the road changed nothing");
+    // The prior is soft (0.5 m): the track stays within a metre of the corridor.
+    assert!(kept.iter().all(|y| (-1.0..=15.0).contains(y)), "{:?}", kept.iter().copied().fold(f64::NAN, f64::min));
+    let (a, b) = (evaluate(&dir, "free.csv", "truth.csv", &[]), evaluate(&dir, "road.csv.track", "truth.csv", &[]));
+    assert!(b["standard"]["rmse_m"].as_f64().unwrap() <= a["standard"]["rmse_m"].as_f64().unwrap());
+
+    // The same road as GeoJSON in degrees, with the RSU table in degrees: the same track.
+    let origin = LocalFrame { origin_lat_deg: 40.7649, origin_lon_deg: -111.8421 };
+    to_degrees(&dir, origin);
+    let ll = |x: f64, y: f64| origin.to_geodetic(&cv2x_rss_model::Position::new(x, y)).unwrap();
+    let ((la, lo), (lb, lob)) = (ll(0.0, 7.0), ll(300.0, 7.0));
+    std::fs::write(
+        dir.join("road.geojson"),
+        format!(r#"{{"type":"Feature","properties":{{}},"geometry":{{"type":"LineString","coordinates":[[{lo},{la}],[{lob},{lb}]]}}}}"#),
+    )
+    .unwrap();
+    let geo_road = dir.join("road.geojson");
+    let with_geo = ["--road", geo_road.to_str().unwrap(), "--road-width-m", "14"];
+    localize(&dir, "rsus_geo.csv", "vehicle_log.csv", "rsu_log.csv", "beacons.csv", "geo.track", &with_geo);
+    let g = evaluate(&dir, "geo.track", "truth_geo.csv", &[]);
+    let (rb, rg) = (b["standard"]["rmse_m"].as_f64().unwrap(), g["standard"]["rmse_m"].as_f64().unwrap());
+    assert!((rb - rg).abs() < 1e-2, "RMSE {rb} m with the metric road, {rg} m with the GeoJSON road");
+
+    // A road given to a method that cannot use it, or in degrees beside a metric table,
+    // is an error, not silently ignored.
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let base = |rsus: &str, road: &str, method: &str| {
+        run(&[
+            "localize",
+            "--rsus",
+            &p(rsus),
+            "--log",
+            &p("vehicle_log.csv"),
+            "--gamma",
+            "2.7",
+            "--method",
+            method,
+            "--road",
+            &p(road),
+            "--road-width-m",
+            "14",
+            "--out",
+            &p("x.csv"),
+        ])
+    };
+    fails_with(&base("rsus.csv", "road.csv", "CV2X-LOCA"), &["does not use a road"]);
+    fails_with(&base("rsus.csv", "road.geojson", "CV2X-LOCA-RSS"), &["road.geojson", "lat"]);
+    assert!(!dir.join("x.csv").exists());
+}

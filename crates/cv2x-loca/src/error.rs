@@ -36,6 +36,9 @@ pub enum Error {
         /// Its time (s).
         time_s: f64,
     },
+    /// A road was given to a method that does not use one.
+    #[error("{0} does not use a road (only CV2X-LOCA-RSS does): the road would be ignored")]
+    RoadNotUsed(MethodId),
     /// A coarse stage was asked to localize on its own.
     #[error("{0} is the coarse stage of a tracking method, not a method to run alone")]
     NotSelectable(MethodId),

@@ -16,7 +16,7 @@ use crate::config::PipelineConfig;
 use crate::drive::{localize_vehicle, localize_vehicles};
 use crate::error::{Error, Result};
 use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
-use cv2x_rss_track::{RssTrackConfig, RssTracker};
+use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
 
 /// Everything a method may need beyond the snapshots.
 #[derive(Debug, Clone)]
@@ -39,7 +39,12 @@ pub enum Localizer {
     Baseline(MethodId),
     /// CV2X-LOCA-RSS: the tuned pipeline's C-RSU stage, then the raw-RSS tracker of
     /// `cv2x-rss-track` (the pipeline's coarse and filter stages are not used).
-    RawRss(Pipeline),
+    RawRss {
+        /// The pipeline whose C-RSU stage runs.
+        pipeline: Pipeline,
+        /// The road as the tracker's lateral prior ([`Localizer::with_road`]), if known.
+        road: Option<Road>,
+    },
 }
 
 impl Localizer {
@@ -56,7 +61,7 @@ impl Localizer {
                 None => Err(Error::NotSelectable(method)),
             },
             Family::CoarseStage => Err(Error::NotSelectable(method)),
-            Family::RawRss => Ok(Localizer::RawRss(Pipeline::new(PipelineConfig::tuned())?)),
+            Family::RawRss => Ok(Localizer::RawRss { pipeline: Pipeline::new(PipelineConfig::tuned())?, road: None }),
         }
     }
 
@@ -68,12 +73,28 @@ impl Localizer {
         Ok(Localizer::Pipeline(Pipeline::new(config)?))
     }
 
+    /// The same method with the road the vehicles drive on, a prior on their lateral
+    /// position (the centre line and half width in the RSU table's frame). Without one,
+    /// the readings of an RSU row cannot tell the true position from its mirror image
+    /// across the row, off the road (`docs/tracker.md`).
+    ///
+    /// # Errors
+    /// [`Error::RoadNotUsed`] for a method that has no use for a road (every method but
+    /// CV2X-LOCA-RSS), so a road is never silently ignored; an invalid road.
+    pub fn with_road(self, road: Road) -> Result<Self> {
+        road.validate()?;
+        match self {
+            Localizer::RawRss { pipeline, .. } => Ok(Localizer::RawRss { pipeline, road: Some(road) }),
+            other => Err(Error::RoadNotUsed(other.method())),
+        }
+    }
+
     /// The method that runs (and names the estimates).
     pub fn method(&self) -> MethodId {
         match self {
             Localizer::Pipeline(p) => p.method(),
             Localizer::Baseline(m) => *m,
-            Localizer::RawRss(_) => MethodId::Cv2xLocaRss,
+            Localizer::RawRss { .. } => MethodId::Cv2xLocaRss,
         }
     }
 
@@ -85,7 +106,7 @@ impl Localizer {
     pub fn check_inputs(&self, inputs: &MethodInputs) -> Result<()> {
         match self {
             Localizer::Baseline(m) => cv2x_baselines::build(*m, inputs).map(drop).map_err(Error::from),
-            Localizer::Pipeline(_) | Localizer::RawRss(_) => Ok(()),
+            Localizer::Pipeline(_) | Localizer::RawRss { .. } => Ok(()),
         }
     }
 
@@ -110,14 +131,17 @@ impl Localizer {
                     deployment: context.nominal.clone(),
                 }
             }
-            Localizer::RawRss(p) => {
+            Localizer::RawRss { pipeline: p, road } => {
                 let corrected = p.correct(&context.nominal, &context.beacons)?;
                 let std_errors = corrected
                     .calibration
                     .iter()
                     .flat_map(|c| c.rsus.iter().filter_map(|r| r.std_error.map(|se| (r.rsu, se))))
                     .collect::<Vec<_>>();
-                let config = RssTrackConfig::default().with_gamma_std_errors(std_errors);
+                let mut config = RssTrackConfig::default().with_gamma_std_errors(std_errors);
+                if let Some(road) = road {
+                    config = config.with_road(road.clone());
+                }
                 config.validate()?;
                 PreparedKind::RawRss { corrected, config: Box::new(config) }
             }

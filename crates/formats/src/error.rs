@@ -85,6 +85,14 @@ pub enum Error {
         /// The file with the degrees.
         path: String,
     },
+    /// A road file ([`crate::road`]) that is not one line of at least two vertices.
+    #[error("{path}: {message}")]
+    Road {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
     /// The RSU table holds no RSU.
     #[error("{path}: the RSU table lists no RSU")]
     EmptyRsuTable {

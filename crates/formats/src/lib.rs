@@ -54,6 +54,7 @@ pub mod fields;
 pub mod geo;
 pub mod lines;
 pub mod logs;
+pub mod road;
 pub mod rsu_table;
 pub mod snapshots;
 mod strict;
@@ -69,6 +70,7 @@ pub use logs::{
     FieldError, FieldErrorKind, LogFields, LogKind, LogReader, LogRow, RsuRecord, VehicleRecord, read_beacons,
     read_rsu_log, read_vehicle_log, write_beacons, write_rsu_log, write_vehicle_log,
 };
+pub use road::{RoadLine, read_road, read_road_path};
 pub use rsu_table::{CoordinateKind, OutputPosition, RsuEntry, RsuTable, write_rsus};
 pub use snapshots::{MatchedSnapshot, SNAPSHOT_HEADER, SnapshotWriter, Sources, read_snapshots};
 pub use time::{TimeUnit, TimestampError, parse_timestamp, parse_timestamp_in};

@@ -171,7 +171,11 @@ impl Road {
         (excess > 0.0 && dist > 0.0).then(|| (excess, d / dist))
     }
 
-    fn validate(&self) -> Result<()> {
+    /// Checks the road: at least two finite vertices, a positive half width and softness.
+    ///
+    /// # Errors
+    /// The first invalid field, named `road.*`.
+    pub fn validate(&self) -> Result<()> {
         param::at_least("road.centre", self.centre.len(), 2)?;
         for p in &self.centre {
             param::finite("road.centre", p.x)?;

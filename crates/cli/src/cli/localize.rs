@@ -65,6 +65,14 @@ pub struct LocalizeArgs {
     /// in the report.
     #[arg(long, value_name = "DBM", allow_hyphen_values = true)]
     pub rssi_min: Option<f64>,
+    /// The road the vehicles drive on, as CV2X-LOCA-RSS's lateral prior: its centre line
+    /// as CSV (`x,y` in metres, or `lat,lon`) or GeoJSON (a `LineString`, `[lon, lat]`);
+    /// degrees need an RSU table in `lat`,`lon`. Needs `--road-width-m`.
+    #[arg(long, value_name = "ROAD", requires = "road_width_m")]
+    pub road: Option<PathBuf>,
+    /// The full width of the drivable road (m): every lane of both directions.
+    #[arg(long, value_name = "M", requires = "road")]
+    pub road_width_m: Option<f64>,
     /// Succeed even if no instant got a position (by default such a run fails).
     #[arg(long)]
     pub allow_empty: bool,
@@ -223,7 +231,7 @@ fn localizer(args: &LocalizeArgs, file: &ConfigFile) -> anyhow::Result<Localizer
 pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     refuse_inputs_as_outputs(&[("--out", &args.out)], &input_files(&args))?;
     let file = args.config.as_deref().map(read_config).transpose()?.unwrap_or_default();
-    let localizer = localizer(&args, &file)?;
+    let mut localizer = localizer(&args, &file)?;
     let tolerance_s = super::match_cmd::tolerance_s(args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0))?;
     let nominal = NominalPathLoss {
         p0_dbm: args.p0.or(file.p0_dbm),
@@ -238,6 +246,13 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         cv2x_formats::CoordinateKind::Geodetic(f) => Some(f),
         cv2x_formats::CoordinateKind::Metric => None,
     };
+    if let (Some(path), Some(width)) = (&args.road, args.road_width_m) {
+        cv2x_rss_model::param::positive("--road-width-m", width)?;
+        let name = path.display().to_string();
+        let centre = cv2x_formats::read_road_path(path)?.into_local(frame.as_ref(), &name)?;
+        let road = cv2x_loca::Road { centre, half_width_m: width / 2.0, softness_m: 0.5 };
+        localizer = localizer.with_road(road).with_context(|| format!("--road {name}"))?;
+    }
     let truth = args
         .truth
         .as_deref()
@@ -339,5 +354,6 @@ fn input_files(args: &LocalizeArgs) -> Vec<(&'static str, &Path)> {
     v.extend(args.config.as_deref().map(|p| ("--config", p)));
     v.extend(args.truth.as_deref().map(|p| ("--truth", p)));
     v.extend(args.calibration.as_deref().map(|p| ("--calibration", p)));
+    v.extend(args.road.as_deref().map(|p| ("--road", p)));
     v
 }
