@@ -1,0 +1,55 @@
+//! Time per step of CV2X-LOCA-RSS (`cv2x-rss-track`): one vehicle's epochs of a simulated
+//! Table III drive (elevated road, 25 km/h, N = 3 nearest RSUs, Δt = 0.1 s), stepped in
+//! order; at the end of the drive the tracker is reset and the drive starts again, so the
+//! cold starts (the SDP fix and the Gaussian-sum bank) are in the average in their true
+//! proportion. Default settings, the simulator's true path-loss model (no C-RSU stage: the
+//! stage runs once per deployment, not per step). With the road prior on and off.
+//!
+//! Run with `cargo bench -p cv2x-loca-benches --bench rss_track`.
+
+use std::hint::black_box;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use cv2x_rss_model::{Epoch, Tracker};
+use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
+use cv2x_scenario::{Scenario, simulate};
+
+/// The epochs of the first vehicle of one seeded elevated-road drive.
+fn epochs() -> (Vec<Epoch>, Road) {
+    let scenario = Scenario::preset("elevated").and_then(|s| s.with_road_length_m(600.0)).expect("the preset");
+    let sim = simulate(&scenario, 7).expect("the simulation");
+    let first = sim.snapshots[0].vehicle;
+    let epochs = sim
+        .snapshots
+        .iter()
+        .filter(|s| s.vehicle == first)
+        .map(|s| sim.true_deployment.resolve(s).expect("a known RSU"))
+        .collect();
+    (epochs, Road::straight(0.0, 600.0, 0.0, 14.0))
+}
+
+fn steps(c: &mut Criterion) {
+    let (epochs, road) = epochs();
+    let mut group = c.benchmark_group("rss_track");
+    for (name, config) in
+        [("step/3", RssTrackConfig::default()), ("step_road/3", RssTrackConfig::default().with_road(road.clone()))]
+    {
+        group.bench_function(BenchmarkId::from_parameter(name), |b| {
+            let mut t = RssTracker::new(config.clone()).expect("valid settings");
+            let mut k = 0usize;
+            b.iter(|| {
+                if k == epochs.len() {
+                    t.reset();
+                    k = 0;
+                }
+                let out = t.step(&epochs[k]);
+                k += 1;
+                black_box(out.ok())
+            });
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, steps);
+criterion_main!(benches);
