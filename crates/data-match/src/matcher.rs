@@ -200,6 +200,9 @@ pub struct Finished {
 pub struct Matcher {
     config: MatchConfig,
     ids: Vec<RsuId>,
+    /// Each RSU's receive offset (dB, by index in `ids`; 0 if the table gives none),
+    /// subtracted from what that RSU measures.
+    rx_offsets_db: Vec<f64>,
     sorter: Sorter,
     files: Vec<FileReport>,
     log: RejectionLog,
@@ -227,6 +230,7 @@ impl Matcher {
         Ok(Matcher {
             sorter: Sorter::new(config.sort_buffer_records, dir),
             ids: rsus.sorted_ids(),
+            rx_offsets_db: rsus.sorted_ids().into_iter().map(|id| rsus.rx_offset_db(id)).collect(),
             files: Vec::new(),
             log: RejectionLog {
                 listed: Vec::new(),
@@ -295,13 +299,19 @@ impl Matcher {
     /// Parses and checks a beacon record, in the order of [`RejectReason`].
     fn beacon(&self, f: &LogFields<'_>) -> std::result::Result<Beacon, (RejectReason, String)> {
         let time_s = f.timestamp_in(self.config.time_unit).map_err(rejection)?;
-        let (_, receiver) = self.known(f.receiver(), "receiver")?;
+        let (receiver_index, receiver) = self.known(f.receiver(), "receiver")?;
         let (_, sender) = self.known(f.sender(), "sender")?;
         if receiver == sender {
             return Err((RejectReason::SelfBeacon, format!("receiver = sender = {receiver}")));
         }
-        let rssi_dbm = self.rssi(f.rssi())?;
+        // The receiving RSU measured the beacon: its receive offset out.
+        let rssi_dbm = normalised(self.rssi(f.rssi())? - self.rx_offset(receiver_index));
         Ok(Beacon { receiver, sender, time_s, rssi_dbm })
+    }
+
+    /// The receive offset of the RSU at `index` of the table's sorted ids (dB).
+    fn rx_offset(&self, index: u32) -> f64 {
+        self.rx_offsets_db.get(index as usize).copied().unwrap_or(0.0)
     }
 
     /// Adds a log file of the given kind, opened from `path`.
@@ -370,7 +380,12 @@ impl Matcher {
         let vehicle = f.vehicle().map_err(rejection)?;
         let time = f.timestamp_in(self.config.time_unit).map_err(rejection)?;
         let (rsu, _) = self.known(f.rsu(), "rsu")?;
-        let rssi = self.rssi(f.rssi())?;
+        let mut rssi = self.rssi(f.rssi())?;
+        if code == KIND_RSU {
+            // The RSU measured this reading: its receive offset out (the range check
+            // above is on the value as logged).
+            rssi = normalised(rssi - self.rx_offset(rsu));
+        }
         Ok(self.sorter.vehicle_code(vehicle).map(|v| Rec::new(code, v, time, rsu, rssi, origin)))
     }
 
@@ -663,6 +678,12 @@ impl Matcher {
         self.beacons = Vec::new();
         Ok(out)
     }
+}
+
+/// `v` with `-0.0` made `+0.0`, as the field parsers make every value (equal values
+/// then have equal bits, which the order of the records and the duplicate test use).
+fn normalised(v: f64) -> f64 {
+    if v == 0.0 { 0.0 } else { v }
 }
 
 /// Counters of the matching phase.

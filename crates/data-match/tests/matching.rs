@@ -402,3 +402,35 @@ fn load_reads_every_file_and_keeps_the_rsu_table() {
     assert!(matches!(cv2x_data_match::load(&missing, MatchConfig::default()), Err(Error::Format(F::Io { .. }))));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_rsus_receive_offset_comes_out_of_what_it_measures_only() {
+    // RSU 2 reports 10 dB too strong, RSU 3 1.5 dB too weak; RSU 1 has no offset.
+    let table = "rsu,x,y,rx_offset_db\n1,0,0,\n2,60,0,10\n3,30,16,-1.5\n";
+    let rsus = RsuTable::from_reader(table.as_bytes(), "rsus.csv").unwrap();
+    let mut m = Matcher::new(&rsus, MatchConfig::default()).unwrap();
+    // What the vehicle heard from RSU 2 is the vehicle's measurement: unchanged.
+    m.add_vehicle_log(vehicle(&[(V1, "0.000", 2, "-60"), (V1, "1.000", 1, "-61")]).as_bytes(), "v").unwrap();
+    // What RSUs 2 and 3 heard from the vehicle: their offsets out.
+    m.add_rsu_log(
+        rsu_log(&[(2, V1, "1.000", "-50"), (3, V1, "1.000", "-70"), (1, V1, "2.000", "-65")]).as_bytes(),
+        "r",
+    )
+    .unwrap();
+    m.add_beacon_log("receiver,sender,timestamp,rssi\n2,1,0.5,-70\n1,2,0.5,-71\n3,2,0.5,-80\n".as_bytes(), "b")
+        .unwrap();
+    let (snaps, done) = m.finish_collect().unwrap();
+    assert_eq!(
+        summary(&snaps),
+        vec![(0.0, vec![(2, -60.0)]), (1.0, vec![(1, -61.0), (2, -60.0), (3, -68.5)]), (2.0, vec![(1, -65.0)])]
+    );
+    let b: Vec<(u32, u32, f64)> = done
+        .beacons
+        .iter()
+        .map(|b| (b.receiver.as_number().unwrap(), b.sender.as_number().unwrap(), b.rssi_dbm))
+        .collect();
+    assert_eq!(b, vec![(1, 2, -71.0), (2, 1, -80.0), (3, 2, -78.5)]);
+    // An offset beyond ±60 dB is a unit mistake, not a receiver: refused with its line.
+    let bad = RsuTable::from_reader("rsu,x,y,rx_offset_db\n1,0,0,0\n2,60,0,1000\n".as_bytes(), "rsus.csv");
+    assert!(matches!(bad, Err(F::Row { line: 3, .. })), "{bad:?}");
+}

@@ -77,6 +77,12 @@ pub struct RsuEntry {
     pub p0_dbm: Option<f64>,
     /// The known path-loss exponent γ, if the table gives one.
     pub gamma: Option<f64>,
+    /// The RSU's receive offset G (dB), if the table gives one: how much stronger than
+    /// nominal its radio reports what it receives (receivers of one model differ by
+    /// several dB; uncalibrated ones by tens). The matcher subtracts it from every RSSI
+    /// the RSU measures — its RSU-log rows and the beacons it receives — so the methods
+    /// see the nominal receiver (`docs/formats.md`). C-RSU can fit it from the beacons.
+    pub rx_offset_db: Option<f64>,
     /// The 1-based line of the row.
     pub line: u64,
 }
@@ -98,9 +104,19 @@ const LAT: usize = 3;
 const LON: usize = 4;
 const P0: usize = 5;
 const GAMMA: usize = 6;
-const COLUMNS: [&str; 7] = ["rsu", "x", "y", "lat", "lon", "p0_dbm", "gamma"];
+const RX_OFFSET: usize = 7;
+const COLUMNS: [&str; 8] = ["rsu", "x", "y", "lat", "lon", "p0_dbm", "gamma", "rx_offset_db"];
 
 impl RsuTable {
+    /// The largest receive offset accepted (dB): well beyond the 27 dB spread of the
+    /// POWDER receivers, far below a unit mix-up (mW for dBm).
+    pub const MAX_RX_OFFSET_DB: f64 = 60.0;
+
+    /// The receive offset of RSU `id` (dB; 0 when the table gives none).
+    pub fn rx_offset_db(&self, id: RsuId) -> f64 {
+        self.entries.get(&id).and_then(|e| e.rx_offset_db).unwrap_or(0.0)
+    }
+
     /// Reads the table from a file.
     ///
     /// # Errors
@@ -149,12 +165,12 @@ impl RsuTable {
             CoordinateKind::Metric
         };
         let mut entries = BTreeMap::new();
-        for RawRow { id, a, b, p0_dbm, gamma, line } in rows {
+        for RawRow { id, a, b, p0_dbm, gamma, rx_offset_db, line } in rows {
             let position = match kind {
                 CoordinateKind::Metric => Position::new(a, b),
                 CoordinateKind::Geodetic(frame) => frame.to_local(a, b),
             };
-            let entry = RsuEntry { rsu: Rsu { id, position }, p0_dbm, gamma, line };
+            let entry = RsuEntry { rsu: Rsu { id, position }, p0_dbm, gamma, rx_offset_db, line };
             if let Some(first) = entries.insert(id, entry) {
                 return Err(Error::row(path, line, format!("RSU {id} is already listed on line {}", first.line)));
             }
@@ -175,7 +191,10 @@ impl RsuTable {
             if !(rsu.position.x.is_finite() && rsu.position.y.is_finite()) {
                 return Err(bad(format!("RSU {} has a non-finite position", rsu.id)));
             }
-            if entries.insert(rsu.id, RsuEntry { rsu, p0_dbm: None, gamma: None, line: 0 }).is_some() {
+            if entries
+                .insert(rsu.id, RsuEntry { rsu, p0_dbm: None, gamma: None, rx_offset_db: None, line: 0 })
+                .is_some()
+            {
                 return Err(bad(format!("RSU {} is listed twice", rsu.id)));
             }
         }
@@ -254,6 +273,18 @@ impl RsuTable {
         &self.ignored
     }
 
+    /// Sets RSU `id`'s `rx_offset_db` column (e.g. to the receive offset `calibrate`
+    /// fitted). Returns `false` if the table has no RSU `id`.
+    pub fn set_rx_offset(&mut self, id: RsuId, rx_offset_db: Option<f64>) -> bool {
+        match self.entries.get_mut(&id) {
+            Some(e) => {
+                e.rx_offset_db = rx_offset_db;
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Sets RSU `id`'s `p0_dbm` and `gamma` columns (e.g. to the values `calibrate`
     /// fitted), so that [`RsuTable::write`] writes a table `localize` reads with those
     /// models. Returns `false` if the table has no RSU `id`.
@@ -269,8 +300,8 @@ impl RsuTable {
     }
 
     /// Writes the table in its own kind of coordinates — `rsu,x,y` (metres) or
-    /// `rsu,lat,lon` (degrees, converted back from the local frame) — then `p0_dbm` and
-    /// `gamma` columns if any row has them (empty where a row has none), one row per RSU
+    /// `rsu,lat,lon` (degrees, converted back from the local frame) — then `p0_dbm`,
+    /// `gamma` and `rx_offset_db` columns if any row has them (empty where a row has none), one row per RSU
     /// in id order. Numbers are written in the shortest form that reads back to the same
     /// value, so a metric table reads back equal.
     ///
@@ -280,6 +311,7 @@ impl RsuTable {
     pub fn write<W: Write>(&self, mut w: W) -> io::Result<()> {
         let with_p0 = self.entries.values().any(|e| e.p0_dbm.is_some());
         let with_gamma = self.entries.values().any(|e| e.gamma.is_some());
+        let with_rx = self.entries.values().any(|e| e.rx_offset_db.is_some());
         let (a, b) = match self.kind {
             CoordinateKind::Metric => ("x", "y"),
             CoordinateKind::Geodetic(_) => ("lat", "lon"),
@@ -290,6 +322,9 @@ impl RsuTable {
         }
         if with_gamma {
             write!(w, ",gamma")?;
+        }
+        if with_rx {
+            write!(w, ",rx_offset_db")?;
         }
         writeln!(w)?;
         let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
@@ -308,6 +343,9 @@ impl RsuTable {
             }
             if with_gamma {
                 write!(w, ",{}", opt(e.gamma))?;
+            }
+            if with_rx {
+                write!(w, ",{}", opt(e.rx_offset_db))?;
             }
             writeln!(w)?;
         }
@@ -329,6 +367,7 @@ struct RawRow {
     b: f64,
     p0_dbm: Option<f64>,
     gamma: Option<f64>,
+    rx_offset_db: Option<f64>,
     line: u64,
 }
 
@@ -376,7 +415,17 @@ impl RawRow {
                 readable(LogDistance::EXPONENT_MAX)
             )));
         }
-        Ok(RawRow { id, a, b, p0_dbm, gamma, line: row.line })
+        let rx_offset_db = row.optional_number(RX_OFFSET)?;
+        if let Some(g) = rx_offset_db
+            && g.abs() > RsuTable::MAX_RX_OFFSET_DB
+        {
+            return Err(row.err(format!(
+                "`rx_offset_db` = {} dB is beyond ±{} dB (the accepted range)",
+                readable(g),
+                readable(RsuTable::MAX_RX_OFFSET_DB)
+            )));
+        }
+        Ok(RawRow { id, a, b, p0_dbm, gamma, rx_offset_db, line: row.line })
     }
 }
 
@@ -529,18 +578,25 @@ mod tests {
         fn metric_tables_round_trip(
             rows in proptest::collection::btree_map(
                 0u32..10_000,
-                (-1e6f64..1e6, -1e6f64..1e6, proptest::option::of(-120.0f64..0.0), proptest::option::of(1.0f64..6.0)),
+                (
+                    -1e6f64..1e6,
+                    -1e6f64..1e6,
+                    proptest::option::of(-120.0f64..0.0),
+                    proptest::option::of(1.0f64..6.0),
+                    proptest::option::of(-60.0f64..60.0),
+                ),
                 1..20,
             )
         ) {
-            let mut text = String::from("rsu,x,y,p0_dbm,gamma\n");
-            for (id, (x, y, p0, g)) in &rows {
+            let mut text = String::from("rsu,x,y,p0_dbm,gamma,rx_offset_db\n");
+            for (id, (x, y, p0, g, rx)) in &rows {
                 let o = |v: &Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
-                text.push_str(&format!("{id},{x},{y},{},{}\n", o(p0), o(g)));
+                text.push_str(&format!("{id},{x},{y},{},{},{}\n", o(p0), o(g), o(rx)));
             }
             let t = read(&text).unwrap();
             let back = read(&write(&t)).unwrap();
-            let strip = |t: &RsuTable| t.entries().map(|e| (e.rsu, e.p0_dbm, e.gamma)).collect::<Vec<_>>();
+            let strip =
+                |t: &RsuTable| t.entries().map(|e| (e.rsu, e.p0_dbm, e.gamma, e.rx_offset_db)).collect::<Vec<_>>();
             proptest::prop_assert_eq!(strip(&t), strip(&back));
             proptest::prop_assert_eq!(back.len(), rows.len());
         }
