@@ -379,3 +379,21 @@ fn the_nominal_gamma_comes_from_the_beacons_when_not_given() {
     ]);
     assert!(grnn.status.success(), "{}", String::from_utf8_lossy(&grnn.stderr));
 }
+
+#[test]
+fn smooth_flags_every_row_and_is_refused_by_methods_without_a_smoother() {
+    let dir = simulated("smooth");
+    let (causal, smoothed) = (dir.join("causal.csv"), dir.join("smoothed.csv"));
+    let out = localize(&dir, &["--out", causal.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = localize(&dir, &["--smooth", "--out", smoothed.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&smoothed).unwrap();
+    assert!(
+        text.lines().skip(1).all(|l| l.ends_with("smoothed") || l.contains("smoothed|") || l.contains("|smoothed"))
+    );
+    assert!(!std::fs::read_to_string(&causal).unwrap().contains("smoothed"));
+    assert!(ale(&dir, "smoothed.csv") < ale(&dir, "causal.csv"));
+    let out = localize(&dir, &["--method", "LLS", "--smooth", "--out", dir.join("x.csv").to_str().unwrap()]);
+    fails_with(&out, &["--smooth", "LLS has no smoother"]);
+}

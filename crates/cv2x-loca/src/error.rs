@@ -36,6 +36,18 @@ pub enum Error {
         /// Its time (s).
         time_s: f64,
     },
+    /// Smoothing was asked of a method that has no smoother.
+    #[error("{0} has no smoother (only CV2X-LOCA-RSS has one): --smooth would change nothing")]
+    SmoothingNotSupported(MethodId),
+    /// The smoother's output does not line up with the track's estimates (an internal
+    /// invariant: one smoothed state per successful step).
+    #[error("smoothing {vehicle}: {detail}")]
+    SmoothingMismatch {
+        /// The vehicle.
+        vehicle: cv2x_rss_model::VehicleId,
+        /// What did not line up.
+        detail: String,
+    },
     /// A road was given to a method that does not use one.
     #[error("{0} does not use a road (only CV2X-LOCA-RSS does): the road would be ignored")]
     RoadNotUsed(MethodId),

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use cv2x_baselines::{BoxedTracker, MethodInputs};
 use cv2x_crsu_correct::Calibration;
 use cv2x_rss_model::{
-    Beacon, Deployment, Epoch, Estimate, Family, Localization, MethodId, Plausibility, Snapshot, Tracker,
+    Beacon, Deployment, Epoch, Estimate, Family, Localization, MethodId, Plausibility, Snapshot, TrackPoint, Tracker,
 };
 
 use crate::config::PipelineConfig;
@@ -44,6 +44,8 @@ pub enum Localizer {
         pipeline: Pipeline,
         /// The road as the tracker's lateral prior ([`Localizer::with_road`]), if known.
         road: Option<Road>,
+        /// Whether tracks are smoothed ([`Localizer::with_smoothing`]).
+        smooth: bool,
     },
 }
 
@@ -61,7 +63,9 @@ impl Localizer {
                 None => Err(Error::NotSelectable(method)),
             },
             Family::CoarseStage => Err(Error::NotSelectable(method)),
-            Family::RawRss => Ok(Localizer::RawRss { pipeline: Pipeline::new(PipelineConfig::tuned())?, road: None }),
+            Family::RawRss => {
+                Ok(Localizer::RawRss { pipeline: Pipeline::new(PipelineConfig::tuned())?, road: None, smooth: false })
+            }
         }
     }
 
@@ -84,8 +88,22 @@ impl Localizer {
     pub fn with_road(self, road: Road) -> Result<Self> {
         road.validate()?;
         match self {
-            Localizer::RawRss { pipeline, .. } => Ok(Localizer::RawRss { pipeline, road: Some(road) }),
+            Localizer::RawRss { pipeline, smooth, .. } => Ok(Localizer::RawRss { pipeline, road: Some(road), smooth }),
             other => Err(Error::RoadNotUsed(other.method())),
+        }
+    }
+
+    /// The same method with fixed-interval smoothing of every track on or off (see
+    /// [`Prepared::with_smoothing`], which [`Localizer::prepare`] applies).
+    ///
+    /// # Errors
+    /// [`Error::SmoothingNotSupported`] for a method without a smoother (all but
+    /// CV2X-LOCA-RSS).
+    pub fn with_smoothing(self, on: bool) -> Result<Self> {
+        match self {
+            Localizer::RawRss { pipeline, road, .. } => Ok(Localizer::RawRss { pipeline, road, smooth: on }),
+            other if on => Err(Error::SmoothingNotSupported(other.method())),
+            other => Ok(other),
         }
     }
 
@@ -131,7 +149,7 @@ impl Localizer {
                     deployment: context.nominal.clone(),
                 }
             }
-            Localizer::RawRss { pipeline: p, road } => {
+            Localizer::RawRss { pipeline: p, road, .. } => {
                 let corrected = p.correct(&context.nominal, &context.beacons)?;
                 let std_errors = corrected
                     .calibration
@@ -146,7 +164,8 @@ impl Localizer {
                 PreparedKind::RawRss { corrected, config: Box::new(config) }
             }
         };
-        Ok(Prepared { kind, plausibility: Some(Plausibility::default()) })
+        let smooth = matches!(self, Localizer::RawRss { smooth: true, .. });
+        Ok(Prepared { kind, plausibility: Some(Plausibility::default()), smooth })
     }
 }
 
@@ -157,6 +176,8 @@ impl Localizer {
 pub struct Prepared {
     kind: PreparedKind,
     plausibility: Option<Plausibility>,
+    /// Whether every vehicle's track is smoothed when it ends ([`Prepared::with_smoothing`]).
+    smooth: bool,
 }
 
 /// What a [`Prepared`] method is.
@@ -205,6 +226,39 @@ impl Prepared {
         Ok(self)
     }
 
+    /// The same method with fixed-interval smoothing on or off: each vehicle's track is
+    /// smoothed (Rauch–Tung–Striebel, `cv2x-rss-track`) over all its readings when the
+    /// vehicle's snapshots end, and every smoothed estimate is flagged
+    /// [`SMOOTHED`](cv2x_rss_model::EstimateFlags::SMOOTHED). For offline logs: an
+    /// estimate then uses later readings, and a vehicle's rows are held in memory until
+    /// its last snapshot. The plausibility flag of an estimate is the one of its causal
+    /// estimate.
+    ///
+    /// # Errors
+    /// [`Error::SmoothingNotSupported`] for a method without a smoother (all but
+    /// CV2X-LOCA-RSS), so the request is never silently ignored.
+    pub fn with_smoothing(mut self, smooth: bool) -> Result<Self> {
+        if smooth && !matches!(self.kind, PreparedKind::RawRss { .. }) {
+            return Err(Error::SmoothingNotSupported(self.method()));
+        }
+        self.smooth = smooth;
+        Ok(self)
+    }
+
+    /// Whether tracks are smoothed ([`Prepared::with_smoothing`]).
+    pub fn smooths(&self) -> bool {
+        self.smooth
+    }
+
+    /// The method that names the estimates.
+    pub fn method(&self) -> MethodId {
+        match &self.kind {
+            PreparedKind::Pipeline { pipeline, .. } => pipeline.method(),
+            PreparedKind::Baseline { method, .. } => *method,
+            PreparedKind::RawRss { .. } => MethodId::Cv2xLocaRss,
+        }
+    }
+
     /// The plausibility check of the estimates, if any.
     pub fn plausibility(&self) -> Option<&Plausibility> {
         self.plausibility.as_ref()
@@ -240,6 +294,9 @@ impl Prepared {
             PreparedKind::Baseline { method, inputs, .. } => {
                 MethodTracker::Baseline(cv2x_baselines::build(*method, inputs)?)
             }
+            PreparedKind::RawRss { config, .. } if self.smooth => {
+                MethodTracker::RawRss(RssTracker::with_history((**config).clone())?)
+            }
             PreparedKind::RawRss { config, .. } => MethodTracker::RawRss(RssTracker::new((**config).clone())?),
         })
     }
@@ -249,7 +306,10 @@ impl Prepared {
     /// # Errors
     /// A snapshot naming an RSU the deployment lacks.
     pub fn localize_vehicle<'a>(&self, snapshots: impl IntoIterator<Item = &'a Snapshot>) -> Result<Localization> {
-        localize_vehicle(&mut self.tracker()?, self.deployment(), snapshots, self.plausibility())
+        let mut tracker = self.tracker()?;
+        let mut out = localize_vehicle(&mut tracker, self.deployment(), snapshots, self.plausibility())?;
+        tracker.smooth_points(out.points.iter_mut())?;
+        Ok(out)
     }
 
     /// Localizes every vehicle of `snapshots`, one fresh tracker each.
@@ -257,7 +317,18 @@ impl Prepared {
     /// # Errors
     /// A snapshot naming an RSU the deployment lacks.
     pub fn localize(&self, snapshots: &[Snapshot]) -> Result<Localization> {
-        localize_vehicles(self.deployment(), snapshots, self.plausibility(), || self.tracker())
+        if !self.smooth {
+            return localize_vehicles(self.deployment(), snapshots, self.plausibility(), || self.tracker());
+        }
+        let mut by_vehicle: std::collections::BTreeMap<_, Vec<&Snapshot>> = std::collections::BTreeMap::new();
+        for s in snapshots {
+            by_vehicle.entry(s.vehicle).or_default().push(s);
+        }
+        let mut all = Localization::default();
+        for snaps in by_vehicle.values() {
+            all.extend(self.localize_vehicle(snaps.iter().copied())?);
+        }
+        Ok(all)
     }
 }
 
@@ -269,6 +340,36 @@ pub enum MethodTracker {
     Baseline(BoxedTracker),
     /// CV2X-LOCA-RSS's.
     RawRss(RssTracker),
+}
+
+impl MethodTracker {
+    /// Replaces `points` — this tracker's estimates of one vehicle, in order — by the
+    /// fixed-interval smoothed ones, flagged `SMOOTHED`. Nothing happens for a tracker
+    /// built without history ([`Prepared::with_smoothing`] off).
+    ///
+    /// # Errors
+    /// [`Error::SmoothingMismatch`] if the smoother's states do not line up with the
+    /// points one to one in time (an internal invariant).
+    pub fn smooth_points<'a>(&self, points: impl Iterator<Item = &'a mut TrackPoint>) -> Result<()> {
+        let MethodTracker::RawRss(t) = self else { return Ok(()) };
+        let Some(smoothed) = t.smoothed() else { return Ok(()) };
+        let points: Vec<&mut TrackPoint> = points.collect();
+        let Some(vehicle) = points.first().map(|p| p.vehicle) else { return Ok(()) };
+        if points.len() != smoothed.len() {
+            let detail = format!("{} smoothed states for {} estimates", smoothed.len(), points.len());
+            return Err(Error::SmoothingMismatch { vehicle, detail });
+        }
+        for (p, s) in points.into_iter().zip(smoothed) {
+            if (p.estimate.time_s - s.time_s).abs() > 1e-9 {
+                let detail = format!("a smoothed state at {} s for the estimate at {} s", s.time_s, p.estimate.time_s);
+                return Err(Error::SmoothingMismatch { vehicle, detail });
+            }
+            p.estimate.position = s.position;
+            p.estimate.covariance = Some(s.covariance);
+            p.estimate.flags |= cv2x_rss_model::EstimateFlags::SMOOTHED;
+        }
+        Ok(())
+    }
 }
 
 impl std::fmt::Debug for MethodTracker {

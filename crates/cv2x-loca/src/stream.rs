@@ -8,6 +8,10 @@
 //! snapshots continue into the next batch keeps its tracker across the cut, so the rows
 //! are exactly those of [`localize_vehicles`](crate::localize_vehicles) over the whole
 //! log, in the same order, whatever the batch size or the thread count.
+//!
+//! With smoothing ([`Prepared::with_smoothing`]) a vehicle's rows are held until its
+//! last snapshot (a smoothed estimate needs the later readings), so memory is one
+//! vehicle's track rather than one batch.
 
 use cv2x_rss_model::{
     CoarseStatus, Deployment, Plausibility, SkipReason, Skipped, Snapshot, TrackPoint, Tracker, VehicleId,
@@ -91,13 +95,22 @@ pub struct Streamer<'p> {
     carried: Option<(VehicleId, MethodTracker)>,
     /// The (vehicle, time) of the last snapshot pushed, to check the order.
     last: Option<(VehicleId, f64)>,
+    /// With smoothing, the rows of the carried vehicle, held until it ends.
+    pending: Vec<TrackRow>,
 }
 
 impl<'p> Streamer<'p> {
     /// A streamer of `prepared`'s method, cutting batches of `batch_size` (≥ 1).
     pub fn new(prepared: &'p Prepared, batch_size: usize) -> Self {
         let batch_size = batch_size.max(1);
-        Streamer { prepared, batch: Vec::with_capacity(batch_size), batch_size, carried: None, last: None }
+        Streamer {
+            prepared,
+            batch: Vec::with_capacity(batch_size),
+            batch_size,
+            carried: None,
+            last: None,
+            pending: Vec::new(),
+        }
     }
 
     /// Adds the next snapshot; when a batch is full, its rows go to `sink` in order.
@@ -113,7 +126,7 @@ impl<'p> Streamer<'p> {
         }
         self.last = Some((s.vehicle, s.time_s));
         self.batch.push(s);
-        if self.batch.len() >= self.batch_size { self.flush(sink) } else { Ok(()) }
+        if self.batch.len() >= self.batch_size { self.flush(sink, false) } else { Ok(()) }
     }
 
     /// Localizes what is left and ends the stream.
@@ -121,11 +134,30 @@ impl<'p> Streamer<'p> {
     /// # Errors
     /// As [`Streamer::push`].
     pub fn finish(mut self, sink: &mut impl FnMut(TrackRow) -> Result<()>) -> Result<()> {
-        self.flush(sink)
+        self.flush(sink, true)
     }
 
-    fn flush(&mut self, sink: &mut impl FnMut(TrackRow) -> Result<()>) -> Result<()> {
+    /// Passes one ended vehicle's rows to `sink`, smoothed by its tracker when smoothing.
+    fn emit_vehicle(
+        tracker: &MethodTracker,
+        mut rows: Vec<TrackRow>,
+        sink: &mut impl FnMut(TrackRow) -> Result<()>,
+    ) -> Result<()> {
+        tracker.smooth_points(rows.iter_mut().filter_map(|r| match r {
+            TrackRow::Point(p) => Some(p),
+            TrackRow::Skipped(_) => None,
+        }))?;
+        rows.into_iter().try_for_each(sink)
+    }
+
+    fn flush(&mut self, sink: &mut impl FnMut(TrackRow) -> Result<()>, end: bool) -> Result<()> {
         let batch = std::mem::take(&mut self.batch);
+        let smooth = self.prepared.smooths();
+        // The carried vehicle ends here unless the batch continues it: its held rows go.
+        let continues = matches!((&self.carried, batch.first()), (Some((v, _)), Some(s)) if *v == s.vehicle);
+        if !continues && let Some((_, tracker)) = self.carried.take() {
+            Self::emit_vehicle(&tracker, std::mem::take(&mut self.pending), sink)?;
+        }
         // Contiguous runs of one vehicle, each with its tracker (the carried one for a
         // vehicle that continues from the previous batch).
         let mut runs: Vec<(MethodTracker, &[Snapshot])> = Vec::new();
@@ -157,13 +189,29 @@ impl<'p> Streamer<'p> {
         #[cfg(not(feature = "parallel"))]
         let done: Vec<Result<(MethodTracker, Vec<TrackRow>)>> = runs.into_iter().map(step_run).collect();
         let mut last_tracker = None;
-        for run in done {
-            let (tracker, rows) = run?;
+        let n = done.len();
+        for (i, run) in done.into_iter().enumerate() {
+            let (tracker, mut rows) = run?;
             let vehicle = rows.first().map(TrackRow::vehicle);
-            for row in rows {
-                sink(row)?;
+            if !smooth {
+                for row in rows {
+                    sink(row)?;
+                }
+                last_tracker = vehicle.map(|m| (m, tracker));
+                continue;
             }
-            last_tracker = vehicle.map(|m| (m, tracker));
+            if i == 0 && continues {
+                let mut held = std::mem::take(&mut self.pending);
+                held.append(&mut rows);
+                rows = held;
+            }
+            if i + 1 == n && !end {
+                // The last vehicle may continue into the next batch: hold its rows.
+                self.pending = rows;
+                last_tracker = vehicle.map(|m| (m, tracker));
+            } else {
+                Self::emit_vehicle(&tracker, rows, sink)?;
+            }
         }
         self.carried = last_tracker;
         self.batch = batch;

@@ -91,3 +91,50 @@ fn every_estimate_passes_the_plausibility_check_and_fails_it_visibly() {
         assert!(prepared.with_plausibility(Some(Plausibility { max_range_m: -1.0, hull_margin_m: 1.0 })).is_err());
     }
 }
+
+#[test]
+fn smoothed_streams_equal_the_whole_log_and_beat_the_causal_track() {
+    use cv2x_loca::model::EstimateFlags;
+    let scenario = Scenario::preset("elevated").unwrap().with_road_length_m(300.0).unwrap().with_vehicles(3).unwrap();
+    let sim = simulate(&scenario, 4).unwrap();
+    let mut snapshots = sim.snapshots.clone();
+    snapshots.sort_by(|a, b| a.vehicle.cmp(&b.vehicle).then(a.time_s.total_cmp(&b.time_s)));
+    let context = MethodContext {
+        nominal: sim.nominal_deployment.clone(),
+        beacons: Arc::new(sim.beacons.clone()),
+        inputs: Default::default(),
+    };
+    let causal = Localizer::new(MethodId::Cv2xLocaRss).unwrap().prepare(&context).unwrap();
+    let smoothing =
+        Localizer::new(MethodId::Cv2xLocaRss).unwrap().with_smoothing(true).unwrap().prepare(&context).unwrap();
+    let (c, s) = (causal.localize(&snapshots).unwrap(), smoothing.localize(&snapshots).unwrap());
+    // Every batch size holds each vehicle until it ends: the same rows as the whole log.
+    for batch in [1, 7, 100, 100_000] {
+        assert_eq!(streamed(&smoothing, &snapshots, batch), s, "batch {batch}");
+    }
+    // The same instants; every smoothed estimate flagged, none of the causal ones.
+    assert_eq!(c.points.len(), s.points.len());
+    assert!(s.points.iter().all(|p| p.estimate.flags.contains(EstimateFlags::SMOOTHED)));
+    assert!(c.points.iter().all(|p| !p.estimate.flags.contains(EstimateFlags::SMOOTHED)));
+    // The smoother uses every reading of the drive: its RMSE is below the filter's.
+    let truth: std::collections::BTreeMap<(cv2x_loca::model::VehicleId, i64), cv2x_loca::model::Position> =
+        sim.truth.iter().map(|t| ((t.vehicle, (t.time_s * 1e3).round() as i64), t.position)).collect();
+    let rmse = |l: &Localization| {
+        let e: Vec<f64> = l
+            .points
+            .iter()
+            .map(|p| {
+                (p.estimate.position - truth[&(p.vehicle, (p.estimate.time_s * 1e3).round() as i64)]).norm_squared()
+            })
+            .collect();
+        (e.iter().sum::<f64>() / e.len() as f64).sqrt()
+    };
+    let (rc, rs) = (rmse(&c), rmse(&s));
+    assert!(rs < 0.9 * rc, "smoothed RMSE {rs} m against causal {rc} m");
+    // A method without a smoother refuses the request instead of ignoring it.
+    assert!(matches!(
+        Localizer::new(MethodId::Cv2xLoca).unwrap().with_smoothing(true),
+        Err(Error::SmoothingNotSupported(MethodId::Cv2xLoca))
+    ));
+    assert!(Localizer::new(MethodId::Cv2xLoca).unwrap().with_smoothing(false).is_ok());
+}

@@ -43,6 +43,9 @@ bitflags::bitflags! {
         /// The track was restarted at this estimate (after a time gap longer than the
         /// tracker's limit, or a covariance that stopped being positive definite).
         const RESTARTED = 1 << 9;
+        /// A fixed-interval smoothed estimate (offline, `localize --smooth`): it used the
+        /// vehicle's later readings too, so it is not what a vehicle knew at the time.
+        const SMOOTHED = 1 << 10;
     }
 }
 

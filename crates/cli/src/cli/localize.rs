@@ -73,6 +73,11 @@ pub struct LocalizeArgs {
     /// The full width of the drivable road (m): every lane of both directions.
     #[arg(long, value_name = "M", requires = "road")]
     pub road_width_m: Option<f64>,
+    /// Smooth every vehicle's track over all its readings (fixed-interval RTS) when its
+    /// log ends: for offline logs; each estimate then uses later readings and is flagged
+    /// `smoothed`. CV2X-LOCA-RSS only.
+    #[arg(long)]
+    pub smooth: bool,
     /// Succeed even if no instant got a position (by default such a run fails).
     #[arg(long)]
     pub allow_empty: bool,
@@ -231,7 +236,7 @@ fn localizer(args: &LocalizeArgs, file: &ConfigFile) -> anyhow::Result<Localizer
 pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     refuse_inputs_as_outputs(&[("--out", &args.out)], &input_files(&args))?;
     let file = args.config.as_deref().map(read_config).transpose()?.unwrap_or_default();
-    let mut localizer = localizer(&args, &file)?;
+    let mut localizer = localizer(&args, &file)?.with_smoothing(args.smooth).context("--smooth")?;
     let tolerance_s = super::match_cmd::tolerance_s(args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0))?;
     let nominal = NominalPathLoss {
         p0_dbm: args.p0.or(file.p0_dbm),
