@@ -324,12 +324,10 @@ impl LsEkf {
 
     fn predict(&self, s: &State, time_s: f64) -> State {
         let dt = time_s - s.time_s;
-        let mut F = Matrix4::identity();
-        F[(0, 1)] = dt;
-        F[(2, 3)] = dt;
-        let q = self.config.accel_sigma_mps2.powi(2);
-        let (a, b, c) = (q * dt.powi(4) / 4.0, q * dt.powi(3) / 2.0, q * dt * dt);
-        let Q = Matrix4::new(a, b, 0.0, 0.0, b, c, 0.0, 0.0, 0.0, 0.0, a, b, 0.0, 0.0, b, c);
+        // The project's one CV model, the same acceleration σ on both axes.
+        let F = cv2x_rss_model::motion::cv_transition(dt);
+        let block = cv2x_rss_model::motion::dwna_axis_block(self.config.accel_sigma_mps2, dt);
+        let Q = cv2x_rss_model::motion::per_axis(&block, &block);
         State { time_s, x: F * s.x, P: F * s.P * F.transpose() + Q }
     }
 

@@ -49,6 +49,7 @@ pub mod error;
 pub mod estimate;
 pub mod ids;
 pub mod method;
+pub mod motion;
 pub mod param;
 pub mod path_loss;
 pub mod plausibility;

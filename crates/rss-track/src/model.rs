@@ -39,26 +39,16 @@ pub const fn has_offset<const D: usize>() -> bool {
 /// The constant-velocity transition over `dt_s` (Eq. 22–24 in the order
 /// `[x, vₓ, y, v_y]`), the identity on b.
 pub fn transition<const D: usize>(dt_s: f64) -> SMatrix<f64, D, D> {
-    let mut F = SMatrix::<f64, D, D>::identity();
-    F[(0, 1)] = dt_s;
-    F[(2, 3)] = dt_s;
-    F
+    cv2x_rss_model::motion::cv_transition_n::<D>(dt_s)
 }
 
-/// The DWNA process noise over `dt_s`: per axis $\sigma_a^2\,g g^\top$ with
-/// $g = (\Delta t^2/2, \Delta t)$ (Bar-Shalom, Li & Kirubarajan 2001, §6.3.3), the same as
-/// [`cv2x_rss_model::bounds::dwna_process_noise`]; and a random walk
-/// $q_b\,\Delta t$ on b.
+/// The DWNA process noise over `dt_s`: per axis the project's one
+/// [`cv2x_rss_model::motion::dwna_axis_block`]; and a random walk $q_b\,\Delta t$ on b.
 pub fn process_noise<const D: usize>(dt_s: f64, accel_sigma_mps2: [f64; 2], offset_drift: f64) -> SMatrix<f64, D, D> {
     let mut Q = SMatrix::<f64, D, D>::zeros();
-    let (g0, g1) = (0.5 * dt_s * dt_s, dt_s);
-    for (axis, s) in accel_sigma_mps2.iter().enumerate() {
+    for (axis, &s) in accel_sigma_mps2.iter().enumerate() {
         let i = 2 * axis;
-        let s2 = s * s;
-        Q[(i, i)] = s2 * g0 * g0;
-        Q[(i, i + 1)] = s2 * g0 * g1;
-        Q[(i + 1, i)] = s2 * g0 * g1;
-        Q[(i + 1, i + 1)] = s2 * g1 * g1;
+        Q.fixed_view_mut::<2, 2>(i, i).copy_from(&cv2x_rss_model::motion::dwna_axis_block(s, dt_s));
     }
     if has_offset::<D>() {
         Q[(OFFSET, OFFSET)] = offset_drift * offset_drift * dt_s;

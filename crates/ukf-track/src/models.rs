@@ -175,14 +175,6 @@ impl Cvlc {
         &self.noise
     }
 
-    /// The per-axis 2×2 noise block `(position, velocity)` of one axis for a step of
-    /// `dt`, from its DWNA σₐ.
-    fn dwna_block(sigma: f64, dt: f64) -> Matrix2<f64> {
-        let s2 = sigma * sigma;
-        let (dt2, dt3) = (dt * dt, dt * dt * dt);
-        Matrix2::new(s2 * dt2 * dt2 / 4.0, s2 * dt3 / 2.0, s2 * dt3 / 2.0, s2 * dt2)
-    }
-
     /// The same for CWNA of density `q`.
     fn cwna_block(q: f64, dt: f64) -> Matrix2<f64> {
         let (dt2, dt3) = (dt * dt, dt * dt * dt);
@@ -192,26 +184,21 @@ impl Cvlc {
 
 /// Places two per-axis 2×2 blocks on the diagonal of a 4×4 matrix (`[x, vₓ]`, `[y, v_y]`).
 fn per_axis(long: Matrix2<f64>, lat: Matrix2<f64>) -> Matrix4<f64> {
-    let mut Q = Matrix4::zeros();
-    Q.fixed_view_mut::<2, 2>(X, X).copy_from(&long);
-    Q.fixed_view_mut::<2, 2>(Y, Y).copy_from(&lat);
-    Q
+    cv2x_rss_model::motion::per_axis(&long, &lat)
 }
 
 impl ProcessModel for Cvlc {
     /// Eq. 24 in the `[x, vₓ, y, v_y]` order:
     /// `[[1, Δt, 0, 0], [0, 1, 0, 0], [0, 0, 1, Δt], [0, 0, 0, 1]]`.
     fn F(&self, dt: f64) -> StateCovariance {
-        let mut F = Matrix4::identity();
-        F[(X, VX)] = dt;
-        F[(Y, VY)] = dt;
-        F
+        cv2x_rss_model::motion::cv_transition(dt)
     }
 
     fn Q(&self, dt: f64) -> StateCovariance {
         match self.noise {
             ProcessNoise::Dwna { sigma_long, sigma_lat } => {
-                per_axis(Self::dwna_block(sigma_long, dt), Self::dwna_block(sigma_lat, dt))
+                use cv2x_rss_model::motion::dwna_axis_block;
+                per_axis(dwna_axis_block(sigma_long, dt), dwna_axis_block(sigma_lat, dt))
             }
             ProcessNoise::Cwna { q_long, q_lat } => per_axis(Self::cwna_block(q_long, dt), Self::cwna_block(q_lat, dt)),
             ProcessNoise::PerStep { Q, nominal_dt } => Q * (dt / nominal_dt),

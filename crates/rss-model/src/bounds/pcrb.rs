@@ -31,7 +31,7 @@
 //! Kalman filter's covariance (Riccati) recursion; the tests check this and the
 //! steady state against Kalata's closed-form α-β filter.
 
-use nalgebra::{Cholesky, Matrix2, Matrix4, SymmetricEigen, Vector2};
+use nalgebra::{Cholesky, Matrix2, Matrix4, SymmetricEigen};
 
 use crate::bounds::fisher::{epoch_links, position_information};
 use crate::deployment::Epoch;
@@ -48,56 +48,7 @@ fn symmetrize4(m: &Matrix4<f64>) -> Matrix4<f64> {
 /// The state indices of x and y in the order `[x, vx, y, vy]`.
 const POS: [usize; 2] = [0, 2];
 
-/// The constant-velocity transition for a step of `dt_s` seconds, state order
-/// `[x, vx, y, vy]`: $x \leftarrow x + v_x\Delta t$, $y \leftarrow y + v_y\Delta t$
-/// (Eq. 22–24, written for this order).
-pub fn cv_transition(dt_s: f64) -> Matrix4<f64> {
-    #[rustfmt::skip]
-    let f = Matrix4::new(
-        1.0, dt_s, 0.0, 0.0,
-        0.0, 1.0,  0.0, 0.0,
-        0.0, 0.0,  1.0, dt_s,
-        0.0, 0.0,  0.0, 1.0,
-    );
-    f
-}
-
-/// The discrete white-noise-acceleration (DWNA) process noise of the CV model, state
-/// order `[x, vx, y, vy]`: per axis, a constant acceleration $a \sim \mathcal N(0, \sigma_a^2)$
-/// over the step gives
-///
-/// $$Q_{\text{axis}} = \sigma_a^2 \begin{pmatrix} \Delta t^4/4 & \Delta t^3/2 \\ \Delta t^3/2 & \Delta t^2 \end{pmatrix},$$
-///
-/// which is rank one per axis (hence the information form used by [`PosteriorCrb`]).
-///
-/// # Errors
-/// [`Error::NonFinite`] or [`Error::InvalidParameter`] for a negative or non-finite
-/// `dt_s`, `accel_sigma_x_mps2` or `accel_sigma_y_mps2`.
-///
-/// # Units
-/// `dt_s` in seconds; the accelerations' standard deviations in m/s²; the result in m²,
-/// m²/s and m²/s².
-///
-/// # Reference
-/// Bar-Shalom, Li & Kirubarajan (2001), ch. 6 (the DWNA model).
-pub fn dwna_process_noise(dt_s: f64, accel_sigma_x_mps2: f64, accel_sigma_y_mps2: f64) -> Result<Matrix4<f64>> {
-    for (name, v) in
-        [("dt_s", dt_s), ("accel_sigma_x_mps2", accel_sigma_x_mps2), ("accel_sigma_y_mps2", accel_sigma_y_mps2)]
-    {
-        if !v.is_finite() {
-            return Err(Error::NonFinite { name });
-        }
-        if v < 0.0 {
-            return Err(Error::invalid(name, v, "must not be negative"));
-        }
-    }
-    let g = Vector2::new(0.5 * dt_s * dt_s, dt_s);
-    let block = g * g.transpose();
-    let mut q = Matrix4::zeros();
-    q.fixed_view_mut::<2, 2>(0, 0).copy_from(&(block * accel_sigma_x_mps2.powi(2)));
-    q.fixed_view_mut::<2, 2>(2, 2).copy_from(&(block * accel_sigma_y_mps2.powi(2)));
-    Ok(q)
-}
+pub use crate::motion::{cv_transition, dwna_process_noise};
 
 /// $H^\top F H$: a 2 × 2 position information placed at the x and y entries of the
 /// `[x, vx, y, vy]` state (zero for the velocities).
