@@ -83,7 +83,7 @@ mod tests {
         assert_eq!(cv_transition(0.5) * x, nalgebra::Vector4::new(2.0, 2.0, 1.0, -4.0));
         let f5 = cv_transition_n::<5>(0.5);
         assert_eq!(f5.fixed_view::<4, 4>(0, 0).into_owned(), cv_transition(0.5));
-        assert_eq!(f5[(4, 4)], 1.0);
+        assert_eq!(f5[(4, 4)].to_bits(), 1.0f64.to_bits());
     }
 
     #[test]
@@ -96,7 +96,7 @@ mod tests {
         let q = dwna_process_noise(0.5, 2.0, 1.0).unwrap();
         assert_eq!(q.fixed_view::<2, 2>(0, 0).into_owned(), b);
         assert_eq!(q.fixed_view::<2, 2>(2, 2).into_owned(), dwna_axis_block(1.0, 0.5));
-        assert_eq!(q[(0, 2)], 0.0);
+        assert_eq!(q[(0, 2)].to_bits(), 0.0f64.to_bits());
         assert!(dwna_process_noise(-1.0, 1.0, 1.0).is_err());
         assert!(dwna_process_noise(0.1, f64::NAN, 1.0).is_err());
     }
