@@ -6,7 +6,15 @@
 //! ```sh
 //! cargo run --release -p cv2x-rss-track --example vs_pcrb -- --runs 20
 //! cargo run --release -p cv2x-rss-track --example vs_pcrb -- --runs 5 --cases elevated/25
+//! cargo run --release -p cv2x-rss-track --example vs_pcrb -- --runs 100 --lane-change
 //! ```
+//!
+//! `--lane-change` drives Fig. 7's trajectory instead of the straight one: from lane 0 to
+//! lane 1 between x = 400 and 580 m (`Trajectory::right_to_left`), the same cases and
+//! seeds (of the case name with `/lane-change` appended). `--offset-spread-db S` draws
+//! each vehicle's power offset in ±S dB (the scenario's `vehicles.power_offset_spread_db`;
+//! seeds of the case name with `/offset-S`): the tracker estimates it as a state and the
+//! matching PCRB carries it as a nuisance.
 //!
 //! Per case it prints, pooled over every instant of every run (as the reproduction
 //! does): the RMSE of CV2X-LOCA-tuned and its ratio to the reproduction's PCRB (4
@@ -188,9 +196,24 @@ struct CaseResult {
     offset_off: Acc,
 }
 
-fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64) -> Result<CaseResult, AnyError> {
-    let case = format!("{env}/{speed}");
-    let scenario = Scenario::preset(env)?.with_speed_kmh(speed)?;
+/// What a run of the harness drives.
+#[derive(Debug, Clone, Copy, Default)]
+struct Drive {
+    lane_change: bool,
+    offset_spread_db: f64,
+}
+
+fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) -> Result<CaseResult, AnyError> {
+    let Drive { lane_change, offset_spread_db } = drive;
+    let mut case = if lane_change { format!("{env}/{speed}/lane-change") } else { format!("{env}/{speed}") };
+    if offset_spread_db > 0.0 {
+        case.push_str(&format!("/offset-{offset_spread_db}"));
+    }
+    let mut scenario = Scenario::preset(env)?.with_speed_kmh(speed)?;
+    scenario.vehicles.power_offset_spread_db = offset_spread_db;
+    scenario.validate()?;
+    let scenario =
+        if lane_change { scenario.with_trajectory(cv2x_scenario::Trajectory::right_to_left(speed))? } else { scenario };
     let r = &scenario.road;
     let road = Road::straight(0.0, r.length_m, 0.0, f64::from(r.lanes) * r.lane_width_m);
     let vs = variants(&road);
@@ -267,16 +290,22 @@ fn main() -> Result<(), AnyError> {
     let mut runs = 20u32;
     let mut only: Option<String> = None;
     let mut obu_offset_db = 4.0;
+    let mut drive = Drive::default();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--runs" => runs = args.next().ok_or("--runs needs a value")?.parse()?,
             "--cases" => only = Some(args.next().ok_or("--cases needs a value")?),
             "--obu-offset-db" => obu_offset_db = args.next().ok_or("--obu-offset-db needs a value")?.parse()?,
+            "--lane-change" => drive.lane_change = true,
+            "--offset-spread-db" => {
+                drive.offset_spread_db = args.next().ok_or("--offset-spread-db needs a value")?.parse()?;
+            }
             other => {
-                return Err(
-                    format!("unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X)").into()
-                );
+                return Err(format!(
+                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X, --lane-change, --offset-spread-db S)"
+                )
+                .into());
             }
         }
     }
@@ -292,7 +321,7 @@ fn main() -> Result<(), AnyError> {
                 continue;
             }
             let started = Instant::now();
-            results.push(run_case(env, speed, runs, obu_offset_db)?);
+            results.push(run_case(env, speed, runs, obu_offset_db, drive)?);
             eprintln!("{name}: {runs} runs in {:.1} s", started.elapsed().as_secs_f64());
         }
     }

@@ -116,11 +116,23 @@ pub struct VehicleConfig {
     pub count: u32,
     /// Vehicle k starts `k × headway_s` after the first (s).
     pub headway_s: f64,
+    /// On-board units differ: each vehicle's transmit power and antenna gain are off the
+    /// nominal model by b ~ U(−s, s) dB, drawn once per vehicle, shifting every reading of
+    /// that vehicle (both logs) by b. Default 0 (every vehicle nominal; the paper's
+    /// assumption). The drawn offsets are in `Simulation::vehicle_power_offsets_db`.
+    /// Left out of a written scenario when 0, so older files and outputs are unchanged.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub power_offset_spread_db: f64,
+}
+
+/// Whether a spread is 0 (serde's `skip_serializing_if` takes a reference).
+fn is_zero(v: &f64) -> bool {
+    v.to_bits() == 0.0f64.to_bits()
 }
 
 impl Default for VehicleConfig {
     fn default() -> Self {
-        VehicleConfig { count: 1, headway_s: 2.0 }
+        VehicleConfig { count: 1, headway_s: 2.0, power_offset_spread_db: 0.0 }
     }
 }
 
@@ -273,6 +285,14 @@ impl Scenario {
             return Err(Error::invalid("vehicles.count", 0.0, "simulate at least one vehicle"));
         }
         non_negative("vehicles.headway_s", self.vehicles.headway_s)?;
+        non_negative("vehicles.power_offset_spread_db", self.vehicles.power_offset_spread_db)?;
+        if self.vehicles.power_offset_spread_db > 30.0 {
+            return Err(Error::invalid(
+                "vehicles.power_offset_spread_db",
+                self.vehicles.power_offset_spread_db,
+                "must be at most 30 dB",
+            ));
+        }
         self.faults.validate()?;
         if self.calibration.pairs == 0 {
             return Err(Error::invalid("calibration.pairs", 0.0, "need at least one calibration pair"));

@@ -83,6 +83,9 @@ pub struct Simulation {
     pub snapshots: Vec<Snapshot>,
     /// The injected faults ([`crate::faults`]); empty for a fault-free scenario.
     pub faults: Vec<FaultTruth>,
+    /// Each vehicle's power offset b (dB, by index in `vehicles`), drawn from
+    /// `vehicles.power_offset_spread_db`; all 0 by default. Hidden from the estimators.
+    pub vehicle_power_offsets_db: Vec<f64>,
 }
 
 impl Simulation {
@@ -111,6 +114,9 @@ const BEACON_STREAM: u64 = 3;
 const PAIR_SHADOW_STREAM: u64 = 4;
 pub(crate) const CALIBRATION_STREAM: u64 = 5;
 const VEHICLE_STREAM: u64 = 1 << 32;
+/// Vehicle v's power offset is drawn from stream `VEHICLE_OFFSET_STREAM + v`, apart from
+/// its link draws, so a scenario without offsets draws exactly what it drew before.
+const VEHICLE_OFFSET_STREAM: u64 = 1 << 33;
 /// Coin flips of forged beacons only, so a fault-free run draws exactly what it drew before.
 const FAULT_STREAM: u64 = 6;
 
@@ -182,10 +188,20 @@ pub fn simulate_with_budget(scenario: &Scenario, seed: u64, budget_bytes: u64) -
         n_instants,
     };
     let vehicles: Vec<VehicleId> = (0..scenario.vehicles.count).map(|v| VehicleId::simulated(v + 1)).collect();
+    let spread = scenario.vehicles.power_offset_spread_db;
+    let vehicle_power_offsets_db: Vec<f64> = (0..vehicles.len())
+        .map(|v| {
+            if spread > 0.0 {
+                stream(seed, VEHICLE_OFFSET_STREAM + v as u64).random_range(-spread..=spread)
+            } else {
+                0.0
+            }
+        })
+        .collect();
     let mut logs = Logs::with_capacity(vehicles.len() * n_instants);
     let mut last_time = scenario.sampling.start_time_s;
     for (v, &vehicle) in vehicles.iter().enumerate() {
-        last_time = last_time.max(drive.vehicle(seed, v, vehicle, &mut logs));
+        last_time = last_time.max(drive.vehicle(seed, v, vehicle, vehicle_power_offsets_db[v], &mut logs));
     }
     logs.rsu_log.sort_by_key(|r| (r.rsu, ms_key(r.time_s), r.vehicle));
     let beacons = if scenario.beacons.anchors > 0 {
@@ -207,6 +223,7 @@ pub fn simulate_with_budget(scenario: &Scenario, seed: u64, budget_bytes: u64) -
         truth: logs.truth,
         snapshots: logs.snapshots,
         faults,
+        vehicle_power_offsets_db,
     })
 }
 
@@ -278,7 +295,7 @@ struct Drive<'a> {
 impl Drive<'_> {
     /// Drives vehicle `v` (0-based) along the plan: its truth, its log rows and the RSU
     /// log's rows of it, its snapshots. Returns its last instant.
-    fn vehicle(&self, seed: u64, v: usize, vehicle: VehicleId, logs: &mut Logs) -> f64 {
+    fn vehicle(&self, seed: u64, v: usize, vehicle: VehicleId, offset_db: f64, logs: &mut Logs) -> f64 {
         let s = self.scenario;
         let mut rng = stream(seed, VEHICLE_STREAM + v as u64);
         let mut links = vec![Link { seen: false, shadow_db: 0.0, last: Position::origin() }; self.rsus.len()];
@@ -304,7 +321,7 @@ impl Drive<'_> {
             ids.sort_unstable(); // index order = id order: readings sorted by RSU id
             let mut readings = Vec::with_capacity(ids.len());
             for &i in &ids {
-                if let Some(rssi_dbm) = self.link(&mut rng, &mut links[i], i, vehicle, t, p, logs) {
+                if let Some(rssi_dbm) = self.link(&mut rng, &mut links[i], i, (vehicle, offset_db), t, p, logs) {
                     readings.push(Reading { rsu: self.rsus[i].id, rssi_dbm });
                 }
             }
@@ -324,7 +341,7 @@ impl Drive<'_> {
         rng: &mut ChaCha8Rng,
         link: &mut Link,
         i: usize,
-        vehicle: VehicleId,
+        (vehicle, offset_db): (VehicleId, f64),
         t: f64,
         p: Position,
         logs: &mut Logs,
@@ -359,6 +376,13 @@ impl Drive<'_> {
             let ten_gamma = self.ten_gamma[i];
             let model = |d: f64| nominal.p0_dbm() - ten_gamma * (d.max(nominal.d0_m()) / nominal.d0_m()).log10();
             self.scenario.faults.link_means(rsu.id, rsu.position, p, t, model)
+        };
+        // The vehicle's power offset shifts both directions (added only when drawn, so a
+        // scenario without offsets keeps its bits).
+        let (mean_j, mean_i) = if offset_db.to_bits() == 0.0f64.to_bits() {
+            (mean_j, mean_i)
+        } else {
+            (mean_j + offset_db, mean_i + offset_db)
         };
         let g_j = round_cdb(mean_j + shadow + env.receiver_noise_db * z_j);
         let g_i = round_cdb(mean_i + shadow + env.receiver_noise_db * z_i);

@@ -388,3 +388,32 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn vehicle_power_offsets_shift_every_reading_of_their_vehicle_and_nothing_else() {
+    let base = Scenario::preset("elevated").unwrap().with_road_length_m(200.0).unwrap().with_vehicles(3).unwrap();
+    let mut spread = base.clone();
+    spread.vehicles.power_offset_spread_db = 3.0;
+    spread.validate().unwrap();
+    let (a, b) = (simulate(&base, 9).unwrap(), simulate(&spread, 9).unwrap());
+    assert!(a.vehicle_power_offsets_db.iter().all(|&o| o.to_bits() == 0.0f64.to_bits()));
+    let offsets = &b.vehicle_power_offsets_db;
+    assert_eq!(offsets.len(), 3);
+    assert!(offsets.iter().all(|o| o.abs() <= 3.0) && offsets.iter().any(|o| o.abs() > 0.1), "{offsets:?}");
+    // The same draws: each reading moves by its vehicle's offset (to the two 0.01 dB roundings).
+    assert_eq!(a.vehicle_log.len(), b.vehicle_log.len());
+    for (x, y) in a.vehicle_log.iter().zip(&b.vehicle_log) {
+        let v = a.vehicles.iter().position(|&v| v == x.vehicle).unwrap();
+        assert!((y.rssi_dbm - x.rssi_dbm - offsets[v]).abs() <= 0.0101, "{x:?} {y:?}");
+    }
+    for (x, y) in a.rsu_log.iter().zip(&b.rsu_log) {
+        let v = a.vehicles.iter().position(|&v| v == x.vehicle).unwrap();
+        assert!((y.rssi_dbm - x.rssi_dbm - offsets[v]).abs() <= 0.0101);
+    }
+    // Beacons (RSU to RSU) and the truth are untouched.
+    assert_eq!(a.beacons, b.beacons);
+    assert_eq!(a.truth, b.truth);
+    // A spread beyond 30 dB or negative is refused, naming the key.
+    spread.vehicles.power_offset_spread_db = -1.0;
+    assert!(spread.validate().unwrap_err().to_string().contains("power_offset_spread_db"));
+}
