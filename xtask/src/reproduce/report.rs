@@ -94,7 +94,7 @@ pub fn write_all(dir: &Path, experiments: &[Experiment], state: &State) -> Resul
                     csv.push('\n');
                 }
             }
-            for b in ["CRLB", "PCRB"] {
+            for b in BOUND_ROWS {
                 if let Some((std, paper)) =
                     state.bounds.get(&(exp.name.to_owned(), c.key.clone(), b.to_owned())).and_then(|s| s.rmse_bounds())
                 {
@@ -128,6 +128,10 @@ pub fn write_all(dir: &Path, experiments: &[Experiment], state: &State) -> Resul
     Ok(written)
 }
 
+/// The bound rows of the tables: the single-fix CRLB, the track's PCRB, and the PCRB
+/// matching CV2X-LOCA-RSS's information.
+const BOUND_ROWS: [&str; 3] = ["CRLB", "PCRB", "PCRB-RSS"];
+
 fn table3_markdown(exp: &Experiment, state: &State) -> String {
     let mut s = format!("# {}\n\n", exp.title);
     let runs = exp.cases.first().map_or(0, |c| runs_of(state, exp.name, &c.key));
@@ -136,6 +140,8 @@ fn table3_markdown(exp: &Experiment, state: &State) -> String {
         "{runs} Monte-Carlo runs per case; errors pooled over every instant of every run. \
          CRLB: the Cramér–Rao bound of a single fix with the true per-RSU γ (an RMSE bound); \
          PCRB: the posterior CRB of a constant-velocity track (DWNA 0.5/1.0 m/s²). \
+         PCRB-RSS: the posterior CRB matching CV2X-LOCA-RSS's information (its prior from its \
+         start epoch, every epoch with a reading, the vehicle's power offset as a nuisance). \
          Methods marked * are oracles.\n"
     );
     for (convention, note) in [
@@ -160,13 +166,13 @@ fn table3_markdown(exp: &Experiment, state: &State) -> String {
             let _ = writeln!(s, "{header}\n{rule}");
             let mut rows: Vec<String> = exp.methods.iter().map(|m| m.name().to_owned()).collect();
             rows.retain(|m| !ABLATIONS[..3].contains(&m.as_str()));
-            rows.extend(["CRLB".to_owned(), "PCRB".to_owned()]);
+            rows.extend(BOUND_ROWS.map(str::to_owned));
             for m in rows {
                 let oracle = if m == "ML-True" { "*" } else { "" };
                 let _ = write!(s, "| {m}{oracle} |");
                 for (env, _) in ENVIRONMENTS {
                     let key = format!("{env}@{speed}");
-                    if m == "CRLB" || m == "PCRB" {
+                    if BOUND_ROWS.contains(&m.as_str()) {
                         let b = state.bounds.get(&(exp.name.to_owned(), key, m.clone())).and_then(|b| b.rmse_bounds());
                         let v = b.map(|(std, paper)| if convention == "paper" { paper } else { std });
                         let _ = write!(s, " — | {} | — | — |", mdo(v));

@@ -197,6 +197,8 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
     if exp.bounds {
         let mut crlb = BoundSums::default();
         let mut pcrb = BoundSums::default();
+        let mut pcrb_rss = BoundSums::default();
+        let rss_config = cv2x_rss_track::RssTrackConfig::default();
         for mac in &sim.vehicles {
             let mut epochs = Vec::new();
             let mut truths = Vec::new();
@@ -216,10 +218,17 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
                     let p = step.position_bound();
                     pcrb.push(p[(0, 0)], p[(1, 1)]);
                 }
+                // The bound of CV2X-LOCA-RSS's own information (its prior from its start
+                // epoch, every epoch with a reading, the power offset as a nuisance).
+                for step in cv2x_rss_track::bound::matching_pcrb(&epochs, &truths, &rss_config)?.into_iter().flatten() {
+                    let p = step.position_bound;
+                    pcrb_rss.push(p[(0, 0)], p[(1, 1)]);
+                }
             }
         }
         state.bounds.insert(key("CRLB"), crlb);
         state.bounds.insert(key("PCRB"), pcrb);
+        state.bounds.insert(key("PCRB-RSS"), pcrb_rss);
     }
     Ok(state)
 }
