@@ -132,6 +132,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod active_set;
 mod config;
 mod conic;
 mod dedicated;
@@ -144,6 +145,7 @@ mod linf;
 mod psd;
 mod socp;
 mod unique;
+mod zero_gap;
 
 pub use clarabel::solver::SolverStatus;
 pub use config::{Formulation, Penalty, SdpConfig, TieBreak};

@@ -79,6 +79,10 @@ pub(crate) struct Program<const NV: usize> {
     pub rho: [[f64; 3]; MAX_READINGS],
     /// κᵢ = ‖φᵢ‖²/βᵢ².
     pub kappa: [f64; MAX_READINGS],
+    /// φᵢ' (for the closed forms of `zero_gap`, which evaluate uᵢ without cancellation).
+    pub phi: [[f64; 2]; MAX_READINGS],
+    /// βᵢ'².
+    pub beta2: [f64; MAX_READINGS],
     /// f̄ of the tie-break program's bound row.
     pub bound: f64,
     /// The SOC(3) then SOC(4) rows of A.
@@ -201,6 +205,8 @@ pub(crate) fn build<const NV: usize>(inst: &Instance, bound: Option<f64>) -> Opt
         nn,
         rho: [[0.0; 3]; MAX_READINGS],
         kappa: [0.0; MAX_READINGS],
+        phi: [[0.0; 2]; MAX_READINGS],
+        beta2: [0.0; MAX_READINGS],
         bound: bound.unwrap_or(0.0),
         asoc: [[0.0; NV]; 7],
         bsoc: [0.0; 7],
@@ -211,6 +217,8 @@ pub(crate) fn build<const NV: usize>(inst: &Instance, bound: Option<f64>) -> Opt
         // b = −κᵢ; uᵢ − m has A row (−ρᵢ, +1 at m) and b = κᵢ.
         p.rho[i] = [-2.0 * phi[0] / b2, -2.0 * phi[1] / b2, 1.0 / b2];
         p.kappa[i] = (phi[0] * phi[0] + phi[1] * phi[1]) / b2;
+        p.phi[i] = *phi;
+        p.beta2[i] = b2;
     }
     // SOC(3): (m + t, m − t, 2).
     (p.asoc[0][M], p.asoc[0][T]) = (-1.0, -1.0);
@@ -751,14 +759,14 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
             return done(SolverStatus::Solved, iterations, st.x);
         }
         let almost = meets(REDUCED_GAP, REDUCED_GAP, REDUCED_FEAS);
-        // The first program (NV = 5): from the second iteration, try the exact vertex of
-        // the four rows with the smallest slacks (`vertex`), which certifies itself. Not
-        // for three readings: their planes always meet (t = 1 is feasible for the slabs),
-        // so a positive-gap optimum is `three_planes` and the others have a zero gap.
+        // The first program (NV = 5, N ≥ 4): from the first iteration, try the exact
+        // optimum on the active sets the smallest slacks suggest (`exact_from_slacks`),
+        // which certifies itself. Not for three readings: `zero_gap::three_readings` and
+        // `three_planes` have already tried every active set.
         if NV == 5
             && p.n >= 4
-            && iterations >= 2
-            && let Some(v) = vertex(p, &st.s)
+            && iterations >= EXACT_FROM
+            && let Some(v) = exact_from_slacks(p, &st.s, st.x[T])
         {
             let mut x = [0.0; NV];
             x[..4].copy_from_slice(&v);
@@ -840,6 +848,44 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
     }
 }
 
+/// The first interior-point iteration that tries the exact shortcuts.
+const EXACT_FROM: u32 = 1;
+
+/// How many of the smallest-slack rows the exact shortcuts combine.
+const CANDIDATE_ROWS: usize = 4;
+
+/// The exact optimum of the first program from the [`CANDIDATE_ROWS`] rows of smallest
+/// slack `s` of an interior-point iterate with value `t`: for each subset of them, in
+/// order of their slacks, the vertex of four rows (`vertex_rows`), the zero-gap point of
+/// three rows and of two rows with the paraboloid (`zero_gap`). Each candidate certifies
+/// itself (KKT conditions and feasibility), so the subsets tried only decide how soon
+/// the optimum is found, never what is returned.
+fn exact_from_slacks<const NV: usize>(p: &Program<NV>, s: &[f64], t: f64) -> Option<[f64; 4]> {
+    let mut best = [(usize::MAX, f64::INFINITY); CANDIDATE_ROWS];
+    for (r, &sr) in s[..2 * p.n].iter().enumerate() {
+        if sr < best[CANDIDATE_ROWS - 1].1 {
+            best[CANDIDATE_ROWS - 1] = (r, sr);
+            best.sort_by(|a, b| a.1.total_cmp(&b.1));
+        }
+    }
+    let k = best.iter().take_while(|r| r.0 != usize::MAX).count();
+    let r = best.map(|b| b.0);
+    // Subsets by the sum of their slack ranks (the likeliest active sets first).
+    const QUADS: [[usize; 4]; 1] = [[0, 1, 2, 3]];
+    const TRIPLES: [[usize; 3]; 1] = [[0, 1, 2]];
+    const PAIRS: [[usize; 2]; 1] = [[0, 1]];
+    let fits = |c: &[usize]| c.iter().all(|&j| j < k);
+    let t = if NV == 5 && p.n >= 4 { t } else { 1.0 };
+    QUADS
+        .iter()
+        .filter(|c| p.n >= 4 && fits(&c[..]))
+        .find_map(|c| vertex_rows(p, c.map(|j| r[j])))
+        .or_else(|| {
+            TRIPLES.iter().filter(|c| fits(&c[..])).find_map(|c| crate::zero_gap::three_rows(p, c.map(|j| r[j]), t))
+        })
+        .or_else(|| PAIRS.iter().filter(|c| fits(&c[..])).find_map(|c| crate::zero_gap::two_rows(p, c.map(|j| r[j]))))
+}
+
 /// The exact optimum of the first ℓ∞ program at a vertex of four of its 2N rows, chosen
 /// by the smallest slacks `s` of an interior-point iterate: (θ', τ', t), or None.
 ///
@@ -852,6 +898,7 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
 /// feasible the vertex is then optimal for the program without τ ≥ ‖θ‖², and if its gap
 /// τ' − ‖θ'‖² is non-negative it is feasible, hence optimal, for the full program.
 /// Every check is made on the computed point; anything short of all of them is None.
+#[cfg(test)]
 fn vertex<const NV: usize>(p: &Program<NV>, s: &[f64]) -> Option<[f64; 4]> {
     let n = p.n;
     // The four rows (index < n: upper row of reading i; ≥ n: lower row of i − n).
@@ -865,8 +912,13 @@ fn vertex<const NV: usize>(p: &Program<NV>, s: &[f64]) -> Option<[f64; 4]> {
     if four[3].0 == usize::MAX {
         return None;
     }
+    vertex_rows(p, four.map(|(r, _)| r))
+}
+
+/// The vertex of [`vertex`] for the four given rows (distinct), if it passes every check.
+pub(crate) fn vertex_rows<const NV: usize>(p: &Program<NV>, rows: [usize; 4]) -> Option<[f64; 4]> {
+    let n = p.n;
     let reading = |r: usize| if r < n { r } else { r - n };
-    let rows = four.map(|(r, _)| r);
     let rho = rows.map(|r| p.rho[reading(r)]);
     let det3 = |a: &[f64; 3], b: &[f64; 3], c: &[f64; 3]| {
         a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])
@@ -1005,41 +1057,53 @@ fn gap_maximizer<const NV: usize>(p: &Program<NV>, s: &[f64]) -> Option<[f64; 4]
         if order[k - 1].0 == usize::MAX {
             continue;
         }
-        // Unknowns (θ₁, θ₂, τ, ν₁ … ν_k); rows: stationarity (3), active rows (k).
-        let size = 3 + k;
-        let mut a = [[0.0; 7]; 6];
-        for j in 0..k {
-            let r = order[j].0;
-            let (i, sign) = if r < n { (r, 1.0) } else { (r - n, -1.0) };
-            let rho = p.rho[i];
-            // Stationarity: (−2θ₁, −2θ₂, 1) − Σ νⱼ sⱼρⱼ = 0.
-            for c in 0..3 {
-                a[c][3 + j] = -sign * rho[c];
-            }
-            // Active row: ρᵢᵀx = (f̄ or 1/f̄) − κᵢ.
-            a[3 + j][..3].copy_from_slice(&rho);
-            a[3 + j][6] = if r < n { f } else { 1.0 / f } - p.kappa[i];
-        }
-        a[0][0] = -2.0;
-        a[1][1] = -2.0;
-        a[2][6] = -1.0;
-        let Some(sol) = gauss(&mut a, size) else { continue };
-        let scale = sol[3..size].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if sol[3..size].iter().any(|&v| v.is_nan() || v < -1e-12 * scale) {
-            continue;
-        }
-        let x = [sol[0], sol[1], sol[2]];
+        let rows: [usize; 3] = std::array::from_fn(|j| order[j].0);
+        let Some(x) = kkt_rows(p, &rows[..k]) else { continue };
         let slack = 1e-12 * f;
         let feasible = (0..n).all(|i| {
             let u = p.rho[i][0] * x[0] + p.rho[i][1] * x[1] + p.rho[i][2] * x[2] + p.kappa[i];
             !u.is_nan() && u <= f + slack && u >= 1.0 / f - slack
         });
-        let gap = x[2] - x[0] * x[0] - x[1] * x[1];
-        if feasible && gap >= 0.0 {
-            return Some([x[0], x[1], x[2], gap]);
+        if feasible && x[3] >= 0.0 {
+            return Some(x);
         }
     }
     None
+}
+
+/// The KKT point of the tie-break QP (see [`gap_maximizer`]) with the rows `rows` (one
+/// to three) active, [θ'₁, θ'₂, τ', g]: the solution of the (3 + k) × (3 + k) system
+/// (−2θ', 1) = Σνⱼaⱼ, aⱼᵀx = bⱼ, if it is regular and ν ≥ 0 (to 10⁻¹² of the largest).
+/// The other rows are not checked.
+pub(crate) fn kkt_rows<const NV: usize>(p: &Program<NV>, rows: &[usize]) -> Option<[f64; 4]> {
+    let (n, f, k) = (p.n, p.bound, rows.len());
+    if !(1..=3).contains(&k) {
+        return None;
+    }
+    // Unknowns (θ₁, θ₂, τ, ν₁ … ν_k); rows: stationarity (3), active rows (k).
+    let size = 3 + k;
+    let mut a = [[0.0; 7]; 6];
+    for (j, &r) in rows.iter().enumerate() {
+        let (i, sign) = if r < n { (r, 1.0) } else { (r - n, -1.0) };
+        let rho = p.rho[i];
+        // Stationarity: (−2θ₁, −2θ₂, 1) − Σ νⱼ sⱼρⱼ = 0.
+        for c in 0..3 {
+            a[c][3 + j] = -sign * rho[c];
+        }
+        // Active row: ρᵢᵀx = (f̄ or 1/f̄) − κᵢ.
+        a[3 + j][..3].copy_from_slice(&rho);
+        a[3 + j][6] = if r < n { f } else { 1.0 / f } - p.kappa[i];
+    }
+    a[0][0] = -2.0;
+    a[1][1] = -2.0;
+    a[2][6] = -1.0;
+    let sol = gauss(&mut a, size)?;
+    let scale = sol[3..size].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if sol[3..size].iter().any(|&v| v.is_nan() || v < -1e-12 * scale) {
+        return None;
+    }
+    let gap = sol[2] - sol[0] * sol[0] - sol[1] * sol[1];
+    Some([sol[0], sol[1], sol[2], gap])
 }
 
 /// Solves A y = r, A the first `size` columns of the first `size` rows of `a` and r its
@@ -1129,12 +1193,18 @@ pub(crate) fn solve_instance(
                 return Some((theta, tau, Outcome { status: SolverStatus::Solved, iterations: 0 }));
             }
             let p = build::<5>(inst, None)?;
+            if let Some(v) = crate::active_set::solve(&p) {
+                return Some(([v[0], v[1]], v[2], Outcome { status: SolverStatus::Solved, iterations: 0 }));
+            }
             let (out, x) = solve(&p, settings);
             let (theta, tau) = unpack(&x);
             Some((theta, tau, out))
         }
         Some(_) => {
             let p = build::<6>(inst, bound)?;
+            if let Some(v) = crate::active_set::tie_break(&p) {
+                return Some(([v[0], v[1]], v[2], Outcome { status: SolverStatus::Solved, iterations: 0 }));
+            }
             let (out, x) = solve(&p, settings);
             let (theta, tau) = unpack(&x);
             Some((theta, tau, out))
