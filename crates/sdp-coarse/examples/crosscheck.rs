@@ -47,6 +47,8 @@ fn main() {
     let mut distances: Vec<f64> = Vec::new();
     let mut worst_cases: Vec<(f64, u64, String)> = Vec::new();
     let mut iters = (0u64, 0u64);
+    // Dedicated fixes with no interior-point iteration (exact: `active_set`, closed forms).
+    let mut exact = 0u64;
     // Fixes of the dedicated configuration that Clarabel produced (its fallback).
     let mut fallbacks = 0u64;
     for k in 0..count {
@@ -64,6 +66,7 @@ fn main() {
         }
         if let (Ok(a), Ok(b)) = (&a, &b) {
             iters.0 += u64::from(a.iterations);
+            exact += u64::from(a.iterations == 0);
             iters.1 += u64::from(b.iterations);
             let rel = (a.lower_bound - b.lower_bound).abs() / a.lower_bound.abs().max(b.lower_bound.abs());
             if rel > worst_value {
@@ -117,4 +120,5 @@ fn main() {
         iters.0 as f64 / solved,
         iters.1 as f64 / solved
     );
+    println!("dedicated fixes without any iteration (exact answers): {exact} ({:.1} %)", 100.0 * exact as f64 / solved);
 }

@@ -403,3 +403,201 @@ pub(crate) fn tie_break(p: &Program<6>) -> Option<[f64; 4]> {
     }
     None
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Formulation, Penalty};
+    use crate::instance::Instance;
+    use crate::linf::build;
+    use cv2x_rss_model::Position;
+    use proptest::prelude::*;
+
+    /// A deterministic generator in [0, 1).
+    fn uniform(k: u64) -> impl FnMut() -> f64 {
+        let mut r = k.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        move || {
+            r ^= r << 13;
+            r ^= r >> 7;
+            r ^= r << 17;
+            (r >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// 3–10 RSUs scattered in a square, ranges off by up to ±40 %.
+    fn scattered(k: u64) -> Instance {
+        let mut next = uniform(k);
+        let n = 3 + (k % 8) as usize;
+        let v = [next() - 0.5, next() - 0.5];
+        let phi: Vec<[f64; 2]> = (0..n).map(|_| [2.0 * next() - 1.0, 2.0 * next() - 1.0]).collect();
+        let beta2 = phi
+            .iter()
+            .map(|p| ((p[0] - v[0]).powi(2) + (p[1] - v[1]).powi(2)).max(1e-2) * (0.6 + 0.8 * next()))
+            .collect();
+        Instance { centre: Position::origin(), scale: 1.0, phi, beta2 }
+    }
+
+    /// The paper's road: 4–8 RSUs on two exactly straight lines (y = −1 and 15 m, every
+    /// 30 m alternately), the vehicle on the carriageway, ranges off by up to ±40 %: the
+    /// geometry of the flat optimal segments.
+    fn road(k: u64) -> Instance {
+        let mut next = uniform(k + 7_777);
+        let n = 4 + (k % 5) as usize;
+        let x0 = 60.0 * next();
+        let phi: Vec<[f64; 2]> = (0..n).map(|i| [30.0 * i as f64, if i % 2 == 0 { -1.0 } else { 15.0 }]).collect();
+        let v = [x0 + 30.0 * next() * (n - 1) as f64 / 2.0, 0.5 + 13.0 * next()];
+        let beta2: Vec<f64> = phi
+            .iter()
+            .map(|p| ((p[0] - v[0]).powi(2) + (p[1] - v[1]).powi(2)).max(1.0) * (0.6 + 0.8 * next()))
+            .collect();
+        // Normalize as `Instance::from_readings` does (centroid, RMS scale).
+        let c = phi.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0] / n as f64, a[1] + p[1] / n as f64]);
+        let l2 = phi.iter().zip(&beta2).map(|(p, b)| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + b).sum::<f64>()
+            / n as f64;
+        let l = l2.sqrt();
+        Instance {
+            centre: Position::origin(),
+            scale: 1.0,
+            phi: phi.iter().map(|p| [(p[0] - c[0]) / l, (p[1] - c[1]) / l]).collect(),
+            beta2: beta2.iter().map(|b| b / l2).collect(),
+        }
+    }
+
+    fn clarabel(inst: &Instance, bound: Option<f64>) -> Vec<f64> {
+        let key = crate::conic::ShapeKey {
+            formulation: Formulation::SecondOrderCone,
+            penalty: Penalty::LInf,
+            readings: inst.len(),
+            tie_break: bound.is_some(),
+            tolerance_bits: 1e-10f64.to_bits(),
+            max_iterations: 200,
+        };
+        crate::conic::solve_fresh(&crate::socp::build(inst, Penalty::LInf, bound), &key).unwrap().x
+    }
+
+    /// τ' − ‖θ'‖² as the estimator computes it (`Point::gap`).
+    fn gap(v: &[f64; 4]) -> f64 {
+        v[2] - (v[0] * v[0] + v[1] * v[1])
+    }
+
+    /// The value at v as the estimator computes it (from θ' and the gap).
+    fn value(inst: &Instance, v: &[f64; 4]) -> f64 {
+        let gap = gap(v);
+        inst.ratio_bounds([v[0], v[1]], gap).into_iter().fold(1.0, f64::max)
+    }
+
+    /// Checks the exact optimum against Clarabel's on `inst`; whether it fired.
+    fn check_first(inst: &Instance, what: &str) -> bool {
+        let p = build::<5>(inst, None).unwrap();
+        let Some(v) = solve(&p) else { return false };
+        let c = clarabel(inst, None);
+        let t = value(inst, &v);
+        assert!(gap(&v) >= 0.0, "{what}: negative gap");
+        assert!((t - v[3]).abs() <= 1e-11 * t, "{what}: value {t} vs claimed {}", v[3]);
+        assert!((t - c[3]).abs() <= 1e-8 * c[3], "{what}: value {t} vs Clarabel {}", c[3]);
+        true
+    }
+
+    #[test]
+    fn the_exact_optimum_has_clarabels_value_on_scattered_rsus() {
+        let mut fired = [0; 11];
+        for k in 0..600 {
+            let inst = scattered(k);
+            fired[inst.len()] += usize::from(check_first(&inst, &format!("scattered {k}")));
+        }
+        // Every size is covered, and most snapshots are solved exactly.
+        let total: usize = fired.iter().sum();
+        assert!(fired[3..].iter().all(|&f| f >= 40) && total >= 540, "fired per N: {fired:?}");
+    }
+
+    #[test]
+    fn the_exact_optimum_has_clarabels_value_on_the_road_with_flat_optima() {
+        let (mut fired, mut positive_gap) = (0, 0);
+        for k in 0..300 {
+            let inst = road(k);
+            if check_first(&inst, &format!("road {k}")) {
+                fired += 1;
+                let v = solve(&build::<5>(&inst, None).unwrap()).unwrap();
+                positive_gap += usize::from(gap(&v) > 1e-9);
+            }
+        }
+        assert!(fired >= 270 && positive_gap >= 10, "fired on {fired}, {positive_gap} with a positive gap");
+    }
+
+    #[test]
+    fn a_zero_gap_optimum_is_clarabels_point() {
+        // Unique and curved: Clarabel's point is accurate to ~√tolerance there.
+        let mut compared = 0;
+        for k in 0..300 {
+            let inst = scattered(k);
+            let Some(v) = solve(&build::<5>(&inst, None).unwrap()) else { continue };
+            if gap(&v) > 0.0 {
+                continue;
+            }
+            compared += 1;
+            let c = clarabel(&inst, None);
+            let d = ((v[0] - c[0]).powi(2) + (v[1] - c[1]).powi(2)).sqrt();
+            assert!(d <= 1e-4, "instance {k}: {d} from Clarabel's point");
+        }
+        assert!(compared >= 100, "{compared} zero-gap optima");
+    }
+
+    #[test]
+    fn the_exact_tie_break_point_is_clarabels() {
+        let mut fired = 0;
+        for k in 0..400 {
+            let inst = if k % 2 == 0 { scattered(k) } else { road(k) };
+            let c = clarabel(&inst, None);
+            let bound = c[3] * (1.0 + 1e-9);
+            let Some(v) = tie_break(&build::<6>(&inst, Some(bound)).unwrap()) else { continue };
+            fired += 1;
+            let c2 = clarabel(&inst, Some(bound));
+            let d = ((v[0] - c2[0]).powi(2) + (v[1] - c2[1]).powi(2)).sqrt();
+            assert!(d <= 1e-5, "instance {k}: maximizer {d} from Clarabel's tie-break point");
+            assert!((v[3] - c2[5]).abs() <= 1e-7, "instance {k}: gap {} vs Clarabel {}", v[3], c2[5]);
+            // Feasible for the tie-break program (value at most f̄).
+            assert!(value(&inst, &v) <= bound * (1.0 + 1e-11), "instance {k}");
+        }
+        assert!(fired >= 380, "the tie-break QP was solved exactly on {fired} of 400");
+    }
+
+    #[test]
+    fn exactly_collinear_rsus_are_left_to_the_interior_point_method_or_solved_with_the_right_value() {
+        // All RSUs on one line: the across-line coordinate is unobservable.
+        let phi = vec![[-1.0, 0.0], [-0.3, 0.0], [0.4, 0.0], [1.0, 0.0]];
+        let beta2 = vec![0.5, 0.2, 0.3, 0.6];
+        let inst = Instance { centre: Position::origin(), scale: 1.0, phi, beta2 };
+        let _ = check_first(&inst, "collinear");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// Invariants of a certified optimum: feasible with the value it claims, never
+        /// above Eq. 9's objective at any position (Remark 4: the relaxation is a lower
+        /// bound), and the interior-point method's value.
+        #[test]
+        fn a_certified_optimum_is_a_lower_bound_of_eq_9_and_the_ipm_value(
+            pts in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, 0.05f64..1.5), 3..9),
+            probe in (-2.0f64..2.0, -2.0f64..2.0),
+        ) {
+            let inst = Instance {
+                centre: Position::origin(),
+                scale: 1.0,
+                phi: pts.iter().map(|p| [p.0, p.1]).collect(),
+                beta2: pts.iter().map(|p| p.2).collect(),
+            };
+            let p = build::<5>(&inst, None).unwrap();
+            if let Some(v) = solve(&p) {
+                let t = value(&inst, &v);
+                prop_assert!((t - v[3]).abs() <= 1e-11 * t);
+                let eq9 = inst.ratio_residuals([probe.0, probe.1]).into_iter().fold(1.0, f64::max);
+                prop_assert!(t <= eq9 * (1.0 + 1e-12), "value {} above Eq. 9's {} at {:?}", t, eq9, probe);
+                let (out, x) = crate::linf::solve(&p, &crate::ipm::Settings::new(1e-10, 200));
+                if out.status == clarabel::solver::SolverStatus::Solved {
+                    prop_assert!((x[3] - t).abs() <= 1e-7 * t, "IPM {} vs exact {}", x[3], t);
+                }
+            }
+        }
+    }
+}
