@@ -28,10 +28,16 @@ impl Penalty {
     ///
     /// An empty slice gives 0 for ℓ1/ℓ2 and −∞ for ℓ∞ (the maximum of nothing).
     pub fn apply(self, mu: &[f64]) -> f64 {
+        self.apply_iter(mu.iter().copied())
+    }
+
+    /// [`Penalty::apply`] over an iterator, in the same order (so bit for bit the same
+    /// value), without collecting it: the estimator's fast path allocates nothing for it.
+    pub(crate) fn apply_iter(self, mu: impl Iterator<Item = f64>) -> f64 {
         match self {
-            Penalty::LInf => mu.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-            Penalty::L2 => mu.iter().map(|m| m * m).sum::<f64>().sqrt(),
-            Penalty::L1 => mu.iter().sum(),
+            Penalty::LInf => mu.fold(f64::NEG_INFINITY, f64::max),
+            Penalty::L2 => mu.map(|m| m * m).sum::<f64>().sqrt(),
+            Penalty::L1 => mu.sum(),
         }
     }
 

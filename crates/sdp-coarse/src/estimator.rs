@@ -196,7 +196,7 @@ impl SdpEstimator {
         let first = self.point(inst, None)?;
         let mut status = accepted(first.status)?;
         let mut iterations = first.iterations;
-        let lower_bound = c.penalty.apply(&inst.ratio_bounds(first.theta, first.gap()));
+        let lower_bound = inst.bound_value(c.penalty, first.theta, first.gap());
         let mut point = first;
         let mut fell_back = first.fell_back;
         // The tie-break program over {f(μ) ≤ f(μ̂)(1 + δ)} (see `TieBreak::MaxGap`) is

@@ -104,15 +104,17 @@ impl Instance {
     }
 
     /// The ratio residuals r̃ᵢ of Eq. 10 at the normalized position θ' (+∞ at an RSU).
+    #[cfg(test)]
     pub fn ratio_residuals(&self, theta: [f64; 2]) -> Vec<f64> {
-        self.phi
-            .iter()
-            .zip(&self.beta2)
-            .map(|(p, &b2)| {
-                let d2 = (theta[0] - p[0]).powi(2) + (theta[1] - p[1]).powi(2);
-                if d2 > 0.0 { (d2 / b2).max(b2 / d2) } else { f64::INFINITY }
-            })
-            .collect()
+        self.ratio_residuals_iter(theta).collect()
+    }
+
+    /// [`Instance::ratio_residuals`] as an iterator (nothing allocated).
+    fn ratio_residuals_iter(&self, theta: [f64; 2]) -> impl Iterator<Item = f64> + '_ {
+        self.phi.iter().zip(&self.beta2).map(move |(p, &b2)| {
+            let d2 = (theta[0] - p[0]).powi(2) + (theta[1] - p[1]).powi(2);
+            if d2 > 0.0 { (d2 / b2).max(b2 / d2) } else { f64::INFINITY }
+        })
     }
 
     /// The tightest ratio bounds μᵢ = max(uᵢ, 1/uᵢ), uᵢ = sᵢ/βᵢ'² of the relaxation at
@@ -121,19 +123,26 @@ impl Instance {
     /// sᵢ = τ' − 2φᵢ'ᵀθ' + ‖φᵢ'‖² is evaluated as `gap + ‖θ' − φᵢ'‖²`, which equals it
     /// exactly in real arithmetic and avoids cancellation.
     pub fn ratio_bounds(&self, theta: [f64; 2], gap: f64) -> Vec<f64> {
-        self.phi
-            .iter()
-            .zip(&self.beta2)
-            .map(|(p, &b2)| {
-                let s = gap + (theta[0] - p[0]).powi(2) + (theta[1] - p[1]).powi(2);
-                if s > 0.0 { (s / b2).max(b2 / s) } else { f64::INFINITY }
-            })
-            .collect()
+        self.ratio_bounds_iter(theta, gap).collect()
+    }
+
+    /// [`Instance::ratio_bounds`] as an iterator (nothing allocated).
+    fn ratio_bounds_iter(&self, theta: [f64; 2], gap: f64) -> impl Iterator<Item = f64> + '_ {
+        self.phi.iter().zip(&self.beta2).map(move |(p, &b2)| {
+            let s = gap + (theta[0] - p[0]).powi(2) + (theta[1] - p[1]).powi(2);
+            if s > 0.0 { (s / b2).max(b2 / s) } else { f64::INFINITY }
+        })
+    }
+
+    /// f(μ) of `penalty` over [`Instance::ratio_bounds`], bit for bit
+    /// `penalty.apply(&self.ratio_bounds(theta, gap))`, without allocating.
+    pub fn bound_value(&self, penalty: Penalty, theta: [f64; 2], gap: f64) -> f64 {
+        penalty.apply_iter(self.ratio_bounds_iter(theta, gap))
     }
 
     /// The objective f(r̃(θ')) of Eq. 9 at the normalized position θ'.
     pub fn objective(&self, penalty: Penalty, theta: [f64; 2]) -> f64 {
-        penalty.apply(&self.ratio_residuals(theta))
+        penalty.apply_iter(self.ratio_residuals_iter(theta))
     }
 }
 

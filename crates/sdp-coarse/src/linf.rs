@@ -1169,7 +1169,7 @@ fn three_planes(inst: &Instance, tolerance: f64) -> Option<([f64; 2], f64)> {
         return None;
     }
     let gap = gap.max(0.0);
-    let value = inst.ratio_bounds(theta, gap).into_iter().fold(1.0, f64::max);
+    let value = inst.bound_value(crate::config::Penalty::LInf, theta, gap).max(1.0);
     if value.is_nan() || value - 1.0 > 0.01 * tolerance {
         return None;
     }
