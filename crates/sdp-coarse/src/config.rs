@@ -58,11 +58,12 @@ impl Penalty {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 #[non_exhaustive]
 pub enum Formulation {
-    /// The exact second-order-cone form solved by this crate's dedicated dense
-    /// interior-point method (the default; pure Rust, no allocation in the solver):
-    /// the program of [`Formulation::SecondOrderCone`], row for row, with the Newton
-    /// system reduced to a dense 5 × 5 matrix for ℓ∞ (fixed-size stack arrays up to 16
-    /// readings). Faster than Clarabel on the same program (measured ratios in
+    /// The exact second-order-cone form solved by this crate's dedicated solvers (the
+    /// default; pure Rust, no allocation in the solver): the program of
+    /// [`Formulation::SecondOrderCone`], row for row. For ℓ∞ (up to 16 readings) an
+    /// exact active-set method with KKT-certified closed-form answers and no iteration,
+    /// else a dense interior-point method with the Newton system reduced to 5 × 5 for
+    /// ℓ∞. Faster than Clarabel on the same program (measured ratios in
     /// `docs/performance.md`); falls back to Clarabel for a program it cannot solve.
     #[default]
     Dedicated,

@@ -25,7 +25,7 @@ pub struct SdpFix {
     /// [`Error::NotSolved`]).
     pub status: SolverStatus,
     /// Interior-point iterations, over both programs when the tie-break program runs
-    /// (0 for three readings solved in closed form by the dedicated solver).
+    /// (0 for a program the dedicated solver solved exactly: most ℓ∞ fixes).
     pub iterations: u32,
     /// f(μ̂), the optimal value of the relaxation (Eq. 14). Since the relaxation
     /// minimizes over a larger set, this is a lower bound of the optimal value of

@@ -1,6 +1,7 @@
 //! Coarse positioning for CV2X-LOCA (stage 2, §III-C): the convex relaxation of the
-//! RSS maximum-likelihood position, solved by a dedicated dense interior-point method
-//! (default) or by [Clarabel](https://clarabel.org).
+//! RSS maximum-likelihood position, solved by a dedicated solver (default; for ℓ∞ an
+//! exact active-set method, a dense interior-point method behind it) or by
+//! [Clarabel](https://clarabel.org).
 //!
 //! For one snapshot of N ≥ 3 readings (RSU position φᵢ, RSSI Pᵢ, path-loss model with
 //! its own γᵢ) the estimator solves the relaxation of Eq. 14/15,
@@ -43,15 +44,18 @@
 //! rotated cone τ ≥ ‖θ‖² with τ = tr(X) (for a given θ, tr(X) under X ⪰ θθᵀ ranges over
 //! exactly [‖θ‖², ∞)). For ℓ∞ the N rotated cones further merge into one (see the
 //! `socp` module), so the ℓ∞ program has 5 variables and three cone blocks whatever N.
-//! - [`Formulation::Dedicated`] (default): that program solved by this crate's small
-//!   dense primal–dual interior-point method (Nesterov–Todd scaling, Mehrotra
-//!   predictor–corrector, normal equations of size 5 for ℓ∞). ℓ∞ snapshots of up to 16
-//!   readings use a fixed-shape version on stack arrays (no allocation, no workspace),
-//!   and three readings whose ranges a non-negative gap reconciles (optimal value 1)
-//!   are solved in closed form, the intersection of three planes, and for more
-//!   readings the solve stops at an exact vertex of four constraints as soon as one
-//!   certifies itself optimal; ℓ1/ℓ2 a per-thread workspace (no allocation after the first fix of a shape). If it
-//!   stops without a fix, that program is solved by Clarabel instead (the fallback;
+//! - [`Formulation::Dedicated`] (default): that program solved by this crate's own
+//!   solvers. ℓ∞ snapshots of up to 16 readings are solved **exactly, without
+//!   iterations**, on stack arrays: a cutting-plane method over the readings finds the
+//!   at most four active constraints, each candidate optimum comes in closed form (a
+//!   vertex of four rows, three rows or two rows on the paraboloid τ = ‖θ‖², a flat
+//!   optimum of collinear RSUs) and is accepted only once the KKT conditions certify
+//!   it (`active_set`, `zero_gap`); the tie-break program is solved the same way.
+//!   Otherwise, and for ℓ1/ℓ2, a small dense primal–dual interior-point method
+//!   (Nesterov–Todd scaling, Mehrotra predictor–corrector, normal equations of size 5
+//!   for ℓ∞; fixed-shape stack arrays for ℓ∞, a per-thread workspace for ℓ1/ℓ2, no
+//!   allocation after the first fix of a shape). If that solver
+//!   stops without a fix, the program is solved by Clarabel instead (the fallback;
 //!   [`SdpFix::formulation`] then says `SecondOrderCone`).
 //! - [`Formulation::SecondOrderCone`]: the same program, entry for entry, solved by
 //!   Clarabel (the cross-check reference; `tests/crosscheck.rs`).

@@ -23,10 +23,15 @@
 //! the corrector, so its accuracy does not reach the iterate).
 //!
 //! # Exact answers
-//! Two shortcuts return the exact optimum instead of an interior-point iterate, each only
-//! after checking the optimality conditions on the computed point: [`three_planes`]
-//! (three readings, value 1, before any iteration) and [`vertex`] (four active rows,
-//! tried from the second iteration of the first program).
+//! Before any iteration, [`solve_instance`] tries the exact methods: [`three_planes`]
+//! (three readings, value 1), then `active_set::solve` (the first program) or
+//! `active_set::tie_break` (the tie-break program), which solve the program without
+//! iterations and certify their answer; the interior-point method runs only when they
+//! return None. Inside it, two shortcuts still return the exact optimum instead of an
+//! iterate, each only after checking the optimality conditions on the computed point:
+//! `exact_from_slacks` (a vertex of four rows or a zero-gap point of three or two rows,
+//! from the smallest slacks, from the first iteration of the first program) and
+//! [`gap_maximizer`] (the tie-break program, from the second iteration).
 //!
 //! # Memory
 //! A [`Program`] holds at most [`MAX_READINGS`] readings in fixed arrays (≈ 4 KB on the
@@ -1180,7 +1185,9 @@ fn three_planes(inst: &Instance, tolerance: f64) -> Option<([f64; 2], f64)> {
 /// tie-break program on `inst`; None if the snapshot is too large for the fixed arrays.
 ///
 /// Three readings whose planes uᵢ = 1 meet above the paraboloid are solved exactly, with
-/// no iteration ([`three_planes`]); every other program by the interior-point method.
+/// no iteration ([`three_planes`]), then the exact methods of `active_set` are tried;
+/// every other program goes to the interior-point method. An exact answer reports
+/// `Solved` with 0 iterations.
 pub(crate) fn solve_instance(
     inst: &Instance,
     bound: Option<f64>,
