@@ -25,7 +25,7 @@ pub struct SdpFix {
     /// [`Error::NotSolved`]).
     pub status: SolverStatus,
     /// Interior-point iterations, over both programs when the tie-break program runs
-    /// (0 for three readings solved in closed form by the dedicated solver).
+    /// (0 for a program the dedicated solver solved exactly: most ℓ∞ fixes).
     pub iterations: u32,
     /// f(μ̂), the optimal value of the relaxation (Eq. 14). Since the relaxation
     /// minimizes over a larger set, this is a lower bound of the optimal value of
@@ -196,7 +196,7 @@ impl SdpEstimator {
         let first = self.point(inst, None)?;
         let mut status = accepted(first.status)?;
         let mut iterations = first.iterations;
-        let lower_bound = c.penalty.apply(&inst.ratio_bounds(first.theta, first.gap()));
+        let lower_bound = inst.bound_value(c.penalty, first.theta, first.gap());
         let mut point = first;
         let mut fell_back = first.fell_back;
         // The tie-break program over {f(μ) ≤ f(μ̂)(1 + δ)} (see `TieBreak::MaxGap`) is
