@@ -30,6 +30,10 @@ bitflags::bitflags! {
         /// Too few beacons for residual degrees of freedom: the standard error uses the
         /// deployment's σ for this RSU instead of the fit's residuals.
         const NOMINAL_SIGMA_SE = 1 << 4;
+        /// The anchor consistency test rejected at least one anchor as a block outlier
+        /// (forged beacons, a wrong anchor position or power): see
+        /// [`AnchorUse::rejected`] and [`CalibrationConfig::anchor_k`].
+        const ANCHOR_REJECTED = 1 << 5;
     }
 }
 
@@ -60,6 +64,9 @@ pub struct AnchorUse {
     pub beacons_trimmed: usize,
     /// The mean RSSI of its used beacons (dBm); `None` if all were trimmed.
     pub mean_rssi_dbm: Option<f64>,
+    /// Whether the anchor consistency test rejected the anchor as a whole (its
+    /// beacons are then all counted in `beacons_trimmed`).
+    pub rejected: bool,
 }
 
 /// The calibration of one RSU (the paper's γ̂ᵢ, Eq. 21).
@@ -411,7 +418,7 @@ impl Calibrator {
             residual_sigma_db: None,
             p0_dbm: own.p0_dbm(),
             p0_std_error: None,
-            anchors: anchor_uses(acc, None),
+            anchors: anchor_uses(acc, None, &[]),
             beacons_used: 0,
             beacons_trimmed: 0,
             beacons_too_close: acc.too_close,
@@ -436,7 +443,7 @@ impl Calibrator {
             return fallback();
         };
         let used = o.keep.iter().filter(|k| **k).count();
-        let anchors = anchor_uses(acc, Some(&o.keep));
+        let anchors = anchor_uses(acc, Some(&o.keep), &o.rejected);
         let anchors_used = anchors.iter().filter(|a| a.beacons_used > 0).count();
         if used < config.min_beacons || anchors_used < config.min_anchors {
             return fallback();
@@ -444,6 +451,9 @@ impl Calibrator {
         let Outcome { kind, gamma, p0, residual_sigma, se_per_sigma, p0_se_per_sigma, link_std_error, .. } = o;
         if kind == Kind::Joint {
             flags |= CalibrationFlags::P0_FITTED;
+        }
+        if !o.rejected.is_empty() {
+            flags |= CalibrationFlags::ANCHOR_REJECTED;
         }
         let sigma = residual_sigma.unwrap_or_else(|| {
             flags |= CalibrationFlags::NOMINAL_SIGMA_SE;
@@ -484,8 +494,8 @@ fn given_p0(samples: &[Sample], keep: &[bool]) -> f64 {
 }
 
 /// Per-anchor usage of the samples under a keep mask (`None`: nothing used, nothing
-/// trimmed — a fallback).
-fn anchor_uses(acc: &Received, keep: Option<&[bool]>) -> Vec<AnchorUse> {
+/// trimmed — a fallback), with the anchors the consistency test rejected.
+fn anchor_uses(acc: &Received, keep: Option<&[bool]>, rejected: &[RsuId]) -> Vec<AnchorUse> {
     acc.distances
         .iter()
         .map(|(&id, &distance_m)| {
@@ -506,6 +516,7 @@ fn anchor_uses(acc: &Received, keep: Option<&[bool]>) -> Vec<AnchorUse> {
                 beacons_used: used,
                 beacons_trimmed: trimmed,
                 mean_rssi_dbm: (used > 0).then(|| sum / used as f64),
+                rejected: rejected.contains(&id),
             }
         })
         .collect()

@@ -83,6 +83,23 @@ pub struct CalibrationConfig {
     /// without it, noise-free or coarsely quantized RSSI (MAD = 0) would have every
     /// beacon with a nonzero residual trimmed.
     pub trim_floor_db: f64,
+    /// The anchor consistency test against forged beacons (issue 15): before the
+    /// beacon-level trimming, an anchor (sending RSU) whose beacons disagree **as a
+    /// block** with the other anchors' is rejected with all its beacons. Its offset is
+    /// the median residual of its beacons from the anchor-level robust line (the
+    /// x-weighted median of the anchors' median ratios; Theil–Sen through the anchors'
+    /// median RSSI for a joint fit), and it is rejected when
+    /// $|o_l| > k\sqrt{(1.2533\,s)^2/n_l + 	au^2}$, with $s$ the within-anchor robust
+    /// standard deviation, $n_l$ its beacons and τ = [`CalibrationConfig::anchor_floor_db`].
+    /// `None` disables the test. Default 3.5. See the crate docs ("Forged beacons")
+    /// for the breakdown it tolerates.
+    #[serde(default = "default_anchor_k")]
+    pub anchor_k: Option<f64>,
+    /// The link-level allowance τ (dB) of the anchor test (default 2 dB): the offset a
+    /// genuine anchor may carry as a block (static link shadowing, a P0 off by a little),
+    /// so that only an anchor off by more than about k·τ = 7 dB is rejected.
+    #[serde(default = "default_anchor_floor_db")]
+    pub anchor_floor_db: f64,
     /// Smallest physically plausible exponent (default 1.5); smaller estimates are
     /// clamped to it and flagged [`CLAMPED`](crate::CalibrationFlags::CLAMPED).
     pub gamma_min: f64,
@@ -106,6 +123,8 @@ impl Default for CalibrationConfig {
             trim_k: Some(3.5),
             trim_min_beacons: 10,
             trim_floor_db: 1.0,
+            anchor_k: default_anchor_k(),
+            anchor_floor_db: default_anchor_floor_db(),
             gamma_min: 1.5,
             gamma_max: 8.0,
             min_beacons: 1,
@@ -114,13 +133,24 @@ impl Default for CalibrationConfig {
     }
 }
 
+/// The default of [`CalibrationConfig::anchor_k`] (a configuration written before the
+/// field existed gets the test too).
+fn default_anchor_k() -> Option<f64> {
+    Some(3.5)
+}
+
+/// The default of [`CalibrationConfig::anchor_floor_db`].
+fn default_anchor_floor_db() -> f64 {
+    2.0
+}
+
 impl CalibrationConfig {
     /// Checks every field.
     ///
     /// # Errors
     /// [`Error::Model`] wrapping [`cv2x_rss_model::Error::InvalidParameter`] (or
     /// `NonFinite`) naming the field: a non-finite or negative distance,
-    /// spread or floor; `trim_k < 1`; `gamma_min ≤ 0` or `gamma_min ≥ gamma_max`;
+    /// spread or floor; `trim_k < 1` or `anchor_k < 1`; `gamma_min ≤ 0` or `gamma_min ≥ gamma_max`;
     /// `min_beacons` or `min_anchors` of 0; or [`FitMethod::PaperAverage`] with
     /// [`P0Mode::FitJointly`] (Eq. 20 needs P0 before it can divide).
     pub fn validate(&self) -> Result<()> {
@@ -136,6 +166,12 @@ impl CalibrationConfig {
             ));
         }
         non_negative("trim_floor_db", self.trim_floor_db)?;
+        if let Some(k) = self.anchor_k
+            && !(k.is_finite() && k >= 1.0)
+        {
+            return Err(invalid("anchor_k", k, "must be finite and ≥ 1; use None to disable the anchor test"));
+        }
+        non_negative("anchor_floor_db", self.anchor_floor_db)?;
         positive("gamma_min", self.gamma_min)?;
         if !(self.gamma_max.is_finite() && self.gamma_max > self.gamma_min) {
             return Err(invalid("gamma_max", self.gamma_max, "must be finite and greater than gamma_min"));
@@ -171,7 +207,9 @@ mod tests {
     #[test]
     fn each_bad_field_is_named() {
         let base = CalibrationConfig::default();
-        let cases: [(CalibrationConfig, &str); 10] = [
+        let cases: [(CalibrationConfig, &str); 12] = [
+            (CalibrationConfig { anchor_k: Some(0.9), ..base }, "anchor_k"),
+            (CalibrationConfig { anchor_floor_db: -1.0, ..base }, "anchor_floor_db"),
             (CalibrationConfig { min_distance_m: f64::NAN, ..base }, "min_distance_m"),
             (CalibrationConfig { min_distance_m: -1.0, ..base }, "min_distance_m"),
             (CalibrationConfig { min_log_spread: -0.1, ..base }, "min_log_spread"),

@@ -1,5 +1,6 @@
-//! The estimator for one receiving RSU: a robust start, MAD trimming, the final
-//! fit (Eq. 20–21 or least squares), and its standard errors.
+//! The estimator for one receiving RSU: the anchor consistency test (forged beacons),
+//! a robust start, MAD trimming, the final fit (Eq. 20–21 or least squares), and its
+//! standard errors.
 //!
 //! # Model
 //! Beacon k of the receiver comes from anchor l(k) at the known distance d (Eq. 17),
@@ -16,6 +17,15 @@ use crate::stats::{median, weighted_median};
 /// The scale factor turning a median absolute deviation into a consistent estimate of a
 /// Gaussian standard deviation, 1/Φ⁻¹(3/4).
 const MAD_TO_SIGMA: f64 = 1.482_602_218_505_602;
+
+/// The asymptotic standard deviation of the median of n iid N(0, s²) values is
+/// $\sqrt{\pi/2}\,s/\sqrt n$; this is $\sqrt{\pi/2}$.
+const MEDIAN_SD_FACTOR: f64 = 1.253_314_137_315_500_3;
+
+/// An anchor needs this many beacons to be tested (and to contribute to the
+/// within-anchor scale): the median and MAD of fewer are too coarse to call a block
+/// offset.
+pub(crate) const ANCHOR_TEST_MIN_BEACONS: usize = 5;
 
 /// Two anchor regressors closer than this (in dB per unit γ, i.e. 10·log10 units) are
 /// the same distance for the "at least two distinct distances" condition.
@@ -111,6 +121,9 @@ pub(crate) struct Outcome {
     /// The link-clustered standard error of γ̂ (see the crate docs); `None` with too
     /// few anchors.
     pub link_std_error: Option<f64>,
+    /// The anchors rejected by the anchor consistency test (all their beacons have
+    /// `keep == false`).
+    pub rejected: Vec<RsuId>,
 }
 
 /// Whether the kept samples satisfy the joint-fit condition: at least two distinct
@@ -223,10 +236,91 @@ fn trim_mask(line: &Line, samples: &[Sample], k: f64, floor_db: f64) -> Vec<bool
     r.iter().map(|ri| (ri - med).abs() <= k * scale).collect()
 }
 
-/// Fits one RSU's samples (sorted by sender, then RSSI) with `kind`. `None` when the
-/// model is not determined (no samples; a joint fit whose distances do not vary
-/// enough, before or after trimming).
+/// Fits one RSU's samples (sorted by sender, then RSSI) with `kind`: the anchor
+/// consistency test first (when enabled), then [`fit_beacons`] on the anchors it keeps.
+/// `None` when the model is not determined (no samples; a joint fit whose distances do
+/// not vary enough, before or after trimming).
 pub(crate) fn fit(kind: Kind, samples: &[Sample], config: &CalibrationConfig) -> Option<Outcome> {
+    let rejected = match config.anchor_k {
+        Some(k) if samples.len() >= config.trim_min_beacons => {
+            reject_anchors(kind, samples, k, config.trim_floor_db, config.anchor_floor_db)
+        }
+        _ => Vec::new(),
+    };
+    if rejected.is_empty() {
+        // Nothing rejected: exactly the beacon-level fit of all samples, so answers on
+        // data without a block outlier are bit-identical to the fit without the test.
+        return fit_beacons(kind, samples, config);
+    }
+    let sub: Vec<Sample> = samples.iter().filter(|s| !rejected.contains(&s.sender)).copied().collect();
+    let mut o = fit_beacons(kind, &sub, config)?;
+    // Map the mask of the kept anchors' samples back onto all samples (the order is
+    // preserved by the filter).
+    let mut sub_keep = o.keep.iter();
+    o.keep = samples.iter().map(|s| !rejected.contains(&s.sender) && sub_keep.next().copied().unwrap_or(false)).collect();
+    o.rejected = rejected;
+    Some(o)
+}
+
+/// The anchor consistency test: the anchors whose beacons are off **as a block** from
+/// the line the other anchors agree on (forged beacons sent as one RSU, a wrong anchor
+/// position or power). Empty when the test does not apply: fewer than 3 tested anchors
+/// (4 for a joint fit, whose Theil–Sen start breaks down at 29 %), or a rejection that
+/// would leave no majority of the anchors (then the data disagree with the model
+/// everywhere, and rejecting half of it would be a guess).
+///
+/// Why a block test: a beacon-level trim cannot reject a whole forged anchor, because
+/// forged beacons of one sender are a quarter of a 4-anchor receiver's beacons and pull
+/// both its start line and its MAD scale. At the anchor level the same forgery is one
+/// outlier among 4 points, against a within-anchor scale it does not inflate.
+fn reject_anchors(kind: Kind, samples: &[Sample], k: f64, floor_db: f64, tau_db: f64) -> Vec<RsuId> {
+    let all = vec![true; samples.len()];
+    let groups: Vec<Vec<&Sample>> =
+        by_anchor(samples, &all).into_iter().filter(|g| g.len() >= ANCHOR_TEST_MIN_BEACONS).collect();
+    let needed = if kind == Kind::Joint { 4 } else { 3 };
+    if groups.len() < needed {
+        return Vec::new();
+    }
+    // The anchor-level start: LAD through the origin over the anchors' median y (the
+    // x-weighted median of their ratios), or Theil–Sen over their median RSSI.
+    let start = match kind {
+        Kind::Origin | Kind::Paper => {
+            let pairs: Vec<(f64, f64)> = groups
+                .iter()
+                .filter_map(|g| median(&g.iter().map(|s| s.y()).collect::<Vec<_>>()).map(|m| (m / g[0].x, g[0].x)))
+                .collect();
+            weighted_median(&pairs).map(|gamma| Line { gamma, p0: None })
+        }
+        Kind::Joint => {
+            let tested: Vec<Sample> = groups.iter().flatten().map(|s| **s).collect();
+            robust_start(Kind::Joint, &tested)
+        }
+    };
+    let Some(start) = start else {
+        return Vec::new();
+    };
+    // Offsets, and the within-anchor scale: deviations from each anchor's own median,
+    // which a block offset does not inflate.
+    let mut deviations = Vec::new();
+    let mut offsets = Vec::with_capacity(groups.len());
+    for g in &groups {
+        let r: Vec<f64> = g.iter().map(|s| start.residual(s)).collect();
+        let Some(m) = median(&r) else { continue };
+        deviations.extend(r.iter().map(|ri| (ri - m).abs()));
+        offsets.push((g[0].sender, m, g.len()));
+    }
+    let s = (MAD_TO_SIGMA * median(&deviations).unwrap_or(0.0)).max(floor_db);
+    let rejected: Vec<RsuId> = offsets
+        .iter()
+        .filter(|(_, o, n)| o.abs() > k * ((MEDIAN_SD_FACTOR * s).powi(2) / *n as f64 + tau_db * tau_db).sqrt())
+        .map(|(id, _, _)| *id)
+        .collect();
+    if 2 * rejected.len() >= groups.len() { Vec::new() } else { rejected }
+}
+
+/// The beacon-level fit of one RSU's samples: MAD trimming from a robust start (when
+/// enabled and there are enough beacons), then the final fit of `kind`.
+fn fit_beacons(kind: Kind, samples: &[Sample], config: &CalibrationConfig) -> Option<Outcome> {
     if samples.is_empty() {
         return None;
     }
@@ -321,6 +415,7 @@ fn finish(kind: Kind, line: Line, samples: &[Sample], keep: Vec<bool>) -> Outcom
         se_per_sigma,
         p0_se_per_sigma,
         link_std_error,
+        rejected: Vec::new(),
     }
 }
 
@@ -404,5 +499,108 @@ mod tests {
         let all = [true, true];
         assert!(spread_ok(&s, &all, 0.5 - 1e-12));
         assert!(!spread_ok(&s, &all, 0.5 + 1e-12));
+    }
+
+    /// Beacons of anchors at `distances` (m) with γ, P0 = −40 dBm, iid N(0, σ²)
+    /// shadowing from a seeded ChaCha8 stream, `n` per anchor; anchor `forged` (an
+    /// index) has every RSSI shifted by `shift_db`.
+    fn world(distances: &[f64], gamma: f64, sigma: f64, n: usize, forged: Option<(usize, f64)>, seed: u64) -> Vec<Sample> {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, sigma).unwrap();
+        let mut v = Vec::new();
+        for (l, &d) in distances.iter().enumerate() {
+            let shift = forged.filter(|f| f.0 == l).map_or(0.0, |f| f.1);
+            for _ in 0..n {
+                let e = if sigma > 0.0 { noise.sample(&mut rng) } else { 0.0 };
+                v.push(sample(l as u32 + 1, d, -40.0 - 10.0 * gamma * d.log10() + e + shift));
+            }
+        }
+        sorted(v)
+    }
+
+    #[test]
+    fn a_fully_forged_anchor_is_rejected_where_beacon_trimming_alone_is_pulled() {
+        // The neighbours of an RSU in the paper's road layout, γ = 2.7, σ = 2 dB, 60
+        // beacons per anchor; every beacon of the 60 m anchor is forged +10 dB.
+        let d = [16.0, 60.0, 62.0, 120.0];
+        let samples = world(&d, 2.7, 2.0, 60, Some((1, 10.0)), 7);
+        let with_test = fit(Kind::Origin, &samples, &CalibrationConfig::default()).unwrap();
+        assert_eq!(with_test.rejected, vec![RsuId(2)]);
+        assert!(samples.iter().zip(&with_test.keep).all(|(s, k)| s.sender != RsuId(2) || !k));
+        // The standard error of the 3 clean anchors' fit: σ/(10·√(n Σ log10² d)) ≈ 0.009.
+        let se = 2.0 / (10.0 * (60.0 * [16.0_f64, 62.0, 120.0].iter().map(|x| x.log10().powi(2)).sum::<f64>()).sqrt());
+        assert!((with_test.gamma - 2.7).abs() < 4.0 * se, "γ̂ = {} (se {se})", with_test.gamma);
+        // The same data through the beacon-level trimming alone (today's fit before the
+        // test existed): the forged block pulls it far outside that tolerance. This is
+        // the check that the assertion above can fail.
+        let without = CalibrationConfig { anchor_k: None, ..CalibrationConfig::default() };
+        let old = fit(Kind::Origin, &samples, &without).unwrap();
+        assert!((old.gamma - 2.7).abs() > 8.0 * se, "γ̂ without the anchor test = {}", old.gamma);
+        assert!(old.rejected.is_empty());
+    }
+
+    #[test]
+    fn clean_data_give_bit_identical_answers_with_and_without_the_anchor_test() {
+        let d = [16.0, 60.0, 62.0, 120.0];
+        let without = CalibrationConfig { anchor_k: None, ..CalibrationConfig::default() };
+        for seed in 0..20 {
+            let samples = world(&d, 3.1, 2.0, 30, None, seed);
+            let a = fit(Kind::Origin, &samples, &CalibrationConfig::default()).unwrap();
+            let b = fit(Kind::Origin, &samples, &without).unwrap();
+            assert!(a.rejected.is_empty(), "seed {seed}: {:?}", a.rejected);
+            assert_eq!(a.gamma.to_bits(), b.gamma.to_bits());
+        }
+    }
+
+    #[test]
+    fn two_anchors_cannot_outvote_each_other_and_half_is_never_rejected() {
+        // With 2 anchors nobody can tell which one is forged: no rejection.
+        let samples = world(&[20.0, 80.0], 2.7, 0.0, 10, Some((0, 15.0)), 1);
+        assert!(fit(Kind::Origin, &samples, &CalibrationConfig::default()).unwrap().rejected.is_empty());
+        // 4 anchors, 2 of them off in opposite directions: the start sits between them,
+        // and rejecting half the anchors is refused.
+        let mut samples = world(&[20.0, 40.0, 80.0, 160.0], 2.7, 0.0, 10, Some((0, 15.0)), 1);
+        for s in samples.iter_mut().filter(|s| s.sender == RsuId(4)) {
+            s.rssi -= 15.0;
+        }
+        let o = fit(Kind::Origin, &samples, &CalibrationConfig::default()).unwrap();
+        assert!(o.rejected.len() < 2, "{:?}", o.rejected);
+    }
+
+    #[test]
+    fn the_joint_fit_rejects_a_forged_anchor_among_five() {
+        let d = [16.0, 40.0, 60.0, 120.0, 200.0];
+        let samples = world(&d, 2.7, 0.0, 10, Some((2, -12.0)), 1);
+        let o = fit(Kind::Joint, &samples, &CalibrationConfig::default()).unwrap();
+        assert_eq!(o.rejected, vec![RsuId(3)]);
+        assert_relative_eq!(o.gamma, 2.7, epsilon = 1e-9);
+        assert_relative_eq!(o.p0.unwrap(), -40.0, epsilon = 1e-9);
+    }
+
+    proptest::proptest! {
+        /// Noise-free beacons, 3–6 anchors, one forged by |shift| ≥ 8 dB (above the
+        /// largest threshold 3.5·√(1.2533²/5 + 2²) = 7.3 dB with the 1 dB floor): the
+        /// forged anchor and only it is rejected, and γ̂ is exact.
+        #[test]
+        fn one_forged_anchor_out_of_three_or_more_is_rejected_exactly(
+            distances in proptest::collection::btree_set(6u32..300, 3..=6),
+            gamma in 1.6f64..5.0,
+            forged in 0usize..6,
+            shift in 8.0f64..30.0,
+            sign in proptest::bool::ANY,
+            n in 5usize..20,
+        ) {
+            let d: Vec<f64> = distances.into_iter().map(f64::from).collect();
+            let forged = forged % d.len();
+            let shift = if sign { shift } else { -shift };
+            let samples = world(&d, gamma, 0.0, n, Some((forged, shift)), 0);
+            let o = fit(Kind::Origin, &samples, &CalibrationConfig::default()).unwrap();
+            proptest::prop_assert_eq!(o.rejected, vec![RsuId(forged as u32 + 1)]);
+            proptest::prop_assert!((o.gamma - gamma).abs() < 1e-9);
+            let clean = world(&d, gamma, 0.0, n, None, 0);
+            proptest::prop_assert!(fit(Kind::Origin, &clean, &CalibrationConfig::default()).unwrap().rejected.is_empty());
+        }
     }
 }
