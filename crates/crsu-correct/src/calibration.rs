@@ -6,7 +6,7 @@ use std::fmt;
 
 use cv2x_rss_model::{Beacon, Deployment, EstimateFlags, LogDistance, RsuId};
 
-use crate::config::CalibrationConfig;
+use crate::config::{CalibrationConfig, ReceiverGain};
 use crate::error::{Error, Result};
 use crate::fit::{self, Kind, Outcome, Sample};
 
@@ -34,6 +34,12 @@ bitflags::bitflags! {
         /// (forged beacons, a wrong anchor position or power): see
         /// [`AnchorUse::rejected`] and [`CalibrationConfig::anchor_k`].
         const ANCHOR_REJECTED = 1 << 5;
+        /// The receiver gain G was fitted ([`ReceiverGain::Fit`](crate::ReceiverGain::Fit)):
+        /// [`RsuCalibration::receiver_gain_db`].
+        const RECEIVER_GAIN_FITTED = 1 << 6;
+        /// A receiver-gain fit was requested but the anchor distances did not vary enough
+        /// to separate G from γ (before or after trimming): fitted with G = 0.
+        const RECEIVER_GAIN_FALLBACK = 1 << 7;
     }
 }
 
@@ -97,6 +103,12 @@ pub struct RsuCalibration {
     pub p0_dbm: f64,
     /// The standard error of a fitted P0 (dBm); `None` when P0 was given.
     pub p0_std_error: Option<f64>,
+    /// The fitted receiver gain $G_i$ (dB) of this RSU (issue 12), relative to the
+    /// senders' given P0: every beacon it received read $G_i$ above the model. `None`
+    /// unless flagged [`CalibrationFlags::RECEIVER_GAIN_FITTED`].
+    pub receiver_gain_db: Option<f64>,
+    /// The standard error of [`RsuCalibration::receiver_gain_db`] (dB, iid shadowing).
+    pub receiver_gain_std_error: Option<f64>,
     /// The anchors with usable beacons, by id.
     pub anchors: Vec<AnchorUse>,
     /// Beacons used in the final fit.
@@ -176,6 +188,12 @@ impl Calibration {
     /// The exponent to use for RSU `id` (γ̂ᵢ or its nominal fallback).
     pub fn gamma(&self, id: RsuId) -> Option<f64> {
         self.get(id).map(|e| e.gamma)
+    }
+
+    /// The fitted receiver gain of RSU `id` (dB; [`ReceiverGain::Fit`]), `None` when
+    /// it was not fitted (not requested, not identifiable, or no such RSU).
+    pub fn receiver_gain_db(&self, id: RsuId) -> Option<f64> {
+        self.get(id).and_then(|e| e.receiver_gain_db)
     }
 
     /// The RSUs that fell back to the nominal γ.
@@ -418,6 +436,8 @@ impl Calibrator {
             residual_sigma_db: None,
             p0_dbm: own.p0_dbm(),
             p0_std_error: None,
+            receiver_gain_db: None,
+            receiver_gain_std_error: None,
             anchors: anchor_uses(acc, None, &[]),
             beacons_used: 0,
             beacons_trimmed: 0,
@@ -431,13 +451,31 @@ impl Calibrator {
         }
         let mut flags = CalibrationFlags::empty();
         let requested = Kind::requested(config);
-        let outcome = match fit::fit(requested, samples, config) {
-            Some(o) => Some(o),
-            None if requested == Kind::Joint => {
-                flags |= CalibrationFlags::P0_FIT_FALLBACK;
-                fit::fit(Kind::Origin, samples, config)
+        let mut gain_fitted = false;
+        let outcome = if config.receiver_gain == ReceiverGain::Fit {
+            // With y = P0(sender) − P the gain model is y = γx − G: the joint fit of
+            // P' = P − P0(sender) = G − γx, whose intercept is G. P0 is constant within
+            // a sender, so the (sender, RSSI) order of the samples is preserved.
+            let shifted: Vec<Sample> = samples.iter().map(|s| Sample { rssi: s.rssi - s.p0, p0: 0.0, ..*s }).collect();
+            match fit::fit(Kind::Joint, &shifted, config) {
+                Some(o) => {
+                    gain_fitted = true;
+                    Some(o)
+                }
+                None => {
+                    flags |= CalibrationFlags::RECEIVER_GAIN_FALLBACK;
+                    fit::fit(Kind::Origin, samples, config)
+                }
             }
-            None => None,
+        } else {
+            match fit::fit(requested, samples, config) {
+                Some(o) => Some(o),
+                None if requested == Kind::Joint => {
+                    flags |= CalibrationFlags::P0_FIT_FALLBACK;
+                    fit::fit(Kind::Origin, samples, config)
+                }
+                None => None,
+            }
         };
         let Some(o) = outcome else {
             return fallback();
@@ -449,7 +487,9 @@ impl Calibrator {
             return fallback();
         }
         let Outcome { kind, gamma, p0, residual_sigma, se_per_sigma, p0_se_per_sigma, link_std_error, .. } = o;
-        if kind == Kind::Joint {
+        if gain_fitted {
+            flags |= CalibrationFlags::RECEIVER_GAIN_FITTED;
+        } else if kind == Kind::Joint {
             flags |= CalibrationFlags::P0_FITTED;
         }
         if !o.rejected.is_empty() {
@@ -463,7 +503,13 @@ impl Calibrator {
         if clamped.to_bits() != gamma.to_bits() {
             flags |= CalibrationFlags::CLAMPED;
         }
-        let p0_dbm = p0.unwrap_or_else(|| given_p0(samples, &o.keep));
+        // A fitted intercept is P0 for a joint fit and G for a gain fit (whose P0 is the
+        // senders' given one).
+        let (p0_dbm, p0_std_error, receiver_gain_db, receiver_gain_std_error) = if gain_fitted {
+            (given_p0(samples, &o.keep), None, p0, p0_se_per_sigma.map(|f| f * sigma))
+        } else {
+            (p0.unwrap_or_else(|| given_p0(samples, &o.keep)), p0_se_per_sigma.map(|f| f * sigma), None, None)
+        };
         RsuCalibration {
             rsu,
             gamma: clamped,
@@ -472,7 +518,9 @@ impl Calibrator {
             link_std_error,
             residual_sigma_db: residual_sigma,
             p0_dbm,
-            p0_std_error: p0_se_per_sigma.map(|f| f * sigma),
+            p0_std_error,
+            receiver_gain_db,
+            receiver_gain_std_error,
             anchors,
             beacons_used: used,
             beacons_trimmed: samples.len() - used,

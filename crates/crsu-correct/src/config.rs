@@ -49,6 +49,25 @@ pub enum P0Mode {
     FitJointly,
 }
 
+/// Whether each receiving RSU's gain G is fitted (issue 12): the beacon model
+/// $P_k = P_0(\text{sender}) + G(\text{receiver}) - 10\gamma\log_{10}(d/d_0) + m_k$.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReceiverGain {
+    /// G = 0: the receivers are calibrated (the default, the paper's model).
+    #[default]
+    Zero,
+    /// Fit $G_i$ per receiving RSU together with $\gamma_i$, the senders' P0 given
+    /// (each beacon's from its sender's model), when the receiver's anchor distances
+    /// vary enough — the same condition as [`P0Mode::FitJointly`]
+    /// ([`CalibrationConfig::min_log_spread`]), because with $y = P_0 - P$ the model is
+    /// the line $y = \gamma x - G_i$ and its intercept is what the spread separates from
+    /// the slope. Otherwise the RSU is fitted with G = 0 and flagged
+    /// [`RECEIVER_GAIN_FALLBACK`](crate::CalibrationFlags::RECEIVER_GAIN_FALLBACK). See
+    /// the crate docs ("Receiver gain") for when G is identifiable.
+    Fit,
+}
+
 /// The settings of [`Calibrator`](crate::Calibrator). `Default` gives the documented
 /// defaults; [`CalibrationConfig::validate`] checks a hand-built one.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -57,6 +76,10 @@ pub struct CalibrationConfig {
     pub method: FitMethod,
     /// Known or fitted P0 (default [`P0Mode::Given`]).
     pub p0: P0Mode,
+    /// Whether each receiver's gain G is fitted (default [`ReceiverGain::Zero`]); needs
+    /// [`FitMethod::LeastSquares`] and [`P0Mode::Given`].
+    #[serde(default)]
+    pub receiver_gain: ReceiverGain,
     /// Beacons from anchors closer than this (m) are skipped (default 5 m). Near
     /// d0 the regressor $\log_{10}(d/d_0)$ tends to 0, Eq. 20 divides by it, and the
     /// far-field model of Eq. 1 does not hold; coincident RSUs (d = 0) land here.
@@ -118,6 +141,7 @@ impl Default for CalibrationConfig {
         CalibrationConfig {
             method: FitMethod::LeastSquares,
             p0: P0Mode::Given,
+            receiver_gain: ReceiverGain::Zero,
             min_distance_m: 5.0,
             min_log_spread: 0.1,
             trim_k: Some(3.5),
@@ -186,6 +210,16 @@ impl CalibrationConfig {
             )
             .into());
         }
+        if self.receiver_gain == ReceiverGain::Fit && (self.method, self.p0) != (FitMethod::LeastSquares, P0Mode::Given)
+        {
+            return Err(cv2x_rss_model::Error::invalid_text(
+                "receiver_gain",
+                "fit",
+                "the receiver gain is the intercept of a least-squares fit with the senders' P0 given; a jointly \
+                 fitted P0 would absorb it (P0 + G is one intercept), and Eq. 20-21 have no intercept",
+            )
+            .into());
+        }
         Ok(())
     }
 }
@@ -207,7 +241,9 @@ mod tests {
     #[test]
     fn each_bad_field_is_named() {
         let base = CalibrationConfig::default();
-        let cases: [(CalibrationConfig, &str); 12] = [
+        let cases: [(CalibrationConfig, &str); 14] = [
+            (CalibrationConfig { receiver_gain: ReceiverGain::Fit, p0: P0Mode::FitJointly, ..base }, "receiver_gain"),
+            (CalibrationConfig { receiver_gain: ReceiverGain::Fit, method: FitMethod::PaperAverage, ..base }, "receiver_gain"),
             (CalibrationConfig { anchor_k: Some(0.9), ..base }, "anchor_k"),
             (CalibrationConfig { anchor_floor_db: -1.0, ..base }, "anchor_floor_db"),
             (CalibrationConfig { min_distance_m: f64::NAN, ..base }, "min_distance_m"),

@@ -7,7 +7,8 @@
 //! positioning stage then uses for the readings of RSU i instead of one nominal γ.
 //!
 //! # Brief overview
-//! - [`Calibrator`] (settings: [`CalibrationConfig`], [`FitMethod`], [`P0Mode`]) turns a
+//! - [`Calibrator`] (settings: [`CalibrationConfig`], [`FitMethod`], [`P0Mode`],
+//!   [`ReceiverGain`]) turns a
 //!   [`Deployment`](cv2x_rss_model::Deployment) and its [`Beacon`](cv2x_rss_model::Beacon)s into
 //!   a [`Calibration`]; [`calibrate`] does it with the defaults.
 //! - [`Calibration`] holds one [`RsuCalibration`] per RSU (γ̂ᵢ, its standard errors,
@@ -106,6 +107,44 @@
 //! [`CalibrationFlags::P0_FIT_FALLBACK`]. [`Calibration::apply`] sets the fitted P0
 //! together with γ̂ (they were estimated together).
 //!
+//! # Receiver gain (issue 12): when it is identifiable
+//! Real receivers differ in gain (about 27 dB across the POWDER testbed's). The beacon
+//! model with a gain $G_i$ per receiving RSU i and a power $P_l$ per sender l is
+//! $$P_{il,k} = P_l + G_i - 10\gamma_i\log_{10}(d_{il}/d_0) + m_k .$$
+//! [`ReceiverGain::Fit`] (opt-in; default [`ReceiverGain::Zero`]) fits $(\gamma_i, G_i)$
+//! per receiver by least squares of $y = P_l - P = \gamma_i x - G_i$, the senders'
+//! $P_l$ given by the deployment (their models' P0), with the trimming and anchor test
+//! above. Results: [`RsuCalibration::receiver_gain_db`] and its standard error
+//! $\sigma\sqrt{1/K + \bar x^2/\sum (x - \bar x)^2}$, flag
+//! [`CalibrationFlags::RECEIVER_GAIN_FITTED`].
+//!
+//! What the beacon graph identifies:
+//! - **per receiver, the slope against the intercept**: $G_i$ and $\gamma_i$ are separable
+//!   only when receiver i's anchors lie at different distances — the spread condition
+//!   of [`P0Mode::FitJointly`] (at least two distinct distances and a sd of
+//!   $\log_{10}(d/d_0)$ of at least [`CalibrationConfig::min_log_spread`]). An RSU whose
+//!   anchors are equidistant measures only $\gamma_i x - G_i$ at one x: it is fitted with
+//!   G = 0 and flagged [`CalibrationFlags::RECEIVER_GAIN_FALLBACK`]. A receiver with no
+//!   beacons (an RSU that only sends) has no gain estimate at all.
+//! - **the gauge**: a beacon sees only the sum $P_l + G_i$. Adding c to every $G_i$ and
+//!   subtracting c from every $P_l$ leaves every beacon unchanged (one such freedom per
+//!   connected component of the bipartite sender→receiver graph). Fixing the senders'
+//!   P0 fixes the gauge, so the gains are absolute *relative to the given P0*: a common
+//!   error δ of the given powers moves every $\hat G_i$ by −δ and leaves the
+//!   differences $\hat G_i - \hat G_l$ and the exponents unchanged (a property test
+//!   checks it). Per-sender errors of the given P0 go into the receivers' gains as a
+//!   beacon-weighted average over their anchors.
+//! - **what localization needs**: a vehicle's reading at RSU i carries $G_i$ plus the
+//!   vehicle's own transmit offset, which is common to all its readings and which the
+//!   trackers estimate. So only the differences $G_i - G_l$ matter for a fix, and those
+//!   are what the beacons identify whatever the gauge.
+//!
+//! [`Calibration::apply`] does not change a model for a fitted gain: where a gain
+//! enters (the RSU's received readings, not its transmissions) is the caller's
+//! decision; [`Calibration::receiver_gain_db`] gives it per RSU. The gain fit needs
+//! [`FitMethod::LeastSquares`] and [`P0Mode::Given`]: a jointly fitted P0 is the same
+//! intercept ($P_0 + G_i$), and Eq. 20–21 have no intercept.
+//!
 //! # Robustness rules (the paper's method has none; users' data needs them)
 //! In the order they are applied to each beacon:
 //! 1. a beacon naming an RSU missing from the deployment is **counted and skipped**
@@ -116,7 +155,10 @@
 //! 4. an anchor closer than [`CalibrationConfig::min_distance_m`] (default 5 m), or at
 //!    most d0, is skipped: x → 0 there (Eq. 20 divides by it) and the far-field model
 //!    does not hold; coincident RSUs (d = 0) land here, never in a division;
-//! 5. outliers are trimmed per RSU that has at least
+//! 5. **an anchor off as a block is rejected** (forged beacons, see the next section)
+//!    with all its beacons, flagged [`CalibrationFlags::ANCHOR_REJECTED`] and
+//!    [`AnchorUse::rejected`]; its beacons count as trimmed;
+//! 6. outliers are trimmed per RSU that has at least
 //!    [`CalibrationConfig::trim_min_beacons`] (10) usable beacons: from a robust line
 //!    (least absolute deviations through the origin — the x-weighted median of
 //!    $y_k/x_k$ — or, for a joint fit, Theil–Sen through the anchors' median RSSI), a
@@ -127,13 +169,65 @@
 //!    reweighted least squares): the robust start has a 50 % breakdown point, so
 //!    outliers cannot mask each other, and, unlike "fit, trim, refit" iterated, it
 //!    cannot cycle. With trimming off (`trim_k: None`) it is plain least squares;
-//! 6. a γ̂ outside `[gamma_min, gamma_max]` = [1.5, 8] is clamped, flagged
+//! 7. a γ̂ outside `[gamma_min, gamma_max]` = [1.5, 8] is clamped, flagged
 //!    [`CalibrationFlags::CLAMPED`], the raw value kept in
 //!    [`RsuCalibration::unclamped_gamma`];
-//! 7. an RSU with no usable anchor (or fewer than `min_beacons`/`min_anchors`) keeps
+//! 8. an RSU with no usable anchor (or fewer than `min_beacons`/`min_anchors`) keeps
 //!    its deployment γ, flagged [`CalibrationFlags::NOMINAL_GAMMA`] — the pipeline maps
 //!    this to [`EstimateFlags::NOMINAL_GAMMA`](cv2x_rss_model::EstimateFlags::NOMINAL_GAMMA)
 //!    with [`Calibration::estimate_flags`].
+//!
+//! # Forged beacons: the anchor consistency test, and what it tolerates
+//! A forger who sends beacons *as* RSU l with a shifted RSSI (issue 15) hits every
+//! receiver that hears l. Within one receiver, the forged beacons are all of one
+//! anchor: a **block** of up to 1/L of its beacons with a common offset. The
+//! beacon-level MAD trim of rule 6 does not see a block: it is a quarter of the data of
+//! a 4-anchor receiver, so it pulls both the robust start and the MAD scale, and a
+//! +10 dB forgery of all of l's beacons moved γ̂ by 0.13 (5 %) in the simulator. Rule 5
+//! tests anchors, not beacons ([`CalibrationConfig::anchor_k`]):
+//! - the anchor-level start is the least-absolute-deviation line over the anchors'
+//!   **median** y (the $x_l$-weighted median of the ratios $\tilde y_l/x_l$), or
+//!   Theil–Sen through the anchors' median RSSI for a joint fit;
+//! - anchor l's offset $o_l$ is the median residual of its beacons from that line, its
+//!   noise the within-anchor robust scale $s$ (1.4826·MAD of the residuals about each
+//!   anchor's own median — a block offset does not inflate it — floored at
+//!   `trim_floor_db`): $\mathrm{sd}(o_l) \approx 1.2533\,s/\sqrt{n_l}$;
+//! - l is rejected when $|o_l| > k\sqrt{(1.2533\,s)^2/n_l + \tau^2}$, k = 3.5, τ =
+//!   [`CalibrationConfig::anchor_floor_db`] = 2 dB, the block offset a genuine link may
+//!   carry (static shadowing). With many beacons the threshold is about kτ = 7 dB.
+//!
+//! Then rule 6 runs on the kept anchors. When no anchor is rejected the answer is
+//! bit-identical to the fit without the test (a unit test checks it), so clean data give
+//! the answers they gave before.
+//!
+//! **Breakdown.** Per receiver, with $L$ anchors of at least 5 beacons each:
+//! - **whole anchors**: fewer than half of the anchors' x-weight may be forged (the
+//!   weighted median's breakdown): 1 of 3 or 4 anchors, 2 of 5 (for a joint fit, the
+//!   29 % of Theil–Sen: 1 of 4, the test needs 4 anchors). A rejection that would leave
+//!   no majority is refused: then the data contradict the model, not one forger. With 2
+//!   anchors nothing can be told;
+//! - **within an anchor**: a forged fraction below ½ leaves the anchor's median short
+//!   of the threshold, the anchor is kept, and the beacon trim of rule 6 removes most
+//!   forged beacons (at +10 dB, γ̂'s error stays within 2× the fault-free error up to
+//!   30 %); above about ½ the median moves past the threshold and the anchor is
+//!   rejected;
+//! - **the shift**: an offset below about kτ ≈ 7 dB is *not* rejected. It is
+//!   tolerated, not detected: a fully forged anchor at +6 dB moves γ̂ by about 0.09.
+//!
+//! Measured in the simulator (`cargo run --release -p cv2x-integrity --example
+//! crsu_breakdown -- --runs 20`, environment (i), RSU 5's beacons forged by +10 dB,
+//! mean |γ̂ − γ| at its hearers; fault-free 0.005):
+//!
+//! | forged fraction | 0.3 | 0.5 | 0.7 | 0.9 | 1.0 |
+//! |---|---:|---:|---:|---:|---:|
+//! | beacon trim only (`anchor_k: None`) | 0.009 | 0.021 | 0.050 | 0.097 | 0.125 |
+//! | default (anchor test) | 0.009 | 0.017 | 0.006 | 0.006 | 0.006 |
+//!
+//! Why not a redescending M-estimator or least trimmed squares over the beacons: both
+//! weigh beacons, and a forged block of a quarter of them is within their breakdown only
+//! in count, not in leverage: the block is coherent, so it shifts the fit it is part of
+//! and keeps most of its weight. The anchor is the unit the forger controls, so the
+//! test is over anchors.
 //!
 //! # Standard errors
 //! [`RsuCalibration::std_error`] is the classical one: $\hat s$ times the method's
@@ -169,7 +263,7 @@ mod fit;
 mod stats;
 
 pub use calibration::{AnchorUse, BeaconCounts, Calibration, CalibrationFlags, Calibrator, RsuCalibration, calibrate};
-pub use config::{CalibrationConfig, FitMethod, P0Mode};
+pub use config::{CalibrationConfig, FitMethod, P0Mode, ReceiverGain};
 pub use error::{Error, Result};
 
 /// The README's example, compiled and run as a doctest.
