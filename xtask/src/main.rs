@@ -34,7 +34,7 @@ enum Task {
         /// Monte-Carlo runs per case (default: 100 for Table III, 20 for the sweeps).
         #[arg(long)]
         runs: Option<u32>,
-        /// Run only these experiments (table3, fig5, fig6, fig7, fig8-sigma, fig8-range, fig8-spacing, timing).
+        /// Run only these experiments (table3, fig5, fig6, fig7, fig8-sigma, fig8-range, fig8-spacing, timing, integrity).
         #[arg(long)]
         only: Vec<String>,
         /// Run the deterministic slice K of N of the Monte-Carlo runs (runs r with r % N == K).

@@ -52,7 +52,8 @@ pub struct Experiment {
 }
 
 /// Every experiment's name, in run order.
-pub const NAMES: [&str; 8] = ["table3", "fig5", "fig6", "fig7", "fig8-sigma", "fig8-range", "fig8-spacing", "timing"];
+pub const NAMES: [&str; 9] =
+    ["table3", "fig5", "fig6", "fig7", "fig8-sigma", "fig8-range", "fig8-spacing", "timing", "integrity"];
 
 /// The run-count and road-length settings of a reproduction.
 #[derive(Debug, Clone, Copy)]
@@ -113,7 +114,7 @@ fn environment(name: &str, road_m: f64) -> Result<Scenario> {
 type Builder = fn(Scale) -> Result<Experiment>;
 
 /// The builder of each experiment, in the order of [`NAMES`].
-const BUILDERS: [(&str, Builder); 8] = [
+const BUILDERS: [(&str, Builder); 9] = [
     ("table3", table3),
     ("fig5", fig5),
     ("fig6", fig6),
@@ -122,6 +123,7 @@ const BUILDERS: [(&str, Builder); 8] = [
     ("fig8-range", fig8_range),
     ("fig8-spacing", fig8_spacing),
     ("timing", timing),
+    ("integrity", integrity),
 ];
 
 /// Builds the experiments named in `only` (all if empty).
@@ -277,6 +279,21 @@ fn timing(_: Scale) -> Result<Experiment> {
         x_label: None,
         cases: Vec::new(),
         methods: table_methods(),
+        runs: 0,
+        bounds: false,
+        along_road: false,
+    })
+}
+
+/// The integrity table of issue 15: its own harness (`super::integrity`), so no cases
+/// or methods here.
+fn integrity(_: Scale) -> Result<Experiment> {
+    Ok(Experiment {
+        name: super::integrity::NAME,
+        title: "Issue 15: fault detection, exclusion and protection levels under faulty and spoofed RSUs",
+        x_label: None,
+        cases: Vec::new(),
+        methods: Vec::new(),
         runs: 0,
         bounds: false,
         along_road: false,

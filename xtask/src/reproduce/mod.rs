@@ -8,6 +8,7 @@
 pub mod accum;
 pub mod check;
 pub mod experiments;
+pub mod integrity;
 pub mod paper;
 pub mod report;
 pub mod runner;
@@ -86,6 +87,9 @@ pub fn reproduce(root: &Path, opts: &Options) -> Result<()> {
             std::fs::write(&p, text)?;
             written.push(p);
         }
+    }
+    if experiments.iter().any(|e| e.name == integrity::NAME) {
+        written.extend(integrity::write(&opts.out, opts.quick, opts.runs)?);
     }
     write_index(&opts.out, &experiments, &written, &describe(opts), started.elapsed().as_secs_f64())?;
     eprintln!("reproduction written to {} in {:.1} s", opts.out.display(), started.elapsed().as_secs_f64());

@@ -1,0 +1,566 @@
+//! The integrity table of issue 15 (`--only integrity`): fault-free traffic and the
+//! single-fault cases of the simulator's `[faults]` table, checked per fix
+//! ([`Integrity::check_from`]) and per RSU ([`RsuMonitor`]), written as
+//! `integrity.md` and `integrity.csv` (the CSV is compared by `--check`).
+//!
+//! Setup (stated in `docs/integrity.md` §5): environment (i) `elevated` on a 600 m
+//! road, 15 vehicles one every 2 s (30 s of traffic), Δt = 0.5 s, 25 km/h, N = 3 (the
+//! preset) and N = 5 nearest RSUs. The readings are resolved with **C-RSU's γ̂** — the
+//! default `calibrate` of the run's own beacons applied to the nominal deployment — not
+//! with the true exponents. The faulty RSU is the near-side RSU closest to x = 150 m,
+//! faulty from t = 0.
+//!
+//! Seeds: run r of every case uses simulation seed `SEED_BASE + r` (common random
+//! numbers: the cases differ by their fault only, so their differences are not seed
+//! noise). The CUSUM threshold of each N is set from the sample rate of a fault-free
+//! run with seed `SEED_BASE` (not one of the table's runs). Runs go through rayon and
+//! are summed in seed order, so the table does not depend on the thread count.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use rayon::prelude::*;
+
+use cv2x_integrity::{CusumConfig, FixStatus, Integrity, IntegrityConfig, RsuMonitor};
+use cv2x_loca::coarse::SdpEstimator;
+use cv2x_loca::correction::{CalibrationConfig, CalibrationFlags, Calibrator};
+use cv2x_rss_model::{Epoch, MacAddress, Position, RsuId};
+use cv2x_scenario::{BiasedRsu, DisplacedRsu, FaultConfig, ForgedBeacons, Scenario, Simulation, Spoofer, simulate};
+
+/// The experiment's name, as `--only` takes it.
+pub const NAME: &str = "integrity";
+
+/// The seed of the threshold run; table run r uses `SEED_BASE + r` (r = 1, 2, …).
+const SEED_BASE: u64 = 15_000;
+
+/// Runs per case: the issue's 100, or 4 in `--quick`.
+pub fn runs(quick: bool, runs: Option<u32>) -> u32 {
+    runs.unwrap_or(if quick { 4 } else { 100 })
+}
+
+/// Only fixes whose fault-free protection level is at most this (m) feed the monitor:
+/// a poorly conditioned fix (the road's ends, a mirror-image minimum) carries a
+/// nonlinear bias that repeats for every vehicle and would add up in the CUSUM like a
+/// fault (`docs/integrity.md` §3).
+const MONITOR_GATE_M: f64 = 40.0;
+
+/// The monitor's design false-alarm rate (per RSU-hour), ten times below the target of
+/// 1 per 100 RSU-hours.
+const DESIGN_ALARMS_PER_HOUR: f64 = 1e-3;
+
+/// The CUSUM's reference value k (in σ of the normalised residual).
+const CUSUM_DRIFT: f64 = 1.0;
+
+/// Normalised residuals are clipped to ±this before the CUSUM (one wild fix must not
+/// raise an alarm alone).
+const Z_CLIP: f64 = 4.0;
+
+/// One row of the table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Case {
+    Clean,
+    Displaced,
+    Biased,
+    Spoofed,
+    Forged,
+    /// The forged beacons through the fit without the anchor test (`anchor_k: None`,
+    /// C-RSU before issue 15): what the anchor test buys.
+    ForgedUnprotected,
+}
+
+impl Case {
+    const ALL: [Case; 6] =
+        [Case::Clean, Case::Displaced, Case::Biased, Case::Spoofed, Case::Forged, Case::ForgedUnprotected];
+
+    fn key(self) -> &'static str {
+        match self {
+            Case::Clean => "fault-free",
+            Case::Displaced => "displaced-20m",
+            Case::Biased => "biased-6dB",
+            Case::Spoofed => "spoofer-30m",
+            Case::Forged => "forged-beacons",
+            Case::ForgedUnprotected => "forged-beacons-no-anchor-test",
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Case::Clean => "fault-free",
+            Case::Displaced => "displaced 20 m",
+            Case::Biased => "biased +6 dB",
+            Case::Spoofed => "spoofer 30 m away",
+            Case::Forged => "forged beacons (all, +10 dB)",
+            Case::ForgedUnprotected => "forged beacons, no anchor test",
+        }
+    }
+
+    /// Whether the fault reaches the vehicles' readings (forged beacons reach C-RSU
+    /// only, and so the fixes only through γ̂).
+    fn on_readings(self) -> bool {
+        matches!(self, Case::Displaced | Case::Biased | Case::Spoofed)
+    }
+}
+
+/// What one run (or a sum of runs) measured.
+#[derive(Debug, Default, Clone)]
+struct Tally {
+    runs: usize,
+    fixes: usize,
+    fix_alarms: usize,
+    faulty_fixes: usize,
+    faulty_fix_alarms: usize,
+    excluded_right: usize,
+    sq_raw: f64,
+    sq_fde: f64,
+    sq_mon: f64,
+    pl_bounded: usize,
+    hmi: usize,
+    faulty_pl_bounded: usize,
+    faulty_hmi: usize,
+    detected_30s: usize,
+    delay_sum: f64,
+    wrong_alarms: usize,
+    first_right: usize,
+    rsu_hours: f64,
+    /// Sum over runs of the worst |γ̂ − γ| over the calibrated RSUs.
+    gamma_worst_sum: f64,
+    /// The forger's hearers (over runs), and how many of them rejected its beacons.
+    hearers: usize,
+    hearers_rejecting: usize,
+    /// Monitor samples (for the sample rate of the threshold run).
+    samples: usize,
+}
+
+impl Tally {
+    fn add(&mut self, o: &Tally) {
+        self.runs += o.runs;
+        self.fixes += o.fixes;
+        self.fix_alarms += o.fix_alarms;
+        self.faulty_fixes += o.faulty_fixes;
+        self.faulty_fix_alarms += o.faulty_fix_alarms;
+        self.excluded_right += o.excluded_right;
+        self.sq_raw += o.sq_raw;
+        self.sq_fde += o.sq_fde;
+        self.sq_mon += o.sq_mon;
+        self.pl_bounded += o.pl_bounded;
+        self.hmi += o.hmi;
+        self.faulty_pl_bounded += o.faulty_pl_bounded;
+        self.faulty_hmi += o.faulty_hmi;
+        self.detected_30s += o.detected_30s;
+        self.delay_sum += o.delay_sum;
+        self.wrong_alarms += o.wrong_alarms;
+        self.first_right += o.first_right;
+        self.rsu_hours += o.rsu_hours;
+        self.gamma_worst_sum += o.gamma_worst_sum;
+        self.hearers += o.hearers;
+        self.hearers_rejecting += o.hearers_rejecting;
+        self.samples += o.samples;
+    }
+}
+
+/// The faulty RSU: the near-side RSU closest to x = 150 m.
+fn faulty_rsu(base: &Scenario) -> Result<(RsuId, Position)> {
+    let rsus = base.road.rsus();
+    let r = rsus
+        .iter()
+        .min_by(|a, b| {
+            let da = (a.position.x - 150.0).abs() + a.position.y.abs();
+            let db = (b.position.x - 150.0).abs() + b.position.y.abs();
+            da.total_cmp(&db)
+        })
+        .context("the road has no RSU")?;
+    Ok((r.id, r.position))
+}
+
+fn base_scenario() -> Result<Scenario> {
+    Ok(Scenario::preset("elevated")?.with_road_length_m(600.0)?)
+}
+
+fn scenario(n: u32, case: Case, faulty: RsuId, at: Position) -> Result<Scenario> {
+    let mut s = base_scenario()?.with_vehicles(15)?.with_dt_s(0.5)?.with_hearing(Some(n), None)?;
+    // The scenario's fault tables name RSUs by their number.
+    let id: u32 = faulty.to_string().parse().context("the simulator's RSU ids are numbers")?;
+    s.faults = match case {
+        Case::Clean => FaultConfig::default(),
+        Case::Displaced => FaultConfig {
+            displaced: vec![DisplacedRsu { rsu: id, dx_m: 20.0, dy_m: 0.0, onset_s: 0.0 }],
+            ..Default::default()
+        },
+        Case::Biased => {
+            FaultConfig { biased: vec![BiasedRsu { rsu: id, bias_db: 6.0, onset_s: 0.0 }], ..Default::default() }
+        }
+        Case::Spoofed => FaultConfig {
+            spoofers: vec![Spoofer { rsu: id, x_m: at.x + 30.0, y_m: at.y, power_offset_db: 0.0, onset_s: 0.0 }],
+            ..Default::default()
+        },
+        Case::Forged | Case::ForgedUnprotected => FaultConfig {
+            forged_beacons: vec![ForgedBeacons { rsu: id, fraction: 1.0, shift_db: 10.0, onset_s: 0.0 }],
+            ..Default::default()
+        },
+    };
+    s.validate()?;
+    Ok(s)
+}
+
+/// One checked fix.
+struct Fix {
+    time_s: f64,
+    truth: Position,
+    epoch: Epoch,
+    raw: Position,
+    fde: Position,
+    status: FixStatus,
+    pl: f64,
+    rsus: Vec<RsuId>,
+    z: Vec<f64>,
+}
+
+fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
+    let rows = sim.truth_of(epoch.mac);
+    let k = rows.partition_point(|r| r.time_s < epoch.time_s - 1e-6);
+    rows.get(k).filter(|r| (r.time_s - epoch.time_s).abs() < 1e-6).map(|r| r.position)
+}
+
+/// One run of one case.
+fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig) -> Result<Tally> {
+    let (faulty, at) = faulty_rsu(&base_scenario()?)?;
+    let sim = simulate(&scenario(n, case, faulty, at)?, seed)?;
+    let mut t = Tally { runs: 1, ..Default::default() };
+
+    // C-RSU's γ̂ from the run's own beacons (forged ones included), as a deployment
+    // would calibrate itself.
+    let calibration = if case == Case::ForgedUnprotected {
+        let config = CalibrationConfig { anchor_k: None, ..CalibrationConfig::default() };
+        Calibrator::new(config)?.calibrate(&sim.nominal_deployment, &sim.beacons)
+    } else {
+        cv2x_loca::correction::calibrate(&sim.nominal_deployment, &sim.beacons)
+    };
+    let deployment = calibration.applied_to(&sim.nominal_deployment)?;
+    t.gamma_worst_sum = sim
+        .rsu_truth
+        .iter()
+        .filter_map(|tr| calibration.get(tr.rsu).filter(|e| !e.is_fallback()).map(|e| (e.gamma - tr.gamma).abs()))
+        .fold(0.0, f64::max);
+    if matches!(case, Case::Forged | Case::ForgedUnprotected) {
+        for e in &calibration.rsus {
+            if let Some(a) = e.anchors.iter().find(|a| a.rsu == faulty) {
+                t.hearers += 1;
+                t.hearers_rejecting +=
+                    usize::from(a.rejected && e.flags.contains(CalibrationFlags::ANCHOR_REJECTED));
+            }
+        }
+    }
+
+    let sdp = SdpEstimator::default();
+    let mut fixes: Vec<Fix> = Vec::new();
+    let mut last: Option<(MacAddress, Position)> = None;
+    for snap in &sim.snapshots {
+        let epoch = deployment.resolve(snap)?;
+        if epoch.observations.len() < 3 {
+            continue;
+        }
+        let Some(truth) = truth_at(&sim, &epoch) else { continue };
+        // Two starts for the ML fix: the vehicle's previous ML fix and the SDP fix.
+        let mut starts = Vec::with_capacity(2);
+        if let Some((mac, p)) = last
+            && mac == epoch.mac
+        {
+            starts.push(p);
+        }
+        if let Ok(f) = sdp.solve(&epoch) {
+            starts.push(f.position);
+        }
+        let Ok(check) = integrity.check_from(&epoch, &starts) else {
+            last = None;
+            continue;
+        };
+        last = Some((epoch.mac, check.full.position));
+        fixes.push(Fix {
+            time_s: epoch.time_s,
+            truth,
+            raw: check.full.position,
+            fde: check.position,
+            status: check.status,
+            pl: check.protection_level_m,
+            rsus: check.full.rsus.clone(),
+            z: if check.fault_free_pl_m <= MONITOR_GATE_M { check.full.normalized.clone() } else { Vec::new() },
+            epoch,
+        });
+    }
+
+    // The monitor sees every residual in time order, over all vehicles.
+    let mut samples: Vec<(f64, RsuId, f64)> = fixes
+        .iter()
+        .flat_map(|f| f.rsus.iter().zip(&f.z).map(move |(&r, &z)| (f.time_s, r, z.clamp(-Z_CLIP, Z_CLIP))))
+        .collect();
+    samples.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    t.samples = samples.len();
+    let mut monitor = RsuMonitor::new(cusum)?;
+    for &(time, r, z) in &samples {
+        monitor.observe(time, r, z)?;
+    }
+    let report = monitor.report();
+    // RSU-hours: each RSU from its first to its last sample.
+    let mut span: BTreeMap<RsuId, (f64, f64)> = BTreeMap::new();
+    for &(time, r, _) in &samples {
+        span.entry(r).or_insert((time, time)).1 = time;
+    }
+    t.rsu_hours = span.values().map(|(a, b)| (b - a) / 3600.0).sum();
+    let faulty_case = case.on_readings();
+    let first_heard = samples.iter().find(|s| s.1 == faulty).map(|s| s.0);
+    for h in &report {
+        if h.suspected() && (!faulty_case || h.rsu != faulty) {
+            t.wrong_alarms += 1;
+        }
+        if faulty_case
+            && h.rsu == faulty
+            && let (Some(a), Some(f)) = (h.alarm_s, first_heard)
+            && a - f <= 30.0
+        {
+            t.detected_30s += 1;
+            t.delay_sum += a - f;
+        }
+    }
+    // Monitor exclusion leaves out the first RSU to alarm only: a fault pulls the fixes
+    // and so the residuals of its neighbours, which alarm later.
+    let suspected = report.iter().filter_map(|h| h.alarm_s.map(|a| (h.rsu, a))).min_by(|a, b| a.1.total_cmp(&b.1));
+    if faulty_case && suspected.is_some_and(|s| s.0 == faulty) {
+        t.first_right += 1;
+    }
+    for f in &fixes {
+        let involves = faulty_case && f.rsus.contains(&faulty);
+        let err = nalgebra::distance(&f.fde, &f.truth);
+        t.fixes += 1;
+        t.sq_raw += nalgebra::distance(&f.raw, &f.truth).powi(2);
+        t.sq_fde += err * err;
+        let alarm = f.status != FixStatus::Nominal;
+        t.fix_alarms += usize::from(alarm);
+        let bounded = err <= f.pl;
+        t.pl_bounded += usize::from(bounded);
+        t.hmi += usize::from(!bounded && f.status != FixStatus::Alarm);
+        if involves {
+            t.faulty_fixes += 1;
+            t.faulty_fix_alarms += usize::from(alarm);
+            t.excluded_right += usize::from(f.status == FixStatus::Excluded(faulty));
+            t.faulty_pl_bounded += usize::from(bounded);
+            t.faulty_hmi += usize::from(!bounded && f.status != FixStatus::Alarm);
+        }
+        // Monitor exclusion: the RSU suspected before this fix is left out when three
+        // readings remain.
+        let mut pos = f.fde;
+        if let Some((r, a)) = suspected
+            && a < f.time_s
+            && f.rsus.contains(&r)
+        {
+            let mut e = f.epoch.clone();
+            e.observations.retain(|o| o.rsu != r);
+            if e.observations.len() >= 3
+                && let Ok(c) = integrity.check(&e, f.raw)
+            {
+                pos = c.position;
+            }
+        }
+        t.sq_mon += nalgebra::distance(&pos, &f.truth).powi(2);
+    }
+    Ok(t)
+}
+
+/// Sums runs `1..=runs` of a case (in seed order, whatever the thread count).
+fn sum_runs(case: Case, n: u32, runs: u32, integrity: &Integrity, cusum: CusumConfig) -> Result<Tally> {
+    let tallies: Vec<Tally> = (1..=u64::from(runs))
+        .into_par_iter()
+        .map(|r| run(case, n, SEED_BASE + r, integrity, cusum).with_context(|| format!("{} N={n} run {r}", case.key())))
+        .collect::<Result<_>>()?;
+    let mut t = Tally::default();
+    for x in &tallies {
+        t.add(x);
+    }
+    Ok(t)
+}
+
+/// One row of the table, as numbers.
+struct Row {
+    n: u32,
+    case: Case,
+    t: Tally,
+    clean_rmse: f64,
+    threshold: f64,
+}
+
+impl Row {
+    fn ratio(a: usize, b: usize) -> Option<f64> {
+        (b > 0).then(|| a as f64 / b as f64)
+    }
+    fn rmse(&self, sq: f64) -> f64 {
+        (sq / self.t.fixes.max(1) as f64).sqrt()
+    }
+    fn detected(&self) -> Option<f64> {
+        self.case.on_readings().then(|| self.t.detected_30s as f64 / self.t.runs.max(1) as f64)
+    }
+    fn first_right(&self) -> Option<f64> {
+        self.case.on_readings().then(|| self.t.first_right as f64 / self.t.runs.max(1) as f64)
+    }
+    fn delay(&self) -> Option<f64> {
+        (self.t.detected_30s > 0).then(|| self.t.delay_sum / self.t.detected_30s as f64)
+    }
+    fn false_alarms_per_100h(&self) -> f64 {
+        100.0 * self.t.wrong_alarms as f64 / self.t.rsu_hours.max(1e-9)
+    }
+}
+
+/// Runs the table and writes `integrity.md` and `integrity.csv` into `out`.
+///
+/// # Errors
+/// A simulation, calibration or check that fails, or a file that cannot be written.
+pub fn write(out: &Path, quick: bool, runs_override: Option<u32>) -> Result<Vec<PathBuf>> {
+    let runs = runs(quick, runs_override);
+    let config = IntegrityConfig { extra_noise_db: 0.5, ..Default::default() };
+    let integrity = Integrity::new(config)?;
+    let mut rows = Vec::new();
+    for n in [3_u32, 5] {
+        let probe = run(Case::Clean, n, SEED_BASE, &integrity, CusumConfig::default())?;
+        let rate = probe.samples as f64 / probe.rsu_hours.max(1e-9);
+        let cusum = CusumConfig::for_false_alarm_rate(CUSUM_DRIFT, rate, DESIGN_ALARMS_PER_HOUR)?;
+        let mut clean_rmse = f64::NAN;
+        for case in Case::ALL {
+            let t = sum_runs(case, n, runs, &integrity, cusum)?;
+            let row = Row { n, case, t, clean_rmse, threshold: cusum.threshold };
+            if case == Case::Clean {
+                clean_rmse = row.rmse(row.t.sq_raw);
+            }
+            rows.push(Row { clean_rmse, ..row });
+        }
+    }
+    let csv_path = out.join("integrity.csv");
+    let md_path = out.join("integrity.md");
+    std::fs::write(&csv_path, csv(&rows))?;
+    std::fs::write(&md_path, markdown(&rows, runs, &config))?;
+    Ok(vec![md_path, csv_path])
+}
+
+/// A cell of 4 decimals, empty for "not applicable".
+fn cell(v: Option<f64>) -> String {
+    v.map_or_else(String::new, |v| format!("{v:.4}"))
+}
+
+fn csv(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "n,case,runs,fixes,fix_alarm_rate,faulty_fix_alarm_rate,right_exclusion_rate,detected_30s,first_alarm_right,\
+         mean_delay_s,other_rsu_alarms,rsu_hours,false_alarms_per_100h,rmse_raw_m,rmse_fde_m,rmse_monitor_m,\
+         rmse_ratio_to_clean,pl_bounds_all,pl_bounds_faulty,hmi_all,hmi_faulty,gamma_worst_abs_err,forger_rejected,\
+         cusum_h\n",
+    );
+    for r in rows {
+        let t = &r.t;
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.n,
+            r.case.key(),
+            t.runs,
+            t.fixes,
+            cell(Row::ratio(t.fix_alarms, t.fixes)),
+            cell(Row::ratio(t.faulty_fix_alarms, t.faulty_fixes)),
+            cell(Row::ratio(t.excluded_right, t.faulty_fixes)),
+            cell(r.detected()),
+            cell(r.first_right()),
+            cell(r.delay()),
+            t.wrong_alarms,
+            cell(Some(t.rsu_hours)),
+            cell(Some(r.false_alarms_per_100h())),
+            cell(Some(r.rmse(t.sq_raw))),
+            cell(Some(r.rmse(t.sq_fde))),
+            cell(Some(r.rmse(t.sq_mon))),
+            cell(Some(r.rmse(t.sq_mon) / r.clean_rmse)),
+            cell(Row::ratio(t.pl_bounded, t.fixes)),
+            cell(Row::ratio(t.faulty_pl_bounded, t.faulty_fixes)),
+            cell(Row::ratio(t.hmi, t.fixes)),
+            cell(Row::ratio(t.faulty_hmi, t.faulty_fixes)),
+            cell(Some(t.gamma_worst_sum / t.runs.max(1) as f64)),
+            cell(Row::ratio(t.hearers_rejecting, t.hearers)),
+            cell(Some(r.threshold)),
+        );
+    }
+    s
+}
+
+fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig) -> String {
+    let dash = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map_or_else(|| "—".to_owned(), f);
+    let mut s = format!(
+        "# Integrity: faulty and spoofed RSUs (issue 15)\n\n{runs} runs per case; environment (i) on a 600 m road, 15 \
+         vehicles one every 2 s, Δt = 0.5 s; readings resolved with C-RSU's γ̂ (default `calibrate` of the run's \
+         beacons); p_fa = {:.0e} per fix, integrity risk {:.0e}, extra noise {} dB; CUSUM k = {CUSUM_DRIFT}, h set \
+         for {DESIGN_ALARMS_PER_HOUR:.0e} alarms per RSU-hour, fed by fixes with PL0 ≤ {MONITOR_GATE_M} m. See \
+         `docs/integrity.md`.\n\n",
+        config.p_fa, config.integrity_risk, config.extra_noise_db
+    );
+    s.push_str(
+        "| N | case | fixes | fix alarms | alarms on faulty fixes | right exclusions | RSU detected ≤ 30 s (first \
+         alarm) | mean delay (s) | other-RSU alarms (per 100 RSU-h) | RMSE raw / FDE / +monitor (m) | PL bounds (all / \
+         faulty fixes) | HMI (all / faulty) | worst \\|γ̂ − γ\\| | forger rejected by its hearers |\n",
+    );
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let pct = |v: f64| format!("{:.1} %", 100.0 * v);
+    for r in rows {
+        let t = &r.t;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} ({:.2}) | {:.2} / {:.2} / {:.2} ({:.2}× clean) | {} / {} | {} / \
+             {} | {:.3} | {} |",
+            r.n,
+            r.case.label(),
+            t.fixes,
+            dash(Row::ratio(t.fix_alarms, t.fixes), &|v| format!("{v:.4}")),
+            dash(Row::ratio(t.faulty_fix_alarms, t.faulty_fixes), &|v| format!("{v:.3}")),
+            dash(Row::ratio(t.excluded_right, t.faulty_fixes), &|v| format!("{v:.3}")),
+            match (r.detected(), r.first_right()) {
+                (Some(d), Some(f)) => format!("{} ({})", pct(d), pct(f)),
+                _ => "—".to_owned(),
+            },
+            dash(r.delay(), &|v| format!("{v:.1}")),
+            t.wrong_alarms,
+            r.false_alarms_per_100h(),
+            r.rmse(t.sq_raw),
+            r.rmse(t.sq_fde),
+            r.rmse(t.sq_mon),
+            r.rmse(t.sq_mon) / r.clean_rmse,
+            dash(Row::ratio(t.pl_bounded, t.fixes), &|v| format!("{v:.4}")),
+            dash(Row::ratio(t.faulty_pl_bounded, t.faulty_fixes), &|v| format!("{v:.4}")),
+            dash(Row::ratio(t.hmi, t.fixes), &|v| format!("{v:.4}")),
+            dash(Row::ratio(t.faulty_hmi, t.faulty_fixes), &|v| format!("{v:.4}")),
+            t.gamma_worst_sum / t.runs.max(1) as f64,
+            dash(Row::ratio(t.hearers_rejecting, t.hearers), &|v| pct(v)),
+        );
+    }
+    let hs: Vec<String> = rows
+        .iter()
+        .filter(|r| r.case == Case::Clean)
+        .map(|r| format!("N = {}: h = {:.2}", r.n, r.threshold))
+        .collect();
+    let _ = writeln!(s, "\nCUSUM thresholds: {}.", hs.join(", "));
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_faulty_rsu_is_on_the_near_side_by_x_150() {
+        let (id, at) = faulty_rsu(&base_scenario().unwrap()).unwrap();
+        assert!((at.x - 150.0).abs() <= 30.0 && at.y.abs() <= 10.0, "{id}: {at:?}");
+        // Every case builds a valid scenario naming that RSU.
+        for case in Case::ALL {
+            let s = scenario(3, case, id, at).unwrap();
+            assert_eq!(s.faults.is_empty(), case == Case::Clean);
+        }
+    }
+
+    #[test]
+    fn not_applicable_cells_are_empty_and_numbers_have_four_decimals() {
+        assert_eq!(cell(None), "");
+        assert_eq!(cell(Some(0.123_456)), "0.1235");
+    }
+}
