@@ -3,7 +3,7 @@
 //! (regularized incomplete gamma, accurate in the far upper tail), plus the K-factor of
 //! an integrity risk. The tests compare against printed tables.
 
-use crate::error::{Error, Result, probability};
+use crate::error::{Result, probability};
 
 /// P(X > x) for X ~ χ²(dof) (0 for `dof` = 0 or a NaN `x`: nothing to test).
 pub fn chi2_sf(dof: usize, x: f64) -> f64 {
@@ -13,7 +13,8 @@ pub fn chi2_sf(dof: usize, x: f64) -> f64 {
 /// The upper-tail quantile of χ²(dof): the x with P(X > x) = `alpha`.
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] for `dof` = 0 or `alpha` outside (0, 1).
+/// [`Error::Model`](crate::Error::Model) (an invalid parameter, named) for `dof` = 0 or `alpha` outside
+/// (0, 1).
 ///
 /// # Example
 /// ```
@@ -24,19 +25,8 @@ pub fn chi2_sf(dof: usize, x: f64) -> f64 {
 /// ```
 pub fn chi2_quantile(dof: usize, alpha: f64) -> Result<f64> {
     probability("alpha", alpha)?;
-    if dof == 0 {
-        return Err(Error::InvalidParameter {
-            name: "dof",
-            value: 0.0,
-            reason: "needs at least one degree of freedom",
-        });
-    }
-    // Both arguments were checked above, so the shared implementation cannot refuse them.
-    cv2x_rss_model::chi2::chi2_upper_quantile(alpha, dof).map_err(|_| Error::InvalidParameter {
-        name: "alpha",
-        value: alpha,
-        reason: "must lie in (0, 1)",
-    })
+    cv2x_rss_model::param::at_least("dof", dof, 1)?;
+    Ok(cv2x_rss_model::chi2::chi2_upper_quantile(alpha, dof)?)
 }
 
 /// The two-sided standard normal quantile K with P(|Z| > K) = `alpha` (the K-factor of

@@ -6,16 +6,11 @@ use cv2x_rss_model::RsuId;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// A configuration value out of its range.
-    #[error("invalid {name} = {value}: {reason}")]
-    InvalidParameter {
-        /// The parameter.
-        name: &'static str,
-        /// Its value.
-        value: f64,
-        /// What is wrong with it.
-        reason: &'static str,
-    },
+    /// A configuration value out of its range: [`cv2x_rss_model::Error::InvalidParameter`]
+    /// (or `NonFinite`) naming the parameter, the workspace's shared vocabulary
+    /// ([`cv2x_rss_model::param`]).
+    #[error(transparent)]
+    Model(#[from] cv2x_rss_model::Error),
     /// Fewer readings than the operation needs (3 for a fix and its residual test).
     #[error("{found} readings, {needed} needed")]
     TooFewReadings {
@@ -49,10 +44,7 @@ pub enum Error {
 /// `Result` with this crate's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
-pub(crate) fn probability(name: &'static str, p: f64) -> Result<()> {
-    if p.is_finite() && p > 0.0 && p < 1.0 {
-        Ok(())
-    } else {
-        Err(Error::InvalidParameter { name, value: p, reason: "must lie in (0, 1)" })
-    }
+/// `p` if it is a probability strictly between 0 and 1.
+pub(crate) fn probability(name: &'static str, p: f64) -> Result<f64> {
+    Ok(cv2x_rss_model::param::open_probability(name, p)?)
 }

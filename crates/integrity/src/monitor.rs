@@ -52,7 +52,8 @@ impl CusumConfig {
     /// when it receives `samples_per_hour` independent N(0, 1) residuals.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a non-positive or non-finite argument.
+    /// [`Error::Model`] (an invalid parameter, named) for a non-positive or non-finite
+    /// argument.
     ///
     /// # Example
     /// ```
@@ -65,9 +66,7 @@ impl CusumConfig {
         for (name, v) in
             [("drift", drift), ("samples_per_hour", samples_per_hour), ("alarms_per_hour", alarms_per_hour)]
         {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::InvalidParameter { name, value: v, reason: "must be positive and finite" });
-            }
+            cv2x_rss_model::param::positive(name, v)?;
         }
         let target = 2.0 * samples_per_hour / alarms_per_hour;
         let (mut lo, mut hi) = (0.0, 1.0);
@@ -135,18 +134,11 @@ impl RsuMonitor {
     /// A monitor with no RSU seen yet.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a negative drift or a non-positive threshold.
+    /// [`Error::Model`] (an invalid parameter, named) for a negative drift or a
+    /// non-positive threshold.
     pub fn new(config: CusumConfig) -> Result<Self> {
-        if !(config.drift.is_finite() && config.drift >= 0.0) {
-            return Err(Error::InvalidParameter { name: "drift", value: config.drift, reason: "must be non-negative" });
-        }
-        if !(config.threshold.is_finite() && config.threshold > 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "threshold",
-                value: config.threshold,
-                reason: "must be positive",
-            });
-        }
+        cv2x_rss_model::param::non_negative("drift", config.drift)?;
+        cv2x_rss_model::param::positive("threshold", config.threshold)?;
         Ok(RsuMonitor { config, states: BTreeMap::new() })
     }
 

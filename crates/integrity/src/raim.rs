@@ -32,7 +32,8 @@
 //! the fault-free subset's error is bounded like $PL_0$, so
 //! $PL_i = \sqrt{\lambda_{\max}(P_{\Delta,i}) T_\Delta} + \sqrt{\lambda_{\max}(P_{-i})\chi^2_2(\alpha)}$;
 //! the fix's level is $\max(PL_0, \max_i PL_i)$. After an exclusion, the level is the
-//! subset's $PL_0$. A range-only fit can have a second minimum (the mirror image of the
+//! subset's own protection level, the subset checked as a fix of its own (its
+//! single-fault levels, when it keeps at least 4 readings, cover a wrong exclusion). A range-only fit can have a second minimum (the mirror image of the
 //! fix across the line of two RSUs): when a reflected start converges to another
 //! minimum that passes the residual test, $PL_0$ is widened to reach it plus its own
 //! $PL_0$. At N = 3 only $PL_0$ exists: the single-fault hypothesis is covered
@@ -164,21 +165,13 @@ impl Integrity {
     /// Validates `config` and precomputes the thresholds.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a probability outside (0, 1), a negative or
-    /// non-finite `extra_noise_db`, or zero iterations.
+    /// [`Error::Model`] (an invalid parameter, named) for a probability outside (0, 1),
+    /// a negative or non-finite `extra_noise_db`, or zero iterations.
     pub fn new(config: IntegrityConfig) -> Result<Self> {
         probability("p_fa", config.p_fa)?;
         probability("integrity_risk", config.integrity_risk)?;
-        if !(config.extra_noise_db.is_finite() && config.extra_noise_db >= 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "extra_noise_db",
-                value: config.extra_noise_db,
-                reason: "must be finite and non-negative",
-            });
-        }
-        if config.max_iterations == 0 {
-            return Err(Error::InvalidParameter { name: "max_iterations", value: 0.0, reason: "must be at least 1" });
-        }
+        cv2x_rss_model::param::non_negative("extra_noise_db", config.extra_noise_db)?;
+        cv2x_rss_model::param::at_least("max_iterations", config.max_iterations as usize, 1)?;
         let mut residual = vec![f64::INFINITY];
         let mut separation = vec![f64::INFINITY];
         for n in 1..=TABULATED {
@@ -247,6 +240,23 @@ impl Integrity {
             }
         }
         worst
+    }
+
+    /// The protection level after excluding `best.rsu`: the subset's own level, checked
+    /// as a fix of its own. Its fault-free level alone would assume the exclusion was
+    /// right, but under a single fault the subset still holds the faulty reading
+    /// whenever the wrong RSU was excluded (the subsets' χ² are close when two readings'
+    /// residuals are nearly collinear). With N − 1 ≥ 4 readings the subset's
+    /// single-fault levels cover that case; with N − 1 = 3 only its fault-free level
+    /// exists.
+    fn excluded_level(&self, epoch: &Epoch, best: &Separation) -> Result<f64> {
+        let fault_free = (lambda_max(&best.fix.covariance) * self.k2_ir).sqrt();
+        let mut subset = epoch.clone();
+        subset.observations.retain(|o| o.rsu != best.rsu);
+        if subset.observations.len() < 4 {
+            return Ok(fault_free);
+        }
+        Ok(self.check_from(&subset, &[best.fix.position]).map_or(fault_free, |c| c.protection_level_m.max(fault_free)))
     }
 
     /// Checks one epoch at a fix `start` (the SDP fix, a tracker's prediction): refines
@@ -370,7 +380,7 @@ impl Integrity {
                     out.status = FixStatus::Excluded(best.rsu);
                     out.position = best.fix.position;
                     out.covariance = best.fix.covariance;
-                    out.protection_level_m = (lambda_max(&best.fix.covariance) * self.k2_ir).sqrt();
+                    out.protection_level_m = self.excluded_level(epoch, best)?;
                 }
             }
             return Ok(out);
@@ -473,6 +483,18 @@ mod tests {
         assert!(Integrity::new(IntegrityConfig { p_fa: 0.0, ..Default::default() }).is_err());
         assert!(Integrity::new(IntegrityConfig { integrity_risk: 1.5, ..Default::default() }).is_err());
         assert!(Integrity::new(IntegrityConfig { extra_noise_db: -1.0, ..Default::default() }).is_err());
+        // Each refusal names its parameter, in the workspace's shared error.
+        for (config, field) in [
+            (IntegrityConfig { p_fa: 1.0, ..Default::default() }, "p_fa"),
+            (IntegrityConfig { extra_noise_db: f64::NAN, ..Default::default() }, "extra_noise_db"),
+            (IntegrityConfig { max_iterations: 0, ..Default::default() }, "max_iterations"),
+        ] {
+            match Integrity::new(config) {
+                Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name, .. })) => assert_eq!(name, field),
+                Err(Error::Model(cv2x_rss_model::Error::NonFinite { name })) => assert_eq!(name, field),
+                other => panic!("{field}: {other:?}"),
+            }
+        }
     }
 
     #[test]

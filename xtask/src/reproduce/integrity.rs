@@ -116,6 +116,9 @@ struct Tally {
     sq_fde: f64,
     sq_mon: f64,
     pl_bounded: usize,
+    /// Sum of the protection levels (m), over all fixes and over faulty fixes.
+    pl_sum: f64,
+    faulty_pl_sum: f64,
     hmi: usize,
     faulty_pl_bounded: usize,
     faulty_hmi: usize,
@@ -145,6 +148,8 @@ impl Tally {
         self.sq_fde += o.sq_fde;
         self.sq_mon += o.sq_mon;
         self.pl_bounded += o.pl_bounded;
+        self.pl_sum += o.pl_sum;
+        self.faulty_pl_sum += o.faulty_pl_sum;
         self.hmi += o.hmi;
         self.faulty_pl_bounded += o.faulty_pl_bounded;
         self.faulty_hmi += o.faulty_hmi;
@@ -339,12 +344,14 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig)
         t.fix_alarms += usize::from(alarm);
         let bounded = err <= f.pl;
         t.pl_bounded += usize::from(bounded);
+        t.pl_sum += f.pl;
         t.hmi += usize::from(!bounded && f.status != FixStatus::Alarm);
         if involves {
             t.faulty_fixes += 1;
             t.faulty_fix_alarms += usize::from(alarm);
             t.excluded_right += usize::from(f.status == FixStatus::Excluded(faulty));
             t.faulty_pl_bounded += usize::from(bounded);
+            t.faulty_pl_sum += f.pl;
             t.faulty_hmi += usize::from(!bounded && f.status != FixStatus::Alarm);
         }
         // Monitor exclusion: the RSU suspected before this fix is left out when three
@@ -449,14 +456,14 @@ fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
         "n,case,runs,fixes,fix_alarm_rate,faulty_fix_alarm_rate,right_exclusion_rate,detected_30s,first_alarm_right,\
          mean_delay_s,other_rsu_alarms,rsu_hours,false_alarms_per_100h,rmse_raw_m,rmse_fde_m,rmse_monitor_m,\
-         rmse_ratio_to_clean,pl_bounds_all,pl_bounds_faulty,hmi_all,hmi_faulty,gamma_worst_abs_err,forger_rejected,\
+         rmse_ratio_to_clean,pl_bounds_all,pl_bounds_faulty,mean_pl_m,mean_pl_faulty_m,hmi_all,hmi_faulty,gamma_worst_abs_err,forger_rejected,\
          cusum_h\n",
     );
     for r in rows {
         let t = &r.t;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.n,
             r.case.key(),
             t.runs,
@@ -476,6 +483,8 @@ fn csv(rows: &[Row]) -> String {
             cell(Some(r.rmse(t.sq_mon) / r.clean_rmse)),
             cell(Row::ratio(t.pl_bounded, t.fixes)),
             cell(Row::ratio(t.faulty_pl_bounded, t.faulty_fixes)),
+            cell(Some(t.pl_sum / t.fixes.max(1) as f64)),
+            cell((t.faulty_fixes > 0).then(|| t.faulty_pl_sum / t.faulty_fixes as f64)),
             cell(Row::ratio(t.hmi, t.fixes)),
             cell(Row::ratio(t.faulty_hmi, t.faulty_fixes)),
             cell(Some(t.gamma_worst_sum / t.runs.max(1) as f64)),
@@ -499,16 +508,16 @@ fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig) -> String {
     s.push_str(
         "| N | case | fixes | fix alarms | alarms on faulty fixes | right exclusions | RSU detected ≤ 30 s (first \
          alarm) | mean delay (s) | other-RSU alarms (per 100 RSU-h) | RMSE raw / FDE / +monitor (m) | PL bounds (all / \
-         faulty fixes) | HMI (all / faulty) | worst \\|γ̂ − γ\\| | forger rejected by its hearers |\n",
+         faulty fixes) | mean PL (all / faulty, m) | HMI (all / faulty) | worst \\|γ̂ − γ\\| | forger rejected by its hearers |\n",
     );
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let pct = |v: f64| format!("{:.1} %", 100.0 * v);
     for r in rows {
         let t = &r.t;
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} ({:.2}) | {:.2} / {:.2} / {:.2} ({:.2}× clean) | {} / {} | {} / \
-             {} | {:.3} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} ({:.2}) | {:.2} / {:.2} / {:.2} ({:.2}× clean) | {} / {} | {} | \
+             {} / {} | {:.3} | {} |",
             r.n,
             r.case.label(),
             t.fixes,
@@ -528,6 +537,11 @@ fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig) -> String {
             r.rmse(t.sq_mon) / r.clean_rmse,
             dash(Row::ratio(t.pl_bounded, t.fixes), &|v| format!("{v:.4}")),
             dash(Row::ratio(t.faulty_pl_bounded, t.faulty_fixes), &|v| format!("{v:.4}")),
+            if t.faulty_fixes > 0 {
+                format!("{:.1} / {:.1}", t.pl_sum / t.fixes.max(1) as f64, t.faulty_pl_sum / t.faulty_fixes as f64)
+            } else {
+                format!("{:.1} / —", t.pl_sum / t.fixes.max(1) as f64)
+            },
             dash(Row::ratio(t.hmi, t.fixes), &|v| format!("{v:.4}")),
             dash(Row::ratio(t.faulty_hmi, t.faulty_fixes), &|v| format!("{v:.4}")),
             t.gamma_worst_sum / t.runs.max(1) as f64,
