@@ -6,7 +6,9 @@
 //!   with its covariance, residuals and normalised residuals.
 //! - [`Integrity::check`] → [`FixIntegrity`]: the χ² residual test at a set false-alarm
 //!   probability, solution separation and exclusion of one RSU for N ≥ 4 (detection
-//!   only at N = 3), and the protection level (fault-free and single-fault).
+//!   only at N = 3), and the protection level (fault-free and single-fault);
+//!   [`Integrity::pl_m`] is the same level as one optional number per fix, for a track
+//!   writer's `pl_m` column.
 //! - [`RsuMonitor`]: a two-sided CUSUM per RSU over the stream of (time, RSU,
 //!   normalised residual) of every vehicle → [`RsuHealth`]: which RSU is suspected,
 //!   since when, with what evidence.

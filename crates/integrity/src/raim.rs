@@ -32,8 +32,10 @@
 //! the fault-free subset's error is bounded like $PL_0$, so
 //! $PL_i = \sqrt{\lambda_{\max}(P_{\Delta,i}) T_\Delta} + \sqrt{\lambda_{\max}(P_{-i})\chi^2_2(\alpha)}$;
 //! the fix's level is $\max(PL_0, \max_i PL_i)$. After an exclusion, the level is the
-//! subset's own protection level, the subset checked as a fix of its own (its
-//! single-fault levels, when it keeps at least 4 readings, cover a wrong exclusion). A range-only fit can have a second minimum (the mirror image of the
+//! larger of the subset's $PL_0$ and the full set's level: an exclusion never states a
+//! smaller level than the full set did (a conservative rule covering a wrong
+//! exclusion, not a derived bound; see `Integrity::excluded_level`).
+//! A range-only fit can have a second minimum (the mirror image of the
 //! fix across the line of two RSUs): when a reflected start converges to another
 //! minimum that passes the residual test, $PL_0$ is widened to reach it plus its own
 //! $PL_0$. At N = 3 only $PL_0$ exists: the single-fault hypothesis is covered
@@ -242,21 +244,60 @@ impl Integrity {
         worst
     }
 
-    /// The protection level after excluding `best.rsu`: the subset's own level, checked
-    /// as a fix of its own. Its fault-free level alone would assume the exclusion was
-    /// right, but under a single fault the subset still holds the faulty reading
-    /// whenever the wrong RSU was excluded (the subsets' χ² are close when two readings'
-    /// residuals are nearly collinear). With N − 1 ≥ 4 readings the subset's
-    /// single-fault levels cover that case; with N − 1 = 3 only its fault-free level
-    /// exists.
-    fn excluded_level(&self, epoch: &Epoch, best: &Separation) -> Result<f64> {
-        let fault_free = (lambda_max(&best.fix.covariance) * self.k2_ir).sqrt();
-        let mut subset = epoch.clone();
-        subset.observations.retain(|o| o.rsu != best.rsu);
-        if subset.observations.len() < 4 {
-            return Ok(fault_free);
-        }
-        Ok(self.check_from(&subset, &[best.fix.position]).map_or(fault_free, |c| c.protection_level_m.max(fault_free)))
+    /// The `pl_m` cell of a track row: the protection level (m) of the epoch's ML fix
+    /// started from `starts` (the track's position, the SDP fix, …), or `None` when the
+    /// epoch has no checkable fix (fewer than 3 readings, a singular geometry, no
+    /// start). A track writer calls it once per fix and writes an empty cell for `None`;
+    /// it is [`Integrity::check_from`]'s
+    /// [`protection_level_m`](FixIntegrity::protection_level_m), so an alarmed fix gets
+    /// a level too (pair it with [`FixIntegrity::status`] from `check_from` when the
+    /// alarm matters).
+    ///
+    /// The level bounds the error of the ML snapshot fix, not of a tracker's filtered
+    /// position: a tracker's error is usually smaller, so the level is conservative for
+    /// it, but a tracker that lags a manoeuvre is not covered.
+    ///
+    /// # Units
+    /// Metres.
+    ///
+    /// # Example
+    /// ```
+    /// use cv2x_integrity::{Integrity, IntegrityConfig};
+    /// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+    ///
+    /// let model = LogDistance::new(-40.0, 2.7, 1.0, 2.0)?;
+    /// let truth = Position::new(20.0, 4.0);
+    /// let obs = |id: u32, x: f64, y: f64| {
+    ///     let p = Position::new(x, y);
+    ///     Observation { rsu: RsuId::from(id), rsu_position: p, path_loss: model,
+    ///                   rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)) }
+    /// };
+    /// let integrity = Integrity::new(IntegrityConfig::default())?;
+    /// let mut epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.0,
+    ///                         observations: vec![obs(0, 0.0, -3.0), obs(1, 60.0, -3.0)] };
+    /// assert_eq!(integrity.pl_m(&epoch, &[truth]), None); // two readings: no fix to check
+    /// epoch.observations.push(obs(2, 30.0, 13.0));
+    /// let pl = integrity.pl_m(&epoch, &[truth]).unwrap();
+    /// assert!(pl > 0.0 && pl < 100.0);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn pl_m(&self, epoch: &Epoch, starts: &[Position]) -> Option<f64> {
+        self.check_from(epoch, starts).ok().map(|c| c.protection_level_m).filter(|pl| pl.is_finite())
+    }
+
+    /// The protection level after excluding `best.rsu`: the larger of the subset's
+    /// fault-free level and `full_level`, the level the full set stated before the
+    /// exclusion. The subset's fault-free level alone assumes the exclusion was right;
+    /// but the subsets' χ² are close when two readings' residuals are nearly collinear,
+    /// so the wrong RSU is sometimes excluded and the subset still holds the faulty
+    /// reading (with it, the level held on 98.9 % of the fixes under a 6 dB bias at
+    /// N = 5). The subset's own single-fault levels would cover a wrong exclusion, but
+    /// at N − 1 = 4 they average kilometres (three-reading sub-subsets), which makes
+    /// the fix useless. The rule here — an exclusion never states a smaller level than
+    /// the full set did — is conservative, not derived; `docs/integrity.md` gives its
+    /// measured cost (mean level +0–3 %).
+    fn excluded_level(&self, best: &Separation, full_level: f64) -> f64 {
+        (lambda_max(&best.fix.covariance) * self.k2_ir).sqrt().max(full_level)
     }
 
     /// Checks one epoch at a fix `start` (the SDP fix, a tracker's prediction): refines
@@ -380,7 +421,7 @@ impl Integrity {
                     out.status = FixStatus::Excluded(best.rsu);
                     out.position = best.fix.position;
                     out.covariance = best.fix.covariance;
-                    out.protection_level_m = self.excluded_level(epoch, best)?;
+                    out.protection_level_m = self.excluded_level(best, fault_free_pl_m.max(single));
                 }
             }
             return Ok(out);
@@ -474,6 +515,14 @@ mod tests {
         for _ in 0..200 {
             let r = check.check(&epoch(truth, 5, &mut rng, (1, 15.0)), truth).unwrap();
             excluded += usize::from(r.status == FixStatus::Excluded(RsuId(1)));
+            // An exclusion never states a smaller level than the full set did, and the
+            // level stays at least the subset's own fault-free one.
+            if let FixStatus::Excluded(rsu) = r.status {
+                let full = r.fault_free_pl_m.max(r.single_fault_pl_m.unwrap());
+                assert!(r.protection_level_m >= full, "{} < {full}", r.protection_level_m);
+                let sub = r.separations.iter().find(|s| s.rsu == rsu).unwrap();
+                assert!(r.protection_level_m >= (lambda_max(&sub.fix.covariance) * check.k2_ir).sqrt());
+            }
         }
         assert!(excluded > 150, "{excluded} of 200");
     }
