@@ -527,8 +527,8 @@ mod tests {
         let d = [16.0, 60.0, 62.0, 120.0];
         let samples = world(&d, 2.7, 2.0, 60, Some((1, 10.0)), 7);
         let with_test = fit(Kind::Origin, &samples, &CalibrationConfig::default()).unwrap();
-        assert_eq!(with_test.rejected, vec![RsuId(2)]);
-        assert!(samples.iter().zip(&with_test.keep).all(|(s, k)| s.sender != RsuId(2) || !k));
+        assert_eq!(with_test.rejected, vec![RsuId::from(2)]);
+        assert!(samples.iter().zip(&with_test.keep).all(|(s, k)| s.sender != RsuId::from(2) || !k));
         // The standard error of the 3 clean anchors' fit: σ/(10·√(n Σ log10² d)) ≈ 0.009.
         let se = 2.0 / (10.0 * (60.0 * [16.0_f64, 62.0, 120.0].iter().map(|x| x.log10().powi(2)).sum::<f64>()).sqrt());
         assert!((with_test.gamma - 2.7).abs() < 4.0 * se, "γ̂ = {} (se {se})", with_test.gamma);
@@ -562,7 +562,7 @@ mod tests {
         // 4 anchors, 2 of them off in opposite directions: the start sits between them,
         // and rejecting half the anchors is refused.
         let mut samples = world(&[20.0, 40.0, 80.0, 160.0], 2.7, 0.0, 10, Some((0, 15.0)), 1);
-        for s in samples.iter_mut().filter(|s| s.sender == RsuId(4)) {
+        for s in samples.iter_mut().filter(|s| s.sender == RsuId::from(4)) {
             s.rssi -= 15.0;
         }
         let o = fit(Kind::Origin, &samples, &CalibrationConfig::default()).unwrap();
@@ -574,7 +574,7 @@ mod tests {
         let d = [16.0, 40.0, 60.0, 120.0, 200.0];
         let samples = world(&d, 2.7, 0.0, 10, Some((2, -12.0)), 1);
         let o = fit(Kind::Joint, &samples, &CalibrationConfig::default()).unwrap();
-        assert_eq!(o.rejected, vec![RsuId(3)]);
+        assert_eq!(o.rejected, vec![RsuId::from(3)]);
         assert_relative_eq!(o.gamma, 2.7, epsilon = 1e-9);
         assert_relative_eq!(o.p0.unwrap(), -40.0, epsilon = 1e-9);
     }
@@ -597,7 +597,7 @@ mod tests {
             let shift = if sign { shift } else { -shift };
             let samples = world(&d, gamma, 0.0, n, Some((forged, shift)), 0);
             let o = fit(Kind::Origin, &samples, &CalibrationConfig::default()).unwrap();
-            proptest::prop_assert_eq!(o.rejected, vec![RsuId(forged as u32 + 1)]);
+            proptest::prop_assert_eq!(o.rejected, vec![RsuId::from(forged as u32 + 1)]);
             proptest::prop_assert!((o.gamma - gamma).abs() < 1e-9);
             let clean = world(&d, gamma, 0.0, n, None, 0);
             proptest::prop_assert!(fit(Kind::Origin, &clean, &CalibrationConfig::default()).unwrap().rejected.is_empty());

@@ -150,7 +150,9 @@ fn run(
             da.total_cmp(&db)
         })
         .ok_or("no RSU")?;
-    let s = scenario(n, case, target.id.0, target.position)?;
+    // The scenario's fault tables name RSUs by their number.
+    let id: u32 = target.id.to_string().parse()?;
+    let s = scenario(n, case, id, target.position)?;
     let sim = simulate(&s, seed)?;
     let sdp = SdpEstimator::default();
     let mut fixes: Vec<Fix> = Vec::new();

@@ -295,7 +295,8 @@ impl Integrity {
     /// at N − 1 = 4 they average kilometres (three-reading sub-subsets), which makes
     /// the fix useless. The rule here — an exclusion never states a smaller level than
     /// the full set did — is conservative, not derived; `docs/integrity.md` gives its
-    /// measured cost (mean level +0–3 %).
+    /// measured cost (at N = 5 the mean level grows by 0.2 % fault-free and by 6 % under
+    /// a 6 dB bias).
     fn excluded_level(&self, best: &Separation, full_level: f64) -> f64 {
         (lambda_max(&best.fix.covariance) * self.k2_ir).sqrt().max(full_level)
     }

@@ -50,6 +50,11 @@ const MONITOR_GATE_M: f64 = 40.0;
 /// 1 per 100 RSU-hours.
 const DESIGN_ALARMS_PER_HOUR: f64 = 1e-3;
 
+/// The alert limit of the availability column (m): a fix is available when its
+/// protection level is at most this. 50 m is a lane-agnostic, road-level limit chosen
+/// for this table (the issue sets none).
+const ALERT_LIMIT_M: f64 = 50.0;
+
 /// The CUSUM's reference value k (in σ of the normalised residual).
 const CUSUM_DRIFT: f64 = 1.0;
 
@@ -119,6 +124,8 @@ struct Tally {
     /// Sum of the protection levels (m), over all fixes and over faulty fixes.
     pl_sum: f64,
     faulty_pl_sum: f64,
+    /// Fixes whose level is within the alert limit [`ALERT_LIMIT_M`] (availability).
+    available: usize,
     hmi: usize,
     faulty_pl_bounded: usize,
     faulty_hmi: usize,
@@ -150,6 +157,7 @@ impl Tally {
         self.pl_bounded += o.pl_bounded;
         self.pl_sum += o.pl_sum;
         self.faulty_pl_sum += o.faulty_pl_sum;
+        self.available += o.available;
         self.hmi += o.hmi;
         self.faulty_pl_bounded += o.faulty_pl_bounded;
         self.faulty_hmi += o.faulty_hmi;
@@ -345,6 +353,7 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig)
         let bounded = err <= f.pl;
         t.pl_bounded += usize::from(bounded);
         t.pl_sum += f.pl;
+        t.available += usize::from(f.pl <= ALERT_LIMIT_M);
         t.hmi += usize::from(!bounded && f.status != FixStatus::Alarm);
         if involves {
             t.faulty_fixes += 1;
@@ -456,14 +465,14 @@ fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
         "n,case,runs,fixes,fix_alarm_rate,faulty_fix_alarm_rate,right_exclusion_rate,detected_30s,first_alarm_right,\
          mean_delay_s,other_rsu_alarms,rsu_hours,false_alarms_per_100h,rmse_raw_m,rmse_fde_m,rmse_monitor_m,\
-         rmse_ratio_to_clean,pl_bounds_all,pl_bounds_faulty,mean_pl_m,mean_pl_faulty_m,hmi_all,hmi_faulty,gamma_worst_abs_err,forger_rejected,\
+         rmse_ratio_to_clean,pl_bounds_all,pl_bounds_faulty,mean_pl_m,mean_pl_faulty_m,available_50m,hmi_all,hmi_faulty,gamma_worst_abs_err,forger_rejected,\
          cusum_h\n",
     );
     for r in rows {
         let t = &r.t;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.n,
             r.case.key(),
             t.runs,
@@ -485,6 +494,7 @@ fn csv(rows: &[Row]) -> String {
             cell(Row::ratio(t.faulty_pl_bounded, t.faulty_fixes)),
             cell(Some(t.pl_sum / t.fixes.max(1) as f64)),
             cell((t.faulty_fixes > 0).then(|| t.faulty_pl_sum / t.faulty_fixes as f64)),
+            cell(Row::ratio(t.available, t.fixes)),
             cell(Row::ratio(t.hmi, t.fixes)),
             cell(Row::ratio(t.faulty_hmi, t.faulty_fixes)),
             cell(Some(t.gamma_worst_sum / t.runs.max(1) as f64)),
@@ -508,16 +518,16 @@ fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig) -> String {
     s.push_str(
         "| N | case | fixes | fix alarms | alarms on faulty fixes | right exclusions | RSU detected ≤ 30 s (first \
          alarm) | mean delay (s) | other-RSU alarms (per 100 RSU-h) | RMSE raw / FDE / +monitor (m) | PL bounds (all / \
-         faulty fixes) | mean PL (all / faulty, m) | HMI (all / faulty) | worst \\|γ̂ − γ\\| | forger rejected by its hearers |\n",
+         faulty fixes) | mean PL (all / faulty, m) | PL ≤ 50 m | HMI (all / faulty) | worst \\|γ̂ − γ\\| | forger rejected by its hearers |\n",
     );
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let pct = |v: f64| format!("{:.1} %", 100.0 * v);
     for r in rows {
         let t = &r.t;
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} ({:.2}) | {:.2} / {:.2} / {:.2} ({:.2}× clean) | {} / {} | {} | \
-             {} / {} | {:.3} | {} |",
+             {} | {} / {} | {:.3} | {} |",
             r.n,
             r.case.label(),
             t.fixes,
@@ -542,6 +552,7 @@ fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig) -> String {
             } else {
                 format!("{:.1} / —", t.pl_sum / t.fixes.max(1) as f64)
             },
+            dash(Row::ratio(t.available, t.fixes), &|v| format!("{v:.4}")),
             dash(Row::ratio(t.hmi, t.fixes), &|v| format!("{v:.4}")),
             dash(Row::ratio(t.faulty_hmi, t.faulty_fixes), &|v| format!("{v:.4}")),
             t.gamma_worst_sum / t.runs.max(1) as f64,
