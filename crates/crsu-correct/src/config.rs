@@ -112,7 +112,7 @@ pub struct CalibrationConfig {
     /// the median residual of its beacons from the anchor-level robust line (the
     /// x-weighted median of the anchors' median ratios; Theil–Sen through the anchors'
     /// median RSSI for a joint fit), and it is rejected when
-    /// $|o_l| > k\sqrt{(1.2533\,s)^2/n_l + 	au^2}$, with $s$ the within-anchor robust
+    /// $|o_l| > k\sqrt{(1.2533\,s)^2/n_l + \tau^2}$, with $s$ the within-anchor robust
     /// standard deviation, $n_l$ its beacons and τ = [`CalibrationConfig::anchor_floor_db`].
     /// `None` disables the test. Default 3.5. See the crate docs ("Forged beacons")
     /// for the breakdown it tolerates.
@@ -243,7 +243,10 @@ mod tests {
         let base = CalibrationConfig::default();
         let cases: [(CalibrationConfig, &str); 14] = [
             (CalibrationConfig { receiver_gain: ReceiverGain::Fit, p0: P0Mode::FitJointly, ..base }, "receiver_gain"),
-            (CalibrationConfig { receiver_gain: ReceiverGain::Fit, method: FitMethod::PaperAverage, ..base }, "receiver_gain"),
+            (
+                CalibrationConfig { receiver_gain: ReceiverGain::Fit, method: FitMethod::PaperAverage, ..base },
+                "receiver_gain",
+            ),
             (CalibrationConfig { anchor_k: Some(0.9), ..base }, "anchor_k"),
             (CalibrationConfig { anchor_floor_db: -1.0, ..base }, "anchor_floor_db"),
             (CalibrationConfig { min_distance_m: f64::NAN, ..base }, "min_distance_m"),

@@ -257,7 +257,8 @@ pub(crate) fn fit(kind: Kind, samples: &[Sample], config: &CalibrationConfig) ->
     // Map the mask of the kept anchors' samples back onto all samples (the order is
     // preserved by the filter).
     let mut sub_keep = o.keep.iter();
-    o.keep = samples.iter().map(|s| !rejected.contains(&s.sender) && sub_keep.next().copied().unwrap_or(false)).collect();
+    o.keep =
+        samples.iter().map(|s| !rejected.contains(&s.sender) && sub_keep.next().copied().unwrap_or(false)).collect();
     o.rejected = rejected;
     Some(o)
 }
@@ -504,7 +505,14 @@ mod tests {
     /// Beacons of anchors at `distances` (m) with γ, P0 = −40 dBm, iid N(0, σ²)
     /// shadowing from a seeded ChaCha8 stream, `n` per anchor; anchor `forged` (an
     /// index) has every RSSI shifted by `shift_db`.
-    fn world(distances: &[f64], gamma: f64, sigma: f64, n: usize, forged: Option<(usize, f64)>, seed: u64) -> Vec<Sample> {
+    fn world(
+        distances: &[f64],
+        gamma: f64,
+        sigma: f64,
+        n: usize,
+        forged: Option<(usize, f64)>,
+        seed: u64,
+    ) -> Vec<Sample> {
         use rand::SeedableRng;
         use rand_distr::{Distribution, Normal};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);

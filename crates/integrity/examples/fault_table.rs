@@ -141,7 +141,7 @@ fn run(
 ) -> Result<(Tally, f64), Box<dyn std::error::Error>> {
     let base = Scenario::preset("elevated")?.with_road_length_m(600.0)?;
     let rsus = base.road.rsus();
-    // The faulty RSU: the one nearest to (150, 0) on the road's near side.
+    // The faulty RSU: the one nearest (L1) to (150, 0), RSU 5 at (150, 15).
     let target = rsus
         .iter()
         .min_by(|a, b| {

@@ -7,8 +7,8 @@
 //! road, 15 vehicles one every 2 s (30 s of traffic), Δt = 0.5 s, 25 km/h, N = 3 (the
 //! preset) and N = 5 nearest RSUs. The readings are resolved with **C-RSU's γ̂** — the
 //! default `calibrate` of the run's own beacons applied to the nominal deployment — not
-//! with the true exponents. The faulty RSU is the near-side RSU closest to x = 150 m,
-//! faulty from t = 0.
+//! with the true exponents. The faulty RSU is the one nearest (in L1) to (150 m, 0):
+//! RSU 5 at (150, 15), on the far side of the road; faulty from t = 0.
 //!
 //! Seeds: run r of every case uses simulation seed `SEED_BASE + r` (common random
 //! numbers: the cases differ by their fault only, so their differences are not seed
@@ -173,7 +173,7 @@ impl Tally {
     }
 }
 
-/// The faulty RSU: the near-side RSU closest to x = 150 m.
+/// The faulty RSU: the one nearest to (150 m, 0) in L1 distance.
 fn faulty_rsu(base: &Scenario) -> Result<(RsuId, Position)> {
     let rsus = base.road.rsus();
     let r = rsus
@@ -260,8 +260,7 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig)
         for e in &calibration.rsus {
             if let Some(a) = e.anchors.iter().find(|a| a.rsu == faulty) {
                 t.hearers += 1;
-                t.hearers_rejecting +=
-                    usize::from(a.rejected && e.flags.contains(CalibrationFlags::ANCHOR_REJECTED));
+                t.hearers_rejecting += usize::from(a.rejected && e.flags.contains(CalibrationFlags::ANCHOR_REJECTED));
             }
         }
     }
@@ -559,11 +558,8 @@ fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig) -> String {
             dash(Row::ratio(t.hearers_rejecting, t.hearers), &|v| pct(v)),
         );
     }
-    let hs: Vec<String> = rows
-        .iter()
-        .filter(|r| r.case == Case::Clean)
-        .map(|r| format!("N = {}: h = {:.2}", r.n, r.threshold))
-        .collect();
+    let hs: Vec<String> =
+        rows.iter().filter(|r| r.case == Case::Clean).map(|r| format!("N = {}: h = {:.2}", r.n, r.threshold)).collect();
     let _ = writeln!(s, "\nCUSUM thresholds: {}.", hs.join(", "));
     s
 }
@@ -573,9 +569,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_faulty_rsu_is_on_the_near_side_by_x_150() {
+    fn the_faulty_rsu_is_rsu_5_at_x_150_as_the_doc_says() {
+        // docs/integrity.md §5 names it: the 600 m road's RSUs alternate sides every
+        // 30 m, so the one at x = 150 m is on the far side (y = 15 m).
         let (id, at) = faulty_rsu(&base_scenario().unwrap()).unwrap();
-        assert!((at.x - 150.0).abs() <= 30.0 && at.y.abs() <= 10.0, "{id}: {at:?}");
+        assert_eq!(id, RsuId::from(5));
+        assert!((at.x - 150.0).abs() < 1e-9 && (at.y - 15.0).abs() < 1e-9, "{id}: {at:?}");
         // Every case builds a valid scenario naming that RSU.
         for case in Case::ALL {
             let s = scenario(3, case, id, at).unwrap();

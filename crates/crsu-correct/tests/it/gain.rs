@@ -93,7 +93,12 @@ fn noisy_gains_are_recovered_within_the_reported_standard_error() {
         let (gain, gamma) = truth(e.rsu.to_string().parse().unwrap());
         let se = e.receiver_gain_std_error.unwrap();
         assert!(se > 0.2 && se < 3.0, "{}: se {se}", e.rsu);
-        assert!((e.receiver_gain_db.unwrap() - gain).abs() < 4.0 * se, "{}: Ĝ {:?} vs {gain}", e.rsu, e.receiver_gain_db);
+        assert!(
+            (e.receiver_gain_db.unwrap() - gain).abs() < 4.0 * se,
+            "{}: Ĝ {:?} vs {gain}",
+            e.rsu,
+            e.receiver_gain_db
+        );
         assert!((e.gamma - gamma).abs() < 4.0 * e.std_error.unwrap());
         // Without the gain, a 27 dB receiver's exponent is far off: the check above
         // could fail on a fit that ignored G.
