@@ -132,8 +132,10 @@
 //!   P0 fixes the gauge, so the gains are absolute *relative to the given P0*: a common
 //!   error δ of the given powers moves every $\hat G_i$ by −δ and leaves the
 //!   differences $\hat G_i - \hat G_l$ and the exponents unchanged (a property test
-//!   checks it). Per-sender errors of the given P0 go into the receivers' gains as a
-//!   beacon-weighted average over their anchors.
+//!   checks it). Errors of the given P0 that differ between senders are no gauge:
+//!   they enter both $\hat G_i$ and $\hat\gamma_i$ of every receiver that hears the
+//!   sender, through the regression (an anchor far from the receiver's mean x moves
+//!   $\hat\gamma_i$ most).
 //! - **what localization needs**: a vehicle's reading at RSU i carries $G_i$ plus the
 //!   vehicle's own transmit offset, which is common to all its readings and which the
 //!   trackers estimate. So only the differences $G_i - G_l$ matter for a fix, and those
