@@ -72,6 +72,51 @@ fn cost(obs: &[&Observation], sig: &[f64], theta: Position) -> f64 {
     obs.iter().zip(sig).map(|(o, s)| ((o.rssi_dbm - mean_and_gradient(o, theta).0) / s).powi(2)).sum()
 }
 
+/// Directions searched by [`likelihood_ratio_radius`] (every 22.5°).
+const LR_DIRECTIONS: usize = 16;
+
+/// Beyond this radius (m) the likelihood-ratio region is treated as unbounded: the
+/// search stops and returns it (an honest, useless level).
+pub(crate) const LR_MAX_RADIUS_M: f64 = 2000.0;
+
+/// The radius of the likelihood-ratio confidence region of a fix: the largest distance
+/// from `center` (the ML fix) to the boundary of
+/// $\{\theta : C(\theta) - C(\hat\theta) \le k^2\}$, $C$ the cost of Eq. 2 (the
+/// χ² of the readings), searched along [`LR_DIRECTIONS`] rays (doubling, then
+/// bisection to 1 mm). The first crossing along each ray is taken, so the region is
+/// that of the fix's own minimum; a mirror minimum is the ambiguity term's job.
+///
+/// Why: the fault-free level $\sqrt{\lambda_{\max}(P)\,k^2}$ is the radius of the
+/// Wald ellipse, which linearises the model at the fix. A log-distance reading's error
+/// is multiplicative in range, so near an RSU P is very thin in one direction and the
+/// ellipse misses the truth far more often than α. The likelihood-ratio region follows
+/// the cost's real shape (Bates & Watts, *Nonlinear Regression Analysis*, 1988, §6.1:
+/// its coverage is much closer to nominal than the linearised region's).
+pub(crate) fn likelihood_ratio_radius(observations: &[&Observation], extra_noise_db: f64, center: Position, k2: f64) -> f64 {
+    let sig: Vec<f64> = observations.iter().map(|o| sigma(o, extra_noise_db)).collect();
+    let c0 = cost(observations, &sig, center);
+    let inside = |p: Position| cost(observations, &sig, p) - c0 <= k2;
+    let mut worst: f64 = 0.0;
+    for k in 0..LR_DIRECTIONS {
+        let angle = k as f64 * std::f64::consts::TAU / LR_DIRECTIONS as f64;
+        let u = Vector2::new(angle.cos(), angle.sin());
+        let (mut lo, mut hi) = (0.0, 1.0);
+        while inside(center + u * hi) {
+            if hi >= LR_MAX_RADIUS_M {
+                return LR_MAX_RADIUS_M;
+            }
+            lo = hi;
+            hi *= 2.0;
+        }
+        while hi - lo > 1e-3 {
+            let mid = 0.5 * (lo + hi);
+            if inside(center + u * mid) { lo = mid } else { hi = mid }
+        }
+        worst = worst.max(hi);
+    }
+    worst
+}
+
 /// Refines `start` to the ML fix of `observations` (Levenberg–Marquardt on Eq. 2, at
 /// most `max_iterations` steps) and returns it with its covariance and residuals.
 ///
@@ -233,5 +278,38 @@ mod tests {
         let o = [obs(0, 0.0, 0.0, f64::NAN), obs(1, 20.0, 0.0, -70.0), obs(2, 10.0, 10.0, -70.0)];
         let refs: Vec<&Observation> = o.iter().collect();
         assert!(matches!(ml_fix(&refs, Position::origin(), 0.0, 10), Err(Error::NonFinite { .. })));
+    }
+
+    #[test]
+    fn the_likelihood_ratio_radius_is_the_wald_radius_when_the_model_is_locally_linear() {
+        // With σ = 0.01 dB the region is a few cm across, where the log-distance model
+        // is linear: the LR region is then the Wald ellipse, and its largest radius is
+        // √(λmax(P)·k²). Two independent computations: the cost searched along rays
+        // against the covariance from the Jacobian.
+        let model = LogDistance::new(-40.0, 2.7, 1.0, 0.01).unwrap();
+        let truth = Position::new(20.0, 4.0);
+        let obs: Vec<Observation> = [(0.0, -3.0), (60.0, -3.0), (30.0, 13.0), (-10.0, 13.0)]
+            .iter()
+            .enumerate()
+            .map(|(i, &(x, y))| {
+                let p = Position::new(x, y);
+                Observation {
+                    rsu: RsuId::from(i as u32),
+                    rsu_position: p,
+                    path_loss: model,
+                    rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)),
+                }
+            })
+            .collect();
+        let refs: Vec<&Observation> = obs.iter().collect();
+        let fix = ml_fix(&refs, truth, 0.0, 20).unwrap();
+        let k2 = -2.0 * 1e-3f64.ln();
+        let p = fix.covariance;
+        let lmax = 0.5 * (p[(0, 0)] + p[(1, 1)]) + (0.25 * (p[(0, 0)] - p[(1, 1)]).powi(2) + p[(0, 1)].powi(2)).sqrt();
+        let wald = (lmax * k2).sqrt();
+        let lr = likelihood_ratio_radius(&refs, 0.0, fix.position, k2);
+        // 16 rays sample the ellipse's boundary every 22.5°: the sampled maximum is at
+        // least cos(11.25°)-ish of the true one for this near-isotropic case.
+        assert!(lr <= wald * 1.001 && lr >= wald * 0.95, "LR {lr} vs Wald {wald}");
     }
 }

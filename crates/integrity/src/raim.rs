@@ -27,7 +27,11 @@
 //! \lambda_{\max}(P)\, e^\top P^{-1} e$ and $e^\top P^{-1} e \sim \chi^2(2)$, so the
 //! fault-free level $PL_0 = \sqrt{\lambda_{\max}(P)\, \chi^2_2(\alpha)}$ (α = the
 //! integrity risk, default 10⁻³; $\chi^2_2(\alpha) = -2\ln\alpha$) is exceeded with
-//! probability at most α. Under a single fault on RSU i that the separation test did
+//! probability at most α — for a linear model. Log-distance ranging is not linear near
+//! an RSU (the covariance at the fix is then very thin in one direction), so $PL_0$ is
+//! the larger of that Wald radius and the radius of the likelihood-ratio region
+//! $\{\theta : C(\theta) - C(\hat\theta) \le \chi^2_2(\alpha)\}$ (C the cost of Eq. 2),
+//! which follows the cost's real shape; the two fail on different fixes. Under a single fault on RSU i that the separation test did
 //! not detect, $\lVert\Delta_i\rVert \le \sqrt{\lambda_{\max}(P_{\Delta,i}) T_\Delta}$ and
 //! the fault-free subset's error is bounded like $PL_0$, so
 //! $PL_i = \sqrt{\lambda_{\max}(P_{\Delta,i}) T_\Delta} + \sqrt{\lambda_{\max}(P_{-i})\chi^2_2(\alpha)}$;
@@ -46,7 +50,7 @@ use nalgebra::Matrix2;
 
 use crate::chi2::chi2_quantile;
 use crate::error::{Error, Result, probability};
-use crate::fix::{MlFix, ml_fix};
+use crate::fix::{MlFix, likelihood_ratio_radius, ml_fix};
 
 /// Settings of the per-fix checks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -361,9 +365,14 @@ impl Integrity {
         let full = full.ok_or(last_err)?;
         let threshold = self.residual_threshold(full.dof())?;
         let residual_alarm = full.chi2 > threshold;
-        let fault_free_pl_m = (lambda_max(&full.covariance) * self.k2_ir).sqrt();
+        // The fault-free level: the larger of the Wald radius (the linearised ellipse),
+        // the likelihood-ratio region's radius (the cost's real shape), and the mirror
+        // minimum's reach. The first two fail on different fixes (near an RSU the
+        // ellipse is too thin; where the cost is flat the LR region alone is short).
+        let wald = (lambda_max(&full.covariance) * self.k2_ir).sqrt();
+        let lr = likelihood_ratio_radius(&all, self.config.extra_noise_db, full.position, self.k2_ir);
         let ambiguity = self.ambiguity(&all, &full, threshold);
-        let fault_free_pl_m = fault_free_pl_m.max(ambiguity);
+        let fault_free_pl_m = wald.max(lr).max(ambiguity);
         let mut separations = Vec::new();
         if n >= 4 {
             let t_sep = self.separation_threshold(n)?;
