@@ -49,6 +49,25 @@ pub enum P0Mode {
     FitJointly,
 }
 
+/// Whether each receiving RSU's gain G is fitted (issue 12): the beacon model
+/// $P_k = P_0(\text{sender}) + G(\text{receiver}) - 10\gamma\log_{10}(d/d_0) + m_k$.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReceiverGain {
+    /// G = 0: the receivers are calibrated (the default, the paper's model).
+    #[default]
+    Zero,
+    /// Fit $G_i$ per receiving RSU together with $\gamma_i$, the senders' P0 given
+    /// (each beacon's from its sender's model), when the receiver's anchor distances
+    /// vary enough — the same condition as [`P0Mode::FitJointly`]
+    /// ([`CalibrationConfig::min_log_spread`]), because with $y = P_0 - P$ the model is
+    /// the line $y = \gamma x - G_i$ and its intercept is what the spread separates from
+    /// the slope. Otherwise the RSU is fitted with G = 0 and flagged
+    /// [`RECEIVER_GAIN_FALLBACK`](crate::CalibrationFlags::RECEIVER_GAIN_FALLBACK). See
+    /// the crate docs ("Receiver gain") for when G is identifiable.
+    Fit,
+}
+
 /// The settings of [`Calibrator`](crate::Calibrator). `Default` gives the documented
 /// defaults; [`CalibrationConfig::validate`] checks a hand-built one.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -57,6 +76,10 @@ pub struct CalibrationConfig {
     pub method: FitMethod,
     /// Known or fitted P0 (default [`P0Mode::Given`]).
     pub p0: P0Mode,
+    /// Whether each receiver's gain G is fitted (default [`ReceiverGain::Zero`]); needs
+    /// [`FitMethod::LeastSquares`] and [`P0Mode::Given`].
+    #[serde(default)]
+    pub receiver_gain: ReceiverGain,
     /// Beacons from anchors closer than this (m) are skipped (default 5 m). Near
     /// d0 the regressor $\log_{10}(d/d_0)$ tends to 0, Eq. 20 divides by it, and the
     /// far-field model of Eq. 1 does not hold; coincident RSUs (d = 0) land here.
@@ -83,6 +106,23 @@ pub struct CalibrationConfig {
     /// without it, noise-free or coarsely quantized RSSI (MAD = 0) would have every
     /// beacon with a nonzero residual trimmed.
     pub trim_floor_db: f64,
+    /// The anchor consistency test against forged beacons (issue 15): before the
+    /// beacon-level trimming, an anchor (sending RSU) whose beacons disagree **as a
+    /// block** with the other anchors' is rejected with all its beacons. Its offset is
+    /// the median residual of its beacons from the anchor-level robust line (the
+    /// x-weighted median of the anchors' median ratios; Theil–Sen through the anchors'
+    /// median RSSI for a joint fit), and it is rejected when
+    /// $|o_l| > k\sqrt{(1.2533\,s)^2/n_l + \tau^2}$, with $s$ the within-anchor robust
+    /// standard deviation, $n_l$ its beacons and τ = [`CalibrationConfig::anchor_floor_db`].
+    /// `None` disables the test. Default 3.5. See the crate docs ("Forged beacons")
+    /// for the breakdown it tolerates.
+    #[serde(default = "default_anchor_k")]
+    pub anchor_k: Option<f64>,
+    /// The link-level allowance τ (dB) of the anchor test (default 2 dB): the offset a
+    /// genuine anchor may carry as a block (static link shadowing, a P0 off by a little),
+    /// so that only an anchor off by more than about k·τ = 7 dB is rejected.
+    #[serde(default = "default_anchor_floor_db")]
+    pub anchor_floor_db: f64,
     /// Smallest physically plausible exponent (default 1.5); smaller estimates are
     /// clamped to it and flagged [`CLAMPED`](crate::CalibrationFlags::CLAMPED).
     pub gamma_min: f64,
@@ -101,11 +141,14 @@ impl Default for CalibrationConfig {
         CalibrationConfig {
             method: FitMethod::LeastSquares,
             p0: P0Mode::Given,
+            receiver_gain: ReceiverGain::Zero,
             min_distance_m: 5.0,
             min_log_spread: 0.1,
             trim_k: Some(3.5),
             trim_min_beacons: 10,
             trim_floor_db: 1.0,
+            anchor_k: default_anchor_k(),
+            anchor_floor_db: default_anchor_floor_db(),
             gamma_min: 1.5,
             gamma_max: 8.0,
             min_beacons: 1,
@@ -114,13 +157,24 @@ impl Default for CalibrationConfig {
     }
 }
 
+/// The default of [`CalibrationConfig::anchor_k`] (a configuration written before the
+/// field existed gets the test too).
+fn default_anchor_k() -> Option<f64> {
+    Some(3.5)
+}
+
+/// The default of [`CalibrationConfig::anchor_floor_db`].
+fn default_anchor_floor_db() -> f64 {
+    2.0
+}
+
 impl CalibrationConfig {
     /// Checks every field.
     ///
     /// # Errors
     /// [`Error::Model`] wrapping [`cv2x_rss_model::Error::InvalidParameter`] (or
     /// `NonFinite`) naming the field: a non-finite or negative distance,
-    /// spread or floor; `trim_k < 1`; `gamma_min ≤ 0` or `gamma_min ≥ gamma_max`;
+    /// spread or floor; `trim_k < 1` or `anchor_k < 1`; `gamma_min ≤ 0` or `gamma_min ≥ gamma_max`;
     /// `min_beacons` or `min_anchors` of 0; or [`FitMethod::PaperAverage`] with
     /// [`P0Mode::FitJointly`] (Eq. 20 needs P0 before it can divide).
     pub fn validate(&self) -> Result<()> {
@@ -136,6 +190,12 @@ impl CalibrationConfig {
             ));
         }
         non_negative("trim_floor_db", self.trim_floor_db)?;
+        if let Some(k) = self.anchor_k
+            && !(k.is_finite() && k >= 1.0)
+        {
+            return Err(invalid("anchor_k", k, "must be finite and ≥ 1; use None to disable the anchor test"));
+        }
+        non_negative("anchor_floor_db", self.anchor_floor_db)?;
         positive("gamma_min", self.gamma_min)?;
         if !(self.gamma_max.is_finite() && self.gamma_max > self.gamma_min) {
             return Err(invalid("gamma_max", self.gamma_max, "must be finite and greater than gamma_min"));
@@ -147,6 +207,16 @@ impl CalibrationConfig {
                 "p0",
                 "fit_jointly",
                 "the paper's average (Eq. 20-21) divides by a known P0; fit P0 jointly with method = least_squares",
+            )
+            .into());
+        }
+        if self.receiver_gain == ReceiverGain::Fit && (self.method, self.p0) != (FitMethod::LeastSquares, P0Mode::Given)
+        {
+            return Err(cv2x_rss_model::Error::invalid_text(
+                "receiver_gain",
+                "fit",
+                "the receiver gain is the intercept of a least-squares fit with the senders' P0 given; a jointly \
+                 fitted P0 would absorb it (P0 + G is one intercept), and Eq. 20-21 have no intercept",
             )
             .into());
         }
@@ -171,7 +241,14 @@ mod tests {
     #[test]
     fn each_bad_field_is_named() {
         let base = CalibrationConfig::default();
-        let cases: [(CalibrationConfig, &str); 10] = [
+        let cases: [(CalibrationConfig, &str); 14] = [
+            (CalibrationConfig { receiver_gain: ReceiverGain::Fit, p0: P0Mode::FitJointly, ..base }, "receiver_gain"),
+            (
+                CalibrationConfig { receiver_gain: ReceiverGain::Fit, method: FitMethod::PaperAverage, ..base },
+                "receiver_gain",
+            ),
+            (CalibrationConfig { anchor_k: Some(0.9), ..base }, "anchor_k"),
+            (CalibrationConfig { anchor_floor_db: -1.0, ..base }, "anchor_floor_db"),
             (CalibrationConfig { min_distance_m: f64::NAN, ..base }, "min_distance_m"),
             (CalibrationConfig { min_distance_m: -1.0, ..base }, "min_distance_m"),
             (CalibrationConfig { min_log_spread: -0.1, ..base }, "min_log_spread"),

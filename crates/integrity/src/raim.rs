@@ -27,12 +27,19 @@
 //! \lambda_{\max}(P)\, e^\top P^{-1} e$ and $e^\top P^{-1} e \sim \chi^2(2)$, so the
 //! fault-free level $PL_0 = \sqrt{\lambda_{\max}(P)\, \chi^2_2(\alpha)}$ (α = the
 //! integrity risk, default 10⁻³; $\chi^2_2(\alpha) = -2\ln\alpha$) is exceeded with
-//! probability at most α. Under a single fault on RSU i that the separation test did
+//! probability at most α — for a linear model. Log-distance ranging is not linear near
+//! an RSU (the covariance at the fix is then very thin in one direction), so $PL_0$ is
+//! the larger of that Wald radius and the radius of the likelihood-ratio region
+//! $\{\theta : C(\theta) - C(\hat\theta) \le \chi^2_2(\alpha)\}$ (C the cost of Eq. 2),
+//! which follows the cost's real shape; the two fail on different fixes. Under a single fault on RSU i that the separation test did
 //! not detect, $\lVert\Delta_i\rVert \le \sqrt{\lambda_{\max}(P_{\Delta,i}) T_\Delta}$ and
 //! the fault-free subset's error is bounded like $PL_0$, so
 //! $PL_i = \sqrt{\lambda_{\max}(P_{\Delta,i}) T_\Delta} + \sqrt{\lambda_{\max}(P_{-i})\chi^2_2(\alpha)}$;
 //! the fix's level is $\max(PL_0, \max_i PL_i)$. After an exclusion, the level is the
-//! subset's $PL_0$. A range-only fit can have a second minimum (the mirror image of the
+//! larger of the subset's $PL_0$ and the full set's level: an exclusion never states a
+//! smaller level than the full set did (a conservative rule covering a wrong
+//! exclusion, not a derived bound; see `Integrity::excluded_level`).
+//! A range-only fit can have a second minimum (the mirror image of the
 //! fix across the line of two RSUs): when a reflected start converges to another
 //! minimum that passes the residual test, $PL_0$ is widened to reach it plus its own
 //! $PL_0$. At N = 3 only $PL_0$ exists: the single-fault hypothesis is covered
@@ -43,7 +50,7 @@ use nalgebra::Matrix2;
 
 use crate::chi2::chi2_quantile;
 use crate::error::{Error, Result, probability};
-use crate::fix::{MlFix, ml_fix};
+use crate::fix::{MlFix, likelihood_ratio_radius, ml_fix};
 
 /// Settings of the per-fix checks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -164,21 +171,13 @@ impl Integrity {
     /// Validates `config` and precomputes the thresholds.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a probability outside (0, 1), a negative or
-    /// non-finite `extra_noise_db`, or zero iterations.
+    /// [`Error::Model`] (an invalid parameter, named) for a probability outside (0, 1),
+    /// a negative or non-finite `extra_noise_db`, or zero iterations.
     pub fn new(config: IntegrityConfig) -> Result<Self> {
         probability("p_fa", config.p_fa)?;
         probability("integrity_risk", config.integrity_risk)?;
-        if !(config.extra_noise_db.is_finite() && config.extra_noise_db >= 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "extra_noise_db",
-                value: config.extra_noise_db,
-                reason: "must be finite and non-negative",
-            });
-        }
-        if config.max_iterations == 0 {
-            return Err(Error::InvalidParameter { name: "max_iterations", value: 0.0, reason: "must be at least 1" });
-        }
+        cv2x_rss_model::param::non_negative("extra_noise_db", config.extra_noise_db)?;
+        cv2x_rss_model::param::at_least("max_iterations", config.max_iterations as usize, 1)?;
         let mut residual = vec![f64::INFINITY];
         let mut separation = vec![f64::INFINITY];
         for n in 1..=TABULATED {
@@ -249,6 +248,63 @@ impl Integrity {
         worst
     }
 
+    /// The `pl_m` cell of a track row: the protection level (m) of the epoch's ML fix
+    /// started from `starts` (the track's position, the SDP fix, …), or `None` when the
+    /// epoch has no checkable fix (fewer than 3 readings, a singular geometry, no
+    /// start). A track writer calls it once per fix and writes an empty cell for `None`;
+    /// it is [`Integrity::check_from`]'s
+    /// [`protection_level_m`](FixIntegrity::protection_level_m), so an alarmed fix gets
+    /// a level too (pair it with [`FixIntegrity::status`] from `check_from` when the
+    /// alarm matters).
+    ///
+    /// The level bounds the error of the ML snapshot fix, not of a tracker's filtered
+    /// position: a tracker's error is usually smaller, so the level is conservative for
+    /// it, but a tracker that lags a manoeuvre is not covered.
+    ///
+    /// # Units
+    /// Metres.
+    ///
+    /// # Example
+    /// ```
+    /// use cv2x_integrity::{Integrity, IntegrityConfig};
+    /// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+    ///
+    /// let model = LogDistance::new(-40.0, 2.7, 1.0, 2.0)?;
+    /// let truth = Position::new(20.0, 4.0);
+    /// let obs = |id: u32, x: f64, y: f64| {
+    ///     let p = Position::new(x, y);
+    ///     Observation { rsu: RsuId::from(id), rsu_position: p, path_loss: model,
+    ///                   rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)) }
+    /// };
+    /// let integrity = Integrity::new(IntegrityConfig::default())?;
+    /// let mut epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.0,
+    ///                         observations: vec![obs(0, 0.0, -3.0), obs(1, 60.0, -3.0)] };
+    /// assert_eq!(integrity.pl_m(&epoch, &[truth]), None); // two readings: no fix to check
+    /// epoch.observations.push(obs(2, 30.0, 13.0));
+    /// let pl = integrity.pl_m(&epoch, &[truth]).unwrap();
+    /// assert!(pl > 0.0 && pl < 100.0);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn pl_m(&self, epoch: &Epoch, starts: &[Position]) -> Option<f64> {
+        self.check_from(epoch, starts).ok().map(|c| c.protection_level_m).filter(|pl| pl.is_finite())
+    }
+
+    /// The protection level after excluding `best.rsu`: the larger of the subset's
+    /// fault-free level and `full_level`, the level the full set stated before the
+    /// exclusion. The subset's fault-free level alone assumes the exclusion was right;
+    /// but the subsets' χ² are close when two readings' residuals are nearly collinear,
+    /// so the wrong RSU is sometimes excluded and the subset still holds the faulty
+    /// reading (with it, the level held on 98.9 % of the fixes under a 6 dB bias at
+    /// N = 5). The subset's own single-fault levels would cover a wrong exclusion, but
+    /// at N − 1 = 4 they average kilometres (three-reading sub-subsets), which makes
+    /// the fix useless. The rule here — an exclusion never states a smaller level than
+    /// the full set did — is conservative, not derived; `docs/integrity.md` gives its
+    /// measured cost (at N = 5 the mean level grows by 0.2 % fault-free and by 6 % under
+    /// a 6 dB bias).
+    fn excluded_level(&self, best: &Separation, full_level: f64) -> f64 {
+        (lambda_max(&best.fix.covariance) * self.k2_ir).sqrt().max(full_level)
+    }
+
     /// Checks one epoch at a fix `start` (the SDP fix, a tracker's prediction): refines
     /// it to the ML fix, runs the residual test and, for N ≥ 4, the solution separation
     /// with exclusion of one RSU, and computes the protection level.
@@ -309,9 +365,14 @@ impl Integrity {
         let full = full.ok_or(last_err)?;
         let threshold = self.residual_threshold(full.dof())?;
         let residual_alarm = full.chi2 > threshold;
-        let fault_free_pl_m = (lambda_max(&full.covariance) * self.k2_ir).sqrt();
+        // The fault-free level: the larger of the Wald radius (the linearised ellipse),
+        // the likelihood-ratio region's radius (the cost's real shape), and the mirror
+        // minimum's reach. The first two fail on different fixes (near an RSU the
+        // ellipse is too thin; where the cost is flat the LR region alone is short).
+        let wald = (lambda_max(&full.covariance) * self.k2_ir).sqrt();
+        let lr = likelihood_ratio_radius(&all, self.config.extra_noise_db, full.position, self.k2_ir);
         let ambiguity = self.ambiguity(&all, &full, threshold);
-        let fault_free_pl_m = fault_free_pl_m.max(ambiguity);
+        let fault_free_pl_m = wald.max(lr).max(ambiguity);
         let mut separations = Vec::new();
         if n >= 4 {
             let t_sep = self.separation_threshold(n)?;
@@ -370,7 +431,7 @@ impl Integrity {
                     out.status = FixStatus::Excluded(best.rsu);
                     out.position = best.fix.position;
                     out.covariance = best.fix.covariance;
-                    out.protection_level_m = (lambda_max(&best.fix.covariance) * self.k2_ir).sqrt();
+                    out.protection_level_m = self.excluded_level(best, fault_free_pl_m.max(single));
                 }
             }
             return Ok(out);
@@ -464,6 +525,14 @@ mod tests {
         for _ in 0..200 {
             let r = check.check(&epoch(truth, 5, &mut rng, (1, 15.0)), truth).unwrap();
             excluded += usize::from(r.status == FixStatus::Excluded(RsuId::from(1)));
+            // An exclusion never states a smaller level than the full set did, and the
+            // level stays at least the subset's own fault-free one.
+            if let FixStatus::Excluded(rsu) = r.status {
+                let full = r.fault_free_pl_m.max(r.single_fault_pl_m.unwrap());
+                assert!(r.protection_level_m >= full, "{} < {full}", r.protection_level_m);
+                let sub = r.separations.iter().find(|s| s.rsu == rsu).unwrap();
+                assert!(r.protection_level_m >= (lambda_max(&sub.fix.covariance) * check.k2_ir).sqrt());
+            }
         }
         assert!(excluded > 150, "{excluded} of 200");
     }
@@ -473,6 +542,18 @@ mod tests {
         assert!(Integrity::new(IntegrityConfig { p_fa: 0.0, ..Default::default() }).is_err());
         assert!(Integrity::new(IntegrityConfig { integrity_risk: 1.5, ..Default::default() }).is_err());
         assert!(Integrity::new(IntegrityConfig { extra_noise_db: -1.0, ..Default::default() }).is_err());
+        // Each refusal names its parameter, in the workspace's shared error.
+        for (config, field) in [
+            (IntegrityConfig { p_fa: 1.0, ..Default::default() }, "p_fa"),
+            (IntegrityConfig { extra_noise_db: f64::NAN, ..Default::default() }, "extra_noise_db"),
+            (IntegrityConfig { max_iterations: 0, ..Default::default() }, "max_iterations"),
+        ] {
+            match Integrity::new(config) {
+                Err(Error::Model(cv2x_rss_model::Error::InvalidParameter { name, .. })) => assert_eq!(name, field),
+                Err(Error::Model(cv2x_rss_model::Error::NonFinite { name })) => assert_eq!(name, field),
+                other => panic!("{field}: {other:?}"),
+            }
+        }
     }
 
     #[test]
