@@ -133,3 +133,101 @@ fn an_extra_rsu_table_column_is_reported_as_ignored() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stderr).contains("named.csv: ignored columns: name"));
 }
+
+/// Six RSUs on both sides of a 16 m road, each hearing every other one noise-free with
+/// its own receive offset G and exponent γ; RSU 2's row already carries an offset of
+/// 4 dB (its true one is 6.5 dB), so its beacons are read with 4 dB removed.
+const TRUE_OFFSETS_DB: [f64; 6] = [5.0, -3.0, 6.5, 12.0, -8.0, 2.0];
+
+fn write_gain_inputs(dir: &std::path::Path) -> (PathBuf, PathBuf) {
+    let at = |i: usize| (60.0 * (i / 2) as f64, if i % 2 == 0 { 0.0 } else { 16.0 });
+    let rsus = dir.join("rsus.csv");
+    let mut table = String::from("rsu,x,y,p0_dbm,rx_offset_db\n");
+    for i in 0..6 {
+        let (x, y) = at(i);
+        let offset = if i == 2 { "4.0" } else { "" };
+        table.push_str(&format!("{i},{x},{y},-40.0,{offset}\n"));
+    }
+    std::fs::write(&rsus, table).unwrap();
+    let mut log = String::from("receiver,sender,timestamp,rssi\n");
+    for rx in 0..6 {
+        let gamma = 2.5 + 0.2 * rx as f64;
+        for tx in (0..6).filter(|&tx| tx != rx) {
+            let ((x0, y0), (x1, y1)) = (at(rx), at(tx));
+            let d = (x1 - x0).hypot(y1 - y0);
+            let rssi = -40.0 + TRUE_OFFSETS_DB[rx] - 10.0 * gamma * d.log10();
+            log.push_str(&format!("{rx},{tx},{}.0,{rssi:.9}\n", tx));
+        }
+    }
+    let beacons = dir.join("beacons.csv");
+    std::fs::write(&beacons, log).unwrap();
+    (rsus, beacons)
+}
+
+/// The column `name` of a CSV row, by the header.
+fn column(text: &str, row: usize, name: &str) -> String {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}: {text}"));
+    lines.nth(row).unwrap().split(',').nth(k).unwrap().to_owned()
+}
+
+/// `--fit-rx-offset` recovers every receive offset and exponent from noise-free beacons
+/// (the offset already in RSU 2's row added back), prints them in the table, writes
+/// them to `--out-rsus`; calibrating again with that table finds no offset left; and
+/// the flag refuses the fits it cannot combine with.
+#[test]
+fn calibrate_fits_the_receive_offsets_and_writes_them_to_the_rsu_table() {
+    let dir = temp_dir("calibrate", "rx-offset");
+    let (rsus, beacons) = write_gain_inputs(&dir);
+    let fitted = dir.join("fitted.csv");
+    let out = cv2x_loca()
+        .args(["calibrate", "--fit-rx-offset", "--rsus"])
+        .arg(&rsus)
+        .arg("--beacons")
+        .arg(&beacons)
+        .arg("--out-rsus")
+        .arg(&fitted)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(table.lines().next().unwrap().contains("gain_db"), "{table}");
+    let row2 = table.lines().find(|l| l.trim_start().starts_with("2 ")).unwrap();
+    assert!(row2.contains(" 2.50 ") && row2.contains("receiver_gain_fitted"), "{table}");
+    let text = std::fs::read_to_string(&fitted).unwrap();
+    for (i, truth) in TRUE_OFFSETS_DB.iter().enumerate() {
+        let offset: f64 = column(&text, i, "rx_offset_db").parse().unwrap();
+        assert!((offset - truth).abs() < 1e-6, "RSU {i}: {offset} vs {truth}\n{text}");
+        let gamma: f64 = column(&text, i, "gamma").parse().unwrap();
+        assert!((gamma - (2.5 + 0.2 * i as f64)).abs() < 1e-6, "RSU {i}: {gamma}\n{text}");
+    }
+
+    // With the fitted table the beacons are read with the whole offset removed.
+    let again = cv2x_loca()
+        .args(["calibrate", "--fit-rx-offset", "--json", "--rsus"])
+        .arg(&fitted)
+        .arg("--beacons")
+        .arg(&beacons)
+        .output()
+        .unwrap();
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    for e in json["calibration"]["rsus"].as_array().unwrap() {
+        let gain = e["receiver_gain_db"].as_f64().unwrap();
+        assert!(gain.abs() < 1e-6, "{e}");
+    }
+
+    let both = cv2x_loca()
+        .args(["calibrate", "--fit-rx-offset", "--fit-p0", "--rsus"])
+        .arg(&rsus)
+        .arg("--beacons")
+        .arg(&beacons)
+        .output()
+        .unwrap();
+    // A usage error: clap's exit code 2 and both flags named.
+    assert_eq!(both.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&both.stderr);
+    assert!(stderr.contains("--fit-rx-offset") && stderr.contains("--fit-p0"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

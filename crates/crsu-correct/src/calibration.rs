@@ -255,15 +255,24 @@ impl fmt::Display for Calibration {
     /// The per-RSU table printed by `cv2x-loca calibrate`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let opt = |v: Option<f64>, prec: usize| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.prec$}"));
+        // The receiver-gain columns only when a gain was fitted, so that the default
+        // table stays as it was.
+        let gains = self.rsus.iter().any(|e| e.receiver_gain_db.is_some());
+        let gain_header = if gains { format!(" {:>8} {:>7}", "gain_db", "gain_se") } else { String::new() };
         writeln!(
             f,
-            "{:>6} {:>7} {:>7} {:>8} {:>9} {:>7} {:>7} {:>5} {:>7}  flags",
+            "{:>6} {:>7} {:>7} {:>8} {:>9}{gain_header} {:>7} {:>7} {:>5} {:>7}  flags",
             "rsu", "gamma", "se", "link_se", "p0_dbm", "sigma", "anchors", "used", "trimmed"
         )?;
         for e in &self.rsus {
+            let gain = if gains {
+                format!(" {:>8} {:>7}", opt(e.receiver_gain_db, 2), opt(e.receiver_gain_std_error, 2))
+            } else {
+                String::new()
+            };
             writeln!(
                 f,
-                "{:>6} {:>7.3} {:>7} {:>8} {:>9.2} {:>7} {:>7} {:>5} {:>7}  {}",
+                "{:>6} {:>7.3} {:>7} {:>8} {:>9.2}{gain} {:>7} {:>7} {:>5} {:>7}  {}",
                 e.rsu,
                 e.gamma,
                 opt(e.std_error, 3),

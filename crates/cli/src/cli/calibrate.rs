@@ -12,7 +12,7 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use cv2x_crsu_correct::{CalibrationConfig, Calibrator, FitMethod, P0Mode};
+use cv2x_crsu_correct::{CalibrationConfig, CalibrationFlags, Calibrator, FitMethod, P0Mode, ReceiverGain};
 use cv2x_data_match::{LogKind, MatchConfig, Matcher};
 use cv2x_rss_model::LogDistance;
 
@@ -49,6 +49,13 @@ pub struct CalibrateArgs {
     /// least squares.
     #[arg(long, conflicts_with = "fit_p0")]
     pub paper_average: bool,
+    /// Fit each receiving RSU's receive offset G (dB, the `rx_offset_db` column) jointly
+    /// with its γ: the beacon model RSS = P0(sender) + G(receiver) − 10 γ log10 d, with
+    /// the senders' P0 given. G is relative to those P0 (a common error of them moves
+    /// every G alike) and needs anchors at different distances (else the RSU is flagged
+    /// `receiver_gain_fallback`). With `--out-rsus` the table gets the fitted offsets.
+    #[arg(long, conflicts_with_all = ["fit_p0", "paper_average"])]
+    pub fit_rx_offset: bool,
     /// Anchors closer than this are skipped (m).
     #[arg(long, value_name = "M", default_value_t = 5.0, allow_hyphen_values = true)]
     pub min_distance: f64,
@@ -69,8 +76,10 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub json: bool,
     /// Also write the RSU table with each calibrated RSU's fitted `gamma` (and the P0
-    /// it used) in its row, ready for `localize --rsus` (RSUs without a usable anchor
-    /// keep their row). Never one of the inputs; written atomically.
+    /// it used) in its row, and with `--fit-rx-offset` its `rx_offset_db` (the input's
+    /// offset plus the fitted G: the beacons were read with the input's offset
+    /// removed), ready for `localize --rsus` (RSUs without a usable anchor keep their
+    /// row). Never one of the inputs; written atomically.
     #[arg(long, value_name = "CSV")]
     pub out_rsus: Option<std::path::PathBuf>,
 }
@@ -120,6 +129,7 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         trim_k: (!args.no_trim).then_some(args.trim_k),
         gamma_min: args.gamma_min,
         gamma_max: args.gamma_max,
+        receiver_gain: if args.fit_rx_offset { ReceiverGain::Fit } else { ReceiverGain::Zero },
         ..CalibrationConfig::default()
     };
     let calibration = Calibrator::new(config)?.calibrate(&deployment, &done.beacons);
@@ -128,6 +138,20 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         let mut fitted = table.clone();
         for e in calibration.rsus.iter().filter(|e| !e.is_fallback()) {
             fitted.set_model(e.rsu, Some(e.p0_dbm), Some(e.gamma));
+            if let Some(gain) = e.receiver_gain_db.filter(|_| e.flags.contains(CalibrationFlags::RECEIVER_GAIN_FITTED))
+            {
+                // The matcher removed the input's offset from every beacon this RSU
+                // received, so the fitted G is what remains on top of it.
+                let offset = table.rx_offset_db(e.rsu) + gain;
+                anyhow::ensure!(
+                    offset.abs() <= cv2x_formats::RsuTable::MAX_RX_OFFSET_DB,
+                    "RSU {}: the fitted receive offset {offset:.2} dB is beyond ±{} dB, the RSU table's range; \
+                     check its beacons and the senders' p0_dbm (--fit-rx-offset is relative to them)",
+                    e.rsu,
+                    cv2x_formats::RsuTable::MAX_RX_OFFSET_DB
+                );
+                fitted.set_rx_offset(e.rsu, Some(offset));
+            }
         }
         let mut out = crate::output::Output::create(path)?;
         fitted.write(&mut out).with_context(|| format!("writing {}", path.display()))?;
