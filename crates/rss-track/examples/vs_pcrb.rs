@@ -28,7 +28,9 @@
 //! step. Then the ablation: each switch of the tracker off, RMSE and ratio to that
 //! variant's own matching bound. Then the power-offset experiment: every reading of the
 //! vehicle shifted by `--obu-offset-db` (default 4 dB), with and without the offset
-//! state.
+//! state. And the smoother (`RssTracker::with_history`, what `localize --smooth` runs)
+//! of the first two variants against the smoothing bound
+//! (`cv2x_rss_track::bound::matching_smoothing_pcrb`).
 //!
 //! The tracker gets the C-RSU γ̂ᵢ and their standard errors from the same stage-3 run
 //! as CV2X-LOCA-tuned (`Localizer::prepare`), and — except in the ablation row that says
@@ -46,7 +48,7 @@ use cv2x_loca::baselines::MethodInputs;
 use cv2x_loca::{Localizer, MethodContext};
 use cv2x_rss_model::bounds::track_posterior_crb;
 use cv2x_rss_model::{Epoch, EstimateFlags, MethodId, Position, RsuId, Tracker};
-use cv2x_rss_track::bound::matching_pcrb;
+use cv2x_rss_track::bound::{matching_pcrb, matching_smoothing_pcrb};
 use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
 use cv2x_scenario::{Scenario, simulate};
 use nalgebra::{Matrix4, Vector4};
@@ -149,7 +151,8 @@ fn key(t: f64) -> i64 {
     (t * 1000.0).round() as i64
 }
 
-/// Runs one variant over one vehicle's epochs: pushes errors, bound and NEES.
+/// Runs one variant over one vehicle's epochs: pushes errors, bound and NEES, and
+/// returns the run's worst error after the first 2 s with its time from the start.
 #[allow(clippy::too_many_arguments)]
 fn run_variant(
     config: &RssTrackConfig,
@@ -159,7 +162,8 @@ fn run_variant(
     t0: f64,
     acc: &mut Acc,
     nees: bool,
-) -> Result<(), AnyError> {
+) -> Result<(f64, f64), AnyError> {
+    let mut worst = (0.0_f64, f64::NAN);
     let bound = matching_pcrb(true_epochs, truth, config)?;
     let mut tracker = RssTracker::new(config.clone())?;
     let started = Instant::now();
@@ -174,6 +178,9 @@ fn run_variant(
         let (Ok(est), Some(b)) = (out, b) else { continue };
         let err_v = est.position - p;
         acc.push(err_v.norm(), b.mse_m2(), e.time_s - t0 >= 2.0);
+        if e.time_s - t0 >= 2.0 && err_v.norm() > worst.0 {
+            worst = (err_v.norm(), e.time_s - t0);
+        }
         if nees
             && let Some(c) = est.covariance
             && let Some(ci) = c.try_inverse()
@@ -185,6 +192,31 @@ fn run_variant(
             slot.1 += 1;
         }
     }
+    Ok(worst)
+}
+
+/// Runs the fixed-interval smoother of one variant over one vehicle's epochs: pushes
+/// the smoothed errors against the smoothing bound.
+fn run_smoothed(
+    config: &RssTrackConfig,
+    epochs: &[Epoch],
+    true_epochs: &[Epoch],
+    truth: &[Position],
+    t0: f64,
+    acc: &mut Acc,
+) -> Result<(), AnyError> {
+    let bound = matching_smoothing_pcrb(true_epochs, truth, config)?;
+    let by_time: BTreeMap<i64, (f64, Position)> =
+        bound.iter().zip(truth).filter_map(|(b, p)| b.map(|b| (key(b.time_s), (b.mse_m2(), *p)))).collect();
+    let mut tracker = RssTracker::with_history(config.clone())?;
+    for e in epochs {
+        let _ = tracker.step(e);
+    }
+    for s in tracker.smoothed().unwrap_or_default() {
+        if let Some(&(b, p)) = by_time.get(&key(s.time_s)) {
+            acc.push((s.position - p).norm(), b, s.time_s - t0 >= 2.0);
+        }
+    }
     Ok(())
 }
 
@@ -192,6 +224,8 @@ struct CaseResult {
     case: String,
     tuned: Acc,
     variants: Vec<Acc>,
+    /// The smoother of variants 0 (road known) and 1 (no road prior).
+    smoothed: [Acc; 2],
     offset_on: Acc,
     offset_off: Acc,
 }
@@ -220,6 +254,7 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
     let mut tuned = Acc::default();
     let mut accs: Vec<Acc> = vs.iter().map(|_| Acc::default()).collect();
     let (mut offset_on, mut offset_off) = (Acc::default(), Acc::default());
+    let mut smoothed = [Acc::default(), Acc::default()];
     let xtask_prior = Matrix4::from_diagonal(&Vector4::new(1.0 / 9.0, 1.0 / 225.0, 1.0 / 9.0, 1.0));
     for r in 0..runs {
         let sim = simulate(&scenario, seed(&case, r))?;
@@ -264,7 +299,14 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
             if v.gamma_se {
                 config = config.with_gamma_std_errors(se.clone());
             }
-            run_variant(&config, &epochs, &true_epochs, &truth, t0, acc, i == 0)?;
+            let (worst, at_s) = run_variant(&config, &epochs, &true_epochs, &truth, t0, acc, i == 0)?;
+            if i == 0 && worst > 10.0 {
+                // Every excursion of the main variant is named, to be looked at.
+                eprintln!("{case} run {r}: error {worst:.1} m at {at_s:.1} s after the start");
+            }
+            if let Some(slot) = smoothed.get_mut(i) {
+                run_smoothed(&config, &epochs, &true_epochs, &truth, t0, slot)?;
+            }
         }
 
         // The power-offset experiment: the vehicle's readings all `obu_offset_db` higher.
@@ -283,7 +325,7 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
         run_variant(&on, &shifted, &true_epochs, &truth, t0, &mut offset_on, false)?;
         run_variant(&off, &shifted, &true_epochs, &truth, t0, &mut offset_off, false)?;
     }
-    Ok(CaseResult { case, tuned, variants: accs, offset_on, offset_off })
+    Ok(CaseResult { case, tuned, variants: accs, smoothed, offset_on, offset_off })
 }
 
 fn main() -> Result<(), AnyError> {
@@ -366,6 +408,19 @@ fn main() -> Result<(), AnyError> {
         for r in &results {
             let a = &r.variants[i];
             print!(" {:.2} ({:.2}) |", a.rmse(), a.rmse() / a.bound_rmse());
+        }
+        println!();
+    }
+
+    println!("\n## Smoothing (fixed-interval RTS, `localize --smooth`) against the smoothing bound\n");
+    println!(
+        "| case | road known: smoothed RMSE | smoothing PCRB | ratio | causal RMSE | no road prior: smoothed RMSE | smoothing PCRB | ratio | causal RMSE |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for r in &results {
+        print!("| {} |", r.case);
+        for (s, c) in r.smoothed.iter().zip(&r.variants) {
+            print!(" {:.2} | {:.2} | {:.2} | {:.2} |", s.rmse(), s.bound_rmse(), s.rmse() / s.bound_rmse(), c.rmse());
         }
         println!();
     }

@@ -69,6 +69,20 @@ fn run<const D: usize>(
     truth: &[Position],
     config: &RssTrackConfig,
 ) -> Result<Vec<Option<BoundStep>>> {
+    Ok(forward::<D>(epochs, truth, config)?
+        .into_iter()
+        .map(|s| s.map(|(time_s, b, measured)| BoundStep { time_s, position_bound: position_block(&b), measured }))
+        .collect())
+}
+
+/// The filtering recursion: per epoch, its time, the full state bound and whether its
+/// readings contributed (`None` before the start epoch).
+#[allow(clippy::type_complexity)]
+fn forward<const D: usize>(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+) -> Result<Vec<Option<(f64, SMatrix<f64, D, D>, bool)>>> {
     let drift = config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s);
     let mut bound: Option<SMatrix<f64, D, D>> = None;
     let mut previous: Option<f64> = None;
@@ -94,26 +108,99 @@ fn run<const D: usize>(
         let measured = epoch.observations.len() >= config.min_readings;
         let b = if measured {
             let mut J = positive_definite(&predicted).ok_or(Error::SingularInformation)?.inverse();
-            let mut x = SVector::<f64, D>::zeros();
-            x[0] = p.x;
-            x[2] = p.y;
-            for o in &epoch.observations {
-                let l = linearise(&x, o, None)?;
-                J += l.gradient * l.gradient.transpose() / l.variance_db2;
-            }
+            J += measurement_information::<D>(epoch, p)?;
             positive_definite(&J).ok_or(Error::SingularInformation)?.inverse()
         } else {
             predicted
         };
         let b = (b + b.transpose()) * 0.5;
         bound = Some(b);
-        out.push(Some(BoundStep {
-            time_s: t,
-            position_bound: Matrix2::new(b[(0, 0)], b[(0, 2)], b[(2, 0)], b[(2, 2)]),
-            measured,
-        }));
+        out.push(Some((t, b, measured)));
     }
     Ok(out)
+}
+
+/// The information of one epoch's readings about the state at the true position:
+/// Σᵢ ∇μᵢ∇μᵢᵀ/σᵢ² (Eq. 1's gradients, ∂μᵢ/∂b = 1 with the offset state).
+fn measurement_information<const D: usize>(epoch: &Epoch, p: Position) -> Result<SMatrix<f64, D, D>> {
+    let mut x = SVector::<f64, D>::zeros();
+    x[0] = p.x;
+    x[2] = p.y;
+    let mut J = SMatrix::<f64, D, D>::zeros();
+    for o in &epoch.observations {
+        let l = linearise(&x, o, None)?;
+        J += l.gradient * l.gradient.transpose() / l.variance_db2;
+    }
+    Ok(J)
+}
+
+/// The matching **smoothing** bound along one vehicle's epochs: the Cramér–Rao bound of
+/// a fixed-interval smoother that uses every epoch of the vehicle (before and after),
+/// for `localize --smooth` ([`crate::RssTracker::with_history`]). `None` where
+/// [`matching_pcrb`] has none.
+///
+/// With linear dynamics, additive Gaussian process noise and the readings' information
+/// evaluated at the true states, the information matrix of the whole trajectory is
+/// block tridiagonal and its inverse's diagonal blocks are given by the
+/// Rauch–Tung–Striebel recursion run on the filtering bound (Šimandl, Královec &
+/// Tichavský, Automatica 37(11), 2001, §4):
+/// $B_{k|N} = B_{k|k} + C_k (B_{k+1|N} - B_{k+1|k}) C_k^\top$,
+/// $C_k = B_{k|k} F_k^\top B_{k+1|k}^{-1}$, where $B_{k|k}$ is [`matching_pcrb`]'s
+/// bound and $B_{k+1|k} = F_k B_{k|k} F_k^\top + Q_k$ its prediction. At the last epoch
+/// it equals the filtering bound; elsewhere it is never larger. The test checks it
+/// against the two-filter (Fraser–Potter) form, computed independently.
+///
+/// # Errors
+/// As [`matching_pcrb`].
+///
+/// # Units
+/// Positions in m, times in s.
+pub fn matching_smoothing_pcrb(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+) -> Result<Vec<Option<BoundStep>>> {
+    config.validate()?;
+    if truth.len() != epochs.len() {
+        return Err(Error::invalid("truth", truth.len() as f64, "need exactly one true position per epoch"));
+    }
+    if config.power_offset.is_some() { smooth::<5>(epochs, truth, config) } else { smooth::<4>(epochs, truth, config) }
+}
+
+fn smooth<const D: usize>(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+) -> Result<Vec<Option<BoundStep>>> {
+    let drift = config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s);
+    let filtered = forward::<D>(epochs, truth, config)?;
+    let mut out: Vec<Option<BoundStep>> = vec![None; epochs.len()];
+    // Backward over the epochs with a bound (one contiguous run from the start epoch).
+    let mut next: Option<(f64, SMatrix<f64, D, D>)> = None;
+    for (k, step) in filtered.iter().enumerate().rev() {
+        let Some((time_s, b, measured)) = *step else { continue };
+        let smoothed = match next {
+            None => b,
+            Some((t_next, b_next)) => {
+                let F = transition::<D>(t_next - time_s);
+                let predicted =
+                    F * b * F.transpose() + process_noise::<D>(t_next - time_s, config.accel_sigma_mps2, drift);
+                let predicted = (predicted + predicted.transpose()) * 0.5;
+                let inverse = positive_definite(&predicted).ok_or(Error::SingularInformation)?.inverse();
+                let C = b * F.transpose() * inverse;
+                let s = b + C * (b_next - predicted) * C.transpose();
+                (s + s.transpose()) * 0.5
+            }
+        };
+        next = Some((time_s, smoothed));
+        out[k] = Some(BoundStep { time_s, position_bound: position_block(&smoothed), measured });
+    }
+    Ok(out)
+}
+
+/// The position block (x, y) of a state covariance (x, vx, y, vy[, b]).
+fn position_block<const D: usize>(b: &SMatrix<f64, D, D>) -> Matrix2<f64> {
+    Matrix2::new(b[(0, 0)], b[(0, 2)], b[(2, 0)], b[(2, 2)])
 }
 
 /// The prior covariance of a started track ([`crate::InitialSigma`], the offset's
@@ -192,5 +279,68 @@ mod tests {
         }
         // The single readings carry information: with them the bound is lower.
         assert!(c[2].unwrap().mse_m2() > a[2].unwrap().mse_m2() * 1.001);
+    }
+    /// The RTS form of the smoothing bound against the two-filter (Fraser–Potter) form,
+    /// computed here without it: the forward filtering information plus a backward
+    /// information filter over the later readings,
+    /// $Y_k = F^\top (I + Z_{k+1} Q)^{-1} Z_{k+1} F$, $Z_k = I_k + Y_k$.
+    fn two_filter_check<const D: usize>(config: &RssTrackConfig) {
+        let (epochs, truth) = drive(|k| if k % 5 == 2 { 1 } else { 3 });
+        let ours = matching_smoothing_pcrb(&epochs, &truth, config).unwrap();
+        let filtered = forward::<D>(&epochs, &truth, config).unwrap();
+        let drift = config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s);
+        let n = epochs.len();
+        let mut backward = SMatrix::<f64, D, D>::zeros(); // Y_k
+        let mut checked = 0;
+        for k in (0..n).rev() {
+            let Some((t, b, measured)) = filtered[k] else { continue };
+            let smoothed_information = b.try_inverse().unwrap() + backward;
+            let expected = position_block(&smoothed_information.try_inverse().unwrap());
+            let got = ours[k].unwrap();
+            assert_relative_eq!(got.position_bound, expected, max_relative = 1e-7);
+            checked += 1;
+            // Z_k, then Y_{k-1} for the previous epoch with a bound.
+            let z = if measured {
+                measurement_information::<D>(&epochs[k], truth[k]).unwrap() + backward
+            } else {
+                backward
+            };
+            if let Some(Some((t_prev, _, _))) = filtered.get(k.wrapping_sub(1)) {
+                let F = transition::<D>(t - t_prev);
+                let Q = process_noise::<D>(t - t_prev, config.accel_sigma_mps2, drift);
+                let inner = (SMatrix::<f64, D, D>::identity() + z * Q).try_inverse().unwrap() * z;
+                backward = F.transpose() * inner * F;
+            }
+        }
+        assert!(checked > 50, "{checked}");
+    }
+
+    #[test]
+    fn the_smoothing_bound_is_the_two_filter_bound() {
+        two_filter_check::<4>(&RssTrackConfig { power_offset: None, ..Default::default() });
+        two_filter_check::<5>(&RssTrackConfig::default());
+    }
+
+    #[test]
+    fn the_smoothing_bound_is_below_the_filtering_bound_and_equal_at_the_end() {
+        let (epochs, truth) = drive(|k| if k % 7 == 3 { 2 } else { 3 });
+        let config = RssTrackConfig::default();
+        let filtering = matching_pcrb(&epochs, &truth, &config).unwrap();
+        let smoothing = matching_smoothing_pcrb(&epochs, &truth, &config).unwrap();
+        for (f, s) in filtering.iter().zip(&smoothing) {
+            let (Some(f), Some(s)) = (f, s) else {
+                assert_eq!(f.is_some(), s.is_some());
+                continue;
+            };
+            assert_eq!(f.time_s.to_bits(), s.time_s.to_bits());
+            // Loewner order: f − s is positive semi-definite.
+            let eig = (f.position_bound - s.position_bound).symmetric_eigenvalues();
+            assert!(eig.min() >= -1e-12 * f.mse_m2(), "{eig}");
+        }
+        let (f, s) = (filtering.last().unwrap().unwrap(), smoothing.last().unwrap().unwrap());
+        assert_relative_eq!(f.position_bound, s.position_bound, max_relative = 1e-12);
+        // In the middle of the drive later readings help: strictly lower.
+        let mid = epochs.len() / 2;
+        assert!(smoothing[mid].unwrap().mse_m2() < 0.9 * filtering[mid].unwrap().mse_m2());
     }
 }
