@@ -277,8 +277,8 @@ sample every ~4 s with the transmitter's GPS position. {all} driving samples on 
 | calibration pairs (GRNN-UKF, CF-LS-UKF) | the calibration readings (every k-th, ≤ {ble_pairs}) | the gain-corrected train readings (every k-th, ≤ {powder_pairs}) |
 | σ given to the methods | the fit's residual σ | the fit's residual σ |
 
-The reading selection (keep the N strongest) is done in the converter for now; the project's matcher has no \
-such option. Neither dataset has RSU-to-RSU beacons, so the C-RSU stage (stage 3) has nothing to fit: every \
+The reading selection (keep the N strongest) is done in the converter, after its gain correction; a user gets \
+the same from `localize --max-rsus N --rssi-min DBM` (the facade's `ReadingSelection`). Neither dataset has RSU-to-RSU beacons, so the C-RSU stage (stage 3) has nothing to fit: every \
 RSU keeps the table's fitted model, and CV2X-LOCA equals SDP+UKF, SDP equals SDP+C-RSU.
 
 ## The tables
