@@ -14,7 +14,10 @@
 //! seeds (of the case name with `/lane-change` appended). `--offset-spread-db S` draws
 //! each vehicle's power offset in ±S dB (the scenario's `vehicles.power_offset_spread_db`;
 //! seeds of the case name with `/offset-S`): the tracker estimates it as a state and the
-//! matching PCRB carries it as a nuisance.
+//! matching PCRB carries it as a nuisance. `--decorrelation-m D` switches the presets'
+//! correlated shadowing on (Gudmundson, decorrelation distance D; seeds of the case name
+//! with `/decorrelation-D`); the bounds stay those of i.i.d. shadowing (no bound for
+//! correlated shadowing is computed: `docs/tracker.md`).
 //!
 //! Per case it prints, pooled over every instant of every run (as the reproduction
 //! does): the RMSE of CV2X-LOCA-tuned and its ratio to the reproduction's PCRB (4
@@ -235,16 +238,22 @@ struct CaseResult {
 struct Drive {
     lane_change: bool,
     offset_spread_db: f64,
+    /// Gudmundson's decorrelation distance of the shadowing (m), `None`: i.i.d.
+    decorrelation_m: Option<f64>,
 }
 
 fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) -> Result<CaseResult, AnyError> {
-    let Drive { lane_change, offset_spread_db } = drive;
+    let Drive { lane_change, offset_spread_db, decorrelation_m } = drive;
     let mut case = if lane_change { format!("{env}/{speed}/lane-change") } else { format!("{env}/{speed}") };
     if offset_spread_db > 0.0 {
         case.push_str(&format!("/offset-{offset_spread_db}"));
     }
+    if let Some(d) = decorrelation_m {
+        case.push_str(&format!("/decorrelation-{d}"));
+    }
     let mut scenario = Scenario::preset(env)?.with_speed_kmh(speed)?;
     scenario.vehicles.power_offset_spread_db = offset_spread_db;
+    scenario.environment.decorrelation_m = decorrelation_m;
     scenario.validate()?;
     let scenario =
         if lane_change { scenario.with_trajectory(cv2x_scenario::Trajectory::right_to_left(speed))? } else { scenario };
@@ -343,9 +352,12 @@ fn main() -> Result<(), AnyError> {
             "--offset-spread-db" => {
                 drive.offset_spread_db = args.next().ok_or("--offset-spread-db needs a value")?.parse()?;
             }
+            "--decorrelation-m" => {
+                drive.decorrelation_m = Some(args.next().ok_or("--decorrelation-m needs a value")?.parse()?);
+            }
             other => {
                 return Err(format!(
-                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X, --lane-change, --offset-spread-db S)"
+                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X, --lane-change, --offset-spread-db S, --decorrelation-m D)"
                 )
                 .into());
             }
