@@ -244,6 +244,16 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         sigma_db: args.sigma.or(file.sigma_db).unwrap_or(2.0),
     };
     let inputs = args.inputs.to_inputs();
+    // An input the method needs and the flags do not give is named before any file is
+    // read (the truth and the calibration pairs are read below, after the RSU table).
+    let missing = match localizer.method().info().needs {
+        cv2x_rss_model::Needs::Truth => args.truth.is_none(),
+        cv2x_rss_model::Needs::Calibration => args.calibration.is_none() && inputs.beacon_logs.is_empty(),
+        cv2x_rss_model::Needs::Nothing => false,
+    };
+    if missing {
+        localizer.check_inputs(&cv2x_baselines::MethodInputs::default())?;
+    }
     // The coordinate kind decides the track's columns before the first row, and puts a
     // truth in lat/lon in metres; the table is small, and read again by the run.
     let kind = super::inputs::read_rsu_table(&inputs.rsus)?.coordinate_kind();
