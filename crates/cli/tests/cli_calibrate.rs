@@ -140,7 +140,7 @@ fn an_extra_rsu_table_column_is_reported_as_ignored() {
 const TRUE_OFFSETS_DB: [f64; 6] = [5.0, -3.0, 6.5, 12.0, -8.0, 2.0];
 
 fn write_gain_inputs(dir: &std::path::Path) -> (PathBuf, PathBuf) {
-    let at = |i: usize| (60.0 * (i / 2) as f64, if i % 2 == 0 { 0.0 } else { 16.0 });
+    let at = |i: usize| (60.0 * (i / 2) as f64, if i.is_multiple_of(2) { 0.0 } else { 16.0 });
     let rsus = dir.join("rsus.csv");
     let mut table = String::from("rsu,x,y,p0_dbm,rx_offset_db\n");
     for i in 0..6 {
@@ -150,12 +150,12 @@ fn write_gain_inputs(dir: &std::path::Path) -> (PathBuf, PathBuf) {
     }
     std::fs::write(&rsus, table).unwrap();
     let mut log = String::from("receiver,sender,timestamp,rssi\n");
-    for rx in 0..6 {
+    for (rx, offset) in TRUE_OFFSETS_DB.iter().enumerate() {
         let gamma = 2.5 + 0.2 * rx as f64;
         for tx in (0..6).filter(|&tx| tx != rx) {
             let ((x0, y0), (x1, y1)) = (at(rx), at(tx));
             let d = (x1 - x0).hypot(y1 - y0);
-            let rssi = -40.0 + TRUE_OFFSETS_DB[rx] - 10.0 * gamma * d.log10();
+            let rssi = -40.0 + offset - 10.0 * gamma * d.log10();
             log.push_str(&format!("{rx},{tx},{}.0,{rssi:.9}\n", tx));
         }
     }
