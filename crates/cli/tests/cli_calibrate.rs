@@ -231,3 +231,33 @@ fn calibrate_fits_the_receive_offsets_and_writes_them_to_the_rsu_table() {
     assert!(stderr.contains("--fit-rx-offset") && stderr.contains("--fit-p0"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An RSU whose anchors are all at one distance cannot separate its offset from γ: the
+/// fit falls back to γ alone, says so on stderr, and its row gets no offset.
+#[test]
+fn an_offset_that_cannot_be_separated_is_said_and_not_written() {
+    let dir = temp_dir("calibrate", "rx-offset-fallback");
+    let rsus = dir.join("rsus.csv");
+    std::fs::write(&rsus, "rsu,x,y,p0_dbm\n0,0,0,-40\n1,0,16,-40\n2,16,0,-40\n").unwrap();
+    let beacons = dir.join("beacons.csv");
+    std::fs::write(&beacons, "receiver,sender,timestamp,rssi\n0,1,0,-80\n0,2,1,-81\n0,1,2,-79\n").unwrap();
+    let fitted = dir.join("fitted.csv");
+    let out = cv2x_loca()
+        .args(["calibrate", "--fit-rx-offset", "--rsus"])
+        .arg(&rsus)
+        .arg("--beacons")
+        .arg(&beacons)
+        .arg("--out-rsus")
+        .arg(&fitted)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("RSU 0: receive offset not fitted"), "{stderr}");
+    let text = std::fs::read_to_string(&fitted).unwrap();
+    assert!(!text.lines().next().unwrap().contains("rx_offset_db"), "{text}");
+    // γ alone is still fitted: 40 dB over log10(16) decades between P0 and the mean RSSI.
+    let gamma: f64 = column(&text, 0, "gamma").parse().unwrap();
+    assert!((gamma - 40.0 / (10.0 * 16f64.log10())).abs() < 1e-9, "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

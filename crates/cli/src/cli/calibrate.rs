@@ -134,6 +134,16 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     };
     let calibration = Calibrator::new(config)?.calibrate(&deployment, &done.beacons);
     report_clamped(&calibration);
+    if args.fit_rx_offset {
+        // Asked for and not fitted: said, not only flagged in the table.
+        for e in calibration.rsus.iter().filter(|e| e.flags.contains(CalibrationFlags::RECEIVER_GAIN_FALLBACK)) {
+            eprintln!(
+                "warning: RSU {}: receive offset not fitted (its anchors' distances do not vary enough to separate \
+                 it from γ; see --min-log-spread); its row keeps its rx_offset_db",
+                e.rsu
+            );
+        }
+    }
     if let Some(path) = &args.out_rsus {
         let mut fitted = table.clone();
         for e in calibration.rsus.iter().filter(|e| !e.is_fallback()) {
