@@ -267,7 +267,7 @@ impl Integrity {
     /// # Example
     /// ```
     /// use cv2x_integrity::{Integrity, IntegrityConfig};
-    /// use cv2x_rss_model::{Epoch, LogDistance, MacAddress, Observation, Position, RsuId};
+    /// use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, VehicleId};
     ///
     /// let model = LogDistance::new(-40.0, 2.7, 1.0, 2.0)?;
     /// let truth = Position::new(20.0, 4.0);
@@ -277,7 +277,7 @@ impl Integrity {
     ///                   rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(&truth, &p)) }
     /// };
     /// let integrity = Integrity::new(IntegrityConfig::default())?;
-    /// let mut epoch = Epoch { mac: MacAddress::simulated(1), time_s: 0.0,
+    /// let mut epoch = Epoch { vehicle: VehicleId::simulated(1), time_s: 0.0,
     ///                         observations: vec![obs(0, 0.0, -3.0), obs(1, 60.0, -3.0)] };
     /// assert_eq!(integrity.pl_m(&epoch, &[truth]), None); // two readings: no fix to check
     /// epoch.observations.push(obs(2, 30.0, 13.0));
