@@ -12,6 +12,8 @@
 //! - [`RsuMonitor`]: a two-sided CUSUM per RSU over the stream of (time, RSU,
 //!   normalised residual) of every vehicle → [`RsuHealth`]: which RSU is suspected,
 //!   since when, with what evidence.
+//! - [`MonitorGate`]: which fixes' residuals feed the monitor (well-conditioned fixes
+//!   only, clipped), the one gate of the integrity table and of `localize --integrity`.
 //! - [`chi2_quantile`], [`k_factor`]: thresholds without a statistics dependency.
 //!
 //! Everything is deterministic, without global state; errors are [`Error`]. The fault
@@ -56,7 +58,7 @@ pub mod raim;
 pub use chi2::{chi2_quantile, chi2_sf, k_factor};
 pub use error::{Error, Result};
 pub use fix::{MlFix, ml_fix};
-pub use monitor::{CusumConfig, RsuHealth, RsuMonitor, siegmund_arl};
+pub use monitor::{CusumConfig, MonitorGate, RsuHealth, RsuMonitor, siegmund_arl};
 pub use raim::{FixIntegrity, FixStatus, Integrity, IntegrityConfig, Separation};
 
 #[cfg(test)]

@@ -24,6 +24,7 @@ use std::collections::BTreeMap;
 use cv2x_rss_model::RsuId;
 
 use crate::error::{Error, Result};
+use crate::raim::FixIntegrity;
 
 /// CUSUM settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -111,6 +112,69 @@ impl RsuHealth {
     }
 }
 
+/// Which residuals feed the monitor: only those of fixes whose fault-free protection
+/// level is at most [`MonitorGate::max_fault_free_pl_m`], each clipped to
+/// ±[`MonitorGate::z_clip`]. The integrity table (`cargo xtask reproduce-tables --only
+/// integrity`) and `cv2x-loca localize --integrity` feed their monitors through this
+/// one gate.
+///
+/// Why a gate: a poorly conditioned fix (the road's ends, a mirror-image minimum)
+/// carries a nonlinear bias in its residuals that repeats for every vehicle at that
+/// place, and the CUSUM adds it up like a fault; without the gate the monitor raised
+/// 5–13 false alarms per handful of clean runs, whatever its drift. Why a clip: one
+/// wild fix must not raise an alarm alone. The default 40 m was chosen on 6–8 simulated
+/// runs (15 m loses detection; 25 and 40 m give no clean alarms): tuning on the
+/// simulator, to be read as such (`docs/integrity.md` §3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MonitorGate {
+    /// The largest fault-free protection level (m) of a fix whose residuals are fed.
+    /// Default 40 m.
+    pub max_fault_free_pl_m: f64,
+    /// Normalised residuals are clipped to ±this (σ units). Default 4.
+    pub z_clip: f64,
+}
+
+impl Default for MonitorGate {
+    fn default() -> Self {
+        MonitorGate::DEFAULT
+    }
+}
+
+impl MonitorGate {
+    /// The default gate: fault-free PL ≤ 40 m, z clipped to ±4.
+    pub const DEFAULT: MonitorGate = MonitorGate { max_fault_free_pl_m: 40.0, z_clip: 4.0 };
+
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`Error::Model`] (an invalid parameter, named) for a non-positive or non-finite
+    /// value.
+    pub fn validate(&self) -> Result<()> {
+        cv2x_rss_model::param::positive("max_fault_free_pl_m", self.max_fault_free_pl_m)?;
+        cv2x_rss_model::param::positive("z_clip", self.z_clip)?;
+        Ok(())
+    }
+
+    /// Whether the residuals of `check` feed the monitor.
+    pub fn admits(&self, check: &FixIntegrity) -> bool {
+        check.fault_free_pl_m <= self.max_fault_free_pl_m
+    }
+
+    /// The monitor's samples of one checked fix: (RSU, clipped normalised residual) of
+    /// the full fix's readings, in their order, or none when the fix is not admitted.
+    pub fn samples<'a>(&self, check: &'a FixIntegrity) -> impl Iterator<Item = (RsuId, f64)> + 'a {
+        let clip = self.z_clip;
+        let admitted = self.admits(check);
+        check
+            .full
+            .rsus
+            .iter()
+            .zip(&check.full.normalized)
+            .filter(move |_| admitted)
+            .map(move |(&r, &z)| (r, z.clamp(-clip, clip)))
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 struct State {
     hi: f64,
@@ -149,6 +213,25 @@ impl RsuMonitor {
     /// [`Error::NonFinite`] for a non-finite time or residual; [`Error::TimeOrder`] for a
     /// sample older than the RSU's last one.
     pub fn observe(&mut self, time_s: f64, rsu: RsuId, z: f64) -> Result<Option<RsuHealth>> {
+        self.step(time_s, rsu, z, true)
+    }
+
+    /// [`RsuMonitor::observe`] for a stream that is not in time order per RSU: a log
+    /// localized vehicle by vehicle (`cv2x-loca localize` streams its rows in (vehicle,
+    /// time) order, so an RSU's samples go back in time at every new vehicle). The CUSUM
+    /// runs over the samples in the order given; the times are recorded, not checked, so
+    /// [`RsuHealth::alarm_s`] and [`RsuHealth::since_s`] are the times of the samples at
+    /// which, *in that order*, the statistic crossed h and last left zero — not the
+    /// earliest time the fault is visible. With independent samples the false-alarm
+    /// rate per sample is that of [`CusumConfig::for_false_alarm_rate`] in any order.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite time or residual.
+    pub fn observe_in_stream_order(&mut self, time_s: f64, rsu: RsuId, z: f64) -> Result<Option<RsuHealth>> {
+        self.step(time_s, rsu, z, false)
+    }
+
+    fn step(&mut self, time_s: f64, rsu: RsuId, z: f64, ordered: bool) -> Result<Option<RsuHealth>> {
         if !time_s.is_finite() {
             return Err(Error::NonFinite { what: "time" });
         }
@@ -167,10 +250,10 @@ impl RsuMonitor {
             sum: 0.0,
             alarm: None,
         });
-        if time_s < s.last {
+        if ordered && time_s < s.last {
             return Err(Error::TimeOrder { rsu, time_s, last_s: s.last });
         }
-        s.last = time_s;
+        s.last = s.last.max(time_s);
         s.samples += 1;
         s.sum += z;
         s.hi = (s.hi + z - k).max(0.0);
@@ -267,6 +350,24 @@ mod tests {
         assert!(matches!(m.observe(4.0, RsuId::from(1), 0.1), Err(Error::TimeOrder { .. })));
         assert!(m.observe(6.0, RsuId::from(1), f64::NAN).is_err());
         assert!(m.observe(4.0, RsuId::from(2), 0.1).is_ok());
+    }
+
+    #[test]
+    fn samples_in_stream_order_may_go_back_in_time() {
+        let mut m = RsuMonitor::new(CusumConfig { drift: 0.5, threshold: 3.0 }).unwrap();
+        let mut alarm = None;
+        // Two vehicles pass RSU 3 one after the other in the stream, the second earlier.
+        for (k, t) in (0..10).chain(0..10).enumerate() {
+            if let Some(h) =
+                m.observe_in_stream_order(f64::from(t) + 0.5 * (k / 10) as f64, RsuId::from(3), 1.5).unwrap()
+            {
+                alarm = alarm.or(Some(h));
+            }
+        }
+        let h = alarm.expect("a 1.5 σ shift alarms");
+        assert_eq!((h.direction, h.samples, h.alarm_s), (1, 4, Some(3.0)));
+        assert_eq!(m.health(RsuId::from(3)).unwrap().samples, 20);
+        assert!(m.observe_in_stream_order(f64::NAN, RsuId::from(3), 0.0).is_err());
     }
 
     #[test]

@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use rayon::prelude::*;
 
-use cv2x_integrity::{CusumConfig, FixStatus, Integrity, IntegrityConfig, RsuMonitor};
+use cv2x_integrity::{CusumConfig, FixStatus, Integrity, IntegrityConfig, MonitorGate, RsuMonitor};
 use cv2x_loca::coarse::SdpEstimator;
 use cv2x_loca::correction::{CalibrationConfig, CalibrationFlags, Calibrator};
 use cv2x_rss_model::{Epoch, Position, RsuId, VehicleId};
@@ -40,11 +40,10 @@ pub fn runs(quick: bool, runs: Option<u32>) -> u32 {
     runs.unwrap_or(if quick { 4 } else { 100 })
 }
 
-/// Only fixes whose fault-free protection level is at most this (m) feed the monitor:
-/// a poorly conditioned fix (the road's ends, a mirror-image minimum) carries a
-/// nonlinear bias that repeats for every vehicle and would add up in the CUSUM like a
-/// fault (`docs/integrity.md` §3).
-const MONITOR_GATE_M: f64 = 40.0;
+/// Which fixes feed the monitor, and the clip of their residuals: the integrity crate's
+/// default gate (fault-free PL ≤ 40 m, z clipped to ±4; `docs/integrity.md` §3), the
+/// same one `cv2x-loca localize --integrity` uses.
+const MONITOR_GATE: MonitorGate = MonitorGate::DEFAULT;
 
 /// The monitor's design false-alarm rate (per RSU-hour), ten times below the target of
 /// 1 per 100 RSU-hours.
@@ -57,10 +56,6 @@ const ALERT_LIMIT_M: f64 = 50.0;
 
 /// The CUSUM's reference value k (in σ of the normalised residual).
 const CUSUM_DRIFT: f64 = 1.0;
-
-/// Normalised residuals are clipped to ±this before the CUSUM (one wild fix must not
-/// raise an alarm alone).
-const Z_CLIP: f64 = 4.0;
 
 /// One row of the table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -226,7 +221,8 @@ struct Fix {
     status: FixStatus,
     pl: f64,
     rsus: Vec<RsuId>,
-    z: Vec<f64>,
+    /// The monitor's samples of this fix ([`MONITOR_GATE`]): empty if not admitted.
+    monitor: Vec<(RsuId, f64)>,
 }
 
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
@@ -296,16 +292,14 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig)
             status: check.status,
             pl: check.protection_level_m,
             rsus: check.full.rsus.clone(),
-            z: if check.fault_free_pl_m <= MONITOR_GATE_M { check.full.normalized.clone() } else { Vec::new() },
+            monitor: MONITOR_GATE.samples(&check).collect(),
             epoch,
         });
     }
 
     // The monitor sees every residual in time order, over all vehicles.
-    let mut samples: Vec<(f64, RsuId, f64)> = fixes
-        .iter()
-        .flat_map(|f| f.rsus.iter().zip(&f.z).map(move |(&r, &z)| (f.time_s, r, z.clamp(-Z_CLIP, Z_CLIP))))
-        .collect();
+    let mut samples: Vec<(f64, RsuId, f64)> =
+        fixes.iter().flat_map(|f| f.monitor.iter().map(move |&(r, z)| (f.time_s, r, z))).collect();
     samples.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     t.samples = samples.len();
     let mut monitor = RsuMonitor::new(cusum)?;
@@ -509,9 +503,9 @@ fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig) -> String {
         "# Integrity: faulty and spoofed RSUs (issue 15)\n\n{runs} runs per case; environment (i) on a 600 m road, 15 \
          vehicles one every 2 s, Δt = 0.5 s; readings resolved with C-RSU's γ̂ (default `calibrate` of the run's \
          beacons); p_fa = {:.0e} per fix, integrity risk {:.0e}, extra noise {} dB; CUSUM k = {CUSUM_DRIFT}, h set \
-         for {DESIGN_ALARMS_PER_HOUR:.0e} alarms per RSU-hour, fed by fixes with PL0 ≤ {MONITOR_GATE_M} m. See \
+         for {DESIGN_ALARMS_PER_HOUR:.0e} alarms per RSU-hour, fed by fixes with PL0 ≤ {} m. See \
          `docs/integrity.md`.\n\n",
-        config.p_fa, config.integrity_risk, config.extra_noise_db
+        config.p_fa, config.integrity_risk, config.extra_noise_db, MONITOR_GATE.max_fault_free_pl_m
     );
     s.push_str(
         "| N | case | fixes | fix alarms | alarms on faulty fixes | right exclusions | RSU detected ≤ 30 s (first \
