@@ -75,8 +75,8 @@ pub use rsu_table::{CoordinateKind, OutputPosition, RsuEntry, RsuTable, write_rs
 pub use snapshots::{MatchedSnapshot, SNAPSHOT_HEADER, SnapshotWriter, Sources, read_snapshots};
 pub use time::{TimeUnit, TimestampError, parse_timestamp, parse_timestamp_in};
 pub use track::{
-    PositionColumns, TrackPositions, TrackWriter, read_positions, read_positions_from, read_positions_path, read_track,
-    read_track_path, write_track,
+    IntegrityStatus, PositionColumns, TrackIntegrity, TrackPositions, TrackWriter, read_positions, read_positions_from,
+    read_positions_path, read_track, read_track_path, write_track,
 };
 pub use truth::{
     GeodeticPoint, RsuTruth, TruthRows, read_rsu_truth, read_truth, read_truth_path, read_truth_rows,

@@ -6,7 +6,9 @@
 //! columns are
 //! `mac,timestamp,x,y[,lat,lon],var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags`;
 //! `lat`,`lon` are there when the RSU table is geodetic. Times, positions and coarse
-//! fixes have 3 decimals, covariances 4, degrees 8.
+//! fixes have 3 decimals, covariances 4, degrees 8. A track written with
+//! [`TrackWriter::with_integrity`] (`localize --integrity`) ends every row with
+//! `pl_m,integrity` ([`TrackIntegrity`]); the readers ignore those columns.
 //!
 //! Readers: [`read_track`] gives the whole [`Localization`] back (skipped instants with
 //! [`SkipReason::NotRecorded`]: the file does not say why); [`read_positions`] needs only
@@ -32,6 +34,44 @@ use crate::strict::{StrictCsv, StrictRow};
 pub struct TrackWriter<W: Write> {
     out: W,
     kind: CoordinateKind,
+    /// Whether the rows end with the integrity columns `pl_m,integrity`.
+    integrity: bool,
+}
+
+/// What the integrity layer said of one track row: the cells `pl_m` and `integrity` of
+/// a track written by `cv2x-loca localize --integrity` ([`TrackWriter::with_integrity`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrackIntegrity {
+    /// The protection level (m) of the integrity layer's ML snapshot fix of the row's
+    /// readings (not of the row's `x`, `y`: see `docs/formats.md`); `None` (an empty
+    /// cell) where no level exists: fewer than 3 readings, a singular geometry, a row
+    /// without a position.
+    pub pl_m: Option<f64>,
+    /// The per-fix test's decision; `None` (an empty cell) where no check ran.
+    pub status: Option<IntegrityStatus>,
+}
+
+/// The `integrity` cell of a track row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntegrityStatus {
+    /// `ok`: no test alarmed.
+    Ok,
+    /// `alarm`: a test alarmed and no single exclusion repaired it (always so at 3
+    /// readings): do not trust the fix.
+    Alarm,
+    /// `excluded:<rsu>`: a test alarmed and the fix without this RSU passes; the level
+    /// is the one after the exclusion.
+    Excluded(RsuId),
+}
+
+impl std::fmt::Display for IntegrityStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            IntegrityStatus::Ok => f.write_str("ok"),
+            IntegrityStatus::Alarm => f.write_str("alarm"),
+            IntegrityStatus::Excluded(r) => write!(f, "excluded:{r}"),
+        }
+    }
 }
 
 impl<W: Write> TrackWriter<W> {
@@ -41,17 +81,59 @@ impl<W: Write> TrackWriter<W> {
     ///
     /// # Errors
     /// Any I/O error of `out`.
-    pub fn new(mut out: W, kind: CoordinateKind) -> io::Result<Self> {
-        let geo = if is_geodetic(kind) { ",lat,lon" } else { "" };
-        writeln!(out, "mac,timestamp,x,y{geo},var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags")?;
-        Ok(TrackWriter { out, kind })
+    pub fn new(out: W, kind: CoordinateKind) -> io::Result<Self> {
+        Self::open(out, kind, false)
     }
 
-    /// Writes the row of an instant with a position.
+    /// [`TrackWriter::new`] with the integrity columns `pl_m,integrity` after `flags`
+    /// ([`TrackWriter::write_checked_point`]; rows written without cells get empty ones).
+    ///
+    /// # Errors
+    /// Any I/O error of `out`.
+    pub fn with_integrity(out: W, kind: CoordinateKind) -> io::Result<Self> {
+        Self::open(out, kind, true)
+    }
+
+    fn open(mut out: W, kind: CoordinateKind, integrity: bool) -> io::Result<Self> {
+        let geo = if is_geodetic(kind) { ",lat,lon" } else { "" };
+        let checked = if integrity { ",pl_m,integrity" } else { "" };
+        writeln!(out, "mac,timestamp,x,y{geo},var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags{checked}")?;
+        Ok(TrackWriter { out, kind, integrity })
+    }
+
+    /// Writes the row of an instant with a position (empty integrity cells, if the
+    /// writer has the columns).
     ///
     /// # Errors
     /// Any I/O error of the underlying writer.
     pub fn write_point(&mut self, p: &TrackPoint) -> io::Result<()> {
+        self.point_fields(p)?;
+        self.end_row(&TrackIntegrity::default())
+    }
+
+    /// Writes the row of an instant with a position and its integrity cells (`pl_m`
+    /// with 3 decimals). A writer made by [`TrackWriter::new`] has no such columns and
+    /// leaves the cells out.
+    ///
+    /// # Errors
+    /// Any I/O error of the underlying writer.
+    pub fn write_checked_point(&mut self, p: &TrackPoint, cells: &TrackIntegrity) -> io::Result<()> {
+        self.point_fields(p)?;
+        self.end_row(cells)
+    }
+
+    /// Ends a row: the integrity cells if the writer has the columns, and the newline.
+    fn end_row(&mut self, cells: &TrackIntegrity) -> io::Result<()> {
+        if self.integrity {
+            let pl = cells.pl_m.map(|v| format!("{v:.3}")).unwrap_or_default();
+            let status = cells.status.map(|s| s.to_string()).unwrap_or_default();
+            write!(self.out, ",{pl},{status}")?;
+        }
+        writeln!(self.out)
+    }
+
+    /// The fields of a row with a position, without the newline.
+    fn point_fields(&mut self, p: &TrackPoint) -> io::Result<()> {
         let e = &p.estimate;
         let geo = match (is_geodetic(self.kind), self.kind.to_output(&e.position)) {
             (false, _) => String::new(),
@@ -61,7 +143,7 @@ impl<W: Write> TrackWriter<W> {
         let opt = |v: Option<f64>, decimals: usize| v.map(|v| format!("{v:.decimals$}")).unwrap_or_default();
         let cov = e.covariance;
         let rsus = p.rsus.iter().map(ToString::to_string).collect::<Vec<_>>().join(";");
-        writeln!(
+        write!(
             self.out,
             "{},{:.3},{:.3},{:.3}{geo},{},{},{},{},{},{},{},{},{}",
             p.vehicle,
@@ -86,7 +168,8 @@ impl<W: Write> TrackWriter<W> {
     /// Any I/O error of the underlying writer.
     pub fn write_skipped(&mut self, s: &Skipped) -> io::Result<()> {
         let geo = if is_geodetic(self.kind) { ",," } else { "" };
-        writeln!(self.out, "{},{:.3},,{geo},,,,,,,none,,no_position", s.vehicle, s.time_s)
+        write!(self.out, "{},{:.3},,{geo},,,,,,,none,,no_position", s.vehicle, s.time_s)?;
+        self.end_row(&TrackIntegrity::default())
     }
 
     /// Flushes and returns the underlying writer.
@@ -339,6 +422,40 @@ mod tests {
 
     fn skipped(mac: u32, t: f64) -> Skipped {
         Skipped { vehicle: VehicleId::simulated(mac), time_s: t, reason: SkipReason::NotLocatable, detail: "x".into() }
+    }
+
+    #[test]
+    fn integrity_columns_follow_flags_and_are_ignored_by_the_readers() {
+        let mut w = TrackWriter::with_integrity(Vec::new(), CoordinateKind::Metric).unwrap();
+        let cells = |pl, status| TrackIntegrity { pl_m: pl, status };
+        w.write_checked_point(&point(1, 0.1, 1.0, 2.0), &cells(Some(12.3456), Some(IntegrityStatus::Ok))).unwrap();
+        w.write_checked_point(&point(1, 0.2, 1.0, 2.0), &cells(Some(80.0), Some(IntegrityStatus::Alarm))).unwrap();
+        let excluded = IntegrityStatus::Excluded(RsuId::from(17));
+        w.write_checked_point(&point(1, 0.3, 1.0, 2.0), &cells(None, Some(excluded))).unwrap();
+        w.write_point(&point(1, 0.4, 1.0, 2.0)).unwrap();
+        w.write_skipped(&skipped(1, 0.5)).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(
+            lines[0],
+            "mac,timestamp,x,y,var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags,pl_m,integrity"
+        );
+        assert!(lines[1].ends_with("predict_only|gated,12.346,ok"), "{}", lines[1]);
+        assert!(lines[2].ends_with(",80.000,alarm"), "{}", lines[2]);
+        assert!(lines[3].ends_with("gated,,excluded:17"), "{}", lines[3]);
+        assert!(lines[4].ends_with("gated,,"), "{}", lines[4]);
+        assert_eq!(lines[5], "02:00:00:00:00:01,0.500,,,,,,,,,none,,no_position,,");
+        // Every row has the header's width, and both readers take the file.
+        assert!(lines.iter().all(|l| l.split(',').count() == 15), "{text}");
+        let back = read_track(text.as_bytes(), "t.csv").unwrap();
+        assert_eq!((back.points.len(), back.skipped.len()), (4, 1));
+        assert_eq!(read_positions(text.as_bytes(), "t.csv").unwrap().points.len(), 4);
+        // A plain writer leaves the cells out: the columns of before, byte for byte.
+        let mut plain = TrackWriter::new(Vec::new(), CoordinateKind::Metric).unwrap();
+        plain.write_checked_point(&point(1, 0.1, 1.0, 2.0), &cells(Some(1.0), Some(IntegrityStatus::Ok))).unwrap();
+        let mut old = TrackWriter::new(Vec::new(), CoordinateKind::Metric).unwrap();
+        old.write_point(&point(1, 0.1, 1.0, 2.0)).unwrap();
+        assert_eq!(plain.into_inner().unwrap(), old.into_inner().unwrap());
     }
 
     #[test]
