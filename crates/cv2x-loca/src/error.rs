@@ -28,6 +28,10 @@ pub enum Error {
     /// A comparison method (or the pipeline's weighted-centroid fallback).
     #[error(transparent)]
     Baseline(#[from] cv2x_baselines::Error),
+    /// The integrity layer (`cv2x-integrity`): an invalid setting of
+    /// [`IntegrityOptions`](crate::IntegrityOptions), named.
+    #[error("integrity: {0}")]
+    Integrity(#[from] cv2x_integrity::Error),
     /// A stream of snapshots was not in (vehicle, time) order.
     #[error("snapshots out of (vehicle, time) order at {vehicle}, t = {time_s} s")]
     Unsorted {

@@ -16,12 +16,17 @@
 //! - [`Pipeline`] runs stages 2–4 with [`PipelineConfig`] settings;
 //! - [`Localizer`] builds any method by its [`MethodId`](model::MethodId);
 //! - [`localize_logs`] goes from log files to tracks in one call, and
-//!   [`localize_logs_with`] streams the rows in bounded memory.
+//!   [`localize_logs_with`] streams the rows in bounded memory;
+//! - [`localize_logs_checked`] adds the integrity layer ([`integrity`],
+//!   `cv2x-integrity`, issue 15): a protection level and a fault test per row
+//!   ([`CheckedRow`]), and a per-RSU health monitor over all vehicles
+//!   ([`IntegrityReport`]).
 //!
 //! The facade has no command-line dependency: the `cv2x-loca` tool is the package
 //! `cv2x-loca-cli`. The `parallel` feature localizes the vehicles of a log on rayon's
 //! pool (same output, same order).
 
+mod checks;
 mod coarse_stage;
 mod config;
 mod drive;
@@ -35,19 +40,21 @@ mod stream;
 pub use cv2x_baselines as baselines;
 pub use cv2x_crsu_correct as correction;
 pub use cv2x_data_match as matching;
+pub use cv2x_integrity as integrity;
 pub use cv2x_rss_model as model;
 /// The road prior of CV2X-LOCA-RSS ([`Localizer::with_road`]).
 pub use cv2x_rss_track::Road;
 pub use cv2x_sdp_coarse as coarse;
 pub use cv2x_ukf_track as tracking;
 
+pub use crate::checks::{CheckedRow, HealthMonitor, IntegrityOptions, IntegrityReport, check_point};
 pub use crate::coarse_stage::CoarseStage;
 pub use crate::config::{Fallback, PipelineConfig, Preset};
 pub use crate::drive::{localize_vehicle, localize_vehicles};
 pub use crate::error::{Error, Result};
 pub use crate::logs::{
-    LogRun, LogSummary, NominalFit, NominalPathLoss, beacon_pairs, calibrates_from_beacons, localize_logs,
-    localize_logs_with, uses_nominal_model,
+    CheckedLogSummary, LogRun, LogSummary, NominalFit, NominalPathLoss, beacon_pairs, calibrates_from_beacons,
+    localize_logs, localize_logs_checked, localize_logs_with, uses_nominal_model,
 };
 pub use crate::methods::{Localizer, MethodContext, MethodTracker, Prepared, PreparedKind, localize};
 pub use crate::pipeline::{Corrected, Pipeline, PipelineTracker};

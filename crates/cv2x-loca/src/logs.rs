@@ -8,6 +8,9 @@ use cv2x_baselines::{MethodInputs, RangeCalibration};
 use cv2x_data_match::{Inputs, LogKind, MatchConfig, Matcher, Report, RsuTable};
 use cv2x_rss_model::{Beacon, CalibrationPair, Deployment, Localization, LogDistance, MethodId, Needs, Skipped};
 
+use cv2x_integrity::Integrity;
+
+use crate::checks::{CheckedRow, HealthMonitor, IntegrityOptions, IntegrityReport};
 use crate::error::{Error, Result};
 use crate::methods::{Localizer, MethodContext, Prepared};
 use crate::selection::ReadingSelection;
@@ -202,6 +205,71 @@ pub fn localize_logs_with(
     selection: ReadingSelection,
     mut sink: impl FnMut(TrackRow) -> Result<()>,
 ) -> Result<LogSummary> {
+    let run = LogRunSettings { inputs, match_config, localizer, nominal, method_inputs, selection };
+    run_logs(run, None, |c| sink(c.row))
+}
+
+/// What [`localize_logs_checked`] reports besides the rows.
+#[derive(Debug, Clone)]
+pub struct CheckedLogSummary {
+    /// As [`localize_logs_with`]'s.
+    pub summary: LogSummary,
+    /// The integrity layer's counts and the health of every RSU.
+    pub integrity: IntegrityReport,
+}
+
+/// [`localize_logs_with`] with the integrity layer (issue 15): every row with a position
+/// is checked ([`CheckedRow`]: the residual test at `p_fa`, exclusion of one RSU when
+/// N ≥ 4, the protection level of the integrity layer's ML snapshot fix of the row's
+/// readings, resolved with the method's deployment), and every RSU's normalised
+/// residuals feed a CUSUM over all vehicles ([`HealthMonitor`], fed in the rows'
+/// (vehicle, time) order; O(RSUs) memory). The rows themselves are those of
+/// [`localize_logs_with`]: the method's estimates are not changed by the check.
+///
+/// # Errors
+/// As [`localize_logs_with`]; an invalid setting of `integrity`
+/// ([`Error::Integrity`]), before any log is read.
+#[allow(clippy::too_many_arguments)] // localize_logs_with's seven, and the options.
+pub fn localize_logs_checked(
+    inputs: &Inputs,
+    match_config: MatchConfig,
+    localizer: &Localizer,
+    nominal: &NominalPathLoss,
+    method_inputs: MethodInputs,
+    selection: ReadingSelection,
+    integrity: &IntegrityOptions,
+    sink: impl FnMut(CheckedRow) -> Result<()>,
+) -> Result<CheckedLogSummary> {
+    integrity.validate()?;
+    let checker = Integrity::new(integrity.config)?;
+    let mut health = HealthMonitor::new(integrity)?;
+    let run = LogRunSettings { inputs, match_config, localizer, nominal, method_inputs, selection };
+    let summary = run_logs(run, Some((&checker, &mut health)), sink)?;
+    Ok(CheckedLogSummary { summary, integrity: health.report() })
+}
+
+/// The arguments common to [`localize_logs_with`] and [`localize_logs_checked`].
+struct LogRunSettings<'a> {
+    inputs: &'a Inputs,
+    match_config: MatchConfig,
+    localizer: &'a Localizer,
+    nominal: &'a NominalPathLoss,
+    method_inputs: MethodInputs,
+    selection: ReadingSelection,
+}
+
+/// The one run of both; with `integrity`, every row with a position is checked and the
+/// checked rows feed the monitor in the order they are emitted.
+fn run_logs(
+    run: LogRunSettings<'_>,
+    integrity: Option<(&Integrity, &mut HealthMonitor)>,
+    mut sink: impl FnMut(CheckedRow) -> Result<()>,
+) -> Result<LogSummary> {
+    let LogRunSettings { inputs, match_config, localizer, nominal, method_inputs, selection } = run;
+    let (checker, mut health) = match integrity {
+        Some((c, h)) => (Some(c), Some(h)),
+        None => (None, None),
+    };
     selection.validate()?;
     let from_beacons = calibrates_from_beacons(localizer, &method_inputs, inputs);
     if !from_beacons {
@@ -229,13 +297,19 @@ pub fn localize_logs_with(
     let prepared = localizer.prepare(&context)?;
 
     let mut streamer = Streamer::new(&prepared, DEFAULT_BATCH);
+    if let Some(i) = checker {
+        streamer = streamer.with_integrity(i);
+    }
     let (mut snapshots, mut points, mut first_skipped) = (0usize, 0usize, None);
-    let mut count = |row: TrackRow| -> Result<()> {
+    let mut count = |row: CheckedRow| -> Result<()> {
         snapshots += 1;
-        match &row {
+        match &row.row {
             TrackRow::Point(_) => points += 1,
             TrackRow::Skipped(s) if first_skipped.is_none() => first_skipped = Some(s.clone()),
             TrackRow::Skipped(_) => {}
+        }
+        if let Some(h) = health.as_mut() {
+            h.observe(&row)?;
         }
         sink(row)
     };
@@ -248,7 +322,7 @@ pub fn localize_logs_with(
         dropped_readings.0 += below as u64;
         dropped_readings.1 += beyond as u64;
         if failure.is_none()
-            && let Err(e) = streamer.push(m.snapshot, &mut count)
+            && let Err(e) = streamer.push_checked(m.snapshot, &mut count)
         {
             failure = Some(e);
         }
@@ -257,7 +331,7 @@ pub fn localize_logs_with(
     if let Some(e) = failure {
         return Err(e);
     }
-    streamer.finish(&mut count)?;
+    streamer.finish_checked(&mut count)?;
     Ok(LogSummary {
         rsus,
         report: done.report,

@@ -12,11 +12,18 @@
 //! With smoothing ([`Prepared::with_smoothing`]) a vehicle's rows are held until its
 //! last snapshot (a smoothed estimate needs the later readings), so memory is one
 //! vehicle's track rather than one batch.
+//!
+//! With an integrity check ([`Streamer::with_integrity`]) every row with a position is
+//! checked where it is localized, and [`Streamer::push_checked`] hands out
+//! [`CheckedRow`]s; the rows themselves are the same as without the check.
 
 use cv2x_rss_model::{
     CoarseStatus, Deployment, Plausibility, SkipReason, Skipped, Snapshot, TrackPoint, Tracker, VehicleId,
 };
 
+use cv2x_integrity::Integrity;
+
+use crate::checks::{CheckedRow, check_point};
 use crate::error::{Error, Result};
 use crate::methods::{MethodTracker, Prepared};
 
@@ -96,7 +103,9 @@ pub struct Streamer<'p> {
     /// The (vehicle, time) of the last snapshot pushed, to check the order.
     last: Option<(VehicleId, f64)>,
     /// With smoothing, the rows of the carried vehicle, held until it ends.
-    pending: Vec<TrackRow>,
+    pending: Vec<CheckedRow>,
+    /// The per-fix check of every row with a position, if asked for.
+    integrity: Option<&'p Integrity>,
 }
 
 impl<'p> Streamer<'p> {
@@ -110,7 +119,16 @@ impl<'p> Streamer<'p> {
             carried: None,
             last: None,
             pending: Vec::new(),
+            integrity: None,
         }
+    }
+
+    /// The same streamer checking every row with a position with `integrity`
+    /// ([`check_point`]): the ML snapshot fix of the row's readings, resolved with the
+    /// method's deployment, its tests and its protection level.
+    pub fn with_integrity(mut self, integrity: &'p Integrity) -> Self {
+        self.integrity = Some(integrity);
+        self
     }
 
     /// Adds the next snapshot; when a batch is full, its rows go to `sink` in order.
@@ -119,6 +137,15 @@ impl<'p> Streamer<'p> {
     /// A snapshot out of (vehicle, time) order ([`Error::Unsorted`]), one naming an
     /// unknown RSU, or `sink`'s error.
     pub fn push(&mut self, s: Snapshot, sink: &mut impl FnMut(TrackRow) -> Result<()>) -> Result<()> {
+        self.push_checked(s, &mut |c: CheckedRow| sink(c.row))
+    }
+
+    /// [`Streamer::push`] handing out each row with its check ([`CheckedRow::integrity`]
+    /// is `None` without [`Streamer::with_integrity`]).
+    ///
+    /// # Errors
+    /// As [`Streamer::push`].
+    pub fn push_checked(&mut self, s: Snapshot, sink: &mut impl FnMut(CheckedRow) -> Result<()>) -> Result<()> {
         if let Some((vehicle, time_s)) = self.last
             && (s.vehicle < vehicle || (s.vehicle == vehicle && s.time_s < time_s))
         {
@@ -133,24 +160,32 @@ impl<'p> Streamer<'p> {
     ///
     /// # Errors
     /// As [`Streamer::push`].
-    pub fn finish(mut self, sink: &mut impl FnMut(TrackRow) -> Result<()>) -> Result<()> {
+    pub fn finish(self, sink: &mut impl FnMut(TrackRow) -> Result<()>) -> Result<()> {
+        self.finish_checked(&mut |c: CheckedRow| sink(c.row))
+    }
+
+    /// [`Streamer::finish`] handing out checked rows, as [`Streamer::push_checked`].
+    ///
+    /// # Errors
+    /// As [`Streamer::push`].
+    pub fn finish_checked(mut self, sink: &mut impl FnMut(CheckedRow) -> Result<()>) -> Result<()> {
         self.flush(sink, true)
     }
 
     /// Passes one ended vehicle's rows to `sink`, smoothed by its tracker when smoothing.
     fn emit_vehicle(
         tracker: &MethodTracker,
-        mut rows: Vec<TrackRow>,
-        sink: &mut impl FnMut(TrackRow) -> Result<()>,
+        mut rows: Vec<CheckedRow>,
+        sink: &mut impl FnMut(CheckedRow) -> Result<()>,
     ) -> Result<()> {
-        tracker.smooth_points(rows.iter_mut().filter_map(|r| match r {
+        tracker.smooth_points(rows.iter_mut().filter_map(|r| match &mut r.row {
             TrackRow::Point(p) => Some(p),
             TrackRow::Skipped(_) => None,
         }))?;
         rows.into_iter().try_for_each(sink)
     }
 
-    fn flush(&mut self, sink: &mut impl FnMut(TrackRow) -> Result<()>, end: bool) -> Result<()> {
+    fn flush(&mut self, sink: &mut impl FnMut(CheckedRow) -> Result<()>, end: bool) -> Result<()> {
         let batch = std::mem::take(&mut self.batch);
         let smooth = self.prepared.smooths();
         // The carried vehicle ends here unless the batch continues it: its held rows go.
@@ -174,25 +209,36 @@ impl<'p> Streamer<'p> {
         }
         let deployment = self.prepared.deployment();
         let plausibility = self.prepared.plausibility();
-        let step_run = |(mut tracker, snaps): (MethodTracker, &[Snapshot])| -> Result<(MethodTracker, Vec<TrackRow>)> {
-            let rows = snaps
-                .iter()
-                .map(|s| step_snapshot(&mut tracker, deployment, s, plausibility))
-                .collect::<Result<_>>()?;
-            Ok((tracker, rows))
-        };
+        let integrity = self.integrity;
+        let step_run =
+            |(mut tracker, snaps): (MethodTracker, &[Snapshot])| -> Result<(MethodTracker, Vec<CheckedRow>)> {
+                let rows = snaps
+                    .iter()
+                    .map(|s| -> Result<CheckedRow> {
+                        let row = step_snapshot(&mut tracker, deployment, s, plausibility)?;
+                        // The check resolves the snapshot again (cheap): the row keeps only
+                        // the RSU ids, the check needs the readings.
+                        let integrity = match (integrity, &row) {
+                            (Some(i), TrackRow::Point(p)) => check_point(i, &deployment.resolve(s)?, p),
+                            _ => None,
+                        };
+                        Ok(CheckedRow { row, integrity })
+                    })
+                    .collect::<Result<_>>()?;
+                Ok((tracker, rows))
+            };
         #[cfg(feature = "parallel")]
-        let done: Vec<Result<(MethodTracker, Vec<TrackRow>)>> = {
+        let done: Vec<Result<(MethodTracker, Vec<CheckedRow>)>> = {
             use rayon::prelude::*;
             runs.into_par_iter().map(step_run).collect()
         };
         #[cfg(not(feature = "parallel"))]
-        let done: Vec<Result<(MethodTracker, Vec<TrackRow>)>> = runs.into_iter().map(step_run).collect();
+        let done: Vec<Result<(MethodTracker, Vec<CheckedRow>)>> = runs.into_iter().map(step_run).collect();
         let mut last_tracker = None;
         let n = done.len();
         for (i, run) in done.into_iter().enumerate() {
             let (tracker, mut rows) = run?;
-            let vehicle = rows.first().map(TrackRow::vehicle);
+            let vehicle = rows.first().map(|r| r.row.vehicle());
             if !smooth {
                 for row in rows {
                     sink(row)?;
