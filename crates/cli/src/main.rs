@@ -32,7 +32,8 @@ enum Command {
     /// Match vehicle and RSU logs into snapshots (stage 1, Eq. 3), accounting for every record.
     Match(cli::match_cmd::MatchArgs),
     /// Localize every vehicle of a log with CV2X-LOCA or another method (stages 1-4).
-    Localize(cli::localize::LocalizeArgs),
+    // Boxed: its flags are many beside the other subcommands' (clippy::large_enum_variant).
+    Localize(Box<cli::localize::LocalizeArgs>),
     /// List the methods `localize --method` accepts.
     Methods(cli::methods::MethodsArgs),
 }
@@ -48,7 +49,7 @@ fn main() -> ExitCode {
         Command::Evaluate(args) => cli::evaluate::run(args),
         Command::Calibrate(args) => cli::calibrate::run(args),
         Command::Match(args) => cli::match_cmd::run(args),
-        Command::Localize(args) => cli::localize::run(args),
+        Command::Localize(args) => cli::localize::run(*args),
         Command::Methods(args) => cli::methods::run(args),
     };
     match result {

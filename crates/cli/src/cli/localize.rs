@@ -5,15 +5,21 @@
 //! Settings come from, in order of precedence: the command-line flags, the
 //! `--config pipeline.toml` file, the defaults. Unknown keys in the file are an error
 //! that names their line.
+//!
+//! `--integrity` runs the integrity layer on every row (the facade's
+//! `localize_logs_checked`): two more track columns, an RSU health summary on stderr,
+//! and with `--health` the health of every RSU as CSV (docs/integrity.md §6).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
 use cv2x_data_match::MatchConfig;
-use cv2x_formats::TrackWriter;
+use cv2x_formats::{IntegrityStatus, TrackIntegrity, TrackWriter};
+use cv2x_loca::integrity::{FixStatus, IntegrityConfig, RsuHealth};
 use cv2x_loca::{
-    Fallback, Localizer, NominalPathLoss, PipelineConfig, Preset, ReadingSelection, TrackRow, localize_logs_with,
+    CheckedRow, Fallback, IntegrityOptions, IntegrityReport, Localizer, NominalPathLoss, PipelineConfig, Preset,
+    ReadingSelection, TrackRow, localize_logs_checked, localize_logs_with,
 };
 use cv2x_rss_model::MethodId;
 
@@ -78,6 +84,31 @@ pub struct LocalizeArgs {
     /// `smoothed`. CV2X-LOCA-RSS only.
     #[arg(long)]
     pub smooth: bool,
+    /// Check every fix and the health of every RSU (issue 15, docs/integrity.md). Adds
+    /// two columns to the track: `pl_m`, the protection level (m) of the integrity
+    /// layer's own ML snapshot fix of the row's readings — not of the track's `x`, `y`,
+    /// which stay the method's — empty below 3 readings or for a singular geometry; and
+    /// `integrity`: `ok`, `alarm` (the residual test failed and no exclusion repairs
+    /// it; always so at 3 readings) or `excluded:<rsu>`. A CUSUM per RSU over all
+    /// vehicles names the suspected RSUs on stderr (and in --health).
+    #[arg(long)]
+    pub integrity: bool,
+    /// False-alarm probability of each fix's residual test, in (0, 1). Default 1e-3.
+    #[arg(long, value_name = "P", requires = "integrity")]
+    pub pfa: Option<f64>,
+    /// Integrity risk: the probability that the fix's error exceeds `pl_m`, in (0, 1).
+    /// Default 1e-3.
+    #[arg(long, value_name = "P", requires = "integrity")]
+    pub pl_risk: Option<f64>,
+    /// The RSU health monitor's CUSUM threshold h (σ units, > 0). Default ≈ 8.2: 1e-3
+    /// false alarms per RSU-hour at 36 000 samples per RSU-hour (k = 1).
+    #[arg(long, value_name = "H", requires = "integrity")]
+    pub cusum_h: Option<f64>,
+    /// Write the health of every RSU seen (CSV: rsu, suspected, alarm_s, since_s,
+    /// direction, s_plus, s_minus, mean_z, samples; docs/formats.md) to this file
+    /// (`-`: standard output). Needs --integrity; never one of the inputs.
+    #[arg(long, value_name = "CSV", requires = "integrity")]
+    pub health: Option<PathBuf>,
     /// Succeed even if no instant got a position (by default such a run fails).
     #[arg(long)]
     pub allow_empty: bool,
@@ -234,7 +265,13 @@ fn localizer(args: &LocalizeArgs, file: &ConfigFile) -> anyhow::Result<Localizer
 /// Unreadable or malformed inputs or configuration, a method whose inputs are missing,
 /// any rejected record with `--strict`.
 pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
-    refuse_inputs_as_outputs(&[("--out", &args.out)], &input_files(&args))?;
+    let mut outputs: Vec<(&str, &Path)> = vec![("--out", &args.out)];
+    outputs.extend(args.health.as_deref().map(|p| ("--health", p)));
+    refuse_inputs_as_outputs(&outputs, &input_files(&args))?;
+    if args.health.as_deref() == Some(Path::new("-")) && args.out == Path::new("-") {
+        anyhow::bail!("--out - and --health - would both write to standard output: give one of them a file");
+    }
+    let integrity = integrity_options(&args)?;
     let file = args.config.as_deref().map(read_config).transpose()?.unwrap_or_default();
     let mut localizer = localizer(&args, &file)?.with_smoothing(args.smooth).context("--smooth")?;
     let tolerance_s = super::match_cmd::tolerance_s(args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0))?;
@@ -285,7 +322,13 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         localizer.check_inputs(&method_inputs)?;
     }
     let mut out = Output::create(&args.out)?;
-    let mut writer = TrackWriter::new(&mut out, kind).with_context(|| format!("writing {}", args.out.display()))?;
+    let health_out = args.health.as_deref().map(Output::create).transpose()?;
+    let mut writer = if integrity.is_some() {
+        TrackWriter::with_integrity(&mut out, kind)
+    } else {
+        TrackWriter::new(&mut out, kind)
+    }
+    .with_context(|| format!("writing {}", args.out.display()))?;
     let written =
         |e: std::io::Error| cv2x_loca::Error::from(cv2x_formats::Error::io(args.out.display().to_string(), e));
     let max_rsus = match args.max_rsus {
@@ -294,10 +337,26 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         None => default_max_rsus(localizer.method()),
     };
     let selection = ReadingSelection { max_rsus, rssi_floor_dbm: args.rssi_min };
-    let run = localize_logs_with(&inputs, config, &localizer, &nominal, method_inputs, selection, |row| match row {
-        TrackRow::Point(p) => writer.write_point(&p).map_err(written),
-        TrackRow::Skipped(s) => writer.write_skipped(&s).map_err(written),
-    })?;
+    let (run, report) = match &integrity {
+        None => {
+            let run =
+                localize_logs_with(&inputs, config, &localizer, &nominal, method_inputs, selection, |row| match row {
+                    TrackRow::Point(p) => writer.write_point(&p).map_err(written),
+                    TrackRow::Skipped(s) => writer.write_skipped(&s).map_err(written),
+                })?;
+            (run, None)
+        }
+        Some(options) => {
+            let checked =
+                localize_logs_checked(&inputs, config, &localizer, &nominal, method_inputs, selection, options, |c| {
+                    match &c.row {
+                        TrackRow::Point(p) => writer.write_checked_point(p, &cells(&c)).map_err(written),
+                        TrackRow::Skipped(s) => writer.write_skipped(s).map_err(written),
+                    }
+                })?;
+            (checked.summary, Some(checked.integrity))
+        }
+    };
     writer.into_inner().with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!("{}", run.report);
     if let Some(calibration) = run.prepared.calibration() {
@@ -324,6 +383,12 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         anyhow::bail!("--strict: {} input record(s) rejected", run.report.rejected());
     }
     out.commit()?;
+    // After the track: a health report to a closed pipe (`--health - | head`) ends the
+    // run quietly with the track already in place.
+    if let (Some(report), Some(mut h)) = (&report, health_out) {
+        write_health(&mut h, report).with_context(|| format!("writing {}", h.path().display()))?;
+        h.commit()?;
+    }
     let skipped = run.snapshots - run.points;
     eprintln!(
         "{}: {} positions for {} instants ({skipped} without a position) written to {}",
@@ -342,6 +407,9 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     if let Some(first) = &run.first_skipped {
         eprintln!("  e.g. {} at {:.3} s: {} ({})", first.vehicle, first.time_s, first.detail, first.reason.name());
     }
+    if let (Some(report), Some(options)) = (&report, &integrity) {
+        summarise_integrity(report, options, args.health.as_deref());
+    }
     if run.points == 0 && !args.allow_empty {
         anyhow::bail!(
             "no position for any of the {} instants ({} input records, {} rejected); --allow-empty accepts such a run",
@@ -351,6 +419,113 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The integrity layer's settings from `--integrity`, `--pfa`, `--pl-risk`, `--cusum-h`
+/// (`None` without `--integrity`), each value checked under its flag's name.
+fn integrity_options(args: &LocalizeArgs) -> anyhow::Result<Option<IntegrityOptions>> {
+    if !args.integrity {
+        return Ok(None);
+    }
+    let mut o = IntegrityOptions::default();
+    let defaults = IntegrityConfig::default();
+    o.config.p_fa = cv2x_rss_model::param::open_probability("--pfa", args.pfa.unwrap_or(defaults.p_fa))?;
+    o.config.integrity_risk =
+        cv2x_rss_model::param::open_probability("--pl-risk", args.pl_risk.unwrap_or(defaults.integrity_risk))?;
+    if let Some(h) = args.cusum_h {
+        o.cusum.threshold = cv2x_rss_model::param::positive("--cusum-h", h)?;
+    }
+    o.validate()?;
+    Ok(Some(o))
+}
+
+/// The `pl_m` and `integrity` cells of a checked row.
+fn cells(c: &CheckedRow) -> TrackIntegrity {
+    TrackIntegrity {
+        pl_m: c.protection_level_m(),
+        status: c.status().map(|s| match s {
+            FixStatus::Nominal => IntegrityStatus::Ok,
+            FixStatus::Alarm => IntegrityStatus::Alarm,
+            FixStatus::Excluded(r) => IntegrityStatus::Excluded(r),
+        }),
+    }
+}
+
+/// The health file: one row per RSU seen, by id (docs/formats.md).
+fn write_health(out: &mut impl std::io::Write, report: &IntegrityReport) -> std::io::Result<()> {
+    writeln!(out, "rsu,suspected,alarm_s,since_s,direction,s_plus,s_minus,mean_z,samples")?;
+    let time = |t: Option<f64>| t.map(|t| format!("{t:.3}")).unwrap_or_default();
+    for h in &report.health {
+        let direction = match h.direction {
+            1 => "+1",
+            -1 => "-1",
+            _ => "",
+        };
+        writeln!(
+            out,
+            "{},{},{},{},{direction},{:.4},{:.4},{:.4},{}",
+            h.rsu,
+            h.suspected(),
+            time(h.alarm_s),
+            time(h.since_s),
+            h.statistic.0,
+            h.statistic.1,
+            h.mean_z,
+            h.samples
+        )?;
+    }
+    out.flush()
+}
+
+/// The integrity layer's lines on stderr: the per-fix counts, then one line per
+/// suspected RSU, in the order they alarmed.
+fn summarise_integrity(report: &IntegrityReport, options: &IntegrityOptions, health: Option<&Path>) {
+    eprintln!(
+        "  integrity: {} fixes checked (p_fa {:e}, integrity risk {:e}): {} alarms, {} exclusions; \
+         {} positions without a level; pl_m bounds the integrity layer's ML snapshot fix, not the track",
+        report.checked,
+        options.config.p_fa,
+        options.config.integrity_risk,
+        report.alarms,
+        report.exclusions,
+        report.unchecked
+    );
+    let suspected = report.suspected();
+    eprintln!(
+        "  RSU health (CUSUM k = {}, h = {:.2}, {} samples in (vehicle, time) order): {} of {} RSUs suspected{}",
+        report.cusum.drift,
+        report.cusum.threshold,
+        report.monitor_samples,
+        suspected.len(),
+        report.health.len(),
+        health.map_or_else(String::new, |p| format!("; every RSU in {}", p.display()))
+    );
+    if suspected.len() > 1 {
+        eprintln!(
+            "  in the order they alarmed: a faulty RSU pulls the fixes, so its neighbours may alarm too, \
+             usually after it (docs/integrity.md §3)"
+        );
+    }
+    for h in suspected {
+        eprintln!("  {}", suspicion(h, report.cusum.threshold));
+    }
+}
+
+/// One suspected RSU, in words.
+fn suspicion(h: &RsuHealth, threshold: f64) -> String {
+    let how = if h.direction < 0 { "weaker" } else { "stronger" };
+    let t = |v: Option<f64>| v.map_or_else(|| "?".to_owned(), |v| format!("{v:.3} s"));
+    format!(
+        "RSU {} suspected: readings {how} than the model; CUSUM over h = {threshold:.2} at {}, onset estimate {} \
+         (times of samples in (vehicle, time) order); now S+ = {:.2}, S- = {:.2}, mean z {:+.2} over {} samples",
+        h.rsu,
+        t(h.alarm_s),
+        t(h.since_s),
+        h.statistic.0,
+        h.statistic.1,
+        h.mean_z,
+        h.samples
+    )
 }
 
 /// Every input file of the run, with the flag that names it.

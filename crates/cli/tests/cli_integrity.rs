@@ -1,0 +1,274 @@
+//! End-to-end tests of `cv2x-loca localize --integrity` (issue 15): a fault injected
+//! through the scenario's `[faults]` table is named by the RSU health report, a
+//! fault-free log of the same seed suspects no RSU, the protection level covers the
+//! error, the plain track is unchanged, and bad settings are clear errors.
+
+use std::path::{Path, PathBuf};
+use std::process::{Output, Stdio};
+
+mod common;
+use common::*;
+
+/// The integrity table's setup (docs/integrity.md §5): environment (i) on a 600 m
+/// road, 15 vehicles one every 2 s, Δt = 0.5 s, N = 3; `faults` is appended as TOML.
+fn scenario(faults: &str) -> String {
+    let preset = include_str!("../../scenario/presets/elevated.toml");
+    let mut text: String = preset
+        .lines()
+        .map(|l| {
+            let key = l.split('=').next().unwrap_or("").trim();
+            match key {
+                "length_m" => "length_m = 600.0".to_owned(),
+                "dt_s" => "dt_s = 0.5".to_owned(),
+                "count" => "count = 15".to_owned(),
+                _ => l.to_owned(),
+            }
+        })
+        .map(|l| l + "\n")
+        .collect();
+    text.push_str(faults);
+    text
+}
+
+/// RSU 5 at (150 m, 15 m), displaced 20 m along the road from t = 0 (the table's case).
+const DISPLACED: &str = "\n[[faults.displaced]]\nrsu = 5\ndx_m = 20.0\ndy_m = 0.0\nonset_s = 0.0\n";
+
+/// Simulates `faults` with seed 15001 into a fresh directory.
+fn simulated(name: &str, faults: &str) -> PathBuf {
+    let dir = temp_dir("integrity", name);
+    let toml = dir.join("scenario_in.toml");
+    std::fs::write(&toml, scenario(faults)).unwrap();
+    let sim = dir.join("sim");
+    let out =
+        run(&["simulate", "--scenario", toml.to_str().unwrap(), "--seed", "15001", "--out", sim.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    sim
+}
+
+fn localize(dir: &Path, extra: &[&str]) -> Output {
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let (rsus, log, rsu_log, beacons) = (p("rsus.csv"), p("vehicle_log.csv"), p("rsu_log.csv"), p("beacons.csv"));
+    let mut args = vec![
+        "localize",
+        "--rsus",
+        &rsus,
+        "--log",
+        &log,
+        "--rsu-log",
+        &rsu_log,
+        "--beacons",
+        &beacons,
+        "--gamma",
+        "2.7",
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+fn ok(out: &Output) -> String {
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{err}");
+    err
+}
+
+/// The health file's rows: (rsu, suspected).
+fn health(path: &Path) -> Vec<(String, bool)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("rsu,suspected,alarm_s,since_s,direction,s_plus,s_minus,mean_z,samples"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(f.len(), 9, "{l}");
+            (f[0].to_owned(), f[1] == "true")
+        })
+        .collect()
+}
+
+#[test]
+fn a_displaced_rsu_is_named_and_a_fault_free_log_suspects_none() {
+    let faulty = simulated("displaced", DISPLACED);
+    assert!(faulty.join("faults.csv").exists(), "the fault truth is written");
+    let h = faulty.join("h.csv");
+    let err = ok(&localize(
+        &faulty,
+        &["--integrity", "--health", h.to_str().unwrap(), "--out", faulty.join("t.csv").to_str().unwrap()],
+    ));
+    let rows = health(&h);
+    assert!(rows.len() >= 5, "{rows:?}");
+    assert!(rows.iter().any(|(r, s)| r == "5" && *s), "RSU 5 not suspected: {rows:?}\n{err}");
+    assert!(err.contains("RSU 5 suspected"), "{err}");
+
+    let clean = simulated("clean", "");
+    assert!(!clean.join("faults.csv").exists());
+    let h = clean.join("h.csv");
+    let err = ok(&localize(
+        &clean,
+        &["--integrity", "--health", h.to_str().unwrap(), "--out", clean.join("t.csv").to_str().unwrap()],
+    ));
+    let rows = health(&h);
+    assert!(rows.iter().all(|(_, s)| !s), "a fault-free log suspects {rows:?}\n{err}");
+    assert!(err.contains("0 of"), "{err}");
+    let _ = std::fs::remove_dir_all(faulty.parent().unwrap());
+    let _ = std::fs::remove_dir_all(clean.parent().unwrap());
+}
+
+/// A timestamp as whole milliseconds, the key that pairs track and truth rows.
+fn ms(t: &str) -> i64 {
+    (t.parse::<f64>().unwrap() * 1000.0).round() as i64
+}
+
+/// `(mac, ms) → (x, y)` of truth.csv.
+fn truth(dir: &Path) -> std::collections::BTreeMap<(String, i64), (f64, f64)> {
+    let text = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let (m, t, x, y) = (col("mac"), col("timestamp"), col("x"), col("y"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            ((f[m].to_owned(), ms(f[t])), (f[x].parse().unwrap(), f[y].parse().unwrap()))
+        })
+        .collect()
+}
+
+#[test]
+fn the_level_covers_the_error_and_the_plain_track_is_unchanged() {
+    let dir = simulated("levels", "");
+    let (plain, checked) = (dir.join("plain.csv"), dir.join("checked.csv"));
+    ok(&localize(&dir, &["--out", plain.to_str().unwrap()]));
+    ok(&localize(&dir, &["--integrity", "--out", checked.to_str().unwrap()]));
+    let plain_text = std::fs::read_to_string(&plain).unwrap();
+    let checked_text = std::fs::read_to_string(&checked).unwrap();
+    // Without --integrity the columns are those of before; with it, two more at the end,
+    // and the rest of every row byte for byte the same.
+    assert!(
+        plain_text.starts_with("mac,timestamp,x,y,var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags\n")
+    );
+    assert!(checked_text.starts_with(
+        "mac,timestamp,x,y,var_x,cov_xy,var_y,coarse_x,coarse_y,method,status,rsus,flags,pl_m,integrity\n"
+    ));
+    let stripped: String = checked_text
+        .lines()
+        .map(|l| {
+            let (rest, _) = l.rsplit_once(',').unwrap();
+            rest.rsplit_once(',').unwrap().0.to_owned() + "\n"
+        })
+        .collect();
+    assert_eq!(stripped, plain_text);
+
+    // The level bounds the error on nearly all fault-free fixes. It is the level of the
+    // integrity layer's ML snapshot fix; the track's own error is checked here, what a
+    // user of track.csv compares it with.
+    let truth = truth(&dir);
+    let (mut with_level, mut bounded, mut statuses) = (0usize, 0usize, std::collections::BTreeMap::new());
+    for l in checked_text.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        let (pl, status) = (f[13], f[14]);
+        *statuses.entry(status.split(':').next().unwrap().to_owned()).or_insert(0usize) += 1;
+        if f[2].is_empty() {
+            assert!(pl.is_empty() && status.is_empty(), "{l}");
+            continue;
+        }
+        let Ok(pl) = pl.parse::<f64>() else { continue };
+        let (tx, ty) = truth[&(f[0].to_owned(), ms(f[1]))];
+        let err = (f[2].parse::<f64>().unwrap() - tx).hypot(f[3].parse::<f64>().unwrap() - ty);
+        with_level += 1;
+        bounded += usize::from(err <= pl);
+    }
+    let rows = checked_text.lines().count() - 1;
+    assert!(with_level as f64 >= 0.95 * rows as f64, "{with_level} levels in {rows} rows");
+    let rate = bounded as f64 / with_level as f64;
+    assert!(rate >= 0.99, "pl_m bounds {bounded} of {with_level} fault-free errors ({rate:.4})");
+    // Fault-free at p_fa = 1e-3 per fix: few alarms, and every status is a known one.
+    assert!(statuses.keys().all(|k| ["ok", "alarm", "excluded", ""].contains(&k.as_str())), "{statuses:?}");
+    let alarms = statuses.get("alarm").copied().unwrap_or(0);
+    assert!(alarms * 50 < with_level, "{alarms} alarms in {with_level} fault-free fixes");
+
+    // evaluate reads the checked track like the plain one.
+    let eval = |t: &Path| {
+        let truth = dir.join("truth.csv");
+        let out = run(&["evaluate", "--track", t.to_str().unwrap(), "--truth", truth.to_str().unwrap(), "--json"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["standard"].clone()
+    };
+    assert_eq!(eval(&checked), eval(&plain));
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+}
+
+/// A clean failure with a non-zero exit and every needle in the message.
+fn refused(out: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && out.status.code().is_some(), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` not in: {err}");
+    }
+}
+
+#[test]
+fn bad_integrity_settings_are_clear_errors() {
+    let dir = temp_dir("integrity", "bad");
+    // A tiny valid run, so that only the setting under test is wrong.
+    let out = run(&["simulate", "--scenario", "elevated", "--road-length-m", "200", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let t = dir.join("t.csv");
+    let t = t.to_str().unwrap();
+    for (extra, needles) in [
+        (vec!["--integrity", "--pfa", "0"], vec!["--pfa"]),
+        (vec!["--integrity", "--pfa", "1.5"], vec!["--pfa"]),
+        (vec!["--integrity", "--pfa", "nan"], vec!["--pfa"]),
+        (vec!["--integrity", "--pl-risk", "1"], vec!["--pl-risk"]),
+        (vec!["--integrity", "--cusum-h", "0"], vec!["--cusum-h"]),
+        (vec!["--pfa", "0.01"], vec!["--integrity"]),
+        (vec!["--health", "h.csv"], vec!["--integrity"]),
+    ] {
+        let mut args = extra.clone();
+        args.extend(["--out", t]);
+        refused(&localize(&dir, &args), &needles);
+        assert!(!Path::new(t).exists(), "{extra:?} wrote a track");
+    }
+    // The health file may be neither an input nor the track.
+    let log = dir.join("vehicle_log.csv");
+    let before = std::fs::read(&log).unwrap();
+    refused(
+        &localize(&dir, &["--integrity", "--health", log.to_str().unwrap(), "--out", t]),
+        &["--health", "--log", "refusing to overwrite an input"],
+    );
+    assert_eq!(std::fs::read(&log).unwrap(), before);
+    refused(&localize(&dir, &["--integrity", "--health", t, "--out", t]), &["--health", "--out"]);
+    refused(&localize(&dir, &["--integrity", "--health", "-", "--out", "-"]), &["standard output"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_closed_standard_output_ends_quietly_with_integrity() {
+    let dir = temp_dir("integrity", "pipe");
+    let out = run(&["simulate", "--scenario", "elevated", "--road-length-m", "300", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let base = ["localize", "--rsus", &p("rsus.csv"), "--log", &p("vehicle_log.csv"), "--gamma", "2.7", "--integrity"];
+    let h = p("h.csv");
+    let t = p("t.csv");
+    for extra in [vec!["--out", "-"], vec!["--out", t.as_str(), "--health", "-"]] {
+        let mut child = cv2x_loca()
+            .args(base.iter().chain(extra.iter()))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take()); // the reader closes before anything is written
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{extra:?}: {err}");
+        assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{extra:?}: {err}");
+    }
+    // With both to files, the health file lists every RSU heard.
+    let mut args: Vec<&str> = base.to_vec();
+    args.extend(["--out", &t, "--health", &h]);
+    ok(&run(&args));
+    assert!(health(Path::new(&h)).len() >= 3);
+    let _ = std::fs::remove_dir_all(&dir);
+}
