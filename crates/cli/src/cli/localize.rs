@@ -281,6 +281,16 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         sigma_db: args.sigma.or(file.sigma_db).unwrap_or(2.0),
     };
     let inputs = args.inputs.to_inputs();
+    // A method input that no flag gives (ML-True's --truth, GRNN-UKF's --calibration
+    // without beacons) is named before any file is read; the inputs given are read and
+    // checked below.
+    let none_given = cv2x_baselines::MethodInputs::default();
+    if args.truth.is_none()
+        && args.calibration.is_none()
+        && !cv2x_loca::calibrates_from_beacons(&localizer, &none_given, &inputs)
+    {
+        localizer.check_inputs(&none_given)?;
+    }
     // The coordinate kind decides the track's columns before the first row, and puts a
     // truth in lat/lon in metres; the table is small, and read again by the run.
     let kind = super::inputs::read_rsu_table(&inputs.rsus)?.coordinate_kind();
