@@ -139,9 +139,10 @@ pub struct IntegrityReport {
     pub health: Vec<RsuHealth>,
     /// The suspected RSUs in the order they alarmed in the stream (the rows' (vehicle,
     /// time) order; within one row, the readings' order). A fault pulls the fixes, so
-    /// the residuals of its neighbours are pulled too and they may alarm as well,
-    /// usually after it: the integrity table identifies the faulty RSU as the first to
-    /// alarm (`docs/integrity.md` §3).
+    /// the residuals of its neighbours are pulled too and they may alarm as well. The
+    /// integrity table, in time order, identifies the faulty RSU as the first to alarm
+    /// (`docs/integrity.md` §3); in this stream order the first is the faulty one less
+    /// often (§6: 10 of 20 simulated runs of a displaced RSU at N = 3).
     pub alarm_order: Vec<RsuId>,
 }
 

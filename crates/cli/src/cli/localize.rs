@@ -513,7 +513,7 @@ fn summarise_integrity(report: &IntegrityReport, options: &IntegrityOptions, hea
     if suspected.len() > 1 {
         eprintln!(
             "  in the order they alarmed: a faulty RSU pulls the fixes, so its neighbours may alarm too, \
-             usually after it (docs/integrity.md §3)"
+             and at 3 readings per fix not always after it (docs/integrity.md §6)"
         );
     }
     for h in suspected {
