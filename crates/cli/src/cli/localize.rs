@@ -88,8 +88,8 @@ pub struct LocalizeArgs {
     /// two columns to the track: `pl_m`, the protection level (m) of the integrity
     /// layer's own ML snapshot fix of the row's readings — not of the track's `x`, `y`,
     /// which stay the method's — empty below 3 readings or for a singular geometry; and
-    /// `integrity`: `ok`, `alarm` (the residual test failed and no exclusion repairs
-    /// it; always so at 3 readings) or `excluded:<rsu>`. A CUSUM per RSU over all
+    /// `integrity`: `ok`, `alarm` (a test failed and no exclusion repairs it: at 3
+    /// readings an alarm is never repaired) or `excluded:<rsu>`. A CUSUM per RSU over all
     /// vehicles names the suspected RSUs on stderr (and in --health).
     #[arg(long)]
     pub integrity: bool,
