@@ -81,7 +81,9 @@ pub fn reproduce(root: &Path, opts: &Options) -> Result<()> {
     }
     let mut written = report::write_all(&opts.out, &experiments, &state)?;
     if experiments.iter().any(|e| e.name == "timing") {
+        let clock = std::time::Instant::now();
         let (md, csv) = timing::measure(if opts.quick { 200.0 } else { 500.0 })?;
+        eprintln!("timing: measured in {:.1} s", clock.elapsed().as_secs_f64());
         for (name, text) in [("timing.md", md), ("timing.csv", csv)] {
             let p = opts.out.join(name);
             std::fs::write(&p, text)?;
@@ -89,7 +91,9 @@ pub fn reproduce(root: &Path, opts: &Options) -> Result<()> {
         }
     }
     if experiments.iter().any(|e| e.name == integrity::NAME) {
+        let clock = std::time::Instant::now();
         written.extend(integrity::write(&opts.out, opts.quick, opts.runs)?);
+        eprintln!("{}: written in {:.1} s", integrity::NAME, clock.elapsed().as_secs_f64());
     }
     write_index(&opts.out, &experiments, &written, &describe(opts), started.elapsed().as_secs_f64())?;
     eprintln!("reproduction written to {} in {:.1} s", opts.out.display(), started.elapsed().as_secs_f64());

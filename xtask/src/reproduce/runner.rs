@@ -9,7 +9,8 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::IsTerminal;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
 use anyhow::{Context, Result};
 use cv2x_baselines::{GroundTruth, MethodInputs, RangeCalibration};
@@ -102,6 +103,42 @@ fn pcrb_prior_information() -> Matrix4<f64> {
 /// those of `cv2x_ukf_track::TrackerConfig::cvlc`.
 const PCRB_ACCEL: [f64; 2] = [0.5, 1.0];
 
+/// Thread-time per (experiment, part) when `CV2X_REPRO_PROFILE` is set: the simulation,
+/// each method's `localize`, the bounds. Off by default (the clock reads cost little,
+/// but the table is for the performance notes, not for the reproduction).
+static PROFILE: Mutex<BTreeMap<(String, String), f64>> = Mutex::new(BTreeMap::new());
+
+fn profiling() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var_os("CV2X_REPRO_PROFILE").is_some())
+}
+
+/// Adds the time since `since` to the profile entry (experiment, part).
+fn charge(exp: &str, part: &str, since: Instant) {
+    if profiling() {
+        let dt = since.elapsed().as_secs_f64();
+        if let Ok(mut p) = PROFILE.lock() {
+            *p.entry((exp.to_owned(), part.to_owned())).or_default() += dt;
+        }
+    }
+}
+
+/// Prints the profile of `exp` (seconds of thread time, largest first) to stderr.
+fn print_profile(exp: &str) {
+    if !profiling() {
+        return;
+    }
+    let Ok(p) = PROFILE.lock() else { return };
+    let mut rows: Vec<(&str, f64)> =
+        p.iter().filter(|((e, _), _)| e == exp).map(|((_, k), v)| (k.as_str(), *v)).collect();
+    rows.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let total: f64 = rows.iter().map(|r| r.1).sum();
+    eprintln!("profile {exp}: {total:.1} thread-seconds");
+    for (k, v) in rows {
+        eprintln!("profile {exp}: {k:>24} {v:8.1} s {:5.1} %", 100.0 * v / total.max(1e-12));
+    }
+}
+
 /// Runs every unit of `experiments` owned by `shard`.
 ///
 /// # Errors
@@ -139,6 +176,7 @@ pub fn run(experiments: &[Experiment], shard: Shard) -> Result<State> {
             state.merge(p?)?;
         }
         eprintln!("{}: {} runs in {:.1} s", exp.name, units.len(), started.elapsed().as_secs_f64());
+        print_profile(exp.name);
     }
     Ok(state)
 }
@@ -159,6 +197,7 @@ fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
 /// One run of one case.
 fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
     let seed = seed(exp.name, &case.key, run);
+    let clock = Instant::now();
     let sim = simulate(&case.scenario, seed)?;
     let mut state = State::default();
     state.runs.entry((exp.name.to_owned(), case.key.clone())).or_default().insert(run);
@@ -176,8 +215,10 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
         beacons: Arc::new(sim.beacons.clone()),
         inputs: MethodInputs { truth, calibration },
     };
+    charge(exp.name, "simulation + inputs", clock);
 
     for method in &exp.methods {
+        let clock = Instant::now();
         let localization = cv2x_loca::localize(*method, &context, &sim.snapshots)?;
         let pairing = cv2x_metrics::pair(&localization.points, &sim.truth);
         let errors = state.errors.entry(key(method.name())).or_default();
@@ -192,9 +233,11 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
         if exp.along_road {
             state.along_road.insert(key(method.name()), along);
         }
+        charge(exp.name, method.name(), clock);
     }
 
     if exp.bounds {
+        let clock = Instant::now();
         let mut crlb = BoundSums::default();
         let mut pcrb = BoundSums::default();
         let mut pcrb_rss = BoundSums::default();
@@ -220,7 +263,10 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
                 }
                 // The bound of CV2X-LOCA-RSS's own information (its prior from its start
                 // epoch, every epoch with a reading, the power offset as a nuisance).
-                for step in cv2x_rss_track::bound::matching_pcrb(&epochs, &truths, &rss_config)?.into_iter().flatten() {
+                let rss_clock = Instant::now();
+                let steps = cv2x_rss_track::bound::matching_pcrb(&epochs, &truths, &rss_config)?;
+                charge(exp.name, "bound PCRB-RSS", rss_clock);
+                for step in steps.into_iter().flatten() {
                     let p = step.position_bound;
                     pcrb_rss.push(p[(0, 0)], p[(1, 1)]);
                 }
@@ -229,6 +275,7 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
         state.bounds.insert(key("CRLB"), crlb);
         state.bounds.insert(key("PCRB"), pcrb);
         state.bounds.insert(key("PCRB-RSS"), pcrb_rss);
+        charge(exp.name, "bounds (all three)", clock);
     }
     Ok(state)
 }
