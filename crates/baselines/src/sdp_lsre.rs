@@ -28,11 +28,18 @@ pub struct SdpLsreConfig {
     /// Whether Clarabel's `AlmostSolved` (reduced accuracy) is returned as a fix flagged
     /// [`EstimateFlags::ALMOST_SOLVED`] (default `true`) or as an error.
     pub accept_almost_solved: bool,
+    /// Whether the program is first solved exactly (default `true`): the free minimizer
+    /// of the quadratic, or, when it violates the cone, the root of the one-dimensional
+    /// secular equation of the cone's multiplier (see [`SdpLsre`], "Solver"), accepted
+    /// once its KKT conditions check out. Clarabel (with the settings above) solves the
+    /// program only when that certificate fails; `false` sends every fix to Clarabel,
+    /// the cross-check reference.
+    pub exact: bool,
 }
 
 impl Default for SdpLsreConfig {
     fn default() -> Self {
-        SdpLsreConfig { max_iterations: 200, tolerance: 1e-9, accept_almost_solved: true }
+        SdpLsreConfig { max_iterations: 200, tolerance: 1e-9, accept_almost_solved: true, exact: true }
     }
 }
 
@@ -56,6 +63,19 @@ impl Default for SdpLsreConfig {
 /// cone of dimension 4 — no PSD cone, no BLAS. Coordinates are centred on the RSUs'
 /// centroid and scaled by their RMS spread first (notes/clarabel.md: unscaled UTM
 /// coordinates make Clarabel report feasible problems infeasible).
+///
+/// # Solver
+/// With A = MᵀM (positive definite for non-collinear RSUs) and b = Mᵀc the objective is
+/// xᵀAx + 2bᵀx + cᵀc, strictly convex, so the optimum is unique and the KKT conditions
+/// of the single constraint g(x) = τ − ‖θ‖² ≥ 0 characterize it: either the free
+/// minimizer x₀ = −A⁻¹b has g(x₀) ≥ 0, or g = 0 and, with a multiplier ν > 0,
+/// $(A + \nu D)x = -b + \tfrac{\nu}{2}e_3$, D = diag(1, 1, 0). The dual function's
+/// derivative is −g(x(ν)), so g(x(ν)) is nondecreasing in ν; it is negative at ν = 0 and
+/// tends to +∞ (τ grows like ν/(2A₃₃)), so its root is found by Newton's method inside a
+/// bracket that bisection keeps. The point is accepted when ν ≥ 0, |g| and the
+/// stationarity residual are at rounding level; otherwise (not seen in the tests) Clarabel
+/// solves the program. Clarabel's own answer is within its tolerance of this one
+/// (`tests`: objective within 10⁻⁷ relative, the same point).
 ///
 /// Consistent: noise-free ranges from non-collinear RSUs make the residuals zero at the
 /// truth with τ = ‖θ‖², the unique minimizer. With N = 3 the three residuals can be
@@ -136,6 +156,16 @@ impl SdpLsre {
 
     pub(crate) fn solve_local(&self, ranging: &Ranging, frame: &Frame) -> Result<LsreSolution> {
         let (mtm, mtc, _) = Self::objective(ranging, frame);
+        if self.config.exact
+            && let Some(x) = exact(&mtm, &mtc)
+        {
+            return Ok(LsreSolution { x, status: SolverStatus::Solved });
+        }
+        self.solve_clarabel(&mtm, &mtc)
+    }
+
+    /// The program solved by Clarabel (the fallback and the cross-check reference).
+    fn solve_clarabel(&self, mtm: &Matrix3<f64>, mtc: &Vector3<f64>) -> Result<LsreSolution> {
         // ½xᵀPx + qᵀx with P = 2MᵀM, q = 2Mᵀc equals ‖Mx + c‖² − ‖c‖²; Clarabel wants
         // the upper triangle of P only.
         let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
@@ -183,6 +213,67 @@ impl SdpLsre {
     }
 }
 
+/// The exact minimizer of xᵀAx + 2bᵀx subject to τ ≥ ‖θ‖² (x = (θ₁, θ₂, τ)), certified
+/// by its KKT conditions; `None` when A is not positive definite or the certificate fails
+/// (see [`SdpLsre`], "Solver").
+fn exact(a: &Matrix3<f64>, b: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let gap = |x: &Vector3<f64>| x.z - (x.x * x.x + x.y * x.y);
+    let free = a.cholesky()?.solve(&(-b));
+    if gap(&free) >= 0.0 {
+        // ν = 0: stationary and feasible, the unconstrained minimizer.
+        return free.iter().all(|v| v.is_finite()).then_some(free);
+    }
+    let d = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0));
+    let e3 = Vector3::new(0.0, 0.0, 1.0);
+    // x(ν) and g(x(ν)) with its derivative g' = ∇g·x'(ν), x'(ν) = −(A + νD)⁻¹(Dx − e₃/2).
+    let at = |nu: f64| -> Option<(Vector3<f64>, f64, f64)> {
+        let k = (a + d * nu).cholesky()?;
+        let x = k.solve(&(e3 * (0.5 * nu) - b));
+        let dx = k.solve(&(e3 * 0.5 - d * x));
+        let slope = dx.z - 2.0 * (x.x * dx.x + x.y * dx.y);
+        Some((x, gap(&x), slope))
+    };
+    // Bracket the root: g(x(0)) < 0, and g(x(ν)) → +∞.
+    let (mut lo, mut hi) = (0.0, a.trace().max(f64::MIN_POSITIVE));
+    let mut guard = 0;
+    while at(hi)?.1 < 0.0 {
+        lo = hi;
+        hi *= 4.0;
+        guard += 1;
+        if guard > 200 {
+            return None;
+        }
+    }
+    let mut nu = 0.5 * (lo + hi);
+    let mut best = None;
+    for _ in 0..100 {
+        let (x, g, slope) = at(nu)?;
+        if g < 0.0 {
+            lo = nu;
+        } else {
+            hi = nu;
+        }
+        best = Some((x, nu));
+        let scale = 1.0 + x.z.abs();
+        if g.abs() <= 4.0 * f64::EPSILON * scale || hi - lo <= 4.0 * f64::EPSILON * hi {
+            break;
+        }
+        // A Newton step inside the bracket, bisection otherwise (g is monotone, so the
+        // bracket always holds the root).
+        let newton = nu - g / slope;
+        nu = if slope > 0.0 && newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
+    }
+    let (x, nu) = best?;
+    // The certificate: ν ≥ 0, g(x) = 0 and (A + νD)x + b − (ν/2)e₃ = 0, to rounding
+    // relative to the data's size. g(x(ν)) can be so steep that adjacent floats of ν
+    // give |g| ≈ 1e-12: the cone is met to 1e-10 of τ's size (Clarabel's own feasibility
+    // tolerance here is 1e-9).
+    let size = 1.0 + a.abs().max() * (1.0 + x.abs().max()) + b.abs().max() + nu;
+    let stationary = ((a + d * nu) * x + b - e3 * (0.5 * nu)).abs().max() <= 1e-10 * size;
+    let on_cone = gap(&x).abs() <= 1e-10 * (1.0 + x.z.abs());
+    (nu >= 0.0 && stationary && on_cone && x.iter().all(|v| v.is_finite())).then_some(x)
+}
+
 impl PositionEstimator for SdpLsre {
     type Error = Error;
 
@@ -209,7 +300,7 @@ mod tests {
     use super::*;
     use crate::test_support::{epoch_at, noise_free_epoch, noisy_epoch, rng};
     use approx::assert_relative_eq;
-    use cv2x_rss_model::Position;
+    use cv2x_rss_model::{LogDistance, Position};
 
     fn cost(mtm: &Matrix3<f64>, mtc: &Vector3<f64>, ctc: f64, x: &Vector3<f64>) -> f64 {
         (x.transpose() * mtm * x)[(0, 0)] + 2.0 * mtc.dot(x) + ctc
@@ -269,6 +360,77 @@ mod tests {
             let (tx, ty) = (sol.x + dx, sol.y + dy);
             let c = cost(&mtm, &mtc, ctc, &Vector3::new(tx, ty, tx * tx + ty * ty));
             assert!(c >= c0 - 1e-7, "a boundary neighbour is better: {c} < {c0}");
+        }
+    }
+
+    /// Random road snapshots (3–8 RSUs on both sides of a road, σ = 2–6 dB).
+    fn road_epochs(seed: u64, count: usize) -> Vec<Epoch> {
+        use rand::RngExt;
+        let mut r = rng(seed);
+        (0..count)
+            .map(|_| {
+                let n = r.random_range(3..=8);
+                let rsus: Vec<(f64, f64)> = (0..n)
+                    .map(|i| (60.0 * i as f64 + r.random_range(-10.0..10.0), if i % 2 == 0 { -1.0 } else { 15.0 }))
+                    .collect();
+                let truth = Position::new(r.random_range(-20.0..60.0 * n as f64), r.random_range(0.0..14.0));
+                let model = LogDistance::new(-40.0, 3.0, 1.0, r.random_range(2.0..6.0)).unwrap();
+                noisy_epoch(&rsus, truth, &model, &mut r)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_exact_solver_agrees_with_clarabel_on_value_and_point() {
+        let clarabel = SdpLsre::new(SdpLsreConfig { exact: false, ..SdpLsreConfig::default() }).unwrap();
+        let (mut active, mut free) = (0, 0);
+        for e in road_epochs(5, 2000) {
+            let ranging = Ranging::eq19(&e).unwrap();
+            let frame = Frame::fit(&ranging.points);
+            let (mtm, mtc, ctc) = SdpLsre::objective(&ranging, &frame);
+            let x = exact(&mtm, &mtc).expect("the certificate holds on road snapshots");
+            let sol = clarabel.solve_local(&ranging, &frame).unwrap();
+            if sol.status != SolverStatus::Solved {
+                continue;
+            }
+            let y = sol.x;
+            let (fx, fy) = (cost(&mtm, &mtc, ctc, &x), cost(&mtm, &mtc, ctc, &y));
+            // Clarabel minimizes ½xᵀPx + qᵀx, the cost less cᵀc, and its 1e-9 relative
+            // gap is relative to that: the cost is accurate to ~1e-9·max(cost, cᵀc).
+            // Its point is feasible to its tolerance, so it may undercut the exact
+            // optimum by about that much, never by more.
+            let size = fy.abs().max(ctc).max(1e-3);
+            assert!(fx <= fy + 1e-8 * size, "exact {fx} > Clarabel {fy}");
+            assert!((fx - fy).abs() <= 1e-7 * size, "values {fx} vs {fy}");
+            // The optimum is unique, and strong convexity bounds the distance of any
+            // point to it by its excess cost: f(y) − f(x) ≥ λmin(A)·‖y − x‖², with
+            // Clarabel's cost known to ~1e-9·size (above) added to the excess.
+            let lmin = mtm.symmetric_eigenvalues().min();
+            let bound = (((fy - fx).abs() + 1e-9 * size) / lmin).sqrt();
+            assert!((x - y).norm() <= 1.01 * bound, "points {x} vs {y}: {} > {bound}", (x - y).norm());
+            if x.z - (x.x * x.x + x.y * x.y) <= 1e-12 { active += 1 } else { free += 1 }
+        }
+        assert!(active > 100 && free > 100, "both cases must be exercised: {active} active, {free} free");
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+        /// The exact point is feasible and satisfies the KKT conditions, and no feasible
+        /// point nearby (interior or on the cone) is cheaper.
+        #[test]
+        fn the_exact_point_is_feasible_and_locally_unbeaten(seed in 0u64..1_000_000, dx in -1e-3f64..1e-3, dy in -1e-3f64..1e-3, dt in 0.0f64..1e-3) {
+            let e = road_epochs(seed, 1).pop().unwrap();
+            let ranging = Ranging::eq19(&e).unwrap();
+            let frame = Frame::fit(&ranging.points);
+            let (mtm, mtc, ctc) = SdpLsre::objective(&ranging, &frame);
+            let x = exact(&mtm, &mtc).unwrap();
+            let gap = x.z - (x.x * x.x + x.y * x.y);
+            proptest::prop_assert!(gap >= -1e-10 * (1.0 + x.z.abs()));
+            let c0 = cost(&mtm, &mtc, ctc, &x);
+            let (tx, ty) = (x.x + dx, x.y + dy);
+            // A feasible neighbour: the gap kept (or grown by dt).
+            let y = Vector3::new(tx, ty, tx * tx + ty * ty + gap.max(0.0) + dt);
+            proptest::prop_assert!(cost(&mtm, &mtc, ctc, &y) >= c0 - 1e-9 * (1.0 + c0.max(ctc)));
         }
     }
 
