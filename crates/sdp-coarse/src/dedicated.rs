@@ -191,12 +191,23 @@ fn run(work: &mut Work, inst: &Instance, penalty: Penalty, bound: Option<f64>, s
 ///
 /// ℓ∞ snapshots of at most [`crate::linf::MAX_READINGS`] readings (every snapshot of the
 /// paper's scenarios) go to the fixed-shape solver of `linf`, which needs no workspace;
-/// the others (ℓ1, ℓ2, larger ℓ∞ snapshots) to the general `ipm`.
+/// ℓ2 snapshots of at most [`crate::l2::MAX_READINGS`] to the exact active-set solver of
+/// `l2` (its certified point, or nothing); the others (ℓ1, larger snapshots, uncertified
+/// ℓ2 points) to the general `ipm`.
 pub(crate) fn solve(inst: &Instance, penalty: Penalty, bound: Option<f64>, settings: &Settings, reuse: bool) -> Point {
     if penalty == Penalty::LInf
         && let Some((theta, tau, outcome)) = crate::linf::solve_instance(inst, bound, settings)
     {
         return Point { theta, tau, outcome };
+    }
+    if penalty == Penalty::L2
+        && let Some((theta, tau)) = crate::l2::solve_instance(inst, bound)
+    {
+        return Point {
+            theta,
+            tau,
+            outcome: Outcome { status: clarabel::solver::SolverStatus::Solved, iterations: 0 },
+        };
     }
     solve_general(inst, penalty, bound, settings, reuse)
 }

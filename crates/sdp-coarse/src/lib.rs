@@ -144,6 +144,7 @@ mod error;
 mod estimator;
 mod instance;
 mod ipm;
+mod l2;
 mod linf;
 #[cfg(feature = "psd-cone")]
 mod psd;

@@ -302,12 +302,12 @@ fn bad_epochs_are_typed_errors() {
 
 #[test]
 fn a_solve_that_stops_early_is_not_solved_never_a_nan() {
-    // The ℓ2 penalty: the ℓ∞ default is solved exactly on such a snapshot (`active_set`,
-    // no iteration to stop early); ℓ2 runs the interior-point method, and its Clarabel
-    // fallback stops after one iteration too.
+    // The ℓ1 penalty: the ℓ∞ default and ℓ2 are solved exactly on such a snapshot
+    // (`active_set`, `l2`: no iteration to stop early); ℓ1 runs the interior-point
+    // method, and its Clarabel fallback stops after one iteration too.
     let rsus = [Position::new(0.0, 0.0), Position::new(60.0, 0.0), Position::new(30.0, 16.0), Position::new(5.0, 20.0)];
     let e = noisy(&rsus, Position::new(20.0, 5.0), &mut ChaCha8Rng::seed_from_u64(1));
-    let est = SdpEstimator::new(SdpConfig { max_iterations: 1, ..SdpConfig::with_penalty(Penalty::L2) }).unwrap();
+    let est = SdpEstimator::new(SdpConfig { max_iterations: 1, ..SdpConfig::with_penalty(Penalty::L1) }).unwrap();
     match est.solve(&e) {
         Err(Error::NotSolved(SolverStatus::MaxIterations)) => {}
         other => panic!("expected NotSolved(MaxIterations), got {other:?}"),
