@@ -71,15 +71,35 @@ impl InlineId {
     }
 }
 
+impl InlineId {
+    /// The 31 bytes (zero-padded) as four big-endian words: comparing the words compares
+    /// the bytes lexicographically, without a `memcmp` call.
+    fn words(&self) -> [u64; 4] {
+        let mut w = [0u64; 4];
+        for (k, word) in w.iter_mut().enumerate() {
+            let mut b = [0u8; 8];
+            let end = (8 * k + 8).min(CAP);
+            b[..end - 8 * k].copy_from_slice(&self.bytes[8 * k..end]);
+            *word = u64::from_be_bytes(b);
+        }
+        w
+    }
+}
+
 /// The natural order of the module docs: numbers first, by value; then byte-wise.
+///
+/// Byte-wise on the zero-padded arrays (`words`) is byte-wise on the ids: every allowed
+/// byte is above zero, so a proper prefix still sorts first. Why not `as_bytes().cmp`:
+/// the ids are the keys of every per-RSU map, and that comparison (a `memcmp` call)
+/// was ≈ 11 % of the reproduction's CPU time (`docs/performance.md`, round 5).
 impl Ord for InlineId {
     fn cmp(&self, other: &Self) -> Ordering {
         match (self.is_number(), other.is_number()) {
             // Canonical numbers: the shorter is the smaller; equal lengths compare by digits.
-            (true, true) => self.len.cmp(&other.len).then_with(|| self.as_bytes().cmp(other.as_bytes())),
+            (true, true) => self.len.cmp(&other.len).then_with(|| self.words().cmp(&other.words())),
             (true, false) => Ordering::Less,
             (false, true) => Ordering::Greater,
-            (false, false) => self.as_bytes().cmp(other.as_bytes()),
+            (false, false) => self.words().cmp(&other.words()),
         }
     }
 }
@@ -503,6 +523,9 @@ mod tests {
             prop_assert_eq!(ia.to_string().parse::<RsuId>().unwrap(), ia);
             prop_assert_eq!(ia.cmp(&ib) == Ordering::Equal, a == b);
             prop_assert_eq!(ia.cmp(&ib), ib.cmp(&ia).reverse());
+            // The word comparison is the byte-wise one of the module docs.
+            let natural = |x: &str| (!(x.bytes().all(|c| c.is_ascii_digit()) && (x.len() == 1 || !x.starts_with('0'))), if x.bytes().all(|c| c.is_ascii_digit()) && (x.len() == 1 || !x.starts_with('0')) { x.len() } else { 0 });
+            prop_assert_eq!(ia.cmp(&ib), natural(&a).cmp(&natural(&b)).then_with(|| a.as_bytes().cmp(b.as_bytes())));
             if let Ok(v) = VehicleId::new(&a) {
                 prop_assert_eq!(v.to_string().parse::<VehicleId>().unwrap(), v);
             }
