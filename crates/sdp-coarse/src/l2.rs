@@ -54,8 +54,9 @@
 
 use crate::instance::Instance;
 
-/// The largest snapshot this solver takes (as the ℓ∞ one; larger go to `ipm`).
-pub(crate) const MAX_READINGS: usize = 16;
+/// The largest snapshot this solver takes (larger go to `ipm`). Twice the ℓ∞ solver's:
+/// Fig. 8b's 300 m range hears up to ≈ 20 RSUs, and the arrays here are small (≈ 1 KB).
+pub(crate) const MAX_READINGS: usize = 32;
 /// The largest KKT system: 3 variables, 3 kink or paraboloid multipliers, κ.
 const MAX_DIM: usize = 8;
 /// Newton steps over all patterns of one program before giving up.
