@@ -1,14 +1,19 @@
 //! Time per coarse fix of `sdp-coarse` (the Eq. 14/15 relaxation) for N = 3, 4, 6, 8
 //! readings. Group `coarse`: the default configuration (ℓ∞, the dedicated solver, the
 //! max-gap tie-break) as `coarse/dedicated/N`, and the same configuration on Clarabel
-//! as `coarse/clarabel/N`, side by side in one run. Group `sdp_coarse`: the older
-//! variants (Clarabel with and without solver reuse, ℓ2 on the dedicated solver).
+//! as `coarse/clarabel/N`, side by side in one run. Group `coarse_l2`: the same for the
+//! ℓ2 penalty of SDP-ML-KF and CV2X-LOCA-authors (`coarse_l2/dedicated/N`, the exact
+//! active-set solver of round 5 with its interior-point fallback, against
+//! `coarse_l2/clarabel/N`). Group `sdp_coarse`: the older variants (Clarabel with and
+//! without solver reuse, ℓ2 on the dedicated solver — since round 5 the same solver as
+//! `coarse_l2/dedicated`).
 //!
 //! Each benchmark cycles through 256 seeded noisy snapshots (the paper's road: RSUs on
 //! both sides every 60 m, the vehicle anywhere on the 14 m carriageway hearing its N
 //! nearest RSUs with σ = 2 dB), so one iteration is one fix of a typical instance.
 //!
-//! Run with `cargo bench -p cv2x-loca-benches --bench sdp_coarse -- coarse/`.
+//! Run with `cargo bench -p cv2x-loca-benches --bench sdp_coarse -- coarse/` (ℓ∞) or
+//! `-- coarse_l2/` (ℓ2).
 
 use std::hint::black_box;
 
@@ -74,6 +79,12 @@ fn coarse(c: &mut Criterion) {
     bench_group(c, "coarse", &[("dedicated", SdpConfig::default()), ("clarabel", clarabel)]);
 }
 
+fn coarse_l2(c: &mut Criterion) {
+    let dedicated = SdpConfig::with_penalty(Penalty::L2);
+    let clarabel = SdpConfig { formulation: Formulation::SecondOrderCone, ..dedicated };
+    bench_group(c, "coarse_l2", &[("dedicated", dedicated), ("clarabel", clarabel)]);
+}
+
 fn variants(c: &mut Criterion) {
     let clarabel = SdpConfig { formulation: Formulation::SecondOrderCone, ..SdpConfig::default() };
     bench_group(
@@ -90,5 +101,5 @@ fn variants(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, coarse, variants);
+criterion_group!(benches, coarse, coarse_l2, variants);
 criterion_main!(benches);
