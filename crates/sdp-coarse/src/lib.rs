@@ -51,10 +51,12 @@
 //!   vertex of four rows, three rows or two rows on the paraboloid τ = ‖θ‖², a flat
 //!   optimum of collinear RSUs) and is accepted only once the KKT conditions certify
 //!   it (`active_set`, `zero_gap`); the tie-break program is solved the same way.
-//!   Otherwise, and for ℓ1/ℓ2, a small dense primal–dual interior-point method
+//!   ℓ2 snapshots (and their tie-break programs) likewise, by an active-set Newton
+//!   method in (θ, τ) accepted only with a KKT certificate (`l2`).
+//!   Otherwise, and for ℓ1, a small dense primal–dual interior-point method
 //!   (Nesterov–Todd scaling, Mehrotra predictor–corrector, normal equations of size 5
-//!   for ℓ∞; fixed-shape stack arrays for ℓ∞, a per-thread workspace for ℓ1/ℓ2, no
-//!   allocation after the first fix of a shape). If that solver
+//!   for ℓ∞; fixed-shape stack arrays for ℓ∞, a per-thread workspace for ℓ1 and the
+//!   ℓ2 fallbacks, no allocation after the first fix of a shape). If that solver
 //!   stops without a fix, the program is solved by Clarabel instead (the fallback;
 //!   [`SdpFix::formulation`] then says `SecondOrderCone`).
 //! - [`Formulation::SecondOrderCone`]: the same program, entry for entry, solved by
