@@ -19,7 +19,7 @@
 //! # Ids in 8 bytes
 //! A record carries its RSU as the index in the RSU table's sorted ids, which is already
 //! in id order. A vehicle that is a MAC is its 48 bits. A vehicle that is a token is
-//! interned ([`Tokens`]): the record carries the token's index of first appearance, which
+//! interned (`Tokens`): the record carries the token's index of first appearance, which
 //! does not follow the ids' order. The key therefore maps a token's index to its *rank*
 //! among the tokens known when the buffer is sorted. A run only holds tokens known when
 //! it was written, and adding tokens never changes the relative order of two known ones,

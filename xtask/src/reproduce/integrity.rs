@@ -426,13 +426,30 @@ pub fn write(out: &Path, quick: bool, runs_override: Option<u32>) -> Result<Vec<
     let runs = runs(quick, runs_override);
     let config = IntegrityConfig { extra_noise_db: 0.5, ..Default::default() };
     let integrity = Integrity::new(config)?;
+    // A long fault-free run (the false-alarm rate needs hundreds of RSU-hours) need not
+    // run the fault cases: `CV2X_INTEGRITY_CASES=fault-free` (keys of `Case::key`,
+    // comma-separated) keeps only those rows. Unset: every case.
+    let only = std::env::var("CV2X_INTEGRITY_CASES").ok();
+    let cases: Vec<Case> = match &only {
+        Some(keys) => {
+            let keys: Vec<&str> = keys.split(',').map(str::trim).collect();
+            if let Some(bad) = keys.iter().find(|k| !Case::ALL.iter().any(|c| c.key() == **k)) {
+                anyhow::bail!(
+                    "CV2X_INTEGRITY_CASES: unknown case `{bad}` (one of {})",
+                    Case::ALL.map(Case::key).join(", ")
+                );
+            }
+            Case::ALL.into_iter().filter(|c| keys.contains(&c.key())).collect()
+        }
+        None => Case::ALL.to_vec(),
+    };
     let mut rows = Vec::new();
     for n in [3_u32, 5] {
         let probe = run(Case::Clean, n, SEED_BASE, &integrity, CusumConfig::default())?;
         let rate = probe.samples as f64 / probe.rsu_hours.max(1e-9);
         let cusum = CusumConfig::for_false_alarm_rate(CUSUM_DRIFT, rate, DESIGN_ALARMS_PER_HOUR)?;
         let mut clean_rmse = f64::NAN;
-        for case in Case::ALL {
+        for &case in &cases {
             let t = sum_runs(case, n, runs, &integrity, cusum)?;
             let row = Row { n, case, t, clean_rmse, threshold: cusum.threshold };
             if case == Case::Clean {
