@@ -46,23 +46,7 @@ fn simulated(name: &str, faults: &str) -> PathBuf {
 }
 
 fn localize(dir: &Path, extra: &[&str]) -> Output {
-    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
-    let (rsus, log, rsu_log, beacons) = (p("rsus.csv"), p("vehicle_log.csv"), p("rsu_log.csv"), p("beacons.csv"));
-    let mut args = vec![
-        "localize",
-        "--rsus",
-        &rsus,
-        "--log",
-        &log,
-        "--rsu-log",
-        &rsu_log,
-        "--beacons",
-        &beacons,
-        "--gamma",
-        "2.7",
-    ];
-    args.extend_from_slice(extra);
-    run(&args)
+    localize_files(dir, SIMULATED_INPUTS, extra)
 }
 
 fn ok(out: &Output) -> String {

@@ -9,40 +9,11 @@ mod common;
 use common::*;
 
 fn simulated(name: &str) -> PathBuf {
-    let dir = temp_dir("localize", name);
-    let out = run(&[
-        "simulate",
-        "--scenario",
-        "elevated",
-        "--seed",
-        "5",
-        "--road-length-m",
-        "300",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    dir
+    simulated_elevated("localize", name)
 }
 
 fn localize(dir: &Path, extra: &[&str]) -> Output {
-    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
-    let (rsus, log, rsu_log, beacons) = (p("rsus.csv"), p("vehicle_log.csv"), p("rsu_log.csv"), p("beacons.csv"));
-    let mut args = vec![
-        "localize",
-        "--rsus",
-        &rsus,
-        "--log",
-        &log,
-        "--rsu-log",
-        &rsu_log,
-        "--beacons",
-        &beacons,
-        "--gamma",
-        "2.7",
-    ];
-    args.extend_from_slice(extra);
-    run(&args)
+    localize_files(dir, SIMULATED_INPUTS, extra)
 }
 
 fn ale(dir: &Path, track: &str) -> f64 {

@@ -10,20 +10,7 @@ mod common;
 use common::*;
 
 fn simulated(name: &str) -> PathBuf {
-    let dir = temp_dir("real-ids", name);
-    let out = run(&[
-        "simulate",
-        "--scenario",
-        "elevated",
-        "--seed",
-        "5",
-        "--road-length-m",
-        "300",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    dir
+    simulated_elevated("real-ids", name)
 }
 
 /// Rewrites `file` field by field: `f(column, value)` gives the new value.
@@ -68,25 +55,10 @@ fn name_everything(dir: &Path) {
 }
 
 fn localize(dir: &Path, rsus: &str, log: &str, rsu_log: &str, beacons: &str, track: &str, extra: &[&str]) {
-    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
-    let (rsus, log, rsu_log, beacons, track) = (p(rsus), p(log), p(rsu_log), p(beacons), p(track));
-    let mut args = vec![
-        "localize",
-        "--rsus",
-        &rsus,
-        "--log",
-        &log,
-        "--rsu-log",
-        &rsu_log,
-        "--beacons",
-        &beacons,
-        "--gamma",
-        "2.7",
-        "--out",
-        &track,
-    ];
+    let track = dir.join(track).to_str().unwrap().to_owned();
+    let mut args = vec!["--out", track.as_str()];
     args.extend_from_slice(extra);
-    let out = run(&args);
+    let out = localize_files(dir, [rsus, log, rsu_log, beacons], &args);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 }
 

@@ -3,7 +3,7 @@
 
 #![allow(dead_code)] // Each test binary uses its own subset.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// A fresh directory under the system temp dir, unique to this test process, the test
@@ -33,4 +33,48 @@ pub fn fails_with(out: &Output, needles: &[&str]) {
     for n in needles {
         assert!(err.contains(n), "`{n}` not in: {err}");
     }
+}
+
+/// `simulate --scenario elevated --seed 5 --road-length-m 300` into a fresh directory
+/// (the small simulated log most command-line tests run on).
+pub fn simulated_elevated(suite: &str, name: &str) -> PathBuf {
+    let dir = temp_dir(suite, name);
+    let out = run(&[
+        "simulate",
+        "--scenario",
+        "elevated",
+        "--seed",
+        "5",
+        "--road-length-m",
+        "300",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    dir
+}
+
+/// The files `simulate` writes that `localize` reads: RSU table, vehicle log, RSU log,
+/// beacons.
+pub const SIMULATED_INPUTS: [&str; 4] = ["rsus.csv", "vehicle_log.csv", "rsu_log.csv", "beacons.csv"];
+
+/// `localize --gamma 2.7` on the RSU table, vehicle log, RSU log and beacons named by
+/// `files` in `dir`, with `extra` arguments.
+pub fn localize_files(dir: &Path, files: [&str; 4], extra: &[&str]) -> Output {
+    let [rsus, log, rsu_log, beacons] = files.map(|f| dir.join(f).to_str().unwrap().to_owned());
+    let mut args = vec![
+        "localize",
+        "--rsus",
+        &rsus,
+        "--log",
+        &log,
+        "--rsu-log",
+        &rsu_log,
+        "--beacons",
+        &beacons,
+        "--gamma",
+        "2.7",
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
 }
