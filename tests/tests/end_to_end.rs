@@ -10,11 +10,11 @@ use cv2x_rss_model::{Localization, MethodId};
 use cv2x_scenario::{Scenario, Simulation, simulate};
 
 fn context(sim: &Simulation) -> MethodContext {
-    MethodContext {
-        nominal: sim.nominal_deployment.clone(),
-        beacons: Arc::new(sim.beacons.clone()),
-        inputs: cv2x_baselines::MethodInputs::default(),
-    }
+    MethodContext::new(
+        sim.nominal_deployment.clone(),
+        Arc::new(sim.beacons.clone()),
+        cv2x_baselines::MethodInputs::default(),
+    )
 }
 
 fn evaluate(sim: &Simulation, track: &Localization) -> cv2x_metrics::Metrics {

@@ -65,8 +65,13 @@ fn every_listed_method_runs_from_the_cli() {
         .lines()
         .filter_map(|l| l.split_whitespace().next().map(str::to_owned))
         .collect();
-    // Table III's twelve, CV2X-LOCA-tuned, -authors and -RSS, and the three ablations.
-    assert_eq!(names.len(), 18);
+    // Table III's twelve, CV2X-LOCA-tuned, -authors, -RSS and -RSS-road, and the three
+    // ablations.
+    assert_eq!(names.len(), 19);
+    // The simulated road (y from 0 to 14 m along x) for CV2X-LOCA-RSS-road; every other
+    // method is run without one (a road given to a method that ignores it is an error).
+    let road = dir.join("road.csv");
+    std::fs::write(&road, "x,y\n0,7\n300,7\n").unwrap();
     // Calibration pairs for GRNN-UKF and CF-LS-UKF: the reference curve, noise-free.
     let calibration = dir.join("pairs.csv");
     let mut pairs = String::from("rssi,distance\n");
@@ -76,19 +81,21 @@ fn every_listed_method_runs_from_the_cli() {
     std::fs::write(&calibration, pairs).unwrap();
     for name in &names {
         let out_path = dir.join(format!("{name}.csv"));
-        let out = localize(
-            &dir,
-            &[
-                "--method",
-                name,
-                "--truth",
-                dir.join("truth.csv").to_str().unwrap(),
-                "--calibration",
-                calibration.to_str().unwrap(),
-                "--out",
-                out_path.to_str().unwrap(),
-            ],
-        );
+        let truth = dir.join("truth.csv");
+        let mut args = vec![
+            "--method",
+            name,
+            "--truth",
+            truth.to_str().unwrap(),
+            "--calibration",
+            calibration.to_str().unwrap(),
+            "--out",
+            out_path.to_str().unwrap(),
+        ];
+        if name == "CV2X-LOCA-RSS-road" {
+            args.extend(["--road", road.to_str().unwrap(), "--road-width-m", "14"]);
+        }
+        let out = localize(&dir, &args);
         assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
         let text = std::fs::read_to_string(&out_path).unwrap();
         assert_eq!(text.lines().count() - 1, 433, "{name}: one row per instant");

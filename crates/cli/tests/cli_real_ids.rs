@@ -263,6 +263,15 @@ fn a_road_file_keeps_the_raw_rss_track_on_the_road() {
     assert_ne!(free, kept, "the road changed nothing");
     // The prior is soft (0.5 m): the track stays within a metre of the corridor.
     assert!(kept.iter().all(|y| (-1.0..=15.0).contains(y)), "{:?}", kept.iter().copied().fold(f64::NAN, f64::min));
+    // The track says that a map was used: its method is CV2X-LOCA-RSS-road.
+    let methods = |track: &str| {
+        let text = std::fs::read_to_string(dir.join(track)).unwrap();
+        let mut lines = text.lines();
+        let column = lines.next().unwrap().split(',').position(|c| c == "method").unwrap();
+        lines.map(|l| l.split(',').nth(column).unwrap().to_owned()).collect::<std::collections::BTreeSet<_>>()
+    };
+    assert_eq!(methods("free.csv").into_iter().collect::<Vec<_>>(), ["CV2X-LOCA-RSS"]);
+    assert_eq!(methods("road.csv.track").into_iter().collect::<Vec<_>>(), ["CV2X-LOCA-RSS-road"]);
     let (a, b) = (evaluate(&dir, "free.csv", "truth.csv", &[]), evaluate(&dir, "road.csv.track", "truth.csv", &[]));
     assert!(b["standard"]["rmse_m"].as_f64().unwrap() <= a["standard"]["rmse_m"].as_f64().unwrap());
 
@@ -307,5 +316,20 @@ fn a_road_file_keeps_the_raw_rss_track_on_the_road() {
     };
     fails_with(&base("rsus.csv", "road.csv", "CV2X-LOCA"), &["does not use a road"]);
     fails_with(&base("rsus.csv", "road.geojson", "CV2X-LOCA-RSS"), &["road.geojson", "lat"]);
+    // The road variant without a road names the flags that give one.
+    let no_road = run(&[
+        "localize",
+        "--rsus",
+        &p("rsus.csv"),
+        "--log",
+        &p("vehicle_log.csv"),
+        "--gamma",
+        "2.7",
+        "--method",
+        "CV2X-LOCA-RSS-road",
+        "--out",
+        &p("x.csv"),
+    ]);
+    fails_with(&no_road, &["CV2X-LOCA-RSS-road", "--road", "--road-width-m"]);
     assert!(!dir.join("x.csv").exists());
 }

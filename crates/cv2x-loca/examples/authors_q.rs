@@ -27,11 +27,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut pooled: Vec<Vec<PairedError>> = vec![Vec::new(); carries.len()];
             for run in 0..runs {
                 let sim = simulate(&scenario, 16_000 + run)?;
-                let context = MethodContext {
-                    nominal: sim.nominal_deployment.clone(),
-                    beacons: Arc::new(sim.beacons.clone()),
-                    inputs: Default::default(),
-                };
+                let context = MethodContext::new(
+                    sim.nominal_deployment.clone(),
+                    Arc::new(sim.beacons.clone()),
+                    Default::default(),
+                );
                 for (k, (_, carry)) in carries.iter().enumerate() {
                     let localizer = Localizer::pipeline(PipelineConfig::authors_with(*carry))?;
                     let track = localizer.prepare(&context)?.localize(&sim.snapshots)?;

@@ -55,6 +55,11 @@ pub enum Error {
     /// A road was given to a method that does not use one.
     #[error("{0} does not use a road (only CV2X-LOCA-RSS does): the road would be ignored")]
     RoadNotUsed(MethodId),
+    /// A method that needs the road (CV2X-LOCA-RSS-road) was not given one.
+    #[error(
+        "{0} needs the road the vehicles drive on: give it with --road and --road-width-m (Localizer::with_road in the library)"
+    )]
+    MissingRoad(MethodId),
     /// A coarse stage was asked to localize on its own.
     #[error("{0} is the coarse stage of a tracking method, not a method to run alone")]
     NotSelectable(MethodId),

@@ -293,7 +293,7 @@ fn run_logs(
         calibration_pairs_from_beacons = Some(pairs.len());
         method_inputs.calibration = Some(Arc::new(RangeCalibration::new(pairs)?));
     }
-    let context = MethodContext { nominal: deployment, beacons: Arc::new(beacons), inputs: method_inputs };
+    let context = MethodContext::new(deployment, Arc::new(beacons), method_inputs);
     let prepared = localizer.prepare(&context)?;
 
     let mut streamer = Streamer::new(&prepared, DEFAULT_BATCH);

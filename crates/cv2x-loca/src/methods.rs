@@ -4,12 +4,13 @@
 //! (stage 3 runs here for the pipelines), and then hands out one [`MethodTracker`] per
 //! vehicle. The CLI (`--method`) and the experiment harness drive every method this way.
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use cv2x_baselines::{BoxedTracker, MethodInputs};
-use cv2x_crsu_correct::Calibration;
+use cv2x_crsu_correct::{Calibration, CalibrationConfig};
 use cv2x_rss_model::{
-    Beacon, Deployment, Epoch, Estimate, Family, Localization, MethodId, Plausibility, Snapshot, TrackPoint, Tracker,
+    Beacon, Deployment, Epoch, Estimate, Family, Localization, MethodId, Needs, Plausibility, Snapshot, TrackPoint,
+    Tracker,
 };
 
 use crate::config::PipelineConfig;
@@ -19,6 +20,13 @@ use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
 use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
 
 /// Everything a method may need beyond the snapshots.
+///
+/// Built with [`MethodContext::new`]. Stage 3 (C-RSU) depends only on its settings, the
+/// nominal deployment and the beacons, so the context keeps each result it computed and
+/// hands it to every later method with the same settings (five of Table III's methods
+/// run one of two C-RSU settings on the same beacons; each calibration costs as much as
+/// a whole run of the SDP baseline). A result is reused only while `nominal` compares
+/// equal and `beacons` is the same allocation, so changing either field recomputes it.
 #[derive(Debug, Clone)]
 pub struct MethodContext {
     /// The RSUs with the nominal path-loss model (what uncorrected methods are given).
@@ -28,6 +36,49 @@ pub struct MethodContext {
     pub beacons: Arc<Vec<Beacon>>,
     /// Truth and calibration pairs for the methods that need them.
     pub inputs: MethodInputs,
+    /// Stage 3's results so far (shared by the clones of this context).
+    corrections: Arc<Mutex<Vec<CachedCorrection>>>,
+}
+
+/// One stage-3 result and what it was computed from.
+#[derive(Debug)]
+struct CachedCorrection {
+    settings: CalibrationConfig,
+    nominal: Deployment,
+    beacons: Arc<Vec<Beacon>>,
+    corrected: Corrected,
+}
+
+impl MethodContext {
+    /// A context for one deployment.
+    pub fn new(nominal: Deployment, beacons: Arc<Vec<Beacon>>, inputs: MethodInputs) -> Self {
+        MethodContext { nominal, beacons, inputs, corrections: Arc::default() }
+    }
+
+    /// Stage 3 of `pipeline` on this context's deployment and beacons: computed once per
+    /// C-RSU setting, then cloned.
+    fn corrected(&self, pipeline: &Pipeline) -> Result<Corrected> {
+        let Some(settings) = pipeline.config().correction else {
+            return pipeline.correct(&self.nominal, &self.beacons);
+        };
+        let matches = |c: &CachedCorrection| {
+            c.settings == settings && Arc::ptr_eq(&c.beacons, &self.beacons) && c.nominal == self.nominal
+        };
+        // A panic elsewhere while the lock was held leaves only complete entries behind
+        // (an entry is pushed whole), so a poisoned cache is still valid.
+        let lock = || self.corrections.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(hit) = lock().iter().find(|c| matches(c)) {
+            return Ok(hit.corrected.clone());
+        }
+        let corrected = pipeline.correct(&self.nominal, &self.beacons)?;
+        lock().push(CachedCorrection {
+            settings,
+            nominal: self.nominal.clone(),
+            beacons: Arc::clone(&self.beacons),
+            corrected: corrected.clone(),
+        });
+        Ok(corrected)
+    }
 }
 
 /// A method ready to be prepared for a deployment.
@@ -40,6 +91,9 @@ pub enum Localizer {
     /// CV2X-LOCA-RSS: the tuned pipeline's C-RSU stage, then the raw-RSS tracker of
     /// `cv2x-rss-track` (the pipeline's coarse and filter stages are not used).
     RawRss {
+        /// CV2X-LOCA-RSS, or CV2X-LOCA-RSS-road once a road is given (or asked for:
+        /// then [`Localizer::prepare`] refuses to run without one).
+        method: MethodId,
         /// The pipeline whose C-RSU stage runs.
         pipeline: Pipeline,
         /// The road as the tracker's lateral prior ([`Localizer::with_road`]), if known.
@@ -63,9 +117,12 @@ impl Localizer {
                 None => Err(Error::NotSelectable(method)),
             },
             Family::CoarseStage => Err(Error::NotSelectable(method)),
-            Family::RawRss => {
-                Ok(Localizer::RawRss { pipeline: Pipeline::new(PipelineConfig::tuned())?, road: None, smooth: false })
-            }
+            Family::RawRss => Ok(Localizer::RawRss {
+                method,
+                pipeline: Pipeline::new(PipelineConfig::tuned())?,
+                road: None,
+                smooth: false,
+            }),
         }
     }
 
@@ -80,7 +137,8 @@ impl Localizer {
     /// The same method with the road the vehicles drive on, a prior on their lateral
     /// position (the centre line and half width in the RSU table's frame). Without one,
     /// the readings of an RSU row cannot tell the true position from its mirror image
-    /// across the row, off the road (`docs/tracker.md`).
+    /// across the row, off the road (`docs/tracker.md`). CV2X-LOCA-RSS given a road is
+    /// CV2X-LOCA-RSS-road: its estimates say that a map was used.
     ///
     /// # Errors
     /// [`Error::RoadNotUsed`] for a method that has no use for a road (every method but
@@ -88,7 +146,9 @@ impl Localizer {
     pub fn with_road(self, road: Road) -> Result<Self> {
         road.validate()?;
         match self {
-            Localizer::RawRss { pipeline, smooth, .. } => Ok(Localizer::RawRss { pipeline, road: Some(road), smooth }),
+            Localizer::RawRss { pipeline, smooth, .. } => {
+                Ok(Localizer::RawRss { method: MethodId::Cv2xLocaRssRoad, pipeline, road: Some(road), smooth })
+            }
             other => Err(Error::RoadNotUsed(other.method())),
         }
     }
@@ -101,7 +161,9 @@ impl Localizer {
     /// CV2X-LOCA-RSS).
     pub fn with_smoothing(self, on: bool) -> Result<Self> {
         match self {
-            Localizer::RawRss { pipeline, road, .. } => Ok(Localizer::RawRss { pipeline, road, smooth: on }),
+            Localizer::RawRss { method, pipeline, road, .. } => {
+                Ok(Localizer::RawRss { method, pipeline, road, smooth: on })
+            }
             other if on => Err(Error::SmoothingNotSupported(other.method())),
             other => Ok(other),
         }
@@ -112,18 +174,23 @@ impl Localizer {
         match self {
             Localizer::Pipeline(p) => p.method(),
             Localizer::Baseline(m) => *m,
-            Localizer::RawRss { .. } => MethodId::Cv2xLocaRss,
+            Localizer::RawRss { method, .. } => *method,
         }
     }
 
     /// Checks that `inputs` holds what the method needs (the truth for ML-True,
-    /// calibration pairs for GRNN-UKF and CF-LS-UKF) before any log is read.
+    /// calibration pairs for GRNN-UKF and CF-LS-UKF, the road for CV2X-LOCA-RSS-road)
+    /// before any log is read.
     ///
     /// # Errors
-    /// The baseline's `MissingInput` error, naming the flag that supplies the input.
+    /// The baseline's `MissingInput` error, naming the flag that supplies the input;
+    /// [`Error::MissingRoad`].
     pub fn check_inputs(&self, inputs: &MethodInputs) -> Result<()> {
         match self {
             Localizer::Baseline(m) => cv2x_baselines::build(*m, inputs).map(drop).map_err(Error::from),
+            Localizer::RawRss { method, road: None, .. } if method.info().needs == Needs::Road => {
+                Err(Error::MissingRoad(*method))
+            }
             Localizer::Pipeline(_) | Localizer::RawRss { .. } => Ok(()),
         }
     }
@@ -133,12 +200,12 @@ impl Localizer {
     /// a missing input is an error of the run, not of every vehicle.
     ///
     /// # Errors
-    /// A method that needs an input the context lacks (truth, calibration pairs), or a
-    /// calibration inconsistent with the deployment.
+    /// A method that needs an input the context lacks (truth, calibration pairs, the
+    /// road), or a calibration inconsistent with the deployment.
     pub fn prepare(&self, context: &MethodContext) -> Result<Prepared> {
         let kind = match self {
             Localizer::Pipeline(p) => {
-                let corrected = p.correct(&context.nominal, &context.beacons)?;
+                let corrected = context.corrected(p)?;
                 PreparedKind::Pipeline { pipeline: Box::new(p.clone()), corrected }
             }
             Localizer::Baseline(m) => {
@@ -149,8 +216,11 @@ impl Localizer {
                     deployment: context.nominal.clone(),
                 }
             }
+            Localizer::RawRss { method, road: None, .. } if method.info().needs == Needs::Road => {
+                return Err(Error::MissingRoad(*method));
+            }
             Localizer::RawRss { pipeline: p, road, .. } => {
-                let corrected = p.correct(&context.nominal, &context.beacons)?;
+                let corrected = context.corrected(p)?;
                 let std_errors = corrected
                     .calibration
                     .iter()
@@ -255,6 +325,7 @@ impl Prepared {
         match &self.kind {
             PreparedKind::Pipeline { pipeline, .. } => pipeline.method(),
             PreparedKind::Baseline { method, .. } => *method,
+            PreparedKind::RawRss { config, .. } if config.road.is_some() => MethodId::Cv2xLocaRssRoad,
             PreparedKind::RawRss { .. } => MethodId::Cv2xLocaRss,
         }
     }

@@ -112,11 +112,7 @@ fn checks_do_not_depend_on_the_batch_size() {
     let mut snapshots: Vec<Snapshot> = sim.snapshots.clone();
     snapshots.sort_by(|a, b| a.vehicle.cmp(&b.vehicle).then(a.time_s.total_cmp(&b.time_s)));
     snapshots.truncate(600);
-    let context = MethodContext {
-        nominal: sim.nominal_deployment.clone(),
-        beacons: Arc::new(sim.beacons.clone()),
-        inputs: Default::default(),
-    };
+    let context = MethodContext::new(sim.nominal_deployment.clone(), Arc::new(sim.beacons.clone()), Default::default());
     let prepared = Localizer::new(MethodId::Cv2xLocaRss).unwrap().prepare(&context).unwrap();
     let integrity = Integrity::new(IntegrityOptions::default().config).unwrap();
     let run = |batch: usize| {

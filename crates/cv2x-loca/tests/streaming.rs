@@ -32,11 +32,7 @@ fn streaming_equals_the_whole_log_for_any_batch_size() {
     // The matcher's order: by vehicle, then time.
     let mut snapshots = sim.snapshots.clone();
     snapshots.sort_by(|a, b| a.vehicle.cmp(&b.vehicle).then(a.time_s.total_cmp(&b.time_s)));
-    let context = MethodContext {
-        nominal: sim.nominal_deployment.clone(),
-        beacons: Arc::new(sim.beacons.clone()),
-        inputs: Default::default(),
-    };
+    let context = MethodContext::new(sim.nominal_deployment.clone(), Arc::new(sim.beacons.clone()), Default::default());
     for method in [MethodId::Cv2xLocaTuned, MethodId::LsEkf] {
         let prepared = Localizer::new(method).unwrap().prepare(&context).unwrap();
         let whole = prepared.localize(&snapshots).unwrap();
@@ -51,11 +47,7 @@ fn streaming_equals_the_whole_log_for_any_batch_size() {
 fn a_stream_out_of_order_is_refused() {
     let scenario = Scenario::preset("elevated").unwrap().with_road_length_m(300.0).unwrap();
     let sim = simulate(&scenario, 1).unwrap();
-    let context = MethodContext {
-        nominal: sim.nominal_deployment.clone(),
-        beacons: Arc::new(Vec::new()),
-        inputs: Default::default(),
-    };
+    let context = MethodContext::new(sim.nominal_deployment.clone(), Arc::new(Vec::new()), Default::default());
     let prepared = Localizer::new(MethodId::Sdp).unwrap().prepare(&context).unwrap();
     let mut streamer = Streamer::new(&prepared, 10);
     let mut sink = |_: TrackRow| Ok(());
@@ -68,11 +60,7 @@ fn every_estimate_passes_the_plausibility_check_and_fails_it_visibly() {
     use cv2x_loca::model::{EstimateFlags, Plausibility};
     let scenario = Scenario::preset("elevated").unwrap().with_road_length_m(300.0).unwrap();
     let sim = simulate(&scenario, 2).unwrap();
-    let context = MethodContext {
-        nominal: sim.nominal_deployment.clone(),
-        beacons: Arc::new(sim.beacons.clone()),
-        inputs: Default::default(),
-    };
+    let context = MethodContext::new(sim.nominal_deployment.clone(), Arc::new(sim.beacons.clone()), Default::default());
     let implausible =
         |l: &Localization| l.points.iter().filter(|p| p.estimate.flags.contains(EstimateFlags::IMPLAUSIBLE)).count();
     for method in [MethodId::Lls, MethodId::Cv2xLoca] {
@@ -99,11 +87,7 @@ fn smoothed_streams_equal_the_whole_log_and_beat_the_causal_track() {
     let sim = simulate(&scenario, 4).unwrap();
     let mut snapshots = sim.snapshots.clone();
     snapshots.sort_by(|a, b| a.vehicle.cmp(&b.vehicle).then(a.time_s.total_cmp(&b.time_s)));
-    let context = MethodContext {
-        nominal: sim.nominal_deployment.clone(),
-        beacons: Arc::new(sim.beacons.clone()),
-        inputs: Default::default(),
-    };
+    let context = MethodContext::new(sim.nominal_deployment.clone(), Arc::new(sim.beacons.clone()), Default::default());
     let causal = Localizer::new(MethodId::Cv2xLocaRss).unwrap().prepare(&context).unwrap();
     let smoothing =
         Localizer::new(MethodId::Cv2xLocaRss).unwrap().with_smoothing(true).unwrap().prepare(&context).unwrap();

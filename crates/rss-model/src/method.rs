@@ -59,6 +59,9 @@ pub enum MethodId {
     /// initialiser and fallback, and a robust iterated EKF on each heard RSU's raw RSS
     /// (Eq. 1) instead of on the fixes (`cv2x-rss-track`).
     Cv2xLocaRss,
+    /// CV2X-LOCA-RSS given the road the vehicles drive on (its centre line and width) as
+    /// a prior on their lateral position: the same tracker with the information of a map.
+    Cv2xLocaRssRoad,
 }
 
 /// What a method needs beyond the epochs.
@@ -70,6 +73,8 @@ pub enum Needs {
     Truth,
     /// RSS → distance calibration pairs from a reference environment.
     Calibration,
+    /// The road's geometry (a centre line and a width): a map, not an oracle.
+    Road,
 }
 
 /// Where a method's family is built: the comparison methods in `cv2x-baselines`, the
@@ -132,7 +137,7 @@ use Family::{Baseline, CoarseStage, Pipeline};
 use MethodId as M;
 
 /// The table, in the order of the enum's declaration.
-const INFO: [MethodInfo; 21] = [
+const INFO: [MethodInfo; 22] = [
     info(
         M::MlTrue,
         "ML-True",
@@ -325,11 +330,20 @@ const INFO: [MethodInfo; 21] = [
         Needs::Nothing,
         Family::RawRss,
     ),
+    info(
+        M::Cv2xLocaRssRoad,
+        "CV2X-LOCA-RSS-road",
+        "CV2X-LOCA-RSS with the road's centre line and width as a prior on the lateral position",
+        "this project (issue 14, docs/tracker.md)",
+        true,
+        Needs::Road,
+        Family::RawRss,
+    ),
 ];
 
 impl MethodId {
     /// Every method, in the order of the enum (Table III's rows first).
-    pub const ALL: [MethodId; 21] = [
+    pub const ALL: [MethodId; 22] = [
         M::MlTrue,
         M::LsTs,
         M::Wcl,
@@ -351,6 +365,7 @@ impl MethodId {
         M::GrnnLls,
         M::SdpMl,
         M::Cv2xLocaRss,
+        M::Cv2xLocaRssRoad,
     ];
 
     /// The twelve rows of Table III, in the paper's order (CV2X-LOCA last): the first

@@ -269,11 +269,8 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
         let sim = simulate(&scenario, seed(&case, r))?;
         let truth_by_time: BTreeMap<i64, Position> = sim.truth.iter().map(|t| (key(t.time_s), t.position)).collect();
         let t0 = sim.truth.first().map_or(0.0, |t| t.time_s);
-        let context = MethodContext {
-            nominal: sim.nominal_deployment.clone(),
-            beacons: Arc::new(sim.beacons.clone()),
-            inputs: MethodInputs::default(),
-        };
+        let context =
+            MethodContext::new(sim.nominal_deployment.clone(), Arc::new(sim.beacons.clone()), MethodInputs::default());
         let prepared = Localizer::new(MethodId::Cv2xLocaTuned)?.prepare(&context)?;
         let deployment = prepared.deployment().clone();
         let se: BTreeMap<RsuId, f64> = prepared

@@ -605,7 +605,7 @@ pub struct RssTracker {
 
 impl RssTracker {
     /// A tracker with validated settings, naming its estimates
-    /// [`MethodId::Cv2xLocaRss`].
+    /// [`MethodId::Cv2xLocaRss`], or [`MethodId::Cv2xLocaRssRoad`] with a road prior.
     ///
     /// # Errors
     /// As [`RssTrackConfig::validate`].
@@ -623,7 +623,7 @@ impl RssTracker {
     }
 
     fn build(config: RssTrackConfig, history: bool) -> Result<Self> {
-        let method = MethodId::Cv2xLocaRss;
+        let method = if config.road.is_some() { MethodId::Cv2xLocaRssRoad } else { MethodId::Cv2xLocaRss };
         let inner = if config.power_offset.is_some() {
             Inner::Five(Box::new(Track::new(config, method, history)?))
         } else {

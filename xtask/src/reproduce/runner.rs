@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use cv2x_baselines::{GroundTruth, MethodInputs, RangeCalibration};
-use cv2x_loca::MethodContext;
+use cv2x_loca::{Localizer, MethodContext};
 use cv2x_rss_model::bounds;
 use cv2x_rss_model::{Epoch, Needs, Position};
 use cv2x_scenario::{Simulation, simulate};
@@ -187,6 +187,19 @@ fn calibration(sim: &Simulation, seed: u64) -> Result<RangeCalibration> {
     Ok(RangeCalibration::new(sim.scenario.calibration_pairs(seed)?)?)
 }
 
+/// `method` as the harness runs it on `sim`: with the simulated road as its lateral
+/// prior when the method needs a road (CV2X-LOCA-RSS-road; the road spans every lane of
+/// both directions, y from 0 at the right edge, as the simulator lays it out).
+pub fn localizer(method: cv2x_rss_model::MethodId, sim: &Simulation) -> Result<Localizer> {
+    let localizer = Localizer::new(method)?;
+    if method.info().needs != Needs::Road {
+        return Ok(localizer);
+    }
+    let r = &sim.scenario.road;
+    let road = cv2x_loca::Road::straight(0.0, r.length_m, 0.0, f64::from(r.lanes) * r.lane_width_m);
+    Ok(localizer.with_road(road)?)
+}
+
 /// The truth position of a vehicle at `time_s` (within the pairing tolerance).
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
     let rows = sim.truth_of(epoch.vehicle);
@@ -210,16 +223,16 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
         })
         .transpose()?;
     let calibration = needs(Needs::Calibration).then(|| calibration(&sim, seed).map(Arc::new)).transpose()?;
-    let context = MethodContext {
-        nominal: sim.nominal_deployment.clone(),
-        beacons: Arc::new(sim.beacons.clone()),
-        inputs: MethodInputs { truth, calibration },
-    };
+    let context = MethodContext::new(
+        sim.nominal_deployment.clone(),
+        Arc::new(sim.beacons.clone()),
+        MethodInputs { truth, calibration },
+    );
     charge(exp.name, "simulation + inputs", clock);
 
     for method in &exp.methods {
         let clock = Instant::now();
-        let localization = cv2x_loca::localize(*method, &context, &sim.snapshots)?;
+        let localization = localizer(*method, &sim)?.prepare(&context)?.localize(&sim.snapshots)?;
         let pairing = cv2x_metrics::pair(&localization.points, &sim.truth);
         let errors = state.errors.entry(key(method.name())).or_default();
         let mut along = AlongRoad::default();

@@ -26,23 +26,24 @@ pub fn measure(road_m: f64) -> Result<(String, String)> {
         let scenario = Scenario::preset("elevated")?.with_road_length_m(road_m)?.with_hearing(Some(n), None)?;
         let sim = simulate(&scenario, 20_230_401)?;
         let pairs = sim.scenario.calibration_pairs(1)?;
-        let context = MethodContext {
-            nominal: sim.nominal_deployment.clone(),
-            beacons: Arc::new(sim.beacons.clone()),
-            inputs: MethodInputs {
-                truth: Some(Arc::new(GroundTruth::from_samples(
-                    sim.truth.iter().map(|t| (t.vehicle, t.time_s, t.position)),
-                    1e-3,
-                )?)),
-                calibration: Some(Arc::new(RangeCalibration::new(pairs)?)),
-            },
+        let inputs = MethodInputs {
+            truth: Some(Arc::new(GroundTruth::from_samples(
+                sim.truth.iter().map(|t| (t.vehicle, t.time_s, t.position)),
+                1e-3,
+            )?)),
+            calibration: Some(Arc::new(RangeCalibration::new(pairs)?)),
         };
+        let beacons = Arc::new(sim.beacons.clone());
+        // A fresh context per repetition: a context keeps its C-RSU calibrations, and the
+        // time per instant includes the method's stage 3, as it always has.
+        let context = || MethodContext::new(sim.nominal_deployment.clone(), Arc::clone(&beacons), inputs.clone());
         let epochs = sim.snapshots.len().max(1) as f64;
         for (m, times) in &mut rows {
             let mut best = f64::INFINITY;
             for _ in 0..REPEATS {
+                let context = context();
                 let t = Instant::now();
-                let out = cv2x_loca::localize(*m, &context, &sim.snapshots)?;
+                let out = super::runner::localizer(*m, &sim)?.prepare(&context)?.localize(&sim.snapshots)?;
                 std::hint::black_box(out);
                 best = best.min(t.elapsed().as_secs_f64());
             }

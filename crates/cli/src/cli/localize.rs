@@ -234,7 +234,7 @@ pub const DEFAULT_METHOD: MethodId = MethodId::Cv2xLocaRss;
 /// with every RSU within 300 m heard (docs/pipeline.md, "Reading selection").
 pub fn default_max_rsus(method: MethodId) -> Option<usize> {
     match method {
-        MethodId::Cv2xLocaRss | MethodId::MlTrue => None,
+        MethodId::Cv2xLocaRss | MethodId::Cv2xLocaRssRoad | MethodId::MlTrue => None,
         _ => Some(4),
     }
 }
@@ -286,6 +286,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let missing = match localizer.method().info().needs {
         cv2x_rss_model::Needs::Truth => args.truth.is_none(),
         cv2x_rss_model::Needs::Calibration => args.calibration.is_none() && inputs.beacon_logs.is_empty(),
+        cv2x_rss_model::Needs::Road => args.road.is_none(),
         cv2x_rss_model::Needs::Nothing => false,
     };
     if missing {

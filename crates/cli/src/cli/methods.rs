@@ -22,6 +22,7 @@ pub fn run(_: MethodsArgs) -> anyhow::Result<()> {
             Needs::Nothing => "",
             Needs::Truth => "  [needs --truth: an ORACLE]",
             Needs::Calibration => "  [needs --calibration]",
+            Needs::Road => "  [needs --road and --road-width-m: a map]",
         };
         let aliases =
             if info.aliases.is_empty() { String::new() } else { format!(" (also: {})", info.aliases.join(", ")) };
