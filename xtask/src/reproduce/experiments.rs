@@ -91,12 +91,12 @@ impl Scale {
 
 /// The methods of the sweeps: Table III without GRNN-UKF and CF-LS-UKF, which the paper
 /// also leaves out of Fig. 4–8 after their failure in (iii) and (iv), plus
-/// CV2X-LOCA-tuned and CV2X-LOCA-authors.
+/// CV2X-LOCA-tuned, CV2X-LOCA-authors, and the raw-RSS tracker without and with the road
+/// (the default method of `localize`, and what a map adds to it).
 fn sweep_methods() -> Vec<Method> {
     let mut m: Vec<Method> =
         Method::TABLE_III.into_iter().filter(|m| !matches!(m, Method::GrnnUkf | Method::CfLsUkf)).collect();
-    m.push(Method::Cv2xLocaTuned);
-    m.push(Method::Cv2xLocaAuthors);
+    m.extend([Method::Cv2xLocaTuned, Method::Cv2xLocaAuthors, Method::Cv2xLocaRss, Method::Cv2xLocaRssRoad]);
     m
 }
 

@@ -306,7 +306,9 @@ fn sweep_markdown(exp: &Experiment, state: &State) -> String {
 }
 
 fn palette(i: usize) -> RGBColor {
-    const C: [RGBColor; 12] = [
+    // Distinct colours for every series of a sweep (14 methods); Table III's charts of
+    // every method wrap around.
+    const C: [RGBColor; 16] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
         RGBColor(44, 160, 44),
@@ -319,6 +321,10 @@ fn palette(i: usize) -> RGBColor {
         RGBColor(23, 190, 207),
         RGBColor(0, 0, 0),
         RGBColor(255, 0, 255),
+        RGBColor(0, 100, 0),
+        RGBColor(0, 0, 139),
+        RGBColor(184, 134, 11),
+        RGBColor(128, 0, 0),
     ];
     C[i % C.len()]
 }
