@@ -8,7 +8,7 @@
 
 use std::collections::BTreeMap;
 
-use cv2x_rss_model::Position;
+use cv2x_rss_model::{Position, Vector};
 
 /// Fixed-point unit of lengths: 1 µm.
 const LENGTH_UNITS_PER_M: f64 = 1e6;
@@ -254,6 +254,58 @@ impl AlongRoad {
     }
 }
 
+/// What issue 14 asks of a tracker beyond its RMSE, per (case, method): how many runs
+/// leave the 10 m band after their start transient, and the tracker's consistency.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct TrackSums {
+    /// Runs seen.
+    pub runs: u64,
+    /// Runs with an error above [`DIVERGED_M`] at an instant more than [`SETTLED_S`] after
+    /// the vehicle's first truth instant.
+    pub diverged: u64,
+    /// Σ 2-D position NEES over the settled instants with a covariance (1e-9).
+    pub nees: i128,
+    /// The count behind `nees`.
+    pub nees_n: u64,
+}
+
+/// The error a settled track must stay below (m; issue 14's divergence target).
+pub const DIVERGED_M: f64 = 10.0;
+/// The start transient left out of the divergence and NEES sums (s after the vehicle's
+/// first truth instant; issue 14: "after the first 2 s").
+pub const SETTLED_S: f64 = 2.0;
+
+impl TrackSums {
+    /// Adds one run: `settled` holds, per instant past the start transient, the error
+    /// vector (m) and the estimate's position covariance if it has one.
+    pub fn push_run<'a>(&mut self, settled: impl IntoIterator<Item = (Vector, Option<&'a nalgebra::Matrix2<f64>>)>) {
+        self.runs += 1;
+        let mut diverged = false;
+        for (e, cov) in settled {
+            diverged |= e.norm() > DIVERGED_M;
+            if let Some(nees) = cov.and_then(|c| c.cholesky()).map(|c| e.dot(&c.solve(&e))) {
+                self.nees += fixed(nees, RATIO_UNITS);
+                self.nees_n += 1;
+            }
+        }
+        self.diverged += u64::from(diverged);
+    }
+
+    /// Adds another accumulator.
+    pub fn merge(&mut self, other: &TrackSums) {
+        self.runs += other.runs;
+        self.diverged += other.diverged;
+        self.nees += other.nees;
+        self.nees_n += other.nees_n;
+    }
+
+    /// The mean NEES (its χ²₂ mean is 2 for a consistent filter), if any instant had a
+    /// covariance.
+    pub fn mean_nees(&self) -> Option<f64> {
+        (self.nees_n > 0).then(|| self.nees as f64 / RATIO_UNITS / self.nees_n as f64)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -316,5 +368,30 @@ mod tests {
         let (std, paper) = b.rmse_bounds().unwrap();
         assert_relative_eq!(std, 2.0f64.sqrt() * 2.0f64.sqrt(), epsilon = 1e-12); // sqrt(2 + 2)
         assert_relative_eq!(paper, (2.0f64.sqrt() + 2.0f64.sqrt()) / 2.0, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn track_sums_count_diverged_runs_and_average_the_nees() {
+        // NEES by hand: e = (2, 1) with cov diag(4, 1) gives 4/4 + 1/1 = 2; e = (3, 0)
+        // with cov [[2, 1], [1, 2]] (inverse [[2, -1], [-1, 2]]/3) gives 9·2/3 = 6.
+        let c1 = nalgebra::Matrix2::new(4.0, 0.0, 0.0, 1.0);
+        let c2 = nalgebra::Matrix2::new(2.0, 1.0, 1.0, 2.0);
+        let mut t = TrackSums::default();
+        t.push_run([
+            (Vector::new(2.0, 1.0), Some(&c1)),
+            (Vector::new(3.0, 0.0), Some(&c2)),
+            (Vector::new(0.5, 0.0), None),
+        ]);
+        t.push_run([(Vector::new(10.5, 0.0), None)]);
+        t.push_run([(Vector::new(9.9, 0.0), None)]);
+        assert_eq!((t.runs, t.diverged, t.nees_n), (3, 1, 2));
+        assert_relative_eq!(t.mean_nees().unwrap(), 4.0, epsilon = 1e-9);
+        // A covariance that is not positive definite is left out, not a NaN.
+        let mut u = TrackSums::default();
+        u.push_run([(Vector::new(1.0, 0.0), Some(&nalgebra::Matrix2::new(-1.0, 0.0, 0.0, 1.0)))]);
+        assert_eq!(u.mean_nees(), None);
+        let mut m = t.clone();
+        m.merge(&u);
+        assert_eq!((m.runs, m.diverged, m.nees_n), (4, 1, 2));
     }
 }

@@ -346,8 +346,11 @@ mod tests {
         let all = experiments(Scale::quick(), &[]).unwrap();
         assert_eq!(all.iter().map(|e| e.name).collect::<Vec<_>>(), NAMES);
         assert_eq!(all[0].cases.len(), 8);
-        // Table III's twelve, CV2X-LOCA-tuned, -authors, -RSS and the three ablations.
-        assert_eq!(all[0].methods.len(), 18);
+        // Table III's twelve, CV2X-LOCA-tuned, -authors, -RSS, -RSS-road and the three
+        // ablations; the sweeps: Table III's ten of the figures and those four.
+        assert_eq!(all[0].methods.len(), 19);
+        assert_eq!(all[1].methods.len(), 14);
+        assert!(all[1].methods.contains(&Method::Cv2xLocaRssRoad));
         assert!(experiments(Scale::quick(), &["fig9".to_owned()]).is_err());
     }
 }

@@ -115,6 +115,7 @@ pub fn write_all(dir: &Path, experiments: &[Experiment], state: &State) -> Resul
         write(dir, &format!("{}.csv", exp.name), &csv, &mut written)?;
 
         if exp.name == "table3" {
+            write(dir, "trackers.csv", &trackers_csv(exp, state), &mut written)?;
             write(dir, "table3.md", &table3_markdown(exp, state), &mut written)?;
             write(dir, "ablation.md", &ablation_markdown(exp, state), &mut written)?;
             write(dir, "table3_vs_paper.md", &versus_paper_markdown(exp, state), &mut written)?;
@@ -216,6 +217,97 @@ fn table3_markdown(exp: &Experiment, state: &State) -> String {
             }
         }
         s.push('\n');
+    }
+    s.push('\n');
+    s.push_str(&trackers_markdown(exp, state));
+    s
+}
+
+/// Per (case, tracking method): the standard 2-D RMSE over PCRB-RSS, the p95 error, the
+/// runs that leave the 10 m band after the start transient, and the mean NEES — issue
+/// 14's targets, measured by the reproduction.
+struct TrackerRow {
+    ratio: Option<f64>,
+    p95: Option<f64>,
+    diverged: Option<(u64, u64)>,
+    nees: Option<f64>,
+}
+
+/// One metric's cell of a [`TrackerRow`].
+type CellOf = fn(&TrackerRow) -> String;
+
+fn tracker_row(exp: &Experiment, state: &State, case: &str, method: &str) -> TrackerRow {
+    let key = (exp.name.to_owned(), case.to_owned(), method.to_owned());
+    let errors = state.errors.get(&key).filter(|e| e.n > 0);
+    let bound = state.bounds.get(&(exp.name.to_owned(), case.to_owned(), "PCRB-RSS".to_owned()));
+    let rmse = summary(state, exp.name, case, method).map(|s| s.standard.rmse);
+    let track = state.tracks.get(&key);
+    TrackerRow {
+        ratio: rmse.zip(bound.and_then(|b| b.rmse_bounds())).map(|(r, (b, _))| r / b),
+        p95: errors.map(|e| e.quantile(0.95)),
+        diverged: track.map(|t| (t.diverged, t.runs)),
+        nees: track.and_then(|t| t.mean_nees()),
+    }
+}
+
+fn tracking_methods(exp: &Experiment) -> impl Iterator<Item = &'static str> + '_ {
+    exp.methods.iter().filter(|m| m.info().tracker).map(|m| m.name())
+}
+
+fn trackers_csv(exp: &Experiment, state: &State) -> String {
+    let mut s =
+        String::from("experiment,case,method,runs,rmse_over_pcrb_rss,p95_m,runs_above_10m_after_2s,mean_nees\n");
+    for c in &exp.cases {
+        for m in tracking_methods(exp) {
+            let r = tracker_row(exp, state, &c.key, m);
+            let Some((diverged, runs)) = r.diverged else { continue };
+            let _ = writeln!(
+                s,
+                "{},{},{m},{runs},{},{},{diverged},{}",
+                exp.name,
+                c.key,
+                fo(r.ratio),
+                fo(r.p95),
+                fo(r.nees)
+            );
+        }
+    }
+    s
+}
+
+fn trackers_markdown(exp: &Experiment, state: &State) -> String {
+    let mut s = format!(
+        "## The tracking methods against issue 14's targets\n\nStandard convention. RMSE / PCRB-RSS: the 2-D RMSE over \
+         the bound of CV2X-LOCA-RSS's information (the matching bound of CV2X-LOCA-RSS and CV2X-LOCA-RSS-road, for which \
+         the target is ≤ 1.15; for the fix-based filters a reference only). p95: the 95th percentile of the error, to \
+         0.05 m (target ≤ 3 m in (i)–(iii)). Runs above 10 m: runs with an error above {} m more than {} s after the \
+         vehicle's first instant (target: none in (i)–(iii)). Mean NEES: the 2-D position NEES over the same instants \
+         (2 for a consistent filter; below 2 a conservative one).\n",
+        super::accum::DIVERGED_M,
+        super::accum::SETTLED_S
+    );
+    let mut header = String::from("| Model | metric |");
+    let mut rule = String::from("|---|---|");
+    for c in &exp.cases {
+        let _ = write!(header, " {} |", c.label);
+        rule.push_str("---:|");
+    }
+    let _ = writeln!(s, "{header}\n{rule}");
+    for m in tracking_methods(exp) {
+        let rows: Vec<TrackerRow> = exp.cases.iter().map(|c| tracker_row(exp, state, &c.key, m)).collect();
+        let lines: [(&str, CellOf); 4] = [
+            ("RMSE / PCRB-RSS", |r| mdo(r.ratio)),
+            ("p95 (m)", |r| mdo(r.p95)),
+            ("runs above 10 m", |r| r.diverged.map_or_else(|| "—".to_owned(), |(d, n)| format!("{d} / {n}"))),
+            ("mean NEES", |r| mdo(r.nees)),
+        ];
+        for (metric, cell) in &lines {
+            let _ = write!(s, "| {m} | {metric} |");
+            for r in &rows {
+                let _ = write!(s, " {} |", cell(r));
+            }
+            s.push('\n');
+        }
     }
     s
 }

@@ -21,7 +21,7 @@ use cv2x_scenario::{Simulation, simulate};
 use nalgebra::{Matrix4, Vector4};
 use rayon::prelude::*;
 
-use super::accum::{AlongRoad, BoundSums, ErrorSums};
+use super::accum::{AlongRoad, BoundSums, ErrorSums, SETTLED_S, TrackSums};
 use super::experiments::{Case, Experiment, seed};
 
 /// Which Monte-Carlo runs this process does: runs `r` with `r % count == index`.
@@ -64,6 +64,9 @@ pub struct State {
     pub along_road: BTreeMap<Key, AlongRoad>,
     /// Cramér–Rao bound sums per (experiment, case, `CRLB` | `PCRB`).
     pub bounds: BTreeMap<Key, BoundSums>,
+    /// Divergence and consistency of every tracking method per (experiment, case,
+    /// method), for the experiments with bounds (Table III).
+    pub tracks: BTreeMap<Key, TrackSums>,
     /// The runs done per (experiment, case).
     pub runs: BTreeMap<(String, String), BTreeSet<u32>>,
 }
@@ -88,6 +91,9 @@ impl State {
         }
         for (k, v) in other.bounds {
             self.bounds.entry(k).or_default().merge(&v);
+        }
+        for (k, v) in other.tracks {
+            self.tracks.entry(k).or_default().merge(&v);
         }
         Ok(())
     }
@@ -200,6 +206,23 @@ pub fn localizer(method: cv2x_rss_model::MethodId, sim: &Simulation) -> Result<L
     Ok(localizer.with_road(road)?)
 }
 
+/// The estimates of a localization past each vehicle's start transient ([`SETTLED_S`]
+/// after its first truth instant), each with its error vector (paired with the truth as
+/// `cv2x_metrics` pairs them) and its covariance.
+fn settled<'a>(
+    sim: &'a Simulation,
+    localization: &'a cv2x_rss_model::Localization,
+) -> impl Iterator<Item = (cv2x_rss_model::Vector, Option<&'a nalgebra::Matrix2<f64>>)> + 'a {
+    localization.points.iter().filter_map(move |p| {
+        let rows = sim.truth_of(p.vehicle);
+        let start = rows.first()?.time_s;
+        let t = p.estimate.time_s;
+        let i = rows.partition_point(|r| r.time_s < t - cv2x_metrics::PAIRING_TOLERANCE_S);
+        let truth = rows.get(i).filter(|r| (r.time_s - t).abs() <= cv2x_metrics::PAIRING_TOLERANCE_S)?;
+        (t > start + SETTLED_S).then(|| (p.estimate.position - truth.position, p.estimate.covariance.as_ref()))
+    })
+}
+
 /// The truth position of a vehicle at `time_s` (within the pairing tolerance).
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
     let rows = sim.truth_of(epoch.vehicle);
@@ -245,6 +268,9 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
         errors.missing += pairing.unmatched_truth as u64;
         if exp.along_road {
             state.along_road.insert(key(method.name()), along);
+        }
+        if exp.bounds && method.info().tracker {
+            state.tracks.entry(key(method.name())).or_default().push_run(settled(&sim, &localization));
         }
         charge(exp.name, method.name(), clock);
     }

@@ -9,13 +9,14 @@
 //! cdf     <experiment> <case> <method> <bin> <count>
 //! road    <experiment> <case> <method> <bin> <sum> <count>
 //! bound   <experiment> <case> <CRLB|PCRB> n var_x var_y
+//! track   <experiment> <case> <method> runs diverged nees nees_n
 //! ```
 
 use std::fmt::Write as _;
 
 use anyhow::{Context, Result, bail};
 
-use super::accum::{AlongRoad, BoundSums, ErrorSums};
+use super::accum::{AlongRoad, BoundSums, ErrorSums, TrackSums};
 use super::runner::State;
 
 /// The header line, with the format version.
@@ -58,6 +59,9 @@ pub fn to_text(state: &State) -> String {
     }
     for ((e, c, m), v) in &state.bounds {
         let _ = writeln!(s, "bound\t{e}\t{c}\t{m}\t{}\t{}\t{}", v.n, v.var[0], v.var[1]);
+    }
+    for ((e, c, m), v) in &state.tracks {
+        let _ = writeln!(s, "track\t{e}\t{c}\t{m}\t{}\t{}\t{}\t{}", v.runs, v.diverged, v.nees, v.nees_n);
     }
     s
 }
@@ -122,6 +126,16 @@ pub fn from_text(text: &str, source: &str) -> Result<State> {
                         BoundSums { n: num(f[4], "count")?, var: [num(f[5], "integer")?, num(f[6], "integer")?] },
                     );
                 }
+                Some("track") => {
+                    let k = key(8)?;
+                    let sums = TrackSums {
+                        runs: num(f[4], "count")?,
+                        diverged: num(f[5], "count")?,
+                        nees: num(f[6], "integer")?,
+                        nees_n: num(f[7], "count")?,
+                    };
+                    anyhow::ensure!(state.tracks.insert(k, sums).is_none(), "track record listed twice");
+                }
                 _ => bail!("unknown record `{}`", f.first().copied().unwrap_or("")),
             }
             Ok(())
@@ -151,6 +165,9 @@ mod tests {
         let mut b = BoundSums::default();
         b.push(2.0, 0.5);
         state.bounds.insert(("table3".into(), "tunnel@25".into(), "CRLB".into()), b);
+        let mut t = TrackSums::default();
+        t.push_run([(cv2x_rss_model::Vector::new(11.0, 0.5), Some(&nalgebra::Matrix2::new(4.0, 0.0, 0.0, 1.0)))]);
+        state.tracks.insert(("table3".into(), "tunnel@25".into(), "CV2X-LOCA-RSS".into()), t);
         let text = to_text(&state);
         let back = from_text(&text, "test").unwrap();
         assert_eq!(back, state);
