@@ -73,7 +73,8 @@ pub struct LocalizeArgs {
     pub rssi_min: Option<f64>,
     /// The road the vehicles drive on, as CV2X-LOCA-RSS's lateral prior: its centre line
     /// as CSV (`x,y` in metres, or `lat,lon`) or GeoJSON (a `LineString`, `[lon, lat]`);
-    /// degrees need an RSU table in `lat`,`lon`. Needs `--road-width-m`.
+    /// degrees need an RSU table in `lat`,`lon`. Needs `--road-width-m`. The rows are then
+    /// named CV2X-LOCA-RSS-road (a map was used); that method needs a road.
     #[arg(long, value_name = "ROAD", requires = "road_width_m")]
     pub road: Option<PathBuf>,
     /// The full width of the drivable road (m): every lane of both directions.
