@@ -21,7 +21,7 @@ use cv2x_baselines::{GroundTruth, MethodInputs, RangeCalibration};
 use cv2x_loca::matching::{Inputs, MatchConfig};
 use cv2x_loca::{Localizer, localize_logs};
 use cv2x_metrics::{PairedError, metrics, pair_positions};
-use cv2x_rss_model::{Deployment, Family, MethodId, Position, Snapshot, VehicleId};
+use cv2x_rss_model::{Deployment, Family, MethodId, Needs, Position, Snapshot, VehicleId};
 use rayon::prelude::*;
 
 use super::convert::Converted;
@@ -83,9 +83,14 @@ impl Row {
     }
 }
 
-/// The selectable methods, in the one table's order (coarse stages are not selectable).
+/// The selectable methods, in the one table's order (coarse stages are not selectable),
+/// but those that need a road map (CV2X-LOCA-RSS-road): neither dataset comes with one
+/// (a flat, and a campus whose walking paths are not published with the measurements).
 pub fn methods() -> Vec<MethodId> {
-    MethodId::ALL.into_iter().filter(|m| m.info().family != Family::CoarseStage).collect()
+    MethodId::ALL
+        .into_iter()
+        .filter(|m| m.info().family != Family::CoarseStage && m.info().needs != Needs::Road)
+        .collect()
 }
 
 /// The instant's key on the millisecond grid the files are written on.
@@ -353,7 +358,7 @@ mod tests {
     fn every_selectable_method_is_listed_once_and_no_coarse_stage() {
         let m = methods();
         assert!(m.contains(&MethodId::Cv2xLocaRss) && m.contains(&MethodId::MlTrue));
-        assert!(!m.contains(&MethodId::CfLs));
+        assert!(!m.contains(&MethodId::CfLs) && !m.contains(&MethodId::Cv2xLocaRssRoad));
         let mut sorted = m.clone();
         sorted.dedup();
         assert_eq!(sorted.len(), m.len());

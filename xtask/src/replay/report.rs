@@ -243,7 +243,7 @@ fn intro(b: &Ble, p: &Powder) -> String {
     let (all, train, test, _) = p.counts;
     format!(
         "Two public datasets replayed through the project: converted to its CSV formats, calibrated on data \
-excluded from the evaluation, localized with every selectable method through the facade \
+excluded from the evaluation, localized with every selectable method but the one that needs a road map (CV2X-LOCA-RSS-road: neither set has one) through the facade \
 (`cv2x_loca::localize_logs` on the converted files), and scored with `cv2x-metrics` against the reference \
 positions. The copied files, their licences and the attribution are in `data/real/README.md`; the code is \
 `xtask/src/replay/`. Run it with `cargo xtask replay-real` (about 15 s in release on 2 cores); the \
