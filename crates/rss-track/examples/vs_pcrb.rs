@@ -52,7 +52,7 @@ use cv2x_loca::{Localizer, MethodContext};
 use cv2x_rss_model::bounds::track_posterior_crb;
 use cv2x_rss_model::{Epoch, EstimateFlags, MethodId, Position, RsuId, Tracker};
 use cv2x_rss_track::bound::{matching_pcrb, matching_smoothing_pcrb};
-use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{ParticleStart, Road, RssTrackConfig, RssTracker};
 use cv2x_scenario::{Scenario, simulate};
 use nalgebra::{Matrix4, Vector4};
 
@@ -86,8 +86,16 @@ fn variants(road: &Road) -> Vec<Variant> {
             gamma_se: true,
         },
         Variant { name: "no divergence restart", config: RssTrackConfig { divergence: None, ..d() }, gamma_se: true },
+        Variant {
+            name: "particle-filter start (instead of the Gaussian sum)",
+            config: d().with_particle_start(ParticleStart::default()),
+            gamma_se: true,
+        },
     ]
 }
+
+/// The index of the particle-filter start in [`variants`].
+const PARTICLE: usize = 9;
 
 /// Error statistics of one method over a case.
 #[derive(Default)]
@@ -102,6 +110,14 @@ struct Acc {
     time: Duration,
     steps: u64,
     restarts: u64,
+    /// Runs whose error exceeds 10 m after the first 2 s.
+    excursions: u32,
+    /// Time and count of the steps the particle-filter start ran.
+    particle_time: Duration,
+    particle_steps: u64,
+    /// Time and count of the other steps.
+    other_time: Duration,
+    other_steps: u64,
 }
 
 impl Acc {
@@ -172,7 +188,17 @@ fn run_variant(
     let started = Instant::now();
     let mut outs = Vec::with_capacity(epochs.len());
     for e in epochs {
+        let before = tracker.stats().particle_steps;
+        let t = Instant::now();
         outs.push(tracker.step(e));
+        let spent = t.elapsed();
+        if tracker.stats().particle_steps > before {
+            acc.particle_time += spent;
+            acc.particle_steps += 1;
+        } else {
+            acc.other_time += spent;
+            acc.other_steps += 1;
+        }
     }
     acc.time += started.elapsed();
     acc.steps += epochs.len() as u64;
@@ -184,18 +210,27 @@ fn run_variant(
         if e.time_s - t0 >= 2.0 && err_v.norm() > worst.0 {
             worst = (err_v.norm(), e.time_s - t0);
         }
-        if nees
-            && let Some(c) = est.covariance
-            && let Some(ci) = c.try_inverse()
-            && !est.flags.contains(EstimateFlags::INITIALISED)
-        {
-            let v = (err_v.transpose() * ci * err_v)[(0, 0)];
-            let slot = acc.nees.entry(key(e.time_s - t0)).or_default();
-            slot.0 += v;
-            slot.1 += 1;
+        if nees {
+            push_nees(acc, est, &err_v, e.time_s - t0);
         }
     }
+    if worst.0 > 10.0 {
+        acc.excursions += 1;
+    }
     Ok(worst)
+}
+
+/// Pushes the NEES of one estimate (not of a start, whose prior is not the truth's).
+fn push_nees(acc: &mut Acc, est: &cv2x_rss_model::Estimate, err_v: &nalgebra::Vector2<f64>, since_s: f64) {
+    if let Some(c) = est.covariance
+        && let Some(ci) = c.try_inverse()
+        && !est.flags.contains(EstimateFlags::INITIALISED)
+    {
+        let v = (err_v.transpose() * ci * err_v)[(0, 0)];
+        let slot = acc.nees.entry(key(since_s)).or_default();
+        slot.0 += v;
+        slot.1 += 1;
+    }
 }
 
 /// Runs the fixed-interval smoother of one variant over one vehicle's epochs: pushes
@@ -308,10 +343,13 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
             if v.gamma_se {
                 config = config.with_gamma_std_errors(se.clone());
             }
-            let (worst, at_s) = run_variant(&config, &epochs, &true_epochs, &truth, t0, acc, i == 0)?;
-            if i == 0 && worst > 10.0 {
-                // Every excursion of the main variant is named, to be looked at.
-                eprintln!("{case} run {r}: error {worst:.1} m at {at_s:.1} s after the start");
+            let main = i == 0 || i == PARTICLE;
+            let (worst, at_s) = run_variant(&config, &epochs, &true_epochs, &truth, t0, acc, main)?;
+            if main && worst > 10.0 {
+                // Every excursion of the main variant and of the particle start is named,
+                // to be looked at.
+                let start = if i == 0 { "Gaussian-sum start" } else { "particle start" };
+                eprintln!("{case} run {r} ({start}): error {worst:.1} m at {at_s:.1} s after the start");
             }
             if let Some(slot) = smoothed.get_mut(i) {
                 run_smoothed(&config, &epochs, &true_epochs, &truth, t0, slot)?;
@@ -422,6 +460,36 @@ fn main() -> Result<(), AnyError> {
             print!(" {:.2} ({:.2}) |", a.rmse(), a.rmse() / a.bound_rmse());
         }
         println!();
+    }
+
+    println!("\n## The start: Gaussian-sum bank (the default) against the particle filter, road known\n");
+    println!(
+        "| case | start | RMSE | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | NEES in band | µs/step | µs per start step | start steps/run | later µs/step |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &mut results {
+        for (i, name) in [(0, "Gaussian sum"), (PARTICLE, "particle filter")] {
+            let band = r.variants[i].nees_in_band(runs)?;
+            let a = &mut r.variants[i];
+            let start = if a.particle_steps > 0 {
+                format!("{:.1}", a.particle_time.as_secs_f64() * 1e6 / a.particle_steps as f64)
+            } else {
+                "–".to_string()
+            };
+            println!(
+                "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.0} % | {:.1} | {start} | {:.1} | {:.1} |",
+                r.case,
+                a.rmse(),
+                a.rmse() / a.bound_rmse(),
+                a.p95(),
+                a.max_after_2s,
+                a.excursions,
+                100.0 * band,
+                a.time.as_secs_f64() * 1e6 / a.steps.max(1) as f64,
+                a.particle_steps as f64 / f64::from(runs),
+                a.other_time.as_secs_f64() * 1e6 / a.other_steps.max(1) as f64,
+            );
+        }
     }
 
     println!("\n## Smoothing (fixed-interval RTS, `localize --smooth`) against the smoothing bound\n");

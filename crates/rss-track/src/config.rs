@@ -101,6 +101,71 @@ impl Default for StartBank {
     }
 }
 
+/// The particle-filter start ([`crate::particle`]): a Rao-Blackwellised bootstrap
+/// particle filter over `[x, vₓ, y, v_y]` (the power offset marginalised per particle),
+/// drawn from the start prior around the SDP fix, run from every (re)start until its
+/// cloud is Gaussian enough, then handed to the iterated EKF as the cloud's moments. It
+/// replaces the Gaussian-sum start ([`StartBank`]) while it runs.
+///
+/// Why: outside the RSUs' hull in the first seconds (and after a gap) the posterior is
+/// not Gaussian — the true track and its mirror behind the first RSU fit alike — and a
+/// fixed bank of vₓ hypotheses can settle on the wrong one (`docs/tracker.md`, "Where the
+/// tracker still misses"). A particle cloud carries every mode with its likelihood.
+///
+/// # Units
+/// m/s, s; counts and fractions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParticleStart {
+    /// The number of particles. Default 1000: the start prior spans about 40 m × 60 m/s ×
+    /// 40 m × 4 m/s at 2σ, and one epoch's three readings narrow the position to a few
+    /// metres, so a few hundred particles survive the first update; 1000 keeps the
+    /// effective sample size in the hundreds between resamplings.
+    pub particles: usize,
+    /// Resample (systematic) when the effective sample size falls under this fraction of
+    /// the particles. Default 0.5, the usual threshold (Doucet & Johansen 2009).
+    pub resample_below: f64,
+    /// The hand-over width in vₓ (m/s): the cloud's vₓ standard deviation must be at most
+    /// this. Default 6 m/s, the σ of one hypothesis of the Gaussian-sum start
+    /// ([`StartBank::component_sigma_mps`]): the widest vₓ Gaussian the iterated EKF is
+    /// started with here. (The position width is [`InitialSigma::position_m`], for the
+    /// same reason.)
+    pub max_vx_sigma_mps: f64,
+    /// The hand-over direction test: the share of the cloud's weight on one sign of vₓ
+    /// must be at least this. Default 0.999, the weight at which the Gaussian-sum start
+    /// collapses to one hypothesis. Why: the mirror behind the first RSU is the track
+    /// driving the other way, and while the readings cannot yet tell the two apart the
+    /// cloud can be unimodal and narrow (their positions are a few metres apart in the
+    /// first second); a single Gaussian handed over then follows either.
+    pub direction_probability: f64,
+    /// The hand-over shape test: the largest |excess kurtosis| allowed along each
+    /// principal axis of the cloud. Default 0.5: an equal two-mode mixture reaches −0.5
+    /// where it becomes bimodal (separation 2σ), see [`crate::particle`].
+    pub kurtosis_tolerance: f64,
+    /// The longest the particle filter runs (s) before it hands over whatever its shape.
+    /// Default 10 s: by then the vehicle has crossed at least one RSU spacing at 25 km/h
+    /// (69 m), and the cold-start errors of `docs/tracker.md` all end within 4 s.
+    pub max_duration_s: f64,
+    /// The seed of the ChaCha8 stream. The stream of a start is this seed mixed with the
+    /// vehicle's id (its text), the start's count and its epoch time, so every vehicle has
+    /// its own stream and the result does not depend on how many threads localize the
+    /// vehicles. Default 14 (the issue's number; any value).
+    pub seed: u64,
+}
+
+impl Default for ParticleStart {
+    fn default() -> Self {
+        ParticleStart {
+            particles: 1000,
+            resample_below: 0.5,
+            max_vx_sigma_mps: 6.0,
+            direction_probability: 0.999,
+            kurtosis_tolerance: 0.5,
+            max_duration_s: 10.0,
+            seed: 14,
+        }
+    }
+}
+
 /// The road as a prior on the lateral position: a centre-line polyline and a half
 /// width. Inside the corridor the prior is flat; outside it the MAP cost grows by
 /// $((|l| - w)/s)^2$ with $l$ the distance to the centre line (a soft inequality
@@ -206,6 +271,10 @@ pub struct RssTrackConfig {
     pub power_offset: Option<PowerOffset>,
     /// The Gaussian-sum start, or `None` for one Gaussian. Default on.
     pub start_bank: Option<StartBank>,
+    /// The particle-filter start, or `None` (the default: the Gaussian-sum start runs;
+    /// measured against it in `docs/tracker.md`). When set, it runs at every (re)start
+    /// instead of [`RssTrackConfig::start_bank`].
+    pub particle_start: Option<ParticleStart>,
     /// The road as a prior on the lateral position, or `None` (the default: the
     /// facade has no map; give one with [`RssTrackConfig::with_road`]).
     pub road: Option<Road>,
@@ -243,6 +312,7 @@ impl Default for RssTrackConfig {
             initial: InitialSigma::default(),
             power_offset: Some(PowerOffset::default()),
             start_bank: Some(StartBank::default()),
+            particle_start: None,
             road: None,
             iterations: 10,
             huber_k: Some(2.0),
@@ -283,6 +353,21 @@ impl RssTrackConfig {
             }
             param::positive("start_bank.component_sigma_mps", b.component_sigma_mps)?;
         }
+        if let Some(p) = &self.particle_start {
+            param::at_least("particle_start.particles", p.particles, 2)?;
+            if p.particles > 1_000_000 {
+                return Err(Error::invalid_text(
+                    "particle_start.particles",
+                    p.particles.to_string(),
+                    "must be at most 1000000",
+                ));
+            }
+            param::open_probability("particle_start.resample_below", p.resample_below)?;
+            param::positive("particle_start.max_vx_sigma_mps", p.max_vx_sigma_mps)?;
+            param::open_probability("particle_start.direction_probability", p.direction_probability)?;
+            param::positive("particle_start.kurtosis_tolerance", p.kurtosis_tolerance)?;
+            param::positive("particle_start.max_duration_s", p.max_duration_s)?;
+        }
         if let Some(r) = &self.road {
             r.validate()?;
         }
@@ -309,6 +394,13 @@ impl RssTrackConfig {
     /// [`RssTrackConfig::gamma_std_errors`]).
     pub fn with_gamma_std_errors(mut self, std_errors: impl IntoIterator<Item = (RsuId, f64)>) -> Self {
         self.gamma_std_errors = std_errors.into_iter().collect();
+        self
+    }
+
+    /// The same settings with the particle-filter start `start` (see
+    /// [`RssTrackConfig::particle_start`]).
+    pub fn with_particle_start(mut self, start: ParticleStart) -> Self {
+        self.particle_start = Some(start);
         self
     }
 
@@ -348,6 +440,11 @@ mod tests {
             "divergence.probability",
         );
         bad(RssTrackConfig::default().with_gamma_std_errors([(RsuId::from(1), -0.1)]), "gamma_std_error");
+        let pf = |p: ParticleStart| RssTrackConfig { particle_start: Some(p), ..Default::default() };
+        pf(ParticleStart::default()).validate().unwrap();
+        bad(pf(ParticleStart { particles: 1, ..Default::default() }), "particle_start.particles");
+        bad(pf(ParticleStart { resample_below: 1.0, ..Default::default() }), "particle_start.resample_below");
+        bad(pf(ParticleStart { max_duration_s: 0.0, ..Default::default() }), "particle_start.max_duration_s");
         assert_eq!(RssTrackConfig::default().state_dim(), 5);
         assert_eq!(RssTrackConfig { power_offset: None, ..Default::default() }.state_dim(), 4);
     }

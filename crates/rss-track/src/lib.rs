@@ -12,6 +12,9 @@
 //!   smoother of [`smoother`] for offline logs ([`RssTracker::with_history`]).
 //! - [`RssTrackConfig`]: every part a switch, with defaults from physics.
 //! - [`model`]: the motion and observation models, as functions with their Jacobian.
+//! - [`particle`]: the optional particle-filter start ([`ParticleStart`]), a
+//!   Rao-Blackwellised particle filter over the first seconds, handed to the IEKF once
+//!   its cloud is Gaussian enough.
 //! - [`bound`]: the posterior CRB that matches the information the tracker uses.
 //!
 //! Errors are the shared model's [`cv2x_rss_model::Error`] (parameter checks, non-finite
@@ -67,10 +70,11 @@ pub mod bound;
 pub mod config;
 pub mod filter;
 pub mod model;
+pub mod particle;
 pub mod smoother;
 pub mod tracker;
 
-pub use config::{Divergence, InitialSigma, PowerOffset, Road, RssTrackConfig, StartBank};
+pub use config::{Divergence, InitialSigma, ParticleStart, PowerOffset, Road, RssTrackConfig, StartBank};
 pub use tracker::{RssTracker, Smoothed, TrackState, TrackStats};
 
 // The README is checked as a doc test (it has no code, but keeps its links honest).

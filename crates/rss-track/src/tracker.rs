@@ -26,6 +26,7 @@ use nalgebra::{Matrix2, SMatrix, SVector};
 use crate::config::RssTrackConfig;
 use crate::filter::{Gaussian, UpdateSettings, predict, update};
 use crate::model::{OFFSET, has_offset, transition};
+use crate::particle::{Cloud, StartPrior};
 use crate::smoother::{Step, smooth};
 
 /// Counters of what a tracker did (for diagnostics and the harness).
@@ -47,6 +48,13 @@ pub struct TrackStats {
     pub centroid_starts: u64,
     /// Readings down-weighted by the Huber likelihood.
     pub downweighted_readings: u64,
+    /// Steps run by the particle-filter start ([`crate::ParticleStart`]).
+    pub particle_steps: u64,
+    /// Hand-overs of a particle cloud to the iterated EKF because it passed the
+    /// Gaussian test ([`crate::particle`]).
+    pub particle_handovers: u64,
+    /// Hand-overs because the particle filter ran for its longest duration.
+    pub particle_timeouts: u64,
 }
 
 /// Why the track (re)starts.
@@ -83,6 +91,10 @@ struct Track<const D: usize> {
     /// The hypotheses: empty without a track, one for a running track, several while
     /// a Gaussian-sum start has not yet decided.
     bank: Vec<Component<D>>,
+    /// The particle cloud while a particle-filter start runs (then `bank` is empty).
+    cloud: Option<Box<Cloud>>,
+    /// The text of the vehicle's id, hashed into the particle seed (FNV-1a).
+    vehicle_hash: Option<u64>,
     /// The last power-offset estimate and variance, kept across restarts.
     offset: Option<(f64, f64)>,
     last_time: Option<f64>,
@@ -110,6 +122,8 @@ impl<const D: usize> Track<D> {
             sdp: SdpEstimator::default(),
             method,
             bank: Vec::new(),
+            cloud: None,
+            vehicle_hash: None,
             offset: None,
             last_time: None,
             last_update_time: f64::NEG_INFINITY,
@@ -176,6 +190,30 @@ impl<const D: usize> Track<D> {
             .collect()
     }
 
+    /// The particle cloud of a (re)started track at `fix`: the same prior as
+    /// [`Track::start_bank`] before its split (see [`crate::particle`]).
+    fn start_cloud(&self, fix: Position, epoch: &Epoch) -> Option<Box<Cloud>> {
+        let settings = self.config.particle_start?;
+        let s = &self.config.initial;
+        let offset = has_offset::<D>().then(|| {
+            let prior = self.config.power_offset.map_or(1.0, |b| b.prior_sigma_db * b.prior_sigma_db);
+            self.offset.unwrap_or((0.0, prior))
+        });
+        let prior = StartPrior {
+            mean: nalgebra::Vector4::new(fix.x, 0.0, fix.y, 0.0),
+            sigma: nalgebra::Vector4::new(s.position_m, s.vx_mps, s.position_m, s.vy_mps),
+            offset,
+        };
+        // One stream per vehicle and start: the configured seed, the vehicle's id, the
+        // start's count and time, mixed by SplitMix64 (so nothing depends on which thread
+        // runs which vehicle, nor on the order vehicles are run in).
+        let vehicle = self.vehicle_hash.unwrap_or_else(|| fnv1a(epoch.vehicle.to_string().as_bytes()));
+        let mut seed = splitmix(settings.seed ^ vehicle);
+        seed = splitmix(seed ^ self.stats.starts);
+        seed = splitmix(seed ^ epoch.time_s.to_bits());
+        Some(Box::new(Cloud::new(&prior, settings, seed, epoch.time_s)))
+    }
+
     /// The SDP fix of `epoch` with the readings corrected by the offset estimate (else
     /// a weighted centroid), and whether the centroid was used.
     fn coarse_fix(&self, epoch: &Epoch) -> Result<(Estimate, bool)> {
@@ -205,16 +243,20 @@ impl<const D: usize> Track<D> {
     }
 
     fn forget_track(&mut self, why: Start) {
-        if let Some(i) = self.best()
+        let current = match &self.cloud {
+            Some(c) => c.moments::<D>(),
+            None => self.best().map(|i| self.bank[i].g),
+        };
+        if let Some(g) = current
             && has_offset::<D>()
         {
-            let g = &self.bank[i].g;
             let var = g.P[(OFFSET, OFFSET)];
             if var.is_finite() && var > 0.0 && g.x[OFFSET].is_finite() {
                 self.offset = Some((g.x[OFFSET], var));
             }
         }
         self.bank.clear();
+        self.cloud = None;
         self.inconsistent_since = None;
         self.pending = Some(why);
     }
@@ -249,6 +291,19 @@ impl<const D: usize> Track<D> {
                 let nis = self.bank[i].nis;
                 self.bank = vec![Component { log_weight: 0.0, g, nis }];
             }
+        }
+    }
+
+    /// Whether a track runs (a bank or a particle cloud).
+    fn running(&self) -> bool {
+        !self.bank.is_empty() || self.cloud.is_some()
+    }
+
+    /// The current estimate: the particle cloud's moments while it runs, else the bank's.
+    fn current(&self) -> Option<Gaussian<D>> {
+        match &self.cloud {
+            Some(c) => c.moments::<D>(),
+            None => self.mixture(),
         }
     }
 
@@ -291,19 +346,25 @@ impl<const D: usize> Track<D> {
         }
         self.last_coarse = None;
         let mut flags = EstimateFlags::empty();
+        if self.vehicle_hash.is_none() {
+            self.vehicle_hash = Some(fnv1a(epoch.vehicle.to_string().as_bytes()));
+        }
 
         // A silent track is restarted once the readings allow a fix.
-        if !self.bank.is_empty() && t - self.last_update_time > self.config.restart_gap_s && epoch.is_locatable() {
+        if self.running() && t - self.last_update_time > self.config.restart_gap_s && epoch.is_locatable() {
             self.stats.gap_restarts += 1;
             self.forget_track(Start::Gap);
         }
 
         let mut dt = 0.0;
-        if !self.bank.is_empty()
+        let (accel, drift) = (self.config.accel_sigma_mps2, self.drift());
+        if let (Some(cloud), Some(prev)) = (&mut self.cloud, self.last_time) {
+            dt = t - prev;
+            cloud.predict(dt, accel, drift);
+        } else if !self.bank.is_empty()
             && let Some(prev) = self.last_time
         {
             dt = t - prev;
-            let (accel, drift) = (self.config.accel_sigma_mps2, self.drift());
             let mut predicted = Vec::with_capacity(self.bank.len());
             for c in &self.bank {
                 if let Ok(g) = predict(&c.g, dt, accel, drift) {
@@ -319,7 +380,7 @@ impl<const D: usize> Track<D> {
             }
         }
 
-        if self.bank.is_empty() {
+        if !self.running() {
             if !epoch.is_locatable() {
                 self.last_time = Some(t);
                 return Err(Error::TooFewReadings {
@@ -340,9 +401,15 @@ impl<const D: usize> Track<D> {
             if centroid {
                 flags |= EstimateFlags::FALLBACK;
             }
-            self.bank = self.start_bank(fix.position);
+            match self.start_cloud(fix.position, epoch) {
+                Some(cloud) => self.cloud = Some(cloud),
+                None => self.bank = self.start_bank(fix.position),
+            }
             self.last_coarse = Some(fix);
             dt = 0.0;
+        }
+        if self.cloud.is_some() {
+            return self.step_cloud(epoch, dt, flags);
         }
         let predicted_best = self.best().map(|i| self.bank[i].g);
 
@@ -409,6 +476,7 @@ impl<const D: usize> Track<D> {
         }
         let (fix, _) = self.coarse_fix(epoch)?;
         self.bank = self.start_bank(fix.position);
+        self.cloud = None;
         self.pending = None;
         self.stats.starts += 1;
         self.last_coarse = Some(fix);
@@ -419,6 +487,55 @@ impl<const D: usize> Track<D> {
         }
         let flags = EstimateFlags::INITIALISED | EstimateFlags::RESTARTED | EstimateFlags::PREDICT_ONLY;
         Ok(self.estimate(epoch.time_s, &prior, flags))
+    }
+
+    /// One step of the particle-filter start (the cloud is predicted already): weigh
+    /// and resample on the readings, report the cloud's moments, and hand the track to
+    /// the iterated EKF once the cloud is Gaussian enough ([`crate::particle`]).
+    fn step_cloud(&mut self, epoch: &Epoch, dt: f64, mut flags: EstimateFlags) -> Result<Estimate> {
+        let t = epoch.time_s;
+        let Some(mut cloud) = self.cloud.take() else { return Err(Error::SingularInformation) };
+        let predicted = cloud.moments::<D>();
+        self.stats.particle_steps += 1;
+        let mut ok = true;
+        if epoch.observations.len() >= self.config.min_readings {
+            let settings = self.settings();
+            ok = cloud.update(&epoch.observations, &settings).is_ok();
+            if ok {
+                self.stats.updates += 1;
+                self.last_update_time = t;
+            }
+        } else {
+            self.stats.predict_only += 1;
+            flags |= EstimateFlags::PREDICT_ONLY;
+        }
+        let filtered = if ok { cloud.moments::<D>() } else { None };
+        let (Some(predicted), Some(filtered)) = (predicted.or(filtered), filtered) else {
+            // No finite weight, or moments that are not positive definite: restart from
+            // this epoch's SDP fix, never propagate (STYLE rule 29).
+            self.stats.covariance_resets += 1;
+            self.cloud = Some(cloud);
+            self.forget_track(Start::Reset);
+            self.last_time = Some(t);
+            return self.step_after_reset(epoch);
+        };
+        let settled = cloud.gaussian_enough(self.config.initial.position_m);
+        let timed_out = cloud.age_s(t) >= cloud_duration(&self.config);
+        if settled || timed_out {
+            if settled {
+                self.stats.particle_handovers += 1;
+            } else {
+                self.stats.particle_timeouts += 1;
+            }
+            self.bank = vec![Component { log_weight: 0.0, g: filtered, nis: 0.0 }];
+        } else {
+            self.cloud = Some(cloud);
+        }
+        if let Some(h) = &mut self.history {
+            h.push(Step { time_s: t, dt_s: dt, predicted, filtered, restart: true });
+        }
+        self.last_time = Some(t);
+        Ok(self.estimate(t, &filtered, flags))
     }
 
     fn check_divergence(&mut self, t: f64, epoch: &Epoch, nis: f64) {
@@ -447,6 +564,7 @@ impl<const D: usize> Track<D> {
 
     fn reset(&mut self) {
         self.bank.clear();
+        self.cloud = None;
         self.offset = None;
         self.last_time = None;
         self.last_update_time = f64::NEG_INFINITY;
@@ -476,14 +594,32 @@ impl<const D: usize> Track<D> {
     }
 
     fn state(&self) -> Option<TrackState> {
-        self.mixture().map(|g| TrackState {
+        self.current().map(|g| TrackState {
             position: Position::new(g.x[0], g.x[2]),
             velocity: nalgebra::Vector2::new(g.x[1], g.x[3]),
             position_covariance: Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]),
             offset_db: has_offset::<D>().then(|| (g.x[OFFSET], g.P[(OFFSET, OFFSET)].sqrt())),
-            hypotheses: self.bank.len(),
+            hypotheses: self.cloud.as_ref().map_or(self.bank.len(), |c| c.len()),
         })
     }
+}
+
+/// The longest a particle-filter start runs (s).
+fn cloud_duration(config: &RssTrackConfig) -> f64 {
+    config.particle_start.map_or(0.0, |p| p.max_duration_s)
+}
+
+/// FNV-1a of `bytes` (64 bit): the vehicle's part of a particle seed.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+}
+
+/// The SplitMix64 finaliser (Steele, Lea & Flood 2014): mixes a seed's bits.
+fn splitmix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
 /// The weighted centroid of the RSUs, weights 1/d̂ᵢ (Eq. 19 ranges): the fallback start
@@ -518,7 +654,7 @@ pub struct TrackState {
     /// The power offset estimate and its standard deviation (dB), with the offset state.
     pub offset_db: Option<(f64, f64)>,
     /// The number of live hypotheses (more than one while a Gaussian-sum start has not
-    /// decided).
+    /// decided), or the number of particles while a particle-filter start runs.
     pub hypotheses: usize,
 }
 

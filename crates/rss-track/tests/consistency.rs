@@ -14,7 +14,7 @@
 
 use cv2x_rss_model::chi2::chi2_quantile;
 use cv2x_rss_model::{Epoch, LogDistance, Observation, Position, RsuId, Tracker, VehicleId};
-use cv2x_rss_track::{PowerOffset, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{ParticleStart, RssTrackConfig, RssTracker};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -59,13 +59,17 @@ fn epoch(t: f64, p: Position, b: f64, told: LogDistance, rng: &mut ChaCha8Rng) -
 }
 
 /// The fraction of the steps after the transient whose run-averaged position NEES lies
-/// in the 95 % band, for a tracker told the readings' σ is `told_sigma_db`.
-fn fraction_inside(told_sigma_db: f64) -> f64 {
+/// in the 95 % band, for a tracker told the readings' σ is `told_sigma_db`, started by
+/// the Gaussian-sum bank or (`particles`) by the particle filter.
+fn fraction_inside(told_sigma_db: f64, particles: bool) -> f64 {
     // The tracker's own process noise (the Monte-Carlo test's: a truth that stays near
     // the road for 15 s) and its default offset model.
     let accel = [0.3, 0.1];
-    let config = RssTrackConfig { accel_sigma_mps2: accel, ..Default::default() };
-    let offset = config.power_offset.unwrap_or(PowerOffset::default());
+    let mut config = RssTrackConfig { accel_sigma_mps2: accel, ..Default::default() };
+    if particles {
+        config = config.with_particle_start(ParticleStart::default());
+    }
+    let offset = config.power_offset.unwrap_or_default();
     let told = LogDistance::new(-25.0, 2.7, 1.0, told_sigma_db).unwrap();
     let (ax, ay) = (Normal::new(0.0, accel[0]).unwrap(), Normal::new(0.0, accel[1]).unwrap());
     let prior_b = Normal::new(0.0, offset.prior_sigma_db).unwrap();
@@ -110,14 +114,21 @@ fn the_band_is_the_bar_shalom_one() {
 
 #[test]
 fn on_truth_from_its_own_model_the_averaged_nees_is_in_the_band() {
-    let f = fraction_inside(SIGMA_DB);
+    let f = fraction_inside(SIGMA_DB, false);
     eprintln!("CV2X-LOCA-RSS, model-drawn truth: {:.1} % of steps inside the band", 100.0 * f);
     assert!(f >= 0.9, "only {:.1} % of the steps inside the 95 % band", 100.0 * f);
 }
 
 #[test]
+fn with_the_particle_start_the_averaged_nees_is_in_the_band() {
+    let f = fraction_inside(SIGMA_DB, true);
+    eprintln!("CV2X-LOCA-RSS with the particle start, model-drawn truth: {:.1} % of steps inside the band", 100.0 * f);
+    assert!(f >= 0.9, "only {:.1} % of the steps inside the 95 % band", 100.0 * f);
+}
+
+#[test]
 fn readings_believed_three_times_too_precise_fail_the_band() {
-    let f = fraction_inside(SIGMA_DB / 3.0);
+    let f = fraction_inside(SIGMA_DB / 3.0, false);
     eprintln!("σ/3: {:.1} % of steps inside the band", 100.0 * f);
     assert!(f < 0.9, "σ/3: {:.1} % of the steps inside the band", 100.0 * f);
 }

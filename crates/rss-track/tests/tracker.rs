@@ -197,8 +197,14 @@ fn input_errors_are_typed_and_leave_the_track_alone() {
 fn the_covariance_stays_positive_definite_on_garbage() {
     // Random RSSI in [−130, 0] dBm, random RSU positions (some at the vehicle), random
     // steps and reading counts: every estimate's covariance must be positive definite.
+    for config in [RssTrackConfig::default(), particle_config()] {
+        garbage(config);
+    }
+}
+
+fn garbage(config: RssTrackConfig) {
     let mut rng = ChaCha8Rng::seed_from_u64(29);
-    let mut tracker = RssTracker::new(RssTrackConfig::default()).unwrap();
+    let mut tracker = RssTracker::new(config).unwrap();
     let mut t = 0.0;
     let mut estimates = 0;
     for _ in 0..400 {
@@ -252,4 +258,94 @@ fn trackers_are_send_and_sync() {
     fn check<T: Send + Sync + Clone>() {}
     check::<RssTracker>();
     check::<RssTrackConfig>();
+}
+
+fn particle_config() -> RssTrackConfig {
+    RssTrackConfig::default().with_particle_start(cv2x_rss_track::ParticleStart::default())
+}
+
+#[test]
+fn a_particle_start_converges_and_hands_over_to_the_iekf() {
+    let mut tracker = RssTracker::new(particle_config()).unwrap();
+    let mut last = None;
+    let mut particles_seen = false;
+    for k in 0..150 {
+        let (t, p) = straight(k);
+        let e = tracker.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
+        assert!(is_pd(&e.covariance.unwrap()), "step {k}");
+        particles_seen |= tracker.state().unwrap().hypotheses > 1;
+        last = Some((e, p));
+    }
+    let (e, p) = last.unwrap();
+    let err = nalgebra::distance(&e.position, &p);
+    assert!(err < 0.05, "error {err} m after 15 s of exact readings");
+    let stats = tracker.stats();
+    assert!(particles_seen && stats.particle_steps > 0, "{stats:?}");
+    assert_eq!(stats.particle_handovers + stats.particle_timeouts, 1, "{stats:?}");
+    assert_eq!(tracker.state().unwrap().hypotheses, 1);
+}
+
+#[test]
+fn the_particle_start_is_deterministic_per_vehicle_and_thread_independent() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let noise = Normal::new(0.0, 2.0).unwrap();
+    let drive: Vec<Epoch> = (0..60)
+        .map(|k| {
+            let (t, p) = straight(k);
+            epoch(t, p, 0.0, || noise.sample(&mut rng))
+        })
+        .collect();
+    let other: Vec<Epoch> = drive.iter().map(|e| Epoch { vehicle: VehicleId::simulated(2), ..e.clone() }).collect();
+    let run = |epochs: &[Epoch]| {
+        let mut tracker = RssTracker::new(particle_config()).unwrap();
+        epochs.iter().map(|e| tracker.step(e).unwrap().position).collect::<Vec<Position>>()
+    };
+    let (a, b) = (run(&drive), run(&drive));
+    assert_eq!(a, b, "the same vehicle's readings give the same track");
+    // Another vehicle with the same readings has its own stream: its cloud differs.
+    let c = run(&other);
+    assert_ne!(a[..5], c[..5], "vehicles 1 and 2 share a particle stream");
+    // Two vehicles on two threads give what each gives alone.
+    let (ta, tc) = std::thread::scope(|s| {
+        let ha = s.spawn(|| run(&drive));
+        let hc = s.spawn(|| run(&other));
+        (ha.join().unwrap(), hc.join().unwrap())
+    });
+    assert_eq!((ta, tc), (a, c));
+}
+
+#[test]
+fn the_particle_start_resolves_the_mirror_outside_the_hull() {
+    // A cold start 3 m past the first RSU (x = 0), at 7 m/s (25 km/h): the true track and
+    // its mirror behind the RSU, driving away, fit the first readings alike. One
+    // Gaussian started there follows either (the ablation's "no Gaussian-sum start");
+    // the particle cloud must carry both until the readings decide. 20 seeded drives,
+    // σ = 2 dB; counted: drives whose error exceeds 10 m after the first 3 s.
+    let lost = |config: RssTrackConfig| {
+        let mut rng = ChaCha8Rng::seed_from_u64(61);
+        let noise = Normal::new(0.0, 2.0).unwrap();
+        (0..20)
+            .filter(|_| {
+                let mut tracker = RssTracker::new(config.clone()).unwrap();
+                let mut worst = 0.0f64;
+                for k in 0..100 {
+                    let t = 0.1 * f64::from(k);
+                    let p = Position::new(3.0 + 7.0 * t, 1.75);
+                    let e = tracker.step(&epoch(t, p, 0.0, || noise.sample(&mut rng))).unwrap();
+                    if k >= 30 {
+                        worst = worst.max(nalgebra::distance(&e.position, &p));
+                    }
+                }
+                worst > 10.0
+            })
+            .count()
+    };
+    let single = lost(RssTrackConfig { start_bank: None, ..Default::default() });
+    let bank = lost(RssTrackConfig::default());
+    let particles = lost(particle_config());
+    eprintln!("drives lost of 20: one Gaussian {single}, Gaussian-sum start {bank}, particle start {particles}");
+    assert!(particles == 0, "the particle start lost {particles} of 20 drives");
+    // (Measured when the test was written: 3 of 20.) At least one, or the drive does
+    // not exercise the mirror and the first assertion proves nothing.
+    assert!(single >= 1, "one Gaussian lost none: the test does not exercise the mirror");
 }
