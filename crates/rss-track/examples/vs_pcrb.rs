@@ -29,7 +29,12 @@
 //! the largest error after the first 2 s of any run, the share of steps whose
 //! run-averaged position NEES lies in the two-sided 95 % χ² band, and the time per
 //! step. Then the ablation: each switch of the tracker off, RMSE and ratio to that
-//! variant's own matching bound. Then the power-offset experiment: every reading of the
+//! variant's own matching bound (the last row: the particle-filter start,
+//! `RssTrackConfig::particle_start`, in place of the Gaussian-sum start). Then the two
+//! starts side by side (road known): RMSE, ratio, p95, the largest error after 2 s, the
+//! runs with an error above 10 m after 2 s, the NEES band, the time per step, per start
+//! step (while the particle filter runs) and per later step, and the particle filter's
+//! steps per run. Then the power-offset experiment: every reading of the
 //! vehicle shifted by `--obu-offset-db` (default 4 dB), with and without the offset
 //! state. And the smoother (`RssTracker::with_history`, what `localize --smooth` runs)
 //! of the first two variants against the smoothing bound

@@ -565,6 +565,8 @@ impl<const D: usize> Track<D> {
     fn reset(&mut self) {
         self.bank.clear();
         self.cloud = None;
+        // A reset tracker may serve another vehicle: its particle seed is re-derived.
+        self.vehicle_hash = None;
         self.offset = None;
         self.last_time = None;
         self.last_update_time = f64::NEG_INFINITY;
