@@ -375,3 +375,34 @@ fn smooth_flags_every_row_and_is_refused_by_methods_without_a_smoother() {
     let out = localize(&dir, &["--method", "LLS", "--smooth", "--out", dir.join("x.csv").to_str().unwrap()]);
     fails_with(&out, &["--smooth", "LLS has no smoother"]);
 }
+
+#[test]
+fn the_particle_start_is_an_option_of_the_raw_rss_tracker_and_reproducible() {
+    let dir = simulated("particles");
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let ok = |extra: &[&str]| {
+        let out = localize(&dir, extra);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    };
+    ok(&["--out", &path("bank.csv")]);
+    ok(&["--particle-start", "--out", &path("pf1.csv")]);
+    ok(&["--particle-start", "--out", &path("pf2.csv")]);
+    let read = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap();
+    // Seeded per vehicle: the same track on every run; another start than the bank's.
+    assert_eq!(read("pf1.csv"), read("pf2.csv"));
+    assert_ne!(read("pf1.csv"), read("bank.csv"));
+    assert_eq!(read("pf1.csv").lines().count(), read("bank.csv").lines().count());
+    // With the road (no lateral mirror, which either start may meet later by chance) the
+    // two starts settle on the same track: the particle start is a start, not another
+    // filter (measured when written: ALE 0.97 m against the bank's 0.94 m).
+    std::fs::write(dir.join("road.csv"), "x,y\n0,7\n300,7\n").unwrap();
+    let road = ["--road", &path("road.csv"), "--road-width-m", "14"];
+    ok(&[&road[..], &["--out", &path("bank_road.csv")]].concat());
+    ok(&[&road[..], &["--particle-start", "--out", &path("pf_road.csv")]].concat());
+    let (bank, pf) = (ale(&dir, "bank_road.csv"), ale(&dir, "pf_road.csv"));
+    assert!(pf < 1.3 * bank, "ALE {pf} m with the particle start, {bank} m with the bank");
+    // Other methods refuse it rather than ignore it.
+    let refused = localize(&dir, &["--method", "CV2X-LOCA", "--particle-start", "--out", &path("x.csv")]);
+    fails_with(&refused, &["--particle-start", "CV2X-LOCA", "no particle-filter start"]);
+    assert!(!dir.join("x.csv").exists());
+}

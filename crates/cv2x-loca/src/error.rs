@@ -52,6 +52,9 @@ pub enum Error {
         /// What did not line up.
         detail: String,
     },
+    /// The particle-filter start was asked of a method that has none.
+    #[error("{0} has no particle-filter start (only CV2X-LOCA-RSS has one): --particle-start would change nothing")]
+    ParticleStartNotSupported(MethodId),
     /// A road was given to a method that does not use one.
     #[error("{0} does not use a road (only CV2X-LOCA-RSS does): the road would be ignored")]
     RoadNotUsed(MethodId),

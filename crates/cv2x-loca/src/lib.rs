@@ -43,7 +43,7 @@ pub use cv2x_data_match as matching;
 pub use cv2x_integrity as integrity;
 pub use cv2x_rss_model as model;
 /// The road prior of CV2X-LOCA-RSS ([`Localizer::with_road`]).
-pub use cv2x_rss_track::Road;
+pub use cv2x_rss_track::{ParticleStart, Road};
 pub use cv2x_sdp_coarse as coarse;
 pub use cv2x_ukf_track as tracking;
 

@@ -17,7 +17,7 @@ use crate::config::PipelineConfig;
 use crate::drive::{localize_vehicle, localize_vehicles};
 use crate::error::{Error, Result};
 use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
-use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{ParticleStart, Road, RssTrackConfig, RssTracker};
 
 /// Everything a method may need beyond the snapshots.
 ///
@@ -100,6 +100,9 @@ pub enum Localizer {
         road: Option<Road>,
         /// Whether tracks are smoothed ([`Localizer::with_smoothing`]).
         smooth: bool,
+        /// The particle-filter start instead of the Gaussian-sum one
+        /// ([`Localizer::with_particle_start`]), if asked for.
+        particle_start: Option<ParticleStart>,
     },
 }
 
@@ -122,6 +125,7 @@ impl Localizer {
                 pipeline: Pipeline::new(PipelineConfig::tuned())?,
                 road: None,
                 smooth: false,
+                particle_start: None,
             }),
         }
     }
@@ -143,13 +147,38 @@ impl Localizer {
     /// # Errors
     /// [`Error::RoadNotUsed`] for a method that has no use for a road (every method but
     /// CV2X-LOCA-RSS), so a road is never silently ignored; an invalid road.
-    pub fn with_road(self, road: Road) -> Result<Self> {
-        road.validate()?;
-        match self {
-            Localizer::RawRss { pipeline, smooth, .. } => {
-                Ok(Localizer::RawRss { method: MethodId::Cv2xLocaRssRoad, pipeline, road: Some(road), smooth })
+    pub fn with_road(mut self, new: Road) -> Result<Self> {
+        new.validate()?;
+        match &mut self {
+            Localizer::RawRss { method, road, .. } => {
+                *method = MethodId::Cv2xLocaRssRoad;
+                *road = Some(new);
+                Ok(self)
             }
             other => Err(Error::RoadNotUsed(other.method())),
+        }
+    }
+
+    /// The same method with every track started (and restarted) by the particle filter
+    /// of `cv2x-rss-track` instead of the Gaussian-sum bank, or not (`None`). It resolves
+    /// the cold start's mirror and the power offset's lag mode the bank can settle in, at
+    /// about 250 µs per start step, and does worse in the tunnel at 25 km/h
+    /// (`docs/tracker.md`, "The particle-filter start"): an option, not the default.
+    ///
+    /// # Errors
+    /// [`Error::ParticleStartNotSupported`] for a method that has no such start (all but
+    /// CV2X-LOCA-RSS); invalid particle settings.
+    pub fn with_particle_start(mut self, start: Option<ParticleStart>) -> Result<Self> {
+        if let Some(s) = &start {
+            RssTrackConfig::default().with_particle_start(*s).validate()?;
+        }
+        match &mut self {
+            Localizer::RawRss { particle_start, .. } => {
+                *particle_start = start;
+                Ok(self)
+            }
+            other if start.is_some() => Err(Error::ParticleStartNotSupported(other.method())),
+            _ => Ok(self),
         }
     }
 
@@ -159,13 +188,14 @@ impl Localizer {
     /// # Errors
     /// [`Error::SmoothingNotSupported`] for a method without a smoother (all but
     /// CV2X-LOCA-RSS).
-    pub fn with_smoothing(self, on: bool) -> Result<Self> {
-        match self {
-            Localizer::RawRss { method, pipeline, road, .. } => {
-                Ok(Localizer::RawRss { method, pipeline, road, smooth: on })
+    pub fn with_smoothing(mut self, on: bool) -> Result<Self> {
+        match &mut self {
+            Localizer::RawRss { smooth, .. } => {
+                *smooth = on;
+                Ok(self)
             }
             other if on => Err(Error::SmoothingNotSupported(other.method())),
-            other => Ok(other),
+            _ => Ok(self),
         }
     }
 
@@ -219,7 +249,7 @@ impl Localizer {
             Localizer::RawRss { method, road: None, .. } if method.info().needs == Needs::Road => {
                 return Err(Error::MissingRoad(*method));
             }
-            Localizer::RawRss { pipeline: p, road, .. } => {
+            Localizer::RawRss { pipeline: p, road, particle_start, .. } => {
                 let corrected = context.corrected(p)?;
                 let std_errors = corrected
                     .calibration
@@ -229,6 +259,9 @@ impl Localizer {
                 let mut config = RssTrackConfig::default().with_gamma_std_errors(std_errors);
                 if let Some(road) = road {
                     config = config.with_road(road.clone());
+                }
+                if let Some(start) = particle_start {
+                    config = config.with_particle_start(*start);
                 }
                 config.validate()?;
                 PreparedKind::RawRss { corrected, config: Box::new(config) }

@@ -85,6 +85,13 @@ pub struct LocalizeArgs {
     /// `smoothed`. CV2X-LOCA-RSS only.
     #[arg(long)]
     pub smooth: bool,
+    /// Start (and restart) every track with a particle filter (1000 particles, the
+    /// power offset marginalised) instead of the Gaussian-sum bank: it resolves the cold
+    /// start outside the RSUs' hull and the power offset's lag mode, at about 250 µs per
+    /// start step, and does worse in a tunnel at 25 km/h (docs/tracker.md). Its draws are
+    /// seeded per vehicle: the output is the same on every run. CV2X-LOCA-RSS only.
+    #[arg(long)]
+    pub particle_start: bool,
     /// Check every fix and the health of every RSU (issue 15, docs/integrity.md). Adds
     /// two columns to the track: `pl_m`, the protection level (m) of the integrity
     /// layer's own ML snapshot fix of the row's readings — not of the track's `x`, `y`,
@@ -274,7 +281,11 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     }
     let integrity = integrity_options(&args)?;
     let file = args.config.as_deref().map(read_config).transpose()?.unwrap_or_default();
-    let mut localizer = localizer(&args, &file)?.with_smoothing(args.smooth).context("--smooth")?;
+    let mut localizer = localizer(&args, &file)?
+        .with_smoothing(args.smooth)
+        .context("--smooth")?
+        .with_particle_start(args.particle_start.then(cv2x_loca::ParticleStart::default))
+        .context("--particle-start")?;
     let tolerance_s = super::match_cmd::tolerance_s(args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0))?;
     let nominal = NominalPathLoss {
         p0_dbm: args.p0.or(file.p0_dbm),
