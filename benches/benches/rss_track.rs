@@ -3,7 +3,10 @@
 //! order; at the end of the drive the tracker is reset and the drive starts again, so the
 //! cold starts (the SDP fix and the Gaussian-sum bank) are in the average in their true
 //! proportion. Default settings, the simulator's true path-loss model (no C-RSU stage: the
-//! stage runs once per deployment, not per step). With the road prior on and off.
+//! stage runs once per deployment, not per step). With the road prior on and off, and with
+//! the particle-filter start instead of the Gaussian-sum bank. The `start_*` benchmarks
+//! step the drive's first 2 s only (then reset): the cost of a step while the start
+//! runs, the bank's against the particle filter's.
 //!
 //! Run with `cargo bench -p cv2x-loca-benches --bench rss_track`.
 
@@ -11,7 +14,7 @@ use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use cv2x_rss_model::{Epoch, Tracker};
-use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{ParticleStart, Road, RssTrackConfig, RssTracker};
 use cv2x_scenario::{Scenario, simulate};
 
 /// The epochs of the first vehicle of one seeded elevated-road drive.
@@ -31,14 +34,21 @@ fn epochs() -> (Vec<Epoch>, Road) {
 fn steps(c: &mut Criterion) {
     let (epochs, road) = epochs();
     let mut group = c.benchmark_group("rss_track");
-    for (name, config) in
-        [("step/3", RssTrackConfig::default()), ("step_road/3", RssTrackConfig::default().with_road(road.clone()))]
-    {
+    let particles = RssTrackConfig::default().with_particle_start(ParticleStart::default());
+    // 20 epochs at Δt = 0.1 s: the first 2 s, while the start hypotheses are undecided.
+    let start = 20;
+    for (name, config, length) in [
+        ("step/3", RssTrackConfig::default(), epochs.len()),
+        ("step_road/3", RssTrackConfig::default().with_road(road.clone()), epochs.len()),
+        ("step_particle_start/3", particles.clone(), epochs.len()),
+        ("start_bank/3", RssTrackConfig::default(), start),
+        ("start_particles/3", particles, start),
+    ] {
         group.bench_function(BenchmarkId::from_parameter(name), |b| {
             let mut t = RssTracker::new(config.clone()).expect("valid settings");
             let mut k = 0usize;
             b.iter(|| {
-                if k == epochs.len() {
+                if k == length {
                     t.reset();
                     k = 0;
                 }
