@@ -40,12 +40,28 @@ pub struct MlFix {
     pub chi2: f64,
     /// Gauss–Newton iterations run.
     pub iterations: u32,
+    /// The first-order gain of the normalised residuals on the path-loss exponents the
+    /// readings were resolved with, row-major N × N: entry (i, j) is
+    /// $\partial z_i/\partial\hat\gamma_j = S_{ij}\,(10\log_{10}(d_j/d_0)/\sigma_j)/\sqrt{S_{ii}}$,
+    /// $d_j$ the fix's distance to RSU j. An error ε_j of γ̂_j shifts r_j by
+    /// $10\log_{10}(d_j/d_0)\,\varepsilon_j$; the fix absorbs the part of that shift
+    /// along the position directions (the projection S), and what is left reaches every
+    /// reading's z, not only reading j's. [`MlFix::gamma_gain`] reads one entry; the
+    /// monitor's γ̂ allowance ([`crate::GammaAllowance`]) is built on it.
+    pub gamma_gains: Vec<f64>,
 }
 
 impl MlFix {
     /// Degrees of freedom of the residual test, N − 2.
     pub fn dof(&self) -> usize {
         self.rsus.len().saturating_sub(2)
+    }
+
+    /// $\partial z_i/\partial\hat\gamma_j$ (σ units per unit of exponent), from
+    /// [`MlFix::gamma_gains`]; 0 outside the readings.
+    pub fn gamma_gain(&self, i: usize, j: usize) -> f64 {
+        let n = self.rsus.len();
+        if i < n && j < n { self.gamma_gains[i * n + j] } else { 0.0 }
     }
 }
 
@@ -217,6 +233,22 @@ fn finish(observations: &[&Observation], sig: &[f64], theta: Position, iteration
     // Column-major slice of a symmetric matrix: the transpose is itself.
     let s = DMatrix::<f64>::identity(n, n) - &h * cov_d * h.transpose();
     let normalized = (0..n).map(|i| r[i] / s[(i, i)].max(1e-12).sqrt()).collect();
+    // ∂r_j/∂γ̂_j = 10 log10(d_j/d0) (the prediction falls by that much per unit of
+    // exponent); whitened by σ_j, projected by S, normalised like z_i. Inside d0 the
+    // model is flat and the exponent does not enter.
+    let lever: Vec<f64> = observations
+        .iter()
+        .zip(sig)
+        .map(|(o, s)| {
+            let d = nalgebra::distance(&theta, &o.rsu_position).max(o.path_loss.d0_m());
+            10.0 * (d / o.path_loss.d0_m()).log10() / s
+        })
+        .collect();
+    let mut gamma_gains = Vec::with_capacity(n * n);
+    for i in 0..n {
+        let norm = s[(i, i)].max(1e-12).sqrt();
+        gamma_gains.extend((0..n).map(|j| s[(i, j)] * lever[j] / norm));
+    }
     Ok(MlFix {
         position: theta,
         covariance,
@@ -226,6 +258,7 @@ fn finish(observations: &[&Observation], sig: &[f64], theta: Position, iteration
         normalized,
         chi2: r.norm_squared(),
         iterations,
+        gamma_gains,
     })
 }
 
@@ -273,6 +306,52 @@ mod tests {
         assert!((f.residuals[0] - 4.0).abs() < 1e-12);
         assert!(f.residuals[1].abs() < 1e-12 && f.residuals[2].abs() < 1e-12);
         assert!((f.chi2 - 4.0).abs() < 1e-12);
+    }
+
+    /// The gain against an independent computation: refit with γ̂_j moved by ±δ and
+    /// difference the normalised residuals (central differences, so the error is O(δ²)
+    /// plus the refit's convergence). The readings are noise-free: the gain is the
+    /// first-order term, and the change of S with γ̂ multiplies the residuals, which
+    /// vanish there (with 1 dB of noise the two differ by about 1.5 %).
+    #[test]
+    fn the_gamma_gain_is_the_finite_difference_of_the_refitted_residuals() {
+        let truth = Position::new(22.0, 4.0);
+        let pts = [(0.0, -3.0), (60.0, -3.0), (30.0, 13.0), (-10.0, 13.0)];
+        let noise = [0.0; 4];
+        let build = |j: usize, dg: f64| -> Vec<Observation> {
+            pts.iter()
+                .enumerate()
+                .map(|(i, &(x, y))| {
+                    let d: f64 = nalgebra::distance(&truth, &Position::new(x, y));
+                    let mut o = obs(i as u32, x, y, -40.0 - 30.0 * d.log10() + noise[i]);
+                    if i == j {
+                        o.path_loss = o.path_loss.with_exponent(3.0 + dg).unwrap();
+                    }
+                    o
+                })
+                .collect()
+        };
+        let fit = |o: &[Observation]| {
+            let refs: Vec<&Observation> = o.iter().collect();
+            ml_fix(&refs, truth, 0.0, 100).unwrap()
+        };
+        let base = fit(&build(0, 0.0));
+        let delta = 1e-4;
+        for j in 0..pts.len() {
+            let up = fit(&build(j, delta));
+            let down = fit(&build(j, -delta));
+            for i in 0..pts.len() {
+                let fd = (up.normalized[i] - down.normalized[i]) / (2.0 * delta);
+                let g = base.gamma_gain(i, j);
+                assert!((fd - g).abs() < 1e-3 * (1.0 + g.abs()), "dz{i}/dγ{j}: {fd} vs {g}");
+            }
+        }
+        // Own-reading gains are positive (a larger γ̂ predicts a weaker reading, so the
+        // residual grows) and at least one cross gain is not negligible: the fix spreads
+        // one RSU's γ̂ error over the others' residuals.
+        assert!((0..4).all(|i| base.gamma_gain(i, i) > 0.0));
+        assert!(base.gamma_gain(0, 1).abs() > 0.1 * base.gamma_gain(0, 0));
+        assert!(base.gamma_gain(4, 0).abs() < f64::EPSILON);
     }
 
     #[test]

@@ -14,6 +14,9 @@
 //!   since when, with what evidence.
 //! - [`MonitorGate`]: which fixes' residuals feed the monitor (well-conditioned fixes
 //!   only, clipped), the one gate of the integrity table and of `localize --integrity`.
+//! - [`GammaAllowance`]: the monitor's allowance for the error of C-RSU's γ̂ (its
+//!   standard errors propagated through each fix), which keeps the design false-alarm
+//!   rate for any in-control mean those errors can produce.
 //! - [`chi2_quantile`], [`k_factor`]: thresholds without a statistics dependency.
 //!
 //! Everything is deterministic, without global state; errors are [`Error`]. The fault
@@ -58,7 +61,10 @@ pub mod raim;
 pub use chi2::{chi2_quantile, chi2_sf, k_factor};
 pub use error::{Error, Result};
 pub use fix::{MlFix, ml_fix};
-pub use monitor::{CusumConfig, MonitorGate, RsuHealth, RsuMonitor, siegmund_arl};
+pub use monitor::{
+    AllowanceChoice, AllowanceForm, CusumConfig, GammaAllowance, MonitorGate, RsuHealth, RsuMonitor, siegmund_arl,
+    siegmund_arl_with_mean, two_sided_arl,
+};
 pub use raim::{FixIntegrity, FixStatus, Integrity, IntegrityConfig, Separation};
 
 #[cfg(test)]
@@ -71,6 +77,7 @@ mod tests {
         check::<Integrity>();
         check::<RsuMonitor>();
         check::<FixIntegrity>();
+        check::<GammaAllowance>();
         check::<Error>();
     }
 }
