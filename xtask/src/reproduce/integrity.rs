@@ -10,6 +10,14 @@
 //! with the true exponents. The faulty RSU is the one nearest (in L1) to (150 m, 0):
 //! RSU 5 at (150, 15), on the far side of the road; faulty from t = 0.
 //!
+//! The monitor gives each sample the expected-rate γ̂ allowance of
+//! `cv2x_integrity::GammaAllowance` (C-RSU's standard errors of γ̂, propagated through
+//! the fix: a = b·s²); the same samples also feed, for reference, a monitor with the
+//! per-deployment (quantile) allowance at the risk [`GAMMA_RISK`] and one without any
+//! (k = 1 everywhere, the monitor before), whose alarms the markdown reports.
+//! `CV2X_INTEGRITY_GAMMA=true` resolves the readings with the true exponents instead
+//! (no γ̂ error, no allowance): the reference of the false-alarm rate.
+//!
 //! Seeds: run r of every case uses simulation seed `SEED_BASE + r` (common random
 //! numbers: the cases differ by their fault only, so their differences are not seed
 //! noise). The CUSUM threshold of each N is set from the sample rate of a fault-free
@@ -23,7 +31,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use rayon::prelude::*;
 
-use cv2x_integrity::{CusumConfig, FixStatus, Integrity, IntegrityConfig, MonitorGate, RsuMonitor};
+use cv2x_integrity::{
+    AllowanceForm, CusumConfig, FixStatus, GammaAllowance, Integrity, IntegrityConfig, MonitorGate, RsuMonitor,
+};
 use cv2x_loca::coarse::SdpEstimator;
 use cv2x_loca::correction::{CalibrationConfig, CalibrationFlags, Calibrator};
 use cv2x_rss_model::{Epoch, Position, RsuId, VehicleId};
@@ -56,6 +66,32 @@ const ALERT_LIMIT_M: f64 = 50.0;
 
 /// The CUSUM's reference value k (in σ of the normalised residual).
 const CUSUM_DRIFT: f64 = 1.0;
+
+/// The risk of the reference per-deployment (quantile) γ̂ allowance: the probability
+/// that one RSU's |γ̂ − γ| exceeds q of its standard errors (q = 3.29). The same 10⁻³ as
+/// the per-fix p_fa and the integrity risk (`docs/integrity.md` §3).
+const GAMMA_RISK: f64 = GammaAllowance::DEFAULT_RISK;
+
+/// Which exponents resolve the readings (`CV2X_INTEGRITY_GAMMA`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Gamma {
+    /// C-RSU's γ̂ of the run's own beacons, with the monitor's expected-rate γ̂ allowance
+    /// (the default).
+    Estimated,
+    /// The simulation's true exponents: no γ̂ error, so no allowance.
+    True,
+}
+
+impl Gamma {
+    /// From `CV2X_INTEGRITY_GAMMA`: unset or `estimated`, or `true`.
+    fn from_env() -> Result<Gamma> {
+        match std::env::var("CV2X_INTEGRITY_GAMMA").ok().as_deref().map(str::trim) {
+            None | Some("estimated") => Ok(Gamma::Estimated),
+            Some("true") => Ok(Gamma::True),
+            Some(other) => anyhow::bail!("CV2X_INTEGRITY_GAMMA: `{other}` is neither `estimated` nor `true`"),
+        }
+    }
+}
 
 /// One row of the table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -136,6 +172,19 @@ struct Tally {
     hearers_rejecting: usize,
     /// Monitor samples (for the sample rate of the threshold run).
     samples: usize,
+    /// Sum of the monitor samples' γ̂ allowances (σ units): expected-rate, quantile.
+    allowance_sum: f64,
+    allowance_q_sum: f64,
+    /// Other-RSU alarms of the monitor without the allowance (k = 1 for every sample).
+    wrong_alarms_uniform: usize,
+    /// The quantile-allowance monitor: other-RSU alarms, faulty RSU detected ≤ 30 s.
+    wrong_alarms_quantile: usize,
+    detected_30s_quantile: usize,
+    /// Calibrated RSUs with a standard error, the sum of their ((γ̂ − γ)/se)², and how
+    /// many lie beyond the allowance's quantile q.
+    calibrated: usize,
+    t2_sum: f64,
+    beyond_q: usize,
 }
 
 impl Tally {
@@ -165,6 +214,14 @@ impl Tally {
         self.hearers += o.hearers;
         self.hearers_rejecting += o.hearers_rejecting;
         self.samples += o.samples;
+        self.allowance_sum += o.allowance_sum;
+        self.allowance_q_sum += o.allowance_q_sum;
+        self.wrong_alarms_uniform += o.wrong_alarms_uniform;
+        self.wrong_alarms_quantile += o.wrong_alarms_quantile;
+        self.detected_30s_quantile += o.detected_30s_quantile;
+        self.calibrated += o.calibrated;
+        self.t2_sum += o.t2_sum;
+        self.beyond_q += o.beyond_q;
     }
 }
 
@@ -221,8 +278,9 @@ struct Fix {
     status: FixStatus,
     pl: f64,
     rsus: Vec<RsuId>,
-    /// The monitor's samples of this fix ([`MONITOR_GATE`]): empty if not admitted.
-    monitor: Vec<(RsuId, f64)>,
+    /// The monitor's samples of this fix ([`MONITOR_GATE`]): (RSU, z, expected-rate and
+    /// quantile γ̂ allowances), empty if not admitted.
+    monitor: Vec<(RsuId, f64, f64, f64)>,
 }
 
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
@@ -232,7 +290,7 @@ fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
 }
 
 /// One run of one case.
-fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig) -> Result<Tally> {
+fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig, gamma: Gamma) -> Result<Tally> {
     let (faulty, at) = faulty_rsu(&base_scenario()?)?;
     let sim = simulate(&scenario(n, case, faulty, at)?, seed)?;
     let mut t = Tally { runs: 1, ..Default::default() };
@@ -245,12 +303,39 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig)
     } else {
         cv2x_loca::correction::calibrate(&sim.nominal_deployment, &sim.beacons)
     };
-    let deployment = calibration.applied_to(&sim.nominal_deployment)?;
-    t.gamma_worst_sum = sim
-        .rsu_truth
-        .iter()
-        .filter_map(|tr| calibration.get(tr.rsu).filter(|e| !e.is_fallback()).map(|e| (e.gamma - tr.gamma).abs()))
-        .fold(0.0, f64::max);
+    let mut allowance = GammaAllowance::for_expected_rate(&cusum)?;
+    let mut quantile = GammaAllowance::for_risk(GAMMA_RISK)?;
+    let q = match quantile.form() {
+        AllowanceForm::Quantile { q } => q,
+        AllowanceForm::ExpectedRate { .. } => anyhow::bail!("for_risk gave an expected-rate allowance"),
+    };
+    let deployment = match gamma {
+        Gamma::Estimated => {
+            t.gamma_worst_sum = sim
+                .rsu_truth
+                .iter()
+                .filter_map(|tr| {
+                    calibration.get(tr.rsu).filter(|e| !e.is_fallback()).map(|e| (e.gamma - tr.gamma).abs())
+                })
+                .fold(0.0, f64::max);
+            for tr in &sim.rsu_truth {
+                if let Some(e) = calibration.get(tr.rsu)
+                    && let Some(se) = e.std_error
+                {
+                    allowance.insert(tr.rsu, se)?;
+                    quantile.insert(tr.rsu, se)?;
+                    // How well the standard error describes the actual error: the
+                    // allowance's guarantee rests on |γ̂ − γ| ≤ q·se.
+                    let t_stat = (e.gamma - tr.gamma) / se.max(1e-12);
+                    t.calibrated += 1;
+                    t.t2_sum += t_stat * t_stat;
+                    t.beyond_q += usize::from(t_stat.abs() > q);
+                }
+            }
+            calibration.applied_to(&sim.nominal_deployment)?
+        }
+        Gamma::True => sim.true_deployment.clone(),
+    };
     if matches!(case, Case::Forged | Case::ForgedUnprotected) {
         for e in &calibration.rsus {
             if let Some(a) = e.anchors.iter().find(|a| a.rsu == faulty) {
@@ -292,29 +377,51 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig)
             status: check.status,
             pl: check.protection_level_m,
             rsus: check.full.rsus.clone(),
-            monitor: MONITOR_GATE.samples(&check).collect(),
+            monitor: MONITOR_GATE
+                .samples_allowing(&check, &allowance)
+                .zip(MONITOR_GATE.samples_allowing(&check, &quantile))
+                .map(|((r, z, a), (_, _, aq))| (r, z, a, aq))
+                .collect(),
             epoch,
         });
     }
 
     // The monitor sees every residual in time order, over all vehicles.
-    let mut samples: Vec<(f64, RsuId, f64)> =
-        fixes.iter().flat_map(|f| f.monitor.iter().map(move |&(r, z)| (f.time_s, r, z))).collect();
+    let mut samples: Vec<(f64, RsuId, f64, f64, f64)> =
+        fixes.iter().flat_map(|f| f.monitor.iter().map(move |&(r, z, a, aq)| (f.time_s, r, z, a, aq))).collect();
     samples.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     t.samples = samples.len();
     let mut monitor = RsuMonitor::new(cusum)?;
-    for &(time, r, z) in &samples {
-        monitor.observe(time, r, z)?;
+    // The same samples without the allowance (the monitor before) and with the
+    // per-deployment one, for reference.
+    let mut uniform = RsuMonitor::new(cusum)?;
+    let mut by_quantile = RsuMonitor::new(cusum)?;
+    for &(time, r, z, a, aq) in &samples {
+        monitor.observe_allowing(time, r, z, a)?;
+        uniform.observe(time, r, z)?;
+        by_quantile.observe_allowing(time, r, z, aq)?;
+        t.allowance_sum += a;
+        t.allowance_q_sum += aq;
     }
     let report = monitor.report();
+    let faulty_case = case.on_readings();
+    let wrong =
+        |m: &RsuMonitor| m.report().iter().filter(|h| h.suspected() && (!faulty_case || h.rsu != faulty)).count();
+    t.wrong_alarms_uniform = wrong(&uniform);
+    t.wrong_alarms_quantile = wrong(&by_quantile);
     // RSU-hours: each RSU from its first to its last sample.
     let mut span: BTreeMap<RsuId, (f64, f64)> = BTreeMap::new();
-    for &(time, r, _) in &samples {
+    for &(time, r, ..) in &samples {
         span.entry(r).or_insert((time, time)).1 = time;
     }
     t.rsu_hours = span.values().map(|(a, b)| (b - a) / 3600.0).sum();
-    let faulty_case = case.on_readings();
     let first_heard = samples.iter().find(|s| s.1 == faulty).map(|s| s.0);
+    if faulty_case
+        && let (Some(h), Some(f)) = (by_quantile.health(faulty), first_heard)
+        && h.alarm_s.is_some_and(|a| a - f <= 30.0)
+    {
+        t.detected_30s_quantile += 1;
+    }
     for h in &report {
         if h.suspected() && (!faulty_case || h.rsu != faulty) {
             t.wrong_alarms += 1;
@@ -376,10 +483,13 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig)
 }
 
 /// Sums runs `1..=runs` of a case (in seed order, whatever the thread count).
-fn sum_runs(case: Case, n: u32, runs: u32, integrity: &Integrity, cusum: CusumConfig) -> Result<Tally> {
+fn sum_runs(case: Case, n: u32, runs: u32, integrity: &Integrity, cusum: CusumConfig, gamma: Gamma) -> Result<Tally> {
     let tallies: Vec<Tally> = (1..=u64::from(runs))
         .into_par_iter()
-        .map(|r| run(case, n, SEED_BASE + r, integrity, cusum).with_context(|| format!("{} N={n} run {r}", case.key())))
+        .map(|r| {
+            run(case, n, SEED_BASE + r, integrity, cusum, gamma)
+                .with_context(|| format!("{} N={n} run {r}", case.key()))
+        })
         .collect::<Result<_>>()?;
     let mut t = Tally::default();
     for x in &tallies {
@@ -416,6 +526,9 @@ impl Row {
     fn false_alarms_per_100h(&self) -> f64 {
         100.0 * self.t.wrong_alarms as f64 / self.t.rsu_hours.max(1e-9)
     }
+    fn per_100h(&self, alarms: usize) -> f64 {
+        100.0 * alarms as f64 / self.t.rsu_hours.max(1e-9)
+    }
 }
 
 /// Runs the table and writes `integrity.md` and `integrity.csv` into `out`.
@@ -426,6 +539,7 @@ pub fn write(out: &Path, quick: bool, runs_override: Option<u32>) -> Result<Vec<
     let runs = runs(quick, runs_override);
     let config = IntegrityConfig { extra_noise_db: 0.5, ..Default::default() };
     let integrity = Integrity::new(config)?;
+    let gamma = Gamma::from_env()?;
     // A long fault-free run (the false-alarm rate needs hundreds of RSU-hours) need not
     // run the fault cases: `CV2X_INTEGRITY_CASES=fault-free` (keys of `Case::key`,
     // comma-separated) keeps only those rows. Unset: every case.
@@ -445,12 +559,12 @@ pub fn write(out: &Path, quick: bool, runs_override: Option<u32>) -> Result<Vec<
     };
     let mut rows = Vec::new();
     for n in [3_u32, 5] {
-        let probe = run(Case::Clean, n, SEED_BASE, &integrity, CusumConfig::default())?;
+        let probe = run(Case::Clean, n, SEED_BASE, &integrity, CusumConfig::default(), gamma)?;
         let rate = probe.samples as f64 / probe.rsu_hours.max(1e-9);
         let cusum = CusumConfig::for_false_alarm_rate(CUSUM_DRIFT, rate, DESIGN_ALARMS_PER_HOUR)?;
         let mut clean_rmse = f64::NAN;
         for &case in &cases {
-            let t = sum_runs(case, n, runs, &integrity, cusum)?;
+            let t = sum_runs(case, n, runs, &integrity, cusum, gamma)?;
             let row = Row { n, case, t, clean_rmse, threshold: cusum.threshold };
             if case == Case::Clean {
                 clean_rmse = row.rmse(row.t.sq_raw);
@@ -461,7 +575,7 @@ pub fn write(out: &Path, quick: bool, runs_override: Option<u32>) -> Result<Vec<
     let csv_path = out.join("integrity.csv");
     let md_path = out.join("integrity.md");
     std::fs::write(&csv_path, csv(&rows))?;
-    std::fs::write(&md_path, markdown(&rows, runs, &config))?;
+    std::fs::write(&md_path, markdown(&rows, runs, &config, gamma))?;
     Ok(vec![md_path, csv_path])
 }
 
@@ -514,12 +628,17 @@ fn csv(rows: &[Row]) -> String {
     s
 }
 
-fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig) -> String {
+fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig, gamma: Gamma) -> String {
     let dash = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map_or_else(|| "—".to_owned(), f);
+    let resolved = match gamma {
+        Gamma::Estimated => "readings resolved with C-RSU's γ̂ (default `calibrate` of the run's beacons), the \
+                              monitor with the expected-rate γ̂ allowance"
+            .to_owned(),
+        Gamma::True => "readings resolved with the TRUE γ (`CV2X_INTEGRITY_GAMMA=true`), no γ̂ allowance".to_owned(),
+    };
     let mut s = format!(
         "# Integrity: faulty and spoofed RSUs (issue 15)\n\n{runs} runs per case; environment (i) on a 600 m road, 15 \
-         vehicles one every 2 s, Δt = 0.5 s; readings resolved with C-RSU's γ̂ (default `calibrate` of the run's \
-         beacons); p_fa = {:.0e} per fix, integrity risk {:.0e}, extra noise {} dB; CUSUM k = {CUSUM_DRIFT}, h set \
+         vehicles one every 2 s, Δt = 0.5 s; {resolved}; p_fa = {:.0e} per fix, integrity risk {:.0e}, extra noise {} dB; CUSUM k = {CUSUM_DRIFT}, h set \
          for {DESIGN_ALARMS_PER_HOUR:.0e} alarms per RSU-hour, fed by fixes with PL0 ≤ {} m. See \
          `docs/integrity.md`.\n\n",
         config.p_fa, config.integrity_risk, config.extra_noise_db, MONITOR_GATE.max_fault_free_pl_m
@@ -571,6 +690,33 @@ fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig) -> String {
     let hs: Vec<String> =
         rows.iter().filter(|r| r.case == Case::Clean).map(|r| format!("N = {}: h = {:.2}", r.n, r.threshold)).collect();
     let _ = writeln!(s, "\nCUSUM thresholds: {}.", hs.join(", "));
+    s.push_str(
+        "\nThe γ̂ allowance (`docs/integrity.md` §3): the mean allowance a of the table's expected-rate form; the \
+         other-RSU alarms of the same samples without an allowance and with the per-deployment (quantile, risk \
+         1e-3) form, with its detections; and the check of C-RSU's standard error.\n\n\
+         | N | case | mean a, expected-rate / quantile (σ) | other-RSU alarms without allowance (per 100 RSU-h) | \
+         quantile form: other-RSU alarms (per 100 RSU-h), detected ≤ 30 s | calibrated RSUs | mean ((γ̂ − γ)/se)² | \
+         beyond q·se |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let t = &r.t;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.4} / {:.4} | {} ({:.2}) | {} ({:.2}), {} | {} | {} | {} |",
+            r.n,
+            r.case.label(),
+            t.allowance_sum / t.samples.max(1) as f64,
+            t.allowance_q_sum / t.samples.max(1) as f64,
+            t.wrong_alarms_uniform,
+            r.per_100h(t.wrong_alarms_uniform),
+            t.wrong_alarms_quantile,
+            r.per_100h(t.wrong_alarms_quantile),
+            if r.case.on_readings() { format!("{} / {}", t.detected_30s_quantile, t.runs) } else { "—".to_owned() },
+            t.calibrated,
+            dash(Row::ratio(1, t.calibrated).map(|x| x * t.t2_sum), &|v| format!("{v:.2}")),
+            t.beyond_q,
+        );
+    }
     s
 }
 
