@@ -97,6 +97,78 @@ fn a_displaced_rsu_is_named_and_a_fault_free_log_suspects_none() {
     let _ = std::fs::remove_dir_all(clean.parent().unwrap());
 }
 
+/// The health file's CUSUM statistics: rsu → (S+, S-).
+fn statistics(path: &Path) -> std::collections::BTreeMap<String, (f64, f64)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].to_owned(), (f[5].parse().unwrap(), f[6].parse().unwrap()))
+        })
+        .collect()
+}
+
+/// The number after `key` in `text` (up to the next space or comma).
+fn number_after(text: &str, key: &str) -> f64 {
+    let at = text.find(key).unwrap_or_else(|| panic!("`{key}` not in: {text}")) + key.len();
+    let rest: String = text[at..].chars().take_while(|c| c.is_ascii_digit() || *c == '.').collect();
+    rest.parse().unwrap_or_else(|_| panic!("no number after `{key}` in: {text}"))
+}
+
+/// The γ̂ allowance (docs/integrity.md §3) reaches the CLI's monitor from the C-RSU
+/// calibration of the beacons: with the per-deployment form at risk 1e-3 (q = 3.29,
+/// the larger allowance) every RSU's CUSUM statistic is at most that of the default
+/// expected-rate form, which is at most that without an allowance (a larger reference
+/// can only lower S+ and S-), and strictly lower for most RSUs; the faulty RSU is still
+/// named by the default; the track is the same file in all three runs.
+#[test]
+fn the_gamma_allowance_comes_from_the_calibration_and_only_lowers_the_statistics() {
+    let dir = simulated("allowance", DISPLACED);
+    let runs =
+        [("quantile", vec!["--cusum-gamma-risk", "1e-3"]), ("default", vec![]), ("none", vec!["--no-gamma-allowance"])];
+    let mut stats = Vec::new();
+    let mut tracks = Vec::new();
+    for (name, extra) in &runs {
+        let h = dir.join(format!("h_{name}.csv"));
+        let t = dir.join(format!("t_{name}.csv"));
+        let mut args = vec!["--integrity", "--health", h.to_str().unwrap(), "--out", t.to_str().unwrap()];
+        args.extend(extra.iter().copied());
+        let err = ok(&localize(&dir, &args));
+        match *name {
+            "quantile" => assert!((number_after(&err, "q = ") - 3.29).abs() < 0.005, "{err}"),
+            "default" => {
+                // b = h + 1.166 with the default h ≈ 8.2.
+                assert!((number_after(&err, "b = ") - 9.4).abs() < 0.2, "{err}");
+                assert!(number_after(&err, "standard errors of γ̂ of ") >= 5.0, "{err}");
+                let mean = number_after(&err, "mean a = ");
+                assert!(mean > 0.001 && mean < 0.2, "{err}");
+                assert!(err.contains("RSU 5 suspected"), "{name}: {err}");
+            }
+            _ => {
+                assert!(err.contains("γ̂ allowance: none"), "{err}");
+                assert!(err.contains("RSU 5 suspected"), "{name}: {err}");
+            }
+        }
+        stats.push(statistics(&h));
+        tracks.push(std::fs::read(&t).unwrap());
+    }
+    let (with, half, without) = (&stats[0], &stats[1], &stats[2]);
+    assert_eq!(with.len(), half.len());
+    assert_eq!(with.len(), without.len());
+    let mut lower = 0;
+    for (rsu, &(p, m)) in with {
+        let (hp, hm) = half[rsu];
+        let (np, nm) = without[rsu];
+        assert!(p <= hp + 1e-9 && hp <= np + 1e-9, "RSU {rsu}: S+ {p} / {hp} / {np}");
+        assert!(m <= hm + 1e-9 && hm <= nm + 1e-9, "RSU {rsu}: S- {m} / {hm} / {nm}");
+        lower += usize::from(p + m < np + nm - 1e-6);
+    }
+    assert!(lower > with.len() / 2, "only {lower} of {} RSUs lowered", with.len());
+    assert!(tracks[0] == tracks[1] && tracks[1] == tracks[2], "the allowance changed the track");
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+}
+
 /// A timestamp as whole milliseconds, the key that pairs track and truth rows.
 fn ms(t: &str) -> i64 {
     (t.parse::<f64>().unwrap() * 1000.0).round() as i64
@@ -206,6 +278,10 @@ fn bad_integrity_settings_are_clear_errors() {
         (vec!["--integrity", "--pfa", "nan"], vec!["--pfa"]),
         (vec!["--integrity", "--pl-risk", "1"], vec!["--pl-risk"]),
         (vec!["--integrity", "--cusum-h", "0"], vec!["--cusum-h"]),
+        (vec!["--integrity", "--cusum-gamma-risk", "0"], vec!["--cusum-gamma-risk"]),
+        (vec!["--integrity", "--cusum-gamma-risk", "1"], vec!["--cusum-gamma-risk"]),
+        (vec!["--integrity", "--cusum-gamma-risk", "0.1", "--no-gamma-allowance"], vec!["--no-gamma-allowance"]),
+        (vec!["--no-gamma-allowance"], vec!["--integrity"]),
         (vec!["--pfa", "0.01"], vec!["--integrity"]),
         (vec!["--health", "h.csv"], vec!["--integrity"]),
     ] {

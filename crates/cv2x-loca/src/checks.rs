@@ -19,9 +19,18 @@
 //! emitted, (vehicle, time), so it holds one CUSUM per RSU whatever the length of the
 //! log — and sees an RSU's samples vehicle after vehicle, not in global time order
 //! ([`RsuMonitor::observe_in_stream_order`]).
+//!
+//! # The γ̂ allowance
+//! With a C-RSU calibration (stage 3 with beacons), each monitor sample's CUSUM
+//! reference is raised by its [`GammaAllowance`]: the calibration's standard errors of
+//! γ̂ propagated through the fix, in the form [`IntegrityOptions::gamma_allowance`]
+//! (`docs/integrity.md` §3). Without a calibration the exponents are taken as given and
+//! every allowance is 0.
 
+use cv2x_crsu_correct::Calibration;
 use cv2x_integrity::{
-    CusumConfig, FixIntegrity, FixStatus, Integrity, IntegrityConfig, MonitorGate, RsuHealth, RsuMonitor,
+    AllowanceChoice, CusumConfig, FixIntegrity, FixStatus, GammaAllowance, Integrity, IntegrityConfig, MonitorGate,
+    RsuHealth, RsuMonitor,
 };
 use cv2x_rss_model::{Epoch, RsuId, TrackPoint};
 
@@ -38,6 +47,10 @@ pub struct IntegrityOptions {
     pub cusum: CusumConfig,
     /// Which fixes feed the monitor (default [`MonitorGate::DEFAULT`]).
     pub gate: MonitorGate,
+    /// The monitor's γ̂ allowance (default [`AllowanceChoice::ExpectedRate`]: the
+    /// false-alarm rate averaged over calibrations is the design's;
+    /// [`AllowanceChoice::Off`] is the monitor before it, whose rate the γ̂ errors raise).
+    pub gamma_allowance: AllowanceChoice,
 }
 
 impl IntegrityOptions {
@@ -74,6 +87,7 @@ impl IntegrityOptions {
         Integrity::new(self.config)?;
         RsuMonitor::new(self.cusum)?;
         self.gate.validate()?;
+        self.gamma_allowance.allowance(&self.cusum)?;
         Ok(())
     }
 }
@@ -84,6 +98,7 @@ impl Default for IntegrityOptions {
             config: IntegrityConfig::default(),
             cusum: Self::default_cusum(),
             gate: MonitorGate::DEFAULT,
+            gamma_allowance: AllowanceChoice::ExpectedRate,
         }
     }
 }
@@ -137,6 +152,9 @@ pub struct IntegrityReport {
     pub cusum: CusumConfig,
     /// Every RSU the monitor saw, by id.
     pub health: Vec<RsuHealth>,
+    /// The γ̂ allowance the monitor used (`None` for [`AllowanceChoice::Off`]; empty
+    /// without a C-RSU calibration).
+    pub gamma_allowance: Option<GammaAllowance>,
     /// The suspected RSUs in the order they alarmed in the stream (the rows' (vehicle,
     /// time) order; within one row, the readings' order). A fault pulls the fixes, so
     /// the residuals of its neighbours are pulled too and they may alarm as well. The
@@ -160,6 +178,9 @@ pub struct HealthMonitor {
     monitor: RsuMonitor,
     gate: MonitorGate,
     cusum: CusumConfig,
+    /// Empty (every allowance 0) until [`HealthMonitor::use_calibration`]; `None` for
+    /// [`AllowanceChoice::Off`].
+    allowance: Option<GammaAllowance>,
     checked: u64,
     unchecked: u64,
     alarms: u64,
@@ -175,10 +196,12 @@ impl HealthMonitor {
     /// An invalid CUSUM or gate setting, named.
     pub fn new(options: &IntegrityOptions) -> Result<Self> {
         options.gate.validate()?;
+        let allowance = options.gamma_allowance.allowance(&options.cusum)?;
         Ok(HealthMonitor {
             monitor: RsuMonitor::new(options.cusum)?,
             gate: options.gate,
             cusum: options.cusum,
+            allowance,
             checked: 0,
             unchecked: 0,
             alarms: 0,
@@ -186,6 +209,22 @@ impl HealthMonitor {
             samples: 0,
             alarm_order: Vec::new(),
         })
+    }
+
+    /// Takes the standard errors of γ̂ from `calibration` (the one the method's
+    /// deployment applies) for the γ̂ allowance; RSUs without one (fallbacks) get none.
+    /// Call before the first row. Nothing changes with [`AllowanceChoice::Off`].
+    ///
+    /// # Errors
+    /// A standard error that is negative or not finite (not expected from C-RSU).
+    pub fn use_calibration(&mut self, calibration: &Calibration) -> Result<()> {
+        let Some(allowance) = self.allowance.as_mut() else { return Ok(()) };
+        for e in &calibration.rsus {
+            if let Some(se) = e.std_error {
+                allowance.insert(e.rsu, se)?;
+            }
+        }
+        Ok(())
     }
 
     /// Counts one row and feeds its gated residuals to the monitor.
@@ -203,10 +242,22 @@ impl HealthMonitor {
             FixStatus::Alarm => self.alarms += 1,
             FixStatus::Excluded(_) => self.exclusions += 1,
         }
-        for (rsu, z) in self.gate.samples(check) {
-            self.samples += 1;
-            if self.monitor.observe_in_stream_order(check.time_s, rsu, z)?.is_some() {
-                self.alarm_order.push(rsu);
+        match &self.allowance {
+            Some(allowance) => {
+                for (rsu, z, a) in self.gate.samples_allowing(check, allowance) {
+                    self.samples += 1;
+                    if self.monitor.observe_in_stream_order_allowing(check.time_s, rsu, z, a)?.is_some() {
+                        self.alarm_order.push(rsu);
+                    }
+                }
+            }
+            None => {
+                for (rsu, z) in self.gate.samples(check) {
+                    self.samples += 1;
+                    if self.monitor.observe_in_stream_order(check.time_s, rsu, z)?.is_some() {
+                        self.alarm_order.push(rsu);
+                    }
+                }
             }
         }
         Ok(())
@@ -222,6 +273,7 @@ impl HealthMonitor {
             monitor_samples: self.samples,
             cusum: self.cusum,
             health: self.monitor.report(),
+            gamma_allowance: self.allowance.clone(),
             alarm_order: self.alarm_order.clone(),
         }
     }
@@ -240,6 +292,9 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("p_fa"));
         let bad = IntegrityOptions { gate: MonitorGate { z_clip: 0.0, ..o.gate }, ..o };
         assert!(bad.validate().unwrap_err().to_string().contains("z_clip"));
+        let bad = IntegrityOptions { gamma_allowance: AllowanceChoice::Quantile { risk: 1.5 }, ..o };
+        assert!(bad.validate().unwrap_err().to_string().contains("risk"));
+        assert_eq!(o.gamma_allowance, AllowanceChoice::ExpectedRate);
     }
 
     #[test]

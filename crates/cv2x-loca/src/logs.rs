@@ -295,6 +295,11 @@ fn run_logs(
     }
     let context = MethodContext { nominal: deployment, beacons: Arc::new(beacons), inputs: method_inputs };
     let prepared = localizer.prepare(&context)?;
+    // The monitor's γ̂ allowance needs the standard errors of the calibration the
+    // method's deployment applies (docs/integrity.md §3).
+    if let (Some(h), Some(c)) = (health.as_mut(), prepared.calibration()) {
+        h.use_calibration(c)?;
+    }
 
     let mut streamer = Streamer::new(&prepared, DEFAULT_BATCH);
     if let Some(i) = checker {

@@ -16,7 +16,7 @@ use std::sync::Arc;
 use anyhow::Context;
 use cv2x_data_match::MatchConfig;
 use cv2x_formats::{IntegrityStatus, TrackIntegrity, TrackWriter};
-use cv2x_loca::integrity::{FixStatus, IntegrityConfig, RsuHealth};
+use cv2x_loca::integrity::{AllowanceChoice, AllowanceForm, FixStatus, IntegrityConfig, RsuHealth};
 use cv2x_loca::{
     CheckedRow, Fallback, IntegrityOptions, IntegrityReport, Localizer, NominalPathLoss, PipelineConfig, Preset,
     ReadingSelection, TrackRow, localize_logs_checked, localize_logs_with,
@@ -104,6 +104,20 @@ pub struct LocalizeArgs {
     /// false alarms per RSU-hour at 36 000 samples per RSU-hour (k = 1).
     #[arg(long, value_name = "H", requires = "integrity")]
     pub cusum_h: Option<f64>,
+    /// The per-deployment form of the monitor's γ̂ allowance, at this risk in (0, 1): the
+    /// probability that one RSU's C-RSU exponent is off by more than q standard errors.
+    /// By default each sample's CUSUM reference is raised by b·s² (s the C-RSU standard
+    /// errors of γ̂ propagated through the fix), which keeps the false-alarm rate averaged
+    /// over calibrations; with this flag by q·Σ|∂z/∂γ̂|·se, which keeps it for every
+    /// calibration within q standard errors and detects later (docs/integrity.md §3).
+    /// Without a C-RSU calibration (no beacons, a method without stage 3) there is
+    /// nothing to allow for.
+    #[arg(long, value_name = "P", requires = "integrity", conflicts_with = "no_gamma_allowance")]
+    pub cusum_gamma_risk: Option<f64>,
+    /// No γ̂ allowance: the monitor's reference is k for every sample (the monitor before
+    /// the allowance). Needs --integrity.
+    #[arg(long, requires = "integrity")]
+    pub no_gamma_allowance: bool,
     /// Write the health of every RSU seen (CSV: rsu, suspected, alarm_s, since_s,
     /// direction, s_plus, s_minus, mean_z, samples; docs/formats.md) to this file
     /// (`-`: standard output). Needs --integrity; never one of the inputs.
@@ -431,8 +445,9 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The integrity layer's settings from `--integrity`, `--pfa`, `--pl-risk`, `--cusum-h`
-/// (`None` without `--integrity`), each value checked under its flag's name.
+/// The integrity layer's settings from `--integrity`, `--pfa`, `--pl-risk`, `--cusum-h`,
+/// `--cusum-gamma-risk`, `--no-gamma-allowance` (`None` without `--integrity`), each
+/// value checked under its flag's name.
 fn integrity_options(args: &LocalizeArgs) -> anyhow::Result<Option<IntegrityOptions>> {
     if !args.integrity {
         return Ok(None);
@@ -445,6 +460,13 @@ fn integrity_options(args: &LocalizeArgs) -> anyhow::Result<Option<IntegrityOpti
     if let Some(h) = args.cusum_h {
         o.cusum.threshold = cv2x_rss_model::param::positive("--cusum-h", h)?;
     }
+    o.gamma_allowance = match (args.no_gamma_allowance, args.cusum_gamma_risk) {
+        (true, _) => AllowanceChoice::Off,
+        (false, None) => AllowanceChoice::ExpectedRate,
+        (false, Some(risk)) => {
+            AllowanceChoice::Quantile { risk: cv2x_rss_model::param::open_probability("--cusum-gamma-risk", risk)? }
+        }
+    };
     o.validate()?;
     Ok(Some(o))
 }
@@ -510,6 +532,28 @@ fn summarise_integrity(report: &IntegrityReport, options: &IntegrityOptions, hea
         report.health.len(),
         health.map_or_else(String::new, |p| format!("; every RSU in {}", p.display()))
     );
+    match &report.gamma_allowance {
+        Some(a) => {
+            // The mean over every sample of every RSU, weighted by its samples.
+            let (sum, n) = report
+                .health
+                .iter()
+                .fold((0.0, 0_u64), |(s, n), h| (s + h.mean_allowance * h.samples as f64, n + h.samples));
+            let largest = report.health.iter().map(|h| h.mean_allowance).fold(0.0, f64::max);
+            let form = match a.form() {
+                AllowanceForm::ExpectedRate { b } => format!("expected rate, a = b·s², b = {b:.2}"),
+                AllowanceForm::Quantile { q } => format!("per deployment, a = q·Σ|G|·se, q = {q:.2}"),
+            };
+            eprintln!(
+                "  γ̂ allowance ({form}; the C-RSU standard errors of γ̂ of {} RSUs propagated through each fix): \
+                 the reference is k + a per sample, mean a = {:.3}, largest RSU mean {:.3} (docs/integrity.md §3)",
+                a.len(),
+                if n > 0 { sum / n as f64 } else { 0.0 },
+                largest
+            );
+        }
+        None => eprintln!("  γ̂ allowance: none (--no-gamma-allowance): the reference is k for every sample"),
+    }
     if suspected.len() > 1 {
         eprintln!(
             "  in the order they alarmed: a faulty RSU pulls the fixes, so its neighbours may alarm too, \
