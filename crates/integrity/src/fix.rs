@@ -49,6 +49,17 @@ pub struct MlFix {
     /// reading's z, not only reading j's. [`MlFix::gamma_gain`] reads one entry; the
     /// monitor's γ̂ allowance ([`crate::GammaAllowance`]) is built on it.
     pub gamma_gains: Vec<f64>,
+    /// The second-order expected value of each normalised residual at the fix, in σ
+    /// units: the bias the ML fix's nonlinearity gives a fault-free z (Cook, Tsai & Wei
+    /// 1986, "Bias in nonlinear regression", Biometrika 73): whitened,
+    /// $\mathrm{E}[r] \approx -\tfrac12 S a$ with $a_i = \mathrm{tr}(\nabla^2\mu_i\,P)/\sigma_i$,
+    /// $\nabla^2\mu_i = -\frac{10\gamma_i}{\ln 10}\,(I - 2u_iu_i^\top)/d_i^2$ ($u_i$ the unit
+    /// vector from RSU i to the fix), P the fix covariance and S the residual projection
+    /// above; divided by $\sqrt{S_{ii}}$ like z. Near a close pass it reaches +0.5–0.8 σ at
+    /// N = 3 (`examples/residual_bias.rs`), which a monitor adding up z over every
+    /// vehicle that passes the RSU would take for a fault; [`crate::MonitorGate::samples`]
+    /// subtracts it.
+    pub curvature_bias: Vec<f64>,
 }
 
 impl MlFix {
@@ -249,6 +260,23 @@ fn finish(observations: &[&Observation], sig: &[f64], theta: Position, iteration
         let norm = s[(i, i)].max(1e-12).sqrt();
         gamma_gains.extend((0..n).map(|j| s[(i, j)] * lever[j] / norm));
     }
+    // The second-order residual bias −½ S a (whitened), a_i = tr(∇²μ_i P)/σ_i; inside
+    // d0 the model is flat and has no curvature.
+    let curvature = DVector::<f64>::from_iterator(
+        n,
+        observations.iter().zip(sig).map(|(o, sd)| {
+            let diff = theta - o.rsu_position;
+            let d2 = diff.norm_squared();
+            if d2.sqrt() <= o.path_loss.d0_m() {
+                return 0.0;
+            }
+            let u = diff / d2.sqrt();
+            let hessian = -(10.0 * o.path_loss.exponent() / LN10) * (Matrix2::identity() - 2.0 * u * u.transpose()) / d2;
+            (hessian * covariance).trace() / sd
+        }),
+    );
+    let expected = -0.5 * &s * curvature;
+    let curvature_bias = (0..n).map(|i| expected[i] / s[(i, i)].max(1e-12).sqrt()).collect();
     Ok(MlFix {
         position: theta,
         covariance,
@@ -259,6 +287,7 @@ fn finish(observations: &[&Observation], sig: &[f64], theta: Position, iteration
         chi2: r.norm_squared(),
         iterations,
         gamma_gains,
+        curvature_bias,
     })
 }
 
@@ -395,5 +424,48 @@ mod tests {
         // 16 rays sample the ellipse's boundary every 22.5°: the sampled maximum is at
         // least cos(11.25°)-ish of the true one for this near-isotropic case.
         assert!(lr <= wald * 1.001 && lr >= wald * 0.95, "LR {lr} vs Wald {wald}");
+    }
+
+    #[test]
+    fn the_curvature_bias_is_the_monte_carlo_mean_of_the_residuals() {
+        // Three staggered RSUs, the vehicle in lane 0 10 m past the near one (the
+        // integrity table's layout): the ML fix's z has a clear positive mean there
+        // (≈ +0.6), which its second-order expected value accounts for. Reference: the
+        // mean over 3000 seeded noise draws, an independent estimate of E[z].
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let model = LogDistance::new(-25.0, 2.7, 1.0, 2.0).unwrap();
+        let truth = Position::new(130.0, 1.75);
+        let rsus = [Position::new(120.0, -1.0), Position::new(150.0, 15.0), Position::new(90.0, 15.0)];
+        let noise = Normal::new(0.0, (4.0f64 + 0.125).sqrt()).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut raw, mut corrected, mut n) = ([0.0; 3], [0.0; 3], 0.0);
+        for _ in 0..3000 {
+            let o: Vec<Observation> = rsus
+                .iter()
+                .enumerate()
+                .map(|(i, q)| Observation {
+                    rsu: RsuId::from(i as u32),
+                    rsu_position: *q,
+                    rssi_dbm: model.mean_rssi_dbm(nalgebra::distance(q, &truth)) + noise.sample(&mut rng),
+                    path_loss: model,
+                })
+                .collect();
+            let refs: Vec<&Observation> = o.iter().collect();
+            let Ok(f) = ml_fix(&refs, truth, 0.5, 20) else { continue };
+            for k in 0..3 {
+                raw[k] += f.normalized[k];
+                corrected[k] += f.normalized[k] - f.curvature_bias[k];
+            }
+            n += 1.0;
+        }
+        assert!(n > 2900.0, "{n} fixes");
+        // The near RSU's z is biased (the monitor's false alarms at N = 3) ...
+        assert!(raw[0] / n > 0.3, "mean z of the near RSU {}", raw[0] / n);
+        // ... and less its curvature bias it is centred, on every reading (the standard
+        // error of a mean of 3000 draws of a unit variance is 0.018).
+        for (k, c) in corrected.iter().enumerate() {
+            assert!((c / n).abs() < 0.1, "reading {k}: mean corrected z {}", c / n);
+        }
     }
 }

@@ -240,16 +240,19 @@ impl MonitorGate {
 
     /// The monitor's samples of one checked fix: (RSU, clipped normalised residual) of
     /// the full fix's readings, in their order, or none when the fix is not admitted.
+    /// Each residual is taken less its second-order expected value at the fix
+    /// ([`crate::MlFix::curvature_bias`]): without a fault the sample then has mean 0 to
+    /// second order, as the CUSUM's run length assumes, instead of the up to +0.8 σ the
+    /// ML fix's nonlinearity gives the readings of an RSU a vehicle passes close by.
     pub fn samples<'a>(&self, check: &'a FixIntegrity) -> impl Iterator<Item = (RsuId, f64)> + 'a {
         let clip = self.z_clip;
         let admitted = self.admits(check);
-        check
-            .full
-            .rsus
+        let full = &check.full;
+        full.rsus
             .iter()
-            .zip(&check.full.normalized)
+            .zip(full.normalized.iter().zip(&full.curvature_bias))
             .filter(move |_| admitted)
-            .map(move |(&r, &z)| (r, z.clamp(-clip, clip)))
+            .map(move |(&r, (&z, &bias))| (r, (z - bias).clamp(-clip, clip)))
     }
 
     /// [`MonitorGate::samples`] with each sample's γ̂ allowance: (RSU, clipped normalised
