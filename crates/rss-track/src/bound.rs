@@ -12,6 +12,20 @@
 //! of a tracker that knew every γᵢ. With four states and `min_readings = 3` it is
 //! exactly [`cv2x_rss_model::bounds::track_posterior_crb`] (tested).
 //!
+//! # With a road
+//! When the tracker aligns its motion to a road
+//! ([`RssTrackConfig::align_to_road`] with a [`RssTrackConfig::road`]), so does the bound,
+//! with exactly the tracker's matrices: the process noise of each step is
+//! [`process_noise_along`] with the road's direction at the **true** position at the
+//! step's end (the tracker takes it at its predicted position, the estimate of that
+//! point), and the start prior's velocity block is rotated to the road's direction at
+//! the true start position (the tracker: at its start fix). The recursion stays the
+//! linear-Gaussian one: the information carried by the dependence of Q on the position
+//! (a term in ∂Q/∂x) is left out; on a straight road it is zero, on a curve of radius
+//! ρ the direction changes by Δs/ρ over a step of length Δs (2.8 m at 100 km/h and
+//! Δt = 0.1 s: 0.5° on ρ = 300 m). Rotating the whole world rotates every matrix of the
+//! recursion alike, so the bound's trace does not depend on the frame (tested).
+//!
 //! # Reference
 //! Tichavský, Muravchik & Nehorai, IEEE TSP 46(5), 1998; with the unknown-P0 nuisance
 //! information of `cv2x_rss_model::bounds` (Patwari et al. 2003).
@@ -22,7 +36,7 @@ use nalgebra::{Matrix2, SMatrix, SVector};
 
 use crate::config::RssTrackConfig;
 use crate::filter::positive_definite;
-use crate::model::{OFFSET, has_offset, linearise, process_noise, transition};
+use crate::model::{OFFSET, has_offset, linearise, process_noise_along, transition};
 
 /// The bound at one epoch.
 ///
@@ -95,9 +109,9 @@ fn forward<const D: usize>(
         let predicted = match (bound, previous) {
             (Some(b), Some(q)) => {
                 let F = transition::<D>(t - q);
-                Some(F * b * F.transpose() + process_noise::<D>(t - q, config.accel_sigma_mps2, drift))
+                Some(F * b * F.transpose() + step_noise::<D>(config, t - q, p, drift))
             }
-            _ if epoch.is_locatable() => Some(start_covariance::<D>(config)),
+            _ if epoch.is_locatable() => Some(start_covariance::<D>(config, p)),
             _ => None,
         };
         let Some(predicted) = predicted else {
@@ -176,15 +190,15 @@ fn smooth<const D: usize>(
     let filtered = forward::<D>(epochs, truth, config)?;
     let mut out: Vec<Option<BoundStep>> = vec![None; epochs.len()];
     // Backward over the epochs with a bound (one contiguous run from the start epoch).
-    let mut next: Option<(f64, SMatrix<f64, D, D>)> = None;
+    // The next epoch's true position gives the step's noise, as in `forward`.
+    let mut next: Option<(f64, SMatrix<f64, D, D>, Position)> = None;
     for (k, step) in filtered.iter().enumerate().rev() {
         let Some((time_s, b, measured)) = *step else { continue };
         let smoothed = match next {
             None => b,
-            Some((t_next, b_next)) => {
+            Some((t_next, b_next, p_next)) => {
                 let F = transition::<D>(t_next - time_s);
-                let predicted =
-                    F * b * F.transpose() + process_noise::<D>(t_next - time_s, config.accel_sigma_mps2, drift);
+                let predicted = F * b * F.transpose() + step_noise::<D>(config, t_next - time_s, p_next, drift);
                 let predicted = (predicted + predicted.transpose()) * 0.5;
                 let inverse = positive_definite(&predicted).ok_or(Error::SingularInformation)?.inverse();
                 let C = b * F.transpose() * inverse;
@@ -192,7 +206,7 @@ fn smooth<const D: usize>(
                 (s + s.transpose()) * 0.5
             }
         };
-        next = Some((time_s, smoothed));
+        next = Some((time_s, smoothed, truth[k]));
         out[k] = Some(BoundStep { time_s, position_bound: position_block(&smoothed), measured });
     }
     Ok(out)
@@ -203,9 +217,16 @@ fn position_block<const D: usize>(b: &SMatrix<f64, D, D>) -> Matrix2<f64> {
     Matrix2::new(b[(0, 0)], b[(0, 2)], b[(2, 0)], b[(2, 2)])
 }
 
+/// The tracker's process noise over a step of `dt_s` ending at the true position `p`:
+/// along the road's direction there when the tracker aligns to a road (module docs).
+fn step_noise<const D: usize>(config: &RssTrackConfig, dt_s: f64, p: Position, drift: f64) -> SMatrix<f64, D, D> {
+    process_noise_along::<D>(dt_s, config.accel_sigma_mps2, config.road_direction(&p), drift)
+}
+
 /// The prior covariance of a started track ([`crate::InitialSigma`], the offset's
-/// prior σ).
-fn start_covariance<const D: usize>(config: &RssTrackConfig) -> SMatrix<f64, D, D> {
+/// prior σ) at the true start position `p`: the velocity along/across the road's
+/// direction there when the tracker aligns to a road, as the tracker's start does.
+fn start_covariance<const D: usize>(config: &RssTrackConfig, p: Position) -> SMatrix<f64, D, D> {
     let s = &config.initial;
     let mut d = SVector::<f64, D>::zeros();
     d[0] = s.position_m * s.position_m;
@@ -215,7 +236,15 @@ fn start_covariance<const D: usize>(config: &RssTrackConfig) -> SMatrix<f64, D, 
     if has_offset::<D>() {
         d[OFFSET] = config.power_offset.map_or(1.0, |b| b.prior_sigma_db * b.prior_sigma_db);
     }
-    SMatrix::from_diagonal(&d)
+    let mut P = SMatrix::from_diagonal(&d);
+    if let Some(u) = config.road_direction(&p) {
+        let v = cv2x_rss_model::motion::along_across_covariance(s.vx_mps, s.vy_mps, u.x, u.y);
+        P[(1, 1)] = v[(0, 0)];
+        P[(1, 3)] = v[(0, 1)];
+        P[(3, 1)] = v[(1, 0)];
+        P[(3, 3)] = v[(1, 1)];
+    }
+    P
 }
 
 #[cfg(test)]
@@ -307,7 +336,12 @@ mod tests {
             };
             if let Some(Some((t_prev, _, _))) = filtered.get(k.wrapping_sub(1)) {
                 let F = transition::<D>(t - t_prev);
-                let Q = process_noise::<D>(t - t_prev, config.accel_sigma_mps2, drift);
+                let Q = crate::model::process_noise_along::<D>(
+                    t - t_prev,
+                    config.accel_sigma_mps2,
+                    config.road_direction(&truth[k]),
+                    drift,
+                );
                 let inner = (SMatrix::<f64, D, D>::identity() + z * Q).try_inverse().unwrap() * z;
                 backward = F.transpose() * inner * F;
             }

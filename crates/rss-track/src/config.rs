@@ -17,7 +17,8 @@ pub struct InitialSigma {
     /// `cv2x_ukf_track::TrackerConfig::cvlc`), so the SDP fix is trusted no more than one
     /// snapshot can deserve.
     pub position_m: f64,
-    /// Along-road velocity (m/s). Default 15 m/s: the direction of travel is unknown;
+    /// Along-road velocity (m/s): along x, or along the road's direction at the start
+    /// fix with [`RssTrackConfig::align_to_road`] (likewise `vy_mps` across it). Default 15 m/s: the direction of travel is unknown;
     /// ±30 m/s at 2σ covers 25–100 km/h either way (the tuned UKF's value).
     pub vx_mps: f64,
     /// Across-road velocity (m/s). Default 1 m/s: the peak lateral speed of a 3.5 m lane
@@ -208,8 +209,32 @@ impl Road {
     /// The signed excess distance outside the corridor of `p` and the unit normal
     /// pointing away from the centre line: `None` inside the corridor.
     pub fn excess(&self, p: &cv2x_rss_model::Position) -> Option<(f64, nalgebra::Vector2<f64>)> {
+        let (dist, d, _) = self.nearest(p)?;
+        let excess = dist - self.half_width_m;
+        (excess > 0.0 && dist > 0.0).then(|| (excess, d / dist))
+    }
+
+    /// The road's local direction at `p`: the unit tangent $(\cos\theta, \sin\theta)$
+    /// of the centre-line segment nearest to `p` (the end segments extended, as in
+    /// [`Road::excess`]), pointing from the segment's first vertex to its second. `None`
+    /// only for a road whose segments all have zero length.
+    ///
+    /// Its sign is the polyline's order, and nothing here depends on it: an along/across
+    /// covariance is the same at θ and θ + π, and the start's velocity hypotheses are
+    /// symmetric about zero. A segment along an axis gives the exact unit vector (for
+    /// `Road::straight`, `(1, 0)`: then the road-aligned model is the axis-aligned one
+    /// bit for bit).
+    pub fn direction(&self, p: &cv2x_rss_model::Position) -> Option<nalgebra::Vector2<f64>> {
+        let (_, _, i) = self.nearest(p)?;
+        let ab = self.centre[i + 1] - self.centre[i];
+        Some(ab / ab.norm())
+    }
+
+    /// The distance from `p` to the nearest centre-line segment, the vector from that
+    /// segment's nearest point to `p`, and the segment's index.
+    fn nearest(&self, p: &cv2x_rss_model::Position) -> Option<(f64, nalgebra::Vector2<f64>, usize)> {
         let n = self.centre.len();
-        let mut best: Option<(f64, nalgebra::Vector2<f64>)> = None;
+        let mut best: Option<(f64, nalgebra::Vector2<f64>, usize)> = None;
         for i in 0..n.saturating_sub(1) {
             let (a, b) = (self.centre[i], self.centre[i + 1]);
             let ab = b - a;
@@ -227,13 +252,11 @@ impl Road {
             }
             let d = p - (a + ab * u);
             let dist = d.norm();
-            if best.is_none_or(|(bd, _)| dist < bd) {
-                best = Some((dist, d));
+            if best.is_none_or(|(bd, _, _)| dist < bd) {
+                best = Some((dist, d, i));
             }
         }
-        let (dist, d) = best?;
-        let excess = dist - self.half_width_m;
-        (excess > 0.0 && dist > 0.0).then(|| (excess, d / dist))
+        best
     }
 
     /// Checks the road: at least two finite vertices, a positive half width and softness.
@@ -260,7 +283,9 @@ impl Road {
 /// Metres, seconds, dB, m/s².
 #[derive(Debug, Clone, PartialEq)]
 pub struct RssTrackConfig {
-    /// DWNA acceleration standard deviations (along x, across y) in m/s². Default
+    /// DWNA acceleration standard deviations (along, across the road) in m/s²: along
+    /// the x and y axes of the RSUs' frame, or along the road's local direction with a
+    /// road and [`RssTrackConfig::align_to_road`]. Default
     /// (0.5, 1.0): speed fluctuations of cruising traffic, and a 3.5 m lane change in
     /// 4 s, whose sinusoidal profile peaks at `(W/2)(π/T)² ≈ 1.1 m/s²` — the values of
     /// the tuned UKF and of the reproduction's posterior CRB.
@@ -278,6 +303,29 @@ pub struct RssTrackConfig {
     /// The road as a prior on the lateral position, or `None` (the default: the
     /// facade has no map; give one with [`RssTrackConfig::with_road`]).
     pub road: Option<Road>,
+    /// With a [`road`](RssTrackConfig::road): align the motion model and the start
+    /// prior's velocity with the road's local direction ([`Road::direction`]) instead of
+    /// the x and y axes of the RSUs' frame. Default `true`; without a road it has no
+    /// effect (the axes are then the only directions there are, and the behaviour is
+    /// that of a tracker without the switch).
+    ///
+    /// What it aligns: the DWNA acceleration covariance of every prediction,
+    /// $\Sigma_a = R(\theta)\,\mathrm{diag}(\sigma_\text{along}^2, \sigma_\text{across}^2)\,R(\theta)^\top$
+    /// with θ the road's direction at the predicted position
+    /// ([`cv2x_rss_model::motion::dwna_correlated`]); the start prior's velocity (the
+    /// Gaussian-sum start's hypotheses along the road, the across-road σ across it, and
+    /// the particle start's draws likewise) at the start fix; and the matching bound
+    /// ([`crate::bound`]), which uses the same Q and prior.
+    ///
+    /// Why on by default: [`RssTrackConfig::accel_sigma_mps2`] and [`InitialSigma`] are
+    /// along/across the **road** (cruising speed changes against lane changes; the
+    /// direction of travel unknown, the lateral speed small). On a road that is not the x
+    /// axis of the frame — any user map, any curve — the axis-aligned model puts the
+    /// small lateral σ on the wrong axis, and its start hypotheses drive off the road.
+    /// For a road along x (the simulator's, [`Road::straight`]) θ = 0 and the two
+    /// agree bit for bit (tested). `false` keeps the axis-aligned model (the ablation of
+    /// `docs/tracker.md`, "Road-aligned motion and heading").
+    pub align_to_road: bool,
     /// The maximum number of Gauss–Newton iterations of the update (1: the plain EKF,
     /// linearised at the prediction). Default 10; the iteration stops earlier once a
     /// step moves the position by less than 1 mm.
@@ -314,6 +362,7 @@ impl Default for RssTrackConfig {
             start_bank: Some(StartBank::default()),
             particle_start: None,
             road: None,
+            align_to_road: true,
             iterations: 10,
             huber_k: Some(2.0),
             min_readings: 1,
@@ -410,6 +459,22 @@ impl RssTrackConfig {
         self
     }
 
+    /// The road's local direction at `p` when the motion is aligned to a road
+    /// ([`RssTrackConfig::align_to_road`] with a [`RssTrackConfig::road`]), else `None`
+    /// (the axis-aligned model).
+    pub fn road_direction(&self, p: &cv2x_rss_model::Position) -> Option<nalgebra::Vector2<f64>> {
+        if !self.align_to_road {
+            return None;
+        }
+        self.road.as_ref()?.direction(p)
+    }
+
+    /// Whether the motion model and the start are aligned to a road (a road is given
+    /// and [`RssTrackConfig::align_to_road`] is on).
+    pub fn road_aligned(&self) -> bool {
+        self.align_to_road && self.road.is_some()
+    }
+
     /// The number of states: 4 (`[x, vₓ, y, v_y]`), or 5 with the power offset b.
     pub fn state_dim(&self) -> usize {
         if self.power_offset.is_some() { 5 } else { 4 }
@@ -445,7 +510,36 @@ mod tests {
         bad(pf(ParticleStart { particles: 1, ..Default::default() }), "particle_start.particles");
         bad(pf(ParticleStart { resample_below: 1.0, ..Default::default() }), "particle_start.resample_below");
         bad(pf(ParticleStart { max_duration_s: 0.0, ..Default::default() }), "particle_start.max_duration_s");
+        assert!(RssTrackConfig::default().align_to_road && !RssTrackConfig::default().road_aligned());
         assert_eq!(RssTrackConfig::default().state_dim(), 5);
         assert_eq!(RssTrackConfig { power_offset: None, ..Default::default() }.state_dim(), 4);
+    }
+
+    #[test]
+    fn the_road_direction_is_the_nearest_segments_unit_tangent() {
+        use cv2x_rss_model::Position;
+        // Along x: exactly (1, 0), which makes the aligned model the axis-aligned one.
+        let straight = Road::straight(0.0, 500.0, 0.0, 14.0);
+        let u = straight.direction(&Position::new(-40.0, 30.0)).unwrap();
+        assert_eq!((u.x.to_bits(), u.y.to_bits()), (1.0f64.to_bits(), 0.0f64.to_bits()));
+        // An L: east then north; a point nearer the second leg gets (0, 1).
+        let l = Road {
+            centre: vec![Position::new(0.0, 0.0), Position::new(100.0, 0.0), Position::new(100.0, 100.0)],
+            half_width_m: 7.0,
+            softness_m: 0.5,
+        };
+        let east = l.direction(&Position::new(50.0, 2.0)).unwrap();
+        let north = l.direction(&Position::new(98.0, 60.0)).unwrap();
+        assert!((east - nalgebra::Vector2::new(1.0, 0.0)).norm() < 1e-15, "{east}");
+        assert!((north - nalgebra::Vector2::new(0.0, 1.0)).norm() < 1e-15, "{north}");
+        // Beyond the end, the extended last segment.
+        assert!((l.direction(&Position::new(100.0, 400.0)).unwrap() - north).norm() < 1e-15);
+        // A road of coincident points has no direction: the axes are kept.
+        let point = Road { centre: vec![Position::new(1.0, 1.0); 2], ..l.clone() };
+        assert!(point.direction(&Position::new(0.0, 0.0)).is_none());
+        let config = RssTrackConfig::default().with_road(point);
+        assert!(config.road_aligned() && config.road_direction(&Position::new(0.0, 0.0)).is_none());
+        let off = RssTrackConfig { align_to_road: false, ..RssTrackConfig::default().with_road(l) };
+        assert!(!off.road_aligned() && off.road_direction(&Position::new(50.0, 2.0)).is_none());
     }
 }

@@ -38,7 +38,7 @@ use cv2x_rss_model::{Error, Observation, Result, RsuId};
 use nalgebra::{Cholesky, SMatrix, SVector};
 
 use crate::config::Road;
-use crate::model::{huber_cost, huber_weight, linearise, process_noise, transition};
+use crate::model::{huber_cost, huber_weight, linearise, process_noise, process_noise_along, transition};
 
 /// A Gaussian state estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,6 +121,29 @@ pub fn predict<const D: usize>(g: &Gaussian<D>, dt_s: f64, accel: [f64; 2], drif
     let P = symmetrize(&(F * g.P * F.transpose() + process_noise::<D>(dt_s, accel, drift)));
     positive_definite(&P).ok_or(Error::SingularInformation)?;
     Ok(Gaussian { x: F * g.x, P })
+}
+
+/// [`predict`] with the process noise aligned to a road
+/// ([`process_noise_along`](crate::model::process_noise_along)): `direction(p)` gives
+/// the road's unit direction at the **predicted** position p (the position the
+/// acceleration acts towards over the step; on a straight road any position gives the
+/// same), `None` for the axis-aligned model, which is then [`predict`] exactly.
+///
+/// # Errors
+/// As [`predict`].
+pub fn predict_along<const D: usize>(
+    g: &Gaussian<D>,
+    dt_s: f64,
+    accel: [f64; 2],
+    drift: f64,
+    direction: impl Fn(&cv2x_rss_model::Position) -> Option<nalgebra::Vector2<f64>>,
+) -> Result<Gaussian<D>> {
+    let F = transition::<D>(dt_s);
+    let x = F * g.x;
+    let u = direction(&cv2x_rss_model::Position::new(x[0], x[2]));
+    let P = symmetrize(&(F * g.P * F.transpose() + process_noise_along::<D>(dt_s, accel, u, drift)));
+    positive_definite(&P).ok_or(Error::SingularInformation)?;
+    Ok(Gaussian { x, P })
 }
 
 /// One pass over the readings at iterate `x`: the information matrix and gradient of

@@ -26,7 +26,7 @@
 use std::f64::consts::LN_10;
 
 use cv2x_rss_model::{Error, Observation, Result};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{SMatrix, SVector, Vector2};
 
 /// The index of the power offset b in a 5-state vector.
 pub const OFFSET: usize = 4;
@@ -50,6 +50,29 @@ pub fn process_noise<const D: usize>(dt_s: f64, accel_sigma_mps2: [f64; 2], offs
         let i = 2 * axis;
         Q.fixed_view_mut::<2, 2>(i, i).copy_from(&cv2x_rss_model::motion::dwna_axis_block(s, dt_s));
     }
+    if has_offset::<D>() {
+        Q[(OFFSET, OFFSET)] = offset_drift * offset_drift * dt_s;
+    }
+    Q
+}
+
+/// [`process_noise`] with the acceleration covariance aligned to a road of unit
+/// direction `direction` $(\cos\theta, \sin\theta)$:
+/// $\Sigma_a = R(\theta)\,\mathrm{diag}(\sigma_\text{along}^2, \sigma_\text{across}^2)\,R(\theta)^\top$
+/// and $Q = G\Sigma_a G^\top$ ([`cv2x_rss_model::motion::dwna_correlated`], whose x/y
+/// cross blocks are $\Sigma_{a,xy}\,g g^\top$); the same random walk on b. `None` is
+/// [`process_noise`] itself, and `(1, 0)` gives its matrix bit for bit.
+pub fn process_noise_along<const D: usize>(
+    dt_s: f64,
+    accel_sigma_mps2: [f64; 2],
+    direction: Option<Vector2<f64>>,
+    offset_drift: f64,
+) -> SMatrix<f64, D, D> {
+    let Some(u) = direction else { return process_noise::<D>(dt_s, accel_sigma_mps2, offset_drift) };
+    let cov = cv2x_rss_model::motion::along_across_covariance(accel_sigma_mps2[0], accel_sigma_mps2[1], u.x, u.y);
+    let q4 = cv2x_rss_model::motion::dwna_correlated(&cov, dt_s);
+    let mut Q = SMatrix::<f64, D, D>::zeros();
+    Q.fixed_view_mut::<4, 4>(0, 0).copy_from(&q4);
     if has_offset::<D>() {
         Q[(OFFSET, OFFSET)] = offset_drift * offset_drift * dt_s;
     }
@@ -179,6 +202,20 @@ mod tests {
             f * SVector::<f64, 5>::new(1.0, 2.0, 3.0, -1.0, 4.0),
             SVector::<f64, 5>::new(5.0, 2.0, 1.0, -1.0, 4.0)
         );
+    }
+
+    #[test]
+    fn the_road_aligned_noise_is_the_shared_rotated_model_and_the_old_one_along_x() {
+        let bits = |m: &SMatrix<f64, 5, 5>| m.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
+        let old = process_noise::<5>(0.1, [0.5, 1.0], 0.01);
+        assert_eq!(bits(&process_noise_along::<5>(0.1, [0.5, 1.0], None, 0.01)), bits(&old));
+        assert_eq!(bits(&process_noise_along::<5>(0.1, [0.5, 1.0], Some(Vector2::new(1.0, 0.0)), 0.01)), bits(&old));
+        let theta = 0.7f64;
+        let q = process_noise_along::<5>(0.3, [0.5, 1.0], Some(Vector2::new(theta.cos(), theta.sin())), 0.01);
+        let shared = cv2x_rss_model::motion::dwna_process_noise_rotated(0.3, 0.5, 1.0, theta).unwrap();
+        assert_relative_eq!(q.fixed_view::<4, 4>(0, 0).into_owned(), shared, max_relative = 1e-14);
+        assert_relative_eq!(q[(OFFSET, OFFSET)], 0.01 * 0.01 * 0.3, epsilon = 1e-18);
+        assert!(q[(0, 2)].abs() > 1e-6, "the x/y cross terms appear: {q}");
     }
 
     #[test]

@@ -115,6 +115,9 @@ pub struct Cloud {
     offset: bool,
     /// When the cloud was drawn (s).
     started_s: f64,
+    /// The road's unit direction of the last prediction (of the start before one), or
+    /// `None` for the axes: the frame of the regularisation kernel.
+    direction: Option<nalgebra::Vector2<f64>>,
     /// Systematic resamplings so far.
     resamplings: u64,
 }
@@ -128,6 +131,11 @@ pub struct StartPrior {
     pub sigma: Vector4<f64>,
     /// The offset's mean and variance (dB, dB²), `None` without the offset state.
     pub offset: Option<(f64, f64)>,
+    /// The road's unit direction at the start fix when the start is road-aligned
+    /// ([`RssTrackConfig::align_to_road`](crate::RssTrackConfig::align_to_road)): then
+    /// `sigma[1]` and `sigma[3]` are the velocity's σ along and across it, and the draw is
+    /// rotated into the frame. `None`: along x and y.
+    pub direction: Option<nalgebra::Vector2<f64>>,
 }
 
 fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
@@ -144,8 +152,30 @@ impl Cloud {
         let particles = (0..n)
             .map(|_| {
                 let mut s = prior.mean;
-                for i in 0..4 {
-                    s[i] += prior.sigma[i] * standard_normal(&mut rng);
+                let mut z = [0.0; 4];
+                // The same four normals in the same order with or without a road, so a
+                // road along x draws the axis-aligned cloud bit for bit.
+                for (i, zi) in z.iter_mut().enumerate() {
+                    *zi = prior.sigma[i] * standard_normal(&mut rng);
+                }
+                match prior.direction {
+                    None => {
+                        for i in 0..4 {
+                            s[i] += z[i];
+                        }
+                    }
+                    Some(u) => {
+                        // Position and velocity drawn along and across the road and
+                        // rotated by θ, p = R(θ)(z₀, z₂), v = R(θ)(z₁, z₃): the position
+                        // prior is isotropic, but rotating its draw too makes the cloud
+                        // of a rotated world the rotated cloud, draw for draw.
+                        let (px, py) = rotate(u, z[0], z[2]);
+                        let (vx, vy) = rotate(u, z[1], z[3]);
+                        s[0] += px;
+                        s[1] += vx;
+                        s[2] += py;
+                        s[3] += vy;
+                    }
                 }
                 Particle { s, b, b_var }
             })
@@ -158,6 +188,7 @@ impl Cloud {
             offset: prior.offset.is_some(),
             started_s: time_s,
             resamplings: 0,
+            direction: prior.direction,
         }
     }
 
@@ -182,15 +213,23 @@ impl Cloud {
     }
 
     /// Moves every particle over `dt_s` with its own DWNA acceleration draw, and lets
-    /// each offset Gaussian drift (`drift` dB/√s).
-    pub fn predict(&mut self, dt_s: f64, accel: [f64; 2], drift: f64) {
+    /// each offset Gaussian drift (`drift` dB/√s). The draw is `accel` = (σ_along,
+    /// σ_across) along and across the road of unit direction `direction`, rotated into
+    /// the frame — a draw of $N(0, \Sigma_a)$ with the road-aligned $\Sigma_a$ of
+    /// [`crate::model::process_noise_along`] — or along x and y for `None`.
+    pub fn predict(&mut self, dt_s: f64, accel: [f64; 2], drift: f64, direction: Option<nalgebra::Vector2<f64>>) {
         if dt_s <= 0.0 {
             return;
         }
+        self.direction = direction;
         let (g0, g1) = (0.5 * dt_s * dt_s, dt_s);
         for p in &mut self.particles {
-            let ax = accel[0] * standard_normal(&mut self.rng);
-            let ay = accel[1] * standard_normal(&mut self.rng);
+            let along = accel[0] * standard_normal(&mut self.rng);
+            let across = accel[1] * standard_normal(&mut self.rng);
+            let (ax, ay) = match direction {
+                None => (along, across),
+                Some(u) => rotate(u, along, across),
+            };
             p.s[0] += p.s[1] * dt_s + g0 * ax;
             p.s[1] += g1 * ax;
             p.s[2] += p.s[3] * dt_s + g0 * ay;
@@ -308,14 +347,33 @@ impl Cloud {
         self.log_weights.iter_mut().for_each(|l| *l = 0.0);
         self.resamplings += 1;
         let Some((_, cov)) = self.motion_moments() else { return };
-        let Some(chol) = positive_definite(&cov) else { return };
+        // With a road, the kernel's square root is taken in road coordinates,
+        // $T\,\mathrm{chol}(T^\top\hat\Sigma T)$ with T the rotation of position and velocity
+        // by θ: the same kernel N(0, h²Σ̂), but a rotated world then draws the rotated
+        // noise (a Cholesky factor does not rotate with its matrix). At θ = 0, T = I
+        // and this is the frame's factor bit for bit.
+        let t = self.direction.map(rotation4);
+        let cov_road = t.map_or(cov, |t| t.transpose() * cov * t);
+        let Some(chol) = positive_definite(&cov_road) else { return };
         let d = 4.0;
         let h = 0.5 * (4.0 / (n as f64 * (d + 2.0))).powf(1.0 / (d + 4.0));
         let l = chol.l() * h;
+        let l = t.map_or(l, |t| t * l);
         for p in &mut self.particles {
             let z = Vector4::from_fn(|_, _| standard_normal(&mut self.rng));
             p.s += l * z;
         }
+    }
+
+    /// The cloud's weighted mean position moved by its mean velocity over `dt_s` (the
+    /// predicted mean; `dt_s = 0`: the mean), `None` for weights that are not finite.
+    pub fn predicted_mean_position(&self, dt_s: f64) -> Option<Position> {
+        let w = self.weights();
+        if w.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let m = self.particles.iter().zip(&w).fold(Vector4::zeros(), |m, (p, w)| m + p.s * *w);
+        Some(Position::new(m[0] + m[1] * dt_s, m[2] + m[3] * dt_s))
     }
 
     /// The weighted mean and covariance of the motion states.
@@ -364,17 +422,35 @@ impl Cloud {
     }
 
     /// The hand-over test of the module docs for a cloud whose position prior was
-    /// `position_sigma_m` per axis.
-    pub fn gaussian_enough(&self, position_sigma_m: f64) -> bool {
+    /// `position_sigma_m` per axis. With a road's unit direction `direction` the width
+    /// tests are along and across it and the direction of travel is the sign of the
+    /// along-road velocity (so the test does not depend on the frame); `None`: x and y,
+    /// and the sign of vₓ.
+    pub fn gaussian_enough(&self, position_sigma_m: f64, direction: Option<nalgebra::Vector2<f64>>) -> bool {
         let Some((mean, cov)) = self.motion_moments() else { return false };
-        if cov[(0, 0)].sqrt() > position_sigma_m
-            || cov[(2, 2)].sqrt() > position_sigma_m
-            || cov[(1, 1)].sqrt() > self.settings.max_vx_sigma_mps
+        // The position and velocity variances along (u) and across (n) the road.
+        let (pos_along, pos_across, vel_along, u) = match direction {
+            None => (cov[(0, 0)], cov[(2, 2)], cov[(1, 1)], nalgebra::Vector2::new(1.0, 0.0)),
+            Some(u) => {
+                let n = nalgebra::Vector2::new(-u.y, u.x);
+                let pos = nalgebra::Matrix2::new(cov[(0, 0)], cov[(0, 2)], cov[(2, 0)], cov[(2, 2)]);
+                let vel = nalgebra::Matrix2::new(cov[(1, 1)], cov[(1, 3)], cov[(3, 1)], cov[(3, 3)]);
+                (u.dot(&(pos * u)), n.dot(&(pos * n)), u.dot(&(vel * u)), u)
+            }
+        };
+        if pos_along.sqrt() > position_sigma_m
+            || pos_across.sqrt() > position_sigma_m
+            || vel_along.sqrt() > self.settings.max_vx_sigma_mps
         {
             return false;
         }
         let w = self.weights();
-        let forward: f64 = self.particles.iter().zip(&w).filter(|(p, _)| p.s[1] > 0.0).map(|(_, w)| w).sum();
+        let forward: f64 = match direction {
+            None => self.particles.iter().zip(&w).filter(|(p, _)| p.s[1] > 0.0).map(|(_, w)| w).sum(),
+            Some(_) => {
+                self.particles.iter().zip(&w).filter(|(p, _)| p.s[1] * u.x + p.s[3] * u.y > 0.0).map(|(_, w)| w).sum()
+            }
+        };
         if forward.max(1.0 - forward) < self.settings.direction_probability {
             return false;
         }
@@ -399,6 +475,27 @@ impl Cloud {
     }
 }
 
+/// `(along, across)` in road coordinates rotated into the frame by the road's unit
+/// direction `u` = (cos θ, sin θ): $R(\theta)(a, c)^\top$.
+fn rotate(u: nalgebra::Vector2<f64>, along: f64, across: f64) -> (f64, f64) {
+    (u.x * along - u.y * across, u.y * along + u.x * across)
+}
+
+/// The rotation of the state `[x, vₓ, y, v_y]` from road coordinates
+/// `[a, v_a, c, v_c]` (along, across) to the frame, for the road's unit direction `u`:
+/// position and velocity each rotated by θ.
+fn rotation4(u: nalgebra::Vector2<f64>) -> Matrix4<f64> {
+    let (c, s) = (u.x, u.y);
+    #[rustfmt::skip]
+    let t = Matrix4::new(
+        c, 0.0, -s, 0.0,
+        0.0, c, 0.0, -s,
+        s, 0.0, c, 0.0,
+        0.0, s, 0.0, c,
+    );
+    t
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -411,7 +508,12 @@ mod tests {
     }
 
     fn prior(offset: Option<(f64, f64)>) -> StartPrior {
-        StartPrior { mean: Vector4::new(50.0, 0.0, 5.0, 0.0), sigma: Vector4::new(10.0, 15.0, 10.0, 1.0), offset }
+        StartPrior {
+            mean: Vector4::new(50.0, 0.0, 5.0, 0.0),
+            sigma: Vector4::new(10.0, 15.0, 10.0, 1.0),
+            offset,
+            direction: None,
+        }
     }
 
     #[test]
@@ -490,18 +592,18 @@ mod tests {
             ..prior(None)
         };
         let mut cloud = Cloud::new(&narrow, settings(), 11, 0.0);
-        assert!(cloud.gaussian_enough(10.0), "a Gaussian draw");
+        assert!(cloud.gaussian_enough(10.0, None), "a Gaussian draw");
         // Move half the particles 6 m (6σ) along x: the cloud's σx ≈ 3.2 m still passes
         // the width test, but its excess kurtosis along x is −2·3⁴/(1 + 3²)² = −1.62.
         for p in cloud.particles.iter_mut().step_by(2) {
             p.s[0] += 6.0;
         }
-        assert!(!cloud.gaussian_enough(10.0), "two modes 6 m apart");
+        assert!(!cloud.gaussian_enough(10.0, None), "two modes 6 m apart");
         // Too wide in vₓ: the prior.
         let wide = Cloud::new(&prior(None), settings(), 11, 0.0);
-        assert!(!wide.gaussian_enough(10.0));
+        assert!(!wide.gaussian_enough(10.0, None));
         // Narrow, Gaussian, but the direction undecided (vₓ = 1 ± 1 m/s).
         let slow = StartPrior { mean: Vector4::new(50.0, 1.0, 5.0, 0.0), ..narrow };
-        assert!(!Cloud::new(&slow, settings(), 11, 0.0).gaussian_enough(10.0));
+        assert!(!Cloud::new(&slow, settings(), 11, 0.0).gaussian_enough(10.0, None));
     }
 }

@@ -24,7 +24,7 @@ use cv2x_sdp_coarse::SdpEstimator;
 use nalgebra::{Matrix2, SMatrix, SVector};
 
 use crate::config::RssTrackConfig;
-use crate::filter::{Gaussian, UpdateSettings, predict, update};
+use crate::filter::{Gaussian, UpdateSettings, predict_along, update};
 use crate::model::{OFFSET, has_offset, transition};
 use crate::particle::{Cloud, StartPrior};
 use crate::smoother::{Step, smooth};
@@ -165,12 +165,17 @@ impl<const D: usize> Track<D> {
             x[OFFSET] = b;
             diag[OFFSET] = var;
         }
+        // With a road, the velocity prior is along/across the road's direction at the
+        // fix (`RssTrackConfig::align_to_road`); the position prior is isotropic, so it
+        // needs no rotation.
+        let direction = self.config.road_direction(&fix);
+        let prior = |x: SVector<f64, D>, along_sigma: f64| start_gaussian(x, &diag, along_sigma, s.vy_mps, direction);
         let Some(bank) = self.config.start_bank.filter(|b| b.hypotheses > 1) else {
-            return vec![Component { log_weight: 0.0, g: Gaussian { x, P: SMatrix::from_diagonal(&diag) }, nis: 0.0 }];
+            return vec![Component { log_weight: 0.0, g: prior(x, s.vx_mps), nis: 0.0 }];
         };
-        // A Gaussian-sum split of N(0, σ_v²) over vₓ: means on a grid of spacing 2σ_c,
-        // each N(μ_j, σ_c²), weights ∝ N(μ_j; 0, σ_v² − σ_c²), so that the mixture keeps
-        // (about) the prior's mean and variance.
+        // A Gaussian-sum split of N(0, σ_v²) over the along-road velocity: means on a
+        // grid of spacing 2σ_c, each N(μ_j, σ_c²), weights ∝ N(μ_j; 0, σ_v² − σ_c²), so
+        // that the mixture keeps (about) the prior's mean and variance.
         let m = bank.hypotheses;
         let sigma_c = bank.component_sigma_mps.min(0.9 * s.vx_mps);
         let spread = s.vx_mps * s.vx_mps - sigma_c * sigma_c;
@@ -178,14 +183,16 @@ impl<const D: usize> Track<D> {
             .map(|j| {
                 let mu = 2.0 * sigma_c * (j as f64 - 0.5 * (m - 1) as f64);
                 let mut xj = x;
-                xj[1] = mu;
-                let mut dj = diag;
-                dj[1] = sigma_c * sigma_c;
-                Component {
-                    log_weight: -0.5 * mu * mu / spread,
-                    g: Gaussian { x: xj, P: SMatrix::from_diagonal(&dj) },
-                    nis: 0.0,
+                match direction {
+                    None => xj[1] = mu,
+                    Some(u) => {
+                        xj[1] = mu * u.x;
+                        // `+ 0.0` turns the −0 of a negative μ times sin θ = 0 into +0, so
+                        // a road along x gives the axis-aligned start bit for bit.
+                        xj[3] = mu * u.y + 0.0;
+                    }
                 }
+                Component { log_weight: -0.5 * mu * mu / spread, g: prior(xj, sigma_c), nis: 0.0 }
             })
             .collect()
     }
@@ -203,6 +210,7 @@ impl<const D: usize> Track<D> {
             mean: nalgebra::Vector4::new(fix.x, 0.0, fix.y, 0.0),
             sigma: nalgebra::Vector4::new(s.position_m, s.vx_mps, s.position_m, s.vy_mps),
             offset,
+            direction: self.config.road_direction(&fix),
         };
         // One stream per vehicle and start: the configured seed, the vehicle's id, the
         // start's count and time, mixed by SplitMix64 (so nothing depends on which thread
@@ -360,14 +368,25 @@ impl<const D: usize> Track<D> {
         let (accel, drift) = (self.config.accel_sigma_mps2, self.drift());
         if let (Some(cloud), Some(prev)) = (&mut self.cloud, self.last_time) {
             dt = t - prev;
-            cloud.predict(dt, accel, drift);
+            // One direction for the whole cloud, at its predicted mean: a start cloud
+            // spans metres to tens of metres, over which a road turns by a few degrees
+            // at most (radius 300 m: 20 m ≈ 4°), and one lookup per step instead of one
+            // per particle keeps a long polyline cheap.
+            let direction = if self.config.road_aligned() {
+                cloud.predicted_mean_position(dt).and_then(|p| self.config.road_direction(&p))
+            } else {
+                None
+            };
+            cloud.predict(dt, accel, drift, direction);
         } else if !self.bank.is_empty()
             && let Some(prev) = self.last_time
         {
             dt = t - prev;
             let mut predicted = Vec::with_capacity(self.bank.len());
+            let config = &self.config;
             for c in &self.bank {
-                if let Ok(g) = predict(&c.g, dt, accel, drift) {
+                // Each hypothesis's noise along the road at its own predicted position.
+                if let Ok(g) = predict_along(&c.g, dt, accel, drift, |p| config.road_direction(p)) {
                     predicted.push(Component { g, ..*c });
                 }
             }
@@ -519,7 +538,14 @@ impl<const D: usize> Track<D> {
             self.last_time = Some(t);
             return self.step_after_reset(epoch);
         };
-        let settled = cloud.gaussian_enough(self.config.initial.position_m);
+        // The hand-over's width and direction-of-travel tests along the road, at the
+        // cloud's mean (the axes without one).
+        let direction = if self.config.road_aligned() {
+            cloud.predicted_mean_position(0.0).and_then(|p| self.config.road_direction(&p))
+        } else {
+            None
+        };
+        let settled = cloud.gaussian_enough(self.config.initial.position_m, direction);
         let timed_out = cloud.age_s(t) >= cloud_duration(&self.config);
         if settled || timed_out {
             if settled {
@@ -604,6 +630,31 @@ impl<const D: usize> Track<D> {
             hypotheses: self.cloud.as_ref().map_or(self.bank.len(), |c| c.len()),
         })
     }
+}
+
+/// A start prior with mean `x`: `diag` on the position and the offset, and on the
+/// velocity σ `along_sigma` along and `across_sigma` across the road of unit direction
+/// `direction` — $R(\theta)\,\mathrm{diag}(\sigma_\text{along}^2, \sigma_\text{across}^2)\,R(\theta)^\top$
+/// ([`cv2x_rss_model::motion::along_across_covariance`]) — or along x and y without one.
+/// A road along x gives the axis-aligned prior bit for bit.
+fn start_gaussian<const D: usize>(
+    x: SVector<f64, D>,
+    diag: &SVector<f64, D>,
+    along_sigma: f64,
+    across_sigma: f64,
+    direction: Option<nalgebra::Vector2<f64>>,
+) -> Gaussian<D> {
+    let mut d = *diag;
+    d[1] = along_sigma * along_sigma;
+    let mut P = SMatrix::from_diagonal(&d);
+    if let Some(u) = direction {
+        let v = cv2x_rss_model::motion::along_across_covariance(along_sigma, across_sigma, u.x, u.y);
+        P[(1, 1)] = v[(0, 0)];
+        P[(1, 3)] = v[(0, 1)];
+        P[(3, 1)] = v[(1, 0)];
+        P[(3, 3)] = v[(1, 1)];
+    }
+    Gaussian { x, P }
 }
 
 /// The longest a particle-filter start runs (s).

@@ -6,7 +6,7 @@
 
 use cv2x_rss_model::{Epoch, Error, EstimateFlags, LogDistance, Observation, Position, RsuId, Tracker, VehicleId};
 use cv2x_rss_track::bound::matching_pcrb;
-use cv2x_rss_track::{RssTrackConfig, RssTracker};
+use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
 use nalgebra::{Cholesky, Matrix2, Vector2};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -348,4 +348,176 @@ fn the_particle_start_resolves_the_mirror_outside_the_hull() {
     // (Measured when the test was written: 3 of 20.) At least one, or the drive does
     // not exercise the mirror and the first assertion proves nothing.
     assert!(single >= 1, "one Gaussian lost none: the test does not exercise the mirror");
+}
+
+// ---------------------------------------------------------------------------------
+// Road-aligned motion and heading (`RssTrackConfig::align_to_road`).
+
+/// `p` rotated by `theta` about the origin.
+fn rotated(p: Position, theta: f64) -> Position {
+    let (s, c) = theta.sin_cos();
+    Position::new(c * p.x - s * p.y, s * p.x + c * p.y)
+}
+
+/// The same epoch in a world rotated by `theta`: the RSUs move, the readings (which
+/// depend on distances only) stay bit for bit what they were.
+fn rotated_epoch(e: &Epoch, theta: f64) -> Epoch {
+    let mut e = e.clone();
+    for o in &mut e.observations {
+        o.rsu_position = rotated(o.rsu_position, theta);
+    }
+    e
+}
+
+fn rotated_road(road: &Road, theta: f64) -> Road {
+    Road { centre: road.centre.iter().map(|&p| rotated(p, theta)).collect(), ..road.clone() }
+}
+
+/// The test drive of the frame tests: 15 s at 10 m/s in lane 0 of the staggered layout,
+/// σ = 2 dB, and the road the layout lines (y ∈ [0, 14] m, extended beyond both ends).
+fn frame_drive(seed: u64) -> (Vec<Epoch>, Vec<Position>, Road) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, 2.0).unwrap();
+    let (mut epochs, mut truth) = (Vec::new(), Vec::new());
+    for k in 0..150 {
+        let (t, p) = straight(k);
+        epochs.push(epoch(t, p, 0.0, || noise.sample(&mut rng)));
+        truth.push(p);
+    }
+    (epochs, truth, Road::straight(-200.0, 1400.0, 0.0, 14.0))
+}
+
+/// The tracker's error (distance to the truth) at every epoch of the drive rotated by
+/// `theta`, road rotated with it.
+fn errors_in_rotated_world(
+    config: &RssTrackConfig,
+    epochs: &[Epoch],
+    truth: &[Position],
+    road: &Road,
+    theta: f64,
+) -> Vec<f64> {
+    let config = RssTrackConfig { road: Some(rotated_road(road, theta)), ..config.clone() };
+    let mut tracker = RssTracker::new(config).unwrap();
+    epochs
+        .iter()
+        .zip(truth)
+        .map(|(e, &p)| {
+            nalgebra::distance(&tracker.step(&rotated_epoch(e, theta)).unwrap().position, &rotated(p, theta))
+        })
+        .collect()
+}
+
+/// The largest difference, over the epochs and the rotations 30° and 110°, between the
+/// errors in the rotated world and in the original one.
+fn frame_dependence(config: &RssTrackConfig, epochs: &[Epoch], truth: &[Position], road: &Road) -> f64 {
+    let base = errors_in_rotated_world(config, epochs, truth, road, 0.0);
+    [30f64, 110.0]
+        .iter()
+        .map(|deg| {
+            let e = errors_in_rotated_world(config, epochs, truth, road, deg.to_radians());
+            e.iter().zip(&base).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn with_the_road_the_track_does_not_depend_on_the_frame() {
+    // The same drive, the same readings, the whole world (RSUs, truth, road) rotated by
+    // 30° and 110°: with the motion aligned to the road, the errors must be those of
+    // the unrotated world to rounding (every step of the tracker is a function of
+    // distances and of the road-aligned matrices, which rotate with the world; the SDP
+    // start's ℓ∞ fix is rotation invariant up to its solver's tolerance). With the axes
+    // fixed to x/y (the switch off) the model rotates with nothing: the same assertion
+    // must fail, or the test would not detect the old behaviour.
+    //
+    // Both starts: the particle start draws its cloud, its accelerations and its
+    // regularisation kernel in road coordinates, so a rotated world draws the rotated
+    // cloud from the same ChaCha8 stream and the equality is exact there too, not only
+    // in distribution. (Measured when the test was written: 1.2e-13 m with the bank,
+    // 2.2e-13 m with the particle start, against 3.3 m and 48 m with the axes fixed.)
+    // The tolerance, 1e-9 m, is rounding with room for another platform's libm.
+    const TOLERANCE_M: f64 = 1e-9;
+    let (epochs, truth, road) = frame_drive(30);
+    for (name, config) in [("Gaussian-sum start", RssTrackConfig::default()), ("particle start", particle_config())] {
+        let aligned = frame_dependence(&config, &epochs, &truth, &road);
+        let fixed = frame_dependence(&RssTrackConfig { align_to_road: false, ..config }, &epochs, &truth, &road);
+        eprintln!("{name}: largest error difference across frames: aligned {aligned:.3e} m, axes fixed {fixed:.3e} m");
+        assert!(aligned < TOLERANCE_M, "{name}: aligned to the road, the error moves by {aligned} m with the frame");
+        assert!(
+            fixed > 1e6 * TOLERANCE_M,
+            "{name}: with the axes fixed the error moves by only {fixed} m: the test cannot tell"
+        );
+    }
+}
+
+#[test]
+fn a_road_along_x_gives_the_axis_aligned_tracker_bit_for_bit() {
+    // θ = 0: the road-aligned matrices are the axis-aligned ones exactly, so switching
+    // the alignment on for the simulator's road (the reproduction's CV2X-LOCA-RSS-road)
+    // changes no bit of any estimate, with either start.
+    let (epochs, _, road) = frame_drive(31);
+    let bits = |config: RssTrackConfig| {
+        let mut tracker = RssTracker::new(config).unwrap();
+        epochs
+            .iter()
+            .flat_map(|e| {
+                let est = tracker.step(e).unwrap();
+                let c = est.covariance.unwrap();
+                [est.position.x, est.position.y, c[(0, 0)], c[(0, 1)], c[(1, 1)]].map(f64::to_bits)
+            })
+            .collect::<Vec<u64>>()
+    };
+    for base in [RssTrackConfig::default(), particle_config()] {
+        let on = base.clone().with_road(road.clone());
+        let off = RssTrackConfig { align_to_road: false, ..on.clone() };
+        assert_eq!(bits(on), bits(off));
+    }
+}
+
+#[test]
+fn the_matching_bound_with_the_road_does_not_depend_on_the_frame() {
+    // The bound of the tracker aligned to the road uses the road-aligned Q and start
+    // prior: rotating the world rotates every matrix of its recursion, so the trace of
+    // the position bound is the same at every epoch (to rounding), for the filtering and
+    // the smoothing bound alike. With the axes fixed it is not (the check detects it).
+    use cv2x_rss_track::bound::matching_smoothing_pcrb;
+    let (epochs, truth, road) = frame_drive(32);
+    let traces = |config: &RssTrackConfig, theta: f64, smoothing: bool| {
+        let config = RssTrackConfig { road: Some(rotated_road(&road, theta)), ..config.clone() };
+        let e: Vec<Epoch> = epochs.iter().map(|e| rotated_epoch(e, theta)).collect();
+        let p: Vec<Position> = truth.iter().map(|&p| rotated(p, theta)).collect();
+        let b = if smoothing { matching_smoothing_pcrb(&e, &p, &config) } else { matching_pcrb(&e, &p, &config) };
+        b.unwrap().iter().map(|s| s.unwrap().mse_m2()).collect::<Vec<f64>>()
+    };
+    let spread = |config: &RssTrackConfig, smoothing: bool| {
+        let base = traces(config, 0.0, smoothing);
+        [30f64, 110.0]
+            .iter()
+            .flat_map(|d| {
+                let t = traces(config, d.to_radians(), smoothing);
+                t.into_iter().zip(base.clone()).map(|(a, b)| (a / b - 1.0).abs())
+            })
+            .fold(0.0, f64::max)
+    };
+    for smoothing in [false, true] {
+        let aligned = spread(&RssTrackConfig::default(), smoothing);
+        let fixed = spread(&RssTrackConfig { align_to_road: false, ..Default::default() }, smoothing);
+        eprintln!(
+            "bound (smoothing: {smoothing}): relative trace change across frames {aligned:.2e}, axes fixed {fixed:.2e}"
+        );
+        assert!(aligned < 1e-9, "smoothing {smoothing}: {aligned}");
+        assert!(fixed > 1e-3, "smoothing {smoothing}: with the axes fixed only {fixed}: the check cannot tell");
+    }
+    // Along x the aligned bound is the axis-aligned one bit for bit (and, the road
+    // being no term of the bound otherwise, the bound without a road).
+    let bits = |config: &RssTrackConfig| {
+        matching_pcrb(&epochs, &truth, config)
+            .unwrap()
+            .iter()
+            .flat_map(|s| s.unwrap().position_bound.iter().map(|v| v.to_bits()).collect::<Vec<u64>>())
+            .collect::<Vec<u64>>()
+    };
+    let on = RssTrackConfig::default().with_road(road.clone());
+    assert_eq!(bits(&on), bits(&RssTrackConfig { align_to_road: false, ..on.clone() }));
+    assert_eq!(bits(&on), bits(&RssTrackConfig::default()));
 }
