@@ -7,7 +7,16 @@
 //! cargo run --release -p cv2x-rss-track --example vs_pcrb -- --runs 20
 //! cargo run --release -p cv2x-rss-track --example vs_pcrb -- --runs 5 --cases elevated/25
 //! cargo run --release -p cv2x-rss-track --example vs_pcrb -- --runs 100 --lane-change
+//! cargo run --release -p cv2x-rss-track --example vs_pcrb -- --runs 100 --rotate-deg 30
 //! ```
+//!
+//! `--rotate-deg D` adds a table for the road-known tracker in the whole scenario
+//! rotated by D° about the origin (RSUs, truth, road; the readings are the same, as they
+//! depend on distances only; same seeds): with the motion aligned to the road
+//! (`RssTrackConfig::align_to_road`, the default) and with the axes fixed to x/y (the
+//! old model), beside the unrotated road-known run (which is the same with the
+//! alignment on or off: the simulator's road runs along x) and the no-road run, each
+//! with its time per step. The matching PCRB of each is computed in its own frame.
 //!
 //! `--lane-change` drives Fig. 7's trajectory instead of the straight one: from lane 0 to
 //! lane 1 between x = 400 and 580 m (`Trajectory::right_to_left`), the same cases and
@@ -267,6 +276,9 @@ struct CaseResult {
     case: String,
     tuned: Acc,
     variants: Vec<Acc>,
+    /// With `--rotate-deg`: the road-known tracker in the rotated world, aligned to the
+    /// road and with the axes fixed.
+    rotated: Option<[Acc; 2]>,
     /// The smoother of variants 0 (road known) and 1 (no road prior).
     smoothed: [Acc; 2],
     offset_on: Acc,
@@ -280,10 +292,33 @@ struct Drive {
     offset_spread_db: f64,
     /// Gudmundson's decorrelation distance of the shadowing (m), `None`: i.i.d.
     decorrelation_m: Option<f64>,
+    /// Rotate the world by this many degrees for the extra road-known runs.
+    rotate_deg: Option<f64>,
+}
+
+/// `p` rotated by `theta` about the origin.
+fn rotated(p: Position, theta: f64) -> Position {
+    let (s, c) = theta.sin_cos();
+    Position::new(c * p.x - s * p.y, s * p.x + c * p.y)
+}
+
+/// The epochs with every RSU rotated by `theta` (the readings unchanged: they depend on
+/// distances only).
+fn rotated_epochs(epochs: &[Epoch], theta: f64) -> Vec<Epoch> {
+    epochs
+        .iter()
+        .map(|e| {
+            let mut e = e.clone();
+            for o in &mut e.observations {
+                o.rsu_position = rotated(o.rsu_position, theta);
+            }
+            e
+        })
+        .collect()
 }
 
 fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) -> Result<CaseResult, AnyError> {
-    let Drive { lane_change, offset_spread_db, decorrelation_m } = drive;
+    let Drive { lane_change, offset_spread_db, decorrelation_m, rotate_deg } = drive;
     let mut case = if lane_change { format!("{env}/{speed}/lane-change") } else { format!("{env}/{speed}") };
     if offset_spread_db > 0.0 {
         case.push_str(&format!("/offset-{offset_spread_db}"));
@@ -304,6 +339,7 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
     let mut accs: Vec<Acc> = vs.iter().map(|_| Acc::default()).collect();
     let (mut offset_on, mut offset_off) = (Acc::default(), Acc::default());
     let mut smoothed = [Acc::default(), Acc::default()];
+    let mut rotated_accs = rotate_deg.map(|_| [Acc::default(), Acc::default()]);
     let xtask_prior = Matrix4::from_diagonal(&Vector4::new(1.0 / 9.0, 1.0 / 225.0, 1.0 / 9.0, 1.0));
     for r in 0..runs {
         let sim = simulate(&scenario, seed(&case, r))?;
@@ -358,6 +394,19 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
             }
         }
 
+        // The road-known tracker in the rotated world, aligned to the road and not.
+        if let (Some(deg), Some(accs)) = (rotate_deg, &mut rotated_accs) {
+            let theta = deg.to_radians();
+            let (e, te) = (rotated_epochs(&epochs, theta), rotated_epochs(&true_epochs, theta));
+            let p: Vec<Position> = truth.iter().map(|&q| rotated(q, theta)).collect();
+            let turned = Road { centre: road.centre.iter().map(|&q| rotated(q, theta)).collect(), ..road.clone() };
+            let on = RssTrackConfig::default().with_road(turned).with_gamma_std_errors(se.clone());
+            let off = RssTrackConfig { align_to_road: false, ..on.clone() };
+            for (config, acc) in [on, off].iter().zip(accs.iter_mut()) {
+                run_variant(config, &e, &te, &p, t0, acc, false)?;
+            }
+        }
+
         // The power-offset experiment: the vehicle's readings all `obu_offset_db` higher.
         let shifted: Vec<Epoch> = epochs
             .iter()
@@ -374,7 +423,7 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
         run_variant(&on, &shifted, &true_epochs, &truth, t0, &mut offset_on, false)?;
         run_variant(&off, &shifted, &true_epochs, &truth, t0, &mut offset_off, false)?;
     }
-    Ok(CaseResult { case, tuned, variants: accs, smoothed, offset_on, offset_off })
+    Ok(CaseResult { case, tuned, variants: accs, rotated: rotated_accs, smoothed, offset_on, offset_off })
 }
 
 fn main() -> Result<(), AnyError> {
@@ -395,9 +444,16 @@ fn main() -> Result<(), AnyError> {
             "--decorrelation-m" => {
                 drive.decorrelation_m = Some(args.next().ok_or("--decorrelation-m needs a value")?.parse()?);
             }
+            "--rotate-deg" => {
+                let deg: f64 = args.next().ok_or("--rotate-deg needs a value")?.parse()?;
+                if !deg.is_finite() {
+                    return Err("--rotate-deg must be finite".into());
+                }
+                drive.rotate_deg = Some(deg);
+            }
             other => {
                 return Err(format!(
-                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X, --lane-change, --offset-spread-db S, --decorrelation-m D)"
+                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X, --lane-change, --offset-spread-db S, --decorrelation-m D, --rotate-deg D)"
                 )
                 .into());
             }
@@ -505,6 +561,37 @@ fn main() -> Result<(), AnyError> {
             print!(" {:.2} | {:.2} | {:.2} | {:.2} |", s.rmse(), s.bound_rmse(), s.rmse() / s.bound_rmse(), c.rmse());
         }
         println!();
+    }
+
+    if let Some(deg) = drive.rotate_deg {
+        println!("\n## Road-aligned motion: the road-known tracker in the world rotated by {deg}°\n");
+        println!(
+            "| case | variant | RMSE | matching PCRB | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | µs/step |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|");
+        for r in &mut results {
+            let case = r.case.clone();
+            let Some([on, off]) = &mut r.rotated else { continue };
+            let (road_known, rest) = r.variants.split_at_mut(1);
+            let rows: [(String, &mut Acc); 4] = [
+                ("0°, road known (aligned = axes: the road runs along x)".to_string(), &mut road_known[0]),
+                (format!("{deg}°, road known, aligned to the road"), on),
+                (format!("{deg}°, road known, axes fixed to x/y (the old model)"), off),
+                ("0°, no road prior".to_string(), &mut rest[0]),
+            ];
+            for (name, a) in rows {
+                println!(
+                    "| {case} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.1} |",
+                    a.rmse(),
+                    a.bound_rmse(),
+                    a.rmse() / a.bound_rmse(),
+                    a.p95(),
+                    a.max_after_2s,
+                    a.excursions,
+                    a.time.as_secs_f64() * 1e6 / a.steps.max(1) as f64,
+                );
+            }
+        }
     }
 
     println!("\n## Power offset: every reading {obu_offset_db:+} dB (an on-board unit off its nominal power)\n");
