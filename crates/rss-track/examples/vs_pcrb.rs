@@ -566,12 +566,13 @@ fn main() -> Result<(), AnyError> {
     if let Some(deg) = drive.rotate_deg {
         println!("\n## Road-aligned motion: the road-known tracker in the world rotated by {deg}°\n");
         println!(
-            "| case | variant | RMSE | matching PCRB | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | µs/step |"
+            "| case | variant | RMSE | RMSE − 0° RMSE | matching PCRB | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | µs/step |"
         );
-        println!("|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|");
         for r in &mut results {
             let case = r.case.clone();
             let Some([on, off]) = &mut r.rotated else { continue };
+            let reference = r.variants[0].rmse();
             let (road_known, rest) = r.variants.split_at_mut(1);
             let rows: [(String, &mut Acc); 4] = [
                 ("0°, road known (aligned = axes: the road runs along x)".to_string(), &mut road_known[0]),
@@ -581,8 +582,9 @@ fn main() -> Result<(), AnyError> {
             ];
             for (name, a) in rows {
                 println!(
-                    "| {case} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.1} |",
+                    "| {case} | {name} | {:.4} | {:.1e} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.1} |",
                     a.rmse(),
+                    a.rmse() - reference,
                     a.bound_rmse(),
                     a.rmse() / a.bound_rmse(),
                     a.p95(),
