@@ -20,8 +20,11 @@
 //! step's end (the tracker takes it at its predicted position, the estimate of that
 //! point), and the start prior's velocity block is rotated to the road's direction at
 //! the true start position (the tracker: at its start fix). The recursion stays the
-//! linear-Gaussian one: the information carried by the dependence of Q on the position
-//! (a term in ∂Q/∂x) is left out; on a straight road it is zero, on a curve of radius
+//! linear-Gaussian one, with the tracker's road-following transition
+//! ([`road_transition`]) whose turn is the road's between the true positions of the step's
+//! two ends (the tracker: between its position and its constant-velocity prediction); the
+//! information carried by the dependence of F and Q on the position
+//! (terms in ∂F/∂x and ∂Q/∂x) is left out; on a straight road it is zero, on a curve of radius
 //! ρ the direction changes by Δs/ρ over a step of length Δs (2.8 m at 100 km/h and
 //! Δt = 0.1 s: 0.5° on ρ = 300 m). Rotating the whole world rotates every matrix of the
 //! recursion alike, so the bound's trace does not depend on the frame (tested).
@@ -36,7 +39,7 @@ use nalgebra::{Matrix2, SMatrix, SVector};
 
 use crate::config::RssTrackConfig;
 use crate::filter::positive_definite;
-use crate::model::{OFFSET, has_offset, linearise, process_noise_along, transition};
+use crate::model::{OFFSET, has_offset, linearise, process_noise_along, road_transition, turn_between};
 
 /// The bound at one epoch.
 ///
@@ -99,16 +102,17 @@ fn forward<const D: usize>(
 ) -> Result<Vec<Option<(f64, SMatrix<f64, D, D>, bool)>>> {
     let drift = config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s);
     let mut bound: Option<SMatrix<f64, D, D>> = None;
-    let mut previous: Option<f64> = None;
+    // The previous epoch with a bound: its time and true position.
+    let mut previous: Option<(f64, Position)> = None;
     let mut out = Vec::with_capacity(epochs.len());
     for (epoch, &p) in epochs.iter().zip(truth) {
         let t = epoch.time_s;
-        if !t.is_finite() || previous.is_some_and(|q| t < q) {
+        if !t.is_finite() || previous.is_some_and(|(q, _)| t < q) {
             return Err(Error::invalid("time_s", t, "epoch times must be finite and non-decreasing"));
         }
         let predicted = match (bound, previous) {
-            (Some(b), Some(q)) => {
-                let F = transition::<D>(t - q);
+            (Some(b), Some((q, from))) => {
+                let F = step_transition::<D>(config, t - q, from, p);
                 Some(F * b * F.transpose() + step_noise::<D>(config, t - q, p, drift))
             }
             _ if epoch.is_locatable() => Some(start_covariance::<D>(config, p)),
@@ -118,7 +122,7 @@ fn forward<const D: usize>(
             out.push(None);
             continue;
         };
-        previous = Some(t);
+        previous = Some((t, p));
         let measured = epoch.observations.len() >= config.min_readings;
         let b = if measured {
             let mut J = positive_definite(&predicted).ok_or(Error::SingularInformation)?.inverse();
@@ -197,7 +201,7 @@ fn smooth<const D: usize>(
         let smoothed = match next {
             None => b,
             Some((t_next, b_next, p_next)) => {
-                let F = transition::<D>(t_next - time_s);
+                let F = step_transition::<D>(config, t_next - time_s, truth[k], p_next);
                 let predicted = F * b * F.transpose() + step_noise::<D>(config, t_next - time_s, p_next, drift);
                 let predicted = (predicted + predicted.transpose()) * 0.5;
                 let inverse = positive_definite(&predicted).ok_or(Error::SingularInformation)?.inverse();
@@ -215,6 +219,22 @@ fn smooth<const D: usize>(
 /// The position block (x, y) of a state covariance (x, vx, y, vy[, b]).
 fn position_block<const D: usize>(b: &SMatrix<f64, D, D>) -> Matrix2<f64> {
     Matrix2::new(b[(0, 0)], b[(0, 2)], b[(2, 0)], b[(2, 2)])
+}
+
+/// The tracker's transition over a step of `dt_s` from the true position `from` to
+/// `to`: the road-following one ([`road_transition`]) with the road's turn between the
+/// two when the tracker aligns to a road (module docs), else the constant-velocity one.
+fn step_transition<const D: usize>(
+    config: &RssTrackConfig,
+    dt_s: f64,
+    from: Position,
+    to: Position,
+) -> SMatrix<f64, D, D> {
+    let turn = match (config.road_direction(&from), config.road_direction(&to)) {
+        (Some(a), Some(b)) => turn_between(&a, &b),
+        _ => 0.0,
+    };
+    road_transition::<D>(dt_s, turn)
 }
 
 /// The tracker's process noise over a step of `dt_s` ending at the true position `p`:
@@ -335,7 +355,7 @@ mod tests {
                 backward
             };
             if let Some(Some((t_prev, _, _))) = filtered.get(k.wrapping_sub(1)) {
-                let F = transition::<D>(t - t_prev);
+                let F = step_transition::<D>(config, t - t_prev, truth[k - 1], truth[k]);
                 let Q = crate::model::process_noise_along::<D>(
                     t - t_prev,
                     config.accel_sigma_mps2,

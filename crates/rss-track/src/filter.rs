@@ -38,7 +38,9 @@ use cv2x_rss_model::{Error, Observation, Result, RsuId};
 use nalgebra::{Cholesky, SMatrix, SVector};
 
 use crate::config::Road;
-use crate::model::{huber_cost, huber_weight, linearise, process_noise, process_noise_along, transition};
+use crate::model::{
+    huber_cost, huber_weight, linearise, process_noise, process_noise_along, road_transition, road_turn, transition,
+};
 
 /// A Gaussian state estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -123,11 +125,15 @@ pub fn predict<const D: usize>(g: &Gaussian<D>, dt_s: f64, accel: [f64; 2], drif
     Ok(Gaussian { x: F * g.x, P })
 }
 
-/// [`predict`] with the process noise aligned to a road
-/// ([`process_noise_along`](crate::model::process_noise_along)): `direction(p)` gives
-/// the road's unit direction at the **predicted** position p (the position the
-/// acceleration acts towards over the step; on a straight road any position gives the
-/// same), `None` for the axis-aligned model, which is then [`predict`] exactly.
+/// [`predict`] with the motion aligned to a road: the road-following transition
+/// ([`road_transition`](crate::model::road_transition)) with the road's turn over the
+/// step from the prior mean ([`road_turn`](crate::model::road_turn)), and the process
+/// noise along the road ([`process_noise_along`](crate::model::process_noise_along)) at
+/// the **predicted** position (the position the acceleration acts towards over the
+/// step; on a straight road any position gives the same). `direction(p)` is the road's
+/// unit direction at p, `None` for the axis-aligned model; without a road this is
+/// [`predict`] exactly. Returns the prediction and the turn used (the smoother needs its
+/// F).
 ///
 /// # Errors
 /// As [`predict`].
@@ -137,13 +143,14 @@ pub fn predict_along<const D: usize>(
     accel: [f64; 2],
     drift: f64,
     direction: impl Fn(&cv2x_rss_model::Position) -> Option<nalgebra::Vector2<f64>>,
-) -> Result<Gaussian<D>> {
-    let F = transition::<D>(dt_s);
+) -> Result<(Gaussian<D>, f64)> {
+    let turn = road_turn(&g.x, dt_s, &direction);
+    let F = road_transition::<D>(dt_s, turn);
     let x = F * g.x;
     let u = direction(&cv2x_rss_model::Position::new(x[0], x[2]));
     let P = symmetrize(&(F * g.P * F.transpose() + process_noise_along::<D>(dt_s, accel, u, drift)));
     positive_definite(&P).ok_or(Error::SingularInformation)?;
-    Ok(Gaussian { x, P })
+    Ok((Gaussian { x, P }, turn))
 }
 
 /// One pass over the readings at iterate `x`: the information matrix and gradient of

@@ -42,6 +42,67 @@ pub fn transition<const D: usize>(dt_s: f64) -> SMatrix<f64, D, D> {
     cv2x_rss_model::motion::cv_transition_n::<D>(dt_s)
 }
 
+/// The road-following constant-velocity transition over `dt_s` for a road that turns by
+/// `turn_rad` over the step: the velocity turns with the road, $v' = R(\Delta\theta)\,v$,
+/// and the position moves along the chord of that turn,
+/// $p' = p + \frac{\sin(\Delta\theta/2)}{\Delta\theta/2} R(\Delta\theta/2)\,v\,\Delta t$
+/// (exact for a constant speed on a circular arc: the coordinated-turn model with the
+/// turn rate ω = Δθ/Δt the road's, Bar-Shalom et al. 2001, §11.7.1); the identity on b. At
+/// `turn_rad = 0` — every step on a straight road — it is [`transition`] bit for bit.
+///
+/// Why: on a curve a constant-velocity prediction leaves the road tangentially, and
+/// the filter lags to the outside of the curve (measured on a 300 m radius at 12 m/s:
+/// 1.1 m outward on average, `tests/tracker.rs`). The turn is the road's, not a state:
+/// see [`road_turn`].
+pub fn road_transition<const D: usize>(dt_s: f64, turn_rad: f64) -> SMatrix<f64, D, D> {
+    let mut f = transition::<D>(dt_s);
+    if turn_rad.abs() > 0.0 && D >= 4 {
+        let (s, c) = turn_rad.sin_cos();
+        let sh = (0.5 * turn_rad).sin();
+        // Position rows (the coordinated turn): x' = x + Δt (sin Δθ/Δθ) vₓ −
+        // Δt ((1 − cos Δθ)/Δθ) v_y, likewise y'; 1 − cos Δθ written 2 sin²(Δθ/2), which
+        // does not cancel for a small turn.
+        let a = dt_s * s / turn_rad;
+        let b = dt_s * 2.0 * sh * sh / turn_rad;
+        f[(0, 1)] = a;
+        f[(0, 3)] = -b;
+        f[(2, 1)] = b;
+        f[(2, 3)] = a;
+        // Velocity rows: v' = R(Δθ) v.
+        f[(1, 1)] = c;
+        f[(1, 3)] = -s;
+        f[(3, 1)] = s;
+        f[(3, 3)] = c;
+    }
+    f
+}
+
+/// The road's turn over one prediction from state `x`: the signed angle from the road's
+/// direction at the position to its direction at the constant-velocity prediction
+/// $p + v\Delta t$, `direction` being the road's unit direction at a point (`None`: no
+/// road, no turn). It is held fixed in the Jacobian (its derivative with respect to the
+/// state, the curvature times Δt per m/s, is neglected). The sign of the road's
+/// direction does not matter: a vehicle driving against the polyline's order sees the
+/// same change of direction.
+pub fn road_turn<const D: usize>(
+    x: &SVector<f64, D>,
+    dt_s: f64,
+    direction: impl Fn(&cv2x_rss_model::Position) -> Option<Vector2<f64>>,
+) -> f64 {
+    let here = cv2x_rss_model::Position::new(x[0], x[2]);
+    let there = cv2x_rss_model::Position::new(x[0] + x[1] * dt_s, x[2] + x[3] * dt_s);
+    match (direction(&here), direction(&there)) {
+        (Some(a), Some(b)) => turn_between(&a, &b),
+        _ => 0.0,
+    }
+}
+
+/// The signed angle from unit vector `a` to unit vector `b` (rad, in (−π, π]); exactly
+/// 0 for `a = b`.
+pub fn turn_between(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    (a.x * b.y - a.y * b.x).atan2(a.dot(b))
+}
+
 /// The DWNA process noise over `dt_s`: per axis the project's one
 /// [`cv2x_rss_model::motion::dwna_axis_block`]; and a random walk $q_b\,\Delta t$ on b.
 pub fn process_noise<const D: usize>(dt_s: f64, accel_sigma_mps2: [f64; 2], offset_drift: f64) -> SMatrix<f64, D, D> {
@@ -216,6 +277,27 @@ mod tests {
         assert_relative_eq!(q.fixed_view::<4, 4>(0, 0).into_owned(), shared, max_relative = 1e-14);
         assert_relative_eq!(q[(OFFSET, OFFSET)], 0.01 * 0.01 * 0.3, epsilon = 1e-18);
         assert!(q[(0, 2)].abs() > 1e-6, "the x/y cross terms appear: {q}");
+    }
+
+    #[test]
+    fn the_road_transition_follows_a_circle_and_is_the_cv_one_on_a_straight_road() {
+        let bits = |m: &SMatrix<f64, 5, 5>| m.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
+        assert_eq!(bits(&road_transition::<5>(0.1, 0.0)), bits(&transition::<5>(0.1)));
+        // A vehicle at (ρ, 0) on a circle of radius ρ about the origin, speed v
+        // counter-clockwise: after Δt it is at ρ(cos ωΔt, sin ωΔt) with velocity
+        // v(−sin ωΔt, cos ωΔt), ω = v/ρ. The road turns by ωΔt.
+        let (rho, v, dt) = (300.0, 12.0, 0.5);
+        let w = v / rho * dt;
+        let x = SVector::<f64, 5>::new(rho, 0.0, 0.0, v, 1.0);
+        let got = road_transition::<5>(dt, w) * x;
+        let want = SVector::<f64, 5>::new(rho * w.cos(), -v * w.sin(), rho * w.sin(), v * w.cos(), 1.0);
+        assert_relative_eq!(got, want, epsilon = 1e-9);
+        // The turn between two directions, and none between equal ones.
+        let a = Vector2::new(1.0, 0.0);
+        assert_relative_eq!(turn_between(&a, &Vector2::new(0.0, 1.0)), std::f64::consts::FRAC_PI_2);
+        assert_eq!(turn_between(&a, &a).to_bits(), 0.0f64.to_bits());
+        let road = |p: &cv2x_rss_model::Position| Some(Vector2::new(-p.y, p.x).normalize());
+        assert_relative_eq!(road_turn(&x, dt, road), (v * dt / rho).atan(), epsilon = 1e-12);
     }
 
     #[test]

@@ -216,12 +216,23 @@ impl Cloud {
     /// each offset Gaussian drift (`drift` dB/√s). The draw is `accel` = (σ_along,
     /// σ_across) along and across the road of unit direction `direction`, rotated into
     /// the frame — a draw of $N(0, \Sigma_a)$ with the road-aligned $\Sigma_a$ of
-    /// [`crate::model::process_noise_along`] — or along x and y for `None`.
-    pub fn predict(&mut self, dt_s: f64, accel: [f64; 2], drift: f64, direction: Option<nalgebra::Vector2<f64>>) {
+    /// [`crate::model::process_noise_along`] — or along x and y for `None`. With a
+    /// nonzero `turn_rad` (the road's turn over the step at the cloud's mean, see
+    /// [`crate::model::road_turn`]) each particle first moves by the road-following
+    /// transition [`crate::model::road_transition`]; at 0 by the constant-velocity one.
+    pub fn predict(
+        &mut self,
+        dt_s: f64,
+        accel: [f64; 2],
+        drift: f64,
+        direction: Option<nalgebra::Vector2<f64>>,
+        turn_rad: f64,
+    ) {
         if dt_s <= 0.0 {
             return;
         }
         self.direction = direction;
+        let turn = (turn_rad.abs() > 0.0).then(|| crate::model::road_transition::<4>(dt_s, turn_rad));
         let (g0, g1) = (0.5 * dt_s * dt_s, dt_s);
         for p in &mut self.particles {
             let along = accel[0] * standard_normal(&mut self.rng);
@@ -230,10 +241,15 @@ impl Cloud {
                 None => (along, across),
                 Some(u) => rotate(u, along, across),
             };
-            p.s[0] += p.s[1] * dt_s + g0 * ax;
-            p.s[1] += g1 * ax;
-            p.s[2] += p.s[3] * dt_s + g0 * ay;
-            p.s[3] += g1 * ay;
+            match &turn {
+                None => {
+                    p.s[0] += p.s[1] * dt_s + g0 * ax;
+                    p.s[1] += g1 * ax;
+                    p.s[2] += p.s[3] * dt_s + g0 * ay;
+                    p.s[3] += g1 * ay;
+                }
+                Some(f) => p.s = f * p.s + Vector4::new(g0 * ax, g1 * ax, g0 * ay, g1 * ay),
+            }
             if self.offset {
                 p.b_var += drift * drift * dt_s;
             }
@@ -365,15 +381,14 @@ impl Cloud {
         }
     }
 
-    /// The cloud's weighted mean position moved by its mean velocity over `dt_s` (the
-    /// predicted mean; `dt_s = 0`: the mean), `None` for weights that are not finite.
-    pub fn predicted_mean_position(&self, dt_s: f64) -> Option<Position> {
+    /// The cloud's weighted mean motion state `[x, vₓ, y, v_y]`, `None` for weights
+    /// that are not finite.
+    pub fn mean_state(&self) -> Option<Vector4<f64>> {
         let w = self.weights();
         if w.iter().any(|v| !v.is_finite()) {
             return None;
         }
-        let m = self.particles.iter().zip(&w).fold(Vector4::zeros(), |m, (p, w)| m + p.s * *w);
-        Some(Position::new(m[0] + m[1] * dt_s, m[2] + m[3] * dt_s))
+        Some(self.particles.iter().zip(&w).fold(Vector4::zeros(), |m, (p, w)| m + p.s * *w))
     }
 
     /// The weighted mean and covariance of the motion states.

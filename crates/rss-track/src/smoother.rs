@@ -29,6 +29,9 @@ pub struct Step<const D: usize> {
     pub time_s: f64,
     /// The prediction interval that led to it (s; 0 at a start).
     pub dt_s: f64,
+    /// The road's turn over that interval (rad; 0 without a road-aligned model, see
+    /// [`crate::model::road_transition`]).
+    pub turn_rad: f64,
     /// The prediction (the start prior at a start).
     pub predicted: Gaussian<D>,
     /// The filtered estimate.
@@ -37,9 +40,13 @@ pub struct Step<const D: usize> {
     pub restart: bool,
 }
 
-/// The smoothed estimates, one per step (module docs); `transition(dt)` is the motion
-/// model's F.
-pub fn smooth<const D: usize>(steps: &[Step<D>], transition: impl Fn(f64) -> SMatrix<f64, D, D>) -> Vec<Gaussian<D>> {
+/// The smoothed estimates, one per step (module docs); `transition(dt, turn)` is the
+/// motion model's F over a step of `dt` seconds in which the road turns by `turn`
+/// radians.
+pub fn smooth<const D: usize>(
+    steps: &[Step<D>],
+    transition: impl Fn(f64, f64) -> SMatrix<f64, D, D>,
+) -> Vec<Gaussian<D>> {
     let mut out: Vec<Gaussian<D>> = steps.iter().map(|s| s.filtered).collect();
     for k in (0..steps.len().saturating_sub(1)).rev() {
         let next = &steps[k + 1];
@@ -47,7 +54,7 @@ pub fn smooth<const D: usize>(steps: &[Step<D>], transition: impl Fn(f64) -> SMa
             continue; // the last step of a segment keeps its filtered estimate
         }
         let Some(chol) = positive_definite(&next.predicted.P) else { continue };
-        let F = transition(next.dt_s);
+        let F = transition(next.dt_s, next.turn_rad);
         let f = &steps[k].filtered;
         // C = P Fᵀ P̄⁻¹, computed as (P̄⁻¹ F P)ᵀ since P̄ and P are symmetric.
         let C = chol.solve(&(F * f.P)).transpose();
@@ -84,10 +91,17 @@ mod tests {
         let (x1, pf1) = (xp1 + k1 * (z1 - xp1), (1.0 - k1) * pp1);
         let g = |x: f64, p: f64| Gaussian { x: Vector2::new(x, 0.0), P: Matrix2::new(p, 0.0, 0.0, 1.0) };
         let steps = [
-            Step { time_s: 0.0, dt_s: 0.0, predicted: g(0.0, p0), filtered: g(x0, pf0), restart: true },
-            Step { time_s: 1.0, dt_s: 1.0, predicted: g(xp1, pp1), filtered: g(x1, pf1), restart: false },
+            Step { time_s: 0.0, dt_s: 0.0, turn_rad: 0.0, predicted: g(0.0, p0), filtered: g(x0, pf0), restart: true },
+            Step {
+                time_s: 1.0,
+                dt_s: 1.0,
+                turn_rad: 0.0,
+                predicted: g(xp1, pp1),
+                filtered: g(x1, pf1),
+                restart: false,
+            },
         ];
-        let s = smooth(&steps, |_| Matrix2::identity());
+        let s = smooth(&steps, |_, _| Matrix2::identity());
         // Batch: minimise x0²/p0 + (x1−x0)²/q + (z0−x0)²/r + (z1−x1)²/r.
         let a = Matrix2::new(1.0 / p0 + 1.0 / q + 1.0 / r, -1.0 / q, -1.0 / q, 1.0 / q + 1.0 / r);
         let b = Vector2::new(z0 / r, z1 / r);
@@ -99,6 +113,6 @@ mod tests {
         // Nothing is smoothed across a restart.
         let mut cut = steps;
         cut[1].restart = true;
-        assert_eq!(smooth(&cut, |_| Matrix2::identity())[0], steps[0].filtered);
+        assert_eq!(smooth(&cut, |_, _| Matrix2::identity())[0], steps[0].filtered);
     }
 }

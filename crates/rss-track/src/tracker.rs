@@ -25,7 +25,7 @@ use nalgebra::{Matrix2, SMatrix, SVector};
 
 use crate::config::RssTrackConfig;
 use crate::filter::{Gaussian, UpdateSettings, predict_along, update};
-use crate::model::{OFFSET, has_offset, transition};
+use crate::model::{OFFSET, has_offset, road_transition, road_turn};
 use crate::particle::{Cloud, StartPrior};
 use crate::smoother::{Step, smooth};
 
@@ -72,6 +72,8 @@ struct Component<const D: usize> {
     log_weight: f64,
     g: Gaussian<D>,
     nis: f64,
+    /// The road's turn in this hypothesis's last prediction (rad; for the smoother).
+    turn: f64,
 }
 
 /// A hypothesis whose weight falls below this is dropped.
@@ -171,7 +173,7 @@ impl<const D: usize> Track<D> {
         let direction = self.config.road_direction(&fix);
         let prior = |x: SVector<f64, D>, along_sigma: f64| start_gaussian(x, &diag, along_sigma, s.vy_mps, direction);
         let Some(bank) = self.config.start_bank.filter(|b| b.hypotheses > 1) else {
-            return vec![Component { log_weight: 0.0, g: prior(x, s.vx_mps), nis: 0.0 }];
+            return vec![Component { log_weight: 0.0, g: prior(x, s.vx_mps), nis: 0.0, turn: 0.0 }];
         };
         // A Gaussian-sum split of N(0, σ_v²) over the along-road velocity: means on a
         // grid of spacing 2σ_c, each N(μ_j, σ_c²), weights ∝ N(μ_j; 0, σ_v² − σ_c²), so
@@ -192,7 +194,7 @@ impl<const D: usize> Track<D> {
                         xj[3] = mu * u.y + 0.0;
                     }
                 }
-                Component { log_weight: -0.5 * mu * mu / spread, g: prior(xj, sigma_c), nis: 0.0 }
+                Component { log_weight: -0.5 * mu * mu / spread, g: prior(xj, sigma_c), nis: 0.0, turn: 0.0 }
             })
             .collect()
     }
@@ -297,7 +299,7 @@ impl<const D: usize> Track<D> {
             });
             if agree && let Some(g) = self.mixture() {
                 let nis = self.bank[i].nis;
-                self.bank = vec![Component { log_weight: 0.0, g, nis }];
+                self.bank = vec![Component { log_weight: 0.0, g, nis, turn: self.bank[i].turn }];
             }
         }
     }
@@ -372,12 +374,15 @@ impl<const D: usize> Track<D> {
             // spans metres to tens of metres, over which a road turns by a few degrees
             // at most (radius 300 m: 20 m ≈ 4°), and one lookup per step instead of one
             // per particle keeps a long polyline cheap.
-            let direction = if self.config.road_aligned() {
-                cloud.predicted_mean_position(dt).and_then(|p| self.config.road_direction(&p))
-            } else {
-                None
+            let (direction, turn) = match cloud.mean_state() {
+                Some(m) if self.config.road_aligned() => {
+                    let turn = road_turn(&m, dt, |p| self.config.road_direction(p));
+                    let predicted = road_transition::<4>(dt, turn) * m;
+                    (self.config.road_direction(&Position::new(predicted[0], predicted[2])), turn)
+                }
+                _ => (None, 0.0),
             };
-            cloud.predict(dt, accel, drift, direction);
+            cloud.predict(dt, accel, drift, direction, turn);
         } else if !self.bank.is_empty()
             && let Some(prev) = self.last_time
         {
@@ -386,8 +391,8 @@ impl<const D: usize> Track<D> {
             let config = &self.config;
             for c in &self.bank {
                 // Each hypothesis's noise along the road at its own predicted position.
-                if let Ok(g) = predict_along(&c.g, dt, accel, drift, |p| config.road_direction(p)) {
-                    predicted.push(Component { g, ..*c });
+                if let Ok((g, turn)) = predict_along(&c.g, dt, accel, drift, |p| config.road_direction(p)) {
+                    predicted.push(Component { g, turn, ..*c });
                 }
             }
             if predicted.is_empty() {
@@ -430,7 +435,7 @@ impl<const D: usize> Track<D> {
         if self.cloud.is_some() {
             return self.step_cloud(epoch, dt, flags);
         }
-        let predicted_best = self.best().map(|i| self.bank[i].g);
+        let predicted_best = self.best().map(|i| (self.bank[i].g, self.bank[i].turn));
 
         if epoch.observations.len() >= self.config.min_readings {
             let settings = self.settings();
@@ -441,7 +446,12 @@ impl<const D: usize> Track<D> {
                 if let Ok(u) = update(&c.g, &epoch.observations, &settings) {
                     converged &= u.converged;
                     downweighted = u.downweighted;
-                    updated.push(Component { log_weight: c.log_weight + u.log_likelihood, g: u.posterior, nis: u.nis });
+                    updated.push(Component {
+                        log_weight: c.log_weight + u.log_likelihood,
+                        g: u.posterior,
+                        nis: u.nis,
+                        turn: c.turn,
+                    });
                 }
             }
             if updated.is_empty() {
@@ -475,8 +485,10 @@ impl<const D: usize> Track<D> {
         };
         let best = self.best().map(|i| self.bank[i].g);
         let restart = flags.contains(EstimateFlags::INITIALISED) || self.bank.len() > 1;
-        if let (Some(h), Some(predicted), Some(filtered)) = (&mut self.history, predicted_best, best) {
-            h.push(Step { time_s: t, dt_s: dt, predicted, filtered, restart });
+        if let (Some(h), Some((predicted, turn_rad)), Some(filtered)) = (&mut self.history, predicted_best, best) {
+            // A start step's prior was not predicted: no turn led to it.
+            let turn_rad = if dt > 0.0 { turn_rad } else { 0.0 };
+            h.push(Step { time_s: t, dt_s: dt, turn_rad, predicted, filtered, restart });
         }
         self.last_time = Some(t);
         if self.pending == Some(Start::Divergence) {
@@ -502,7 +514,14 @@ impl<const D: usize> Track<D> {
         self.last_update_time = epoch.time_s;
         let Some(prior) = self.mixture() else { return Err(Error::SingularInformation) };
         if let Some(h) = &mut self.history {
-            h.push(Step { time_s: epoch.time_s, dt_s: 0.0, predicted: prior, filtered: prior, restart: true });
+            h.push(Step {
+                time_s: epoch.time_s,
+                dt_s: 0.0,
+                turn_rad: 0.0,
+                predicted: prior,
+                filtered: prior,
+                restart: true,
+            });
         }
         let flags = EstimateFlags::INITIALISED | EstimateFlags::RESTARTED | EstimateFlags::PREDICT_ONLY;
         Ok(self.estimate(epoch.time_s, &prior, flags))
@@ -540,10 +559,9 @@ impl<const D: usize> Track<D> {
         };
         // The hand-over's width and direction-of-travel tests along the road, at the
         // cloud's mean (the axes without one).
-        let direction = if self.config.road_aligned() {
-            cloud.predicted_mean_position(0.0).and_then(|p| self.config.road_direction(&p))
-        } else {
-            None
+        let direction = match cloud.mean_state() {
+            Some(m) if self.config.road_aligned() => self.config.road_direction(&Position::new(m[0], m[2])),
+            _ => None,
         };
         let settled = cloud.gaussian_enough(self.config.initial.position_m, direction);
         let timed_out = cloud.age_s(t) >= cloud_duration(&self.config);
@@ -553,12 +571,12 @@ impl<const D: usize> Track<D> {
             } else {
                 self.stats.particle_timeouts += 1;
             }
-            self.bank = vec![Component { log_weight: 0.0, g: filtered, nis: 0.0 }];
+            self.bank = vec![Component { log_weight: 0.0, g: filtered, nis: 0.0, turn: 0.0 }];
         } else {
             self.cloud = Some(cloud);
         }
         if let Some(h) = &mut self.history {
-            h.push(Step { time_s: t, dt_s: dt, predicted, filtered, restart: true });
+            h.push(Step { time_s: t, dt_s: dt, turn_rad: 0.0, predicted, filtered, restart: true });
         }
         self.last_time = Some(t);
         Ok(self.estimate(t, &filtered, flags))
@@ -607,7 +625,7 @@ impl<const D: usize> Track<D> {
     fn smoothed(&self) -> Option<Vec<Smoothed>> {
         let h = self.history.as_ref()?;
         Some(
-            smooth(h, transition::<D>)
+            smooth(h, road_transition::<D>)
                 .into_iter()
                 .zip(h)
                 .map(|(g, s)| Smoothed {

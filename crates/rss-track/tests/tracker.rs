@@ -521,3 +521,140 @@ fn the_matching_bound_with_the_road_does_not_depend_on_the_frame() {
     assert_eq!(bits(&on), bits(&RssTrackConfig { align_to_road: false, ..on.clone() }));
     assert_eq!(bits(&on), bits(&RssTrackConfig::default()));
 }
+/// A drive at `speed` m/s along a road whose centre line at arc length s is `centre(s)`
+/// (point and unit tangent): RSUs every 30 m of arc length alternating 8 m right and
+/// left of the centre line (the staggered layout of [`rsus`], unrolled), the vehicle
+/// 5.25 m right of it (lane 0), the three nearest RSUs heard with σ = 2 dB. Returns
+/// the epochs and the truth from arc length 60 m for `steps` steps of 0.1 s.
+fn drive_along(
+    centre: impl Fn(f64) -> (Position, Vector2<f64>),
+    speed: f64,
+    steps: usize,
+    rng: &mut ChaCha8Rng,
+) -> (Vec<Epoch>, Vec<Position>) {
+    let at = |s: f64, lateral: f64| {
+        let (p, t) = centre(s);
+        p + Vector2::new(-t.y, t.x) * lateral
+    };
+    let layout: Vec<Position> = (0..20).map(|i| at(30.0 * f64::from(i), if i % 2 == 0 { -8.0 } else { 8.0 })).collect();
+    let noise = Normal::new(0.0, 2.0).unwrap();
+    let (mut epochs, mut truth) = (Vec::new(), Vec::new());
+    for k in 0..steps {
+        let t = 0.1 * k as f64;
+        let p = at(60.0 + speed * t, -5.25);
+        let mut near: Vec<(usize, Position)> = layout.iter().copied().enumerate().collect();
+        near.sort_by(|a, b| nalgebra::distance(&a.1, &p).total_cmp(&nalgebra::distance(&b.1, &p)));
+        let observations = near[..3]
+            .iter()
+            .map(|&(i, q)| Observation {
+                rsu: RsuId::from(i as u32),
+                rsu_position: q,
+                rssi_dbm: model().mean_rssi_dbm(nalgebra::distance(&p, &q)) + noise.sample(rng),
+                path_loss: model(),
+            })
+            .collect();
+        epochs.push(Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations });
+        truth.push(p);
+    }
+    (epochs, truth)
+}
+
+#[test]
+fn on_a_quarter_circle_the_road_aligned_track_stays_in_the_corridor() {
+    // A quarter circle of radius 300 m (centre line sampled every 1°: the chords are
+    // within 1.1 cm of the arc) against the same layout, speed and noise draws on a
+    // straight road: 10 seeded drives of 30 s at 12 m/s (43 km/h; centripetal
+    // acceleration v²/ρ = 0.48 m/s², inside the across-road σₐ = 1 m/s²), arc length
+    // 60–420 m. After the first 3 s every estimate must lie inside the 14 m corridor,
+    // and the pooled RMSE on the curve must be at most 1.25 × the straight road's (the
+    // factor fixed before the first run: the motion is then constant speed along a
+    // curve, which the DWNA model covers, so only a small loss is expected).
+    //
+    // Measured: 0.819 m on the curve against 0.795 m straight (1.03 ×), 2 estimates
+    // outside by at most 1 cm; with the axes fixed 1.60 m, 1091 outside. Before the
+    // road-following transition (`model::road_transition`; the rotated Q and start
+    // only) this test failed: 1.40 m (1.76 ×), 491 outside — the constant-velocity
+    // prediction leaves the curve tangentially and the track lagged 1.1 m to the outside.
+    const RADIUS_M: f64 = 300.0;
+    const FACTOR: f64 = 1.25;
+    let arc = |s: f64| {
+        let phi = -std::f64::consts::FRAC_PI_2 + s / RADIUS_M;
+        (Position::new(RADIUS_M * phi.cos(), RADIUS_M + RADIUS_M * phi.sin()), Vector2::new(-phi.sin(), phi.cos()))
+    };
+    let line = |s: f64| (Position::new(s, 7.0), Vector2::new(1.0, 0.0));
+    let curved = Road {
+        centre: (0..=90).map(|deg| arc(RADIUS_M * f64::from(deg).to_radians()).0).collect(),
+        half_width_m: 7.0,
+        softness_m: 0.5,
+    };
+    let straight_road = Road::straight(0.0, 600.0, 0.0, 14.0);
+    let run = |road: &Road, align: bool, centre: &dyn Fn(f64) -> (Position, Vector2<f64>)| {
+        let config = RssTrackConfig { align_to_road: align, ..RssTrackConfig::default().with_road(road.clone()) };
+        let (mut sq, mut n, mut outside, mut worst_excess) = (0.0, 0usize, 0usize, 0.0f64);
+        for seed in 0..10 {
+            let mut rng = ChaCha8Rng::seed_from_u64(400 + seed);
+            let (epochs, truth) = drive_along(centre, 12.0, 300, &mut rng);
+            let mut tracker = RssTracker::new(config.clone()).unwrap();
+            for (k, (e, p)) in epochs.iter().zip(&truth).enumerate() {
+                let est = tracker.step(e).unwrap();
+                if k >= 30 {
+                    sq += (est.position - p).norm_squared();
+                    n += 1;
+                    if let Some((e, _)) = road.excess(&est.position) {
+                        outside += 1;
+                        worst_excess = worst_excess.max(e);
+                    }
+                }
+            }
+        }
+        ((sq / n as f64).sqrt(), outside, worst_excess)
+    };
+    let (curve_rmse, curve_outside, curve_excess) = run(&curved, true, &arc);
+    let (line_rmse, line_outside, line_excess) = run(&straight_road, true, &line);
+    let (fixed_rmse, fixed_outside, fixed_excess) = run(&curved, false, &arc);
+    eprintln!(
+        "quarter circle: RMSE {curve_rmse:.3} m, {curve_outside} estimates outside (at most {curve_excess:.2} m); \
+         straight: {line_rmse:.3} m, {line_outside} outside (at most {line_excess:.2} m); ratio {:.3}; \
+         axes fixed on the curve: {fixed_rmse:.3} m, {fixed_outside} outside (at most {fixed_excess:.2} m)",
+        curve_rmse / line_rmse
+    );
+    // "Inside the corridor" up to the softness s of its edges: the road prior is a soft
+    // constraint, ((|l| − w)/s)² outside, so a few estimates a few centimetres out are
+    // its design, on the straight road too. (The first version of this test asked for
+    // none outside and failed on the straight road as well: 3 estimates, at most 4 cm.)
+    assert!(
+        curve_excess <= curved.softness_m,
+        "an estimate {curve_excess} m outside the corridor on the curve ({curve_outside} outside)"
+    );
+    assert!(curve_rmse <= FACTOR * line_rmse, "curve {curve_rmse} m against straight {line_rmse} m");
+}
+
+#[test]
+fn on_the_curve_the_frame_does_not_matter_either_and_the_smoother_still_helps() {
+    // The quarter circle of the test above, one seeded drive, rotated by 30° and 110°:
+    // the road's turns are angles between its directions, so they do not depend on
+    // the frame, and the errors must agree to rounding as on the straight road. The
+    // smoother (the road-following F in its backward pass) must beat the filter.
+    let arc = |s: f64| {
+        let phi = -std::f64::consts::FRAC_PI_2 + s / 300.0;
+        (Position::new(300.0 * phi.cos(), 300.0 + 300.0 * phi.sin()), Vector2::new(-phi.sin(), phi.cos()))
+    };
+    let road = Road {
+        centre: (0..=90).map(|deg| arc(300.0 * f64::from(deg).to_radians()).0).collect(),
+        half_width_m: 7.0,
+        softness_m: 0.5,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    let (epochs, truth) = drive_along(arc, 12.0, 300, &mut rng);
+    let aligned = frame_dependence(&RssTrackConfig::default(), &epochs, &truth, &road);
+    assert!(aligned < 1e-9, "on the curve the error moves by {aligned} m with the frame");
+    let mut tracker = RssTracker::with_history(RssTrackConfig::default().with_road(road)).unwrap();
+    let filtered: Vec<Position> = epochs.iter().map(|e| tracker.step(e).unwrap().position).collect();
+    let smoothed = tracker.smoothed().unwrap();
+    let mse = |est: &mut dyn Iterator<Item = Position>| {
+        est.zip(&truth).skip(30).map(|(e, p)| (e - p).norm_squared()).sum::<f64>() / (truth.len() - 30) as f64
+    };
+    let (f, s) = (mse(&mut filtered.iter().copied()), mse(&mut smoothed.iter().map(|s| s.position)));
+    eprintln!("curve: filtered MSE {f:.3} m², smoothed {s:.3} m²; frame dependence {aligned:.2e} m");
+    assert!(s < 0.8 * f, "smoothed MSE {s} against filtered {f}");
+}
