@@ -312,10 +312,12 @@ pub struct RssTrackConfig {
     /// What it aligns: the DWNA acceleration covariance of every prediction,
     /// $\Sigma_a = R(\theta)\,\mathrm{diag}(\sigma_\text{along}^2, \sigma_\text{across}^2)\,R(\theta)^\top$
     /// with θ the road's direction at the predicted position
-    /// ([`cv2x_rss_model::motion::dwna_correlated`]); the start prior's velocity (the
+    /// ([`cv2x_rss_model::motion::dwna_correlated`]); the transition, which turns the
+    /// velocity with the road where it curves ([`crate::model::road_transition`]; the
+    /// constant-velocity one on a straight road); the start prior's velocity (the
     /// Gaussian-sum start's hypotheses along the road, the across-road σ across it, and
     /// the particle start's draws likewise) at the start fix; and the matching bound
-    /// ([`crate::bound`]), which uses the same Q and prior.
+    /// ([`crate::bound`]), which uses the same F, Q and prior.
     ///
     /// Why on by default: [`RssTrackConfig::accel_sigma_mps2`] and [`InitialSigma`] are
     /// along/across the **road** (cruising speed changes against lane changes; the

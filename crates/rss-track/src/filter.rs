@@ -126,9 +126,9 @@ pub fn predict<const D: usize>(g: &Gaussian<D>, dt_s: f64, accel: [f64; 2], drif
 }
 
 /// [`predict`] with the motion aligned to a road: the road-following transition
-/// ([`road_transition`](crate::model::road_transition)) with the road's turn over the
-/// step from the prior mean ([`road_turn`](crate::model::road_turn)), and the process
-/// noise along the road ([`process_noise_along`](crate::model::process_noise_along)) at
+/// ([`road_transition`]) with the road's turn over the
+/// step from the prior mean ([`road_turn`]), and the process
+/// noise along the road ([`process_noise_along`]) at
 /// the **predicted** position (the position the acceleration acts towards over the
 /// step; on a straight road any position gives the same). `direction(p)` is the road's
 /// unit direction at p, `None` for the axis-aligned model; without a road this is

@@ -9,7 +9,8 @@
 //!    The same epoch's readings then update this prior. Flag `initialised` (and
 //!    `restarted` for every start but the first; `fallback` when the centroid was used).
 //! 2. **Predict** with the constant-velocity DWNA model (Eq. 22–24) over the time since
-//!    the last epoch.
+//!    the last epoch; with a road ([`RssTrackConfig::align_to_road`]) its noise along and
+//!    across the road and its velocity turning with the road's curves.
 //! 3. **Update** on the epoch's raw readings (at least
 //!    [`RssTrackConfig::min_readings`]) with the robust iterated EKF of
 //!    [`filter`](crate::filter); epochs with fewer are predict-only (flag `predict_only`).
