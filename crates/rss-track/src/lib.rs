@@ -10,7 +10,9 @@
 //!   `[x, vₓ, y, v_y]` plus the vehicle's power offset b, the constant-velocity DWNA
 //!   motion model, the robust iterated EKF of [`filter`], SDP (re)starts, and the RTS
 //!   smoother of [`smoother`] for offline logs ([`RssTracker::with_history`]).
-//! - [`RssTrackConfig`]: every part a switch, with defaults from physics.
+//! - [`RssTrackConfig`]: every part a switch, with defaults from physics; with a
+//!   [`Road`], the motion model and the start aligned to the road's local direction
+//!   ([`RssTrackConfig::align_to_road`]).
 //! - [`model`]: the motion and observation models, as functions with their Jacobian.
 //! - [`particle`]: the optional particle-filter start ([`ParticleStart`]), a
 //!   Rao-Blackwellised particle filter over the first seconds, handed to the IEKF once
