@@ -9,7 +9,8 @@
 //!    The same epoch's readings then update this prior. Flag `initialised` (and
 //!    `restarted` for every start but the first; `fallback` when the centroid was used).
 //! 2. **Predict** with the constant-velocity DWNA model (Eq. 22–24) over the time since
-//!    the last epoch.
+//!    the last epoch; with a road ([`RssTrackConfig::align_to_road`]) its noise along and
+//!    across the road and its velocity turning with the road's curves.
 //! 3. **Update** on the epoch's raw readings (at least
 //!    [`RssTrackConfig::min_readings`]) with the robust iterated EKF of
 //!    [`filter`](crate::filter); epochs with fewer are predict-only (flag `predict_only`).
@@ -24,8 +25,8 @@ use cv2x_sdp_coarse::SdpEstimator;
 use nalgebra::{Matrix2, SMatrix, SVector};
 
 use crate::config::RssTrackConfig;
-use crate::filter::{Gaussian, UpdateSettings, predict, update};
-use crate::model::{OFFSET, has_offset, transition};
+use crate::filter::{Gaussian, UpdateSettings, predict_along, update};
+use crate::model::{OFFSET, has_offset, road_transition, road_turn};
 use crate::particle::{Cloud, StartPrior};
 use crate::smoother::{Step, smooth};
 
@@ -72,6 +73,8 @@ struct Component<const D: usize> {
     log_weight: f64,
     g: Gaussian<D>,
     nis: f64,
+    /// The road's turn in this hypothesis's last prediction (rad; for the smoother).
+    turn: f64,
 }
 
 /// A hypothesis whose weight falls below this is dropped.
@@ -165,12 +168,17 @@ impl<const D: usize> Track<D> {
             x[OFFSET] = b;
             diag[OFFSET] = var;
         }
+        // With a road, the velocity prior is along/across the road's direction at the
+        // fix (`RssTrackConfig::align_to_road`); the position prior is isotropic, so it
+        // needs no rotation.
+        let direction = self.config.road_direction(&fix);
+        let prior = |x: SVector<f64, D>, along_sigma: f64| start_gaussian(x, &diag, along_sigma, s.vy_mps, direction);
         let Some(bank) = self.config.start_bank.filter(|b| b.hypotheses > 1) else {
-            return vec![Component { log_weight: 0.0, g: Gaussian { x, P: SMatrix::from_diagonal(&diag) }, nis: 0.0 }];
+            return vec![Component { log_weight: 0.0, g: prior(x, s.vx_mps), nis: 0.0, turn: 0.0 }];
         };
-        // A Gaussian-sum split of N(0, σ_v²) over vₓ: means on a grid of spacing 2σ_c,
-        // each N(μ_j, σ_c²), weights ∝ N(μ_j; 0, σ_v² − σ_c²), so that the mixture keeps
-        // (about) the prior's mean and variance.
+        // A Gaussian-sum split of N(0, σ_v²) over the along-road velocity: means on a
+        // grid of spacing 2σ_c, each N(μ_j, σ_c²), weights ∝ N(μ_j; 0, σ_v² − σ_c²), so
+        // that the mixture keeps (about) the prior's mean and variance.
         let m = bank.hypotheses;
         let sigma_c = bank.component_sigma_mps.min(0.9 * s.vx_mps);
         let spread = s.vx_mps * s.vx_mps - sigma_c * sigma_c;
@@ -178,14 +186,16 @@ impl<const D: usize> Track<D> {
             .map(|j| {
                 let mu = 2.0 * sigma_c * (j as f64 - 0.5 * (m - 1) as f64);
                 let mut xj = x;
-                xj[1] = mu;
-                let mut dj = diag;
-                dj[1] = sigma_c * sigma_c;
-                Component {
-                    log_weight: -0.5 * mu * mu / spread,
-                    g: Gaussian { x: xj, P: SMatrix::from_diagonal(&dj) },
-                    nis: 0.0,
+                match direction {
+                    None => xj[1] = mu,
+                    Some(u) => {
+                        xj[1] = mu * u.x;
+                        // `+ 0.0` turns the −0 of a negative μ times sin θ = 0 into +0, so
+                        // a road along x gives the axis-aligned start bit for bit.
+                        xj[3] = mu * u.y + 0.0;
+                    }
                 }
+                Component { log_weight: -0.5 * mu * mu / spread, g: prior(xj, sigma_c), nis: 0.0, turn: 0.0 }
             })
             .collect()
     }
@@ -203,6 +213,7 @@ impl<const D: usize> Track<D> {
             mean: nalgebra::Vector4::new(fix.x, 0.0, fix.y, 0.0),
             sigma: nalgebra::Vector4::new(s.position_m, s.vx_mps, s.position_m, s.vy_mps),
             offset,
+            direction: self.config.road_direction(&fix),
         };
         // One stream per vehicle and start: the configured seed, the vehicle's id, the
         // start's count and time, mixed by SplitMix64 (so nothing depends on which thread
@@ -289,7 +300,7 @@ impl<const D: usize> Track<D> {
             });
             if agree && let Some(g) = self.mixture() {
                 let nis = self.bank[i].nis;
-                self.bank = vec![Component { log_weight: 0.0, g, nis }];
+                self.bank = vec![Component { log_weight: 0.0, g, nis, turn: self.bank[i].turn }];
             }
         }
     }
@@ -360,15 +371,29 @@ impl<const D: usize> Track<D> {
         let (accel, drift) = (self.config.accel_sigma_mps2, self.drift());
         if let (Some(cloud), Some(prev)) = (&mut self.cloud, self.last_time) {
             dt = t - prev;
-            cloud.predict(dt, accel, drift);
+            // One direction for the whole cloud, at its predicted mean: a start cloud
+            // spans metres to tens of metres, over which a road turns by a few degrees
+            // at most (radius 300 m: 20 m ≈ 4°), and one lookup per step instead of one
+            // per particle keeps a long polyline cheap.
+            let (direction, turn) = match cloud.mean_state() {
+                Some(m) if self.config.road_aligned() => {
+                    let turn = road_turn(&m, dt, |p| self.config.road_direction(p));
+                    let predicted = road_transition::<4>(dt, turn) * m;
+                    (self.config.road_direction(&Position::new(predicted[0], predicted[2])), turn)
+                }
+                _ => (None, 0.0),
+            };
+            cloud.predict(dt, accel, drift, direction, turn);
         } else if !self.bank.is_empty()
             && let Some(prev) = self.last_time
         {
             dt = t - prev;
             let mut predicted = Vec::with_capacity(self.bank.len());
+            let config = &self.config;
             for c in &self.bank {
-                if let Ok(g) = predict(&c.g, dt, accel, drift) {
-                    predicted.push(Component { g, ..*c });
+                // Each hypothesis's noise along the road at its own predicted position.
+                if let Ok((g, turn)) = predict_along(&c.g, dt, accel, drift, |p| config.road_direction(p)) {
+                    predicted.push(Component { g, turn, ..*c });
                 }
             }
             if predicted.is_empty() {
@@ -411,7 +436,7 @@ impl<const D: usize> Track<D> {
         if self.cloud.is_some() {
             return self.step_cloud(epoch, dt, flags);
         }
-        let predicted_best = self.best().map(|i| self.bank[i].g);
+        let predicted_best = self.best().map(|i| (self.bank[i].g, self.bank[i].turn));
 
         if epoch.observations.len() >= self.config.min_readings {
             let settings = self.settings();
@@ -422,7 +447,12 @@ impl<const D: usize> Track<D> {
                 if let Ok(u) = update(&c.g, &epoch.observations, &settings) {
                     converged &= u.converged;
                     downweighted = u.downweighted;
-                    updated.push(Component { log_weight: c.log_weight + u.log_likelihood, g: u.posterior, nis: u.nis });
+                    updated.push(Component {
+                        log_weight: c.log_weight + u.log_likelihood,
+                        g: u.posterior,
+                        nis: u.nis,
+                        turn: c.turn,
+                    });
                 }
             }
             if updated.is_empty() {
@@ -456,8 +486,10 @@ impl<const D: usize> Track<D> {
         };
         let best = self.best().map(|i| self.bank[i].g);
         let restart = flags.contains(EstimateFlags::INITIALISED) || self.bank.len() > 1;
-        if let (Some(h), Some(predicted), Some(filtered)) = (&mut self.history, predicted_best, best) {
-            h.push(Step { time_s: t, dt_s: dt, predicted, filtered, restart });
+        if let (Some(h), Some((predicted, turn_rad)), Some(filtered)) = (&mut self.history, predicted_best, best) {
+            // A start step's prior was not predicted: no turn led to it.
+            let turn_rad = if dt > 0.0 { turn_rad } else { 0.0 };
+            h.push(Step { time_s: t, dt_s: dt, turn_rad, predicted, filtered, restart });
         }
         self.last_time = Some(t);
         if self.pending == Some(Start::Divergence) {
@@ -483,7 +515,14 @@ impl<const D: usize> Track<D> {
         self.last_update_time = epoch.time_s;
         let Some(prior) = self.mixture() else { return Err(Error::SingularInformation) };
         if let Some(h) = &mut self.history {
-            h.push(Step { time_s: epoch.time_s, dt_s: 0.0, predicted: prior, filtered: prior, restart: true });
+            h.push(Step {
+                time_s: epoch.time_s,
+                dt_s: 0.0,
+                turn_rad: 0.0,
+                predicted: prior,
+                filtered: prior,
+                restart: true,
+            });
         }
         let flags = EstimateFlags::INITIALISED | EstimateFlags::RESTARTED | EstimateFlags::PREDICT_ONLY;
         Ok(self.estimate(epoch.time_s, &prior, flags))
@@ -519,7 +558,13 @@ impl<const D: usize> Track<D> {
             self.last_time = Some(t);
             return self.step_after_reset(epoch);
         };
-        let settled = cloud.gaussian_enough(self.config.initial.position_m);
+        // The hand-over's width and direction-of-travel tests along the road, at the
+        // cloud's mean (the axes without one).
+        let direction = match cloud.mean_state() {
+            Some(m) if self.config.road_aligned() => self.config.road_direction(&Position::new(m[0], m[2])),
+            _ => None,
+        };
+        let settled = cloud.gaussian_enough(self.config.initial.position_m, direction);
         let timed_out = cloud.age_s(t) >= cloud_duration(&self.config);
         if settled || timed_out {
             if settled {
@@ -527,12 +572,12 @@ impl<const D: usize> Track<D> {
             } else {
                 self.stats.particle_timeouts += 1;
             }
-            self.bank = vec![Component { log_weight: 0.0, g: filtered, nis: 0.0 }];
+            self.bank = vec![Component { log_weight: 0.0, g: filtered, nis: 0.0, turn: 0.0 }];
         } else {
             self.cloud = Some(cloud);
         }
         if let Some(h) = &mut self.history {
-            h.push(Step { time_s: t, dt_s: dt, predicted, filtered, restart: true });
+            h.push(Step { time_s: t, dt_s: dt, turn_rad: 0.0, predicted, filtered, restart: true });
         }
         self.last_time = Some(t);
         Ok(self.estimate(t, &filtered, flags))
@@ -581,7 +626,7 @@ impl<const D: usize> Track<D> {
     fn smoothed(&self) -> Option<Vec<Smoothed>> {
         let h = self.history.as_ref()?;
         Some(
-            smooth(h, transition::<D>)
+            smooth(h, road_transition::<D>)
                 .into_iter()
                 .zip(h)
                 .map(|(g, s)| Smoothed {
@@ -604,6 +649,31 @@ impl<const D: usize> Track<D> {
             hypotheses: self.cloud.as_ref().map_or(self.bank.len(), |c| c.len()),
         })
     }
+}
+
+/// A start prior with mean `x`: `diag` on the position and the offset, and on the
+/// velocity σ `along_sigma` along and `across_sigma` across the road of unit direction
+/// `direction` — $R(\theta)\,\mathrm{diag}(\sigma_\text{along}^2, \sigma_\text{across}^2)\,R(\theta)^\top$
+/// ([`cv2x_rss_model::motion::along_across_covariance`]) — or along x and y without one.
+/// A road along x gives the axis-aligned prior bit for bit.
+fn start_gaussian<const D: usize>(
+    x: SVector<f64, D>,
+    diag: &SVector<f64, D>,
+    along_sigma: f64,
+    across_sigma: f64,
+    direction: Option<nalgebra::Vector2<f64>>,
+) -> Gaussian<D> {
+    let mut d = *diag;
+    d[1] = along_sigma * along_sigma;
+    let mut P = SMatrix::from_diagonal(&d);
+    if let Some(u) = direction {
+        let v = cv2x_rss_model::motion::along_across_covariance(along_sigma, across_sigma, u.x, u.y);
+        P[(1, 1)] = v[(0, 0)];
+        P[(1, 3)] = v[(0, 1)];
+        P[(3, 1)] = v[(1, 0)];
+        P[(3, 3)] = v[(1, 1)];
+    }
+    Gaussian { x, P }
 }
 
 /// The longest a particle-filter start runs (s).
