@@ -120,7 +120,7 @@ fn number_after(text: &str, key: &str) -> f64 {
 /// calibration of the beacons: with the per-deployment form at risk 1e-3 (q = 3.29,
 /// the larger allowance) every RSU's CUSUM statistic is at most that of the default
 /// expected-rate form, which is at most that without an allowance (a larger reference
-/// can only lower S+ and S-), and strictly lower for most RSUs; the faulty RSU is still
+/// can only lower S+ and S-), and strictly lower for most RSUs with a non-zero statistic; the faulty RSU is still
 /// named by the default; the track is the same file in all three runs.
 #[test]
 fn the_gamma_allowance_comes_from_the_calibration_and_only_lowers_the_statistics() {
@@ -156,15 +156,18 @@ fn the_gamma_allowance_comes_from_the_calibration_and_only_lowers_the_statistics
     let (with, half, without) = (&stats[0], &stats[1], &stats[2]);
     assert_eq!(with.len(), half.len());
     assert_eq!(with.len(), without.len());
-    let mut lower = 0;
+    let (mut lower, mut active) = (0, 0);
     for (rsu, &(p, m)) in with {
         let (hp, hm) = half[rsu];
         let (np, nm) = without[rsu];
         assert!(p <= hp + 1e-9 && hp <= np + 1e-9, "RSU {rsu}: S+ {p} / {hp} / {np}");
         assert!(m <= hm + 1e-9 && hm <= nm + 1e-9, "RSU {rsu}: S- {m} / {hm} / {nm}");
         lower += usize::from(p + m < np + nm - 1e-6);
+        active += usize::from(np + nm > 1e-6);
     }
-    assert!(lower > with.len() / 2, "only {lower} of {} RSUs lowered", with.len());
+    // An RSU whose statistic is 0 without an allowance (its CUSUM just reset) cannot be
+    // lowered; of the others, most must be.
+    assert!(active >= 3 && lower > active / 2, "only {lower} of the {active} RSUs with a statistic lowered");
     assert!(tracks[0] == tracks[1] && tracks[1] == tracks[2], "the allowance changed the track");
     let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }
