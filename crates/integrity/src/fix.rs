@@ -52,7 +52,7 @@ pub struct MlFix {
     /// The second-order expected value of each normalised residual at the fix, in σ
     /// units: the bias the ML fix's nonlinearity gives a fault-free z (Cook, Tsai & Wei
     /// 1986, "Bias in nonlinear regression", Biometrika 73): whitened,
-    /// $\mathrm{E}[r] \approx -\tfrac12 S a$ with $a_i = \mathrm{tr}(\nabla^2\mu_i\,P)/\sigma_i$,
+    /// $\mathrm{E}\[r\] \approx -\tfrac12 S a$ with $a_i = \mathrm{tr}(\nabla^2\mu_i\,P)/\sigma_i$,
     /// $\nabla^2\mu_i = -\frac{10\gamma_i}{\ln 10}\,(I - 2u_iu_i^\top)/d_i^2$ ($u_i$ the unit
     /// vector from RSU i to the fix), P the fix covariance and S the residual projection
     /// above; divided by $\sqrt{S_{ii}}$ like z. Near a close pass it reaches +0.5–0.8 σ at
@@ -271,7 +271,8 @@ fn finish(observations: &[&Observation], sig: &[f64], theta: Position, iteration
                 return 0.0;
             }
             let u = diff / d2.sqrt();
-            let hessian = -(10.0 * o.path_loss.exponent() / LN10) * (Matrix2::identity() - 2.0 * u * u.transpose()) / d2;
+            let hessian =
+                -(10.0 * o.path_loss.exponent() / LN10) * (Matrix2::identity() - 2.0 * u * u.transpose()) / d2;
             (hessian * covariance).trace() / sd
         }),
     );
