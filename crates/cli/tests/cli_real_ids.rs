@@ -317,19 +317,7 @@ fn a_road_file_keeps_the_raw_rss_track_on_the_road() {
     fails_with(&base("rsus.csv", "road.csv", "CV2X-LOCA"), &["does not use a road"]);
     fails_with(&base("rsus.csv", "road.geojson", "CV2X-LOCA-RSS"), &["road.geojson", "lat"]);
     // The road variant without a road names the flags that give one.
-    let no_road = run(&[
-        "localize",
-        "--rsus",
-        &p("rsus.csv"),
-        "--log",
-        &p("vehicle_log.csv"),
-        "--gamma",
-        "2.7",
-        "--method",
-        "CV2X-LOCA-RSS-road",
-        "--out",
-        &p("x.csv"),
-    ]);
+    let no_road = localize_files(&dir, SIMULATED_INPUTS, &["--method", "CV2X-LOCA-RSS-road", "--out", &p("x.csv")]);
     fails_with(&no_road, &["CV2X-LOCA-RSS-road", "--road", "--road-width-m"]);
     assert!(!dir.join("x.csv").exists());
 }
