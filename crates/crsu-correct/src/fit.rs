@@ -282,15 +282,18 @@ fn reject_anchors(kind: Kind, samples: &[Sample], k: f64, floor_db: f64, tau_db:
     if groups.len() < needed {
         return Vec::new();
     }
-    // The anchor-level start: LAD through the origin over the anchors' median y (the
-    // x-weighted median of their ratios), or Theil–Sen over their median RSSI.
+    // The anchor-level start: the median of the anchors' ratios (each anchor's median y
+    // over its x), one vote per anchor, or Theil–Sen over their median RSSI. Not the
+    // x-weighted median (LAD through the origin): its breakdown counts weight, so one
+    // far anchor holding more than half of Σx — a forged one among two close anchors —
+    // would set the start on its own line and hide itself.
     let start = match kind {
         Kind::Origin | Kind::Paper => {
-            let pairs: Vec<(f64, f64)> = groups
+            let ratios: Vec<f64> = groups
                 .iter()
-                .filter_map(|g| median(&g.iter().map(|s| s.y()).collect::<Vec<_>>()).map(|m| (m / g[0].x, g[0].x)))
+                .filter_map(|g| median(&g.iter().map(|s| s.y()).collect::<Vec<_>>()).map(|m| m / g[0].x))
                 .collect();
-            weighted_median(&pairs).map(|gamma| Line { gamma, p0: None })
+            median(&ratios).map(|gamma| Line { gamma, p0: None })
         }
         Kind::Joint => {
             let tested: Vec<Sample> = groups.iter().flatten().map(|s| **s).collect();
@@ -585,6 +588,18 @@ mod tests {
         assert_eq!(o.rejected, vec![RsuId::from(3)]);
         assert_relative_eq!(o.gamma, 2.7, epsilon = 1e-9);
         assert_relative_eq!(o.p0.unwrap(), -40.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn a_forged_far_anchor_cannot_hide_behind_its_lever() {
+        // Two close anchors (6 and 7 m) and a far one (90 m) forged by −8 dB, γ = 1.6
+        // (proptest's shrunk case): the far anchor holds more than half of Σx
+        // (10·log10 90 = 19.5 of 35.8), so an x-weighted median start would sit on its
+        // line and leave it an offset of 0; the one-vote median start rejects it.
+        let samples = world(&[6.0, 7.0, 90.0], 1.6, 0.0, 5, Some((2, -8.0)), 0);
+        let o = fit(Kind::Origin, &samples, &CalibrationConfig::default()).unwrap();
+        assert_eq!(o.rejected, vec![RsuId::from(3)]);
+        assert_relative_eq!(o.gamma, 1.6, epsilon = 1e-9);
     }
 
     proptest::proptest! {
