@@ -23,9 +23,13 @@ fn rsus() -> Vec<Position> {
 
 /// The epoch at `t` of a vehicle at `p`: the three nearest RSUs, each at its mean power
 /// plus `noise()` plus `offset_db`.
-fn epoch(t: f64, p: Position, offset_db: f64, mut noise: impl FnMut() -> f64) -> Epoch {
-    let all = rsus();
-    let mut near: Vec<(usize, Position)> = all.iter().copied().enumerate().collect();
+fn epoch(t: f64, p: Position, offset_db: f64, noise: impl FnMut() -> f64) -> Epoch {
+    epoch_among(&rsus(), t, p, offset_db, noise)
+}
+
+/// [`epoch`] with the RSUs of `layout` (ids by index).
+fn epoch_among(layout: &[Position], t: f64, p: Position, offset_db: f64, mut noise: impl FnMut() -> f64) -> Epoch {
+    let mut near: Vec<(usize, Position)> = layout.iter().copied().enumerate().collect();
     near.sort_by(|a, b| nalgebra::distance(&a.1, &p).total_cmp(&nalgebra::distance(&b.1, &p)));
     let observations = near[..3]
         .iter()
@@ -542,18 +546,7 @@ fn drive_along(
     for k in 0..steps {
         let t = 0.1 * k as f64;
         let p = at(60.0 + speed * t, -5.25);
-        let mut near: Vec<(usize, Position)> = layout.iter().copied().enumerate().collect();
-        near.sort_by(|a, b| nalgebra::distance(&a.1, &p).total_cmp(&nalgebra::distance(&b.1, &p)));
-        let observations = near[..3]
-            .iter()
-            .map(|&(i, q)| Observation {
-                rsu: RsuId::from(i as u32),
-                rsu_position: q,
-                rssi_dbm: model().mean_rssi_dbm(nalgebra::distance(&p, &q)) + noise.sample(rng),
-                path_loss: model(),
-            })
-            .collect();
-        epochs.push(Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations });
+        epochs.push(epoch_among(&layout, t, p, 0.0, || noise.sample(rng)));
         truth.push(p);
     }
     (epochs, truth)
