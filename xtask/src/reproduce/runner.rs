@@ -16,7 +16,7 @@ use anyhow::{Context, Result};
 use cv2x_baselines::{GroundTruth, MethodInputs, RangeCalibration};
 use cv2x_loca::{Localizer, MethodContext};
 use cv2x_rss_model::bounds;
-use cv2x_rss_model::{Epoch, Needs, Position};
+use cv2x_rss_model::{Needs, Position, VehicleId};
 use cv2x_scenario::{Simulation, simulate};
 use nalgebra::{Matrix4, Vector4};
 use rayon::prelude::*;
@@ -214,20 +214,18 @@ fn settled<'a>(
     localization: &'a cv2x_rss_model::Localization,
 ) -> impl Iterator<Item = (cv2x_rss_model::Vector, Option<&'a nalgebra::Matrix2<f64>>)> + 'a {
     localization.points.iter().filter_map(move |p| {
-        let rows = sim.truth_of(p.vehicle);
-        let start = rows.first()?.time_s;
+        let start = sim.truth_of(p.vehicle).first()?.time_s;
         let t = p.estimate.time_s;
-        let i = rows.partition_point(|r| r.time_s < t - cv2x_metrics::PAIRING_TOLERANCE_S);
-        let truth = rows.get(i).filter(|r| (r.time_s - t).abs() <= cv2x_metrics::PAIRING_TOLERANCE_S)?;
-        (t > start + SETTLED_S).then(|| (p.estimate.position - truth.position, p.estimate.covariance.as_ref()))
+        let truth = truth_at(sim, p.vehicle, t)?;
+        (t > start + SETTLED_S).then(|| (p.estimate.position - truth, p.estimate.covariance.as_ref()))
     })
 }
 
 /// The truth position of a vehicle at `time_s` (within the pairing tolerance).
-fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
-    let rows = sim.truth_of(epoch.vehicle);
-    let i = rows.partition_point(|t| t.time_s < epoch.time_s - cv2x_metrics::PAIRING_TOLERANCE_S);
-    rows.get(i).filter(|t| (t.time_s - epoch.time_s).abs() <= cv2x_metrics::PAIRING_TOLERANCE_S).map(|t| t.position)
+fn truth_at(sim: &Simulation, vehicle: VehicleId, time_s: f64) -> Option<Position> {
+    let rows = sim.truth_of(vehicle);
+    let i = rows.partition_point(|t| t.time_s < time_s - cv2x_metrics::PAIRING_TOLERANCE_S);
+    rows.get(i).filter(|t| (t.time_s - time_s).abs() <= cv2x_metrics::PAIRING_TOLERANCE_S).map(|t| t.position)
 }
 
 /// One run of one case.
@@ -286,7 +284,7 @@ fn run_unit(exp: &Experiment, case: &Case, run: u32) -> Result<State> {
             let mut truths = Vec::new();
             for s in sim.snapshots_of(*mac) {
                 let epoch = sim.true_deployment.resolve(s)?;
-                let Some(t) = truth_at(&sim, &epoch) else { continue };
+                let Some(t) = truth_at(&sim, epoch.vehicle, epoch.time_s) else { continue };
                 if epoch.is_locatable()
                     && let Ok(b) = bounds::crlb(t, bounds::epoch_links(&epoch))
                 {
