@@ -246,10 +246,9 @@ impl Localizer {
                     deployment: context.nominal.clone(),
                 }
             }
-            Localizer::RawRss { method, road: None, .. } if method.info().needs == Needs::Road => {
-                return Err(Error::MissingRoad(*method));
-            }
             Localizer::RawRss { pipeline: p, road, particle_start, .. } => {
+                // The road variant without a road (the only input this family checks).
+                self.check_inputs(&context.inputs)?;
                 let corrected = context.corrected(p)?;
                 let std_errors = corrected
                     .calibration
