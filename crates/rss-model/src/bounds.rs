@@ -1,6 +1,6 @@
 //! Cramér–Rao bounds: the physical limit every method is measured against (SPEC §2).
 //!
-//! Three bounds, all evaluated at the **true** vehicle position:
+//! Four bounds, all evaluated at the **true** vehicle position:
 //!
 //! - [`crlb`]: the Cramér–Rao lower bound of a single 2-D fix from N RSS readings whose
 //!   path-loss models (P0, γᵢ, σᵢ) are known;
@@ -8,11 +8,15 @@
 //!   parameter estimated jointly with the position;
 //! - [`PosteriorCrb`] / [`track_posterior_crb`]: the posterior CRB of a constant-velocity
 //!   track (Tichavský, Muravchik & Nehorai 1998), which adds the information carried
-//!   over from earlier epochs by the motion model.
+//!   over from earlier epochs by the motion model;
+//! - [`ShadowedPcrb`] / [`track_posterior_crb_shadowed`]: the same track bound when the
+//!   shadowing is correlated along the path (Gudmundson 1991), with each heard link's
+//!   shadowing as a Gauss–Markov state ([`correlated`]).
 //!
-//! The derivations are in the two submodules' documentation: [`fisher`] (the
-//! information of a fix, the unknown-P0 Schur complement, distances below d0) and
-//! [`pcrb`] (the information-form recursion and why it needs no $Q^{-1}$). Every item is
+//! The derivations are in the submodules' documentation: [`fisher`] (the
+//! information of a fix, the unknown-P0 Schur complement, distances below d0),
+//! [`pcrb`] (the information-form recursion and why it needs no $Q^{-1}$) and [`correlated`]
+//! (the augmented state and its covariance-form recursion). Every item is
 //! re-exported here, so `bounds::crlb` and `bounds::fisher::crlb` are the same function.
 //!
 //! # Example
@@ -39,8 +43,14 @@
 //! Y. Bar-Shalom, X. R. Li, T. Kirubarajan, *Estimation with Applications to Tracking
 //! and Navigation*, Wiley 2001, ch. 6 (DWNA model, α-β filter steady state).
 
+pub mod correlated;
 pub mod fisher;
 pub mod pcrb;
+
+pub use correlated::{
+    GaussMarkovShadowing, ShadowedPcrb, ShadowedReading, epoch_shadowed_readings, last_uses,
+    track_posterior_crb_shadowed,
+};
 
 pub use fisher::{
     Link, PositionBound, SINGULAR_RCOND, crlb, crlb_for_rsus, crlb_unknown_p0, epoch_links,
@@ -88,5 +98,7 @@ mod tests {
         check::<PosteriorCrb>();
         check::<PcrbStep>();
         check::<Link>();
+        check::<ShadowedPcrb>();
+        check::<GaussMarkovShadowing>();
     }
 }

@@ -187,6 +187,18 @@ fn scaled_gradient(vehicle: &Position, link: &Link) -> Result<(Vector2<f64>, f64
     Ok((-b * delta / (d * d), inv_sigma))
 }
 
+/// The gradient of one reading's mean power with respect to the position, $\nabla\mu_i$
+/// (dB/m; zero inside the d0 disc), for bounds that take the reading's noise elsewhere
+/// ([`crate::bounds::correlated`]).
+///
+/// # Errors
+/// As [`position_information`].
+pub(crate) fn mean_gradient(vehicle: &Position, link: &Link) -> Result<Vector2<f64>> {
+    check_vehicle(vehicle)?;
+    let (g, _) = scaled_gradient(vehicle, link)?;
+    Ok(g * link.path_loss.sigma_db())
+}
+
 fn check_vehicle(vehicle: &Position) -> Result<()> {
     if vehicle.x.is_finite() && vehicle.y.is_finite() { Ok(()) } else { Err(Error::NonFinite { name: "vehicle" }) }
 }

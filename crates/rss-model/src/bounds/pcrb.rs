@@ -105,7 +105,7 @@ fn check_information_like<const N: usize>(
 }
 
 /// The inverse of a symmetric positive-definite 4 × 4 matrix by Cholesky.
-fn invert_spd4(m: &Matrix4<f64>) -> Result<Matrix4<f64>> {
+pub(super) fn invert_spd4(m: &Matrix4<f64>) -> Result<Matrix4<f64>> {
     let chol = Cholesky::new(symmetrize4(m)).ok_or(Error::SingularInformation)?;
     let inv = symmetrize4(&chol.inverse());
     if inv.iter().all(|v| v.is_finite()) { Ok(inv) } else { Err(Error::SingularInformation) }
@@ -339,17 +339,12 @@ pub fn track_posterior_crb(
     prior_information: &Matrix4<f64>,
     accel_sigma_mps2: [f64; 2],
 ) -> Result<Vec<PcrbStep>> {
-    if truth.len() != epochs.len() {
-        return Err(Error::invalid("truth", truth.len() as f64, "need exactly one true position per epoch"));
-    }
+    check_track_times(epochs, truth)?;
     let mut pcrb = PosteriorCrb::new(prior_information)?;
     let mut out = Vec::with_capacity(epochs.len());
     let mut previous_time: Option<f64> = None;
     for (epoch, &position) in epochs.iter().zip(truth) {
         let t = epoch.time_s;
-        if !t.is_finite() || previous_time.is_some_and(|p| t < p) {
-            return Err(Error::invalid("time_s", t, "epoch times must be finite and non-decreasing"));
-        }
         let info = epoch_position_information(epoch, position)?;
         let step = match previous_time {
             None => match &info {
@@ -366,6 +361,26 @@ pub fn track_posterior_crb(
         previous_time = Some(t);
     }
     Ok(out)
+}
+
+/// The checks every track bound makes of its inputs: one true position per epoch, and
+/// epoch times finite and non-decreasing.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] naming `truth` or `time_s`.
+pub(super) fn check_track_times(epochs: &[Epoch], truth: &[Position]) -> Result<()> {
+    if truth.len() != epochs.len() {
+        return Err(Error::invalid("truth", truth.len() as f64, "need exactly one true position per epoch"));
+    }
+    let mut previous_time: Option<f64> = None;
+    for epoch in epochs {
+        let t = epoch.time_s;
+        if !t.is_finite() || previous_time.is_some_and(|p| t < p) {
+            return Err(Error::invalid("time_s", t, "epoch times must be finite and non-decreasing"));
+        }
+        previous_time = Some(t);
+    }
+    Ok(())
 }
 
 #[cfg(test)]
