@@ -29,13 +29,22 @@
 //! Δt = 0.1 s: 0.5° on ρ = 300 m). Rotating the whole world rotates every matrix of the
 //! recursion alike, so the bound's trace does not depend on the frame (tested).
 //!
+//! # Under correlated shadowing
+//! [`matching_shadowed_pcrb`] is the same bound — the same schedule of start, steps and
+//! measured epochs, the same transition, process noise, start prior, offset state and
+//! gradients, shared with [`matching_pcrb`] — with the shadowing of each heard link as
+//! a Gauss–Markov state, in the covariance form of
+//! [`cv2x_rss_model::bounds::ShadowedPcrb`] (Gudmundson 1991).
+//!
 //! # Reference
 //! Tichavský, Muravchik & Nehorai, IEEE TSP 46(5), 1998; with the unknown-P0 nuisance
-//! information of `cv2x_rss_model::bounds` (Patwari et al. 2003).
+//! information of `cv2x_rss_model::bounds` (Patwari et al. 2003); Gudmundson,
+//! Electronics Letters 27(23), 1991.
 #![allow(non_snake_case)]
 
+use cv2x_rss_model::bounds::{GaussMarkovShadowing, ShadowedPcrb, ShadowedReading, last_uses};
 use cv2x_rss_model::{Epoch, Error, Position, Result};
-use nalgebra::{Matrix2, SMatrix, SVector};
+use nalgebra::{DMatrix, DVector, Matrix2, SMatrix, SVector};
 
 use crate::config::RssTrackConfig;
 use crate::filter::positive_definite;
@@ -92,6 +101,45 @@ fn run<const D: usize>(
         .collect())
 }
 
+/// What the matching bound does at one epoch: the shared schedule of [`forward`] and
+/// [`shadowed`], so that the two bounds start, step and measure at the same epochs.
+#[derive(Debug, Clone, Copy)]
+struct Visit {
+    /// The epoch's time (s) and true position.
+    time_s: f64,
+    p: Position,
+    /// `None`: the track starts here (the first epoch with three readings); else the
+    /// step from the previous visited epoch: its Δt and true position.
+    from: Option<(f64, Position)>,
+    /// Whether the epoch's readings are used (at least `min_readings`).
+    measured: bool,
+}
+
+/// The schedule of the matching bound: `None` before the start epoch, then one
+/// [`Visit`] per epoch.
+fn schedule(epochs: &[Epoch], truth: &[Position], config: &RssTrackConfig) -> Result<Vec<Option<Visit>>> {
+    // The previous epoch with a bound: its time and true position.
+    let mut previous: Option<(f64, Position)> = None;
+    let mut out = Vec::with_capacity(epochs.len());
+    for (epoch, &p) in epochs.iter().zip(truth) {
+        let t = epoch.time_s;
+        if !t.is_finite() || previous.is_some_and(|(q, _)| t < q) {
+            return Err(Error::invalid("time_s", t, "epoch times must be finite and non-decreasing"));
+        }
+        let from = match previous {
+            Some((q, from)) => Some((t - q, from)),
+            None if epoch.is_locatable() => None,
+            None => {
+                out.push(None);
+                continue;
+            }
+        };
+        previous = Some((t, p));
+        out.push(Some(Visit { time_s: t, p, from, measured: epoch.observations.len() >= config.min_readings }));
+    }
+    Ok(out)
+}
+
 /// The filtering recursion: per epoch, its time, the full state bound and whether its
 /// readings contributed (`None` before the start epoch).
 #[allow(clippy::type_complexity)]
@@ -102,28 +150,19 @@ fn forward<const D: usize>(
 ) -> Result<Vec<Option<(f64, SMatrix<f64, D, D>, bool)>>> {
     let drift = config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s);
     let mut bound: Option<SMatrix<f64, D, D>> = None;
-    // The previous epoch with a bound: its time and true position.
-    let mut previous: Option<(f64, Position)> = None;
     let mut out = Vec::with_capacity(epochs.len());
-    for (epoch, &p) in epochs.iter().zip(truth) {
-        let t = epoch.time_s;
-        if !t.is_finite() || previous.is_some_and(|(q, _)| t < q) {
-            return Err(Error::invalid("time_s", t, "epoch times must be finite and non-decreasing"));
-        }
-        let predicted = match (bound, previous) {
-            (Some(b), Some((q, from))) => {
-                let F = step_transition::<D>(config, t - q, from, p);
-                Some(F * b * F.transpose() + step_noise::<D>(config, t - q, p, drift))
-            }
-            _ if epoch.is_locatable() => Some(start_covariance::<D>(config, p)),
-            _ => None,
-        };
-        let Some(predicted) = predicted else {
+    for (epoch, visit) in epochs.iter().zip(schedule(epochs, truth, config)?) {
+        let Some(Visit { time_s: t, p, from, measured }) = visit else {
             out.push(None);
             continue;
         };
-        previous = Some((t, p));
-        let measured = epoch.observations.len() >= config.min_readings;
+        let predicted = match (bound, from) {
+            (Some(b), Some((dt, from))) => {
+                let F = step_transition::<D>(config, dt, from, p);
+                F * b * F.transpose() + step_noise::<D>(config, dt, p, drift)
+            }
+            _ => start_covariance::<D>(config, p),
+        };
         let b = if measured {
             let mut J = positive_definite(&predicted).ok_or(Error::SingularInformation)?.inverse();
             J += measurement_information::<D>(epoch, p)?;
@@ -138,18 +177,118 @@ fn forward<const D: usize>(
     Ok(out)
 }
 
-/// The information of one epoch's readings about the state at the true position:
-/// Σᵢ ∇μᵢ∇μᵢᵀ/σᵢ² (Eq. 1's gradients, ∂μᵢ/∂b = 1 with the offset state).
-fn measurement_information<const D: usize>(epoch: &Epoch, p: Position) -> Result<SMatrix<f64, D, D>> {
+/// The state `[x, 0, y, 0(, 0)]` at the true position `p`: where the readings'
+/// gradients are evaluated (they depend on the position only).
+fn truth_state<const D: usize>(p: Position) -> SVector<f64, D> {
     let mut x = SVector::<f64, D>::zeros();
     x[0] = p.x;
     x[2] = p.y;
+    x
+}
+
+/// The information of one epoch's readings about the state at the true position:
+/// Σᵢ ∇μᵢ∇μᵢᵀ/σᵢ² (Eq. 1's gradients, ∂μᵢ/∂b = 1 with the offset state).
+fn measurement_information<const D: usize>(epoch: &Epoch, p: Position) -> Result<SMatrix<f64, D, D>> {
+    let x = truth_state::<D>(p);
     let mut J = SMatrix::<f64, D, D>::zeros();
     for o in &epoch.observations {
         let l = linearise(&x, o, None)?;
         J += l.gradient * l.gradient.transpose() / l.variance_db2;
     }
     Ok(J)
+}
+
+/// The matching posterior CRB under **correlated** (Gauss–Markov) shadowing: the
+/// bound of [`matching_pcrb`] — the same start, steps, readings, motion model, road and
+/// offset state, by the same schedule — with the shadowing of every heard link as a
+/// first-order Gauss–Markov state ([`cv2x_rss_model::bounds::correlated`]; module docs
+/// there for the model, the recursion and its approximations: ρ from the true track's
+/// move between consecutive epochs, every link's state entering with
+/// $\mathcal N(0, \sigma_s^2)$ at its first reading after the start and dropped after its
+/// last).
+///
+/// **Each observation's `path_loss.sigma_db()` is read as the white part σ_n of that
+/// reading** (e.g. the receiver noise, halved when the reading is the mean of two logs'
+/// readings); `shadowing` carries σ_s and the decorrelation distance. With d_c → 0 it
+/// is [`matching_pcrb`] for epochs whose σ² is σ_s² + σ_n² (tested).
+///
+/// # Errors
+/// As [`matching_pcrb`]; as [`ShadowedPcrb::update`] for a reading's variance.
+///
+/// # Units
+/// Positions in m, times in s.
+///
+/// # Reference
+/// Tichavský, Muravchik & Nehorai (1998); Gudmundson, Electronics Letters 27(23), 1991.
+pub fn matching_shadowed_pcrb(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+    shadowing: GaussMarkovShadowing,
+) -> Result<Vec<Option<BoundStep>>> {
+    config.validate()?;
+    if truth.len() != epochs.len() {
+        return Err(Error::invalid("truth", truth.len() as f64, "need exactly one true position per epoch"));
+    }
+    if config.power_offset.is_some() {
+        shadowed::<5>(epochs, truth, config, shadowing)
+    } else {
+        shadowed::<4>(epochs, truth, config, shadowing)
+    }
+}
+
+/// The state-space matrix `m` as the dynamic matrix [`ShadowedPcrb`] takes.
+fn dynamic<const D: usize>(m: &SMatrix<f64, D, D>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(D, D, m.as_slice())
+}
+
+fn shadowed<const D: usize>(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+    shadowing: GaussMarkovShadowing,
+) -> Result<Vec<Option<BoundStep>>> {
+    let drift = config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s);
+    let visits = schedule(epochs, truth, config)?;
+    let forget = last_uses(epochs, |k| visits[k].is_some_and(|v| v.measured));
+    let mut pcrb: Option<ShadowedPcrb> = None;
+    let mut out = Vec::with_capacity(epochs.len());
+    for (k, (epoch, visit)) in epochs.iter().zip(&visits).enumerate() {
+        let Some(Visit { time_s, p, from, measured }) = *visit else {
+            out.push(None);
+            continue;
+        };
+        let pcrb = match (&mut pcrb, from) {
+            (Some(pcrb), Some((dt, from))) => {
+                let F = step_transition::<D>(config, dt, from, p);
+                let Q = step_noise::<D>(config, dt, p, drift);
+                pcrb.predict(&dynamic(&F), &dynamic(&Q), nalgebra::distance(&from, &p))?;
+                pcrb
+            }
+            (slot, _) => slot.insert(ShadowedPcrb::new(&dynamic(&start_covariance::<D>(config, p)), shadowing)?),
+        };
+        if measured {
+            let x = truth_state::<D>(p);
+            let readings = epoch
+                .observations
+                .iter()
+                .map(|o| {
+                    let l = linearise(&x, o, None)?;
+                    Ok(ShadowedReading {
+                        link: o.rsu,
+                        gradient: DVector::from_column_slice(l.gradient.as_slice()),
+                        white_variance_db2: l.variance_db2,
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?;
+            pcrb.update(&readings)?;
+            for &link in &forget[k] {
+                pcrb.forget(link);
+            }
+        }
+        out.push(Some(BoundStep { time_s, position_bound: pcrb.position_bound(), measured }));
+    }
+    Ok(out)
 }
 
 /// The matching **smoothing** bound along one vehicle's epochs: the Cramér–Rao bound of
@@ -283,11 +422,12 @@ mod tests {
         for k in 0..60 {
             let t = 0.5 * k as f64;
             let p = Position::new(40.0 + 7.0 * t, 1.75);
-            let mut near: Vec<Position> = rsus.clone();
-            near.sort_by(|a, b| nalgebra::distance(a, &p).total_cmp(&nalgebra::distance(b, &p)));
+            // Each RSU its own id: the shadowed bound keeps one shadow state per RSU.
+            let mut near: Vec<(u32, Position)> = (0..).zip(rsus.iter().copied()).collect();
+            near.sort_by(|a, b| nalgebra::distance(&a.1, &p).total_cmp(&nalgebra::distance(&b.1, &p)));
             let observations = near[..heard(k)]
                 .iter()
-                .map(|&q| Observation { rsu: RsuId::from(0), rsu_position: q, rssi_dbm: -70.0, path_loss: model })
+                .map(|&(i, q)| Observation { rsu: RsuId::from(i), rsu_position: q, rssi_dbm: -70.0, path_loss: model })
                 .collect();
             epochs.push(Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations });
             truth.push(p);
@@ -367,6 +507,67 @@ mod tests {
             }
         }
         assert!(checked > 50, "{checked}");
+    }
+
+    /// The drive's epochs with every model's σ set to `sigma`.
+    fn with_sigma(epochs: &[Epoch], sigma: f64) -> Vec<Epoch> {
+        let mut out = epochs.to_vec();
+        for o in out.iter_mut().flat_map(|e| e.observations.iter_mut()) {
+            o.path_loss = o.path_loss.with_sigma_db(sigma).unwrap();
+        }
+        out
+    }
+
+    #[test]
+    fn without_decorrelation_the_shadowed_bound_is_the_matching_bound_with_the_total_variance() {
+        // d_c → 0: every step's shadowing is fresh, each reading's noise white with
+        // σ_s² + σ_n². Four and five states, single readings, ≥ 3 readings, and a curved
+        // road to which the motion is aligned (road-following transitions and noise).
+        let (epochs, truth) = drive(|k| if k % 5 == 2 { 1 } else { 3 });
+        let (sigma_s, sigma_n) = (2.0, 0.5);
+        let white = with_sigma(&epochs, sigma_n);
+        let total = with_sigma(&epochs, f64::hypot(sigma_s, sigma_n));
+        let curve: Vec<Position> = (0..60)
+            .map(|i| Position::new(10.0 * i as f64, 1.75 + 0.0005 * (10.0 * i as f64 - 150.0).powi(2)))
+            .collect();
+        let road = crate::Road { centre: curve, ..crate::Road::straight(0.0, 600.0, -5.25, 8.75) };
+        let fresh = GaussMarkovShadowing::new(sigma_s, 1e-9).unwrap();
+        for config in [
+            RssTrackConfig { power_offset: None, ..Default::default() },
+            RssTrackConfig::default(),
+            RssTrackConfig { min_readings: 3, ..Default::default() },
+            RssTrackConfig::default().with_road(road),
+        ] {
+            let ours = matching_shadowed_pcrb(&white, &truth, &config, fresh).unwrap();
+            let iid = matching_pcrb(&total, &truth, &config).unwrap();
+            for (a, b) in ours.iter().zip(&iid) {
+                let (Some(a), Some(b)) = (a, b) else {
+                    assert_eq!(a.is_some(), b.is_some());
+                    continue;
+                };
+                assert_eq!(a.measured, b.measured);
+                assert_relative_eq!(a.position_bound, b.position_bound, max_relative = 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn correlated_shadowing_raises_the_matching_bound_above_the_white_noise_alone() {
+        // The genie that knows the shadowing has only σ_n: the shadowed bound is never
+        // below it (Loewner order; `cv2x_rss_model::bounds::correlated` for the proof).
+        let (epochs, truth) = drive(|k| if k % 5 == 2 { 1 } else { 3 });
+        let white = with_sigma(&epochs, 0.5);
+        let config = RssTrackConfig::default();
+        let genie = matching_pcrb(&white, &truth, &config).unwrap();
+        let shadowing = GaussMarkovShadowing::new(2.0, 10.0).unwrap();
+        let ours = matching_shadowed_pcrb(&white, &truth, &config, shadowing).unwrap();
+        for (a, g) in ours.iter().zip(&genie) {
+            let (Some(a), Some(g)) = (a, g) else { continue };
+            let eig = (a.position_bound - g.position_bound).symmetric_eigenvalues();
+            assert!(eig.min() >= -1e-9 * g.mse_m2(), "{eig}");
+        }
+        let last = ours.len() - 1;
+        assert!(ours[last].unwrap().mse_m2() > 2.0 * genie[last].unwrap().mse_m2());
     }
 
     #[test]
