@@ -25,8 +25,17 @@
 //! seeds of the case name with `/offset-S`): the tracker estimates it as a state and the
 //! matching PCRB carries it as a nuisance. `--decorrelation-m D` switches the presets'
 //! correlated shadowing on (Gudmundson, decorrelation distance D; seeds of the case name
-//! with `/decorrelation-D`); the bounds stay those of i.i.d. shadowing (no bound for
-//! correlated shadowing is computed: `docs/tracker.md`).
+//! with `/decorrelation-D`). Every filtering bound is then computed for that noise, with
+//! each heard link's shadowing as a Gauss–Markov state
+//! (`cv2x_rss_model::bounds::track_posterior_crb_shadowed` for PCRB₀,
+//! `cv2x_rss_track::bound::matching_shadowed_pcrb` for the matching bounds), along the
+//! same true drive, with the same heard sets, as the i.i.d. bounds; every ratio column
+//! uses it, and the main table keeps the i.i.d. bounds beside it for scale. The
+//! shadowing's σ_s is the environment's `sigma_db`; the white part of a reading is the
+//! receiver noise `receiver_noise_db`, its variance halved when both logs kept the
+//! reading (the snapshot holds their mean) and whole when only one did (read from the
+//! two logs). The smoothing table keeps the i.i.d. smoothing bound (no correlated
+//! smoothing bound is built).
 //!
 //! Per case it prints, pooled over every instant of every run (as the reproduction
 //! does): the RMSE of CV2X-LOCA-tuned and its ratio to the reproduction's PCRB (4
@@ -57,15 +66,15 @@
 //! The NEES band is that of the mean of R runs' 2-degree-of-freedom NEES,
 //! [χ²₂R(0.025)/R, χ²₂R(0.975)/R]; a value below it means a conservative filter.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use cv2x_loca::baselines::MethodInputs;
 use cv2x_loca::{Localizer, MethodContext};
-use cv2x_rss_model::bounds::track_posterior_crb;
-use cv2x_rss_model::{Epoch, EstimateFlags, MethodId, Position, RsuId, Tracker};
-use cv2x_rss_track::bound::{matching_pcrb, matching_smoothing_pcrb};
+use cv2x_rss_model::bounds::{GaussMarkovShadowing, track_posterior_crb, track_posterior_crb_shadowed};
+use cv2x_rss_model::{Epoch, EstimateFlags, MethodId, Position, RsuId, Tracker, VehicleId};
+use cv2x_rss_track::bound::{matching_pcrb, matching_shadowed_pcrb, matching_smoothing_pcrb};
 use cv2x_rss_track::{ParticleStart, Road, RssTrackConfig, RssTracker};
 use cv2x_scenario::{Scenario, simulate};
 use nalgebra::{Matrix4, Vector4};
@@ -116,6 +125,9 @@ const PARTICLE: usize = 9;
 struct Acc {
     sq: f64,
     bound_mse: f64,
+    /// The i.i.d. bound's MSE, summed like `bound_mse` (the same as it without
+    /// `--decorrelation-m`).
+    iid_mse: f64,
     n: u64,
     errors: Vec<f64>,
     max_after_2s: f64,
@@ -135,9 +147,10 @@ struct Acc {
 }
 
 impl Acc {
-    fn push(&mut self, err: f64, bound_mse: f64, after_2s: bool) {
+    fn push(&mut self, err: f64, (bound_mse, iid_mse): (f64, f64), after_2s: bool) {
         self.sq += err * err;
         self.bound_mse += bound_mse;
+        self.iid_mse += iid_mse;
         self.n += 1;
         self.errors.push(err);
         if after_2s {
@@ -149,6 +162,9 @@ impl Acc {
     }
     fn bound_rmse(&self) -> f64 {
         (self.bound_mse / self.n.max(1) as f64).sqrt()
+    }
+    fn iid_rmse(&self) -> f64 {
+        (self.iid_mse / self.n.max(1) as f64).sqrt()
     }
     fn p95(&mut self) -> f64 {
         self.errors.sort_by(f64::total_cmp);
@@ -184,6 +200,26 @@ fn key(t: f64) -> i64 {
     (t * 1000.0).round() as i64
 }
 
+/// With `--decorrelation-m`: the true epochs with each observation's σ set to its white
+/// part (the bound's convention), and the shadowing.
+type Shadowed<'a> = Option<(&'a [Epoch], GaussMarkovShadowing)>;
+
+/// The bound's MSE per epoch: the shadowed matching bound with `shadowed`, else the
+/// i.i.d. one, and the i.i.d. one (`None` before the start).
+fn bounds_of(
+    config: &RssTrackConfig,
+    true_epochs: &[Epoch],
+    truth: &[Position],
+    shadowed: Shadowed<'_>,
+) -> Result<Vec<Option<(f64, f64)>>, AnyError> {
+    let iid = matching_pcrb(true_epochs, truth, config)?;
+    let bound = match shadowed {
+        Some((white, shadowing)) => matching_shadowed_pcrb(white, truth, config, shadowing)?,
+        None => iid.clone(),
+    };
+    Ok(bound.iter().zip(&iid).map(|(b, i)| b.zip(*i).map(|(b, i)| (b.mse_m2(), i.mse_m2()))).collect())
+}
+
 /// Runs one variant over one vehicle's epochs: pushes errors, bound and NEES, and
 /// returns the run's worst error after the first 2 s with its time from the start.
 #[allow(clippy::too_many_arguments)]
@@ -192,12 +228,13 @@ fn run_variant(
     epochs: &[Epoch],
     true_epochs: &[Epoch],
     truth: &[Position],
+    shadowed: Shadowed<'_>,
     t0: f64,
     acc: &mut Acc,
     nees: bool,
 ) -> Result<(f64, f64), AnyError> {
     let mut worst = (0.0_f64, f64::NAN);
-    let bound = matching_pcrb(true_epochs, truth, config)?;
+    let bound = bounds_of(config, true_epochs, truth, shadowed)?;
     let mut tracker = RssTracker::new(config.clone())?;
     let started = Instant::now();
     let mut outs = Vec::with_capacity(epochs.len());
@@ -220,7 +257,7 @@ fn run_variant(
     for ((out, b), (p, e)) in outs.iter().zip(&bound).zip(truth.iter().zip(epochs)) {
         let (Ok(est), Some(b)) = (out, b) else { continue };
         let err_v = est.position - p;
-        acc.push(err_v.norm(), b.mse_m2(), e.time_s - t0 >= 2.0);
+        acc.push(err_v.norm(), *b, e.time_s - t0 >= 2.0);
         if e.time_s - t0 >= 2.0 && err_v.norm() > worst.0 {
             worst = (err_v.norm(), e.time_s - t0);
         }
@@ -266,10 +303,39 @@ fn run_smoothed(
     }
     for s in tracker.smoothed().unwrap_or_default() {
         if let Some(&(b, p)) = by_time.get(&key(s.time_s)) {
-            acc.push((s.position - p).norm(), b, s.time_s - t0 >= 2.0);
+            acc.push((s.position - p).norm(), (b, b), s.time_s - t0 >= 2.0);
         }
     }
     Ok(())
+}
+
+/// Which log kept each reading of a run: the vehicle log by (vehicle, instant, RSU),
+/// the RSU log by (vehicle, RSU, instant on the vehicle's clock).
+struct KeptLogs {
+    vehicle: BTreeSet<(VehicleId, i64, RsuId)>,
+    rsu: BTreeSet<(VehicleId, RsuId, i64)>,
+}
+
+impl KeptLogs {
+    fn of(sim: &cv2x_scenario::Simulation) -> Self {
+        let offset: BTreeMap<RsuId, f64> = sim.rsu_truth.iter().map(|t| (t.rsu, t.clock_offset_s)).collect();
+        KeptLogs {
+            vehicle: sim.vehicle_log.iter().map(|r| (r.vehicle, key(r.time_s), r.rsu)).collect(),
+            rsu: sim
+                .rsu_log
+                .iter()
+                .map(|r| (r.vehicle, r.rsu, key(r.time_s - offset.get(&r.rsu).copied().unwrap_or(0.0))))
+                .collect(),
+        }
+    }
+
+    /// Whether both logs kept the reading of `rsu` by `vehicle` at `time_s`. The RSU
+    /// log's time is rounded to 1 ms on the RSU's clock, so its instant is matched within
+    /// ±1 ms (instants are 100 ms apart).
+    fn both(&self, vehicle: VehicleId, time_s: f64, rsu: RsuId) -> bool {
+        let k = key(time_s);
+        self.vehicle.contains(&(vehicle, k, rsu)) && (k - 1..=k + 1).any(|j| self.rsu.contains(&(vehicle, rsu, j)))
+    }
 }
 
 struct CaseResult {
@@ -341,6 +407,12 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
     let mut smoothed = [Acc::default(), Acc::default()];
     let mut rotated_accs = rotate_deg.map(|_| [Acc::default(), Acc::default()]);
     let xtask_prior = Matrix4::from_diagonal(&Vector4::new(1.0 / 9.0, 1.0 / 225.0, 1.0 / 9.0, 1.0));
+    let env = &scenario.environment;
+    let shadowing = decorrelation_m.map(|d| GaussMarkovShadowing::new(env.sigma_db, d)).transpose()?;
+    let receiver_noise_db = env.receiver_noise_db;
+    if shadowing.is_some() && receiver_noise_db <= 0.0 {
+        return Err("--decorrelation-m needs a receiver noise > 0 (the readings' white part)".into());
+    }
     for r in 0..runs {
         let sim = simulate(&scenario, seed(&case, r))?;
         let truth_by_time: BTreeMap<i64, Position> = sim.truth.iter().map(|t| (key(t.time_s), t.position)).collect();
@@ -354,21 +426,42 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
             .map(|c| c.rsus.iter().filter_map(|r| r.std_error.map(|s| (r.rsu, s))).collect())
             .unwrap_or_default();
 
-        // The same snapshots, resolved three ways.
+        // The same snapshots, resolved three ways (four with correlated shadowing: the
+        // true models with each reading's white σ, for the shadowed bounds).
+        let kept = KeptLogs::of(&sim);
         let mut epochs = Vec::new();
         let mut true_epochs = Vec::new();
+        let mut white_epochs = Vec::new();
         let mut truth = Vec::new();
         for s in &sim.snapshots {
             let Some(&p) = truth_by_time.get(&key(s.time_s)) else { continue };
             epochs.push(deployment.resolve(s)?);
-            true_epochs.push(sim.true_deployment.resolve(s)?);
+            let true_epoch = sim.true_deployment.resolve(s)?;
+            if shadowing.is_some() {
+                let mut white = true_epoch.clone();
+                for o in &mut white.observations {
+                    // Both logs kept it: the snapshot holds the mean of two readings.
+                    let logs = if kept.both(s.vehicle, s.time_s, o.rsu) { 2.0 } else { 1.0 };
+                    o.path_loss = o.path_loss.with_sigma_db(receiver_noise_db / f64::sqrt(logs))?;
+                }
+                white_epochs.push(white);
+            }
+            true_epochs.push(true_epoch);
             truth.push(p);
         }
+        let shadowed: Shadowed<'_> = shadowing.map(|s| (white_epochs.as_slice(), s));
 
         // CV2X-LOCA-tuned against the reproduction's bound.
         let xtask_bound = track_posterior_crb(&true_epochs, &truth, &xtask_prior, [0.5, 1.0])?;
-        let bound_by_time: BTreeMap<i64, f64> =
-            true_epochs.iter().zip(&xtask_bound).map(|(e, b)| (key(e.time_s), b.position_mse_m2())).collect();
+        let xtask_shadowed = match shadowed {
+            Some((white, s)) => track_posterior_crb_shadowed(white, &truth, &xtask_prior, [0.5, 1.0], s)?,
+            None => xtask_bound.clone(),
+        };
+        let bound_by_time: BTreeMap<i64, (f64, f64)> = true_epochs
+            .iter()
+            .zip(xtask_shadowed.iter().zip(&xtask_bound))
+            .map(|(e, (b, i))| (key(e.time_s), (b.position_mse_m2(), i.position_mse_m2())))
+            .collect();
         for p in &prepared.localize(&sim.snapshots)?.points {
             let k = key(p.estimate.time_s);
             if let (Some(t), Some(b)) = (truth_by_time.get(&k), bound_by_time.get(&k)) {
@@ -382,7 +475,7 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
                 config = config.with_gamma_std_errors(se.clone());
             }
             let main = i == 0 || i == PARTICLE;
-            let (worst, at_s) = run_variant(&config, &epochs, &true_epochs, &truth, t0, acc, main)?;
+            let (worst, at_s) = run_variant(&config, &epochs, &true_epochs, &truth, shadowed, t0, acc, main)?;
             if main && worst > 10.0 {
                 // Every excursion of the main variant and of the particle start is named,
                 // to be looked at.
@@ -398,12 +491,14 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
         if let (Some(deg), Some(accs)) = (rotate_deg, &mut rotated_accs) {
             let theta = deg.to_radians();
             let (e, te) = (rotated_epochs(&epochs, theta), rotated_epochs(&true_epochs, theta));
+            let we = rotated_epochs(&white_epochs, theta);
+            let turned_shadowed: Shadowed<'_> = shadowing.map(|s| (we.as_slice(), s));
             let p: Vec<Position> = truth.iter().map(|&q| rotated(q, theta)).collect();
             let turned = Road { centre: road.centre.iter().map(|&q| rotated(q, theta)).collect(), ..road.clone() };
             let on = RssTrackConfig::default().with_road(turned).with_gamma_std_errors(se.clone());
             let off = RssTrackConfig { align_to_road: false, ..on.clone() };
             for (config, acc) in [on, off].iter().zip(accs.iter_mut()) {
-                run_variant(config, &e, &te, &p, t0, acc, false)?;
+                run_variant(config, &e, &te, &p, turned_shadowed, t0, acc, false)?;
             }
         }
 
@@ -420,8 +515,8 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
             .collect();
         let on = RssTrackConfig::default().with_road(road.clone()).with_gamma_std_errors(se.clone());
         let off = RssTrackConfig { power_offset: None, ..on.clone() };
-        run_variant(&on, &shifted, &true_epochs, &truth, t0, &mut offset_on, false)?;
-        run_variant(&off, &shifted, &true_epochs, &truth, t0, &mut offset_off, false)?;
+        run_variant(&on, &shifted, &true_epochs, &truth, shadowed, t0, &mut offset_on, false)?;
+        run_variant(&off, &shifted, &true_epochs, &truth, shadowed, t0, &mut offset_off, false)?;
     }
     Ok(CaseResult { case, tuned, variants: accs, rotated: rotated_accs, smoothed, offset_on, offset_off })
 }
@@ -476,16 +571,51 @@ fn main() -> Result<(), AnyError> {
         }
     }
 
+    let correlated = drive.decorrelation_m.is_some();
     println!("## CV2X-LOCA-RSS against the posterior CRB ({runs} runs per case)\n");
-    println!(
-        "| case | tuned RMSE | tuned / PCRB₀ | RSS RMSE | matching PCRB | RSS / PCRB | p95 | max err after 2 s | mean NEES | NEES in band | restarts/run | µs/step |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    if correlated {
+        println!(
+            "Correlated shadowing (d_c = {} m): PCRB₀ and the matching PCRB carry a Gauss–Markov shadow state per heard link; the i.i.d. bounds beside them for scale.\n",
+            drive.decorrelation_m.unwrap_or(f64::NAN)
+        );
+        println!(
+            "| case | tuned RMSE | PCRB₀ | tuned / PCRB₀ | i.i.d. PCRB₀ | RSS RMSE | matching PCRB | RSS / PCRB | i.i.d. matching PCRB | RSS / i.i.d. | p95 | max err after 2 s | mean NEES | NEES in band | restarts/run | µs/step |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    } else {
+        println!(
+            "| case | tuned RMSE | tuned / PCRB₀ | RSS RMSE | matching PCRB | RSS / PCRB | p95 | max err after 2 s | mean NEES | NEES in band | restarts/run | µs/step |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    }
     for r in &mut results {
         let band = r.variants[0].nees_in_band(runs)?;
         let t = &mut r.tuned;
         let (t_rmse, t_ratio) = (t.rmse(), t.rmse() / t.bound_rmse());
+        let (t_bound, t_iid) = (t.bound_rmse(), t.iid_rmse());
         let v = &mut r.variants[0];
+        if correlated {
+            println!(
+                "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} % | {:.2} | {:.1} |",
+                r.case,
+                t_rmse,
+                t_bound,
+                t_ratio,
+                t_iid,
+                v.rmse(),
+                v.bound_rmse(),
+                v.rmse() / v.bound_rmse(),
+                v.iid_rmse(),
+                v.rmse() / v.iid_rmse(),
+                v.p95(),
+                v.max_after_2s,
+                v.mean_nees(),
+                100.0 * band,
+                v.restarts as f64 / f64::from(runs),
+                v.time.as_secs_f64() * 1e6 / v.steps.max(1) as f64,
+            );
+            continue;
+        }
         println!(
             "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} % | {:.2} | {:.1} |",
             r.case,
@@ -551,6 +681,9 @@ fn main() -> Result<(), AnyError> {
     }
 
     println!("\n## Smoothing (fixed-interval RTS, `localize --smooth`) against the smoothing bound\n");
+    if correlated {
+        println!("(The smoothing bound is the i.i.d. one: no correlated smoothing bound is built.)\n");
+    }
     println!(
         "| case | road known: smoothed RMSE | smoothing PCRB | ratio | causal RMSE | no road prior: smoothed RMSE | smoothing PCRB | ratio | causal RMSE |"
     );
