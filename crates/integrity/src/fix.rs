@@ -60,6 +60,16 @@ pub struct MlFix {
     /// vehicle that passes the RSU would take for a fault; [`crate::MonitorGate::samples`]
     /// subtracts it.
     pub curvature_bias: Vec<f64>,
+    /// Each reading's fault signature, whitened and normalised like z: reading i's
+    /// $w_i = \sqrt{S_{ii}}\,(1,\ \partial\mu_i/\partial\varphi_{i,x},\ \partial\mu_i/\partial\varphi_{i,y})/\sigma_i$,
+    /// the change of $\mathrm{E}\[z_i\]$ per dB of power bias of RSU i and per metre of
+    /// its displacement (the RSU standing at surveyed + δ). A fault β = (bias, δx, δy)
+    /// of RSU i shifts the whitened residual vector by $S e_i\, x_i^\top\beta$ and so
+    /// $\mathrm{E}\[z_i\]$ by $w_i^\top\beta$ to first order; the other readings' z move
+    /// too, but their shift is not needed for RSU i's likelihood ratio
+    /// ([`crate::SignatureMonitor`]). $\partial\mu_i/\partial\varphi_i = -\nabla_\theta\mu_i$
+    /// (the mean depends on θ − φ); 0 inside d0, where the model is flat.
+    pub fault_signatures: Vec<[f64; 3]>,
 }
 
 impl MlFix {
@@ -278,6 +288,13 @@ fn finish(observations: &[&Observation], sig: &[f64], theta: Position, iteration
     );
     let expected = -0.5 * &s * curvature;
     let curvature_bias = (0..n).map(|i| expected[i] / s[(i, i)].max(1e-12).sqrt()).collect();
+    // h holds ∇_θ μ_i / σ_i; a displacement of RSU i moves μ_i by −∇_θ μ_i · δ.
+    let fault_signatures = (0..n)
+        .map(|i| {
+            let root = s[(i, i)].max(0.0).sqrt();
+            [root / sig[i], -root * h[(i, 0)], -root * h[(i, 1)]]
+        })
+        .collect();
     Ok(MlFix {
         position: theta,
         covariance,
@@ -289,6 +306,7 @@ fn finish(observations: &[&Observation], sig: &[f64], theta: Position, iteration
         iterations,
         gamma_gains,
         curvature_bias,
+        fault_signatures,
     })
 }
 
@@ -382,6 +400,50 @@ mod tests {
         assert!((0..4).all(|i| base.gamma_gain(i, i) > 0.0));
         assert!(base.gamma_gain(0, 1).abs() > 0.1 * base.gamma_gain(0, 0));
         assert!(base.gamma_gain(4, 0).abs() < f64::EPSILON);
+    }
+
+    /// The fault signature against an independent computation: noise-free readings with
+    /// RSU j's *true* position moved by a small δ (or its power by a small b), refitted
+    /// from the truth; the change of z_j over the step is wᵀβ to first order (central
+    /// differences). Only reading j's own z is the signature's (the others move too).
+    #[test]
+    fn the_fault_signature_is_the_finite_difference_of_the_refitted_residual() {
+        let truth = Position::new(22.0, 4.0);
+        let pts = [(0.0, -3.0), (60.0, -3.0), (30.0, 13.0), (-10.0, 13.0)];
+        // beta = (bias dB, dx m, dy m) applied to RSU j's link.
+        let build = |j: usize, beta: [f64; 3]| -> Vec<Observation> {
+            pts.iter()
+                .enumerate()
+                .map(|(i, &(x, y))| {
+                    let (bias, at) = if i == j {
+                        (beta[0], Position::new(x + beta[1], y + beta[2]))
+                    } else {
+                        (0.0, Position::new(x, y))
+                    };
+                    let d: f64 = nalgebra::distance(&truth, &at);
+                    obs(i as u32, x, y, -40.0 - 30.0 * d.log10() + bias)
+                })
+                .collect()
+        };
+        let fit = |o: &[Observation]| {
+            let refs: Vec<&Observation> = o.iter().collect();
+            ml_fix(&refs, truth, 0.0, 100).unwrap()
+        };
+        let base = fit(&build(0, [0.0; 3]));
+        let h = 1e-4;
+        for j in 0..pts.len() {
+            for k in 0..3 {
+                let mut up = [0.0; 3];
+                up[k] = h;
+                let down = up.map(|v| -v);
+                let fd = (fit(&build(j, up)).normalized[j] - fit(&build(j, down)).normalized[j]) / (2.0 * h);
+                let w = base.fault_signatures[j][k];
+                assert!((fd - w).abs() < 1e-4 * (1.0 + w.abs()), "dz{j}/dβ{k}: {fd} vs {w}");
+            }
+        }
+        // A stronger reading (a positive bias) raises z; moving the RSU towards the
+        // vehicle does too (RSU 0 at (0, −3) moved in +x approaches (22, 4)).
+        assert!(base.fault_signatures[0][0] > 0.0 && base.fault_signatures[0][1] > 0.0);
     }
 
     #[test]

@@ -17,6 +17,11 @@
 //! - [`GammaAllowance`]: the monitor's allowance for the error of C-RSU's γ̂ (its
 //!   standard errors propagated through each fix), which keeps the design false-alarm
 //!   rate for any in-control mean those errors can produce.
+//! - [`SignatureMonitor`]: per RSU, a block-wise likelihood-ratio test of a power bias
+//!   and a displacement against their residual signature → [`SignatureHealth`] with the
+//!   fault's estimate ([`FaultEstimate`]: by how many dB, by how many metres, where);
+//!   it sees a displaced RSU whose residuals change sign along a pass, which the CUSUM's
+//!   mean does not.
 //! - [`chi2_quantile`], [`k_factor`]: thresholds without a statistics dependency.
 //!
 //! Everything is deterministic, without global state; errors are [`Error`]. The fault
@@ -57,6 +62,7 @@ pub mod error;
 pub mod fix;
 pub mod monitor;
 pub mod raim;
+pub mod signature;
 
 pub use chi2::{chi2_quantile, chi2_sf, k_factor};
 pub use error::{Error, Result};
@@ -66,6 +72,7 @@ pub use monitor::{
     siegmund_arl_with_mean, two_sided_arl,
 };
 pub use raim::{FixIntegrity, FixStatus, Integrity, IntegrityConfig, Separation};
+pub use signature::{FaultEstimate, SignatureConfig, SignatureHealth, SignatureMonitor};
 
 #[cfg(test)]
 mod tests {
@@ -78,6 +85,7 @@ mod tests {
         check::<RsuMonitor>();
         check::<FixIntegrity>();
         check::<GammaAllowance>();
+        check::<SignatureMonitor>();
         check::<Error>();
     }
 }

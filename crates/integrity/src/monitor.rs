@@ -255,6 +255,16 @@ impl MonitorGate {
             .map(move |(&r, (&z, &bias))| (r, (z - bias).clamp(-clip, clip)))
     }
 
+    /// [`MonitorGate::samples`] with each reading's fault signature: (RSU, clipped
+    /// corrected normalised residual, [`crate::MlFix::fault_signatures`] entry), for
+    /// [`crate::SignatureMonitor::observe`]. The same z as the CUSUM's, so both monitors
+    /// see the same gate, correction and clip.
+    pub fn signature_samples<'a>(&self, check: &'a FixIntegrity) -> impl Iterator<Item = (RsuId, f64, [f64; 3])> + 'a {
+        let full = &check.full;
+        // `samples` keeps every reading of the fix or none, so its index is the reading's.
+        self.samples(check).zip(&full.fault_signatures).map(|((r, z), &w)| (r, z, w))
+    }
+
     /// [`MonitorGate::samples`] with each sample's γ̂ allowance: (RSU, clipped normalised
     /// residual, allowance a), for [`RsuMonitor::observe_allowing`]. The allowance is
     /// computed on the full fix, like z.
