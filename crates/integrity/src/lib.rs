@@ -74,6 +74,11 @@ pub use monitor::{
 pub use raim::{FixIntegrity, FixStatus, Integrity, IntegrityConfig, Separation};
 pub use signature::{FaultEstimate, SignatureConfig, SignatureHealth, SignatureMonitor};
 
+/// The README's code blocks, compiled as doc tests so that the README stays correct.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -18,10 +18,17 @@
 //! `CV2X_INTEGRITY_GAMMA=true` resolves the readings with the true exponents instead
 //! (no γ̂ error, no allowance): the reference of the false-alarm rate.
 //!
+//! The same gated samples feed the fault-signature test ([`SignatureMonitor`]: per RSU,
+//! the likelihood-ratio test of a bias and a displacement on blocks of 100 samples),
+//! whose detections, alarms and fault estimates are the markdown's third block and the
+//! CSV's `sig_*` and `either_*` columns ("either": an alarm of the CUSUM or of the
+//! signature test).
+//!
 //! Seeds: run r of every case uses simulation seed `SEED_BASE + r` (common random
 //! numbers: the cases differ by their fault only, so their differences are not seed
-//! noise). The CUSUM threshold of each N is set from the sample rate of a fault-free
-//! run with seed `SEED_BASE` (not one of the table's runs). Runs go through rayon and
+//! noise). The CUSUM threshold and the signature test's block probability of each N
+//! are set from the sample rate of a fault-free run with seed `SEED_BASE` (not one of
+//! the table's runs). Runs go through rayon and
 //! are summed in seed order, so the table does not depend on the thread count.
 
 use std::collections::BTreeMap;
@@ -33,6 +40,7 @@ use rayon::prelude::*;
 
 use cv2x_integrity::{
     AllowanceForm, CusumConfig, FixStatus, GammaAllowance, Integrity, IntegrityConfig, MonitorGate, RsuMonitor,
+    SignatureConfig, SignatureMonitor,
 };
 use cv2x_loca::coarse::SdpEstimator;
 use cv2x_loca::correction::{CalibrationConfig, CalibrationFlags, Calibrator};
@@ -185,6 +193,22 @@ struct Tally {
     calibrated: usize,
     t2_sum: f64,
     beyond_q: usize,
+    /// The fault-signature monitor: faulty RSU detected ≤ 30 s, the delays, runs where
+    /// it is the first RSU to alarm, alarms on other RSUs.
+    sig_detected_30s: usize,
+    sig_delay_sum: f64,
+    sig_first_right: usize,
+    sig_wrong_alarms: usize,
+    /// Either monitor (CUSUM or signature): faulty RSU detected ≤ 30 s, other RSUs
+    /// alarmed by one of them.
+    either_detected_30s: usize,
+    either_wrong_alarms: usize,
+    /// Sums of the signature monitor's overall estimate of the faulty RSU (bias dB,
+    /// δx, δy m) over the runs that have one.
+    sig_estimates: usize,
+    sig_bias_sum: f64,
+    sig_dx_sum: f64,
+    sig_dy_sum: f64,
 }
 
 impl Tally {
@@ -222,6 +246,16 @@ impl Tally {
         self.calibrated += o.calibrated;
         self.t2_sum += o.t2_sum;
         self.beyond_q += o.beyond_q;
+        self.sig_detected_30s += o.sig_detected_30s;
+        self.sig_delay_sum += o.sig_delay_sum;
+        self.sig_first_right += o.sig_first_right;
+        self.sig_wrong_alarms += o.sig_wrong_alarms;
+        self.either_detected_30s += o.either_detected_30s;
+        self.either_wrong_alarms += o.either_wrong_alarms;
+        self.sig_estimates += o.sig_estimates;
+        self.sig_bias_sum += o.sig_bias_sum;
+        self.sig_dx_sum += o.sig_dx_sum;
+        self.sig_dy_sum += o.sig_dy_sum;
     }
 }
 
@@ -281,6 +315,8 @@ struct Fix {
     /// The monitor's samples of this fix ([`MONITOR_GATE`]): (RSU, z, expected-rate and
     /// quantile γ̂ allowances), empty if not admitted.
     monitor: Vec<(RsuId, f64, f64, f64)>,
+    /// The fault-signature monitor's samples of this fix (the same gate): (RSU, z, w).
+    signature: Vec<(RsuId, f64, [f64; 3])>,
 }
 
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
@@ -289,8 +325,16 @@ fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
     rows.get(k).filter(|r| (r.time_s - epoch.time_s).abs() < 1e-6).map(|r| r.position)
 }
 
+/// The per-RSU monitors' settings.
+#[derive(Debug, Clone, Copy)]
+struct Monitors {
+    cusum: CusumConfig,
+    signature: SignatureConfig,
+}
+
 /// One run of one case.
-fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig, gamma: Gamma) -> Result<Tally> {
+fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, monitors: Monitors, gamma: Gamma) -> Result<Tally> {
+    let Monitors { cusum, signature } = monitors;
     let (faulty, at) = faulty_rsu(&base_scenario()?)?;
     let sim = simulate(&scenario(n, case, faulty, at)?, seed)?;
     let mut t = Tally { runs: 1, ..Default::default() };
@@ -382,6 +426,7 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig,
                 .zip(MONITOR_GATE.samples_allowing(&check, &quantile))
                 .map(|((r, z, a), (_, _, aq))| (r, z, a, aq))
                 .collect(),
+            signature: MONITOR_GATE.signature_samples(&check).collect(),
             epoch,
         });
     }
@@ -405,6 +450,15 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig,
     }
     let report = monitor.report();
     let faulty_case = case.on_readings();
+    // The fault-signature monitor over the same samples, in the same order.
+    let mut sig_samples: Vec<(f64, RsuId, f64, [f64; 3])> =
+        fixes.iter().flat_map(|f| f.signature.iter().map(move |&(r, z, w)| (f.time_s, r, z, w))).collect();
+    sig_samples.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut by_signature = SignatureMonitor::new(signature)?;
+    for &(time, r, z, w) in &sig_samples {
+        by_signature.observe(time, r, z, w)?;
+    }
+    let sig_report = by_signature.report();
     let wrong =
         |m: &RsuMonitor| m.report().iter().filter(|h| h.suspected() && (!faulty_case || h.rsu != faulty)).count();
     t.wrong_alarms_uniform = wrong(&uniform);
@@ -433,6 +487,34 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig,
         {
             t.detected_30s += 1;
             t.delay_sum += a - f;
+        }
+    }
+    let mut either: BTreeMap<RsuId, f64> = BTreeMap::new();
+    for (r, a) in report
+        .iter()
+        .filter_map(|h| h.alarm_s.map(|a| (h.rsu, a)))
+        .chain(sig_report.iter().filter_map(|h| h.alarm_s.map(|a| (h.rsu, a))))
+    {
+        let e = either.entry(r).or_insert(a);
+        *e = e.min(a);
+    }
+    t.sig_wrong_alarms = sig_report.iter().filter(|h| h.suspected() && (!faulty_case || h.rsu != faulty)).count();
+    t.either_wrong_alarms = either.keys().filter(|&&r| !faulty_case || r != faulty).count();
+    if faulty_case && let Some(f) = first_heard {
+        if let Some(a) = by_signature.health(faulty).and_then(|h| h.alarm_s)
+            && a - f <= 30.0
+        {
+            t.sig_detected_30s += 1;
+            t.sig_delay_sum += a - f;
+        }
+        t.either_detected_30s += usize::from(either.get(&faulty).is_some_and(|a| a - f <= 30.0));
+        let first = sig_report.iter().filter_map(|h| h.alarm_s.map(|a| (h.rsu, a))).min_by(|a, b| a.1.total_cmp(&b.1));
+        t.sig_first_right += usize::from(first.is_some_and(|s| s.0 == faulty));
+        if let Some(e) = by_signature.health(faulty).and_then(|h| h.overall) {
+            t.sig_estimates += 1;
+            t.sig_bias_sum += e.bias_db;
+            t.sig_dx_sum += e.displacement_m.x;
+            t.sig_dy_sum += e.displacement_m.y;
         }
     }
     // Monitor exclusion leaves out the first RSU to alarm only: a fault pulls the fixes
@@ -483,11 +565,11 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, cusum: CusumConfig,
 }
 
 /// Sums runs `1..=runs` of a case (in seed order, whatever the thread count).
-fn sum_runs(case: Case, n: u32, runs: u32, integrity: &Integrity, cusum: CusumConfig, gamma: Gamma) -> Result<Tally> {
+fn sum_runs(case: Case, n: u32, runs: u32, integrity: &Integrity, monitors: Monitors, gamma: Gamma) -> Result<Tally> {
     let tallies: Vec<Tally> = (1..=u64::from(runs))
         .into_par_iter()
         .map(|r| {
-            run(case, n, SEED_BASE + r, integrity, cusum, gamma)
+            run(case, n, SEED_BASE + r, integrity, monitors, gamma)
                 .with_context(|| format!("{} N={n} run {r}", case.key()))
         })
         .collect::<Result<_>>()?;
@@ -505,6 +587,8 @@ struct Row {
     t: Tally,
     clean_rmse: f64,
     threshold: f64,
+    /// The signature monitor's block threshold (rank 3).
+    sig_threshold: f64,
 }
 
 impl Row {
@@ -525,6 +609,20 @@ impl Row {
     }
     fn false_alarms_per_100h(&self) -> f64 {
         100.0 * self.t.wrong_alarms as f64 / self.t.rsu_hours.max(1e-9)
+    }
+    fn runs_share(&self, count: usize) -> Option<f64> {
+        self.case.on_readings().then(|| count as f64 / self.t.runs.max(1) as f64)
+    }
+    fn sig_delay(&self) -> Option<f64> {
+        (self.t.sig_detected_30s > 0).then(|| self.t.sig_delay_sum / self.t.sig_detected_30s as f64)
+    }
+    /// The mean overall estimate of the faulty RSU's fault (bias dB, δx, δy m).
+    fn sig_estimate(&self) -> Option<[f64; 3]> {
+        let t = &self.t;
+        (t.sig_estimates > 0).then(|| {
+            let k = t.sig_estimates as f64;
+            [t.sig_bias_sum / k, t.sig_dx_sum / k, t.sig_dy_sum / k]
+        })
     }
     fn per_100h(&self, alarms: usize) -> f64 {
         100.0 * alarms as f64 / self.t.rsu_hours.max(1e-9)
@@ -559,13 +657,26 @@ pub fn write(out: &Path, quick: bool, runs_override: Option<u32>) -> Result<Vec<
     };
     let mut rows = Vec::new();
     for n in [3_u32, 5] {
-        let probe = run(Case::Clean, n, SEED_BASE, &integrity, CusumConfig::default(), gamma)?;
+        let probe_signature = SignatureConfig::for_false_alarm_rate(
+            SignatureConfig::DEFAULT_BLOCK_SAMPLES,
+            3.6e4,
+            DESIGN_ALARMS_PER_HOUR,
+        )?;
+        let probe_monitors = Monitors { cusum: CusumConfig::default(), signature: probe_signature };
+        let probe = run(Case::Clean, n, SEED_BASE, &integrity, probe_monitors, gamma)?;
         let rate = probe.samples as f64 / probe.rsu_hours.max(1e-9);
         let cusum = CusumConfig::for_false_alarm_rate(CUSUM_DRIFT, rate, DESIGN_ALARMS_PER_HOUR)?;
+        let signature = SignatureConfig::for_false_alarm_rate(
+            SignatureConfig::DEFAULT_BLOCK_SAMPLES,
+            rate,
+            DESIGN_ALARMS_PER_HOUR,
+        )?;
+        let monitors = Monitors { cusum, signature };
         let mut clean_rmse = f64::NAN;
         for &case in &cases {
-            let t = sum_runs(case, n, runs, &integrity, cusum, gamma)?;
-            let row = Row { n, case, t, clean_rmse, threshold: cusum.threshold };
+            let t = sum_runs(case, n, runs, &integrity, monitors, gamma)?;
+            let sig_threshold = SignatureMonitor::new(signature)?.threshold();
+            let row = Row { n, case, t, clean_rmse, threshold: cusum.threshold, sig_threshold };
             if case == Case::Clean {
                 clean_rmse = row.rmse(row.t.sq_raw);
             }
@@ -589,13 +700,14 @@ fn csv(rows: &[Row]) -> String {
         "n,case,runs,fixes,fix_alarm_rate,faulty_fix_alarm_rate,right_exclusion_rate,detected_30s,first_alarm_right,\
          mean_delay_s,other_rsu_alarms,rsu_hours,false_alarms_per_100h,rmse_raw_m,rmse_fde_m,rmse_monitor_m,\
          rmse_ratio_to_clean,pl_bounds_all,pl_bounds_faulty,mean_pl_m,mean_pl_faulty_m,available_50m,hmi_all,hmi_faulty,gamma_worst_abs_err,forger_rejected,\
-         cusum_h\n",
+         cusum_h,sig_detected_30s,sig_first_alarm_right,sig_mean_delay_s,sig_other_rsu_alarms,sig_false_alarms_per_100h,\
+         either_detected_30s,either_other_rsu_alarms,either_false_alarms_per_100h,sig_bias_db,sig_dx_m,sig_dy_m,sig_block_threshold\n",
     );
     for r in rows {
         let t = &r.t;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.n,
             r.case.key(),
             t.runs,
@@ -623,6 +735,18 @@ fn csv(rows: &[Row]) -> String {
             cell(Some(t.gamma_worst_sum / t.runs.max(1) as f64)),
             cell(Row::ratio(t.hearers_rejecting, t.hearers)),
             cell(Some(r.threshold)),
+            cell(r.runs_share(t.sig_detected_30s)),
+            cell(r.runs_share(t.sig_first_right)),
+            cell(r.sig_delay()),
+            t.sig_wrong_alarms,
+            cell(Some(r.per_100h(t.sig_wrong_alarms))),
+            cell(r.runs_share(t.either_detected_30s)),
+            t.either_wrong_alarms,
+            cell(Some(r.per_100h(t.either_wrong_alarms))),
+            cell(r.sig_estimate().map(|e| e[0])),
+            cell(r.sig_estimate().map(|e| e[1])),
+            cell(r.sig_estimate().map(|e| e[2])),
+            cell(Some(r.sig_threshold)),
         );
     }
     s
@@ -715,6 +839,46 @@ fn markdown(rows: &[Row], runs: u32, config: &IntegrityConfig, gamma: Gamma) -> 
             t.calibrated,
             dash(Row::ratio(1, t.calibrated).map(|x| x * t.t2_sum), &|v| format!("{v:.2}")),
             t.beyond_q,
+        );
+    }
+    let ts: Vec<String> = rows
+        .iter()
+        .filter(|r| r.case == Case::Clean)
+        .map(|r| format!("N = {}: T > {:.2}", r.n, r.sig_threshold))
+        .collect();
+    let _ = write!(
+        s,
+        "\nThe fault-signature monitor (`docs/integrity.md` §3): per RSU, the likelihood-ratio test of a power bias and \
+         a displacement against their residual signature, on blocks of {} samples, threshold the χ²₃ quantile at \
+         {DESIGN_ALARMS_PER_HOUR:.0e} alarms per RSU-hour ({}); the same gated samples as the CUSUM. \"Either\" is an \
+         alarm of the CUSUM or of this monitor. The estimate is the mean over runs of its estimate of the faulty RSU's \
+         fault over all its samples (the truth: displaced (+20, 0) m, biased +6 dB; the spoofer stands 30 m from the RSU \
+         in +x).\n\n\
+         | N | case | signature: detected ≤ 30 s (first alarm) | mean delay (s) | other-RSU alarms (per 100 RSU-h) | \
+         either monitor: detected ≤ 30 s | either: other-RSU alarms (per 100 RSU-h) | estimate of the faulty RSU's fault: \
+         bias (dB), δ (m) |\n|---|---|---|---|---|---|---|---|\n",
+        SignatureConfig::DEFAULT_BLOCK_SAMPLES,
+        ts.join(", ")
+    );
+    for r in rows {
+        let t = &r.t;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} ({:.2}) | {} | {} ({:.2}) | {} |",
+            r.n,
+            r.case.label(),
+            match (r.runs_share(t.sig_detected_30s), r.runs_share(t.sig_first_right)) {
+                (Some(d), Some(f)) => format!("{} ({})", pct(d), pct(f)),
+                _ => "—".to_owned(),
+            },
+            dash(r.sig_delay(), &|v| format!("{v:.1}")),
+            t.sig_wrong_alarms,
+            r.per_100h(t.sig_wrong_alarms),
+            dash(r.runs_share(t.either_detected_30s), &|v| pct(v)),
+            t.either_wrong_alarms,
+            r.per_100h(t.either_wrong_alarms),
+            r.sig_estimate()
+                .map_or_else(|| "—".to_owned(), |e| format!("{:+.2} dB, ({:+.1}, {:+.1}) m", e[0], e[1], e[2])),
         );
     }
     s
