@@ -48,7 +48,7 @@ pub use cv2x_rss_track::{ParticleStart, Road};
 pub use cv2x_sdp_coarse as coarse;
 pub use cv2x_ukf_track as tracking;
 
-pub use crate::checks::{CheckedRow, HealthMonitor, IntegrityOptions, IntegrityReport, check_point};
+pub use crate::checks::{CheckedRow, HealthMonitor, IntegrityOptions, IntegrityReport, RsuVerdict, check_point};
 pub use crate::coarse_stage::CoarseStage;
 pub use crate::config::{Fallback, PipelineConfig, Preset};
 pub use crate::drive::{localize_vehicle, localize_vehicles};

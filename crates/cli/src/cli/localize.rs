@@ -500,7 +500,7 @@ fn cells(c: &CheckedRow) -> TrackIntegrity {
 fn write_health(out: &mut impl std::io::Write, report: &IntegrityReport) -> std::io::Result<()> {
     writeln!(out, "rsu,suspected,alarm_s,since_s,direction,s_plus,s_minus,mean_z,samples")?;
     let time = |t: Option<f64>| t.map(|t| format!("{t:.3}")).unwrap_or_default();
-    for h in &report.health {
+    for h in report.health.iter().map(|v| &v.cusum) {
         let direction = match h.direction {
             1 => "+1",
             -1 => "-1",
@@ -551,8 +551,9 @@ fn summarise_integrity(report: &IntegrityReport, options: &IntegrityOptions, hea
             let (sum, n) = report
                 .health
                 .iter()
+                .map(|v| &v.cusum)
                 .fold((0.0, 0_u64), |(s, n), h| (s + h.mean_allowance * h.samples as f64, n + h.samples));
-            let largest = report.health.iter().map(|h| h.mean_allowance).fold(0.0, f64::max);
+            let largest = report.health.iter().map(|v| v.cusum.mean_allowance).fold(0.0, f64::max);
             let form = match a.form() {
                 AllowanceForm::ExpectedRate { b } => format!("expected rate, a = b·s², b = {b:.2}"),
                 AllowanceForm::Quantile { q } => format!("per deployment, a = q·Σ|G|·se, q = {q:.2}"),
@@ -574,7 +575,7 @@ fn summarise_integrity(report: &IntegrityReport, options: &IntegrityOptions, hea
         );
     }
     for h in suspected {
-        eprintln!("  {}", suspicion(h, report.cusum.threshold));
+        eprintln!("  {}", suspicion(&h.cusum, report.cusum.threshold));
     }
 }
 
