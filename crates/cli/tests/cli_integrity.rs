@@ -1,7 +1,9 @@
 //! End-to-end tests of `cv2x-loca localize --integrity` (issue 15): a fault injected
 //! through the scenario's `[faults]` table is named by the RSU health report, a
-//! fault-free log of the same seed suspects no RSU, the protection level covers the
-//! error, the plain track is unchanged, and bad settings are clear errors.
+//! fault-free log of the same seed suspects no RSU, the fault-signature test names a
+//! displaced RSU first with an estimate that points the right way, its flags reach the
+//! monitor without changing the track, the protection level covers the error, the plain
+//! track is unchanged, and bad settings are clear errors.
 
 use std::path::{Path, PathBuf};
 use std::process::{Output, Stdio};
@@ -55,18 +57,35 @@ fn ok(out: &Output) -> String {
     err
 }
 
-/// The health file's rows: (rsu, suspected).
-fn health(path: &Path) -> Vec<(String, bool)> {
+/// The health file's header (docs/formats.md): the CUSUM's nine columns of before, then
+/// the new ones at the end.
+const HEALTH_HEADER: &str = "rsu,suspected,alarm_s,since_s,direction,s_plus,s_minus,mean_z,samples,\
+mean_allowance,tests,sig_alarm_s,sig_since_s,bias_db,bias_se_db,dx_m,dx_se_m,dy_m,dy_se_m,\
+worst_block_ratio,blocks,alarmed_blocks";
+
+/// The health file's rows, each a map column → cell, checked against the header.
+fn health_rows(path: &Path) -> Vec<std::collections::BTreeMap<&'static str, String>> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("rsu,suspected,alarm_s,since_s,direction,s_plus,s_minus,mean_z,samples"));
+    assert_eq!(lines.next(), Some(HEALTH_HEADER));
+    let columns: Vec<&'static str> = HEALTH_HEADER.split(',').collect();
     lines
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            assert_eq!(f.len(), 9, "{l}");
-            (f[0].to_owned(), f[1] == "true")
+            assert_eq!(f.len(), columns.len(), "{l}");
+            columns.iter().zip(f).map(|(&c, v)| (c, v.to_owned())).collect()
         })
         .collect()
+}
+
+/// The health file's rows: (rsu, suspected).
+fn health(path: &Path) -> Vec<(String, bool)> {
+    health_rows(path).into_iter().map(|r| (r["rsu"].clone(), r["suspected"] == "true")).collect()
+}
+
+/// A number cell of a health row.
+fn cell(row: &std::collections::BTreeMap<&'static str, String>, column: &str) -> f64 {
+    row[column].parse().unwrap_or_else(|_| panic!("{column} = `{}` is not a number: {row:?}", row[column]))
 }
 
 #[test]
@@ -82,6 +101,24 @@ fn a_displaced_rsu_is_named_and_a_fault_free_log_suspects_none() {
     assert!(rows.len() >= 5, "{rows:?}");
     assert!(rows.iter().any(|(r, s)| r == "5" && *s), "RSU 5 not suspected: {rows:?}\n{err}");
     assert!(err.contains("RSU 5 suspected"), "{err}");
+    // The signature test suspects RSU 5 itself, and it is named first, with the order
+    // stated; its estimate points along the displacement (+x) by many standard errors,
+    // without overshooting the 20 m (a first-order estimate, biased towards 0).
+    let five = health_rows(&h).into_iter().find(|r| r["rsu"] == "5").unwrap();
+    assert!(five["tests"].contains("signature"), "{five:?}");
+    assert!(cell(&five, "sig_alarm_s").is_finite() && cell(&five, "sig_since_s").is_finite(), "{five:?}");
+    assert!(cell(&five, "worst_block_ratio") > 1.0 && cell(&five, "alarmed_blocks") >= 1.0, "{five:?}");
+    let (dx, se) = (cell(&five, "dx_m"), cell(&five, "dx_se_m"));
+    assert!(se > 0.0 && dx > 5.0 * se && dx < 20.0 + 3.0 * se, "δ̂x = {dx} ± {se}");
+    assert!(cell(&five, "mean_allowance") > 0.0, "the γ̂ allowance column: {five:?}");
+    assert!(err.contains("most likely faulty first"), "{err}");
+    // The first line of the form "RSU <id> suspected (…".
+    let is_suspect = |l: &&str| {
+        l.strip_prefix("RSU ").and_then(|r| r.split_once(' ')).is_some_and(|(_, rest)| rest.starts_with("suspected ("))
+    };
+    let first = err.lines().map(str::trim_start).find(is_suspect).unwrap_or_else(|| panic!("{err}"));
+    assert!(first.starts_with("RSU 5 suspected (signature test"), "{first}\n{err}");
+    assert!(first.contains("displaced by (+") && first.contains(" dB") && first.contains("T = "), "{first}");
 
     let clean = simulated("clean", "");
     assert!(!clean.join("faults.csv").exists());
@@ -93,6 +130,14 @@ fn a_displaced_rsu_is_named_and_a_fault_free_log_suspects_none() {
     let rows = health(&h);
     assert!(rows.iter().all(|(_, s)| !s), "a fault-free log suspects {rows:?}\n{err}");
     assert!(err.contains("0 of"), "{err}");
+    // No signature alarm either: no test named, no alarm time, every block well below its
+    // threshold; but blocks were tested.
+    let rows = health_rows(&h);
+    for r in &rows {
+        assert!(r["tests"].is_empty() && r["sig_alarm_s"].is_empty(), "{r:?}");
+        assert!(cell(r, "worst_block_ratio") < 0.5, "{r:?}");
+    }
+    assert!(rows.iter().any(|r| cell(r, "blocks") >= 1.0), "no block tested: {rows:?}");
     let _ = std::fs::remove_dir_all(faulty.parent().unwrap());
     let _ = std::fs::remove_dir_all(clean.parent().unwrap());
 }
@@ -169,6 +214,47 @@ fn the_gamma_allowance_comes_from_the_calibration_and_only_lowers_the_statistics
     // lowered; of the others, most must be.
     assert!(active >= 3 && lower > active / 2, "only {lower} of the {active} RSUs with a statistic lowered");
     assert!(tracks[0] == tracks[1] && tracks[1] == tracks[2], "the allowance changed the track");
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+}
+
+/// `--signature-block` reaches the monitor (every RSU's blocks are its samples over the
+/// block, cut by count), `--no-signature` leaves the CUSUM alone with the signature
+/// columns empty and the CUSUM's columns as with the test; the track is the same file in
+/// all three runs.
+#[test]
+fn the_signature_flags_reach_the_monitor_and_leave_the_track_alone() {
+    let dir = simulated("signature-flags", DISPLACED);
+    let runs = [("default", vec![]), ("block", vec!["--signature-block", "50"]), ("off", vec!["--no-signature"])];
+    let (mut rows, mut tracks, mut errs) = (Vec::new(), Vec::new(), Vec::new());
+    for (name, extra) in &runs {
+        let h = dir.join(format!("h_{name}.csv"));
+        let t = dir.join(format!("t_{name}.csv"));
+        let mut args = vec!["--integrity", "--health", h.to_str().unwrap(), "--out", t.to_str().unwrap()];
+        args.extend(extra.iter().copied());
+        errs.push(ok(&localize(&dir, &args)));
+        rows.push(health_rows(&h));
+        tracks.push(std::fs::read(&t).unwrap());
+    }
+    assert!(tracks[0] == tracks[1] && tracks[1] == tracks[2], "a signature setting changed the track");
+    for r in &rows[1] {
+        let count = |c: &str| r[c].parse::<u64>().unwrap_or_else(|_| panic!("{c}: {r:?}"));
+        assert_eq!(count("blocks"), count("samples") / 50, "{r:?}");
+    }
+    assert!(errs[1].contains("blocks of 50 samples"), "{}", errs[1]);
+    assert!(errs[2].contains("no signature test (--no-signature)"), "{}", errs[2]);
+    let cusum = ["rsu", "alarm_s", "since_s", "direction", "s_plus", "s_minus", "mean_z", "samples", "mean_allowance"];
+    let signature = ["sig_alarm_s", "sig_since_s", "bias_db", "dx_m", "dy_m", "worst_block_ratio", "blocks"];
+    assert_eq!(rows[0].len(), rows[2].len());
+    for (with, off) in rows[0].iter().zip(&rows[2]) {
+        for c in cusum {
+            assert_eq!(with[c], off[c], "{c}");
+        }
+        for c in signature {
+            assert!(off[c].is_empty(), "{c} with --no-signature: {off:?}");
+        }
+        assert!(!off["tests"].contains("signature"), "{off:?}");
+        assert_eq!(off["suspected"] == "true", off["tests"] == "cusum", "{off:?}");
+    }
     let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }
 
@@ -287,6 +373,16 @@ fn bad_integrity_settings_are_clear_errors() {
         (vec!["--no-gamma-allowance"], vec!["--integrity"]),
         (vec!["--pfa", "0.01"], vec!["--integrity"]),
         (vec!["--health", "h.csv"], vec!["--integrity"]),
+        (vec!["--integrity", "--signature-block", "2"], vec!["--signature-block"]),
+        (vec!["--integrity", "--signature-block", "0"], vec!["--signature-block"]),
+        (vec!["--integrity", "--signature-block", "-5"], vec!["--signature-block"]),
+        (vec!["--integrity", "--signature-block", "40000000"], vec!["--signature-block", "block_false_alarm"]),
+        (vec!["--integrity", "--signature-model-error", "-0.1"], vec!["--signature-model-error"]),
+        (vec!["--integrity", "--signature-model-error", "nan"], vec!["--signature-model-error"]),
+        (vec!["--integrity", "--signature-block", "50", "--no-signature"], vec!["--no-signature"]),
+        (vec!["--signature-block", "100"], vec!["--integrity"]),
+        (vec!["--signature-model-error", "0.5"], vec!["--integrity"]),
+        (vec!["--no-signature"], vec!["--integrity"]),
     ] {
         let mut args = extra.clone();
         args.extend(["--out", t]);

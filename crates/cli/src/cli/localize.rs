@@ -7,8 +7,10 @@
 //! that names their line.
 //!
 //! `--integrity` runs the integrity layer on every row (the facade's
-//! `localize_logs_checked`): two more track columns, an RSU health summary on stderr,
-//! and with `--health` the health of every RSU as CSV (docs/integrity.md §6).
+//! `localize_logs_checked`): two more track columns, an RSU health summary on stderr
+//! (per suspected RSU, which test alarmed — the CUSUM, the fault-signature test or both
+//! — and the signature test's estimate of the fault), and with `--health` the health of
+//! every RSU as CSV (docs/integrity.md §6, docs/formats.md).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -16,10 +18,12 @@ use std::sync::Arc;
 use anyhow::Context;
 use cv2x_data_match::MatchConfig;
 use cv2x_formats::{IntegrityStatus, TrackIntegrity, TrackWriter};
-use cv2x_loca::integrity::{AllowanceChoice, AllowanceForm, FixStatus, IntegrityConfig, RsuHealth};
+use cv2x_loca::integrity::{
+    AllowanceChoice, AllowanceForm, FaultEstimate, FixStatus, IntegrityConfig, RsuHealth, SignatureConfig,
+};
 use cv2x_loca::{
     CheckedRow, Fallback, IntegrityOptions, IntegrityReport, Localizer, NominalPathLoss, PipelineConfig, Preset,
-    ReadingSelection, TrackRow, localize_logs_checked, localize_logs_with,
+    ReadingSelection, RsuVerdict, TrackRow, localize_logs_checked, localize_logs_with,
 };
 use cv2x_rss_model::MethodId;
 
@@ -97,8 +101,10 @@ pub struct LocalizeArgs {
     /// layer's own ML snapshot fix of the row's readings — not of the track's `x`, `y`,
     /// which stay the method's — empty below 3 readings or for a singular geometry; and
     /// `integrity`: `ok`, `alarm` (a test failed and no exclusion repairs it: at 3
-    /// readings an alarm is never repaired) or `excluded:<rsu>`. A CUSUM per RSU over all
-    /// vehicles names the suspected RSUs on stderr (and in --health).
+    /// readings an alarm is never repaired) or `excluded:<rsu>`. Two tests per RSU over all
+    /// vehicles — a CUSUM of its residuals and a fault-signature test of a power bias and
+    /// a displacement, which also estimates them — name the suspected RSUs on stderr,
+    /// most likely faulty first (and every RSU in --health).
     #[arg(long)]
     pub integrity: bool,
     /// False-alarm probability of each fix's residual test, in (0, 1). Default 1e-3.
@@ -126,9 +132,28 @@ pub struct LocalizeArgs {
     /// the allowance). Needs --integrity.
     #[arg(long, requires = "integrity")]
     pub no_gamma_allowance: bool,
+    /// Samples per block of the fault-signature test (≥ 3). Default 100: each block's
+    /// threshold is set for 1e-3 false alarms per RSU-hour at 36 000 samples per RSU-hour,
+    /// the CUSUM's assumed rates; a shorter block alarms sooner on a larger fault, a
+    /// longer one sees a smaller fault (docs/integrity.md §6).
+    #[arg(long, value_name = "N", requires = "integrity", conflicts_with = "no_signature")]
+    #[arg(allow_hyphen_values = true)]
+    pub signature_block: Option<usize>,
+    /// The fault-signature test's model-error allowance ε (σ units per sample, ≥ 0): its
+    /// false-alarm rate holds for any fault-free mean of the residuals, projected on the
+    /// signatures, of RMS at most ε. Default 0.5.
+    #[arg(long, value_name = "EPS", requires = "integrity", conflicts_with = "no_signature")]
+    #[arg(allow_hyphen_values = true)]
+    pub signature_model_error: Option<f64>,
+    /// No fault-signature test: the CUSUM alone suspects RSUs (the monitor before the
+    /// test). Needs --integrity.
+    #[arg(long, requires = "integrity")]
+    pub no_signature: bool,
     /// Write the health of every RSU seen (CSV: rsu, suspected, alarm_s, since_s,
-    /// direction, s_plus, s_minus, mean_z, samples; docs/formats.md) to this file
-    /// (`-`: standard output). Needs --integrity; never one of the inputs.
+    /// direction, s_plus, s_minus, mean_z, samples, mean_allowance, tests, sig_alarm_s,
+    /// sig_since_s, bias_db, bias_se_db, dx_m, dx_se_m, dy_m, dy_se_m, worst_block_ratio,
+    /// blocks, alarmed_blocks; docs/formats.md) to this file (`-`: standard output).
+    /// Needs --integrity; never one of the inputs.
     #[arg(long, value_name = "CSV", requires = "integrity")]
     pub health: Option<PathBuf>,
     /// Succeed even if no instant got a position (by default such a run fails).
@@ -459,7 +484,8 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
 }
 
 /// The integrity layer's settings from `--integrity`, `--pfa`, `--pl-risk`, `--cusum-h`,
-/// `--cusum-gamma-risk`, `--no-gamma-allowance` (`None` without `--integrity`), each
+/// `--cusum-gamma-risk`, `--no-gamma-allowance`, `--signature-block`,
+/// `--signature-model-error`, `--no-signature` (`None` without `--integrity`), each
 /// value checked under its flag's name.
 fn integrity_options(args: &LocalizeArgs) -> anyhow::Result<Option<IntegrityOptions>> {
     if !args.integrity {
@@ -480,6 +506,28 @@ fn integrity_options(args: &LocalizeArgs) -> anyhow::Result<Option<IntegrityOpti
             AllowanceChoice::Quantile { risk: cv2x_rss_model::param::open_probability("--cusum-gamma-risk", risk)? }
         }
     };
+    o.signature = if args.no_signature {
+        None
+    } else {
+        let block = match args.signature_block {
+            Some(n) => cv2x_rss_model::param::at_least("--signature-block", n, 3)?,
+            None => SignatureConfig::DEFAULT_BLOCK_SAMPLES,
+        };
+        // A block so long that its false-alarm probability reaches 1 (over 36 million
+        // samples) is refused here, under the flag's name.
+        let mut s = IntegrityOptions::signature_with_block(block).with_context(|| {
+            format!(
+                "--signature-block {block}: a block's false-alarm probability, {:e} alarms per RSU-hour over the \
+                 blocks of {} samples per RSU-hour, must be below 1",
+                IntegrityOptions::DEFAULT_ALARMS_PER_RSU_HOUR,
+                IntegrityOptions::DEFAULT_SAMPLES_PER_RSU_HOUR
+            )
+        })?;
+        if let Some(e) = args.signature_model_error {
+            s.model_error = cv2x_rss_model::param::non_negative("--signature-model-error", e)?;
+        }
+        Some(s)
+    };
     o.validate()?;
     Ok(Some(o))
 }
@@ -496,34 +544,83 @@ fn cells(c: &CheckedRow) -> TrackIntegrity {
     }
 }
 
+/// The header of the health file (docs/formats.md): the CUSUM's columns as before the
+/// signature test, then the CUSUM's mean γ̂ allowance, which tests alarmed, and the
+/// signature test's columns.
+const HEALTH_HEADER: &str = "rsu,suspected,alarm_s,since_s,direction,s_plus,s_minus,mean_z,samples,\
+mean_allowance,tests,sig_alarm_s,sig_since_s,bias_db,bias_se_db,dx_m,dx_se_m,dy_m,dy_se_m,\
+worst_block_ratio,blocks,alarmed_blocks";
+
+/// Which tests alarmed on an RSU: `cusum`, `signature`, `cusum+signature`, or empty.
+fn alarmed_tests(v: &RsuVerdict) -> &'static str {
+    match (v.cusum_alarmed(), v.signature_alarmed()) {
+        (true, true) => "cusum+signature",
+        (true, false) => "cusum",
+        (false, true) => "signature",
+        (false, false) => "",
+    }
+}
+
+/// The standard errors of (b̂, δ̂x, δ̂y): the square roots of the covariance's diagonal.
+fn standard_errors(e: &FaultEstimate) -> [f64; 3] {
+    [0, 1, 2].map(|k| e.covariance[(k, k)].max(0.0).sqrt())
+}
+
 /// The health file: one row per RSU seen, by id (docs/formats.md).
 fn write_health(out: &mut impl std::io::Write, report: &IntegrityReport) -> std::io::Result<()> {
-    writeln!(out, "rsu,suspected,alarm_s,since_s,direction,s_plus,s_minus,mean_z,samples")?;
+    writeln!(out, "{HEALTH_HEADER}")?;
     let time = |t: Option<f64>| t.map(|t| format!("{t:.3}")).unwrap_or_default();
-    for h in report.health.iter().map(|v| &v.cusum) {
+    for v in &report.health {
+        let h = &v.cusum;
         let direction = match h.direction {
             1 => "+1",
             -1 => "-1",
             _ => "",
         };
-        writeln!(
+        write!(
             out,
-            "{},{},{},{},{direction},{:.4},{:.4},{:.4},{}",
+            "{},{},{},{},{direction},{:.4},{:.4},{:.4},{},{:.4},{},",
             h.rsu,
-            h.suspected(),
+            v.suspected(),
             time(h.alarm_s),
             time(h.since_s),
             h.statistic.0,
             h.statistic.1,
             h.mean_z,
-            h.samples
+            h.samples,
+            h.mean_allowance,
+            alarmed_tests(v),
+        )?;
+        let Some(s) = &v.signature else {
+            // The signature test is off: its eleven cells are empty.
+            writeln!(out, ",,,,,,,,,,")?;
+            continue;
+        };
+        let estimate = s.overall.map_or_else(
+            || ",,,,,".to_owned(),
+            |e| {
+                let se = standard_errors(&e);
+                format!(
+                    "{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
+                    e.bias_db, se[0], e.displacement_m.x, se[1], e.displacement_m.y, se[2]
+                )
+            },
+        );
+        writeln!(
+            out,
+            "{},{},{estimate},{:.4},{},{}",
+            time(s.alarm_s),
+            time(s.since_s),
+            s.worst_block_ratio,
+            s.blocks,
+            s.alarmed_blocks
         )?;
     }
     out.flush()
 }
 
-/// The integrity layer's lines on stderr: the per-fix counts, then one line per
-/// suspected RSU, in the order they alarmed.
+/// The integrity layer's lines on stderr: the per-fix counts, the monitors' settings,
+/// then the suspected RSUs, most likely faulty first ([`IntegrityReport::suspected`]).
 fn summarise_integrity(report: &IntegrityReport, options: &IntegrityOptions, health: Option<&Path>) {
     eprintln!(
         "  integrity: {} fixes checked (p_fa {:e}, integrity risk {:e}): {} alarms, {} exclusions; \
@@ -536,13 +633,27 @@ fn summarise_integrity(report: &IntegrityReport, options: &IntegrityOptions, hea
         report.unchecked
     );
     let suspected = report.suspected();
+    let signature = match &report.signature {
+        Some(s) => format!(
+            "; signature test: blocks of {} samples at p = {:.2e} each, model error {} σ, T over {:.1} at rank 3",
+            s.block_samples,
+            s.block_false_alarm,
+            s.model_error,
+            s.threshold(3, s.block_samples as u64).unwrap_or(f64::NAN)
+        ),
+        None => "; no signature test (--no-signature)".to_owned(),
+    };
+    let by = |f: fn(&RsuVerdict) -> bool| suspected.iter().filter(|v| f(v)).count();
     eprintln!(
-        "  RSU health (CUSUM k = {}, h = {:.2}, {} samples in (vehicle, time) order): {} of {} RSUs suspected{}",
+        "  RSU health (CUSUM k = {}, h = {:.2}{signature}; {} samples in (vehicle, time) order): {} of {} RSUs \
+         suspected ({} by the signature test, {} by the CUSUM){}",
         report.cusum.drift,
         report.cusum.threshold,
         report.monitor_samples,
         suspected.len(),
         report.health.len(),
+        by(RsuVerdict::signature_alarmed),
+        by(RsuVerdict::cusum_alarmed),
         health.map_or_else(String::new, |p| format!("; every RSU in {}", p.display()))
     );
     match &report.gamma_allowance {
@@ -559,34 +670,92 @@ fn summarise_integrity(report: &IntegrityReport, options: &IntegrityOptions, hea
                 AllowanceForm::Quantile { q } => format!("per deployment, a = q·Σ|G|·se, q = {q:.2}"),
             };
             eprintln!(
-                "  γ̂ allowance ({form}; the C-RSU standard errors of γ̂ of {} RSUs propagated through each fix): \
-                 the reference is k + a per sample, mean a = {:.3}, largest RSU mean {:.3} (docs/integrity.md §3)",
+                "  γ̂ allowance of the CUSUM ({form}; the C-RSU standard errors of γ̂ of {} RSUs propagated through \
+                 each fix): the reference is k + a per sample, mean a = {:.3}, largest RSU mean {:.3} \
+                 (docs/integrity.md §3)",
                 a.len(),
                 if n > 0 { sum / n as f64 } else { 0.0 },
                 largest
             );
         }
-        None => eprintln!("  γ̂ allowance: none (--no-gamma-allowance): the reference is k for every sample"),
+        None => eprintln!("  γ̂ allowance: none (--no-gamma-allowance): the CUSUM's reference is k for every sample"),
     }
     if suspected.len() > 1 {
-        eprintln!(
-            "  in the order they alarmed: a faulty RSU pulls the fixes, so its neighbours may alarm too, \
-             and at 3 readings per fix not always after it (docs/integrity.md §6)"
-        );
+        let order = if report.signature.is_some() {
+            "most likely faulty first: those the signature test suspects, by their largest block statistic over its \
+             threshold, then those only the CUSUM suspects, in the order they alarmed"
+        } else {
+            "in the order the CUSUM alarmed"
+        };
+        eprintln!("  {order}; a faulty RSU pulls the fixes, so its neighbours may alarm too (docs/integrity.md §6)");
     }
-    for h in suspected {
-        eprintln!("  {}", suspicion(&h.cusum, report.cusum.threshold));
+    for v in suspected {
+        for line in suspicion(v, report) {
+            eprintln!("  {line}");
+        }
     }
 }
 
-/// One suspected RSU, in words.
-fn suspicion(h: &RsuHealth, threshold: f64) -> String {
+/// The estimate of a fault in words: "displaced by (+19.4 ± 2.1, -0.8 ± 1.9) m, power
+/// +0.3 ± 0.4 dB".
+fn estimate_in_words(e: &FaultEstimate) -> String {
+    let se = standard_errors(e);
+    let rank =
+        if e.rank < 3 { format!(" (rank {}: only {} combinations determined)", e.rank, e.rank) } else { String::new() };
+    format!(
+        "displaced by ({:+.1} ± {:.1}, {:+.1} ± {:.1}) m, power {:+.1} ± {:.1} dB{rank}",
+        e.displacement_m.x, se[1], e.displacement_m.y, se[2], e.bias_db, se[0]
+    )
+}
+
+/// One suspected RSU in words, one line per test: which test alarmed, the signature
+/// test's evidence and estimate, the CUSUM's evidence.
+fn suspicion(v: &RsuVerdict, report: &IntegrityReport) -> Vec<String> {
+    let t = |v: Option<f64>| v.map_or_else(|| "?".to_owned(), |v| format!("{v:.3} s"));
+    let mut lines = Vec::new();
+    match (&v.signature, &report.signature) {
+        (Some(s), Some(config)) if v.signature_alarmed() => {
+            let tests = if v.cusum_alarmed() { "signature test and CUSUM" } else { "signature test" };
+            let block = s.at_alarm.map_or_else(String::new, |e| {
+                let threshold = config.threshold(e.rank, config.block_samples as u64).unwrap_or(f64::NAN);
+                format!(", T = {:.1} > {threshold:.1}", e.statistic)
+            });
+            let estimate = s.overall.map_or_else(String::new, |e| {
+                format!(": {} (first-order estimate over its {} samples)", estimate_in_words(&e), e.samples)
+            });
+            lines.push(format!(
+                "RSU {} suspected ({tests}; first alarming block of samples from {} to {}{block}; {} of {} blocks \
+                 alarmed, the worst at {:.2} × its threshold){estimate}",
+                v.rsu,
+                t(s.since_s),
+                t(s.alarm_s),
+                s.alarmed_blocks,
+                s.blocks,
+                s.worst_block_ratio
+            ));
+        }
+        (Some(s), Some(_)) => lines.push(format!(
+            "RSU {} suspected (CUSUM only; signature test: worst block at {:.2} × its threshold over {} blocks{})",
+            v.rsu,
+            s.worst_block_ratio,
+            s.blocks,
+            s.overall.map_or_else(String::new, |e| format!(", estimate {}", estimate_in_words(&e)))
+        )),
+        _ => lines.push(format!("RSU {} suspected (CUSUM)", v.rsu)),
+    }
+    if v.cusum_alarmed() {
+        lines.push(format!("  {}", cusum_suspicion(&v.cusum, report.cusum.threshold)));
+    }
+    lines
+}
+
+/// The CUSUM's evidence on one RSU it suspects, in words.
+fn cusum_suspicion(h: &RsuHealth, threshold: f64) -> String {
     let how = if h.direction < 0 { "weaker" } else { "stronger" };
     let t = |v: Option<f64>| v.map_or_else(|| "?".to_owned(), |v| format!("{v:.3} s"));
     format!(
-        "RSU {} suspected: readings {how} than the model; CUSUM over h = {threshold:.2} at {}, onset estimate {} \
+        "CUSUM: readings {how} than the model; over h = {threshold:.2} at {}, onset estimate {} \
          (times of samples in (vehicle, time) order); now S+ = {:.2}, S- = {:.2}, mean z {:+.2} over {} samples",
-        h.rsu,
         t(h.alarm_s),
         t(h.since_s),
         h.statistic.0,
