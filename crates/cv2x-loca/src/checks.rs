@@ -264,7 +264,7 @@ pub struct IntegrityReport {
     /// fixes, so the residuals of its neighbours are pulled too and they may alarm as
     /// well. The integrity table, in time order, identifies the faulty RSU as the first
     /// to alarm (`docs/integrity.md` §3); in this stream order the first is the faulty
-    /// one less often (§6: 10 of 20 simulated runs of a displaced RSU at N = 3).
+    /// one less often (§6: 12 of 20 simulated runs of a displaced RSU at N = 3).
     pub alarm_order: Vec<RsuId>,
 }
 
