@@ -41,7 +41,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Err(e) = output::install_interrupt_cleanup() {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", error_chain(&e));
         return ExitCode::FAILURE;
     }
     let result: anyhow::Result<()> = match cli.command {
@@ -58,8 +58,58 @@ fn main() -> ExitCode {
         // wanted, so end quietly, as ripgrep does.
         Err(e) if output::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The error and its causes joined by ": ", as `{:#}` prints them, but without a cause
+/// whose text the message already ends with: a library error that both shows its inner
+/// error (`"integrity: {0}"`) and names it as its source would otherwise print it twice.
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut message = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if message.is_empty() {
+            message = text;
+        } else if !message.ends_with(&text) {
+            message.push_str(": ");
+            message.push_str(&text);
+        }
+    }
+    message
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_chain;
+
+    /// A library error that shows its inner error in its message and names it as its
+    /// source too (what `#[error("outer: {0}")] Outer(#[from] Inner)` derives).
+    #[derive(Debug)]
+    struct Outer(std::fmt::Error);
+
+    impl std::fmt::Display for Outer {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "outer: {}", self.0)
+        }
+    }
+
+    impl std::error::Error for Outer {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.0)
+        }
+    }
+
+    #[test]
+    fn a_cause_already_in_the_message_is_printed_once() {
+        let inner = std::fmt::Error.to_string();
+        let e = anyhow::Error::new(Outer(std::fmt::Error)).context("context");
+        assert_eq!(format!("{e:#}"), format!("context: outer: {inner}: {inner}"));
+        assert_eq!(error_chain(&e), format!("context: outer: {inner}"));
+        // Causes that add something are all kept.
+        let e = anyhow::anyhow!("root").context("middle").context("top");
+        assert_eq!(error_chain(&e), "top: middle: root");
     }
 }

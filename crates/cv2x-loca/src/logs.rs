@@ -222,8 +222,8 @@ pub struct CheckedLogSummary {
 /// is checked ([`CheckedRow`]: the residual test at `p_fa`, exclusion of one RSU when
 /// N ≥ 4, the protection level of the integrity layer's ML snapshot fix of the row's
 /// readings, resolved with the method's deployment), and every RSU's normalised
-/// residuals feed a CUSUM over all vehicles ([`HealthMonitor`], fed in the rows'
-/// (vehicle, time) order; O(RSUs) memory). The rows themselves are those of
+/// residuals feed two monitors over all vehicles, a CUSUM and the fault-signature test
+/// ([`HealthMonitor`], fed in the rows' (vehicle, time) order; O(RSUs) memory). The rows themselves are those of
 /// [`localize_logs_with`]: the method's estimates are not changed by the check.
 ///
 /// # Errors
