@@ -258,6 +258,37 @@ fn the_signature_flags_reach_the_monitor_and_leave_the_track_alone() {
     let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }
 
+/// `--extra-noise-db` widens every level by the larger σ and leaves the track alone. With
+/// one σ for every reading (the simulated RSU table's 2 dB), σ² + 1² scales the fix's
+/// covariance and the likelihood-ratio cost alike, so the level grows by about
+/// √((4 + 1)/4) = 1.118 (a mirror minimum that now passes the residual test can only
+/// widen it further).
+#[test]
+fn extra_noise_widens_the_levels_and_leaves_the_track_alone() {
+    let dir = simulated("extra-noise", "");
+    let (plain, noisy) = (dir.join("plain.csv"), dir.join("noisy.csv"));
+    ok(&localize(&dir, &["--integrity", "--out", plain.to_str().unwrap()]));
+    ok(&localize(&dir, &["--integrity", "--extra-noise-db", "1", "--out", noisy.to_str().unwrap()]));
+    let rows = |p: &Path| -> Vec<Vec<String>> {
+        std::fs::read_to_string(p).unwrap().lines().skip(1).map(|l| l.split(',').map(str::to_owned).collect()).collect()
+    };
+    let (a, b) = (rows(&plain), rows(&noisy));
+    assert_eq!(a.len(), b.len());
+    let (mut sum, mut count) = (0.0, 0usize);
+    for (ra, rb) in a.iter().zip(&b) {
+        assert_eq!(ra[..13], rb[..13], "the track moved");
+        if let (Ok(pa), Ok(pb)) = (ra[13].parse::<f64>(), rb[13].parse::<f64>()) {
+            assert!(pb >= pa * (1.0 - 1e-9), "a level shrank: {pa} → {pb}");
+            sum += pb / pa;
+            count += 1;
+        }
+    }
+    assert!(count > 100, "{count} rows with levels");
+    let mean = sum / count as f64;
+    assert!((1.05..1.25).contains(&mean), "mean level ratio {mean}");
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+}
+
 /// A timestamp as whole milliseconds, the key that pairs track and truth rows.
 fn ms(t: &str) -> i64 {
     (t.parse::<f64>().unwrap() * 1000.0).round() as i64
@@ -383,6 +414,9 @@ fn bad_integrity_settings_are_clear_errors() {
         (vec!["--signature-block", "100"], vec!["--integrity"]),
         (vec!["--signature-model-error", "0.5"], vec!["--integrity"]),
         (vec!["--no-signature"], vec!["--integrity"]),
+        (vec!["--integrity", "--extra-noise-db", "-1"], vec!["--extra-noise-db"]),
+        (vec!["--integrity", "--extra-noise-db", "nan"], vec!["--extra-noise-db"]),
+        (vec!["--extra-noise-db", "0.5"], vec!["--integrity"]),
     ] {
         let mut args = extra.clone();
         args.extend(["--out", t]);

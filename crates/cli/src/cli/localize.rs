@@ -114,6 +114,13 @@ pub struct LocalizeArgs {
     /// Default 1e-3.
     #[arg(long, value_name = "P", requires = "integrity")]
     pub pl_risk: Option<f64>,
+    /// Noise (dB, ≥ 0) added in quadrature to the model's σ in the integrity checks, for
+    /// noise the localization's σ leaves out: a snapshot that averages the vehicle's and
+    /// the RSU's readings carries their receivers' noise σ_n/√2 beside the shadowing (the
+    /// integrity table uses 0.5 dB, docs/integrity.md §5). Default 0. It changes the
+    /// checks, the levels and the monitors, not the track.
+    #[arg(long, value_name = "DB", requires = "integrity", allow_hyphen_values = true)]
+    pub extra_noise_db: Option<f64>,
     /// The RSU health monitor's CUSUM threshold h (σ units, > 0). Default ≈ 8.2: 1e-3
     /// false alarms per RSU-hour at 36 000 samples per RSU-hour (k = 1).
     #[arg(long, value_name = "H", requires = "integrity")]
@@ -496,6 +503,9 @@ fn integrity_options(args: &LocalizeArgs) -> anyhow::Result<Option<IntegrityOpti
     o.config.p_fa = cv2x_rss_model::param::open_probability("--pfa", args.pfa.unwrap_or(defaults.p_fa))?;
     o.config.integrity_risk =
         cv2x_rss_model::param::open_probability("--pl-risk", args.pl_risk.unwrap_or(defaults.integrity_risk))?;
+    if let Some(db) = args.extra_noise_db {
+        o.config.extra_noise_db = cv2x_rss_model::param::non_negative("--extra-noise-db", db)?;
+    }
     if let Some(h) = args.cusum_h {
         o.cusum.threshold = cv2x_rss_model::param::positive("--cusum-h", h)?;
     }
