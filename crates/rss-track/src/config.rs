@@ -167,6 +167,41 @@ impl Default for ParticleStart {
     }
 }
 
+/// The mirror hypothesis: once the start has decided (one Gaussian left), the track
+/// carries a second Gaussian, its image across the line through two heard RSUs that
+/// keeps its course (the image's velocity within the track's own velocity σ) and whose
+/// reflection the other readings can least rule out ([`crate::mirror`]). Both are
+/// predicted and updated by the iterated EKF and weighted by the readings' likelihood
+/// (the Laplace approximation of the Gaussian-sum start); the estimate is the
+/// mixture's moments. A component whose weight falls below 10⁻⁴ (the start bank's prune
+/// weight) is dropped; a new image is spawned when the line changes (a new pair of RSUs),
+/// once per line, and only if it lies outside the track's own Gaussian (squared
+/// Mahalanobis distance ≥ 1, the start bank's merge distance).
+///
+/// Why: without a map the image of the vehicle across the near RSU row fits two of the
+/// three readings exactly and the third within about 1 dB, and a single Gaussian can
+/// settle on it — from the start, or at an RSU passage — and follow it for tens of
+/// seconds (`docs/tracker.md`, "Without a map: the mirror across the near RSU row").
+/// A second Gaussian lets the readings move the weight back.
+///
+/// # Units
+/// A probability.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MirrorHypothesis {
+    /// The weight an image is spawned with (the track keeps the rest). Default 10⁻³,
+    /// one minus the start bank's collapse weight (99.9 %): the image re-enters at the
+    /// weight at which the start would have stopped carrying a hypothesis, so it is
+    /// not favoured by its spawn, and it is dropped again once the readings favour the
+    /// track by a further factor of 10 (the prune weight 10⁻⁴). Not fitted to a result.
+    pub spawn_weight: f64,
+}
+
+impl Default for MirrorHypothesis {
+    fn default() -> Self {
+        MirrorHypothesis { spawn_weight: 1e-3 }
+    }
+}
+
 /// The road as a prior on the lateral position: a centre-line polyline and a half
 /// width. Inside the corridor the prior is flat; outside it the MAP cost grows by
 /// $((|l| - w)/s)^2$ with $l$ the distance to the centre line (a soft inequality
@@ -303,6 +338,9 @@ pub struct RssTrackConfig {
     /// The road as a prior on the lateral position, or `None` (the default: the
     /// facade has no map; give one with [`RssTrackConfig::with_road`]).
     pub road: Option<Road>,
+    /// The mirror hypothesis after the start, or `None` (the default; measured in
+    /// `docs/tracker.md`). Set with [`RssTrackConfig::with_mirror`].
+    pub mirror: Option<MirrorHypothesis>,
     /// With a [`road`](RssTrackConfig::road): align the motion model and the start
     /// prior's velocity with the road's local direction ([`Road::direction`]) instead of
     /// the x and y axes of the RSUs' frame. Default `true`; without a road it has no
@@ -364,6 +402,7 @@ impl Default for RssTrackConfig {
             start_bank: Some(StartBank::default()),
             particle_start: None,
             road: None,
+            mirror: None,
             align_to_road: true,
             iterations: 10,
             huber_k: Some(2.0),
@@ -422,6 +461,16 @@ impl RssTrackConfig {
         if let Some(r) = &self.road {
             r.validate()?;
         }
+        if let Some(m) = &self.mirror {
+            param::open_probability("mirror.spawn_weight", m.spawn_weight)?;
+            if m.spawn_weight >= 0.5 {
+                return Err(Error::invalid(
+                    "mirror.spawn_weight",
+                    m.spawn_weight,
+                    "must be below 0.5 (the track keeps the rest)",
+                ));
+            }
+        }
         param::at_least("iterations", self.iterations, 1)?;
         if self.iterations > 100 {
             return Err(Error::invalid_text("iterations", self.iterations.to_string(), "must be at most 100"));
@@ -452,6 +501,13 @@ impl RssTrackConfig {
     /// [`RssTrackConfig::particle_start`]).
     pub fn with_particle_start(mut self, start: ParticleStart) -> Self {
         self.particle_start = Some(start);
+        self
+    }
+
+    /// The same settings with the mirror hypothesis `mirror` (see
+    /// [`RssTrackConfig::mirror`]).
+    pub fn with_mirror(mut self, mirror: MirrorHypothesis) -> Self {
+        self.mirror = Some(mirror);
         self
     }
 
@@ -512,6 +568,11 @@ mod tests {
         bad(pf(ParticleStart { particles: 1, ..Default::default() }), "particle_start.particles");
         bad(pf(ParticleStart { resample_below: 1.0, ..Default::default() }), "particle_start.resample_below");
         bad(pf(ParticleStart { max_duration_s: 0.0, ..Default::default() }), "particle_start.max_duration_s");
+        let mirror = |w: f64| RssTrackConfig::default().with_mirror(MirrorHypothesis { spawn_weight: w });
+        mirror(1e-3).validate().unwrap();
+        bad(mirror(0.0), "mirror.spawn_weight");
+        bad(mirror(0.5), "mirror.spawn_weight");
+        bad(mirror(f64::NAN), "mirror.spawn_weight");
         assert!(RssTrackConfig::default().align_to_road && !RssTrackConfig::default().road_aligned());
         assert_eq!(RssTrackConfig::default().state_dim(), 5);
         assert_eq!(RssTrackConfig { power_offset: None, ..Default::default() }.state_dim(), 4);

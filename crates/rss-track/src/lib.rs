@@ -17,6 +17,8 @@
 //! - [`particle`]: the optional particle-filter start ([`ParticleStart`]), a
 //!   Rao-Blackwellised particle filter over the first seconds, handed to the IEKF once
 //!   its cloud is Gaussian enough.
+//! - [`mirror`]: the optional mirror hypothesis ([`MirrorHypothesis`]), a track's
+//!   image across the line of two RSUs carried as a second Gaussian.
 //! - [`bound`]: the posterior CRB that matches the information the tracker uses.
 //!
 //! Errors are the shared model's [`cv2x_rss_model::Error`] (parameter checks, non-finite
@@ -71,12 +73,15 @@
 pub mod bound;
 pub mod config;
 pub mod filter;
+pub mod mirror;
 pub mod model;
 pub mod particle;
 pub mod smoother;
 pub mod tracker;
 
-pub use config::{Divergence, InitialSigma, ParticleStart, PowerOffset, Road, RssTrackConfig, StartBank};
+pub use config::{
+    Divergence, InitialSigma, MirrorHypothesis, ParticleStart, PowerOffset, Road, RssTrackConfig, StartBank,
+};
 pub use tracker::{RssTracker, Smoothed, TrackState, TrackStats};
 
 // The README is checked as a doc test (it has no code, but keeps its links honest).

@@ -14,7 +14,10 @@
 //! 3. **Update** on the epoch's raw readings (at least
 //!    [`RssTrackConfig::min_readings`]) with the robust iterated EKF of
 //!    [`filter`](crate::filter); epochs with fewer are predict-only (flag `predict_only`).
-//! 4. **Guard**: a covariance that is not positive definite after a prediction or an
+//! 4. **Mirror** (opt-in, [`RssTrackConfig::mirror`]): a decided track gets its image
+//!    across the most ambiguous line of two heard RSUs that keeps its course as a second,
+//!    likelihood-weighted Gaussian ([`crate::mirror`]).
+//! 5. **Guard**: a covariance that is not positive definite after a prediction or an
 //!    update resets the track, which restarts from the SDP fix (STYLE rule 29); so does a track without an update for
 //!    [`RssTrackConfig::restart_gap_s`], or one whose innovations fail the χ² test for
 //!    [`Divergence::duration_s`](crate::Divergence::duration_s).
@@ -75,6 +78,13 @@ struct Component<const D: usize> {
     nis: f64,
     /// The road's turn in this hypothesis's last prediction (rad; for the smoother).
     turn: f64,
+    /// Whether this component belongs to a track–image pair of the mirror hypothesis
+    /// ([`crate::MirrorHypothesis`]): such a pair is not collapsed at the start's
+    /// collapse weight, only pruned.
+    mirror: bool,
+    /// Whether this component descends from the spawned image (not the track it was
+    /// spawned from): the smoother starts a segment when the lead changes sides.
+    image: bool,
 }
 
 /// A hypothesis whose weight falls below this is dropped.
@@ -108,6 +118,8 @@ struct Track<const D: usize> {
     pending: Option<Start>,
     last_coarse: Option<Estimate>,
     history: Option<Vec<Step<D>>>,
+    /// The line (its two RSUs) the last mirror image was spawned across.
+    mirror_line: Option<(cv2x_rss_model::RsuId, cv2x_rss_model::RsuId)>,
     stats: TrackStats,
 }
 
@@ -135,6 +147,7 @@ impl<const D: usize> Track<D> {
             pending: Some(Start::First),
             last_coarse: None,
             history: keep_history.then(Vec::new),
+            mirror_line: None,
             stats: TrackStats::default(),
         })
     }
@@ -174,7 +187,14 @@ impl<const D: usize> Track<D> {
         let direction = self.config.road_direction(&fix);
         let prior = |x: SVector<f64, D>, along_sigma: f64| start_gaussian(x, &diag, along_sigma, s.vy_mps, direction);
         let Some(bank) = self.config.start_bank.filter(|b| b.hypotheses > 1) else {
-            return vec![Component { log_weight: 0.0, g: prior(x, s.vx_mps), nis: 0.0, turn: 0.0 }];
+            return vec![Component {
+                log_weight: 0.0,
+                g: prior(x, s.vx_mps),
+                nis: 0.0,
+                turn: 0.0,
+                mirror: false,
+                image: false,
+            }];
         };
         // A Gaussian-sum split of N(0, σ_v²) over the along-road velocity: means on a
         // grid of spacing 2σ_c, each N(μ_j, σ_c²), weights ∝ N(μ_j; 0, σ_v² − σ_c²), so
@@ -195,7 +215,14 @@ impl<const D: usize> Track<D> {
                         xj[3] = mu * u.y + 0.0;
                     }
                 }
-                Component { log_weight: -0.5 * mu * mu / spread, g: prior(xj, sigma_c), nis: 0.0, turn: 0.0 }
+                Component {
+                    log_weight: -0.5 * mu * mu / spread,
+                    g: prior(xj, sigma_c),
+                    nis: 0.0,
+                    turn: 0.0,
+                    mirror: false,
+                    image: false,
+                }
             })
             .collect()
     }
@@ -269,6 +296,7 @@ impl<const D: usize> Track<D> {
         self.bank.clear();
         self.cloud = None;
         self.inconsistent_since = None;
+        self.mirror_line = None;
         self.pending = Some(why);
     }
 
@@ -282,7 +310,14 @@ impl<const D: usize> Track<D> {
         }
         self.bank.retain(|c| c.log_weight.exp() >= PRUNE_WEIGHT);
         let Some(i) = self.best() else { return };
-        if self.bank[i].log_weight.exp() >= COLLAPSE_WEIGHT {
+        if self.bank.len() == 1 {
+            // A decided mirror pair is a single track again.
+            self.bank[0].mirror = false;
+        }
+        // A track–image pair is kept until one is pruned: its image is spawned below
+        // the collapse weight on purpose (`MirrorHypothesis::spawn_weight`).
+        let pair = self.bank.iter().any(|c| c.mirror);
+        if !pair && self.bank[i].log_weight.exp() >= COLLAPSE_WEIGHT {
             let mut only = self.bank[i];
             only.log_weight = 0.0;
             self.bank = vec![only];
@@ -300,7 +335,8 @@ impl<const D: usize> Track<D> {
             });
             if agree && let Some(g) = self.mixture() {
                 let nis = self.bank[i].nis;
-                self.bank = vec![Component { log_weight: 0.0, g, nis, turn: self.bank[i].turn }];
+                self.bank =
+                    vec![Component { log_weight: 0.0, g, nis, turn: self.bank[i].turn, mirror: false, image: false }];
             }
         }
     }
@@ -437,6 +473,8 @@ impl<const D: usize> Track<D> {
             return self.step_cloud(epoch, dt, flags);
         }
         let predicted_best = self.best().map(|i| (self.bank[i].g, self.bank[i].turn));
+        let side_before = self.best().map(|i| self.bank[i].image);
+        let mut flipped = false;
 
         if epoch.observations.len() >= self.config.min_readings {
             let settings = self.settings();
@@ -452,6 +490,8 @@ impl<const D: usize> Track<D> {
                         g: u.posterior,
                         nis: u.nis,
                         turn: c.turn,
+                        mirror: c.mirror,
+                        image: c.image,
                     });
                 }
             }
@@ -464,14 +504,20 @@ impl<const D: usize> Track<D> {
             }
             self.bank = updated;
             self.normalise();
+            flipped = self.best().map(|i| self.bank[i].image) != side_before;
             self.stats.updates += 1;
             self.stats.downweighted_readings += downweighted as u64;
             self.last_update_time = t;
             if !converged {
                 flags |= EstimateFlags::NOT_CONVERGED;
             }
-            if self.bank.len() == 1 {
-                let nis = self.bank[0].nis;
+            self.spawn_mirror(epoch);
+            // The divergence test on a decided track; with a track–image pair, on the
+            // heavier of the two.
+            if (self.bank.len() == 1 || self.bank.iter().any(|c| c.mirror))
+                && let Some(i) = self.best()
+            {
+                let nis = self.bank[i].nis;
                 self.check_divergence(t, epoch, nis);
             }
         } else {
@@ -485,7 +531,10 @@ impl<const D: usize> Track<D> {
             return Err(Error::SingularInformation);
         };
         let best = self.best().map(|i| self.bank[i].g);
-        let restart = flags.contains(EstimateFlags::INITIALISED) || self.bank.len() > 1;
+        // A track–image pair is one track for the smoother (its best component), unless
+        // the image has just taken the lead: then the step starts a segment.
+        let pair = self.bank.iter().any(|c| c.mirror);
+        let restart = flags.contains(EstimateFlags::INITIALISED) || (self.bank.len() > 1 && !pair) || flipped;
         if let (Some(h), Some((predicted, turn_rad)), Some(filtered)) = (&mut self.history, predicted_best, best) {
             // A start step's prior was not predicted: no turn led to it.
             let turn_rad = if dt > 0.0 { turn_rad } else { 0.0 };
@@ -572,7 +621,8 @@ impl<const D: usize> Track<D> {
             } else {
                 self.stats.particle_timeouts += 1;
             }
-            self.bank = vec![Component { log_weight: 0.0, g: filtered, nis: 0.0, turn: 0.0 }];
+            self.bank =
+                vec![Component { log_weight: 0.0, g: filtered, nis: 0.0, turn: 0.0, mirror: false, image: false }];
         } else {
             self.cloud = Some(cloud);
         }
@@ -581,6 +631,40 @@ impl<const D: usize> Track<D> {
         }
         self.last_time = Some(t);
         Ok(self.estimate(t, &filtered, flags))
+    }
+
+    /// With [`RssTrackConfig::mirror`], a decided track (one Gaussian) gets its image
+    /// across the most ambiguous line of `epoch`'s RSUs that keeps its course
+    /// ([`crate::mirror`]) as a second
+    /// component of weight `spawn_weight`: once per line, and only if the image lies
+    /// outside the track's own Gaussian (squared Mahalanobis distance at least the start
+    /// bank's merge distance).
+    fn spawn_mirror(&mut self, epoch: &Epoch) {
+        let Some(m) = self.config.mirror else { return };
+        if self.bank.len() != 1 || epoch.observations.len() < 3 {
+            return;
+        }
+        let track = self.bank[0];
+        let Ok(Some((line, _))) =
+            crate::mirror::most_ambiguous_line(&track.g, &epoch.observations, &self.config.gamma_std_errors)
+        else {
+            return;
+        };
+        if self.mirror_line == Some(line.rsus) {
+            return;
+        }
+        let image = line.reflect_gaussian(&track.g);
+        let Some(chol) = crate::filter::positive_definite(&track.g.P) else { return };
+        let d = image.x - track.g.x;
+        if d.dot(&chol.solve(&d)) < MERGE_MAHALANOBIS2 || crate::filter::positive_definite(&image.P).is_none() {
+            return;
+        }
+        self.mirror_line = Some(line.rsus);
+        let w = m.spawn_weight;
+        self.bank = vec![
+            Component { log_weight: (1.0 - w).ln(), mirror: true, image: false, ..track },
+            Component { log_weight: w.ln(), g: image, mirror: true, image: true, ..track },
+        ];
     }
 
     fn check_divergence(&mut self, t: f64, epoch: &Epoch, nis: f64) {
@@ -618,6 +702,7 @@ impl<const D: usize> Track<D> {
         self.inconsistent_since = None;
         self.pending = Some(Start::First);
         self.last_coarse = None;
+        self.mirror_line = None;
         if let Some(h) = &mut self.history {
             h.clear();
         }
@@ -726,7 +811,8 @@ pub struct TrackState {
     /// The power offset estimate and its standard deviation (dB), with the offset state.
     pub offset_db: Option<(f64, f64)>,
     /// The number of live hypotheses (more than one while a Gaussian-sum start has not
-    /// decided), or the number of particles while a particle-filter start runs.
+    /// decided, two while a mirror image lives: [`crate::MirrorHypothesis`]), or the
+    /// number of particles while a particle-filter start runs.
     pub hypotheses: usize,
 }
 
@@ -906,5 +992,87 @@ impl Tracker for RssTracker {
             Inner::Four(t) => t.last_coarse.as_ref(),
             Inner::Five(t) => t.last_coarse.as_ref(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::MirrorHypothesis;
+    use approx::assert_abs_diff_eq;
+    use cv2x_rss_model::{LogDistance, Observation, RsuId, VehicleId};
+
+    /// The simulator's geometry beside an RSU row: near row y = −1 (x = 0, 60), far row
+    /// y = 15 (x = 30); readings of a vehicle at `p` at their mean power.
+    fn epoch_at(t: f64, p: Position) -> Epoch {
+        let m = LogDistance::new(-25.0, 2.7, 1.0, 2.0).unwrap();
+        let rsus = [(0, Position::new(0.0, -1.0)), (1, Position::new(30.0, 15.0)), (2, Position::new(60.0, -1.0))];
+        let observations = rsus
+            .iter()
+            .map(|&(i, q)| Observation {
+                rsu: RsuId::from(i),
+                rsu_position: q,
+                rssi_dbm: m.mean_rssi_dbm(nalgebra::distance(&p, &q)),
+                path_loss: m,
+            })
+            .collect();
+        Epoch { vehicle: VehicleId::simulated(1), time_s: t, observations }
+    }
+
+    fn decided_track() -> Track<4> {
+        let config =
+            RssTrackConfig { power_offset: None, ..RssTrackConfig::default() }.with_mirror(MirrorHypothesis::default());
+        let mut track = Track::<4>::new(config, MethodId::Cv2xLocaRss, false).unwrap();
+        let P = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(0.5, 1.0, 0.5, 0.1));
+        let g = Gaussian { x: SVector::<f64, 4>::new(15.0, 27.0, 1.75, 0.0), P };
+        track.bank = vec![Component { log_weight: 0.0, g, nis: 0.0, turn: 0.0, mirror: false, image: false }];
+        track.last_time = Some(0.0);
+        track.last_update_time = 0.0;
+        track.pending = None;
+        track
+    }
+
+    #[test]
+    fn the_image_is_spawned_across_the_near_row_once_per_line_with_its_weight() {
+        let mut track = decided_track();
+        let e = epoch_at(0.0, Position::new(15.0, 1.75));
+        track.spawn_mirror(&e);
+        assert_eq!(track.bank.len(), 2);
+        let (t, i) = (&track.bank[0], &track.bank[1]);
+        // By hand: (15, 1.75) across y = −1 is (15, −3.75), the velocity unchanged
+        // (it runs along the row), the weights 0.999 and 0.001.
+        assert_abs_diff_eq!(i.g.x, SVector::<f64, 4>::new(15.0, 27.0, -3.75, 0.0), epsilon = 1e-12);
+        assert_abs_diff_eq!(t.log_weight.exp(), 0.999, epsilon = 1e-12);
+        assert_abs_diff_eq!(i.log_weight.exp(), 0.001, epsilon = 1e-12);
+        assert!(t.mirror && i.mirror && i.image && !t.image);
+        assert_eq!(track.mirror_line, Some((RsuId::from(0), RsuId::from(2))));
+        // The same line again spawns nothing more, after the pair is decided.
+        track.bank.truncate(1);
+        track.spawn_mirror(&e);
+        assert_eq!(track.bank.len(), 1);
+    }
+
+    #[test]
+    fn the_pair_is_reweighted_by_each_components_likelihood_and_not_collapsed() {
+        let mut track = decided_track();
+        track.spawn_mirror(&epoch_at(0.0, Position::new(15.0, 1.75)));
+        let bank = track.bank.clone();
+        // One step of 0.1 s on the truth's readings; the expected weights by hand from
+        // each component's own prediction and update (`filter`), normalised.
+        let e = epoch_at(0.1, Position::new(17.7, 1.75));
+        let settings = track.settings();
+        let lls: Vec<f64> = bank
+            .iter()
+            .map(|c| {
+                let (g, _) = predict_along(&c.g, 0.1, track.config.accel_sigma_mps2, 0.0, |_| None).unwrap();
+                c.log_weight + update(&g, &e.observations, &settings).unwrap().log_likelihood
+            })
+            .collect();
+        let image_weight = 1.0 / (1.0 + (lls[0] - lls[1]).exp());
+        track.step(&e).unwrap();
+        assert_eq!(track.bank.len(), 2, "the image holds more than the prune weight: {image_weight}");
+        assert!(image_weight < 1e-3, "the truth's readings favour the track: {image_weight}");
+        assert_abs_diff_eq!(track.bank[1].log_weight.exp(), image_weight, epsilon = 1e-12);
+        assert_abs_diff_eq!(track.bank[0].log_weight.exp(), 1.0 - image_weight, epsilon = 1e-12);
     }
 }

@@ -651,3 +651,46 @@ fn on_the_curve_the_frame_does_not_matter_either_and_the_smoother_still_helps() 
     eprintln!("curve: filtered MSE {f:.3} m², smoothed {s:.3} m²; frame dependence {aligned:.2e} m");
     assert!(s < 0.8 * f, "smoothed MSE {s} against filtered {f}");
 }
+
+/// The simulator's layout (`cv2x-scenario`'s staggered road): a near row at y = −1 every
+/// 60 m from x = 0 and a far row at y = 15 between them.
+fn staggered() -> Vec<Position> {
+    (0..40).map(|i| Position::new(30.0 * f64::from(i), if i % 2 == 0 { -1.0 } else { 15.0 })).collect()
+}
+
+/// A vehicle at 100 km/h whose readings for the first 10 s are those of its image
+/// across the near RSU row (y = −3.75, beyond the row), and from then on its own in lane
+/// 0 (y = 1.75, the same x): at 10 s the track is on the mirror, confidently. Returns
+/// the across-road error |ŷ − 1.75| of `config`'s track at every epoch (0.1 s apart).
+fn started_on_the_mirror(config: RssTrackConfig) -> Vec<f64> {
+    let layout = staggered();
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let noise = Normal::new(0.0, 2.0).unwrap();
+    let mut tracker = RssTracker::new(config).unwrap();
+    (0..200)
+        .map(|k| {
+            let t = 0.1 * f64::from(k);
+            let truth = Position::new(95.0 + 27.8 * t, 1.75);
+            let heard = if t < 10.0 { Position::new(truth.x, -3.75) } else { truth };
+            let e = epoch_among(&layout, t, heard, 0.0, || noise.sample(&mut rng));
+            (tracker.step(&e).unwrap().position.y - truth.y).abs()
+        })
+        .collect()
+}
+
+#[test]
+fn a_track_locked_on_the_mirror_across_the_rsu_row_recovers_sooner_with_the_mirror_hypothesis() {
+    let with =
+        started_on_the_mirror(RssTrackConfig::default().with_mirror(cv2x_rss_track::MirrorHypothesis::default()));
+    let without = started_on_the_mirror(RssTrackConfig::default());
+    let mean = |e: &[f64]| e.iter().sum::<f64>() / e.len() as f64;
+    // Until 10 s both follow the image (5.5 m across); the readings then move.
+    assert!(with[95] > 4.0 && without[95] > 4.0, "{} and {} m", with[95], without[95]);
+    // Between 1 and 3 s after the switch: the image spawned across the row takes the
+    // weight within about a second; the single Gaussian has to climb across the row.
+    let (w, wo) = (mean(&with[110..130]), mean(&without[110..130]));
+    assert!(w < 1.0, "with the mirror hypothesis: {w} m");
+    assert!(wo > 2.0 * w, "without it: {wo} m against {w} m");
+    // Both are on the truth's side by the end.
+    assert!(mean(&with[180..]) < 1.0 && mean(&without[180..]) < 1.0);
+}
