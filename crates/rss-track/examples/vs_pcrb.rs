@@ -47,8 +47,12 @@
 //! the largest error after the first 2 s of any run, the share of steps whose
 //! run-averaged position NEES lies in the two-sided 95 % χ² band, and the time per
 //! step. Then the ablation: each switch of the tracker off, RMSE and ratio to that
-//! variant's own matching bound (the last row: the particle-filter start,
-//! `RssTrackConfig::particle_start`, in place of the Gaussian-sum start). Then the two
+//! variant's own matching bound (the particle-filter start,
+//! `RssTrackConfig::particle_start`, in place of the Gaussian-sum start; and the last
+//! two rows: the mirror hypothesis, `RssTrackConfig::mirror`, without and with the road).
+//! Then the mirror hypothesis against the default, without and with the road: RMSE,
+//! ratio, p95, the largest error after 2 s, the runs with an error above 10 m after 2 s
+//! and the time per step. Then the two
 //! starts side by side (road known): RMSE, ratio, p95, the largest error after 2 s, the
 //! runs with an error above 10 m after 2 s, the NEES band, the time per step, per start
 //! step (while the particle filter runs) and per later step, and the particle filter's
@@ -75,7 +79,7 @@ use cv2x_loca::{Localizer, MethodContext};
 use cv2x_rss_model::bounds::{GaussMarkovShadowing, track_posterior_crb, track_posterior_crb_shadowed};
 use cv2x_rss_model::{Epoch, EstimateFlags, MethodId, Position, RsuId, Tracker, VehicleId};
 use cv2x_rss_track::bound::{matching_pcrb, matching_shadowed_pcrb, matching_smoothing_pcrb};
-use cv2x_rss_track::{ParticleStart, Road, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker};
 use cv2x_scenario::{Scenario, simulate};
 use nalgebra::{Matrix4, Vector4};
 
@@ -114,8 +118,22 @@ fn variants(road: &Road) -> Vec<Variant> {
             config: d().with_particle_start(ParticleStart::default()),
             gamma_se: true,
         },
+        Variant {
+            name: "no road prior, mirror hypothesis",
+            config: RssTrackConfig::default().with_mirror(MirrorHypothesis::default()),
+            gamma_se: true,
+        },
+        Variant {
+            name: "road known, mirror hypothesis",
+            config: d().with_mirror(MirrorHypothesis::default()),
+            gamma_se: true,
+        },
     ]
 }
+
+/// The indices in [`variants`] of the no-road and road-known trackers with the mirror
+/// hypothesis.
+const MIRROR: [usize; 2] = [10, 11];
 
 /// The index of the particle-filter start in [`variants`].
 const PARTICLE: usize = 9;
@@ -676,6 +694,30 @@ fn main() -> Result<(), AnyError> {
                 a.time.as_secs_f64() * 1e6 / a.steps.max(1) as f64,
                 a.particle_steps as f64 / f64::from(runs),
                 a.other_time.as_secs_f64() * 1e6 / a.other_steps.max(1) as f64,
+            );
+        }
+    }
+
+    println!("\n## The mirror hypothesis (`RssTrackConfig::mirror`) against the default\n");
+    println!("| case | tracker | RMSE | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | µs/step |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for r in &mut results {
+        for (i, name) in [
+            (1, "no road prior"),
+            (MIRROR[0], "no road prior, mirror"),
+            (0, "road known"),
+            (MIRROR[1], "road known, mirror"),
+        ] {
+            let a = &mut r.variants[i];
+            println!(
+                "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.1} |",
+                r.case,
+                a.rmse(),
+                a.rmse() / a.bound_rmse(),
+                a.p95(),
+                a.max_after_2s,
+                a.excursions,
+                a.time.as_secs_f64() * 1e6 / a.steps.max(1) as f64,
             );
         }
     }
