@@ -173,7 +173,8 @@ impl Default for ParticleStart {
 /// reflection the other readings can least rule out ([`crate::mirror`]). Both are
 /// predicted and updated by the iterated EKF and weighted by the readings' likelihood
 /// (the Laplace approximation of the Gaussian-sum start); the estimate is the
-/// mixture's moments. A component whose weight falls below 10⁻⁴ (the start bank's prune
+/// mixture's moments, or the heavier component's mean ([`MirrorHypothesis::estimate`]).
+/// A component whose weight falls below 10⁻⁴ (the start bank's prune
 /// weight) is dropped; a new image is spawned when the line changes (a new pair of RSUs),
 /// once per line, and only if it lies outside the track's own Gaussian (squared
 /// Mahalanobis distance ≥ 1, the start bank's merge distance).
@@ -194,12 +195,57 @@ pub struct MirrorHypothesis {
     /// not favoured by its spawn, and it is dropped again once the readings favour the
     /// track by a further factor of 10 (the prune weight 10⁻⁴). Not fitted to a result.
     pub spawn_weight: f64,
+    /// What a step reports while a track–image pair lives. Default
+    /// [`MirrorEstimate::MixtureMean`] (the variant measured first; `docs/tracker.md`
+    /// measures both).
+    pub estimate: MirrorEstimate,
 }
 
 impl Default for MirrorHypothesis {
     fn default() -> Self {
-        MirrorHypothesis { spawn_weight: 1e-3 }
+        MirrorHypothesis { spawn_weight: 1e-3, estimate: MirrorEstimate::MixtureMean }
     }
+}
+
+/// The point (and covariance) a step reports while the mirror hypothesis carries a
+/// track–image pair ([`MirrorHypothesis::estimate`]). With one Gaussian left the two
+/// agree; the start bank's undecided hypotheses always report their mixture's moments.
+///
+/// # Why a choice
+/// The mixture's mean $\bar m = \sum_k w_k m_k$ is the posterior mean, the point of least
+/// expected squared error (MMSE), and its covariance
+/// $\Sigma = \sum_k w_k (P_k + (m_k - \bar m)(m_k - \bar m)^\top)$ is the posterior's. But
+/// when the two means are far apart against their covariances — a track and its image
+/// across an RSU row, 5–30 m apart with σ of a metre or two — the posterior is bimodal
+/// and $\bar m$ lies between the modes, where its density is low: a position the vehicle
+/// is almost certainly not at, reported with a covariance stretched along the line
+/// between the modes to say so. Multiple-hypothesis tracking reports the best
+/// hypothesis instead (Reid 1979; Blackman 2004), the maximum a posteriori choice among
+/// the components: a point where the vehicle plausibly is, at the price of a larger
+/// expected squared error when the weights are near ½ (the MMSE point is optimal for
+/// that loss by definition).
+///
+/// # The covariance reported with the heavier component
+/// Not its own $P_h$: that ignores the weight on the other mode and would make the NEES
+/// over-confident exactly when the pair is undecided. Not the mixture's $\Sigma$ either:
+/// that is the spread about $\bar m$, and the reported point is $m_h$, so it misses the
+/// offset $\bar m - m_h$. The reported covariance is the posterior's second moment about
+/// the reported point,
+/// $E[(x - m_h)(x - m_h)^\top] = \sum_k w_k (P_k + (m_k - m_h)(m_k - m_h)^\top)
+/// = \Sigma + (\bar m - m_h)(\bar m - m_h)^\top$,
+/// the expected squared error of what is reported under the tracker's own posterior, so
+/// the NEES stays honest; it is never smaller than the mixture's covariance (the
+/// conservative choice for the mean) and equals $P_h$ once the other weight vanishes. For
+/// two components, $w_h P_h + w_o (P_o + d d^\top)$ with $d = m_o - m_h$.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MirrorEstimate {
+    /// The mixture's moments (the posterior mean and covariance; MMSE).
+    #[default]
+    MixtureMean,
+    /// The mean of the heavier component, with the posterior's second moment about it
+    /// (above). On an exact tie of the weights, the track the image was spawned from
+    /// (the incumbent: the readings have not yet moved the lead).
+    HeavierComponent,
 }
 
 /// The road as a prior on the lateral position: a centre-line polyline and a half
@@ -568,7 +614,9 @@ mod tests {
         bad(pf(ParticleStart { particles: 1, ..Default::default() }), "particle_start.particles");
         bad(pf(ParticleStart { resample_below: 1.0, ..Default::default() }), "particle_start.resample_below");
         bad(pf(ParticleStart { max_duration_s: 0.0, ..Default::default() }), "particle_start.max_duration_s");
-        let mirror = |w: f64| RssTrackConfig::default().with_mirror(MirrorHypothesis { spawn_weight: w });
+        let mirror = |w: f64| {
+            RssTrackConfig::default().with_mirror(MirrorHypothesis { spawn_weight: w, ..MirrorHypothesis::default() })
+        };
         mirror(1e-3).validate().unwrap();
         bad(mirror(0.0), "mirror.spawn_weight");
         bad(mirror(0.5), "mirror.spawn_weight");

@@ -80,7 +80,8 @@ pub mod smoother;
 pub mod tracker;
 
 pub use config::{
-    Divergence, InitialSigma, MirrorHypothesis, ParticleStart, PowerOffset, Road, RssTrackConfig, StartBank,
+    Divergence, InitialSigma, MirrorEstimate, MirrorHypothesis, ParticleStart, PowerOffset, Road, RssTrackConfig,
+    StartBank,
 };
 pub use tracker::{RssTracker, Smoothed, TrackState, TrackStats};
 

@@ -27,7 +27,7 @@ use cv2x_rss_model::{Epoch, Error, Estimate, EstimateFlags, MethodId, Position, 
 use cv2x_sdp_coarse::SdpEstimator;
 use nalgebra::{Matrix2, SMatrix, SVector};
 
-use crate::config::RssTrackConfig;
+use crate::config::{MirrorEstimate, RssTrackConfig};
 use crate::filter::{Gaussian, UpdateSettings, predict_along, update};
 use crate::model::{OFFSET, has_offset, road_transition, road_turn};
 use crate::particle::{Cloud, StartPrior};
@@ -346,12 +346,28 @@ impl<const D: usize> Track<D> {
         !self.bank.is_empty() || self.cloud.is_some()
     }
 
-    /// The current estimate: the particle cloud's moments while it runs, else the bank's.
+    /// The current estimate: the particle cloud's moments while it runs, else the bank's
+    /// ([`Track::reported`]).
     fn current(&self) -> Option<Gaussian<D>> {
         match &self.cloud {
             Some(c) => c.moments::<D>(),
-            None => self.mixture(),
+            None => self.reported(),
         }
+    }
+
+    /// What the bank reports: its mixture's moments, or, while a mirror pair lives and
+    /// [`crate::MirrorHypothesis::estimate`] asks for it, the heavier component's mean
+    /// with the posterior's second moment about that mean ([`crate::MirrorEstimate`]).
+    fn reported(&self) -> Option<Gaussian<D>> {
+        let heavier = self.config.mirror.is_some_and(|m| m.estimate == MirrorEstimate::HeavierComponent)
+            && self.bank.len() > 1
+            && self.bank.iter().any(|c| c.mirror);
+        if !heavier {
+            return self.mixture();
+        }
+        let weights: Vec<f64> = self.bank.iter().map(|c| c.log_weight).collect();
+        let h = heavier_index(&weights)?;
+        second_moment_about(&self.bank, h)
     }
 
     /// The estimate of the bank: the moments of the mixture (the MMSE estimate).
@@ -524,7 +540,7 @@ impl<const D: usize> Track<D> {
             self.stats.predict_only += 1;
             flags |= EstimateFlags::PREDICT_ONLY;
         }
-        let Some(estimate) = self.mixture() else {
+        let Some(estimate) = self.reported() else {
             self.stats.covariance_resets += 1;
             self.forget_track(Start::Reset);
             self.last_time = Some(t);
@@ -759,6 +775,41 @@ fn start_gaussian<const D: usize>(
         P[(3, 3)] = v[(1, 1)];
     }
     Gaussian { x, P }
+}
+
+/// The index of the heaviest of the components with log-weights `log_weights`: the
+/// first of them on an exact tie (in a mirror pair the track, which comes before its
+/// image); `None` without a finite weight.
+fn heavier_index(log_weights: &[f64]) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for (i, &w) in log_weights.iter().enumerate() {
+        // NaN never wins; −∞ (weight 0) may, if nothing else is finite.
+        if w.is_nan() {
+            continue;
+        }
+        if best.is_none_or(|(_, b)| w > b) {
+            best = Some((i, w));
+        }
+    }
+    best.filter(|&(_, w)| w.is_finite()).map(|(i, _)| i)
+}
+
+/// Component `h`'s mean with the mixture's second moment about it,
+/// $\sum_k w_k (P_k + (m_k - m_h)(m_k - m_h)^\top)$ (weights normalised): the expected
+/// squared error of reporting $m_h$ under the mixture ([`crate::MirrorEstimate`]).
+fn second_moment_about<const D: usize>(bank: &[Component<D>], h: usize) -> Option<Gaussian<D>> {
+    let top = bank.get(h)?.log_weight;
+    let w: Vec<f64> = bank.iter().map(|c| (c.log_weight - top).exp()).collect();
+    let sw: f64 = w.iter().sum();
+    if !(sw.is_finite() && sw > 0.0) {
+        return None;
+    }
+    let mean = bank[h].g.x;
+    let cov = bank.iter().zip(&w).fold(SMatrix::<f64, D, D>::zeros(), |p, (c, w)| {
+        let d = c.g.x - mean;
+        p + (c.g.P + d * d.transpose()) * (w / sw)
+    });
+    Some(Gaussian { x: mean, P: (cov + cov.transpose()) * 0.5 })
 }
 
 /// The longest a particle-filter start runs (s).
@@ -1001,6 +1052,7 @@ mod tests {
     use crate::MirrorHypothesis;
     use approx::assert_abs_diff_eq;
     use cv2x_rss_model::{LogDistance, Observation, RsuId, VehicleId};
+    use nalgebra::Vector2;
 
     /// The simulator's geometry beside an RSU row: near row y = −1 (x = 0, 60), far row
     /// y = 15 (x = 30); readings of a vehicle at `p` at their mean power.
@@ -1074,5 +1126,106 @@ mod tests {
         assert!(image_weight < 1e-3, "the truth's readings favour the track: {image_weight}");
         assert_abs_diff_eq!(track.bank[1].log_weight.exp(), image_weight, epsilon = 1e-12);
         assert_abs_diff_eq!(track.bank[0].log_weight.exp(), 1.0 - image_weight, epsilon = 1e-12);
+    }
+
+    /// A track at the origin (P = I, weight `w`) and its image 4 m across (y = 4,
+    /// P = 2I, weight 1 − w), a live mirror pair; reporting `estimate`.
+    fn pair(w: f64, estimate: MirrorEstimate) -> Track<4> {
+        let mirror = MirrorHypothesis { estimate, ..MirrorHypothesis::default() };
+        let config = RssTrackConfig { power_offset: None, ..RssTrackConfig::default() }.with_mirror(mirror);
+        let mut track = Track::<4>::new(config, MethodId::Cv2xLocaRss, false).unwrap();
+        let I = SMatrix::<f64, 4, 4>::identity();
+        let at = |y: f64, s: f64| Gaussian { x: SVector::<f64, 4>::new(0.0, 0.0, y, 0.0), P: I * s };
+        let c = |log_weight: f64, g: Gaussian<4>, image: bool| Component {
+            log_weight,
+            g,
+            nis: 0.0,
+            turn: 0.0,
+            mirror: true,
+            image,
+        };
+        track.bank = vec![c(w.ln(), at(0.0, 1.0), false), c((1.0 - w).ln(), at(4.0, 2.0), true)];
+        track
+    }
+
+    /// The reported position and its covariance (m, m²).
+    fn reported(track: &Track<4>) -> (Position, Matrix2<f64>) {
+        let s = track.state().unwrap();
+        (s.position, s.position_covariance)
+    }
+
+    #[test]
+    fn the_heavier_component_is_reported_with_the_second_moment_about_it_by_hand() {
+        // Track heavier (0.75): its mean (0, 0); about it, 0.75·I + 0.25·(2I + ddᵀ) with
+        // d = (0, 4): diag(1.25, 1.25 + 0.25·16) = diag(1.25, 5.25).
+        let (p, c) = reported(&pair(0.75, MirrorEstimate::HeavierComponent));
+        assert_abs_diff_eq!(p, Position::new(0.0, 0.0), epsilon = 1e-12);
+        assert_abs_diff_eq!(c, Matrix2::new(1.25, 0.0, 0.0, 5.25), epsilon = 1e-12);
+        // The mixture's mean instead: y = 0.25·4 = 1; variance 1.25 + 0.75·1² + 0.25·3² =
+        // 4.25, one (m̄ − m_h)² = 1 below the heavier component's.
+        let (p, c) = reported(&pair(0.75, MirrorEstimate::MixtureMean));
+        assert_abs_diff_eq!(p, Position::new(0.0, 1.0), epsilon = 1e-12);
+        assert_abs_diff_eq!(c, Matrix2::new(1.25, 0.0, 0.0, 4.25), epsilon = 1e-12);
+        // Image heavier (0.75): its mean (0, 4); about it 0.75·2I + 0.25·(I + ddᵀ):
+        // diag(1.75, 1.75 + 4) = diag(1.75, 5.75).
+        let (p, c) = reported(&pair(0.25, MirrorEstimate::HeavierComponent));
+        assert_abs_diff_eq!(p, Position::new(0.0, 4.0), epsilon = 1e-12);
+        assert_abs_diff_eq!(c, Matrix2::new(1.75, 0.0, 0.0, 5.75), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn on_a_tie_the_track_is_reported_not_its_image() {
+        // 0.5 / 0.5: the track, with 0.5·I + 0.5·(2I + ddᵀ) = diag(1.5, 1.5 + 8).
+        let (p, c) = reported(&pair(0.5, MirrorEstimate::HeavierComponent));
+        assert_abs_diff_eq!(p, Position::new(0.0, 0.0), epsilon = 1e-12);
+        assert_abs_diff_eq!(c, Matrix2::new(1.5, 0.0, 0.0, 9.5), epsilon = 1e-12);
+        // Whichever comes first wins a tie; NaN never does, and without a finite
+        // weight there is nothing to report.
+        assert_eq!(heavier_index(&[-0.1, -0.1, -0.2]), Some(0));
+        assert_eq!(heavier_index(&[-0.2, -0.1, -0.1]), Some(1));
+        assert_eq!(heavier_index(&[f64::NAN, -3.0]), Some(1));
+        assert_eq!(heavier_index(&[f64::NEG_INFINITY, f64::NAN]), None);
+        assert_eq!(heavier_index(&[]), None);
+    }
+
+    #[test]
+    fn the_start_banks_hypotheses_always_report_their_mixture() {
+        // Not a mirror pair (the start bank's undecided hypotheses): the mixture.
+        let mut track = pair(0.75, MirrorEstimate::HeavierComponent);
+        for c in &mut track.bank {
+            c.mirror = false;
+        }
+        let (p, c) = reported(&track);
+        assert_abs_diff_eq!(p, Position::new(0.0, 1.0), epsilon = 1e-12);
+        assert_abs_diff_eq!(c[(1, 1)], 4.25, epsilon = 1e-12);
+        // One component: itself, whatever the setting.
+        track.bank.truncate(1);
+        let (p, c) = reported(&track);
+        assert_abs_diff_eq!(p, Position::new(0.0, 0.0), epsilon = 1e-12);
+        assert_abs_diff_eq!(c, Matrix2::identity(), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn a_step_with_a_live_pair_reports_the_heavier_components_mean() {
+        for estimate in [MirrorEstimate::HeavierComponent, MirrorEstimate::MixtureMean] {
+            let mut track = decided_track();
+            track.config.mirror = Some(MirrorHypothesis { estimate, ..MirrorHypothesis::default() });
+            track.spawn_mirror(&epoch_at(0.0, Position::new(15.0, 1.75)));
+            let out = track.step(&epoch_at(0.1, Position::new(17.7, 1.75))).unwrap();
+            assert_eq!(track.bank.len(), 2);
+            let (t, i) = (track.bank[0], track.bank[1]);
+            let heavier = Position::new(t.g.x[0], t.g.x[2]);
+            let (wt, wi) = (t.log_weight.exp(), i.log_weight.exp());
+            let mean = Position::new(wt * t.g.x[0] + wi * i.g.x[0], wt * t.g.x[2] + wi * i.g.x[2]);
+            // The two differ by the image's weight times the 5.5 m across: millimetres.
+            assert!(nalgebra::distance(&heavier, &mean) > 1e-4);
+            let expected = if estimate == MirrorEstimate::HeavierComponent { heavier } else { mean };
+            assert_abs_diff_eq!(out.position, expected, epsilon = 1e-9);
+            // The reported covariance is the second moment about the reported point.
+            let d = |c: &Component<4>| Vector2::new(c.g.x[0] - expected.x, c.g.x[2] - expected.y);
+            let block = |c: &Component<4>| Matrix2::new(c.g.P[(0, 0)], c.g.P[(0, 2)], c.g.P[(2, 0)], c.g.P[(2, 2)]);
+            let about = (block(&t) + d(&t) * d(&t).transpose()) * wt + (block(&i) + d(&i) * d(&i).transpose()) * wi;
+            assert_abs_diff_eq!(out.covariance.unwrap(), about, epsilon = 1e-9);
+        }
     }
 }
