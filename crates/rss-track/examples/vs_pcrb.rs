@@ -49,8 +49,9 @@
 //! step. Then the ablation: each switch of the tracker off, RMSE and ratio to that
 //! variant's own matching bound (the particle-filter start,
 //! `RssTrackConfig::particle_start`, in place of the Gaussian-sum start; and the last
-//! two rows: the mirror hypothesis, `RssTrackConfig::mirror`, without and with the road).
-//! Then the mirror hypothesis against the default, without and with the road: RMSE,
+//! four rows: the mirror hypothesis, `RssTrackConfig::mirror`, without and with the road,
+//! reporting the mixture's mean and the heavier component, `MirrorHypothesis::estimate`).
+//! Then the mirror hypothesis (both estimates) against the default, without and with the road: RMSE,
 //! ratio, p95, the largest error after 2 s, the runs with an error above 10 m after 2 s
 //! and the time per step. Then the two
 //! starts side by side (road known): RMSE, ratio, p95, the largest error after 2 s, the
@@ -79,7 +80,7 @@ use cv2x_loca::{Localizer, MethodContext};
 use cv2x_rss_model::bounds::{GaussMarkovShadowing, track_posterior_crb, track_posterior_crb_shadowed};
 use cv2x_rss_model::{Epoch, EstimateFlags, MethodId, Position, RsuId, Tracker, VehicleId};
 use cv2x_rss_track::bound::{matching_pcrb, matching_shadowed_pcrb, matching_smoothing_pcrb};
-use cv2x_rss_track::{MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{MirrorEstimate, MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker};
 use cv2x_scenario::{Scenario, simulate};
 use nalgebra::{Matrix4, Vector4};
 
@@ -95,6 +96,7 @@ struct Variant {
 
 fn variants(road: &Road) -> Vec<Variant> {
     let d = || RssTrackConfig::default().with_road(road.clone());
+    let heavier = MirrorHypothesis { estimate: MirrorEstimate::HeavierComponent, ..MirrorHypothesis::default() };
     vec![
         Variant { name: "CV2X-LOCA-RSS (all parts, road known)", config: d(), gamma_se: true },
         Variant { name: "no road prior (the facade's default)", config: RssTrackConfig::default(), gamma_se: true },
@@ -128,12 +130,26 @@ fn variants(road: &Road) -> Vec<Variant> {
             config: d().with_mirror(MirrorHypothesis::default()),
             gamma_se: true,
         },
+        Variant {
+            name: "no road prior, mirror hypothesis (heavier component)",
+            config: RssTrackConfig::default().with_mirror(heavier),
+            gamma_se: true,
+        },
+        Variant {
+            name: "road known, mirror hypothesis (heavier component)",
+            config: d().with_mirror(heavier),
+            gamma_se: true,
+        },
     ]
 }
 
 /// The indices in [`variants`] of the no-road and road-known trackers with the mirror
 /// hypothesis.
 const MIRROR: [usize; 2] = [10, 11];
+
+/// The same with the heavier component reported while a pair lives
+/// (`MirrorEstimate::HeavierComponent`).
+const HEAVIER: [usize; 2] = [12, 13];
 
 /// The index of the particle-filter start in [`variants`].
 const PARTICLE: usize = 9;
@@ -493,11 +509,16 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
                 config = config.with_gamma_std_errors(se.clone());
             }
             let main = i == 0 || i == PARTICLE;
-            let (worst, at_s) = run_variant(&config, &epochs, &true_epochs, &truth, shadowed, t0, acc, main)?;
-            if main && worst > 10.0 {
-                // Every excursion of the main variant and of the particle start is named,
-                // to be looked at.
-                let start = if i == 0 { "Gaussian-sum start" } else { "particle start" };
+            let mirror = i == 1 || MIRROR.contains(&i) || HEAVIER.contains(&i);
+            let (worst, at_s) = run_variant(&config, &epochs, &true_epochs, &truth, shadowed, t0, acc, main || mirror)?;
+            if (main || HEAVIER.contains(&i)) && worst > 10.0 {
+                // Every excursion of the main variant, of the particle start and of the
+                // mirror hypothesis's heavier-component variants is named, to be looked at.
+                let start = match i {
+                    0 => "Gaussian-sum start",
+                    PARTICLE => "particle start",
+                    _ => v.name,
+                };
                 eprintln!("{case} run {r} ({start}): error {worst:.1} m at {at_s:.1} s after the start");
             }
             if let Some(slot) = smoothed.get_mut(i) {
@@ -699,18 +720,26 @@ fn main() -> Result<(), AnyError> {
     }
 
     println!("\n## The mirror hypothesis (`RssTrackConfig::mirror`) against the default\n");
-    println!("| case | tracker | RMSE | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | µs/step |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!(
+        "| case | tracker | RMSE | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | mean NEES | µs/step |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
     for r in &mut results {
         for (i, name) in [
             (1, "no road prior"),
             (MIRROR[0], "no road prior, mirror"),
+            (HEAVIER[0], "no road prior, mirror (heavier component)"),
             (0, "road known"),
             (MIRROR[1], "road known, mirror"),
+            (HEAVIER[1], "road known, mirror (heavier component)"),
         ] {
             let a = &mut r.variants[i];
+            // The main variant, the particle start, the no-road default and the mirror
+            // variants collect the NEES (each NEES after the start step, mean over
+            // instants and runs).
+            let nees = if a.nees.is_empty() { "–".to_string() } else { format!("{:.2}", a.mean_nees()) };
             println!(
-                "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.1} |",
+                "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {nees} | {:.1} |",
                 r.case,
                 a.rmse(),
                 a.rmse() / a.bound_rmse(),
