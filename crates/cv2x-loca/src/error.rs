@@ -55,6 +55,9 @@ pub enum Error {
     /// The particle-filter start was asked of a method that has none.
     #[error("{0} has no particle-filter start (only CV2X-LOCA-RSS has one): --particle-start would change nothing")]
     ParticleStartNotSupported(MethodId),
+    /// The mirror hypothesis was asked of a method that has none.
+    #[error("{0} has no mirror hypothesis (only CV2X-LOCA-RSS has one): --mirror-hypothesis would change nothing")]
+    MirrorHypothesisNotSupported(MethodId),
     /// A road was given to a method that does not use one.
     #[error("{0} does not use a road (only CV2X-LOCA-RSS does): the road would be ignored")]
     RoadNotUsed(MethodId),

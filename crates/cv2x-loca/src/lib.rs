@@ -42,9 +42,10 @@ pub use cv2x_crsu_correct as correction;
 pub use cv2x_data_match as matching;
 pub use cv2x_integrity as integrity;
 pub use cv2x_rss_model as model;
-/// The road prior of CV2X-LOCA-RSS ([`Localizer::with_road`]) and its particle-filter
-/// start ([`Localizer::with_particle_start`]).
-pub use cv2x_rss_track::{ParticleStart, Road};
+/// The road prior of CV2X-LOCA-RSS ([`Localizer::with_road`]), its particle-filter
+/// start ([`Localizer::with_particle_start`]) and its mirror hypothesis
+/// ([`Localizer::with_mirror_hypothesis`]).
+pub use cv2x_rss_track::{MirrorEstimate, MirrorHypothesis, ParticleStart, Road};
 pub use cv2x_sdp_coarse as coarse;
 pub use cv2x_ukf_track as tracking;
 

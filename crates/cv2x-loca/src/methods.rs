@@ -17,7 +17,7 @@ use crate::config::PipelineConfig;
 use crate::drive::{localize_vehicle, localize_vehicles};
 use crate::error::{Error, Result};
 use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
-use cv2x_rss_track::{ParticleStart, Road, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker};
 
 /// Everything a method may need beyond the snapshots.
 ///
@@ -103,6 +103,9 @@ pub enum Localizer {
         /// The particle-filter start instead of the Gaussian-sum one
         /// ([`Localizer::with_particle_start`]), if asked for.
         particle_start: Option<ParticleStart>,
+        /// The mirror hypothesis after the start ([`Localizer::with_mirror_hypothesis`]),
+        /// if asked for.
+        mirror: Option<MirrorHypothesis>,
     },
 }
 
@@ -126,6 +129,7 @@ impl Localizer {
                 road: None,
                 smooth: false,
                 particle_start: None,
+                mirror: None,
             }),
         }
     }
@@ -178,6 +182,33 @@ impl Localizer {
                 Ok(self)
             }
             other if start.is_some() => Err(Error::ParticleStartNotSupported(other.method())),
+            _ => Ok(self),
+        }
+    }
+
+    /// The same method with the mirror hypothesis of `cv2x-rss-track` on every decided
+    /// track, or not (`None`): the track carries its image across the most ambiguous line
+    /// of two heard RSUs (the near RSU row, without a map) as a second likelihood-weighted
+    /// Gaussian, so the readings can move the weight back when the track has settled on
+    /// the wrong side of the row. Without a road it lowers the error at 100 km/h
+    /// (RMSE/PCRB 1.50–1.70 to 1.09–1.39) but adds a run above 10 m in three of the 16
+    /// measured cases, so by the rule fixed before measuring it is an option, not the
+    /// default (`docs/tracker.md`, "Without a map: the mirror across the near RSU row").
+    ///
+    /// # Errors
+    /// [`Error::MirrorHypothesisNotSupported`] for a method that has no such hypothesis
+    /// (all but CV2X-LOCA-RSS), so the switch is never silently ignored; invalid mirror
+    /// settings.
+    pub fn with_mirror_hypothesis(mut self, mirror: Option<MirrorHypothesis>) -> Result<Self> {
+        if let Some(m) = &mirror {
+            RssTrackConfig::default().with_mirror(*m).validate()?;
+        }
+        match &mut self {
+            Localizer::RawRss { mirror: slot, .. } => {
+                *slot = mirror;
+                Ok(self)
+            }
+            other if mirror.is_some() => Err(Error::MirrorHypothesisNotSupported(other.method())),
             _ => Ok(self),
         }
     }
@@ -246,7 +277,7 @@ impl Localizer {
                     deployment: context.nominal.clone(),
                 }
             }
-            Localizer::RawRss { pipeline: p, road, particle_start, .. } => {
+            Localizer::RawRss { pipeline: p, road, particle_start, mirror, .. } => {
                 // The road variant without a road (the only input this family checks).
                 self.check_inputs(&context.inputs)?;
                 let corrected = context.corrected(p)?;
@@ -261,6 +292,9 @@ impl Localizer {
                 }
                 if let Some(start) = particle_start {
                     config = config.with_particle_start(*start);
+                }
+                if let Some(m) = mirror {
+                    config = config.with_mirror(*m);
                 }
                 config.validate()?;
                 PreparedKind::RawRss { corrected, config: Box::new(config) }
