@@ -406,3 +406,33 @@ fn the_particle_start_is_an_option_of_the_raw_rss_tracker_and_reproducible() {
     fails_with(&refused, &["--particle-start", "CV2X-LOCA", "no particle-filter start"]);
     assert!(!dir.join("x.csv").exists());
 }
+
+#[test]
+fn the_mirror_hypothesis_is_an_option_of_the_raw_rss_tracker_and_reproducible() {
+    let dir = simulated("mirror");
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let ok = |extra: &[&str]| {
+        let out = localize(&dir, extra);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    };
+    ok(&["--out", &path("default.csv")]);
+    ok(&["--mirror-hypothesis", "--out", &path("mirror1.csv")]);
+    ok(&["--mirror-hypothesis", "--out", &path("mirror2.csv")]);
+    let read = |f: &str| std::fs::read(dir.join(f)).unwrap();
+    // No randomness: the same bytes on every run; the switch reaches the tracker (beside
+    // the near RSU row a mirror pair lives now and then, and moves the estimate).
+    assert_eq!(read("mirror1.csv"), read("mirror2.csv"));
+    assert_ne!(read("mirror1.csv"), read("default.csv"));
+    let lines = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap().lines().count();
+    assert_eq!(lines("mirror1.csv"), lines("default.csv"));
+    // Other methods refuse it rather than ignore it, before writing anything.
+    let refused = localize(&dir, &["--method", "CV2X-LOCA-tuned", "--mirror-hypothesis", "--out", &path("x.csv")]);
+    fails_with(&refused, &["--mirror-hypothesis", "CV2X-LOCA-tuned", "no mirror hypothesis"]);
+    assert!(!dir.join("x.csv").exists());
+    // The help says what it does, that it is opt-in, and where it is measured.
+    let help = run(&["localize", "--help"]);
+    let text = String::from_utf8_lossy(&help.stdout);
+    for needle in ["--mirror-hypothesis", "Opt-in", "docs/tracker.md"] {
+        assert!(text.contains(needle), "`{needle}` not in the help");
+    }
+}

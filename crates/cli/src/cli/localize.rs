@@ -96,6 +96,15 @@ pub struct LocalizeArgs {
     /// seeded per vehicle: the output is the same on every run. CV2X-LOCA-RSS only.
     #[arg(long)]
     pub particle_start: bool,
+    /// Carry, beside every decided track, its mirror image across the line of two heard
+    /// RSUs the readings can least tell apart (without a map: the near RSU row) as a
+    /// second weighted hypothesis, so that a track settled on the wrong side of the row
+    /// can cross back. Opt-in: without --road it lowers the error at 100 km/h, but in
+    /// the measured cases it adds a run above 10 m in three of 16, so by the rule fixed
+    /// before measuring it is not the default (docs/tracker.md, "Without a map: the
+    /// mirror across the near RSU row"). Deterministic. CV2X-LOCA-RSS only.
+    #[arg(long)]
+    pub mirror_hypothesis: bool,
     /// Check every fix and the health of every RSU (issue 15, docs/integrity.md). Adds
     /// two columns to the track: `pl_m`, the protection level (m) of the integrity
     /// layer's own ML snapshot fix of the row's readings — not of the track's `x`, `y`,
@@ -331,7 +340,9 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         .with_smoothing(args.smooth)
         .context("--smooth")?
         .with_particle_start(args.particle_start.then(cv2x_loca::ParticleStart::default))
-        .context("--particle-start")?;
+        .context("--particle-start")?
+        .with_mirror_hypothesis(args.mirror_hypothesis.then(cv2x_loca::MirrorHypothesis::default))
+        .context("--mirror-hypothesis")?;
     let tolerance_s = super::match_cmd::tolerance_s(args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0))?;
     let nominal = NominalPathLoss {
         p0_dbm: args.p0.or(file.p0_dbm),
