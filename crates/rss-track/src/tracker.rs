@@ -16,7 +16,9 @@
 //!    [`filter`](crate::filter); epochs with fewer are predict-only (flag `predict_only`).
 //! 4. **Mirror** (opt-in, [`RssTrackConfig::mirror`]): a decided track gets its image
 //!    across the most ambiguous line of two heard RSUs that keeps its course as a second,
-//!    likelihood-weighted Gaussian ([`crate::mirror`]).
+//!    likelihood-weighted Gaussian ([`crate::mirror`]); while the pair lives a step
+//!    reports the mixture's moments or the heavier component
+//!    ([`crate::MirrorEstimate`]).
 //! 5. **Guard**: a covariance that is not positive definite after a prediction or an
 //!    update resets the track, which restarts from the SDP fix (STYLE rule 29); so does a track without an update for
 //!    [`RssTrackConfig::restart_gap_s`], or one whose innovations fail the χ² test for
