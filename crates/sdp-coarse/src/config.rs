@@ -116,7 +116,8 @@ pub enum TieBreak {
     /// (measured to give lower errors than the solvers' own points: `docs/sdp-coarse.md`).
     /// Both solvers solve the same second program, so they return the same point. It is
     /// skipped when the first solution shows the optimal set to be a single point: a
-    /// relaxation gap ≤ δ, or (ℓ∞) a certificate from the constraints active at the
+    /// relaxation gap ≤ δ (≤ 10·δ for the last iterate of the dedicated ℓ∞
+    /// interior-point method, whose gap is known only to its accuracy), or (ℓ∞) a certificate from the constraints active at the
     /// first solution that every point feasible for the second program lies within
     /// 10⁻⁶ of it in the normalized frame (≈ 50–100 µm on the paper's road).
     #[default]

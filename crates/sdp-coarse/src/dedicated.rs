@@ -168,6 +168,11 @@ pub(crate) struct Point {
     pub tau: f64,
     /// Status and iterations.
     pub outcome: Outcome,
+    /// Whether the point is the last iterate of `linf`'s interior-point method, which
+    /// also hands out exact optima (its shortcuts, the closed forms, `active_set`): an
+    /// approximation whose relaxation gap is only known to the solver's accuracy (see
+    /// the tie-break rule in `estimator`). False for the other solvers.
+    pub iterate: bool,
 }
 
 #[derive(Default)]
@@ -184,7 +189,7 @@ fn run(work: &mut Work, inst: &Instance, penalty: Penalty, bound: Option<f64>, s
     build(&mut work.problem, inst, penalty, bound);
     let outcome = ipm::solve(&work.problem, &mut work.ws, settings);
     let x = &work.ws.x;
-    Point { theta: [x[THETA1], x[THETA2]], tau: x[TAU], outcome }
+    Point { theta: [x[THETA1], x[THETA2]], tau: x[TAU], outcome, iterate: false }
 }
 
 /// Solves the program of [`build`] with this thread's workspace (`reuse`) or a fresh one.
@@ -196,9 +201,9 @@ fn run(work: &mut Work, inst: &Instance, penalty: Penalty, bound: Option<f64>, s
 /// ℓ2 points) to the general `ipm`.
 pub(crate) fn solve(inst: &Instance, penalty: Penalty, bound: Option<f64>, settings: &Settings, reuse: bool) -> Point {
     if penalty == Penalty::LInf
-        && let Some((theta, tau, outcome)) = crate::linf::solve_instance(inst, bound, settings)
+        && let Some((theta, tau, outcome, exact)) = crate::linf::solve_instance(inst, bound, settings)
     {
-        return Point { theta, tau, outcome };
+        return Point { theta, tau, outcome, iterate: !exact };
     }
     if penalty == Penalty::L2
         && let Some((theta, tau)) = crate::l2::solve_instance(inst, bound)
@@ -207,6 +212,7 @@ pub(crate) fn solve(inst: &Instance, penalty: Penalty, bound: Option<f64>, setti
             theta,
             tau,
             outcome: Outcome { status: clarabel::solver::SolverStatus::Solved, iterations: 0 },
+            iterate: false,
         };
     }
     solve_general(inst, penalty, bound, settings, reuse)

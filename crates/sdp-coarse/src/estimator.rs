@@ -203,17 +203,28 @@ impl SdpEstimator {
         // skipped in two cases. (1) A relaxation gap of (nearly) zero at the first
         // solution means the optimal set is (nearly) a single point: an interior-point
         // method stops in the relative interior of the optimal set, where the gap,
-        // concave, is positive as soon as it is positive anywhere on the set. (2) ℓ∞:
-        // the first solution certifies that every point feasible for the tie-break
-        // program lies within `TIE_BREAK_RADIUS` of it (`unique`: the optimal set is a
-        // single point with a positive gap).
+        // concave, is positive as soon as it is positive anywhere on the set, and the
+        // exact ℓ∞ methods certify a unique optimum. "Nearly zero" depends on where the
+        // point comes from. The ℓ∞ interior-point method returns either an exact optimum
+        // (its shortcuts) or its last iterate, and which one is decided by rounding, so
+        // by the frame. When the RSUs that set the value are nearly collinear, the set
+        // {f ≤ f(μ̂)(1 + δ)} stretches centimetres from a zero-gap optimum, and the
+        // tie-break program's point lies at its far end. So an iterate that is 5.5·10⁻⁷
+        // from that optimum's zero gap must not trigger the tie-break program when the
+        // exact point in another frame does not: that moved the fix by 6 cm. Such an
+        // iterate is held to `ITERATE_GAP_SLACK`, every exact point to δ. (2) ℓ∞: the
+        // first solution certifies that every point feasible for the tie-break program
+        // lies within `TIE_BREAK_RADIUS` of it (`unique`: the optimal set is a single
+        // point with a positive gap).
         let bound = lower_bound * (1.0 + TIE_BREAK_SLACK * c.tolerance);
         let certified = || {
             c.penalty == Penalty::LInf
                 && crate::unique::tie_break_radius(inst, first.theta, first.gap(), lower_bound, bound)
                     <= TIE_BREAK_RADIUS
         };
-        if c.tie_break == TieBreak::MaxGap && first.gap() > TIE_BREAK_SLACK * c.tolerance && !certified() {
+        let zero_gap = c.tolerance * if first.linf_iterate { ITERATE_GAP_SLACK } else { TIE_BREAK_SLACK };
+        let unique_at_zero_gap = first.gap() <= zero_gap;
+        if c.tie_break == TieBreak::MaxGap && !unique_at_zero_gap && !certified() {
             let second = if bound.is_finite() { self.point(inst, Some(bound)).ok() } else { None };
             match second {
                 Some(p) if accepted(p.status).is_ok() => {
@@ -280,6 +291,7 @@ impl SdpEstimator {
                     status: p.outcome.status,
                     iterations: p.outcome.iterations,
                     fell_back: false,
+                    linf_iterate: p.iterate,
                 }
             }
             (formulation, _) => {
@@ -300,7 +312,14 @@ impl SdpEstimator {
                     conic::solve_fresh(&problem, &key)?
                 };
                 let (theta, tau) = unpack(formulation, &raw.x);
-                Point { theta, tau, status: raw.status, iterations: raw.iterations, fell_back: false }
+                Point {
+                    theta,
+                    tau,
+                    status: raw.status,
+                    iterations: raw.iterations,
+                    fell_back: false,
+                    linf_iterate: false,
+                }
             }
         };
         if !(raw.theta.iter().all(|v| v.is_finite()) && raw.tau.is_finite()) {
@@ -328,6 +347,14 @@ impl SdpEstimator {
 
 /// δ of [`TieBreak::MaxGap`] in units of the tolerance.
 const TIE_BREAK_SLACK: f64 = 10.0;
+/// Rule (1)'s zero-gap threshold for an iterate of the ℓ∞ interior-point method, in
+/// units of the tolerance (10⁻⁶ at the default): such an iterate's gap is only as
+/// accurate as the solver's stopping test, e.g. 5.5·10⁻⁷ where the exact optimum has
+/// gap 0 (the `estimator.proptest-regressions` case). Measured on 20,000 random frame
+/// changes: thresholds from 10⁻⁶ to 10⁻⁴ keep the fixes within 5.4·10⁻⁵ m of each other,
+/// 10⁻⁷ (the exact points' threshold) moves 3 of them by 1–10 cm; at 10⁻⁵ the
+/// cross-check with Clarabel fails (a nearly collinear case 1.9 cm apart).
+const ITERATE_GAP_SLACK: f64 = 100.0;
 /// The radius (normalized units: 10⁻⁶·L, ≈ 50–100 µm on the paper's road) within which
 /// a certified single-point optimum stands for the tie-break program's point (`unique`).
 const TIE_BREAK_RADIUS: f64 = 1e-6;
@@ -341,6 +368,8 @@ struct Point {
     iterations: u32,
     /// Whether the dedicated solver failed and Clarabel solved the program instead.
     fell_back: bool,
+    /// Whether the point is an iterate of the ℓ∞ interior-point method (`dedicated::Point::iterate`).
+    linf_iterate: bool,
 }
 
 impl Point {

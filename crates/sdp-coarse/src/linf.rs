@@ -682,7 +682,15 @@ fn scaling<const NV: usize>(p: &Program<NV>, st: &mut State<NV>) -> Option<Scali
 /// Solves `p` by the method of `ipm::solve` (infeasible start, NT scaling, Mehrotra
 /// predictor–corrector, Clarabel's stopping rules): the status, the iterations and the
 /// last iterate x.
+#[cfg(test)]
 pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (Outcome, [f64; NV]) {
+    let (outcome, x, _) = solve_flagged(p, settings);
+    (outcome, x)
+}
+
+/// [`solve`], and whether the point is one of the exact shortcuts' certified optima
+/// (`exact_from_slacks`, [`gap_maximizer`]) rather than the last iterate.
+pub(crate) fn solve_flagged<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (Outcome, [f64; NV], bool) {
     let nn = p.nn;
     let m = p.rows();
     let mut st = State::<NV> {
@@ -694,7 +702,7 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
         rz: [0.0; MAX_ROWS],
         l: [[0.0; NV]; NV],
     };
-    let done = |status, iterations, x| (Outcome { status, iterations }, x);
+    let done = |status, iterations, x| (Outcome { status, iterations }, x, false);
 
     // Start (W = I): x = argmin ‖Ax − b‖, s = b − Ax; z = argmin ‖z‖ s.t. Aᵀz = −c.
     let mut sc = Scaling::<NV> {
@@ -776,7 +784,7 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
             let mut x = [0.0; NV];
             x[..4].copy_from_slice(&v);
             x[M] = 1.0 / v[T];
-            return done(SolverStatus::Solved, iterations, x);
+            return (Outcome { status: SolverStatus::Solved, iterations }, x, true);
         }
         // The tie-break program (NV = 6): the same from the second iteration, with the
         // exact maximizer of the gap on the active set of the smallest slacks.
@@ -787,7 +795,7 @@ pub(crate) fn solve<const NV: usize>(p: &Program<NV>, settings: &Settings) -> (O
             let mut x = [0.0; NV];
             x[..3].copy_from_slice(&v[..3]);
             (x[T], x[M], x[NV - 1]) = (p.bound, 1.0 / p.bound, v[3]);
-            return done(SolverStatus::Solved, iterations, x);
+            return (Outcome { status: SolverStatus::Solved, iterations }, x, true);
         }
         let stop = |status| if almost { SolverStatus::AlmostSolved } else { status };
         if iterations >= settings.max_iter {
@@ -1192,29 +1200,29 @@ pub(crate) fn solve_instance(
     inst: &Instance,
     bound: Option<f64>,
     settings: &Settings,
-) -> Option<([f64; 2], f64, Outcome)> {
+) -> Option<([f64; 2], f64, Outcome, bool)> {
     let unpack = |x: &[f64]| ([x[THETA1], x[THETA2]], x[TAU]);
     match bound {
         None => {
             if let Some((theta, tau)) = three_planes(inst, settings.tol_gap_rel) {
-                return Some((theta, tau, Outcome { status: SolverStatus::Solved, iterations: 0 }));
+                return Some((theta, tau, Outcome { status: SolverStatus::Solved, iterations: 0 }, true));
             }
             let p = build::<5>(inst, None)?;
             if let Some(v) = crate::active_set::solve(&p) {
-                return Some(([v[0], v[1]], v[2], Outcome { status: SolverStatus::Solved, iterations: 0 }));
+                return Some(([v[0], v[1]], v[2], Outcome { status: SolverStatus::Solved, iterations: 0 }, true));
             }
-            let (out, x) = solve(&p, settings);
+            let (out, x, exact) = solve_flagged(&p, settings);
             let (theta, tau) = unpack(&x);
-            Some((theta, tau, out))
+            Some((theta, tau, out, exact))
         }
         Some(_) => {
             let p = build::<6>(inst, bound)?;
             if let Some(v) = crate::active_set::tie_break(&p) {
-                return Some(([v[0], v[1]], v[2], Outcome { status: SolverStatus::Solved, iterations: 0 }));
+                return Some(([v[0], v[1]], v[2], Outcome { status: SolverStatus::Solved, iterations: 0 }, true));
             }
-            let (out, x) = solve(&p, settings);
+            let (out, x, exact) = solve_flagged(&p, settings);
             let (theta, tau) = unpack(&x);
-            Some((theta, tau, out))
+            Some((theta, tau, out, exact))
         }
     }
 }
@@ -1288,7 +1296,7 @@ mod tests {
         let mut g = Problem::default();
         for k in 0..300 {
             let inst = instance(k);
-            let (theta, tau, out) = solve_instance(&inst, None, &settings).unwrap();
+            let (theta, tau, out, _) = solve_instance(&inst, None, &settings).unwrap();
             crate::dedicated::build(&mut g, &inst, Penalty::LInf, None);
             let general = crate::ipm::solve(&g, &mut ws, &settings);
             // Rounding differs, so a borderline instance may stop Solved on one and
@@ -1303,7 +1311,7 @@ mod tests {
             assert!((f - ws.x[T]).abs() <= tol * ws.x[T], "instance {k}: {f} vs {}", ws.x[T]);
             // The tie-break program from the same bound.
             let bound = ws.x[T] * (1.0 + 1e-9);
-            let (t2, _, o2) = solve_instance(&inst, Some(bound), &settings).unwrap();
+            let (t2, _, o2, _) = solve_instance(&inst, Some(bound), &settings).unwrap();
             crate::dedicated::build(&mut g, &inst, Penalty::LInf, Some(bound));
             let general2 = crate::ipm::solve(&g, &mut ws, &settings);
             assert!(fix(o2.status) && fix(general2.status), "instance {k}: {o2:?} / {general2:?}");
@@ -1435,7 +1443,7 @@ mod tests {
         let v = [0.1, -0.2];
         let beta2 = phi.iter().map(|p: &[f64; 2]| (p[0] - v[0]).powi(2) + (p[1] - v[1]).powi(2)).collect();
         let inst = Instance { centre: Position::origin(), scale: 1.0, phi, beta2 };
-        let (theta, tau, out) = solve_instance(&inst, None, &Settings::new(1e-10, 100)).unwrap();
+        let (theta, tau, out, _) = solve_instance(&inst, None, &Settings::new(1e-10, 100)).unwrap();
         assert_eq!(out.status, SolverStatus::Solved);
         assert!((theta[0] - v[0]).abs() < 1e-6 && (theta[1] - v[1]).abs() < 1e-6, "{theta:?}");
         assert!((tau - 0.05).abs() < 1e-6);

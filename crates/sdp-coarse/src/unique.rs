@@ -173,7 +173,7 @@ mod tests {
     /// The first program's (θ', gap, value) from the fixed-shape solver.
     fn first(inst: &Instance) -> ([f64; 2], f64, f64) {
         let settings = crate::ipm::Settings::new(1e-10, 200);
-        let (theta, tau, _) = crate::linf::solve_instance(inst, None, &settings).unwrap();
+        let (theta, tau, _, _) = crate::linf::solve_instance(inst, None, &settings).unwrap();
         let gap = tau - theta[0] * theta[0] - theta[1] * theta[1];
         let t = inst.ratio_bounds(theta, gap).into_iter().fold(1.0, f64::max);
         (theta, gap, t)
