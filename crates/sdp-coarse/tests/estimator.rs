@@ -109,7 +109,12 @@ proptest! {
         }
     }
 
-    /// Rotating and translating the frame moves the fix with it (noisy readings).
+    /// Rotating and translating the frame moves the fix with it (noisy readings): the
+    /// position to 0.1 mm, the lower bound to 10⁻⁶, the relaxation gap to 10⁻³ relative
+    /// plus the zero-gap threshold the estimator grants an interior-point iterate
+    /// (10⁻⁶·L² at the default tolerance, L the crate's length scale): an iterate's gap
+    /// is only as accurate as the solver, e.g. 5.5·10⁻⁷·L² ≈ 1.7·10⁻³ m² where the exact
+    /// optimum, found in the other frame, has gap 0 (`estimator.proptest-regressions`).
     #[test]
     fn the_fix_moves_with_the_frame(seed in 0u64..1_000_000, angle in 0.0f64..std::f64::consts::TAU,
                                     sx in -1e4f64..1e4, sy in -1e4f64..1e4) {
@@ -119,7 +124,11 @@ proptest! {
         let (a, b) = (est.solve(&e).unwrap(), est.solve(&moved_epoch(&e, angle, (sx, sy))).unwrap());
         prop_assert!(nalgebra::distance(&moved(&a.position, angle, (sx, sy)), &b.position) <= 1e-4);
         prop_assert!((a.lower_bound - b.lower_bound).abs() <= 1e-6 * a.lower_bound);
-        prop_assert!((a.relaxation_gap_m2 - b.relaxation_gap_m2).abs() <= 1e-3 * (1.0 + a.relaxation_gap_m2.abs()));
+        let n = e.observations.len() as f64;
+        let c = e.observations.iter().fold(Position::origin(), |acc, o| acc + o.rsu_position.coords / n);
+        let l2 = e.observations.iter().map(|o| (o.rsu_position - c).norm_squared() + o.squared_range_m2()).sum::<f64>() / n;
+        let gap_tol = 1e-3 * (1.0 + a.relaxation_gap_m2.abs()) + 1e-6 * l2;
+        prop_assert!((a.relaxation_gap_m2 - b.relaxation_gap_m2).abs() <= gap_tol);
     }
 
     /// Noise-free, every penalty's fix is frame-independent to the micrometre.
