@@ -36,6 +36,9 @@
 //!
 //! Seeds: those of `vs_pcrb` (the case name), so run r is the same drive in both.
 
+mod common;
+use common::{key, seed};
+
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -67,21 +70,6 @@ struct Instant {
     off_road: bool,
     /// The truth's along-road distance past the last RSU of the near row (m, in [0, 60)).
     phase: f64,
-}
-
-fn seed(case: &str, run: u32) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in format!("vs_pcrb/{case}").bytes() {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-    }
-    let mut z = h.wrapping_add(u64::from(run).wrapping_mul(0x9e37_79b9_7f4a_7c15));
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
-fn key(t: f64) -> i64 {
-    (t * 1000.0).round() as i64
 }
 
 /// `p` reflected across the line through `a` and `b`.

@@ -71,6 +71,9 @@
 //! The NEES band is that of the mean of R runs' 2-degree-of-freedom NEES,
 //! [χ²₂R(0.025)/R, χ²₂R(0.975)/R]; a value below it means a conservative filter.
 
+mod common;
+use common::{key, seed};
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -217,21 +220,6 @@ impl Acc {
         let (s, c) = self.nees.values().fold((0.0, 0u64), |(s, c), (a, b)| (s + a, c + u64::from(*b)));
         s / c.max(1) as f64
     }
-}
-
-fn seed(case: &str, run: u32) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in format!("vs_pcrb/{case}").bytes() {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-    }
-    let mut z = h.wrapping_add(u64::from(run).wrapping_mul(0x9e37_79b9_7f4a_7c15));
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
-fn key(t: f64) -> i64 {
-    (t * 1000.0).round() as i64
 }
 
 /// With `--decorrelation-m`: the true epochs with each observation's σ set to its white
