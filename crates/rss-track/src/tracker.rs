@@ -87,6 +87,10 @@ struct Component<const D: usize> {
     /// Whether this component descends from the spawned image (not the track it was
     /// spawned from): the smoother starts a segment when the lead changes sides.
     image: bool,
+    /// Which hypothesis of the start bank this is (its index there; 0 outside a
+    /// Gaussian-sum start): the line whose own steps smooth the start transient once
+    /// the bank settles on it ([`RssTracker::smoothed_from_start`]).
+    line: usize,
 }
 
 /// A hypothesis whose weight falls below this is dropped.
@@ -120,6 +124,12 @@ struct Track<const D: usize> {
     pending: Option<Start>,
     last_coarse: Option<Estimate>,
     history: Option<Vec<Step<D>>>,
+    /// While a Gaussian-sum start is undecided (with a history): every hypothesis's own
+    /// step at each history index, by line ([`Component::line`]).
+    start_lines: Option<Vec<(usize, usize, Step<D>)>>,
+    /// Once such a start has settled: the surviving line's steps, by history index, to
+    /// replace the mixture's segment starts ([`RssTracker::smoothed_from_start`]).
+    settled: Vec<(usize, Step<D>)>,
     /// The line (its two RSUs) the last mirror image was spawned across.
     mirror_line: Option<(cv2x_rss_model::RsuId, cv2x_rss_model::RsuId)>,
     stats: TrackStats,
@@ -149,6 +159,8 @@ impl<const D: usize> Track<D> {
             pending: Some(Start::First),
             last_coarse: None,
             history: keep_history.then(Vec::new),
+            start_lines: None,
+            settled: Vec::new(),
             mirror_line: None,
             stats: TrackStats::default(),
         })
@@ -196,6 +208,7 @@ impl<const D: usize> Track<D> {
                 turn: 0.0,
                 mirror: false,
                 image: false,
+                line: 0,
             }];
         };
         // A Gaussian-sum split of N(0, σ_v²) over the along-road velocity: means on a
@@ -224,6 +237,7 @@ impl<const D: usize> Track<D> {
                     turn: 0.0,
                     mirror: false,
                     image: false,
+                    line: j,
                 }
             })
             .collect()
@@ -299,6 +313,8 @@ impl<const D: usize> Track<D> {
         self.cloud = None;
         self.inconsistent_since = None;
         self.mirror_line = None;
+        // A start that ends before it settles has no surviving line.
+        self.start_lines = None;
         self.pending = Some(why);
     }
 
@@ -336,9 +352,10 @@ impl<const D: usize> Track<D> {
                 d.dot(&chol.solve(&d)) < MERGE_MAHALANOBIS2
             });
             if agree && let Some(g) = self.mixture() {
-                let nis = self.bank[i].nis;
-                self.bank =
-                    vec![Component { log_weight: 0.0, g, nis, turn: self.bank[i].turn, mirror: false, image: false }];
+                // The merged track keeps the best hypothesis's line (they agree within
+                // one standard deviation).
+                let (nis, turn, line) = (self.bank[i].nis, self.bank[i].turn, self.bank[i].line);
+                self.bank = vec![Component { log_weight: 0.0, g, nis, turn, mirror: false, image: false, line }];
             }
         }
     }
@@ -482,7 +499,12 @@ impl<const D: usize> Track<D> {
             }
             match self.start_cloud(fix.position, epoch) {
                 Some(cloud) => self.cloud = Some(cloud),
-                None => self.bank = self.start_bank(fix.position),
+                None => {
+                    self.bank = self.start_bank(fix.position);
+                    if self.history.is_some() && self.bank.len() > 1 {
+                        self.start_lines = Some(Vec::new());
+                    }
+                }
             }
             self.last_coarse = Some(fix);
             dt = 0.0;
@@ -491,6 +513,10 @@ impl<const D: usize> Track<D> {
             return self.step_cloud(epoch, dt, flags);
         }
         let predicted_best = self.best().map(|i| (self.bank[i].g, self.bank[i].turn));
+        let predicted_lines: Vec<(usize, Gaussian<D>, f64)> = match self.start_lines {
+            Some(_) => self.bank.iter().map(|c| (c.line, c.g, c.turn)).collect(),
+            None => Vec::new(),
+        };
         let side_before = self.best().map(|i| self.bank[i].image);
         let mut flipped = false;
 
@@ -510,6 +536,7 @@ impl<const D: usize> Track<D> {
                         turn: c.turn,
                         mirror: c.mirror,
                         image: c.image,
+                        line: c.line,
                     });
                 }
             }
@@ -553,10 +580,36 @@ impl<const D: usize> Track<D> {
         // the image has just taken the lead: then the step starts a segment.
         let pair = self.bank.iter().any(|c| c.mirror);
         let restart = flags.contains(EstimateFlags::INITIALISED) || (self.bank.len() > 1 && !pair) || flipped;
+        let survivor = self.best().map(|i| self.bank[i].line);
         if let (Some(h), Some((predicted, turn_rad)), Some(filtered)) = (&mut self.history, predicted_best, best) {
             // A start step's prior was not predicted: no turn led to it.
             let turn_rad = if dt > 0.0 { turn_rad } else { 0.0 };
+            let index = h.len();
             h.push(Step { time_s: t, dt_s: dt, turn_rad, predicted, filtered, restart });
+            if let Some(lines) = &mut self.start_lines {
+                for c in &self.bank {
+                    if let Some(&(_, predicted, turn)) = predicted_lines.iter().find(|p| p.0 == c.line) {
+                        let turn_rad = if dt > 0.0 { turn } else { 0.0 };
+                        let step = Step { time_s: t, dt_s: dt, turn_rad, predicted, filtered: c.g, restart: false };
+                        lines.push((index, c.line, step));
+                    }
+                }
+            }
+            if (self.bank.len() <= 1 || pair)
+                && let Some(lines) = self.start_lines.take()
+                && let Some(survivor) = survivor
+            {
+                // Settled: the surviving hypothesis's own steps from the bank's start are
+                // one segment (the first keeps its start flag).
+                let mut first = true;
+                for (i, line, mut step) in lines {
+                    if line == survivor {
+                        step.restart = first && h.get(i).is_some_and(|s| s.restart);
+                        first = false;
+                        self.settled.push((i, step));
+                    }
+                }
+            }
         }
         self.last_time = Some(t);
         if self.pending == Some(Start::Divergence) {
@@ -577,6 +630,9 @@ impl<const D: usize> Track<D> {
         self.bank = self.start_bank(fix.position);
         self.cloud = None;
         self.pending = None;
+        // The prior-only step is not any hypothesis's: the lines start at the next one,
+        // whose step is then the segment's start.
+        self.start_lines = (self.history.is_some() && self.bank.len() > 1).then(Vec::new);
         self.stats.starts += 1;
         self.last_coarse = Some(fix);
         self.last_update_time = epoch.time_s;
@@ -639,8 +695,15 @@ impl<const D: usize> Track<D> {
             } else {
                 self.stats.particle_timeouts += 1;
             }
-            self.bank =
-                vec![Component { log_weight: 0.0, g: filtered, nis: 0.0, turn: 0.0, mirror: false, image: false }];
+            self.bank = vec![Component {
+                log_weight: 0.0,
+                g: filtered,
+                nis: 0.0,
+                turn: 0.0,
+                mirror: false,
+                image: false,
+                line: 0,
+            }];
         } else {
             self.cloud = Some(cloud);
         }
@@ -724,23 +787,22 @@ impl<const D: usize> Track<D> {
         if let Some(h) = &mut self.history {
             h.clear();
         }
+        self.start_lines = None;
+        self.settled.clear();
     }
 
     fn smoothed(&self) -> Option<Vec<Smoothed>> {
-        let h = self.history.as_ref()?;
-        Some(
-            smooth(h, road_transition::<D>)
-                .into_iter()
-                .zip(h)
-                .map(|(g, s)| Smoothed {
-                    time_s: s.time_s,
-                    position: Position::new(g.x[0], g.x[2]),
-                    velocity: nalgebra::Vector2::new(g.x[1], g.x[3]),
-                    covariance: Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]),
-                    offset_db: has_offset::<D>().then(|| g.x[OFFSET]),
-                })
-                .collect(),
-        )
+        self.history.as_ref().map(|h| smoothed_steps(h))
+    }
+
+    fn smoothed_from_start(&self) -> Option<Vec<Smoothed>> {
+        let mut h = self.history.clone()?;
+        for (i, step) in &self.settled {
+            if let Some(s) = h.get_mut(*i) {
+                *s = *step;
+            }
+        }
+        Some(smoothed_steps(&h))
     }
 
     fn state(&self) -> Option<TrackState> {
@@ -752,6 +814,21 @@ impl<const D: usize> Track<D> {
             hypotheses: self.cloud.as_ref().map_or(self.bank.len(), |c| c.len()),
         })
     }
+}
+
+/// The RTS-smoothed track of the recorded `steps` ([`crate::smoother`]).
+fn smoothed_steps<const D: usize>(steps: &[Step<D>]) -> Vec<Smoothed> {
+    smooth(steps, road_transition::<D>)
+        .into_iter()
+        .zip(steps)
+        .map(|(g, s)| Smoothed {
+            time_s: s.time_s,
+            position: Position::new(g.x[0], g.x[2]),
+            velocity: nalgebra::Vector2::new(g.x[1], g.x[3]),
+            covariance: Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]),
+            offset_db: has_offset::<D>().then(|| g.x[OFFSET]),
+        })
+        .collect()
 }
 
 /// A start prior with mean `x`: `diag` on the position and the offset, and on the
@@ -1012,6 +1089,21 @@ impl RssTracker {
             Inner::Five(t) => t.smoothed(),
         }
     }
+
+    /// [`RssTracker::smoothed`] with the start transient smoothed as well: while a
+    /// Gaussian-sum start is undecided its steps are segment starts (the mixture's
+    /// filtered estimates); once the bank settles on one hypothesis (collapse, or a merge
+    /// that keeps the best one's line), that hypothesis's own predictions and filtered
+    /// estimates from the bank's start replace them, one segment with the rest of the
+    /// track. A start that ends in a restart before it settles keeps its segment starts;
+    /// so do the particle-filter start's steps (docs/tracker.md, "Smoothing the start
+    /// transient from the surviving hypothesis").
+    pub fn smoothed_from_start(&self) -> Option<Vec<Smoothed>> {
+        match &self.inner {
+            Inner::Four(t) => t.smoothed_from_start(),
+            Inner::Five(t) => t.smoothed_from_start(),
+        }
+    }
 }
 
 impl Tracker for RssTracker {
@@ -1079,11 +1171,48 @@ mod tests {
         let mut track = Track::<4>::new(config, MethodId::Cv2xLocaRss, false).unwrap();
         let P = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(0.5, 1.0, 0.5, 0.1));
         let g = Gaussian { x: SVector::<f64, 4>::new(15.0, 27.0, 1.75, 0.0), P };
-        track.bank = vec![Component { log_weight: 0.0, g, nis: 0.0, turn: 0.0, mirror: false, image: false }];
+        track.bank = vec![Component { log_weight: 0.0, g, nis: 0.0, turn: 0.0, mirror: false, image: false, line: 0 }];
         track.last_time = Some(0.0);
         track.last_update_time = 0.0;
         track.pending = None;
         track
+    }
+
+    #[test]
+    fn a_settled_start_leaves_one_hypothesis_chain_from_the_bank_start() {
+        // A noise-free drive at 10 m/s past the RSU row: the bank starts at the first
+        // epoch and settles within the drive.
+        let config = RssTrackConfig { power_offset: None, ..RssTrackConfig::default() };
+        let mut track = Track::<4>::new(config, MethodId::Cv2xLocaRss, true).unwrap();
+        let mut settle = None;
+        for k in 0..100 {
+            let t = 0.1 * f64::from(k);
+            track.step(&epoch_at(t, Position::new(10.0 + 10.0 * t, 1.75))).unwrap();
+            if k == 0 {
+                assert!(track.bank.len() > 1, "the bank starts undecided");
+            }
+            if settle.is_none() && track.bank.len() == 1 {
+                settle = Some(k as usize);
+            }
+        }
+        let settle = settle.unwrap();
+        let h = track.history.as_ref().unwrap();
+        let chain = &track.settled;
+        // One step per history index from the start to the settling step, the first a
+        // segment start and the rest not.
+        assert_eq!(chain.iter().map(|c| c.0).collect::<Vec<_>>(), (0..=settle).collect::<Vec<_>>());
+        assert!(chain[0].1.restart && h[0].restart);
+        assert!(chain[1..].iter().all(|c| !c.1.restart));
+        assert!(h[1..settle].iter().all(|s| s.restart), "the mixture's steps are segment starts");
+        // Each prediction is the previous filtered estimate of the same hypothesis moved
+        // by the constant-velocity transition, and the last step is the settled track's.
+        for w in chain.windows(2) {
+            let (prev, next) = (&w[0].1, &w[1].1);
+            let expected = road_transition::<4>(next.dt_s, next.turn_rad) * prev.filtered.x;
+            assert_abs_diff_eq!(next.predicted.x, expected, epsilon = 1e-9);
+        }
+        assert_eq!(chain[settle].1.filtered, h[settle].filtered);
+        assert!(track.start_lines.is_none());
     }
 
     #[test]
@@ -1145,6 +1274,7 @@ mod tests {
             turn: 0.0,
             mirror: true,
             image,
+            line: 0,
         };
         track.bank = vec![c(w.ln(), at(0.0, 1.0), false), c((1.0 - w).ln(), at(4.0, 2.0), true)];
         track

@@ -694,3 +694,48 @@ fn a_track_locked_on_the_mirror_across_the_rsu_row_recovers_sooner_with_the_mirr
     // Both are on the truth's side by the end.
     assert!(mean(&with[180..]) < 1.0 && mean(&without[180..]) < 1.0);
 }
+
+/// The straight drive of [`the_smoother_beats_the_filter_on_an_offline_log`] with a
+/// history: the tracker, the truth, and the epochs after which the start bank still
+/// held several hypotheses.
+fn drive_with_history(config: RssTrackConfig) -> (RssTracker, Vec<Position>, Vec<bool>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let noise = Normal::new(0.0, 2.0).unwrap();
+    let mut tracker = RssTracker::with_history(config).unwrap();
+    let (mut truth, mut undecided) = (Vec::new(), Vec::new());
+    for k in 0..300 {
+        let (t, p) = straight(k);
+        tracker.step(&epoch(t, p, 0.0, || noise.sample(&mut rng))).unwrap();
+        truth.push(p);
+        undecided.push(tracker.state().is_some_and(|s| s.hypotheses > 1));
+    }
+    (tracker, truth, undecided)
+}
+
+#[test]
+fn the_start_transient_is_smoothed_from_the_surviving_hypothesis() {
+    let (tracker, truth, undecided) = drive_with_history(RssTrackConfig::default());
+    let settled = undecided.iter().position(|u| !u).unwrap();
+    assert!(settled > 0 && undecided[settled..].iter().all(|u| !u), "one start, undecided for a while: {settled}");
+    let (rts, from_start) = (tracker.smoothed().unwrap(), tracker.smoothed_from_start().unwrap());
+    assert_eq!(from_start.len(), truth.len());
+    // From the step at which the bank settled on, nothing changes: the RTS pass there
+    // uses only that step's filtered estimate and the later steps.
+    assert_eq!(rts[settled..], from_start[settled..]);
+    // Before it, the mixture's filtered estimates give way to the survivor's smoothed
+    // ones, measured against the truth.
+    let mse = |s: &[cv2x_rss_track::Smoothed]| {
+        s[..settled].iter().zip(&truth).map(|(s, p)| (s.position - p).norm_squared()).sum::<f64>() / settled as f64
+    };
+    let (before, after) = (mse(&rts), mse(&from_start));
+    assert!(after < 0.5 * before, "transient MSE {after} m² smoothed from the start against {before} m²");
+    assert!(from_start.iter().all(|s| is_pd(&s.covariance)));
+}
+
+#[test]
+fn without_a_start_bank_smoothing_from_the_start_is_the_rts_pass() {
+    let config = RssTrackConfig { start_bank: None, ..RssTrackConfig::default() };
+    let (tracker, _, undecided) = drive_with_history(config);
+    assert!(undecided.iter().all(|u| !u));
+    assert_eq!(tracker.smoothed(), tracker.smoothed_from_start());
+}
