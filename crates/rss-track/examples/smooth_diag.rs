@@ -9,8 +9,9 @@
 //! cargo run --release -p cv2x-rss-track --example smooth_diag -- --runs 100 --cases elevated/100
 //! ```
 //!
-//! `--smooth-start` smooths the start transient from the bank's surviving hypothesis
-//! (`RssTracker::smoothed_from_start`) instead of the RTS pass of `localize --smooth`;
+//! `--without-start` runs the smoother without the start transient smoothed
+//! (`RssTracker::smoothed_without_start`, what `localize --smooth` ran before) instead of
+//! `RssTracker::smoothed` (which smooths it from the bank's surviving hypothesis);
 //! `--no-road` runs `vs_pcrb`'s variant 1 (no road prior, the facade's default).
 
 mod common;
@@ -100,7 +101,7 @@ fn run_case(env: &str, speed: f64, runs: u32, from_start: bool, no_road: bool) -
             }
         }
         sums.restarts += tracker.stats().starts.saturating_sub(1);
-        let smoothed = if from_start { tracker.smoothed_from_start() } else { tracker.smoothed() };
+        let smoothed = if from_start { tracker.smoothed() } else { tracker.smoothed_without_start() };
         let mut first_decided = None;
         for s in smoothed.unwrap_or_default() {
             let Some(&(b, p)) = by_time.get(&key(s.time_s)) else { continue };
@@ -127,17 +128,17 @@ fn run_case(env: &str, speed: f64, runs: u32, from_start: bool, no_road: bool) -
 fn main() -> Result<(), AnyError> {
     let mut runs = 20u32;
     let mut only: Option<String> = None;
-    let (mut from_start, mut no_road) = (false, false);
+    let (mut from_start, mut no_road) = (true, false);
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--runs" => runs = args.next().ok_or("--runs needs a value")?.parse()?,
             "--cases" => only = Some(args.next().ok_or("--cases needs a value")?),
-            "--smooth-start" => from_start = true,
+            "--without-start" => from_start = false,
             "--no-road" => no_road = true,
             other => {
                 return Err(format!(
-                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --smooth-start, --no-road)"
+                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --without-start, --no-road)"
                 )
                 .into());
             }
@@ -147,7 +148,7 @@ fn main() -> Result<(), AnyError> {
         return Err("--runs must be at least 1".into());
     }
     let road = if no_road { "no road prior" } else { "road known" };
-    let smoother = if from_start { "start transient smoothed" } else { "RTS pass of `localize --smooth`" };
+    let smoother = if from_start { "start transient smoothed" } else { "start transient not smoothed" };
     println!("Smoothed RMSE | smoothing PCRB | ratio, {road}, {smoother} ({runs} runs per case)\n");
     println!(
         "| case | all: smoothed | PCRB | ratio | transient (bank undecided): smoothed | PCRB | ratio | decided: smoothed | PCRB | ratio | ≥ 5 s: smoothed | PCRB | ratio | ≥ 10 s: smoothed | PCRB | ratio | transient share of steps | of smoothed SE | mean first decided (s) | restarts/run |"

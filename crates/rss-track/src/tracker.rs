@@ -89,7 +89,7 @@ struct Component<const D: usize> {
     image: bool,
     /// Which hypothesis of the start bank this is (its index there; 0 outside a
     /// Gaussian-sum start): the line whose own steps smooth the start transient once
-    /// the bank settles on it ([`RssTracker::smoothed_from_start`]).
+    /// the bank settles on it ([`RssTracker::smoothed`]).
     line: usize,
 }
 
@@ -128,7 +128,7 @@ struct Track<const D: usize> {
     /// step at each history index, by line ([`Component::line`]).
     start_lines: Option<Vec<(usize, usize, Step<D>)>>,
     /// Once such a start has settled: the surviving line's steps, by history index, to
-    /// replace the mixture's segment starts ([`RssTracker::smoothed_from_start`]).
+    /// replace the mixture's segment starts ([`RssTracker::smoothed`]).
     settled: Vec<(usize, Step<D>)>,
     /// The line (its two RSUs) the last mirror image was spawned across.
     mirror_line: Option<(cv2x_rss_model::RsuId, cv2x_rss_model::RsuId)>,
@@ -791,11 +791,11 @@ impl<const D: usize> Track<D> {
         self.settled.clear();
     }
 
-    fn smoothed(&self) -> Option<Vec<Smoothed>> {
+    fn smoothed_without_start(&self) -> Option<Vec<Smoothed>> {
         self.history.as_ref().map(|h| smoothed_steps(h))
     }
 
-    fn smoothed_from_start(&self) -> Option<Vec<Smoothed>> {
+    fn smoothed(&self) -> Option<Vec<Smoothed>> {
         let mut h = self.history.clone()?;
         for (i, step) in &self.settled {
             if let Some(s) = h.get_mut(*i) {
@@ -1083,6 +1083,16 @@ impl RssTracker {
     /// The Rauch–Tung–Striebel smoothed track over every step so far (one entry per
     /// successful step, in order), each segment between restarts smoothed on its own;
     /// `None` unless built with [`RssTracker::with_history`].
+    ///
+    /// The start transient is smoothed as well: while a Gaussian-sum start is undecided
+    /// its steps are segment starts (the mixture's filtered estimates); once the bank
+    /// settles on one hypothesis (collapse, or a merge that keeps the best one's line),
+    /// that hypothesis's own predictions and filtered estimates from the bank's start
+    /// replace them, one segment with the rest of the track. A start that ends in a
+    /// restart before it settles keeps its segment starts; so do the particle-filter
+    /// start's steps (docs/tracker.md, "Smoothing the start transient from the surviving
+    /// hypothesis": with the road known this takes the smoother from 1.4–1.6 × its bound
+    /// at 100 km/h to 0.91–0.93 ×).
     pub fn smoothed(&self) -> Option<Vec<Smoothed>> {
         match &self.inner {
             Inner::Four(t) => t.smoothed(),
@@ -1090,18 +1100,12 @@ impl RssTracker {
         }
     }
 
-    /// [`RssTracker::smoothed`] with the start transient smoothed as well: while a
-    /// Gaussian-sum start is undecided its steps are segment starts (the mixture's
-    /// filtered estimates); once the bank settles on one hypothesis (collapse, or a merge
-    /// that keeps the best one's line), that hypothesis's own predictions and filtered
-    /// estimates from the bank's start replace them, one segment with the rest of the
-    /// track. A start that ends in a restart before it settles keeps its segment starts;
-    /// so do the particle-filter start's steps (docs/tracker.md, "Smoothing the start
-    /// transient from the surviving hypothesis").
-    pub fn smoothed_from_start(&self) -> Option<Vec<Smoothed>> {
+    /// [`RssTracker::smoothed`] without the start transient smoothed: its steps keep the
+    /// mixture's filtered estimates (what the smoother did before; for comparison).
+    pub fn smoothed_without_start(&self) -> Option<Vec<Smoothed>> {
         match &self.inner {
-            Inner::Four(t) => t.smoothed_from_start(),
-            Inner::Five(t) => t.smoothed_from_start(),
+            Inner::Four(t) => t.smoothed_without_start(),
+            Inner::Five(t) => t.smoothed_without_start(),
         }
     }
 }

@@ -717,7 +717,7 @@ fn the_start_transient_is_smoothed_from_the_surviving_hypothesis() {
     let (tracker, truth, undecided) = drive_with_history(RssTrackConfig::default());
     let settled = undecided.iter().position(|u| !u).unwrap();
     assert!(settled > 0 && undecided[settled..].iter().all(|u| !u), "one start, undecided for a while: {settled}");
-    let (rts, from_start) = (tracker.smoothed().unwrap(), tracker.smoothed_from_start().unwrap());
+    let (rts, from_start) = (tracker.smoothed_without_start().unwrap(), tracker.smoothed().unwrap());
     assert_eq!(from_start.len(), truth.len());
     // From the step at which the bank settled on, nothing changes: the RTS pass there
     // uses only that step's filtered estimate and the later steps.
@@ -733,9 +733,9 @@ fn the_start_transient_is_smoothed_from_the_surviving_hypothesis() {
 }
 
 #[test]
-fn without_a_start_bank_smoothing_from_the_start_is_the_rts_pass() {
+fn without_a_start_bank_the_start_needs_no_smoothing_of_its_own() {
     let config = RssTrackConfig { start_bank: None, ..RssTrackConfig::default() };
     let (tracker, _, undecided) = drive_with_history(config);
     assert!(undecided.iter().all(|u| !u));
-    assert_eq!(tracker.smoothed(), tracker.smoothed_from_start());
+    assert_eq!(tracker.smoothed(), tracker.smoothed_without_start());
 }
