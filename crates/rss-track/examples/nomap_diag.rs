@@ -37,17 +37,14 @@
 //! Seeds: those of `vs_pcrb` (the case name), so run r is the same drive in both.
 
 mod common;
-use common::{key, seed};
+use common::CalibratedRun;
 
 use std::collections::BTreeMap;
-use std::sync::Arc;
 
-use cv2x_loca::baselines::MethodInputs;
-use cv2x_loca::{Localizer, MethodContext};
-use cv2x_rss_model::{Epoch, MethodId, Position, RsuId, Tracker};
+use cv2x_rss_model::{Epoch, Position, Tracker};
 use cv2x_rss_track::bound::matching_pcrb;
 use cv2x_rss_track::{MirrorHypothesis, Road, RssTrackConfig, RssTracker};
-use cv2x_scenario::{Scenario, simulate};
+use cv2x_scenario::Scenario;
 
 type AnyError = Box<dyn std::error::Error>;
 
@@ -297,27 +294,9 @@ fn main() -> Result<(), AnyError> {
                 ));
             }
             for run in 0..runs {
-                let sim = simulate(&scenario, seed(&case, run))?;
-                let truth_by_time: BTreeMap<i64, Position> =
-                    sim.truth.iter().map(|t| (key(t.time_s), t.position)).collect();
-                let context = MethodContext::new(
-                    sim.nominal_deployment.clone(),
-                    Arc::new(sim.beacons.clone()),
-                    MethodInputs::default(),
-                );
-                let prepared = Localizer::new(MethodId::Cv2xLocaTuned)?.prepare(&context)?;
-                let deployment = prepared.deployment().clone();
-                let se: BTreeMap<RsuId, f64> = prepared
-                    .calibration()
-                    .map(|c| c.rsus.iter().filter_map(|r| r.std_error.map(|s| (r.rsu, s))).collect())
-                    .unwrap_or_default();
-                let (mut epochs, mut true_epochs, mut truth) = (Vec::new(), Vec::new(), Vec::new());
-                for s in &sim.snapshots {
-                    let Some(&p) = truth_by_time.get(&key(s.time_s)) else { continue };
-                    epochs.push(deployment.resolve(s)?);
-                    true_epochs.push(sim.true_deployment.resolve(s)?);
-                    truth.push(p);
-                }
+                let calibrated = CalibratedRun::new(&scenario, &case, run)?;
+                let se = &calibrated.std_errors;
+                let (epochs, true_epochs, truth) = calibrated.epochs()?;
                 for (name, config, out) in &mut variants {
                     let config = config.clone().with_gamma_std_errors(se.clone());
                     run_one(&format!("{case} {name}"), &config, &epochs, &true_epochs, &truth, run, width, out)?;

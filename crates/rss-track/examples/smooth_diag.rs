@@ -15,17 +15,14 @@
 //! `--no-road` runs `vs_pcrb`'s variant 1 (no road prior, the facade's default).
 
 mod common;
-use common::{key, seed};
+use common::{CalibratedRun, key};
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::Arc;
 
-use cv2x_loca::baselines::MethodInputs;
-use cv2x_loca::{Localizer, MethodContext};
-use cv2x_rss_model::{Position, RsuId, Tracker};
+use cv2x_rss_model::{Position, Tracker};
 use cv2x_rss_track::bound::matching_smoothing_pcrb;
 use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
-use cv2x_scenario::{Scenario, simulate};
+use cv2x_scenario::Scenario;
 
 type AnyError = Box<dyn std::error::Error>;
 
@@ -68,24 +65,10 @@ fn run_case(env: &str, speed: f64, runs: u32, from_start: bool, no_road: bool) -
     let road = Road::straight(0.0, r.length_m, 0.0, f64::from(r.lanes) * r.lane_width_m);
     let mut sums = CaseSums::default();
     for run in 0..runs {
-        let sim = simulate(&scenario, seed(&case, run))?;
-        let truth_by_time: BTreeMap<i64, Position> = sim.truth.iter().map(|t| (key(t.time_s), t.position)).collect();
+        let calibrated = CalibratedRun::new(&scenario, &case, run)?;
+        let (sim, se) = (&calibrated.sim, calibrated.std_errors.clone());
         let t0 = sim.truth.first().map_or(0.0, |t| t.time_s);
-        let context =
-            MethodContext::new(sim.nominal_deployment.clone(), Arc::new(sim.beacons.clone()), MethodInputs::default());
-        let prepared = Localizer::new(cv2x_rss_model::MethodId::Cv2xLocaTuned)?.prepare(&context)?;
-        let deployment = prepared.deployment().clone();
-        let se: BTreeMap<RsuId, f64> = prepared
-            .calibration()
-            .map(|c| c.rsus.iter().filter_map(|r| r.std_error.map(|s| (r.rsu, s))).collect())
-            .unwrap_or_default();
-        let (mut epochs, mut true_epochs, mut truth) = (Vec::new(), Vec::new(), Vec::new());
-        for s in &sim.snapshots {
-            let Some(&p) = truth_by_time.get(&key(s.time_s)) else { continue };
-            epochs.push(deployment.resolve(s)?);
-            true_epochs.push(sim.true_deployment.resolve(s)?);
-            truth.push(p);
-        }
+        let (epochs, true_epochs, truth) = calibrated.epochs()?;
         let config =
             if no_road { RssTrackConfig::default() } else { RssTrackConfig::default().with_road(road.clone()) };
         let config = config.with_gamma_std_errors(se);

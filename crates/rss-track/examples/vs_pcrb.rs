@@ -72,19 +72,16 @@
 //! [χ²₂R(0.025)/R, χ²₂R(0.975)/R]; a value below it means a conservative filter.
 
 mod common;
-use common::{key, seed};
+use common::{CalibratedRun, key};
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use cv2x_loca::baselines::MethodInputs;
-use cv2x_loca::{Localizer, MethodContext};
 use cv2x_rss_model::bounds::{GaussMarkovShadowing, track_posterior_crb, track_posterior_crb_shadowed};
-use cv2x_rss_model::{Epoch, EstimateFlags, MethodId, Position, RsuId, Tracker, VehicleId};
+use cv2x_rss_model::{Epoch, EstimateFlags, Position, RsuId, Tracker, VehicleId};
 use cv2x_rss_track::bound::{matching_pcrb, matching_shadowed_pcrb, matching_smoothing_pcrb};
 use cv2x_rss_track::{MirrorEstimate, MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker};
-use cv2x_scenario::{Scenario, simulate};
+use cv2x_scenario::Scenario;
 use nalgebra::{Matrix4, Vector4};
 
 type AnyError = Box<dyn std::error::Error>;
@@ -436,18 +433,9 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
         return Err("--decorrelation-m needs a receiver noise > 0 (the readings' white part)".into());
     }
     for r in 0..runs {
-        let sim = simulate(&scenario, seed(&case, r))?;
-        let truth_by_time: BTreeMap<i64, Position> = sim.truth.iter().map(|t| (key(t.time_s), t.position)).collect();
+        let calibrated = CalibratedRun::new(&scenario, &case, r)?;
+        let CalibratedRun { sim, tuned: prepared, truth_by_time, deployment, std_errors: se } = &calibrated;
         let t0 = sim.truth.first().map_or(0.0, |t| t.time_s);
-        let context =
-            MethodContext::new(sim.nominal_deployment.clone(), Arc::new(sim.beacons.clone()), MethodInputs::default());
-        let prepared = Localizer::new(MethodId::Cv2xLocaTuned)?.prepare(&context)?;
-        let deployment = prepared.deployment().clone();
-        let se: BTreeMap<RsuId, f64> = prepared
-            .calibration()
-            .map(|c| c.rsus.iter().filter_map(|r| r.std_error.map(|s| (r.rsu, s))).collect())
-            .unwrap_or_default();
-
         // The same snapshots, resolved three ways (four with correlated shadowing: the
         // true models with each reading's white σ, for the shadowed bounds).
         let kept = KeptLogs::of(&sim);
