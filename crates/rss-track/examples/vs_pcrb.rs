@@ -438,7 +438,7 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
         let t0 = sim.truth.first().map_or(0.0, |t| t.time_s);
         // The same snapshots, resolved three ways (four with correlated shadowing: the
         // true models with each reading's white σ, for the shadowed bounds).
-        let kept = KeptLogs::of(&sim);
+        let kept = KeptLogs::of(sim);
         let mut epochs = Vec::new();
         let mut true_epochs = Vec::new();
         let mut white_epochs = Vec::new();

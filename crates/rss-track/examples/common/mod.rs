@@ -42,6 +42,10 @@ pub struct CalibratedRun {
     pub std_errors: BTreeMap<RsuId, f64>,
 }
 
+/// A run's snapshots resolved with the calibrated and the true deployment, and the
+/// true positions ([`CalibratedRun::epochs`]).
+pub type ResolvedEpochs = (Vec<Epoch>, Vec<Epoch>, Vec<Position>);
+
 impl CalibratedRun {
     /// Run `run` of `case` (seeded by [`seed`]) of `scenario`, calibrated.
     pub fn new(scenario: &Scenario, case: &str, run: u32) -> Result<Self, Box<dyn std::error::Error>> {
@@ -61,7 +65,7 @@ impl CalibratedRun {
     /// The snapshots that have a truth instant, resolved with the calibrated and with
     /// the true deployment, and the true positions, in snapshot order.
     #[allow(dead_code)] // vs_pcrb resolves its snapshots its own way (the shadowed bound's white σ).
-    pub fn epochs(&self) -> Result<(Vec<Epoch>, Vec<Epoch>, Vec<Position>), Box<dyn std::error::Error>> {
+    pub fn epochs(&self) -> Result<ResolvedEpochs, Box<dyn std::error::Error>> {
         let (mut epochs, mut true_epochs, mut truth) = (Vec::new(), Vec::new(), Vec::new());
         for s in &self.sim.snapshots {
             let Some(&p) = self.truth_by_time.get(&key(s.time_s)) else { continue };
