@@ -312,11 +312,9 @@ struct Fix {
     status: FixStatus,
     pl: f64,
     rsus: Vec<RsuId>,
-    /// The monitor's samples of this fix ([`MONITOR_GATE`]): (RSU, z, expected-rate and
-    /// quantile γ̂ allowances), empty if not admitted.
-    monitor: Vec<(RsuId, f64, f64, f64)>,
-    /// The fault-signature monitor's samples of this fix (the same gate): (RSU, z, w).
-    signature: Vec<(RsuId, f64, [f64; 3])>,
+    /// The monitors' samples of this fix ([`MONITOR_GATE`]): (RSU, z, expected-rate and
+    /// quantile γ̂ allowances, fault signature w), empty if not admitted.
+    monitor: Vec<(RsuId, f64, f64, f64, [f64; 3])>,
 }
 
 fn truth_at(sim: &Simulation, epoch: &Epoch) -> Option<Position> {
@@ -424,16 +422,16 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, monitors: Monitors,
             monitor: MONITOR_GATE
                 .samples_allowing(&check, &allowance)
                 .zip(MONITOR_GATE.samples_allowing(&check, &quantile))
-                .map(|((r, z, a), (_, _, aq))| (r, z, a, aq))
+                .zip(MONITOR_GATE.signature_samples(&check))
+                .map(|(((r, z, a), (_, _, aq)), (_, _, w))| (r, z, a, aq, w))
                 .collect(),
-            signature: MONITOR_GATE.signature_samples(&check).collect(),
             epoch,
         });
     }
 
-    // The monitor sees every residual in time order, over all vehicles.
-    let mut samples: Vec<(f64, RsuId, f64, f64, f64)> =
-        fixes.iter().flat_map(|f| f.monitor.iter().map(move |&(r, z, a, aq)| (f.time_s, r, z, a, aq))).collect();
+    // The monitors see every residual in time order, over all vehicles.
+    let mut samples: Vec<(f64, RsuId, f64, f64, f64, [f64; 3])> =
+        fixes.iter().flat_map(|f| f.monitor.iter().map(move |&(r, z, a, aq, w)| (f.time_s, r, z, a, aq, w))).collect();
     samples.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     t.samples = samples.len();
     let mut monitor = RsuMonitor::new(cusum)?;
@@ -441,23 +439,18 @@ fn run(case: Case, n: u32, seed: u64, integrity: &Integrity, monitors: Monitors,
     // per-deployment one, for reference.
     let mut uniform = RsuMonitor::new(cusum)?;
     let mut by_quantile = RsuMonitor::new(cusum)?;
-    for &(time, r, z, a, aq) in &samples {
+    // The fault-signature monitor over the same samples, in the same order.
+    let mut by_signature = SignatureMonitor::new(signature)?;
+    for &(time, r, z, a, aq, w) in &samples {
         monitor.observe_allowing(time, r, z, a)?;
         uniform.observe(time, r, z)?;
         by_quantile.observe_allowing(time, r, z, aq)?;
+        by_signature.observe(time, r, z, w)?;
         t.allowance_sum += a;
         t.allowance_q_sum += aq;
     }
     let report = monitor.report();
     let faulty_case = case.on_readings();
-    // The fault-signature monitor over the same samples, in the same order.
-    let mut sig_samples: Vec<(f64, RsuId, f64, [f64; 3])> =
-        fixes.iter().flat_map(|f| f.signature.iter().map(move |&(r, z, w)| (f.time_s, r, z, w))).collect();
-    sig_samples.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut by_signature = SignatureMonitor::new(signature)?;
-    for &(time, r, z, w) in &sig_samples {
-        by_signature.observe(time, r, z, w)?;
-    }
     let sig_report = by_signature.report();
     let wrong =
         |m: &RsuMonitor| m.report().iter().filter(|h| h.suspected() && (!faulty_case || h.rsu != faulty)).count();
