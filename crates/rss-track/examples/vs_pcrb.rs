@@ -140,8 +140,41 @@ fn variants(road: &Road) -> Vec<Variant> {
             config: d().with_mirror(heavier),
             gamma_se: true,
         },
+        Variant {
+            name: "road known, velocity kept across gaps",
+            config: RssTrackConfig { keep_velocity_across_gaps: true, ..d() },
+            gamma_se: true,
+        },
+        Variant {
+            name: "no road prior, velocity kept across gaps",
+            config: RssTrackConfig { keep_velocity_across_gaps: true, ..RssTrackConfig::default() },
+            gamma_se: true,
+        },
+        Variant {
+            name: "road known, no gap restart",
+            config: RssTrackConfig { restart_gap_s: NEVER_S, ..d() },
+            gamma_se: true,
+        },
+        Variant {
+            name: "no road prior, no gap restart",
+            config: RssTrackConfig { restart_gap_s: NEVER_S, ..RssTrackConfig::default() },
+            gamma_se: true,
+        },
     ]
 }
+
+/// A restart time no drive reaches (a diagnosis of the gap restart: the track predicts
+/// across every gap and updates from the prediction).
+const NEVER_S: f64 = 1e9;
+
+/// The indices in [`variants`] of the road-known and no-road trackers that never
+/// restart after a gap.
+const NO_GAP_RESTART: [usize; 2] = [16, 17];
+
+/// The indices in [`variants`] of the road-known and no-road trackers that keep the
+/// velocity across a gap (`RssTrackConfig::keep_velocity_across_gaps`), beside the
+/// defaults 0 and 1.
+const KEEP_VELOCITY: [usize; 2] = [14, 15];
 
 /// The indices in [`variants`] of the no-road and road-known trackers with the mirror
 /// hypothesis.
@@ -379,6 +412,9 @@ struct Drive {
     decorrelation_m: Option<f64>,
     /// Rotate the world by this many degrees for the extra road-known runs.
     rotate_deg: Option<f64>,
+    /// A gap in every vehicle's readings: its start after the drive's start and its
+    /// length (s); the snapshots inside are dropped (same seeds as without).
+    gap_s: Option<(f64, f64)>,
 }
 
 /// `p` rotated by `theta` about the origin.
@@ -403,7 +439,7 @@ fn rotated_epochs(epochs: &[Epoch], theta: f64) -> Vec<Epoch> {
 }
 
 fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) -> Result<CaseResult, AnyError> {
-    let Drive { lane_change, offset_spread_db, decorrelation_m, rotate_deg } = drive;
+    let Drive { lane_change, offset_spread_db, decorrelation_m, rotate_deg, gap_s } = drive;
     let mut case = if lane_change { format!("{env}/{speed}/lane-change") } else { format!("{env}/{speed}") };
     if offset_spread_db > 0.0 {
         case.push_str(&format!("/offset-{offset_spread_db}"));
@@ -444,6 +480,9 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
         let mut white_epochs = Vec::new();
         let mut truth = Vec::new();
         for s in &sim.snapshots {
+            if gap_s.is_some_and(|(start, len)| (start..start + len).contains(&(s.time_s - t0))) {
+                continue;
+            }
             let Some(&p) = truth_by_time.get(&key(s.time_s)) else { continue };
             epochs.push(deployment.resolve(s)?);
             let true_epoch = sim.true_deployment.resolve(s)?;
@@ -554,6 +593,15 @@ fn main() -> Result<(), AnyError> {
             "--decorrelation-m" => {
                 drive.decorrelation_m = Some(args.next().ok_or("--decorrelation-m needs a value")?.parse()?);
             }
+            "--gap-s" => {
+                let v = args.next().ok_or("--gap-s needs START,LENGTH (s)")?;
+                let (a, b) = v.split_once(',').ok_or("--gap-s needs START,LENGTH (s)")?;
+                let (start, len): (f64, f64) = (a.parse()?, b.parse()?);
+                if !(start.is_finite() && len.is_finite() && start >= 0.0 && len > 0.0) {
+                    return Err("--gap-s needs START ≥ 0 and LENGTH > 0".into());
+                }
+                drive.gap_s = Some((start, len));
+            }
             "--rotate-deg" => {
                 let deg: f64 = args.next().ok_or("--rotate-deg needs a value")?.parse()?;
                 if !deg.is_finite() {
@@ -563,7 +611,7 @@ fn main() -> Result<(), AnyError> {
             }
             other => {
                 return Err(format!(
-                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X, --lane-change, --offset-spread-db S, --decorrelation-m D, --rotate-deg D)"
+                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X, --lane-change, --offset-spread-db S, --decorrelation-m D, --rotate-deg D, --gap-s START,LENGTH)"
                 )
                 .into());
             }
@@ -691,6 +739,38 @@ fn main() -> Result<(), AnyError> {
                 a.time.as_secs_f64() * 1e6 / a.steps.max(1) as f64,
                 a.particle_steps as f64 / f64::from(runs),
                 a.other_time.as_secs_f64() * 1e6 / a.other_steps.max(1) as f64,
+            );
+        }
+    }
+
+    println!("\n## Restarting after a gap: cold, or keeping the velocity (`keep_velocity_across_gaps`)\n");
+    match drive.gap_s {
+        Some((start, len)) => {
+            println!("Every run's readings dropped from {start} s to {} s after its start.\n", start + len)
+        }
+        None => println!("No gap in the readings (`--gap-s` adds one): the switch acts only on gap restarts.\n"),
+    }
+    println!("| case | tracker | RMSE | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | restarts/run |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for r in &mut results {
+        for (i, name) in [
+            (0, "road known, cold restart (default)"),
+            (KEEP_VELOCITY[0], "road known, velocity kept"),
+            (1, "no road prior, cold restart (default)"),
+            (KEEP_VELOCITY[1], "no road prior, velocity kept"),
+            (NO_GAP_RESTART[0], "road known, no gap restart"),
+            (NO_GAP_RESTART[1], "no road prior, no gap restart"),
+        ] {
+            let a = &mut r.variants[i];
+            println!(
+                "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.2} |",
+                r.case,
+                a.rmse(),
+                a.rmse() / a.bound_rmse(),
+                a.p95(),
+                a.max_after_2s,
+                a.excursions,
+                a.restarts as f64 / f64::from(runs),
             );
         }
     }

@@ -83,11 +83,48 @@ impl BoundStep {
 /// # Units
 /// Positions in m, times in s.
 pub fn matching_pcrb(epochs: &[Epoch], truth: &[Position], config: &RssTrackConfig) -> Result<Vec<Option<BoundStep>>> {
-    config.validate()?;
-    if truth.len() != epochs.len() {
-        return Err(Error::invalid("truth", truth.len() as f64, "need exactly one true position per epoch"));
-    }
+    check_inputs(epochs, truth, config)?;
     if config.power_offset.is_some() { run::<5>(epochs, truth, config) } else { run::<4>(epochs, truth, config) }
+}
+
+/// [`matching_pcrb`] for a track started from a known state
+/// ([`crate::RssTracker::start_from`]): the recursion starts from `prior`'s covariance
+/// at its time (the offset's from `prior.offset_db`, else the configured prior, as the
+/// tracker does) instead of the cold start's prior at the first epoch with three
+/// readings, and every epoch has a bound. For a truth drawn from that prior and the
+/// tracker's models it is a lower bound of the mean-square error at every epoch (the
+/// Bayesian CRB; Tichavský, Muravchik & Nehorai 1998).
+///
+/// # Errors
+/// As [`matching_pcrb`]; as [`crate::RssTracker::start_from`] for the prior, and
+/// [`Error::InvalidParameter`] (`prior time_s`) for a prior after the first epoch.
+///
+/// # Units
+/// Positions in m, times in s.
+pub fn matching_pcrb_from(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+    prior: &crate::TrackPrior,
+) -> Result<Vec<Option<BoundStep>>> {
+    check_inputs(epochs, truth, config)?;
+    if let Some(first) = epochs.first()
+        && prior.time_s > first.time_s
+    {
+        return Err(Error::invalid(
+            "prior time_s",
+            prior.time_s,
+            "the known start must hold at or before the first epoch",
+        ));
+    }
+    let sigma = config.power_offset.map(|b| b.prior_sigma_db);
+    if config.power_offset.is_some() {
+        let g = prior.gaussian::<5>(sigma)?;
+        run_from::<5>(epochs, truth, config, Some((prior.time_s, g.P)))
+    } else {
+        let g = prior.gaussian::<4>(sigma)?;
+        run_from::<4>(epochs, truth, config, Some((prior.time_s, g.P)))
+    }
 }
 
 fn run<const D: usize>(
@@ -95,10 +132,29 @@ fn run<const D: usize>(
     truth: &[Position],
     config: &RssTrackConfig,
 ) -> Result<Vec<Option<BoundStep>>> {
-    Ok(forward::<D>(epochs, truth, config)?
+    run_from::<D>(epochs, truth, config, None)
+}
+
+fn run_from<const D: usize>(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+    known: Option<(f64, SMatrix<f64, D, D>)>,
+) -> Result<Vec<Option<BoundStep>>> {
+    Ok(forward_from::<D>(epochs, truth, config, known)?
         .into_iter()
         .map(|s| s.map(|(time_s, b, measured)| BoundStep { time_s, position_bound: position_block(&b), measured }))
         .collect())
+}
+
+/// The checks every matching bound makes first: valid settings, one true position per
+/// epoch.
+fn check_inputs(epochs: &[Epoch], truth: &[Position], config: &RssTrackConfig) -> Result<()> {
+    config.validate()?;
+    if truth.len() != epochs.len() {
+        return Err(Error::invalid("truth", truth.len() as f64, "need exactly one true position per epoch"));
+    }
+    Ok(())
 }
 
 /// What the matching bound does at one epoch: the shared schedule of [`forward`] and
@@ -118,8 +174,24 @@ struct Visit {
 /// The schedule of the matching bound: `None` before the start epoch, then one
 /// [`Visit`] per epoch.
 fn schedule(epochs: &[Epoch], truth: &[Position], config: &RssTrackConfig) -> Result<Vec<Option<Visit>>> {
-    // The previous epoch with a bound: its time and true position.
-    let mut previous: Option<(f64, Position)> = None;
+    schedule_from(epochs, truth, config, None)
+}
+
+/// [`schedule`] for a track started from a known state at `known_s` (s) instead of
+/// the first locatable epoch: every epoch is visited, the first one from the prior
+/// (its step from `known_s`, from the first epoch's true position: the prior's own true
+/// position is not known, and it enters the step only through the road's turn).
+fn schedule_from(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+    known_s: Option<f64>,
+) -> Result<Vec<Option<Visit>>> {
+    // The previous epoch with a bound (or the known start): its time and true position.
+    let mut previous: Option<(f64, Position)> = match (known_s, truth.first()) {
+        (Some(t), Some(&p)) => Some((t, p)),
+        _ => None,
+    };
     let mut out = Vec::with_capacity(epochs.len());
     for (epoch, &p) in epochs.iter().zip(truth) {
         let t = epoch.time_s;
@@ -148,10 +220,22 @@ fn forward<const D: usize>(
     truth: &[Position],
     config: &RssTrackConfig,
 ) -> Result<Vec<Option<(f64, SMatrix<f64, D, D>, bool)>>> {
+    forward_from::<D>(epochs, truth, config, None)
+}
+
+/// [`forward`] from a known start: its time and covariance (the bound's first state
+/// is the prior's, predicted to the first epoch).
+#[allow(clippy::type_complexity)]
+fn forward_from<const D: usize>(
+    epochs: &[Epoch],
+    truth: &[Position],
+    config: &RssTrackConfig,
+    known: Option<(f64, SMatrix<f64, D, D>)>,
+) -> Result<Vec<Option<(f64, SMatrix<f64, D, D>, bool)>>> {
     let drift = config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s);
-    let mut bound: Option<SMatrix<f64, D, D>> = None;
+    let mut bound: Option<SMatrix<f64, D, D>> = known.map(|k| k.1);
     let mut out = Vec::with_capacity(epochs.len());
-    for (epoch, visit) in epochs.iter().zip(schedule(epochs, truth, config)?) {
+    for (epoch, visit) in epochs.iter().zip(schedule_from(epochs, truth, config, known.map(|k| k.0))?) {
         let Some(Visit { time_s: t, p, from, measured }) = visit else {
             out.push(None);
             continue;
@@ -226,10 +310,7 @@ pub fn matching_shadowed_pcrb(
     config: &RssTrackConfig,
     shadowing: GaussMarkovShadowing,
 ) -> Result<Vec<Option<BoundStep>>> {
-    config.validate()?;
-    if truth.len() != epochs.len() {
-        return Err(Error::invalid("truth", truth.len() as f64, "need exactly one true position per epoch"));
-    }
+    check_inputs(epochs, truth, config)?;
     if config.power_offset.is_some() {
         shadowed::<5>(epochs, truth, config, shadowing)
     } else {
@@ -317,10 +398,7 @@ pub fn matching_smoothing_pcrb(
     truth: &[Position],
     config: &RssTrackConfig,
 ) -> Result<Vec<Option<BoundStep>>> {
-    config.validate()?;
-    if truth.len() != epochs.len() {
-        return Err(Error::invalid("truth", truth.len() as f64, "need exactly one true position per epoch"));
-    }
+    check_inputs(epochs, truth, config)?;
     if config.power_offset.is_some() { smooth::<5>(epochs, truth, config) } else { smooth::<4>(epochs, truth, config) }
 }
 
@@ -452,6 +530,61 @@ mod tests {
             assert_eq!(a.measured, b.measured);
             assert_relative_eq!(a.position_bound, b.position_bound(), max_relative = 1e-9);
         }
+    }
+
+    #[test]
+    fn a_known_start_at_the_first_epoch_with_the_cold_prior_is_the_cold_bound() {
+        // The cold bound starts at the first epoch with the configured prior; a known
+        // start at that instant with the same covariance must give the same bound.
+        let (epochs, truth) = drive(|_| 3);
+        let config = RssTrackConfig::default();
+        let s = config.initial;
+        let covariance = nalgebra::Matrix4::from_diagonal(&nalgebra::Vector4::new(
+            s.position_m * s.position_m,
+            s.vx_mps * s.vx_mps,
+            s.position_m * s.position_m,
+            s.vy_mps * s.vy_mps,
+        ));
+        let prior = crate::TrackPrior {
+            time_s: epochs[0].time_s,
+            position: truth[0],
+            velocity: nalgebra::Vector2::new(7.0, 0.0),
+            covariance,
+            offset_db: None,
+        };
+        let cold = matching_pcrb(&epochs, &truth, &config).unwrap();
+        let known = matching_pcrb_from(&epochs, &truth, &config, &prior).unwrap();
+        for (c, k) in cold.iter().zip(&known) {
+            assert_relative_eq!(c.unwrap().position_bound, k.unwrap().position_bound, max_relative = 1e-9);
+        }
+    }
+
+    #[test]
+    fn a_known_start_bounds_the_epochs_before_any_fix_by_the_predicted_prior() {
+        // Two epochs with no reading: the cold bound has none; the known start's is its
+        // prior predicted by the constant-velocity model, by hand: for a step of Δt from
+        // P = diag(px, pv, py, pw), x's variance is px + Δt² pv + the DWNA term Δt⁴σ²/4.
+        let (mut epochs, truth) = drive(|_| 0);
+        epochs.truncate(2);
+        let truth = truth[..2].to_vec();
+        let config = RssTrackConfig { power_offset: None, ..Default::default() };
+        let (px, pv, py, pw) = (4.0, 1.0, 2.0, 0.25);
+        let prior = crate::TrackPrior {
+            time_s: epochs[0].time_s - 1.0,
+            position: truth[0],
+            velocity: nalgebra::Vector2::new(7.0, 0.0),
+            covariance: nalgebra::Matrix4::from_diagonal(&nalgebra::Vector4::new(px, pv, py, pw)),
+            offset_db: None,
+        };
+        assert!(matching_pcrb(&epochs, &truth, &config).unwrap().iter().all(Option::is_none));
+        let known = matching_pcrb_from(&epochs, &truth, &config, &prior).unwrap();
+        let [ax, ay] = config.accel_sigma_mps2;
+        let (dt, b0) = (1.0, known[0].unwrap().position_bound);
+        assert_relative_eq!(b0[(0, 0)], px + dt * dt * pv + dt.powi(4) * ax * ax / 4.0, max_relative = 1e-12);
+        assert_relative_eq!(b0[(1, 1)], py + dt * dt * pw + dt.powi(4) * ay * ay / 4.0, max_relative = 1e-12);
+        assert!(!known[0].unwrap().measured && known[1].is_some());
+        let late = crate::TrackPrior { time_s: epochs[0].time_s + 0.1, ..prior };
+        assert!(matches!(matching_pcrb_from(&epochs, &truth, &config, &late), Err(Error::InvalidParameter { .. })));
     }
 
     #[test]

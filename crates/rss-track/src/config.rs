@@ -430,6 +430,15 @@ pub struct RssTrackConfig {
     /// standard deviation grows by σₐT²/2 ≈ 12 m, more than a fix's, so the prediction
     /// no longer helps.
     pub restart_gap_s: f64,
+    /// Whether a restart after a gap ([`RssTrackConfig::restart_gap_s`]) keeps the
+    /// track's along-road speed: the position restarts from the SDP fix (the
+    /// prediction's is no longer worth more) and the lateral velocity from its cold
+    /// prior, but the direction of travel and the speed — predicted across the gap by
+    /// the motion model — are still known, so the start needs no Gaussian-sum split
+    /// over the direction of travel (nor a particle cloud). `false` restarts cold, as
+    /// the first start (docs/tracker.md, "Restarting after a gap").
+    /// A divergence or numerical restart is always cold: its velocity is not trusted.
+    pub keep_velocity_across_gaps: bool,
     /// The divergence test, or `None` to never restart a consistent-looking track.
     pub divergence: Option<Divergence>,
     /// Per-RSU standard errors of the C-RSU exponent γ̂ᵢ (from
@@ -454,6 +463,7 @@ impl Default for RssTrackConfig {
             huber_k: Some(2.0),
             min_readings: 1,
             restart_gap_s: 5.0,
+            keep_velocity_across_gaps: false,
             divergence: Some(Divergence::default()),
             gamma_std_errors: BTreeMap::new(),
         }

@@ -83,7 +83,7 @@ pub use config::{
     Divergence, InitialSigma, MirrorEstimate, MirrorHypothesis, ParticleStart, PowerOffset, Road, RssTrackConfig,
     StartBank,
 };
-pub use tracker::{RssTracker, Smoothed, TrackState, TrackStats};
+pub use tracker::{RssTracker, Smoothed, TrackPrior, TrackState, TrackStats};
 
 // The README is checked as a doc test (it has no code, but keeps its links honest).
 #[cfg(doctest)]

@@ -8,6 +8,9 @@
 //!    or keeps its estimate on a restart (it belongs to the vehicle, not to the track).
 //!    The same epoch's readings then update this prior. Flag `initialised` (and
 //!    `restarted` for every start but the first; `fallback` when the centroid was used).
+//!    A track given a known state ([`RssTracker::start_from`]) skips this start; a
+//!    restart after a gap keeps the along-road speed with
+//!    [`RssTrackConfig::keep_velocity_across_gaps`].
 //! 2. **Predict** with the constant-velocity DWNA model (Eq. 22–24) over the time since
 //!    the last epoch; with a road ([`RssTrackConfig::align_to_road`]) its noise along and
 //!    across the road and its velocity turning with the road's curves.
@@ -44,6 +47,8 @@ pub struct TrackStats {
     pub predict_only: u64,
     /// Track starts, the first included.
     pub starts: u64,
+    /// Starts from a known state ([`RssTracker::start_from`]; counted in `starts` too).
+    pub prior_starts: u64,
     /// Restarts after a gap longer than the restart time.
     pub gap_restarts: u64,
     /// Restarts after the divergence test failed for its duration.
@@ -93,6 +98,13 @@ struct Component<const D: usize> {
     line: usize,
 }
 
+impl<const D: usize> Component<D> {
+    /// A track of one hypothesis: all the weight, no history of its own.
+    fn alone(g: Gaussian<D>) -> Self {
+        Component { log_weight: 0.0, g, nis: 0.0, turn: 0.0, mirror: false, image: false, line: 0 }
+    }
+}
+
 /// A hypothesis whose weight falls below this is dropped.
 const PRUNE_WEIGHT: f64 = 1e-4;
 /// The bank collapses to its best hypothesis once that one holds this much weight.
@@ -132,6 +144,9 @@ struct Track<const D: usize> {
     settled: Vec<(usize, Step<D>)>,
     /// The line (its two RSUs) the last mirror image was spawned across.
     mirror_line: Option<(cv2x_rss_model::RsuId, cv2x_rss_model::RsuId)>,
+    /// The track at its last epoch when a gap ended it, kept for the restart's velocity
+    /// ([`RssTrackConfig::keep_velocity_across_gaps`]): that epoch's time and estimate.
+    before_gap: Option<(f64, Gaussian<D>)>,
     stats: TrackStats,
 }
 
@@ -162,6 +177,7 @@ impl<const D: usize> Track<D> {
             start_lines: None,
             settled: Vec::new(),
             mirror_line: None,
+            before_gap: None,
             stats: TrackStats::default(),
         })
     }
@@ -178,8 +194,11 @@ impl<const D: usize> Track<D> {
         self.config.power_offset.map_or(0.0, |b| b.drift_db_per_sqrt_s)
     }
 
-    /// The hypotheses of a (re)started track at `fix` (see [`crate::StartBank`]).
-    fn start_bank(&self, fix: Position) -> Vec<Component<D>> {
+    /// The start prior at `fix` before any split: its mean, its diagonal (position,
+    /// velocity and offset variances; the velocity's along/across the road when there
+    /// is one) and the road's direction there.
+    #[allow(clippy::type_complexity)]
+    fn start_moments(&self, fix: Position) -> (SVector<f64, D>, SVector<f64, D>, Option<nalgebra::Vector2<f64>>) {
         let s = &self.config.initial;
         let mut x = SVector::<f64, D>::zeros();
         x[0] = fix.x;
@@ -198,18 +217,16 @@ impl<const D: usize> Track<D> {
         // With a road, the velocity prior is along/across the road's direction at the
         // fix (`RssTrackConfig::align_to_road`); the position prior is isotropic, so it
         // needs no rotation.
-        let direction = self.config.road_direction(&fix);
+        (x, diag, self.config.road_direction(&fix))
+    }
+
+    /// The hypotheses of a (re)started track at `fix` (see [`crate::StartBank`]).
+    fn start_bank(&self, fix: Position) -> Vec<Component<D>> {
+        let s = &self.config.initial;
+        let (x, diag, direction) = self.start_moments(fix);
         let prior = |x: SVector<f64, D>, along_sigma: f64| start_gaussian(x, &diag, along_sigma, s.vy_mps, direction);
         let Some(bank) = self.config.start_bank.filter(|b| b.hypotheses > 1) else {
-            return vec![Component {
-                log_weight: 0.0,
-                g: prior(x, s.vx_mps),
-                nis: 0.0,
-                turn: 0.0,
-                mirror: false,
-                image: false,
-                line: 0,
-            }];
+            return vec![Component::alone(prior(x, s.vx_mps))];
         };
         // A Gaussian-sum split of N(0, σ_v²) over the along-road velocity: means on a
         // grid of spacing 2σ_c, each N(μ_j, σ_c²), weights ∝ N(μ_j; 0, σ_v² − σ_c²), so
@@ -268,6 +285,51 @@ impl<const D: usize> Track<D> {
         Some(Box::new(Cloud::new(&prior, settings, seed, epoch.time_s)))
     }
 
+    /// The start after a gap that keeps the velocity
+    /// ([`RssTrackConfig::keep_velocity_across_gaps`]): the track `before` the gap (its
+    /// time and estimate) predicted to `t` by the motion model gives the **along-road
+    /// speed** — its sign and size, and its variance, capped at the cold start's
+    /// [`InitialSigma::vx_mps`](crate::InitialSigma::vx_mps)²; the across-road velocity
+    /// restarts at the cold prior (0 ± [`InitialSigma::vy_mps`](crate::InitialSigma::vy_mps)),
+    /// because the DWNA model predicted over one long step holds a lateral acceleration
+    /// for the whole gap (its across variance grows as σₐ²T², 36 m²/s² after 6 s) while a
+    /// vehicle that follows its road keeps no lateral speed. "Along" is the road's
+    /// direction at the fix, or x without a road (the cold start's axes). The position is
+    /// the cold start's (the SDP fix ± its prior σ), uncorrelated with the velocity; the
+    /// offset is the one kept across restarts. `None` when the prediction fails: then
+    /// the start is cold.
+    fn carried_start(&self, fix: Position, before: (f64, Gaussian<D>), t: f64) -> Option<Component<D>> {
+        let (t_before, g) = before;
+        let (accel, drift) = (self.config.accel_sigma_mps2, self.drift());
+        let config = &self.config;
+        let (predicted, _) = predict_along(&g, t - t_before, accel, drift, |p| config.road_direction(p)).ok()?;
+        let u = config.road_direction(&fix).unwrap_or_else(|| nalgebra::Vector2::new(1.0, 0.0));
+        let n = nalgebra::Vector2::new(-u.y, u.x);
+        let v = nalgebra::Vector2::new(predicted.x[1], predicted.x[3]);
+        let pv = Matrix2::new(predicted.P[(1, 1)], predicted.P[(1, 3)], predicted.P[(3, 1)], predicted.P[(3, 3)]);
+        let s = &self.config.initial;
+        let speed = u.dot(&v);
+        let speed_var = u.dot(&(pv * u)).min(s.vx_mps * s.vx_mps);
+        let mean = u * speed;
+        let cov = u * u.transpose() * speed_var + n * n.transpose() * (s.vy_mps * s.vy_mps);
+        let (x, diag, direction) = self.start_moments(fix);
+        let mut start = start_gaussian(x, &diag, s.vx_mps, s.vy_mps, direction);
+        for i in [1, 3] {
+            for j in 0..D {
+                start.P[(i, j)] = 0.0;
+                start.P[(j, i)] = 0.0;
+            }
+        }
+        start.x[1] = mean.x;
+        start.x[3] = mean.y;
+        start.P[(1, 1)] = cov[(0, 0)];
+        start.P[(1, 3)] = cov[(0, 1)];
+        start.P[(3, 1)] = cov[(1, 0)];
+        start.P[(3, 3)] = cov[(1, 1)];
+        crate::filter::positive_definite(&start.P)?;
+        Some(Component::alone(start))
+    }
+
     /// The SDP fix of `epoch` with the readings corrected by the offset estimate (else
     /// a weighted centroid), and whether the centroid was used.
     fn coarse_fix(&self, epoch: &Epoch) -> Result<(Estimate, bool)> {
@@ -309,6 +371,10 @@ impl<const D: usize> Track<D> {
                 self.offset = Some((g.x[OFFSET], var));
             }
         }
+        self.before_gap = match (why, current, self.last_time) {
+            (Start::Gap, Some(g), Some(t)) if self.config.keep_velocity_across_gaps => Some((t, g)),
+            _ => None,
+        };
         self.bank.clear();
         self.cloud = None;
         self.inconsistent_since = None;
@@ -497,12 +563,20 @@ impl<const D: usize> Track<D> {
             if centroid {
                 flags |= EstimateFlags::FALLBACK;
             }
-            match self.start_cloud(fix.position, epoch) {
-                Some(cloud) => self.cloud = Some(cloud),
-                None => {
-                    self.bank = self.start_bank(fix.position);
-                    if self.history.is_some() && self.bank.len() > 1 {
-                        self.start_lines = Some(Vec::new());
+            let carried = match (why, self.before_gap.take()) {
+                (Start::Gap, Some(before)) => self.carried_start(fix.position, before, t),
+                _ => None,
+            };
+            if let Some(start) = carried {
+                self.bank = vec![start];
+            } else {
+                match self.start_cloud(fix.position, epoch) {
+                    Some(cloud) => self.cloud = Some(cloud),
+                    None => {
+                        self.bank = self.start_bank(fix.position);
+                        if self.history.is_some() && self.bank.len() > 1 {
+                            self.start_lines = Some(Vec::new());
+                        }
                     }
                 }
             }
@@ -784,11 +858,25 @@ impl<const D: usize> Track<D> {
         self.pending = Some(Start::First);
         self.last_coarse = None;
         self.mirror_line = None;
+        self.before_gap = None;
         if let Some(h) = &mut self.history {
             h.clear();
         }
         self.start_lines = None;
         self.settled.clear();
+    }
+
+    /// Starts the track from a known state ([`RssTracker::start_from`]).
+    fn start_from(&mut self, prior: &TrackPrior) -> Result<()> {
+        let g = prior.gaussian::<D>(self.config.power_offset.map(|b| b.prior_sigma_db))?;
+        self.reset();
+        self.bank = vec![Component::alone(g)];
+        self.last_time = Some(prior.time_s);
+        self.last_update_time = prior.time_s;
+        self.pending = None;
+        self.stats.starts += 1;
+        self.stats.prior_starts += 1;
+        Ok(())
     }
 
     fn smoothed_without_start(&self) -> Option<Vec<Smoothed>> {
@@ -813,6 +901,89 @@ impl<const D: usize> Track<D> {
             offset_db: has_offset::<D>().then(|| (g.x[OFFSET], g.P[(OFFSET, OFFSET)].sqrt())),
             hypotheses: self.cloud.as_ref().map_or(self.bank.len(), |c| c.len()),
         })
+    }
+}
+
+/// A known state to start a track from instead of the SDP fix
+/// ([`RssTracker::start_from`]): the last GNSS position and velocity before a tunnel,
+/// or a track handed over by another filter.
+///
+/// # Units
+/// s, m, m/s, m², m²/s, m²/s², dB.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackPrior {
+    /// The time the state holds at (s); the next step predicts from it.
+    pub time_s: f64,
+    /// Position (m).
+    pub position: Position,
+    /// Velocity (m/s).
+    pub velocity: nalgebra::Vector2<f64>,
+    /// Covariance of `[x, vₓ, y, v_y]` (the state order of SPEC §6), symmetric
+    /// positive definite.
+    pub covariance: nalgebra::Matrix4<f64>,
+    /// The vehicle's power offset and its standard deviation (dB), for a tracker with
+    /// the offset state; `None` starts it at 0 ± its configured prior σ
+    /// ([`crate::PowerOffset::prior_sigma_db`]). Independent of the kinematic state.
+    pub offset_db: Option<(f64, f64)>,
+}
+
+impl TrackPrior {
+    /// The prior as the tracker's Gaussian of dimension `D` (the offset from
+    /// `offset_db`, else 0 ± `default_offset_sigma`).
+    pub(crate) fn gaussian<const D: usize>(&self, default_offset_sigma: Option<f64>) -> Result<Gaussian<D>> {
+        if !self.time_s.is_finite() {
+            return Err(Error::NonFinite { name: "prior time_s" });
+        }
+        let kinematic = [self.position.x, self.velocity.x, self.position.y, self.velocity.y];
+        if kinematic.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { name: "prior state" });
+        }
+        let c = &self.covariance;
+        if c.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { name: "prior covariance" });
+        }
+        let asymmetry = (c - c.transpose()).abs().max();
+        if asymmetry > 1e-9 * c.abs().max().max(1.0) {
+            return Err(Error::invalid(
+                "prior covariance",
+                asymmetry,
+                "the covariance must be symmetric (largest |P − Pᵀ|)",
+            ));
+        }
+        if c.cholesky().is_none() {
+            return Err(Error::invalid(
+                "prior covariance",
+                c.determinant(),
+                "the covariance must be positive definite (its determinant)",
+            ));
+        }
+        let mut x = SVector::<f64, D>::zeros();
+        let mut P = SMatrix::<f64, D, D>::zeros();
+        for (i, v) in kinematic.iter().enumerate() {
+            x[i] = *v;
+            for j in 0..4 {
+                P[(i, j)] = c[(i, j)];
+            }
+        }
+        if has_offset::<D>() {
+            let (b, sigma) = match self.offset_db {
+                Some(o) => o,
+                None => (0.0, default_offset_sigma.unwrap_or(1.0)),
+            };
+            if !b.is_finite() {
+                return Err(Error::NonFinite { name: "prior offset_db" });
+            }
+            if !(sigma.is_finite() && sigma > 0.0) {
+                return Err(Error::invalid(
+                    "prior offset σ",
+                    sigma,
+                    "the offset's standard deviation must be finite and > 0",
+                ));
+            }
+            x[OFFSET] = b;
+            P[(OFFSET, OFFSET)] = sigma * sigma;
+        }
+        Ok(Gaussian { x, P })
     }
 }
 
@@ -1100,6 +1271,24 @@ impl RssTracker {
         }
     }
 
+    /// Starts (or restarts) the track from a known state instead of the next epoch's
+    /// SDP fix: a vehicle that enters a tunnel from a road with GNSS, whose last fix
+    /// and velocity are known, needs no cold start (no Gaussian-sum bank, no particle
+    /// cloud; the first step predicts from `prior.time_s`). What the tracker held is
+    /// forgotten, history included. A later gap, divergence or numerical reset
+    /// restarts from the SDP fix as usual.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite time, state, covariance or offset;
+    /// [`Error::InvalidParameter`] for a covariance that is not symmetric positive
+    /// definite or an offset σ ≤ 0. On error the tracker is unchanged.
+    pub fn start_from(&mut self, prior: &TrackPrior) -> Result<()> {
+        match &mut self.inner {
+            Inner::Four(t) => t.start_from(prior),
+            Inner::Five(t) => t.start_from(prior),
+        }
+    }
+
     /// [`RssTracker::smoothed`] without the start transient smoothed: its steps keep the
     /// mixture's filtered estimates (what the smoother did before; for comparison).
     pub fn smoothed_without_start(&self) -> Option<Vec<Smoothed>> {
@@ -1175,7 +1364,7 @@ mod tests {
         let mut track = Track::<4>::new(config, MethodId::Cv2xLocaRss, false).unwrap();
         let P = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(0.5, 1.0, 0.5, 0.1));
         let g = Gaussian { x: SVector::<f64, 4>::new(15.0, 27.0, 1.75, 0.0), P };
-        track.bank = vec![Component { log_weight: 0.0, g, nis: 0.0, turn: 0.0, mirror: false, image: false, line: 0 }];
+        track.bank = vec![Component::alone(g)];
         track.last_time = Some(0.0);
         track.last_update_time = 0.0;
         track.pending = None;

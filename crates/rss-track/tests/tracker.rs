@@ -4,10 +4,12 @@
 //! on garbage input. Reference values are the truth, the χ² mean of the NEES and the
 //! bound — never the tracker's own output.
 
+mod nees_support;
+
 use cv2x_rss_model::{Epoch, Error, EstimateFlags, LogDistance, Observation, Position, RsuId, Tracker, VehicleId};
 use cv2x_rss_track::bound::matching_pcrb;
-use cv2x_rss_track::{Road, RssTrackConfig, RssTracker};
-use nalgebra::{Cholesky, Matrix2, Vector2};
+use cv2x_rss_track::{Road, RssTrackConfig, RssTracker, TrackPrior};
+use nalgebra::{Cholesky, Matrix2, Matrix4, Vector2, Vector4};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -16,10 +18,7 @@ fn model() -> LogDistance {
     LogDistance::new(-25.0, 2.7, 1.0, 2.0).unwrap()
 }
 
-/// RSUs every 30 m, alternating sides of a 14 m road (the paper's staggered layout).
-fn rsus() -> Vec<Position> {
-    (0..40).map(|i| Position::new(30.0 * f64::from(i), if i % 2 == 0 { -1.0 } else { 15.0 })).collect()
-}
+use nees_support::rsus;
 
 /// The epoch at `t` of a vehicle at `p`: the three nearest RSUs, each at its mean power
 /// plus `noise()` plus `offset_db`.
@@ -29,11 +28,9 @@ fn epoch(t: f64, p: Position, offset_db: f64, noise: impl FnMut() -> f64) -> Epo
 
 /// [`epoch`] with the RSUs of `layout` (ids by index).
 fn epoch_among(layout: &[Position], t: f64, p: Position, offset_db: f64, mut noise: impl FnMut() -> f64) -> Epoch {
-    let mut near: Vec<(usize, Position)> = layout.iter().copied().enumerate().collect();
-    near.sort_by(|a, b| nalgebra::distance(&a.1, &p).total_cmp(&nalgebra::distance(&b.1, &p)));
-    let observations = near[..3]
-        .iter()
-        .map(|&(i, q)| Observation {
+    let observations = nees_support::nearest(layout, p, 3)
+        .into_iter()
+        .map(|(i, q)| Observation {
             rsu: RsuId::from(i as u32),
             rsu_position: q,
             rssi_dbm: model().mean_rssi_dbm(nalgebra::distance(&p, &q)) + offset_db + noise(),
@@ -136,6 +133,38 @@ fn monte_carlo_nees_is_chi_square_and_the_rmse_is_at_the_bound() {
     assert!((0.85..1.2).contains(&ratio), "RMSE / PCRB = {ratio}");
 }
 
+/// The UKF's consistency test (`crates/ukf-track/tests/integration/consistency.rs`) for
+/// this tracker: started from a known prior with the truth drawn from it, the
+/// run-averaged NEES of 100 runs lies in the 95 % χ² band on at least 90 % of the 150
+/// steps (issue 14's target); told σ/3 it must fail. Seeds 2024–2123 (the harness
+/// `nees_band` prints the same setups on seeds 1400–1499).
+#[test]
+fn from_a_known_start_the_nees_is_in_the_band() {
+    use nees_support::{SIGMA_DB, Setup, measure};
+    let known =
+        |told_sigma_db| Setup { label: "known", told_sigma_db, particles: false, known_start: true, road: false };
+    let m = measure(known(SIGMA_DB), 2024);
+    assert!(m.inside >= 0.9, "{:.1} % of steps in the band (mean NEES {:.2})", 100.0 * m.inside, m.mean);
+    // And efficient: for a truth drawn from the prior and the tracker's models the
+    // matching bound is a lower bound of the MSE at every step.
+    assert!((0.9..1.15).contains(&m.rmse_over_bound), "RMSE / PCRB = {:.3}", m.rmse_over_bound);
+    let over = measure(known(SIGMA_DB / 3.0), 2024);
+    assert!(over.inside < 0.1, "told σ/3: {:.1} % of steps in the band", 100.0 * over.inside);
+}
+
+/// From a cold start (the SDP fix and the Gaussian-sum bank) with the road given, the
+/// same test passes after the first 3 s: the start's modes (direction of travel, the
+/// mirror across the RSU row) are resolved and the decided track is consistent. Without
+/// the road it fails (docs/tracker.md, "Consistency": runs on the mirror).
+#[test]
+fn from_a_cold_start_with_the_road_the_nees_is_in_the_band() {
+    use nees_support::{SIGMA_DB, Setup, measure};
+    let cold = Setup { label: "cold", told_sigma_db: SIGMA_DB, particles: false, known_start: false, road: true };
+    let m = measure(cold, 2024);
+    assert_eq!(m.off_road_runs, 0, "the truth must stay on the road the tracker is given");
+    assert!(m.inside >= 0.9, "{:.1} % of steps in the band (mean NEES {:.2})", 100.0 * m.inside, m.mean);
+}
+
 #[test]
 fn one_wild_reading_does_not_drag_the_track() {
     // A steady track on exact readings; at 10 s one RSU is obstructed (−25 dB). The
@@ -156,6 +185,104 @@ fn one_wild_reading_does_not_drag_the_track() {
     let (robust, gaussian) = (run(Some(2.0)), run(None));
     assert!(robust < 0.5, "Huber: {robust} m off after one wild reading");
     assert!(gaussian > 2.0 * robust, "Gaussian {gaussian} m against Huber {robust} m");
+}
+
+/// The known start of a vehicle at `p` driving at 10 m/s along x, 0.1 s before `t`.
+fn known_prior(t: f64, p: Position, sigma_m: f64) -> TrackPrior {
+    let covariance = Matrix4::from_diagonal(&Vector4::new(sigma_m * sigma_m, 0.25, sigma_m * sigma_m, 0.04));
+    TrackPrior {
+        time_s: t - 0.1,
+        position: Position::new(p.x - 1.0, p.y),
+        velocity: Vector2::new(10.0, 0.0),
+        covariance,
+        offset_db: Some((0.0, 0.5)),
+    }
+}
+
+#[test]
+fn a_known_start_tracks_from_the_first_epoch_even_with_two_readings() {
+    // A cold tracker needs three readings for its first fix; a known start updates on
+    // the two it has and reports no start flag (the track did not start here).
+    let (t, p) = straight(0);
+    let mut two = epoch(t, p, 0.0, || 0.0);
+    two.observations.truncate(2);
+    let mut cold = RssTracker::new(RssTrackConfig::default()).unwrap();
+    assert!(matches!(cold.step(&two), Err(Error::TooFewReadings { .. })));
+    let mut known = RssTracker::new(RssTrackConfig::default()).unwrap();
+    known.start_from(&known_prior(t, p, 2.0)).unwrap();
+    let e = known.step(&two).unwrap();
+    assert!(!e.flags.contains(EstimateFlags::INITIALISED), "flags {}", e.flags.names());
+    // The prior predicted 0.1 s at 10 m/s lies exactly on the truth; exact readings
+    // keep it there.
+    assert!(nalgebra::distance(&e.position, &p) < 0.05, "{} against {p}", e.position);
+    let stats = known.stats();
+    assert_eq!((stats.starts, stats.prior_starts, stats.updates), (1, 1, 1));
+    assert_eq!(known.state().unwrap().hypotheses, 1, "no start bank");
+    for k in 1..100 {
+        let (t, p) = straight(k);
+        let e = known.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
+        assert!(nalgebra::distance(&e.position, &p) < 0.05, "step {k}: {} against {p}", e.position);
+    }
+}
+
+#[test]
+fn a_gap_restart_keeps_the_direction_of_travel_when_asked_to() {
+    // A drive at 10 m/s along x with 6 s of silence (more than the 5 s restart time):
+    // a cold restart splits the direction of travel again (five start hypotheses), the
+    // switch restarts one hypothesis driving the same way, with the cold lateral prior.
+    let drive = |keep: bool| {
+        let config = RssTrackConfig { keep_velocity_across_gaps: keep, ..Default::default() };
+        let mut tracker = RssTracker::new(config).unwrap();
+        for k in 0..50 {
+            let (t, p) = straight(k);
+            tracker.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
+        }
+        let (t, p) = straight(110);
+        let e = tracker.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
+        assert!(e.flags.contains(EstimateFlags::RESTARTED), "flags {}", e.flags.names());
+        assert_eq!(tracker.stats().gap_restarts, 1);
+        tracker.state().unwrap()
+    };
+    let cold = drive(false);
+    assert_eq!(cold.hypotheses, 5, "a cold restart splits the direction of travel");
+    let kept = drive(true);
+    assert_eq!(kept.hypotheses, 1, "no split: the direction of travel is known");
+    assert!((kept.velocity.x - 10.0).abs() < 1.0, "along speed {} m/s, truth 10", kept.velocity.x);
+    assert!(kept.velocity.y.abs() < 0.5, "across speed {} m/s", kept.velocity.y);
+}
+
+#[test]
+fn a_bad_known_start_is_a_typed_error_and_changes_nothing() {
+    let mut tracker = RssTracker::new(RssTrackConfig::default()).unwrap();
+    for k in 0..20 {
+        let (t, p) = straight(k);
+        tracker.step(&epoch(t, p, 0.0, || 0.0)).unwrap();
+    }
+    let before = tracker.state();
+    let (t, p) = straight(20);
+    let good = known_prior(t, p, 2.0);
+    let mut not_pd = good;
+    not_pd.covariance[(0, 0)] = -1.0;
+    let mut asymmetric = good;
+    asymmetric.covariance[(0, 2)] = 0.5;
+    let mut nan_state = good;
+    nan_state.velocity.x = f64::NAN;
+    let mut zero_offset_sigma = good;
+    zero_offset_sigma.offset_db = Some((0.0, 0.0));
+    let mut infinite_time = good;
+    infinite_time.time_s = f64::INFINITY;
+    for (bad, what) in [
+        (not_pd, "not positive definite"),
+        (asymmetric, "asymmetric"),
+        (nan_state, "NaN velocity"),
+        (zero_offset_sigma, "offset σ = 0"),
+        (infinite_time, "infinite time"),
+    ] {
+        let err = tracker.start_from(&bad).unwrap_err();
+        assert!(matches!(err, Error::InvalidParameter { .. } | Error::NonFinite { .. }), "{what}: {err}");
+        assert_eq!(tracker.state(), before, "{what} changed the track");
+    }
+    assert_eq!(tracker.stats().prior_starts, 0);
 }
 
 #[test]
