@@ -436,3 +436,159 @@ fn the_mirror_hypothesis_is_an_option_of_the_raw_rss_tracker_and_reproducible() 
         assert!(text.contains(needle), "`{needle}` not in the help");
     }
 }
+
+/// The truth file's rows: (mac, time, x, y).
+fn truth_rows(dir: &Path) -> Vec<(String, f64, f64, f64)> {
+    let text = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].to_owned(), f[1].parse().unwrap(), f[2].parse().unwrap(), f[3].parse().unwrap())
+        })
+        .collect()
+}
+
+/// The largest error of a track file's positions over the truth's first `seconds`.
+fn max_error_over(dir: &Path, track: &str, seconds: f64) -> f64 {
+    let truth = truth_rows(dir);
+    let at = |t: f64| truth.iter().find(|r| (r.1 - t).abs() < 1e-6).map(|r| (r.2, r.3)).unwrap();
+    let end = truth[0].1 + seconds;
+    let text = std::fs::read_to_string(dir.join(track)).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<&str>>())
+        .filter(|f| !f[2].is_empty() && f[1].parse::<f64>().unwrap() < end)
+        .map(|f| {
+            let (x, y) = at(f[1].parse().unwrap());
+            (f[2].parse::<f64>().unwrap() - x).hypot(f[3].parse::<f64>().unwrap() - y)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The header of a known-start file (docs/formats.md).
+const KNOWN_START_HEADER: &str = "vehicle,time_s,x_m,y_m,vx_mps,vy_mps,position_sigma_m,velocity_sigma_mps";
+
+/// A known-start row at the simulated vehicle's true first state (velocity from the
+/// truth's first difference), σ 2 m and 1 m/s.
+fn true_start_row(dir: &Path) -> String {
+    let truth = truth_rows(dir);
+    let (a, b) = (&truth[0], &truth[1]);
+    let dt = b.1 - a.1;
+    format!("{},{},{},{},{},{},2,1", a.0, a.1, a.2, a.3, (b.2 - a.2) / dt, (b.3 - a.3) / dt)
+}
+
+#[test]
+fn a_known_start_improves_the_first_seconds_and_is_reproducible() {
+    let dir = simulated("known");
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let ok = |extra: &[&str]| {
+        let out = localize(&dir, extra);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    std::fs::write(dir.join("starts.csv"), format!("{KNOWN_START_HEADER}\n{}\n", true_start_row(&dir))).unwrap();
+    ok(&["--out", &path("cold.csv")]);
+    let stderr = ok(&["--known-start", &path("starts.csv"), "--out", &path("known1.csv")]);
+    assert!(!stderr.contains("not applied"), "{stderr}");
+    ok(&["--known-start", &path("starts.csv"), "--out", &path("known2.csv")]);
+    let read = |f: &str| std::fs::read(dir.join(f)).unwrap();
+    // No randomness: the same bytes on every run.
+    assert_eq!(read("known1.csv"), read("known2.csv"));
+    // The vehicle starts beside the first RSU, outside the RSUs' hull: the cold start's
+    // hard case. Started at the truth, the first 3 s are better.
+    let (cold, known) = (max_error_over(&dir, "cold.csv", 3.0), max_error_over(&dir, "known1.csv", 3.0));
+    assert!(known < cold, "max error over the first 3 s: {known:.2} m with the known start, {cold:.2} m cold");
+    // The same instants, each row one vehicle instant.
+    let lines = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap().lines().count();
+    assert_eq!(lines("known1.csv"), lines("cold.csv"));
+    // The help names the flag and its file.
+    let help = run(&["localize", "--help"]);
+    let text = String::from_utf8_lossy(&help.stdout);
+    for needle in ["--known-start", "position_sigma_m", "docs/formats.md"] {
+        assert!(text.contains(needle), "`{needle}` not in the help");
+    }
+}
+
+#[test]
+fn a_malformed_known_start_file_names_the_file_and_the_line() {
+    let dir = simulated("known_bad");
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let good = true_start_row(&dir);
+    let cases = [
+        (
+            "number.csv",
+            format!("{KNOWN_START_HEADER}\n{good}\nobu-2,0,1,x,7,0,2,1\n"),
+            ":3:",
+            "`y_m` = `x`: not a number",
+        ),
+        (
+            "column.csv",
+            "vehicle,time_s,x_m,y_m,vx_mps,position_sigma_m,velocity_sigma_mps\n".to_owned(),
+            "column.csv",
+            "no `vy_mps` column",
+        ),
+        (
+            "sigma.csv",
+            format!("{KNOWN_START_HEADER}\nobu-2,0,1,2,7,0,0,1\n"),
+            ":2:",
+            "`position_sigma_m` = 0 must be > 0",
+        ),
+        ("vsigma.csv", format!("{KNOWN_START_HEADER}\nobu-2,0,1,2,7,0,2,-1\n"), ":2:", "must be > 0"),
+        (
+            "position.csv",
+            "vehicle,time_s,vx_mps,vy_mps,position_sigma_m,velocity_sigma_mps\n".to_owned(),
+            "position.csv",
+            "x_m`,`y_m` or `lat`,`lon",
+        ),
+    ];
+    for (file, text, at, why) in cases {
+        std::fs::write(dir.join(file), text).unwrap();
+        let out = localize(&dir, &["--known-start", &path(file), "--out", &path("x.csv")]);
+        let named = if at.starts_with(':') { format!("{file}{at}") } else { at.to_owned() };
+        fails_with(&out, &[&named, why]);
+        assert!(!dir.join("x.csv").exists(), "{file}: an output was written");
+    }
+    // A start after the vehicle's first snapshot: found when the log reaches the vehicle,
+    // and named by the file and the start's line.
+    let truth = truth_rows(&dir);
+    let late = format!("{},{},{},{},7,0,2,1", truth[0].0, truth[0].1 + 1.0, truth[0].2, truth[0].3);
+    std::fs::write(dir.join("late.csv"), format!("{KNOWN_START_HEADER}\n\n{late}\n")).unwrap();
+    let out = localize(&dir, &["--known-start", &path("late.csv"), "--out", &path("x.csv")]);
+    fails_with(&out, &["late.csv:3", "after its first snapshot", &truth[0].0]);
+    assert!(!dir.join("x.csv").exists());
+}
+
+#[test]
+fn a_known_start_is_refused_by_other_methods_and_an_unknown_vehicle_is_reported() {
+    let dir = simulated("known_other");
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    std::fs::write(dir.join("starts.csv"), format!("{KNOWN_START_HEADER}\n{}\n", true_start_row(&dir))).unwrap();
+    for method in ["CV2X-LOCA", "CV2X-LOCA-tuned", "LLS"] {
+        let out = localize(&dir, &["--method", method, "--known-start", &path("starts.csv"), "--out", &path("x.csv")]);
+        fails_with(&out, &["--known-start", "starts.csv", method, "cannot start a track from a known state"]);
+        assert!(!dir.join("x.csv").exists());
+    }
+    // Even a file without rows is refused, not ignored.
+    std::fs::write(dir.join("empty.csv"), format!("{KNOWN_START_HEADER}\n")).unwrap();
+    let out = localize(&dir, &["--method", "CV2X-LOCA", "--known-start", &path("empty.csv"), "--out", &path("x.csv")]);
+    fails_with(&out, &["--known-start", "cannot start a track from a known state"]);
+    // With the road (CV2X-LOCA-RSS-road) it is accepted.
+    std::fs::write(dir.join("road.csv"), "x,y\n0,7\n300,7\n").unwrap();
+    let road = ["--road", &path("road.csv"), "--road-width-m", "14"];
+    let out = localize(&dir, &[&road[..], &["--known-start", &path("starts.csv"), "--out", &path("r.csv")]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // A vehicle the logs never name is reported with its line; the run succeeds…
+    let text = format!("{KNOWN_START_HEADER}\n{}\nobu-404,0,1,2,7,0,2,1\n", true_start_row(&dir));
+    std::fs::write(dir.join("stranger.csv"), text).unwrap();
+    let out = localize(&dir, &["--known-start", &path("stranger.csv"), "--out", &path("s.csv")]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    for needle in ["stranger.csv", "1 known start(s) not applied", "obu-404 (line 3)"] {
+        assert!(stderr.contains(needle), "`{needle}` not in: {stderr}");
+    }
+    // … and fails with --strict, writing nothing.
+    let out = localize(&dir, &["--strict", "--known-start", &path("stranger.csv"), "--out", &path("strict.csv")]);
+    fails_with(&out, &["--strict", "stranger.csv", "never name"]);
+    assert!(!dir.join("strict.csv").exists());
+}

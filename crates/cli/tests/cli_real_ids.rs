@@ -321,3 +321,47 @@ fn a_road_file_keeps_the_raw_rss_track_on_the_road() {
     fails_with(&no_road, &["CV2X-LOCA-RSS-road", "--road", "--road-width-m"]);
     assert!(!dir.join("x.csv").exists());
 }
+
+#[test]
+fn a_known_start_in_lat_lon_is_put_in_the_rsu_tables_frame() {
+    let dir = simulated("geo_known");
+    let origin = LocalFrame { origin_lat_deg: 40.7649, origin_lon_deg: -111.8421 };
+    to_degrees(&dir, origin);
+    // The vehicle's true first state (velocity from the truth's first difference),
+    // in metres and in degrees; the velocity is east and north in both.
+    let truth = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
+    let rows: Vec<Vec<f64>> =
+        truth.lines().skip(1).take(2).map(|l| l.split(',').skip(1).map(|f| f.parse().unwrap()).collect()).collect();
+    let mac = truth.lines().nth(1).unwrap().split(',').next().unwrap().to_owned();
+    let (t, x, y) = (rows[0][0], rows[0][1], rows[0][2]);
+    let (vx, vy) = ((rows[1][1] - x) / (rows[1][0] - t), (rows[1][2] - y) / (rows[1][0] - t));
+    let (lat, lon) = origin.to_geodetic(&cv2x_rss_model::Position::new(x, y)).unwrap();
+    let tail = "position_sigma_m,velocity_sigma_mps";
+    std::fs::write(
+        dir.join("start_m.csv"),
+        format!("vehicle,time_s,x_m,y_m,vx_mps,vy_mps,{tail}\n{mac},{t},{x},{y},{vx},{vy},2,1\n"),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("start_g.csv"),
+        format!("vehicle,time_s,lat,lon,vx_mps,vy_mps,{tail}\n{mac},{t},{lat:.10},{lon:.10},{vx},{vy},2,1\n"),
+    )
+    .unwrap();
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let files = ["vehicle_log.csv", "rsu_log.csv", "beacons.csv"];
+    localize(&dir, "rsus.csv", files[0], files[1], files[2], "cold.csv", &[]);
+    localize(&dir, "rsus.csv", files[0], files[1], files[2], "known_m.csv", &["--known-start", &p("start_m.csv")]);
+    localize(&dir, "rsus_geo.csv", files[0], files[1], files[2], "known_g.csv", &["--known-start", &p("start_g.csv")]);
+    // The same start in either frame gives the same track (the frames differ by a shift
+    // of a few hundred metres, where the tangent planes agree to well below a millimetre),
+    // and not the cold start's.
+    let ale = |track: &str, truth: &str| evaluate(&dir, track, truth, &[])["standard"]["ale_m"].as_f64().unwrap();
+    let (m, g, cold) =
+        (ale("known_m.csv", "truth.csv"), ale("known_g.csv", "truth_geo.csv"), ale("cold.csv", "truth.csv"));
+    assert!((m - g).abs() < 1e-2, "ALE {m} m with the start in metres, {g} m in degrees");
+    assert!((m - cold).abs() > 1e-4, "the known start changed nothing (ALE {m} m, cold {cold} m)");
+    // Degrees beside a metric RSU table cannot be put in metres: an error naming the file.
+    let out = localize_files(&dir, SIMULATED_INPUTS, &["--known-start", &p("start_g.csv"), "--out", &p("x.csv")]);
+    fails_with(&out, &["start_g.csv", "lat"]);
+    assert!(!dir.join("x.csv").exists());
+}

@@ -61,15 +61,32 @@ where
     T::Error: Into<Error>,
     F: Fn() -> Result<T> + Sync,
 {
+    localize_each_vehicle(deployment, snapshots, plausibility, |_, _| make())
+}
+
+/// [`localize_vehicles`] with a tracker made for each vehicle: `make(vehicle, t)` gets
+/// the vehicle and the time of its first snapshot (a known start must hold by then).
+pub(crate) fn localize_each_vehicle<T, F>(
+    deployment: &Deployment,
+    snapshots: &[Snapshot],
+    plausibility: Option<&Plausibility>,
+    make: F,
+) -> Result<Localization>
+where
+    T: Tracker,
+    T::Error: Into<Error>,
+    F: Fn(VehicleId, f64) -> Result<T> + Sync,
+{
     let mut by_vehicle: BTreeMap<VehicleId, Vec<&Snapshot>> = BTreeMap::new();
     for s in snapshots {
         by_vehicle.entry(s.vehicle).or_default().push(s);
     }
-    let one = |snaps: &Vec<&Snapshot>| -> Result<Localization> {
-        let mut tracker = make()?;
+    let one = |(vehicle, snaps): (&VehicleId, &Vec<&Snapshot>)| -> Result<Localization> {
+        let first = snaps.iter().map(|s| s.time_s).fold(f64::INFINITY, f64::min);
+        let mut tracker = make(*vehicle, first)?;
         localize_vehicle(&mut tracker, deployment, snaps.iter().copied(), plausibility)
     };
-    let vehicles: Vec<&Vec<&Snapshot>> = by_vehicle.values().collect();
+    let vehicles: Vec<(&VehicleId, &Vec<&Snapshot>)> = by_vehicle.iter().collect();
     #[cfg(feature = "parallel")]
     let per_vehicle: Vec<Result<Localization>> = {
         use rayon::prelude::*;

@@ -58,6 +58,37 @@ pub enum Error {
     /// The mirror hypothesis was asked of a method that has none.
     #[error("{0} has no mirror hypothesis (only CV2X-LOCA-RSS has one): --mirror-hypothesis would change nothing")]
     MirrorHypothesisNotSupported(MethodId),
+    /// Known starts were given to a method that cannot start from a known state.
+    #[error("{0} cannot start a track from a known state (only CV2X-LOCA-RSS can): --known-start would change nothing")]
+    KnownStartNotSupported(MethodId),
+    /// A vehicle was given two known starts (one per vehicle, applied before its first
+    /// epoch).
+    #[error("two known starts for vehicle {0}: give one per vehicle")]
+    DuplicateKnownStart(cv2x_rss_model::VehicleId),
+    /// The tracker refused a vehicle's known start (a non-finite value, a covariance that
+    /// is not symmetric positive definite, an offset σ ≤ 0).
+    #[error("the known start of vehicle {vehicle}: {source}")]
+    InvalidKnownStart {
+        /// The vehicle.
+        vehicle: cv2x_rss_model::VehicleId,
+        /// Why the tracker refused it.
+        #[source]
+        source: cv2x_rss_model::Error,
+    },
+    /// A vehicle's known start holds after the vehicle's first epoch: the track would
+    /// have to run backwards to use it.
+    #[error(
+        "the known start of vehicle {vehicle} at {start_s} s is after its first snapshot at {first_epoch_s} s: \
+         a known start must hold at or before the vehicle's first epoch"
+    )]
+    KnownStartAfterFirstEpoch {
+        /// The vehicle.
+        vehicle: cv2x_rss_model::VehicleId,
+        /// The known start's time (s).
+        start_s: f64,
+        /// The time of the vehicle's first snapshot (s).
+        first_epoch_s: f64,
+    },
     /// A road was given to a method that does not use one.
     #[error("{0} does not use a road (only CV2X-LOCA-RSS does): the road would be ignored")]
     RoadNotUsed(MethodId),

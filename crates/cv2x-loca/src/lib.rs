@@ -43,9 +43,10 @@ pub use cv2x_data_match as matching;
 pub use cv2x_integrity as integrity;
 pub use cv2x_rss_model as model;
 /// The road prior of CV2X-LOCA-RSS ([`Localizer::with_road`]), its particle-filter
-/// start ([`Localizer::with_particle_start`]) and its mirror hypothesis
-/// ([`Localizer::with_mirror_hypothesis`]).
-pub use cv2x_rss_track::{MirrorEstimate, MirrorHypothesis, ParticleStart, Road};
+/// start ([`Localizer::with_particle_start`]), its mirror hypothesis
+/// ([`Localizer::with_mirror_hypothesis`]) and its known starts
+/// ([`Localizer::with_known_starts`]).
+pub use cv2x_rss_track::{MirrorEstimate, MirrorHypothesis, ParticleStart, Road, TrackPrior};
 pub use cv2x_sdp_coarse as coarse;
 pub use cv2x_ukf_track as tracking;
 
@@ -58,7 +59,7 @@ pub use crate::logs::{
     CheckedLogSummary, LogRun, LogSummary, NominalFit, NominalPathLoss, beacon_pairs, calibrates_from_beacons,
     localize_logs, localize_logs_checked, localize_logs_with, uses_nominal_model,
 };
-pub use crate::methods::{Localizer, MethodContext, MethodTracker, Prepared, PreparedKind, localize};
+pub use crate::methods::{KnownStarts, Localizer, MethodContext, MethodTracker, Prepared, PreparedKind, localize};
 pub use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
 pub use crate::selection::ReadingSelection;
 pub use crate::stream::{DEFAULT_BATCH, Streamer, TrackRow, step_snapshot};

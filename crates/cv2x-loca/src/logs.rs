@@ -2,11 +2,14 @@
 //! (stage 1), resolve the nominal path-loss model, prepare the method (stage 3 for the
 //! pipelines) and localize every vehicle (stages 2 and 4).
 
+use std::collections::BTreeSet;
 use std::sync::Arc;
 
 use cv2x_baselines::{MethodInputs, RangeCalibration};
 use cv2x_data_match::{Inputs, LogKind, MatchConfig, Matcher, Report, RsuTable};
-use cv2x_rss_model::{Beacon, CalibrationPair, Deployment, Localization, LogDistance, MethodId, Needs, Skipped};
+use cv2x_rss_model::{
+    Beacon, CalibrationPair, Deployment, Localization, LogDistance, MethodId, Needs, Skipped, VehicleId,
+};
 
 use cv2x_integrity::Integrity;
 
@@ -171,6 +174,10 @@ pub struct LogSummary {
     pub nominal_fit: Option<NominalFit>,
     /// The method as prepared for the deployment (its C-RSU calibration, if any).
     pub prepared: Prepared,
+    /// The vehicles with a known start ([`Localizer::with_known_starts`]) that the logs
+    /// never named, in id order: their starts were not applied (a typo in an id, a
+    /// vehicle that was not heard). Not an error of the run; the caller reports them.
+    pub unused_known_starts: Vec<VehicleId>,
 }
 
 /// What [`localize_logs`] produces.
@@ -306,8 +313,14 @@ fn run_logs(
         streamer = streamer.with_integrity(i);
     }
     let (mut snapshots, mut points, mut first_skipped) = (0usize, 0usize, None);
+    // Only the vehicles with a known start are remembered (memory stays bounded by
+    // the known starts, not by the log's vehicles).
+    let mut unseen: BTreeSet<VehicleId> = prepared.known_starts().keys().copied().collect();
     let mut count = |row: CheckedRow| -> Result<()> {
         snapshots += 1;
+        if !unseen.is_empty() {
+            unseen.remove(&row.row.vehicle());
+        }
         match &row.row {
             TrackRow::Point(_) => points += 1,
             TrackRow::Skipped(s) if first_skipped.is_none() => first_skipped = Some(s.clone()),
@@ -347,6 +360,7 @@ fn run_logs(
         calibration_pairs_from_beacons,
         nominal_fit,
         prepared,
+        unused_known_starts: unseen.into_iter().collect(),
     })
 }
 

@@ -4,20 +4,26 @@
 //! (stage 3 runs here for the pipelines), and then hands out one [`MethodTracker`] per
 //! vehicle. The CLI (`--method`) and the experiment harness drive every method this way.
 
+use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 
 use cv2x_baselines::{BoxedTracker, MethodInputs};
 use cv2x_crsu_correct::{Calibration, CalibrationConfig};
 use cv2x_rss_model::{
     Beacon, Deployment, Epoch, Estimate, Family, Localization, MethodId, Needs, Plausibility, Snapshot, TrackPoint,
-    Tracker,
+    Tracker, VehicleId,
 };
 
 use crate::config::PipelineConfig;
-use crate::drive::{localize_vehicle, localize_vehicles};
+use crate::drive::{localize_each_vehicle, localize_vehicle};
 use crate::error::{Error, Result};
 use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
-use cv2x_rss_track::{MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker, TrackPrior};
+
+/// The known starts of a [`Localizer`] or a [`Prepared`] method, by vehicle
+/// ([`Localizer::with_known_starts`]). Shared: a localizer is cloned per run and a
+/// prepared method per thread, and the map may hold one prior per vehicle of a fleet.
+pub type KnownStarts = Arc<BTreeMap<VehicleId, TrackPrior>>;
 
 /// Everything a method may need beyond the snapshots.
 ///
@@ -106,6 +112,9 @@ pub enum Localizer {
         /// The mirror hypothesis after the start ([`Localizer::with_mirror_hypothesis`]),
         /// if asked for.
         mirror: Option<MirrorHypothesis>,
+        /// The vehicles whose tracks start from a known state
+        /// ([`Localizer::with_known_starts`]); empty for none.
+        known_starts: KnownStarts,
     },
 }
 
@@ -130,6 +139,7 @@ impl Localizer {
                 smooth: false,
                 particle_start: None,
                 mirror: None,
+                known_starts: KnownStarts::default(),
             }),
         }
     }
@@ -210,6 +220,59 @@ impl Localizer {
             }
             other if mirror.is_some() => Err(Error::MirrorHypothesisNotSupported(other.method())),
             _ => Ok(self),
+        }
+    }
+
+    /// The same method with the tracks of some vehicles started from a known state
+    /// instead of the cold start: each `(vehicle, prior)` is applied to that vehicle's
+    /// tracker ([`RssTracker::start_from`]) before its first epoch, so the track
+    /// predicts from the prior (the last GNSS fix and velocity before a tunnel) instead
+    /// of waiting for an SDP fix and deciding among the start hypotheses. The other
+    /// vehicles start cold, as without this call. A later gap, divergence or numerical
+    /// reset restarts from the SDP fix as usual, and so does a first epoch more than the
+    /// tracker's restart time after the prior.
+    ///
+    /// One prior per vehicle, holding at or before the vehicle's first epoch (its first
+    /// snapshot): a prior after it is an error of the run
+    /// ([`Error::KnownStartAfterFirstEpoch`], raised when that vehicle is reached). A
+    /// vehicle the log never names is not an error: the log APIs report it
+    /// ([`LogSummary::unused_known_starts`](crate::LogSummary::unused_known_starts)),
+    /// and [`Prepared::unused_known_starts`] tells for any set of vehicles. The call
+    /// replaces the starts of an earlier one; an empty `starts` removes them.
+    ///
+    /// # Errors
+    /// [`Error::KnownStartNotSupported`] for a method that cannot start from a known
+    /// state (all but CV2X-LOCA-RSS and CV2X-LOCA-RSS-road), so the starts are never
+    /// silently ignored; [`Error::DuplicateKnownStart`] for a vehicle given twice;
+    /// [`Error::InvalidKnownStart`], naming the vehicle, for a prior the tracker refuses
+    /// (a non-finite value, a covariance that is not symmetric positive definite, an
+    /// offset σ ≤ 0). All are checked here, before any log is read.
+    pub fn with_known_starts(mut self, starts: impl IntoIterator<Item = (VehicleId, TrackPrior)>) -> Result<Self> {
+        let mut map = BTreeMap::new();
+        // One tracker with the default settings checks every prior: the checks depend
+        // only on whether the state has the power offset, which the facade always keeps.
+        let mut check = RssTracker::new(RssTrackConfig::default())?;
+        for (vehicle, prior) in starts {
+            if !matches!(self, Localizer::RawRss { .. }) {
+                return Err(Error::KnownStartNotSupported(self.method()));
+            }
+            check.start_from(&prior).map_err(|source| Error::InvalidKnownStart { vehicle, source })?;
+            if map.insert(vehicle, prior).is_some() {
+                return Err(Error::DuplicateKnownStart(vehicle));
+            }
+        }
+        if let Localizer::RawRss { known_starts, .. } = &mut self {
+            *known_starts = Arc::new(map);
+        }
+        Ok(self)
+    }
+
+    /// The known starts ([`Localizer::with_known_starts`]; empty for none, and for every
+    /// method but CV2X-LOCA-RSS).
+    pub fn known_starts(&self) -> &BTreeMap<VehicleId, TrackPrior> {
+        match self {
+            Localizer::RawRss { known_starts, .. } => known_starts,
+            _ => &NO_KNOWN_STARTS,
         }
     }
 
@@ -301,7 +364,11 @@ impl Localizer {
             }
         };
         let smooth = matches!(self, Localizer::RawRss { smooth: true, .. });
-        Ok(Prepared { kind, plausibility: Some(Plausibility::default()), smooth })
+        let known_starts = match self {
+            Localizer::RawRss { known_starts, .. } => Arc::clone(known_starts),
+            _ => KnownStarts::default(),
+        };
+        Ok(Prepared { kind, plausibility: Some(Plausibility::default()), smooth, known_starts })
     }
 }
 
@@ -314,7 +381,14 @@ pub struct Prepared {
     plausibility: Option<Plausibility>,
     /// Whether every vehicle's track is smoothed when it ends ([`Prepared::with_smoothing`]).
     smooth: bool,
+    /// The vehicles whose trackers start from a known state
+    /// ([`Localizer::with_known_starts`]).
+    known_starts: KnownStarts,
 }
+
+/// What [`Localizer::known_starts`] lends for a method that cannot have known starts
+/// (a static: the other variants hold no map to lend).
+static NO_KNOWN_STARTS: BTreeMap<VehicleId, TrackPrior> = BTreeMap::new();
 
 /// What a [`Prepared`] method is.
 #[derive(Debug, Clone)]
@@ -420,7 +494,49 @@ impl Prepared {
         }
     }
 
-    /// A fresh tracker for one vehicle.
+    /// The known starts ([`Localizer::with_known_starts`]), by vehicle.
+    pub fn known_starts(&self) -> &BTreeMap<VehicleId, TrackPrior> {
+        &self.known_starts
+    }
+
+    /// The vehicles with a known start that are not among `vehicles` (those of a log),
+    /// in id order: starts that were never applied, for the caller to report.
+    pub fn unused_known_starts(&self, vehicles: impl IntoIterator<Item = VehicleId>) -> Vec<VehicleId> {
+        let mut unused: std::collections::BTreeSet<VehicleId> = self.known_starts.keys().copied().collect();
+        for v in vehicles {
+            if unused.is_empty() {
+                break;
+            }
+            unused.remove(&v);
+        }
+        unused.into_iter().collect()
+    }
+
+    /// A fresh tracker for `vehicle`, whose first epoch is at `first_time_s`: started
+    /// from the vehicle's known start if it has one ([`Localizer::with_known_starts`]),
+    /// else cold, as [`Prepared::tracker`].
+    ///
+    /// # Errors
+    /// [`Error::KnownStartAfterFirstEpoch`] for a known start later than
+    /// `first_time_s`; [`Error::InvalidKnownStart`] (checked by
+    /// [`Localizer::with_known_starts`], so not expected); as [`Prepared::tracker`].
+    pub fn tracker_for(&self, vehicle: VehicleId, first_time_s: f64) -> Result<MethodTracker> {
+        let mut tracker = self.tracker()?;
+        if let (Some(prior), MethodTracker::RawRss(t)) = (self.known_starts.get(&vehicle), &mut tracker) {
+            if prior.time_s > first_time_s {
+                return Err(Error::KnownStartAfterFirstEpoch {
+                    vehicle,
+                    start_s: prior.time_s,
+                    first_epoch_s: first_time_s,
+                });
+            }
+            t.start_from(prior).map_err(|source| Error::InvalidKnownStart { vehicle, source })?;
+        }
+        Ok(tracker)
+    }
+
+    /// A fresh tracker for one vehicle, started cold (see [`Prepared::tracker_for`] for
+    /// one that applies the vehicle's known start).
     ///
     /// # Errors
     /// The method's construction errors (checked once by [`Localizer::prepare`], so not
@@ -438,24 +554,36 @@ impl Prepared {
         })
     }
 
-    /// Localizes the snapshots of one vehicle with a fresh tracker.
+    /// Localizes the snapshots of one vehicle with a fresh tracker (started from the
+    /// vehicle's known start, if it has one: the vehicle of the first snapshot).
     ///
     /// # Errors
-    /// A snapshot naming an RSU the deployment lacks.
+    /// A snapshot naming an RSU the deployment lacks; as [`Prepared::tracker_for`].
     pub fn localize_vehicle<'a>(&self, snapshots: impl IntoIterator<Item = &'a Snapshot>) -> Result<Localization> {
-        let mut tracker = self.tracker()?;
+        let snapshots: Vec<&Snapshot> = snapshots.into_iter().collect();
+        let mut tracker = match snapshots.first() {
+            Some(s) => {
+                let first = snapshots.iter().map(|s| s.time_s).fold(f64::INFINITY, f64::min);
+                self.tracker_for(s.vehicle, first)?
+            }
+            None => self.tracker()?,
+        };
         let mut out = localize_vehicle(&mut tracker, self.deployment(), snapshots, self.plausibility())?;
         tracker.smooth_points(out.points.iter_mut())?;
         Ok(out)
     }
 
-    /// Localizes every vehicle of `snapshots`, one fresh tracker each.
+    /// Localizes every vehicle of `snapshots`, one fresh tracker each (started from the
+    /// vehicle's known start, if it has one). Known starts of vehicles `snapshots` does
+    /// not hold are not applied: [`Prepared::unused_known_starts`] names them.
     ///
     /// # Errors
-    /// A snapshot naming an RSU the deployment lacks.
+    /// A snapshot naming an RSU the deployment lacks; as [`Prepared::tracker_for`].
     pub fn localize(&self, snapshots: &[Snapshot]) -> Result<Localization> {
         if !self.smooth {
-            return localize_vehicles(self.deployment(), snapshots, self.plausibility(), || self.tracker());
+            return localize_each_vehicle(self.deployment(), snapshots, self.plausibility(), |vehicle, first| {
+                self.tracker_for(vehicle, first)
+            });
         }
         let mut by_vehicle: std::collections::BTreeMap<_, Vec<&Snapshot>> = std::collections::BTreeMap::new();
         for s in snapshots {

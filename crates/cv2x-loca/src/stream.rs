@@ -202,7 +202,8 @@ impl<'p> Streamer<'p> {
             let len = batch[start..].iter().take_while(|s| s.vehicle == vehicle).count();
             let tracker = match self.carried.take() {
                 Some((m, t)) if m == vehicle => t,
-                _ => self.prepared.tracker()?,
+                // A vehicle's first snapshot: its known start, if any, applies here.
+                _ => self.prepared.tracker_for(vehicle, batch[start].time_s)?,
             };
             runs.push((tracker, &batch[start..start + len]));
             start += len;

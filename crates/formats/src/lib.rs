@@ -14,6 +14,7 @@
 //! | `rsu_truth.csv` | [`RsuTruth`] | [`read_rsu_truth`] | [`write_rsu_truth`] |
 //! | `track.csv` | [`cv2x_rss_model::Localization`] | [`read_track`], [`read_positions`] | [`TrackWriter`], [`write_track`] |
 //! | calibration pairs | [`cv2x_rss_model::CalibrationPair`] | [`read_calibration`] | [`write_calibration`] |
+//! | known starts (`localize --known-start`) | [`KnownStartRow`] | [`read_known_starts`] | — (written by hand or by a GNSS logger) |
 //!
 //! The machinery under them: [`lines`] (a line-exact CSV reader: one physical line is
 //! one record, exact line numbers, bounded memory), [`fields`] (MAC, RSU id and number
@@ -52,6 +53,7 @@ pub mod decimal;
 pub mod error;
 pub mod fields;
 pub mod geo;
+pub mod known_start;
 pub mod lines;
 pub mod logs;
 pub mod road;
@@ -66,6 +68,7 @@ pub mod truth;
 
 pub use calibration::{read_calibration, read_calibration_path, write_calibration};
 pub use error::{Error, Result};
+pub use known_start::{KnownStartRow, StartPosition, read_known_starts, read_known_starts_path};
 pub use logs::{
     FieldError, FieldErrorKind, LogFields, LogKind, LogReader, LogRow, RsuRecord, VehicleRecord, read_beacons,
     read_rsu_log, read_vehicle_log, write_beacons, write_rsu_log, write_vehicle_log,

@@ -11,7 +11,12 @@
 //! (per suspected RSU, which test alarmed — the CUSUM, the fault-signature test or both
 //! — and the signature test's estimate of the fault), and with `--health` the health of
 //! every RSU as CSV (docs/integrity.md §6, docs/formats.md).
+//!
+//! `--known-start` starts the tracks of the vehicles it lists from a known state (the
+//! facade's `Localizer::with_known_starts`); a listed vehicle the logs never name is
+//! reported on stderr (an error with `--strict`).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -25,7 +30,7 @@ use cv2x_loca::{
     CheckedRow, Fallback, IntegrityOptions, IntegrityReport, Localizer, NominalPathLoss, PipelineConfig, Preset,
     ReadingSelection, RsuVerdict, TrackRow, localize_logs_checked, localize_logs_with,
 };
-use cv2x_rss_model::MethodId;
+use cv2x_rss_model::{MethodId, VehicleId};
 
 use crate::output::{Output, refuse_inputs_as_outputs};
 
@@ -105,6 +110,16 @@ pub struct LocalizeArgs {
     /// mirror across the near RSU row"). Deterministic. CV2X-LOCA-RSS only.
     #[arg(long)]
     pub mirror_hypothesis: bool,
+    /// Start the tracks of the vehicles this file lists from a known state instead of
+    /// the cold start (the last GNSS fix and velocity before a tunnel): CSV, one row per
+    /// vehicle, `vehicle,time_s,x_m,y_m,vx_mps,vy_mps,position_sigma_m,velocity_sigma_mps`
+    /// and optionally `offset_db,offset_sigma_db`; `lat,lon` instead of `x_m,y_m` with an
+    /// RSU table in `lat`,`lon` (the velocity is then east and north). The covariance is
+    /// diagonal: position σ² on x and y, velocity σ² on vx and vy. Each start holds at or
+    /// before its vehicle's first snapshot (a later one is an error); a vehicle the logs
+    /// never name is reported (an error with --strict). docs/formats.md. CV2X-LOCA-RSS only.
+    #[arg(long, value_name = "CSV")]
+    pub known_start: Option<PathBuf>,
     /// Check every fix and the health of every RSU (issue 15, docs/integrity.md). Adds
     /// two columns to the track: `pl_m`, the protection level (m) of the integrity
     /// layer's own ML snapshot fix of the row's readings — not of the track's `x`, `y`,
@@ -375,6 +390,28 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         let road = cv2x_loca::Road { centre, half_width_m: width / 2.0, softness_m: 0.5 };
         localizer = localizer.with_road(road).with_context(|| format!("--road {name}"))?;
     }
+    // The file line of each vehicle's known start, for the errors found later, when the
+    // log reaches the vehicle.
+    let mut known_lines: BTreeMap<VehicleId, u64> = BTreeMap::new();
+    if let Some(path) = &args.known_start {
+        let name = path.display().to_string();
+        // Refused before the file is read, so that even an empty file is not ignored.
+        if localizer.method().info().family != cv2x_rss_model::Family::RawRss {
+            return Err(anyhow::Error::new(cv2x_loca::Error::KnownStartNotSupported(localizer.method()))
+                .context(format!("--known-start {name}")));
+        }
+        let mut starts = Vec::new();
+        for row in cv2x_formats::read_known_starts_path(path)? {
+            let position = row.local_position(frame.as_ref(), &name)?;
+            starts.push((row.vehicle, track_prior(&row, position)));
+            known_lines.insert(row.vehicle, row.line);
+        }
+        localizer = localizer.with_known_starts(starts).map_err(|e| known_start_error(e, &name, &known_lines))?;
+    }
+    let name_known_start = |e: cv2x_loca::Error| match &args.known_start {
+        Some(path) => known_start_error(e, &path.display().to_string(), &known_lines),
+        None => anyhow::Error::new(e),
+    };
     let truth = args
         .truth
         .as_deref()
@@ -423,7 +460,8 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
                 localize_logs_with(&inputs, config, &localizer, &nominal, method_inputs, selection, |row| match row {
                     TrackRow::Point(p) => writer.write_point(&p).map_err(written),
                     TrackRow::Skipped(s) => writer.write_skipped(&s).map_err(written),
-                })?;
+                })
+                .map_err(name_known_start)?;
             (run, None)
         }
         Some(options) => {
@@ -433,7 +471,8 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
                         TrackRow::Point(p) => writer.write_checked_point(p, &cells(&c)).map_err(written),
                         TrackRow::Skipped(s) => writer.write_skipped(s).map_err(written),
                     }
-                })?;
+                })
+                .map_err(name_known_start)?;
             (checked.summary, Some(checked.integrity))
         }
     };
@@ -457,6 +496,26 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             "  readings dropped: {} at or below --rssi-min, {} beyond the --max-rsus strongest",
             run.dropped_readings.0, run.dropped_readings.1
         );
+    }
+    if let (Some(path), false) = (&args.known_start, run.unused_known_starts.is_empty()) {
+        let listed = run
+            .unused_known_starts
+            .iter()
+            .map(|v| known_lines.get(v).map_or_else(|| v.to_string(), |line| format!("{v} (line {line})")))
+            .collect::<Vec<_>>()
+            .join(", ");
+        eprintln!(
+            "  --known-start {}: {} known start(s) not applied, the logs never name the vehicle: {listed}",
+            path.display(),
+            run.unused_known_starts.len()
+        );
+        if args.strict {
+            anyhow::bail!(
+                "--strict: {} known start(s) in {} for vehicles the logs never name",
+                run.unused_known_starts.len(),
+                path.display()
+            );
+        }
     }
     if args.strict && !run.report.is_clean() {
         // The output is not committed: a previous file of that name is untouched.
@@ -499,6 +558,40 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The tracker's prior of one row of the `--known-start` file, at `position` (the row's,
+/// in the RSU table's frame): the covariance of `[x, vx, y, vy]` is diagonal, the
+/// position σ² on x and y and the velocity σ² on vx and vy.
+fn track_prior(row: &cv2x_formats::KnownStartRow, position: cv2x_rss_model::Position) -> cv2x_loca::TrackPrior {
+    let (p, v) = (row.position_sigma_m.powi(2), row.velocity_sigma_mps.powi(2));
+    cv2x_loca::TrackPrior {
+        time_s: row.time_s,
+        position,
+        velocity: nalgebra::Vector2::new(row.velocity_mps.0, row.velocity_mps.1),
+        covariance: nalgebra::Matrix4::from_diagonal(&nalgebra::Vector4::new(p, v, p, v)),
+        offset_db: row.offset_db,
+    }
+}
+
+/// A facade error with the `--known-start` file named, and the line of the vehicle's
+/// start when the error is about one vehicle's (a start after its first snapshot, one
+/// the tracker refuses).
+fn known_start_error(e: cv2x_loca::Error, path: &str, lines: &BTreeMap<VehicleId, u64>) -> anyhow::Error {
+    use cv2x_loca::Error as E;
+    let vehicle = match &e {
+        E::KnownStartAfterFirstEpoch { vehicle, .. } | E::InvalidKnownStart { vehicle, .. } => Some(*vehicle),
+        E::DuplicateKnownStart(vehicle) => Some(*vehicle),
+        _ => None,
+    };
+    match vehicle.and_then(|v| lines.get(&v)) {
+        Some(line) => anyhow::Error::new(e).context(format!("--known-start {path}:{line}")),
+        None if vehicle.is_some() || matches!(e, E::KnownStartNotSupported(_)) => {
+            anyhow::Error::new(e).context(format!("--known-start {path}"))
+        }
+        // Any other error of the run is not the file's.
+        None => anyhow::Error::new(e),
+    }
 }
 
 /// The integrity layer's settings from `--integrity`, `--pfa`, `--pl-risk`, `--cusum-h`,
@@ -793,5 +886,6 @@ fn input_files(args: &LocalizeArgs) -> Vec<(&'static str, &Path)> {
     v.extend(args.truth.as_deref().map(|p| ("--truth", p)));
     v.extend(args.calibration.as_deref().map(|p| ("--calibration", p)));
     v.extend(args.road.as_deref().map(|p| ("--road", p)));
+    v.extend(args.known_start.as_deref().map(|p| ("--known-start", p)));
     v
 }
