@@ -18,6 +18,12 @@
 //! alignment on or off: the simulator's road runs along x) and the no-road run, each
 //! with its time per step. The matching PCRB of each is computed in its own frame.
 //!
+//! `--variants I,J,…` runs only those variants of the ablation (by their index in
+//! `variants`, counted from 0 in the ablation table's order) besides the road-known and
+//! the no-road defaults (0 and 1): the tables then show the rows that ran. The last two
+//! variants (`FIX_TEST`, 18 and 19) are the test against the snapshot fix
+//! (`RssTrackConfig::fix_divergence`), road known and not, with their own table.
+//!
 //! `--lane-change` drives Fig. 7's trajectory instead of the straight one: from lane 0 to
 //! lane 1 between x = 400 and 580 m (`Trajectory::right_to_left`), the same cases and
 //! seeds (of the case name with `/lane-change` appended). `--offset-spread-db S` draws
@@ -80,7 +86,7 @@ use std::time::{Duration, Instant};
 use cv2x_rss_model::bounds::{GaussMarkovShadowing, track_posterior_crb, track_posterior_crb_shadowed};
 use cv2x_rss_model::{Epoch, EstimateFlags, Position, RsuId, Tracker, VehicleId};
 use cv2x_rss_track::bound::{matching_pcrb, matching_shadowed_pcrb, matching_smoothing_pcrb};
-use cv2x_rss_track::{MirrorEstimate, MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{Divergence, MirrorEstimate, MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker};
 use cv2x_scenario::Scenario;
 use nalgebra::{Matrix4, Vector4};
 
@@ -160,8 +166,22 @@ fn variants(road: &Road) -> Vec<Variant> {
             config: RssTrackConfig { restart_gap_s: NEVER_S, ..RssTrackConfig::default() },
             gamma_se: true,
         },
+        Variant {
+            name: "road known, fix test",
+            config: RssTrackConfig { fix_divergence: Some(Divergence::default()), ..d() },
+            gamma_se: true,
+        },
+        Variant {
+            name: "no road prior, fix test",
+            config: RssTrackConfig { fix_divergence: Some(Divergence::default()), ..RssTrackConfig::default() },
+            gamma_se: true,
+        },
     ]
 }
+
+/// The indices in [`variants`] of the road-known and no-road trackers with the test
+/// against the snapshot fix (`RssTrackConfig::fix_divergence`).
+const FIX_TEST: [usize; 2] = [18, 19];
 
 /// A restart time no drive reaches (a diagnosis of the gap restart: the track predicts
 /// across every gap and updates from the prediction).
@@ -438,7 +458,14 @@ fn rotated_epochs(epochs: &[Epoch], theta: f64) -> Vec<Epoch> {
         .collect()
 }
 
-fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) -> Result<CaseResult, AnyError> {
+fn run_case(
+    env: &str,
+    speed: f64,
+    runs: u32,
+    obu_offset_db: f64,
+    drive: Drive,
+    selected: Option<&BTreeSet<usize>>,
+) -> Result<CaseResult, AnyError> {
     let Drive { lane_change, offset_spread_db, decorrelation_m, rotate_deg, gap_s } = drive;
     let mut case = if lane_change { format!("{env}/{speed}/lane-change") } else { format!("{env}/{speed}") };
     if offset_spread_db > 0.0 {
@@ -519,6 +546,9 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
         }
 
         for (i, (v, acc)) in vs.iter().zip(accs.iter_mut()).enumerate() {
+            if i > 1 && selected.is_some_and(|s| !s.contains(&i)) {
+                continue;
+            }
             let mut config = v.config.clone();
             if v.gamma_se {
                 config = config.with_gamma_std_errors(se.clone());
@@ -526,7 +556,7 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
             let main = i == 0 || i == PARTICLE;
             let mirror = i == 1 || MIRROR.contains(&i) || HEAVIER.contains(&i);
             let (worst, at_s) = run_variant(&config, &epochs, &true_epochs, &truth, shadowed, t0, acc, main || mirror)?;
-            if (main || HEAVIER.contains(&i)) && worst > 10.0 {
+            if (main || HEAVIER.contains(&i) || FIX_TEST.contains(&i)) && worst > 10.0 {
                 // Every excursion of the main variant, of the particle start and of the
                 // mirror hypothesis's heavier-component variants is named, to be looked at.
                 let start = match i {
@@ -578,6 +608,7 @@ fn run_case(env: &str, speed: f64, runs: u32, obu_offset_db: f64, drive: Drive) 
 fn main() -> Result<(), AnyError> {
     let mut runs = 20u32;
     let mut only: Option<String> = None;
+    let mut selected: Option<BTreeSet<usize>> = None;
     let mut obu_offset_db = 4.0;
     let mut drive = Drive::default();
     let mut args = std::env::args().skip(1);
@@ -585,6 +616,19 @@ fn main() -> Result<(), AnyError> {
         match a.as_str() {
             "--runs" => runs = args.next().ok_or("--runs needs a value")?.parse()?,
             "--cases" => only = Some(args.next().ok_or("--cases needs a value")?),
+            "--variants" => {
+                let list = args.next().ok_or("--variants needs a list of indices")?;
+                let count = variants(&Road::straight(0.0, 1.0, 0.0, 1.0)).len();
+                let mut set = BTreeSet::new();
+                for v in list.split(',') {
+                    let i: usize = v.trim().parse().map_err(|e| format!("--variants: `{v}`: {e}"))?;
+                    if i >= count {
+                        return Err(format!("--variants: {i} is not a variant (0 to {})", count - 1).into());
+                    }
+                    set.insert(i);
+                }
+                selected = Some(set);
+            }
             "--obu-offset-db" => obu_offset_db = args.next().ok_or("--obu-offset-db needs a value")?.parse()?,
             "--lane-change" => drive.lane_change = true,
             "--offset-spread-db" => {
@@ -611,7 +655,7 @@ fn main() -> Result<(), AnyError> {
             }
             other => {
                 return Err(format!(
-                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X, --lane-change, --offset-spread-db S, --decorrelation-m D, --rotate-deg D, --gap-s START,LENGTH)"
+                    "unknown argument `{other}` (--runs N, --cases env/speed[,…], --obu-offset-db X, --lane-change, --offset-spread-db S, --decorrelation-m D, --rotate-deg D, --gap-s START,LENGTH, --variants I,J,…)"
                 )
                 .into());
             }
@@ -629,7 +673,7 @@ fn main() -> Result<(), AnyError> {
                 continue;
             }
             let started = Instant::now();
-            results.push(run_case(env, speed, runs, obu_offset_db, drive)?);
+            results.push(run_case(env, speed, runs, obu_offset_db, drive, selected.as_ref())?);
             eprintln!("{name}: {runs} runs in {:.1} s", started.elapsed().as_secs_f64());
         }
     }
@@ -705,6 +749,9 @@ fn main() -> Result<(), AnyError> {
     println!();
     println!("|---|{}", "---|".repeat(results.len()));
     for (i, v) in variants(&Road::straight(0.0, 1.0, 0.0, 1.0)).iter().enumerate() {
+        if results.iter().all(|r| r.variants[i].n == 0) {
+            continue; // not selected (`--variants`)
+        }
         print!("| {} |", v.name);
         for r in &results {
             let a = &r.variants[i];
@@ -722,6 +769,9 @@ fn main() -> Result<(), AnyError> {
         for (i, name) in [(0, "Gaussian sum"), (PARTICLE, "particle filter")] {
             let band = r.variants[i].nees_in_band(runs)?;
             let a = &mut r.variants[i];
+            if a.n == 0 {
+                continue; // not selected (`--variants`)
+            }
             let start = if a.particle_steps > 0 {
                 format!("{:.1}", a.particle_time.as_secs_f64() * 1e6 / a.particle_steps as f64)
             } else {
@@ -762,6 +812,9 @@ fn main() -> Result<(), AnyError> {
             (NO_GAP_RESTART[1], "no road prior, no gap restart"),
         ] {
             let a = &mut r.variants[i];
+            if a.n == 0 {
+                continue; // not selected (`--variants`)
+            }
             println!(
                 "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.2} |",
                 r.case,
@@ -790,6 +843,9 @@ fn main() -> Result<(), AnyError> {
             (HEAVIER[1], "road known, mirror (heavier component)"),
         ] {
             let a = &mut r.variants[i];
+            if a.n == 0 {
+                continue; // not selected (`--variants`)
+            }
             // The main variant, the particle start, the no-road default and the mirror
             // variants collect the NEES (each NEES after the start step, mean over
             // instants and runs).
@@ -802,6 +858,36 @@ fn main() -> Result<(), AnyError> {
                 a.p95(),
                 a.max_after_2s,
                 a.excursions,
+                a.time.as_secs_f64() * 1e6 / a.steps.max(1) as f64,
+            );
+        }
+    }
+
+    println!("\n## The test against the snapshot fix (`RssTrackConfig::fix_divergence`) against the default\n");
+    println!(
+        "| case | tracker | RMSE | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | restarts/run | µs/step |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for r in &mut results {
+        for (i, name) in [
+            (0, "road known"),
+            (FIX_TEST[0], "road known, fix test"),
+            (1, "no road prior"),
+            (FIX_TEST[1], "no road prior, fix test"),
+        ] {
+            let a = &mut r.variants[i];
+            if a.n == 0 {
+                continue; // not selected (`--variants`)
+            }
+            println!(
+                "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.2} | {:.1} |",
+                r.case,
+                a.rmse(),
+                a.rmse() / a.bound_rmse(),
+                a.p95(),
+                a.max_after_2s,
+                a.excursions,
+                a.restarts as f64 / f64::from(runs),
                 a.time.as_secs_f64() * 1e6 / a.steps.max(1) as f64,
             );
         }

@@ -441,6 +441,19 @@ pub struct RssTrackConfig {
     pub keep_velocity_across_gaps: bool,
     /// The divergence test, or `None` to never restart a consistent-looking track.
     pub divergence: Option<Divergence>,
+    /// The track tested against the snapshot fix, or `None` (the default) for no such
+    /// test: on every epoch of a decided track with at least three readings, the
+    /// squared Mahalanobis distance between the predicted position and the epoch's SDP
+    /// fix (of the readings as logged, offset 0), with the sum of the prediction's
+    /// covariance and the fix's CRB (the Fisher information of the epoch's readings at
+    /// the fix, the power offset a nuisance with its prior σ), above the χ²₂ quantile
+    /// `probability` on every such epoch for `duration_s` restarts the track as the
+    /// divergence test does. Why: in a lag mode the track trails the vehicle and the
+    /// power offset absorbs the range error, so the innovations stay consistent and
+    /// [`RssTrackConfig::divergence`] never fires, while the snapshot fix, which does
+    /// not share the track's offset, is tens of metres away (docs/tracker.md, "Testing
+    /// the track against the snapshot fix").
+    pub fix_divergence: Option<Divergence>,
     /// Per-RSU standard errors of the C-RSU exponent γ̂ᵢ (from
     /// `cv2x_crsu_correct::RsuCalibration::std_error`). With one, the reading variance is
     /// $\sigma_i^2 + (10\log_{10}(d_i/d_0))^2\,\mathrm{se}(\hat\gamma_i)^2$ (the delta
@@ -465,6 +478,7 @@ impl Default for RssTrackConfig {
             restart_gap_s: 5.0,
             keep_velocity_across_gaps: false,
             divergence: Some(Divergence::default()),
+            fix_divergence: None,
             gamma_std_errors: BTreeMap::new(),
         }
     }
@@ -539,6 +553,10 @@ impl RssTrackConfig {
         if let Some(d) = &self.divergence {
             param::open_probability("divergence.probability", d.probability)?;
             param::positive("divergence.duration_s", d.duration_s)?;
+        }
+        if let Some(d) = &self.fix_divergence {
+            param::open_probability("fix_divergence.probability", d.probability)?;
+            param::positive("fix_divergence.duration_s", d.duration_s)?;
         }
         for &se in self.gamma_std_errors.values() {
             param::non_negative("gamma_std_error", se)?;
@@ -617,6 +635,13 @@ mod tests {
         bad(
             RssTrackConfig { divergence: Some(Divergence { probability: 1.0, duration_s: 1.0 }), ..Default::default() },
             "divergence.probability",
+        );
+        bad(
+            RssTrackConfig {
+                fix_divergence: Some(Divergence { probability: 0.99, duration_s: 0.0 }),
+                ..Default::default()
+            },
+            "fix_divergence.duration_s",
         );
         bad(RssTrackConfig::default().with_gamma_std_errors([(RsuId::from(1), -0.1)]), "gamma_std_error");
         let pf = |p: ParticleStart| RssTrackConfig { particle_start: Some(p), ..Default::default() };

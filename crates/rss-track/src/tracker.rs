@@ -30,11 +30,11 @@
 
 use cv2x_rss_model::{Epoch, Error, Estimate, EstimateFlags, MethodId, Position, PositionEstimator, Result, Tracker};
 use cv2x_sdp_coarse::SdpEstimator;
-use nalgebra::{Matrix2, SMatrix, SVector};
+use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
 
 use crate::config::{MirrorEstimate, RssTrackConfig};
 use crate::filter::{Gaussian, UpdateSettings, predict_along, update};
-use crate::model::{OFFSET, has_offset, road_transition, road_turn};
+use crate::model::{OFFSET, has_offset, linearise, road_transition, road_turn};
 use crate::particle::{Cloud, StartPrior};
 use crate::smoother::{Step, smooth};
 
@@ -53,6 +53,9 @@ pub struct TrackStats {
     pub gap_restarts: u64,
     /// Restarts after the divergence test failed for its duration.
     pub divergence_restarts: u64,
+    /// Of those, the restarts fired by the test against the snapshot fix
+    /// ([`RssTrackConfig::fix_divergence`]).
+    pub fix_divergence_restarts: u64,
     /// Resets because a covariance stopped being positive definite.
     pub covariance_resets: u64,
     /// Starts from the weighted centroid because the SDP failed.
@@ -133,6 +136,11 @@ struct Track<const D: usize> {
     inconsistent_since: Option<f64>,
     /// χ² quantiles of the divergence test for N = 1, 2, … readings.
     gates: Vec<f64>,
+    /// Since when the track has failed the test against the snapshot fix on every
+    /// tested epoch ([`RssTrackConfig::fix_divergence`]).
+    fix_inconsistent_since: Option<f64>,
+    /// The χ²₂ quantile of that test.
+    fix_gate: f64,
     pending: Option<Start>,
     last_coarse: Option<Estimate>,
     history: Option<Vec<Step<D>>>,
@@ -159,6 +167,10 @@ impl<const D: usize> Track<D> {
             }
             None => Vec::new(),
         };
+        let fix_gate = match &config.fix_divergence {
+            Some(d) => cv2x_rss_model::chi2::chi2_quantile(d.probability, 2)?,
+            None => f64::INFINITY,
+        };
         Ok(Track {
             config,
             sdp: SdpEstimator::default(),
@@ -171,6 +183,8 @@ impl<const D: usize> Track<D> {
             last_update_time: f64::NEG_INFINITY,
             inconsistent_since: None,
             gates,
+            fix_inconsistent_since: None,
+            fix_gate,
             pending: Some(Start::First),
             last_coarse: None,
             history: keep_history.then(Vec::new),
@@ -378,6 +392,7 @@ impl<const D: usize> Track<D> {
         self.bank.clear();
         self.cloud = None;
         self.inconsistent_since = None;
+        self.fix_inconsistent_since = None;
         self.mirror_line = None;
         // A start that ends before it settles has no surviving line.
         self.start_lines = None;
@@ -638,6 +653,9 @@ impl<const D: usize> Track<D> {
             {
                 let nis = self.bank[i].nis;
                 self.check_divergence(t, epoch, nis);
+                if let Some((predicted, _)) = predicted_best {
+                    self.check_fix(t, epoch, &predicted);
+                }
             }
         } else {
             self.stats.predict_only += 1;
@@ -835,6 +853,65 @@ impl<const D: usize> Track<D> {
         }
     }
 
+    /// The test of the track against the snapshot fix
+    /// ([`RssTrackConfig::fix_divergence`]) on this epoch's prediction: epochs with
+    /// fewer than three readings, or whose fix or its covariance cannot be formed, are
+    /// not tested (they neither fail nor pass it).
+    fn check_fix(&mut self, t: f64, epoch: &Epoch, predicted: &Gaussian<D>) {
+        let Some(d) = self.config.fix_divergence else { return };
+        if !epoch.is_locatable() {
+            return;
+        }
+        // The readings as logged: a fix corrected by the track's own offset estimate
+        // would share the error the test is meant to see.
+        let Ok(fix) = self.sdp.estimate(epoch) else { return };
+        let Some(fix_cov) = self.fix_covariance(epoch, fix.position) else { return };
+        let diff = Vector2::new(predicted.x[0] - fix.position.x, predicted.x[2] - fix.position.y);
+        let track_cov =
+            Matrix2::new(predicted.P[(0, 0)], predicted.P[(0, 2)], predicted.P[(2, 0)], predicted.P[(2, 2)]);
+        let Some(inverse) = (track_cov + fix_cov).try_inverse() else { return };
+        let distance2 = (diff.transpose() * inverse * diff)[(0, 0)];
+        if !distance2.is_finite() {
+            return;
+        }
+        if distance2 > self.fix_gate {
+            let since = *self.fix_inconsistent_since.get_or_insert(t);
+            if t - since >= d.duration_s && self.pending != Some(Start::Divergence) {
+                self.pending = Some(Start::Divergence);
+                self.stats.fix_divergence_restarts += 1;
+            }
+        } else {
+            self.fix_inconsistent_since = None;
+        }
+    }
+
+    /// The CRB of a snapshot fix at `at`: the inverse Fisher information of the
+    /// epoch's readings there (Eq. 1, each reading's variance with its se(γ̂) as in the
+    /// update), over position and, with a power-offset state, the offset as a nuisance
+    /// with its prior σ; `None` where it is singular (a reading inside d₀, collinear
+    /// RSUs with an unknown offset).
+    fn fix_covariance(&self, epoch: &Epoch, at: Position) -> Option<Matrix2<f64>> {
+        let mut x = SVector::<f64, D>::zeros();
+        x[0] = at.x;
+        x[2] = at.y;
+        let mut information = Matrix3::<f64>::zeros();
+        for o in &epoch.observations {
+            let l = linearise(&x, o, self.config.gamma_std_errors.get(&o.rsu).copied()).ok()?;
+            // ∂h/∂b = 1 for the offset (a zero column without the offset state).
+            let offset = if has_offset::<D>() { 1.0 } else { 0.0 };
+            let g = Vector3::new(l.gradient[0], l.gradient[2], offset);
+            information += g * g.transpose() / l.variance_db2;
+        }
+        match self.config.power_offset {
+            Some(b) if has_offset::<D>() => {
+                information[(2, 2)] += 1.0 / (b.prior_sigma_db * b.prior_sigma_db);
+                let covariance = information.try_inverse()?;
+                Some(covariance.fixed_view::<2, 2>(0, 0).into_owned())
+            }
+            _ => information.fixed_view::<2, 2>(0, 0).into_owned().try_inverse(),
+        }
+    }
+
     fn estimate(&self, t: f64, g: &Gaussian<D>, flags: EstimateFlags) -> Estimate {
         let cov = Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]);
         Estimate {
@@ -855,6 +932,7 @@ impl<const D: usize> Track<D> {
         self.last_time = None;
         self.last_update_time = f64::NEG_INFINITY;
         self.inconsistent_since = None;
+        self.fix_inconsistent_since = None;
         self.pending = Some(Start::First);
         self.last_coarse = None;
         self.mirror_line = None;

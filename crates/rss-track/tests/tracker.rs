@@ -866,3 +866,61 @@ fn without_a_start_bank_the_start_needs_no_smoothing_of_its_own() {
     assert!(undecided.iter().all(|u| !u));
     assert_eq!(tracker.smoothed(), tracker.smoothed_without_start());
 }
+
+/// A drive at 10 m/s along x from a known start `lag_m` behind the vehicle with a
+/// tight covariance (σ 0.5 m): the first seconds' estimates, errors and the stats.
+fn lagging_start(
+    config: RssTrackConfig,
+    lag_m: f64,
+    steps: usize,
+    seed: u64,
+) -> (Vec<(f64, f64)>, cv2x_rss_track::TrackStats) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, 2.0).unwrap();
+    let mut tracker = RssTracker::new(config).unwrap();
+    let (t, p) = straight(0);
+    let mut prior = known_prior(t, Position::new(p.x - lag_m, p.y), 0.5);
+    prior.offset_db = Some((0.0, 3.0));
+    tracker.start_from(&prior).unwrap();
+    let mut errors = Vec::new();
+    for k in 0..steps {
+        let (t, p) = straight(k);
+        let e = tracker.step(&epoch(t, p, 0.0, || noise.sample(&mut rng))).unwrap();
+        errors.push((t, nalgebra::distance(&e.position, &p)));
+    }
+    (errors, tracker.stats())
+}
+
+#[test]
+fn the_fix_test_restarts_a_track_that_lags_the_snapshot_fixes() {
+    use cv2x_rss_track::Divergence;
+    // The readings' test off, so that only the fix test can restart the track.
+    let without_nis = RssTrackConfig { divergence: None, ..RssTrackConfig::default() };
+    let fix_test = RssTrackConfig { fix_divergence: Some(Divergence::default()), ..without_nis.clone() };
+    let (errors, stats) = lagging_start(fix_test, 30.0, 40, 7);
+    // Every epoch fails the test from the first (30 m against σ ≈ 0.5 m and a fix CRB
+    // of metres); the restart comes after 1 s of failures, not before.
+    assert!(errors.iter().filter(|(t, _)| *t < 0.95).all(|(_, e)| *e > 20.0), "{errors:?}");
+    assert_eq!((stats.divergence_restarts, stats.fix_divergence_restarts), (1, 1), "{stats:?}");
+    let restarted = errors.iter().find(|(_, e)| *e < 15.0).map(|(t, _)| *t);
+    assert!(restarted.is_some_and(|t| (1.0..=1.15).contains(&t)), "restarted at {restarted:?}");
+    // Without the test the track crawls: still more than 10 m off after 4 s.
+    let (errors, stats) = lagging_start(without_nis, 30.0, 40, 7);
+    assert_eq!(stats.divergence_restarts, 0);
+    assert!(errors.last().is_some_and(|(_, e)| *e > 10.0), "{errors:?}");
+}
+
+#[test]
+fn the_fix_test_leaves_a_correct_track_alone() {
+    use cv2x_rss_track::Divergence;
+    // A correct known start and 60 s of σ = 2 dB readings, three seeds: the fix test
+    // (every epoch failing for 1 s at the χ²₂ 0.9999 quantile) never fires, and the
+    // track is the one without the test, estimate for estimate.
+    let config = RssTrackConfig { fix_divergence: Some(Divergence::default()), ..RssTrackConfig::default() };
+    for seed in [1, 2, 3] {
+        let (errors, stats) = lagging_start(config.clone(), 0.0, 600, seed);
+        assert_eq!((stats.starts, stats.divergence_restarts), (1, 0), "seed {seed}: {stats:?}");
+        let (without, _) = lagging_start(RssTrackConfig::default(), 0.0, 600, seed);
+        assert_eq!(errors, without, "seed {seed}");
+    }
+}
