@@ -448,7 +448,8 @@ pub struct RssTrackConfig {
     /// covariance and the fix's CRB (the Fisher information of the epoch's readings at
     /// the fix, the power offset a nuisance with its prior σ), above the χ²₂ quantile
     /// `probability` on every such epoch for `duration_s` restarts the track as the
-    /// divergence test does. Why: in a lag mode the track trails the vehicle and the
+    /// divergence test does, but with the power offset's prior instead of the track's
+    /// offset estimate (which other restarts keep). Why: in a lag mode the track trails the vehicle and the
     /// power offset absorbs the range error, so the innovations stay consistent and
     /// [`RssTrackConfig::divergence`] never fires, while the snapshot fix, which does
     /// not share the track's offset, is tens of metres away (docs/tracker.md, "Testing

@@ -141,6 +141,8 @@ struct Track<const D: usize> {
     fix_inconsistent_since: Option<f64>,
     /// The χ²₂ quantile of that test.
     fix_gate: f64,
+    /// Whether the pending divergence restart was fired by that test.
+    fix_restart: bool,
     pending: Option<Start>,
     last_coarse: Option<Estimate>,
     history: Option<Vec<Step<D>>>,
@@ -185,6 +187,7 @@ impl<const D: usize> Track<D> {
             gates,
             fix_inconsistent_since: None,
             fix_gate,
+            fix_restart: false,
             pending: Some(Start::First),
             last_coarse: None,
             history: keep_history.then(Vec::new),
@@ -708,6 +711,11 @@ impl<const D: usize> Track<D> {
             // The divergence test fired on this epoch: restart at the next one.
             self.stats.divergence_restarts += 1;
             self.forget_track(Start::Divergence);
+            if std::mem::take(&mut self.fix_restart) {
+                // The offset estimate is what a lag mode gets wrong (it absorbs the
+                // range error): the restart takes the offset's prior again.
+                self.offset = None;
+            }
         }
         Ok(self.estimate(t, &estimate, flags))
     }
@@ -878,6 +886,7 @@ impl<const D: usize> Track<D> {
             let since = *self.fix_inconsistent_since.get_or_insert(t);
             if t - since >= d.duration_s && self.pending != Some(Start::Divergence) {
                 self.pending = Some(Start::Divergence);
+                self.fix_restart = true;
                 self.stats.fix_divergence_restarts += 1;
             }
         } else {
@@ -933,6 +942,7 @@ impl<const D: usize> Track<D> {
         self.last_update_time = f64::NEG_INFINITY;
         self.inconsistent_since = None;
         self.fix_inconsistent_since = None;
+        self.fix_restart = false;
         self.pending = Some(Start::First);
         self.last_coarse = None;
         self.mirror_line = None;

@@ -868,19 +868,21 @@ fn without_a_start_bank_the_start_needs_no_smoothing_of_its_own() {
 }
 
 /// A drive at 10 m/s along x from a known start `lag_m` behind the vehicle with a
-/// tight covariance (σ 0.5 m): the first seconds' estimates, errors and the stats.
+/// tight covariance (σ 0.5 m) and the offset prior `offset_db` (the truth's is 0): the
+/// errors per epoch and the tracker.
 fn lagging_start(
     config: RssTrackConfig,
     lag_m: f64,
+    offset_db: (f64, f64),
     steps: usize,
     seed: u64,
-) -> (Vec<(f64, f64)>, cv2x_rss_track::TrackStats) {
+) -> (Vec<(f64, f64)>, RssTracker) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let noise = Normal::new(0.0, 2.0).unwrap();
     let mut tracker = RssTracker::new(config).unwrap();
     let (t, p) = straight(0);
     let mut prior = known_prior(t, Position::new(p.x - lag_m, p.y), 0.5);
-    prior.offset_db = Some((0.0, 3.0));
+    prior.offset_db = Some(offset_db);
     tracker.start_from(&prior).unwrap();
     let mut errors = Vec::new();
     for k in 0..steps {
@@ -888,7 +890,7 @@ fn lagging_start(
         let e = tracker.step(&epoch(t, p, 0.0, || noise.sample(&mut rng))).unwrap();
         errors.push((t, nalgebra::distance(&e.position, &p)));
     }
-    (errors, tracker.stats())
+    (errors, tracker)
 }
 
 #[test]
@@ -897,7 +899,8 @@ fn the_fix_test_restarts_a_track_that_lags_the_snapshot_fixes() {
     // The readings' test off, so that only the fix test can restart the track.
     let without_nis = RssTrackConfig { divergence: None, ..RssTrackConfig::default() };
     let fix_test = RssTrackConfig { fix_divergence: Some(Divergence::default()), ..without_nis.clone() };
-    let (errors, stats) = lagging_start(fix_test, 30.0, 40, 7);
+    let (errors, tracker) = lagging_start(fix_test.clone(), 30.0, (0.0, 3.0), 40, 7);
+    let stats = tracker.stats();
     // Every epoch fails the test from the first (30 m against σ ≈ 0.5 m and a fix CRB
     // of metres); the restart comes after 1 s of failures, not before.
     assert!(errors.iter().filter(|(t, _)| *t < 0.95).all(|(_, e)| *e > 20.0), "{errors:?}");
@@ -905,9 +908,16 @@ fn the_fix_test_restarts_a_track_that_lags_the_snapshot_fixes() {
     let restarted = errors.iter().find(|(_, e)| *e < 15.0).map(|(t, _)| *t);
     assert!(restarted.is_some_and(|t| (1.0..=1.15).contains(&t)), "restarted at {restarted:?}");
     // Without the test the track crawls: still more than 10 m off after 4 s.
-    let (errors, stats) = lagging_start(without_nis, 30.0, 40, 7);
-    assert_eq!(stats.divergence_restarts, 0);
+    let (errors, tracker) = lagging_start(without_nis, 30.0, (0.0, 3.0), 40, 7);
+    assert_eq!(tracker.stats().divergence_restarts, 0);
     assert!(errors.last().is_some_and(|(_, e)| *e > 10.0), "{errors:?}");
+    // A lag whose offset estimate is wrong and confident (+8 ± 0.5 dB, the truth 0):
+    // the restart takes the offset's prior again (a restart of any other cause keeps
+    // the estimate), so 3 s later the estimate is back near the truth.
+    let (_, tracker) = lagging_start(fix_test, 30.0, (8.0, 0.5), 40, 7);
+    assert_eq!(tracker.stats().fix_divergence_restarts, 1);
+    let offset = tracker.state().and_then(|s| s.offset_db).map(|(b, _)| b);
+    assert!(offset.is_some_and(|b| b.abs() < 2.0), "offset after the restart: {offset:?}");
 }
 
 #[test]
@@ -918,9 +928,10 @@ fn the_fix_test_leaves_a_correct_track_alone() {
     // track is the one without the test, estimate for estimate.
     let config = RssTrackConfig { fix_divergence: Some(Divergence::default()), ..RssTrackConfig::default() };
     for seed in [1, 2, 3] {
-        let (errors, stats) = lagging_start(config.clone(), 0.0, 600, seed);
+        let (errors, tracker) = lagging_start(config.clone(), 0.0, (0.0, 3.0), 600, seed);
+        let stats = tracker.stats();
         assert_eq!((stats.starts, stats.divergence_restarts), (1, 0), "seed {seed}: {stats:?}");
-        let (without, _) = lagging_start(RssTrackConfig::default(), 0.0, 600, seed);
+        let (without, _) = lagging_start(RssTrackConfig::default(), 0.0, (0.0, 3.0), 600, seed);
         assert_eq!(errors, without, "seed {seed}");
     }
 }
