@@ -266,6 +266,9 @@ impl Acc {
         let full: Vec<f64> = self.nees.values().filter(|(_, c)| *c == runs).map(|(s, c)| s / f64::from(*c)).collect();
         Ok(full.iter().filter(|&&v| (lo..=hi).contains(&v)).count() as f64 / full.len().max(1) as f64)
     }
+    fn micros_per_step(&self) -> f64 {
+        self.time.as_secs_f64() * 1e6 / self.steps.max(1) as f64
+    }
     fn mean_nees(&self) -> f64 {
         let (s, c) = self.nees.values().fold((0.0, 0u64), |(s, c), (a, b)| (s + a, c + u64::from(*b)));
         s / c.max(1) as f64
@@ -605,6 +608,31 @@ fn run_case(
     Ok(CaseResult { case, tuned, variants: accs, rotated: rotated_accs, smoothed, offset_on, offset_off })
 }
 
+/// Prints one table row per case and named variant (`rows`: index in [`variants`] and
+/// name): the case, the name, the RMSE, its ratio to the matching PCRB, the p95, the
+/// largest error after 2 s and the runs above 10 m after 2 s, then the cells of
+/// `extra`. Variants that did not run (`--variants`) are left out.
+fn print_variant_rows(results: &mut [CaseResult], rows: &[(usize, &str)], extra: impl Fn(&Acc) -> String) {
+    for r in results.iter_mut() {
+        for &(i, name) in rows {
+            let a = &mut r.variants[i];
+            if a.n == 0 {
+                continue; // not selected (`--variants`)
+            }
+            let p95 = a.p95();
+            println!(
+                "| {} | {name} | {:.2} | {:.2} | {p95:.2} | {:.2} | {} | {} |",
+                r.case,
+                a.rmse(),
+                a.rmse() / a.bound_rmse(),
+                a.max_after_2s,
+                a.excursions,
+                extra(a),
+            );
+        }
+    }
+}
+
 fn main() -> Result<(), AnyError> {
     let mut runs = 20u32;
     let mut only: Option<String> = None;
@@ -802,96 +830,51 @@ fn main() -> Result<(), AnyError> {
     }
     println!("| case | tracker | RMSE | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | restarts/run |");
     println!("|---|---|---|---|---|---|---|---|");
-    for r in &mut results {
-        for (i, name) in [
-            (0, "road known, cold restart (default)"),
-            (KEEP_VELOCITY[0], "road known, velocity kept"),
-            (1, "no road prior, cold restart (default)"),
-            (KEEP_VELOCITY[1], "no road prior, velocity kept"),
-            (NO_GAP_RESTART[0], "road known, no gap restart"),
-            (NO_GAP_RESTART[1], "no road prior, no gap restart"),
-        ] {
-            let a = &mut r.variants[i];
-            if a.n == 0 {
-                continue; // not selected (`--variants`)
-            }
-            println!(
-                "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.2} |",
-                r.case,
-                a.rmse(),
-                a.rmse() / a.bound_rmse(),
-                a.p95(),
-                a.max_after_2s,
-                a.excursions,
-                a.restarts as f64 / f64::from(runs),
-            );
-        }
-    }
+    let gap_rows = [
+        (0, "road known, cold restart (default)"),
+        (KEEP_VELOCITY[0], "road known, velocity kept"),
+        (1, "no road prior, cold restart (default)"),
+        (KEEP_VELOCITY[1], "no road prior, velocity kept"),
+        (NO_GAP_RESTART[0], "road known, no gap restart"),
+        (NO_GAP_RESTART[1], "no road prior, no gap restart"),
+    ];
+    print_variant_rows(&mut results, &gap_rows, |a| format!("{:.2}", a.restarts as f64 / f64::from(runs)));
 
     println!("\n## The mirror hypothesis (`RssTrackConfig::mirror`) against the default\n");
     println!(
         "| case | tracker | RMSE | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | mean NEES | µs/step |"
     );
     println!("|---|---|---|---|---|---|---|---|---|");
-    for r in &mut results {
-        for (i, name) in [
-            (1, "no road prior"),
-            (MIRROR[0], "no road prior, mirror"),
-            (HEAVIER[0], "no road prior, mirror (heavier component)"),
-            (0, "road known"),
-            (MIRROR[1], "road known, mirror"),
-            (HEAVIER[1], "road known, mirror (heavier component)"),
-        ] {
-            let a = &mut r.variants[i];
-            if a.n == 0 {
-                continue; // not selected (`--variants`)
-            }
-            // The main variant, the particle start, the no-road default and the mirror
-            // variants collect the NEES (each NEES after the start step, mean over
-            // instants and runs).
-            let nees = if a.nees.is_empty() { "–".to_string() } else { format!("{:.2}", a.mean_nees()) };
-            println!(
-                "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {nees} | {:.1} |",
-                r.case,
-                a.rmse(),
-                a.rmse() / a.bound_rmse(),
-                a.p95(),
-                a.max_after_2s,
-                a.excursions,
-                a.time.as_secs_f64() * 1e6 / a.steps.max(1) as f64,
-            );
-        }
-    }
+    let mirror_rows = [
+        (1, "no road prior"),
+        (MIRROR[0], "no road prior, mirror"),
+        (HEAVIER[0], "no road prior, mirror (heavier component)"),
+        (0, "road known"),
+        (MIRROR[1], "road known, mirror"),
+        (HEAVIER[1], "road known, mirror (heavier component)"),
+    ];
+    print_variant_rows(&mut results, &mirror_rows, |a| {
+        // The main variant, the particle start, the no-road default and the mirror
+        // variants collect the NEES (each NEES after the start step, mean over instants
+        // and runs).
+        let nees = if a.nees.is_empty() { "–".to_string() } else { format!("{:.2}", a.mean_nees()) };
+        format!("{nees} | {:.1}", a.micros_per_step())
+    });
 
     println!("\n## The test against the snapshot fix (`RssTrackConfig::fix_divergence`) against the default\n");
     println!(
         "| case | tracker | RMSE | ratio | p95 | max err after 2 s | runs > 10 m after 2 s | restarts/run | µs/step |"
     );
     println!("|---|---|---|---|---|---|---|---|---|");
-    for r in &mut results {
-        for (i, name) in [
-            (0, "road known"),
-            (FIX_TEST[0], "road known, fix test"),
-            (1, "no road prior"),
-            (FIX_TEST[1], "no road prior, fix test"),
-        ] {
-            let a = &mut r.variants[i];
-            if a.n == 0 {
-                continue; // not selected (`--variants`)
-            }
-            println!(
-                "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.2} | {:.1} |",
-                r.case,
-                a.rmse(),
-                a.rmse() / a.bound_rmse(),
-                a.p95(),
-                a.max_after_2s,
-                a.excursions,
-                a.restarts as f64 / f64::from(runs),
-                a.time.as_secs_f64() * 1e6 / a.steps.max(1) as f64,
-            );
-        }
-    }
+    let fix_rows = [
+        (0, "road known"),
+        (FIX_TEST[0], "road known, fix test"),
+        (1, "no road prior"),
+        (FIX_TEST[1], "no road prior, fix test"),
+    ];
+    print_variant_rows(&mut results, &fix_rows, |a| {
+        format!("{:.2} | {:.1}", a.restarts as f64 / f64::from(runs), a.micros_per_step())
+    });
 
     println!("\n## Smoothing (fixed-interval RTS, `localize --smooth`) against the smoothing bound\n");
     if correlated {
