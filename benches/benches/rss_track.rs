@@ -6,7 +6,9 @@
 //! stage runs once per deployment, not per step). With the road prior on and off, and with
 //! the particle-filter start instead of the Gaussian-sum bank. The `start_*` benchmarks
 //! step the drive's first 2 s only (then reset): the cost of a step while the start
-//! runs, the bank's against the particle filter's.
+//! runs, the bank's against the particle filter's. `step_fix_test/3` is the default with
+//! the opt-in test against the snapshot fix (`RssTrackConfig::fix_divergence`: an SDP
+//! fix and its CRB per epoch).
 //!
 //! Run with `cargo bench -p cv2x-loca-benches --bench rss_track`.
 
@@ -14,7 +16,7 @@ use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use cv2x_rss_model::{Epoch, Tracker};
-use cv2x_rss_track::{ParticleStart, Road, RssTrackConfig, RssTracker};
+use cv2x_rss_track::{Divergence, ParticleStart, Road, RssTrackConfig, RssTracker};
 use cv2x_scenario::{Scenario, simulate};
 
 /// The epochs of the first vehicle of one seeded elevated-road drive.
@@ -41,6 +43,11 @@ fn steps(c: &mut Criterion) {
         ("step/3", RssTrackConfig::default(), epochs.len()),
         ("step_road/3", RssTrackConfig::default().with_road(road.clone()), epochs.len()),
         ("step_particle_start/3", particles.clone(), epochs.len()),
+        (
+            "step_fix_test/3",
+            RssTrackConfig { fix_divergence: Some(Divergence::default()), ..RssTrackConfig::default() },
+            epochs.len(),
+        ),
         ("start_bank/3", RssTrackConfig::default(), start),
         ("start_particles/3", particles, start),
     ] {
