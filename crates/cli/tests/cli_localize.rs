@@ -437,6 +437,31 @@ fn the_mirror_hypothesis_is_an_option_of_the_raw_rss_tracker_and_reproducible() 
     }
 }
 
+#[test]
+fn the_fix_test_is_an_option_of_the_raw_rss_tracker() {
+    let dir = simulated("fix-test");
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
+    let ok = |extra: &[&str]| {
+        let out = localize(&dir, extra);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    };
+    ok(&["--out", &path("default.csv")]);
+    ok(&["--fix-test", "--out", &path("tested.csv")]);
+    // A simulated drive without on-board offsets has no lagging track: the test never
+    // fires and the output is the default's, byte for byte.
+    let read = |f: &str| std::fs::read(dir.join(f)).unwrap();
+    assert_eq!(read("tested.csv"), read("default.csv"));
+    // Other methods refuse it rather than ignore it, before writing anything.
+    let refused = localize(&dir, &["--method", "CV2X-LOCA-tuned", "--fix-test", "--out", &path("x.csv")]);
+    fails_with(&refused, &["--fix-test", "CV2X-LOCA-tuned", "no test against the snapshot fixes"]);
+    assert!(!dir.join("x.csv").exists());
+    let help = run(&["localize", "--help"]);
+    let text = String::from_utf8_lossy(&help.stdout);
+    for needle in ["--fix-test", "snapshot fixes", "docs/tracker.md"] {
+        assert!(text.contains(needle), "`{needle}` not in the help");
+    }
+}
+
 /// The truth file's rows: (mac, time, x, y).
 fn truth_rows(dir: &Path) -> Vec<(String, f64, f64, f64)> {
     let text = std::fs::read_to_string(dir.join("truth.csv")).unwrap();

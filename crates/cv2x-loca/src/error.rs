@@ -58,6 +58,9 @@ pub enum Error {
     /// The mirror hypothesis was asked of a method that has none.
     #[error("{0} has no mirror hypothesis (only CV2X-LOCA-RSS has one): --mirror-hypothesis would change nothing")]
     MirrorHypothesisNotSupported(MethodId),
+    /// The test against the snapshot fixes was asked of a method that has none.
+    #[error("{0} has no test against the snapshot fixes (only CV2X-LOCA-RSS has one): --fix-test would change nothing")]
+    FixTestNotSupported(MethodId),
     /// Known starts were given to a method that cannot start from a known state.
     #[error("{0} cannot start a track from a known state (only CV2X-LOCA-RSS can): --known-start would change nothing")]
     KnownStartNotSupported(MethodId),

@@ -44,9 +44,9 @@ pub use cv2x_integrity as integrity;
 pub use cv2x_rss_model as model;
 /// The road prior of CV2X-LOCA-RSS ([`Localizer::with_road`]), its particle-filter
 /// start ([`Localizer::with_particle_start`]), its mirror hypothesis
-/// ([`Localizer::with_mirror_hypothesis`]) and its known starts
-/// ([`Localizer::with_known_starts`]).
-pub use cv2x_rss_track::{MirrorEstimate, MirrorHypothesis, ParticleStart, Road, TrackPrior};
+/// ([`Localizer::with_mirror_hypothesis`]), its test against the snapshot fixes
+/// ([`Localizer::with_fix_test`]) and its known starts ([`Localizer::with_known_starts`]).
+pub use cv2x_rss_track::{Divergence, MirrorEstimate, MirrorHypothesis, ParticleStart, Road, TrackPrior};
 pub use cv2x_sdp_coarse as coarse;
 pub use cv2x_ukf_track as tracking;
 

@@ -18,7 +18,7 @@ use crate::config::PipelineConfig;
 use crate::drive::{localize_each_vehicle, localize_vehicle};
 use crate::error::{Error, Result};
 use crate::pipeline::{Corrected, Pipeline, PipelineTracker};
-use cv2x_rss_track::{MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker, TrackPrior};
+use cv2x_rss_track::{Divergence, MirrorHypothesis, ParticleStart, Road, RssTrackConfig, RssTracker, TrackPrior};
 
 /// The known starts of a [`Localizer`] or a [`Prepared`] method, by vehicle
 /// ([`Localizer::with_known_starts`]). Shared: a localizer is cloned per run and a
@@ -112,6 +112,9 @@ pub enum Localizer {
         /// The mirror hypothesis after the start ([`Localizer::with_mirror_hypothesis`]),
         /// if asked for.
         mirror: Option<MirrorHypothesis>,
+        /// The test of each track against the snapshot fixes
+        /// ([`Localizer::with_fix_test`]), if asked for.
+        fix_test: Option<Divergence>,
         /// The vehicles whose tracks start from a known state
         /// ([`Localizer::with_known_starts`]); empty for none.
         known_starts: KnownStarts,
@@ -139,6 +142,7 @@ impl Localizer {
                 smooth: false,
                 particle_start: None,
                 mirror: None,
+                fix_test: None,
                 known_starts: KnownStarts::default(),
             }),
         }
@@ -219,6 +223,33 @@ impl Localizer {
                 Ok(self)
             }
             other if mirror.is_some() => Err(Error::MirrorHypothesisNotSupported(other.method())),
+            _ => Ok(self),
+        }
+    }
+
+    /// The same method with each decided track tested against the epochs' snapshot
+    /// fixes, or not (`None`): a track whose prediction lies outside the χ² gate of the
+    /// SDP fix and its CRB on every epoch for the test's duration is restarted, with the
+    /// power offset's prior (`cv2x_rss_track::RssTrackConfig::fix_divergence`). It catches a track that
+    /// lags the vehicle while its offset estimate absorbs the range error (with on-board
+    /// offsets in ±3 dB, the tunnel at 100 km/h: 9.18 to 1.36 × the bound), but fires
+    /// falsely where a drive leaves the RSUs' hull at a road's end, so by the rule fixed
+    /// before measuring it is an option, not the default (`docs/tracker.md`, "Testing
+    /// the track against the snapshot fix").
+    ///
+    /// # Errors
+    /// [`Error::FixTestNotSupported`] for a method without the test (all but
+    /// CV2X-LOCA-RSS), so the switch is never silently ignored; invalid settings.
+    pub fn with_fix_test(mut self, test: Option<Divergence>) -> Result<Self> {
+        if test.is_some() {
+            RssTrackConfig { fix_divergence: test, ..RssTrackConfig::default() }.validate()?;
+        }
+        match &mut self {
+            Localizer::RawRss { fix_test: slot, .. } => {
+                *slot = test;
+                Ok(self)
+            }
+            other if test.is_some() => Err(Error::FixTestNotSupported(other.method())),
             _ => Ok(self),
         }
     }
@@ -340,7 +371,7 @@ impl Localizer {
                     deployment: context.nominal.clone(),
                 }
             }
-            Localizer::RawRss { pipeline: p, road, particle_start, mirror, .. } => {
+            Localizer::RawRss { pipeline: p, road, particle_start, mirror, fix_test, .. } => {
                 // The road variant without a road (the only input this family checks).
                 self.check_inputs(&context.inputs)?;
                 let corrected = context.corrected(p)?;
@@ -359,6 +390,7 @@ impl Localizer {
                 if let Some(m) = mirror {
                     config = config.with_mirror(*m);
                 }
+                config.fix_divergence = *fix_test;
                 config.validate()?;
                 PreparedKind::RawRss { corrected, config: Box::new(config) }
             }

@@ -110,6 +110,15 @@ pub struct LocalizeArgs {
     /// mirror across the near RSU row"). Deterministic. CV2X-LOCA-RSS only.
     #[arg(long)]
     pub mirror_hypothesis: bool,
+    /// Test every decided track against the epochs' snapshot fixes (χ² 0.9999, the SDP
+    /// fix with its Cramér–Rao bound, the power offset a nuisance) and restart it, with
+    /// the power offset's prior, when it fails on every epoch for 1 s: catches a track
+    /// that lags the vehicle while its offset estimate absorbs the range error. Opt-in:
+    /// it also fires where a drive leaves the RSUs' hull at a road's end, so by the rule
+    /// fixed before measuring it is not the default (docs/tracker.md, "Testing the track
+    /// against the snapshot fix"). Deterministic. CV2X-LOCA-RSS only.
+    #[arg(long)]
+    pub fix_test: bool,
     /// Start the tracks of the vehicles this file lists from a known state instead of
     /// the cold start (the last GNSS fix and velocity before a tunnel): CSV, one row per
     /// vehicle, `vehicle,time_s,x_m,y_m,vx_mps,vy_mps,position_sigma_m,velocity_sigma_mps`
@@ -357,7 +366,9 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         .with_particle_start(args.particle_start.then(cv2x_loca::ParticleStart::default))
         .context("--particle-start")?
         .with_mirror_hypothesis(args.mirror_hypothesis.then(cv2x_loca::MirrorHypothesis::default))
-        .context("--mirror-hypothesis")?;
+        .context("--mirror-hypothesis")?
+        .with_fix_test(args.fix_test.then(cv2x_loca::Divergence::default))
+        .context("--fix-test")?;
     let tolerance_s = super::match_cmd::tolerance_s(args.tolerance_ms.or(file.tolerance_ms).unwrap_or(50.0))?;
     let nominal = NominalPathLoss {
         p0_dbm: args.p0.or(file.p0_dbm),
