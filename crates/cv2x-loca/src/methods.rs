@@ -232,10 +232,10 @@ impl Localizer {
     /// SDP fix and its CRB on every epoch for the test's duration is restarted, with the
     /// power offset's prior (`cv2x_rss_track::RssTrackConfig::fix_divergence`). It catches a track that
     /// lags the vehicle while its offset estimate absorbs the range error (with on-board
-    /// offsets in ±3 dB, the tunnel at 100 km/h: 9.18 to 1.36 × the bound), but fires
-    /// falsely where a drive leaves the RSUs' hull at a road's end, so by the rule fixed
-    /// before measuring it is an option, not the default (`docs/tracker.md`, "Testing
-    /// the track against the snapshot fix").
+    /// offsets in ±3 dB, the tunnel at 100 km/h: 9.18 to 1.81 × the bound), but on fresh
+    /// seeds it adds runs above 10 m at 25 km/h, so by the rule fixed before measuring
+    /// it is an option, not the default (`docs/tracker.md`, "Testing the track against
+    /// the snapshot fix").
     ///
     /// # Errors
     /// [`Error::FixTestNotSupported`] for a method without the test (all but

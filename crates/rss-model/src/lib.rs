@@ -47,6 +47,7 @@ pub mod chi2;
 pub mod deployment;
 pub mod error;
 pub mod estimate;
+pub mod hull;
 pub mod ids;
 pub mod method;
 pub mod motion;

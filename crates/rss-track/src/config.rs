@@ -449,7 +449,10 @@ pub struct RssTrackConfig {
     /// the fix, the power offset a nuisance with its prior σ), above the χ²₂ quantile
     /// `probability` on every such epoch for `duration_s` restarts the track as the
     /// divergence test does, but with the power offset's prior instead of the track's
-    /// offset estimate (which other restarts keep). Why: in a lag mode the track trails the vehicle and the
+    /// offset estimate (which other restarts keep). An epoch is tested only where the
+    /// prediction lies inside the hull of the RSUs heard so far (beyond it, at a road's
+    /// end, a snapshot has a mirror solution its CRB does not describe); an untested
+    /// epoch ends a run of failures, as a passing one does. Why: in a lag mode the track trails the vehicle and the
     /// power offset absorbs the range error, so the innovations stay consistent and
     /// [`RssTrackConfig::divergence`] never fires, while the snapshot fix, which does
     /// not share the track's offset, is tens of metres away (docs/tracker.md, "Testing

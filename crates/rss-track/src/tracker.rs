@@ -28,6 +28,8 @@
 //!    [`Divergence::duration_s`](crate::Divergence::duration_s).
 #![allow(non_snake_case)]
 
+use std::collections::BTreeMap;
+
 use cv2x_rss_model::{Epoch, Error, Estimate, EstimateFlags, MethodId, Position, PositionEstimator, Result, Tracker};
 use cv2x_sdp_coarse::SdpEstimator;
 use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
@@ -143,6 +145,10 @@ struct Track<const D: usize> {
     fix_gate: f64,
     /// Whether the pending divergence restart was fired by that test.
     fix_restart: bool,
+    /// With that test: every RSU heard so far and the convex hull of their positions
+    /// (where the test applies).
+    seen_rsus: BTreeMap<cv2x_rss_model::RsuId, Position>,
+    seen_hull: Vec<Position>,
     pending: Option<Start>,
     last_coarse: Option<Estimate>,
     history: Option<Vec<Step<D>>>,
@@ -188,6 +194,8 @@ impl<const D: usize> Track<D> {
             fix_inconsistent_since: None,
             fix_gate,
             fix_restart: false,
+            seen_rsus: BTreeMap::new(),
+            seen_hull: Vec::new(),
             pending: Some(Start::First),
             last_coarse: None,
             history: keep_history.then(Vec::new),
@@ -511,6 +519,9 @@ impl<const D: usize> Track<D> {
             }
         }
         self.last_coarse = None;
+        if self.config.fix_divergence.is_some() {
+            self.note_rsus(epoch);
+        }
         let mut flags = EstimateFlags::empty();
         if self.vehicle_hash.is_none() {
             self.vehicle_hash = Some(fnv1a(epoch.vehicle.to_string().as_bytes()));
@@ -862,35 +873,58 @@ impl<const D: usize> Track<D> {
     }
 
     /// The test of the track against the snapshot fix
-    /// ([`RssTrackConfig::fix_divergence`]) on this epoch's prediction: epochs with
-    /// fewer than three readings, or whose fix or its covariance cannot be formed, are
-    /// not tested (they neither fail nor pass it).
+    /// ([`RssTrackConfig::fix_divergence`]) on this epoch's prediction. An epoch that
+    /// cannot be tested (fewer than three readings, the prediction outside the hull of
+    /// the RSUs heard so far, no fix or no CRB) is not a failing one: it ends a run of
+    /// failures, as a passing epoch does.
     fn check_fix(&mut self, t: f64, epoch: &Epoch, predicted: &Gaussian<D>) {
         let Some(d) = self.config.fix_divergence else { return };
-        if !epoch.is_locatable() {
-            return;
+        match self.fix_distance2(epoch, predicted) {
+            Some(distance2) if distance2 > self.fix_gate => {
+                let since = *self.fix_inconsistent_since.get_or_insert(t);
+                if t - since >= d.duration_s && self.pending != Some(Start::Divergence) {
+                    self.pending = Some(Start::Divergence);
+                    self.fix_restart = true;
+                    self.stats.fix_divergence_restarts += 1;
+                }
+            }
+            _ => self.fix_inconsistent_since = None,
+        }
+    }
+
+    /// The squared Mahalanobis distance between the predicted position and the epoch's
+    /// SDP fix, with the sum of their covariances, or `None` where the test does not
+    /// apply ([`Track::check_fix`]).
+    fn fix_distance2(&self, epoch: &Epoch, predicted: &Gaussian<D>) -> Option<f64> {
+        // Only where the prediction lies inside the hull of the RSUs heard so far: beyond
+        // it (a road's end) the snapshot has a mirror solution its CRB does not describe.
+        // The prediction, not the fix, decides: a gate on the fix would keep a biased
+        // sample of fixes (docs/tracker.md).
+        let position = Position::new(predicted.x[0], predicted.x[2]);
+        if !epoch.is_locatable() || !cv2x_rss_model::hull::strictly_inside(&self.seen_hull, &position) {
+            return None;
         }
         // The readings as logged: a fix corrected by the track's own offset estimate
         // would share the error the test is meant to see.
-        let Ok(fix) = self.sdp.estimate(epoch) else { return };
-        let Some(fix_cov) = self.fix_covariance(epoch, fix.position) else { return };
-        let diff = Vector2::new(predicted.x[0] - fix.position.x, predicted.x[2] - fix.position.y);
+        let fix = self.sdp.estimate(epoch).ok()?;
+        let fix_cov = self.fix_covariance(epoch, fix.position)?;
+        let diff = Vector2::new(position.x - fix.position.x, position.y - fix.position.y);
         let track_cov =
             Matrix2::new(predicted.P[(0, 0)], predicted.P[(0, 2)], predicted.P[(2, 0)], predicted.P[(2, 2)]);
-        let Some(inverse) = (track_cov + fix_cov).try_inverse() else { return };
+        let inverse = (track_cov + fix_cov).try_inverse()?;
         let distance2 = (diff.transpose() * inverse * diff)[(0, 0)];
-        if !distance2.is_finite() {
-            return;
+        distance2.is_finite().then_some(distance2)
+    }
+
+    /// Adds the epoch's RSUs to those heard so far, and their hull if one is new.
+    fn note_rsus(&mut self, epoch: &Epoch) {
+        let mut new = false;
+        for o in &epoch.observations {
+            new |= self.seen_rsus.insert(o.rsu, o.rsu_position) != Some(o.rsu_position);
         }
-        if distance2 > self.fix_gate {
-            let since = *self.fix_inconsistent_since.get_or_insert(t);
-            if t - since >= d.duration_s && self.pending != Some(Start::Divergence) {
-                self.pending = Some(Start::Divergence);
-                self.fix_restart = true;
-                self.stats.fix_divergence_restarts += 1;
-            }
-        } else {
-            self.fix_inconsistent_since = None;
+        if new {
+            let points: Vec<Position> = self.seen_rsus.values().copied().collect();
+            self.seen_hull = cv2x_rss_model::hull::convex_hull(&points);
         }
     }
 
@@ -943,6 +977,8 @@ impl<const D: usize> Track<D> {
         self.inconsistent_since = None;
         self.fix_inconsistent_since = None;
         self.fix_restart = false;
+        self.seen_rsus.clear();
+        self.seen_hull.clear();
         self.pending = Some(Start::First);
         self.last_coarse = None;
         self.mirror_line = None;
@@ -1428,6 +1464,42 @@ mod tests {
     use approx::assert_abs_diff_eq;
     use cv2x_rss_model::{LogDistance, Observation, RsuId, VehicleId};
     use nalgebra::Vector2;
+
+    #[test]
+    fn an_untested_epoch_ends_a_run_of_fix_test_failures() {
+        // A decided track 25 m behind exact readings of a vehicle at (45, 5), inside the
+        // three RSUs' hull: every tested epoch fails the fix test (the exact fix is the
+        // vehicle, its CRB metres). Failing epochs every 0.1 s fire the restart once 1 s
+        // has passed; one epoch with two readings (not tested) in between starts the
+        // run again, so 1.0 s after the first failure nothing has fired yet.
+        let config = RssTrackConfig {
+            power_offset: None,
+            fix_divergence: Some(crate::Divergence::default()),
+            ..RssTrackConfig::default()
+        };
+        let truth = Position::new(45.0, 5.0);
+        let P = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(0.25, 0.1, 0.25, 0.1));
+        let predicted = Gaussian { x: SVector::<f64, 4>::new(20.0, 0.0, 5.0, 0.0), P };
+        let run = |untested_at: Option<usize>| {
+            let mut track = Track::<4>::new(config.clone(), MethodId::Cv2xLocaRss, false).unwrap();
+            let first = epoch_at(0.0, truth);
+            track.note_rsus(&first);
+            (0..=10)
+                .map(|k| {
+                    let mut e = epoch_at(0.1 * k as f64, truth);
+                    if Some(k) == untested_at {
+                        e.observations.truncate(2);
+                    }
+                    track.check_fix(e.time_s, &e, &predicted);
+                    track.pending == Some(Start::Divergence)
+                })
+                .collect::<Vec<bool>>()
+        };
+        let straight = run(None);
+        assert_eq!(straight.iter().position(|&f| f), Some(10), "fires at 1.0 s: {straight:?}");
+        let broken = run(Some(5));
+        assert!(broken.iter().all(|&f| !f), "the untested epoch at 0.5 s restarts the run: {broken:?}");
+    }
 
     /// The simulator's geometry beside an RSU row: near row y = −1 (x = 0, 60), far row
     /// y = 15 (x = 30); readings of a vehicle at `p` at their mean power.

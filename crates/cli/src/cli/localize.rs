@@ -114,7 +114,7 @@ pub struct LocalizeArgs {
     /// fix with its Cramér–Rao bound, the power offset a nuisance) and restart it, with
     /// the power offset's prior, when it fails on every epoch for 1 s: catches a track
     /// that lags the vehicle while its offset estimate absorbs the range error. Opt-in:
-    /// it also fires where a drive leaves the RSUs' hull at a road's end, so by the rule
+    /// it also restarts a few good tracks from a fix that was itself off, so by the rule
     /// fixed before measuring it is not the default (docs/tracker.md, "Testing the track
     /// against the snapshot fix"). Deterministic. CV2X-LOCA-RSS only.
     #[arg(long)]

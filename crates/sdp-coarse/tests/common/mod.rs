@@ -70,45 +70,10 @@ pub fn well_posed(rsus: &[Position], vehicle: &Position) -> bool {
     spread_ratio(rsus) >= 0.2 && rsus.iter().all(|p| nalgebra::distance(p, vehicle) >= 1.0)
 }
 
-/// Whether `p` lies strictly inside the convex hull of `rsus` (by the sign of the cross
-/// products around the hull, computed by gift wrapping).
+/// Whether `p` lies strictly inside the convex hull of `rsus`
+/// (`cv2x_rss_model::hull`).
 pub fn inside_hull(rsus: &[Position], p: &Position) -> bool {
-    let hull = convex_hull(rsus);
-    if hull.len() < 3 {
-        return false;
-    }
-    (0..hull.len()).all(|i| {
-        let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
-        (b - a).perp(&(p - a)) > 0.0
-    })
-}
-
-/// The convex hull, counter-clockwise (Andrew's monotone chain).
-pub fn convex_hull(points: &[Position]) -> Vec<Position> {
-    let mut pts = points.to_vec();
-    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    let mut lower: Vec<Position> = Vec::new();
-    for p in &pts {
-        while lower.len() >= 2
-            && (lower[lower.len() - 1] - lower[lower.len() - 2]).perp(&(p - lower[lower.len() - 2])) <= 0.0
-        {
-            lower.pop();
-        }
-        lower.push(*p);
-    }
-    let mut upper: Vec<Position> = Vec::new();
-    for p in pts.iter().rev() {
-        while upper.len() >= 2
-            && (upper[upper.len() - 1] - upper[upper.len() - 2]).perp(&(p - upper[upper.len() - 2])) <= 0.0
-        {
-            upper.pop();
-        }
-        upper.push(*p);
-    }
-    lower.pop();
-    upper.pop();
-    lower.extend(upper);
-    lower
+    cv2x_rss_model::hull::strictly_inside(&cv2x_rss_model::hull::convex_hull(rsus), p)
 }
 
 /// `count` well-posed random instances (RSUs in a 120 m × 40 m road-like box, N in
