@@ -34,7 +34,7 @@
 
 use std::collections::BTreeMap;
 
-use cv2x_rss_model::{Error, Observation, Result, RsuId};
+use cv2x_rss_model::{Error, Observation, Position, Result, RsuId};
 use nalgebra::{Cholesky, SMatrix, SVector};
 
 use crate::config::Road;
@@ -49,6 +49,18 @@ pub struct Gaussian<const D: usize> {
     pub x: SVector<f64, D>,
     /// The covariance (symmetric positive definite).
     pub P: SMatrix<f64, D, D>,
+}
+
+impl<const D: usize> Gaussian<D> {
+    /// The position part of the mean, `(x, y)` (states 0 and 2 of `[x, vₓ, y, v_y, …]`).
+    pub fn position(&self) -> Position {
+        Position::new(self.x[0], self.x[2])
+    }
+
+    /// The position block of the covariance (states 0 and 2).
+    pub fn position_covariance(&self) -> nalgebra::Matrix2<f64> {
+        nalgebra::Matrix2::new(self.P[(0, 0)], self.P[(0, 2)], self.P[(2, 0)], self.P[(2, 2)])
+    }
 }
 
 /// The settings the update needs.

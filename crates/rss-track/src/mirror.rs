@@ -93,7 +93,7 @@ impl Line {
             M[(2 * r, 2 * c)] = T[(r, c)];
             M[(2 * r + 1, 2 * c + 1)] = T[(r, c)];
         }
-        let p = self.reflect(&Position::new(g.x[0], g.x[2]));
+        let p = self.reflect(&g.position());
         let mut x = M * g.x;
         x[0] = p.x;
         x[2] = p.y;

@@ -900,7 +900,7 @@ impl<const D: usize> Track<D> {
         // it (a road's end) the snapshot has a mirror solution its CRB does not describe.
         // The prediction, not the fix, decides: a gate on the fix would keep a biased
         // sample of fixes (docs/tracker.md).
-        let position = Position::new(predicted.x[0], predicted.x[2]);
+        let position = predicted.position();
         if !epoch.is_locatable() || !cv2x_rss_model::hull::strictly_inside(&self.seen_hull, &position) {
             return None;
         }
@@ -909,9 +909,7 @@ impl<const D: usize> Track<D> {
         let fix = self.sdp.estimate(epoch).ok()?;
         let fix_cov = self.fix_covariance(epoch, fix.position)?;
         let diff = Vector2::new(position.x - fix.position.x, position.y - fix.position.y);
-        let track_cov =
-            Matrix2::new(predicted.P[(0, 0)], predicted.P[(0, 2)], predicted.P[(2, 0)], predicted.P[(2, 2)]);
-        let inverse = (track_cov + fix_cov).try_inverse()?;
+        let inverse = (predicted.position_covariance() + fix_cov).try_inverse()?;
         let distance2 = (diff.transpose() * inverse * diff)[(0, 0)];
         distance2.is_finite().then_some(distance2)
     }
@@ -938,10 +936,10 @@ impl<const D: usize> Track<D> {
         x[0] = at.x;
         x[2] = at.y;
         let mut information = Matrix3::<f64>::zeros();
+        // ∂h/∂b = 1 for the offset (a zero column without the offset state).
+        let offset = if has_offset::<D>() { 1.0 } else { 0.0 };
         for o in &epoch.observations {
             let l = linearise(&x, o, self.config.gamma_std_errors.get(&o.rsu).copied()).ok()?;
-            // ∂h/∂b = 1 for the offset (a zero column without the offset state).
-            let offset = if has_offset::<D>() { 1.0 } else { 0.0 };
             let g = Vector3::new(l.gradient[0], l.gradient[2], offset);
             information += g * g.transpose() / l.variance_db2;
         }
@@ -956,11 +954,10 @@ impl<const D: usize> Track<D> {
     }
 
     fn estimate(&self, t: f64, g: &Gaussian<D>, flags: EstimateFlags) -> Estimate {
-        let cov = Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]);
         Estimate {
             time_s: t,
-            position: Position::new(g.x[0], g.x[2]),
-            covariance: Some(cov),
+            position: g.position(),
+            covariance: Some(g.position_covariance()),
             method: self.method,
             flags,
         }
@@ -1019,9 +1016,9 @@ impl<const D: usize> Track<D> {
 
     fn state(&self) -> Option<TrackState> {
         self.current().map(|g| TrackState {
-            position: Position::new(g.x[0], g.x[2]),
+            position: g.position(),
             velocity: nalgebra::Vector2::new(g.x[1], g.x[3]),
-            position_covariance: Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]),
+            position_covariance: g.position_covariance(),
             offset_db: has_offset::<D>().then(|| (g.x[OFFSET], g.P[(OFFSET, OFFSET)].sqrt())),
             hypotheses: self.cloud.as_ref().map_or(self.bank.len(), |c| c.len()),
         })
@@ -1118,9 +1115,9 @@ fn smoothed_steps<const D: usize>(steps: &[Step<D>]) -> Vec<Smoothed> {
         .zip(steps)
         .map(|(g, s)| Smoothed {
             time_s: s.time_s,
-            position: Position::new(g.x[0], g.x[2]),
+            position: g.position(),
             velocity: nalgebra::Vector2::new(g.x[1], g.x[3]),
-            covariance: Matrix2::new(g.P[(0, 0)], g.P[(0, 2)], g.P[(2, 0)], g.P[(2, 2)]),
+            covariance: g.position_covariance(),
             offset_db: has_offset::<D>().then(|| g.x[OFFSET]),
         })
         .collect()
@@ -1699,7 +1696,7 @@ mod tests {
             let out = track.step(&epoch_at(0.1, Position::new(17.7, 1.75))).unwrap();
             assert_eq!(track.bank.len(), 2);
             let (t, i) = (track.bank[0], track.bank[1]);
-            let heavier = Position::new(t.g.x[0], t.g.x[2]);
+            let heavier = t.g.position();
             let (wt, wi) = (t.log_weight.exp(), i.log_weight.exp());
             let mean = Position::new(wt * t.g.x[0] + wi * i.g.x[0], wt * t.g.x[2] + wi * i.g.x[2]);
             // The two differ by the image's weight times the 5.5 m across: millimetres.
@@ -1708,7 +1705,7 @@ mod tests {
             assert_abs_diff_eq!(out.position, expected, epsilon = 1e-9);
             // The reported covariance is the second moment about the reported point.
             let d = |c: &Component<4>| Vector2::new(c.g.x[0] - expected.x, c.g.x[2] - expected.y);
-            let block = |c: &Component<4>| Matrix2::new(c.g.P[(0, 0)], c.g.P[(0, 2)], c.g.P[(2, 0)], c.g.P[(2, 2)]);
+            let block = |c: &Component<4>| c.g.position_covariance();
             let about = (block(&t) + d(&t) * d(&t).transpose()) * wt + (block(&i) + d(&i) * d(&i).transpose()) * wi;
             assert_abs_diff_eq!(out.covariance.unwrap(), about, epsilon = 1e-9);
         }
