@@ -16,6 +16,14 @@ fn localize(dir: &Path, extra: &[&str]) -> Output {
     localize_files(dir, SIMULATED_INPUTS, extra)
 }
 
+/// [`localize`], which must succeed: its standard error.
+fn localize_ok(dir: &Path, extra: &[&str]) -> String {
+    let out = localize(dir, extra);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    stderr
+}
+
 fn ale(dir: &Path, track: &str) -> f64 {
     let out = run(&[
         "evaluate",
@@ -380,10 +388,7 @@ fn smooth_flags_every_row_and_is_refused_by_methods_without_a_smoother() {
 fn the_particle_start_is_an_option_of_the_raw_rss_tracker_and_reproducible() {
     let dir = simulated("particles");
     let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
-    let ok = |extra: &[&str]| {
-        let out = localize(&dir, extra);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    };
+    let ok = |extra: &[&str]| localize_ok(&dir, extra);
     ok(&["--out", &path("bank.csv")]);
     ok(&["--particle-start", "--out", &path("pf1.csv")]);
     ok(&["--particle-start", "--out", &path("pf2.csv")]);
@@ -411,10 +416,7 @@ fn the_particle_start_is_an_option_of_the_raw_rss_tracker_and_reproducible() {
 fn the_mirror_hypothesis_is_an_option_of_the_raw_rss_tracker_and_reproducible() {
     let dir = simulated("mirror");
     let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
-    let ok = |extra: &[&str]| {
-        let out = localize(&dir, extra);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    };
+    let ok = |extra: &[&str]| localize_ok(&dir, extra);
     ok(&["--out", &path("default.csv")]);
     ok(&["--mirror-hypothesis", "--out", &path("mirror1.csv")]);
     ok(&["--mirror-hypothesis", "--out", &path("mirror2.csv")]);
@@ -441,10 +443,7 @@ fn the_mirror_hypothesis_is_an_option_of_the_raw_rss_tracker_and_reproducible() 
 fn the_fix_test_is_an_option_of_the_raw_rss_tracker() {
     let dir = simulated("fix-test");
     let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
-    let ok = |extra: &[&str]| {
-        let out = localize(&dir, extra);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    };
+    let ok = |extra: &[&str]| localize_ok(&dir, extra);
     ok(&["--out", &path("default.csv")]);
     ok(&["--fix-test", "--out", &path("tested.csv")]);
     // A simulated drive without on-board offsets has no lagging track: the test never
@@ -507,11 +506,7 @@ fn true_start_row(dir: &Path) -> String {
 fn a_known_start_improves_the_first_seconds_and_is_reproducible() {
     let dir = simulated("known");
     let path = |f: &str| dir.join(f).to_str().unwrap().to_owned();
-    let ok = |extra: &[&str]| {
-        let out = localize(&dir, extra);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        String::from_utf8_lossy(&out.stderr).into_owned()
-    };
+    let ok = |extra: &[&str]| localize_ok(&dir, extra);
     std::fs::write(dir.join("starts.csv"), format!("{KNOWN_START_HEADER}\n{}\n", true_start_row(&dir))).unwrap();
     ok(&["--out", &path("cold.csv")]);
     let stderr = ok(&["--known-start", &path("starts.csv"), "--out", &path("known1.csv")]);

@@ -2,6 +2,8 @@
 //! settings carry it), leaves a drive on which no track lags alone, and every other
 //! method refuses it rather than ignore it.
 
+mod common;
+
 use std::sync::Arc;
 
 use cv2x_loca::model::{Localization, MethodId};
@@ -37,19 +39,14 @@ fn the_fix_test_reaches_the_tracker_and_leaves_a_good_track_alone() {
 
 #[test]
 fn every_other_method_refuses_the_fix_test() {
-    for method in MethodId::selectable() {
-        let Ok(localizer) = Localizer::new(method) else { continue };
-        let asked = localizer.clone().with_fix_test(Some(Divergence::default()));
-        match method {
-            MethodId::Cv2xLocaRss | MethodId::Cv2xLocaRssRoad => assert!(asked.is_ok(), "{method}"),
-            _ => {
-                let err = asked.err().unwrap_or_else(|| panic!("{method} accepted the fix test"));
-                assert!(matches!(err, Error::FixTestNotSupported(m) if m == method), "{method}: {err}");
-                assert!(err.to_string().contains("--fix-test"), "{err}");
-            }
-        }
-        assert!(localizer.with_fix_test(None).is_ok(), "{method} without the switch");
-    }
+    common::only_the_raw_rss_methods_accept(
+        "--fix-test",
+        |l, on| l.with_fix_test(on.then(Divergence::default)),
+        |e| match e {
+            Error::FixTestNotSupported(m) => Some(*m),
+            _ => None,
+        },
+    );
     // Invalid settings are refused before any run, by name.
     let bad = Divergence { probability: 1.5, duration_s: 1.0 };
     let err = Localizer::new(MethodId::Cv2xLocaRss).unwrap().with_fix_test(Some(bad)).err();

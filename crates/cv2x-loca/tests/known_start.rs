@@ -4,6 +4,8 @@
 //! errors (a duplicate, a prior the tracker refuses, a start after the first epoch, a
 //! vehicle the log never names) are typed and name the vehicle.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -114,20 +116,15 @@ fn the_known_start_also_applies_with_the_road_and_with_smoothing() {
 fn every_other_method_refuses_known_starts() {
     let sim = simulation(5);
     let start = (sim.vehicles[0], true_start(sim.truth_of(sim.vehicles[0]), 2.0, 1.0));
-    for method in MethodId::selectable() {
-        let Ok(localizer) = Localizer::new(method) else { continue };
-        let asked = localizer.clone().with_known_starts([start]);
-        match method {
-            MethodId::Cv2xLocaRss | MethodId::Cv2xLocaRssRoad => assert!(asked.is_ok(), "{method}"),
-            _ => {
-                let err = asked.err().unwrap_or_else(|| panic!("{method} accepted a known start"));
-                assert!(matches!(err, Error::KnownStartNotSupported(m) if m == method), "{method}: {err}");
-                assert!(err.to_string().contains("--known-start"), "{err}");
-            }
-        }
-        // No starts is fine for every method.
-        assert!(localizer.with_known_starts([]).is_ok(), "{method} without starts");
-    }
+    // No starts (`on` false) is fine for every method.
+    common::only_the_raw_rss_methods_accept(
+        "--known-start",
+        |l, on| l.with_known_starts(on.then_some(start)),
+        |e| match e {
+            Error::KnownStartNotSupported(m) => Some(*m),
+            _ => None,
+        },
+    );
 }
 
 #[test]

@@ -2,6 +2,8 @@
 //! prepared settings carry it and the track on a simulated no-road drive changes), is
 //! the same on every run, and every other method refuses it rather than ignore it.
 
+mod common;
+
 use std::sync::Arc;
 
 use cv2x_loca::model::{Localization, MethodId};
@@ -66,20 +68,14 @@ fn the_mirror_hypothesis_reaches_the_tracker_and_changes_the_no_road_track() {
 
 #[test]
 fn every_other_method_refuses_the_mirror_hypothesis() {
-    for method in MethodId::selectable() {
-        let Ok(localizer) = Localizer::new(method) else { continue };
-        let asked = localizer.clone().with_mirror_hypothesis(Some(MirrorHypothesis::default()));
-        match method {
-            MethodId::Cv2xLocaRss | MethodId::Cv2xLocaRssRoad => assert!(asked.is_ok(), "{method}"),
-            _ => {
-                let err = asked.err().unwrap_or_else(|| panic!("{method} accepted the mirror hypothesis"));
-                assert!(matches!(err, Error::MirrorHypothesisNotSupported(m) if m == method), "{method}: {err}");
-                assert!(err.to_string().contains("--mirror-hypothesis"), "{err}");
-            }
-        }
-        // Not asking is fine for every method.
-        assert!(localizer.with_mirror_hypothesis(None).is_ok(), "{method} without the switch");
-    }
+    common::only_the_raw_rss_methods_accept(
+        "--mirror-hypothesis",
+        |l, on| l.with_mirror_hypothesis(on.then(MirrorHypothesis::default)),
+        |e| match e {
+            Error::MirrorHypothesisNotSupported(m) => Some(*m),
+            _ => None,
+        },
+    );
     // Invalid settings are refused before any run.
     let bad = MirrorHypothesis { spawn_weight: 0.7, ..MirrorHypothesis::default() };
     let err = Localizer::new(MethodId::Cv2xLocaRss).unwrap().with_mirror_hypothesis(Some(bad)).err();
